@@ -1,0 +1,235 @@
+"""Item, level (continuous) and associative memories of bit-packed hypervectors."""
+
+from __future__ import annotations
+
+from collections.abc import Hashable, Iterable, Sequence
+
+import numpy as np
+
+from shared_control._rng import as_generator, name_seed
+from shared_control.hdc._ops import (
+    check_dim,
+    check_hv,
+    n_words,
+    random,
+    similarity,
+    tail_mask,
+)
+
+__all__ = ["AssociativeMemory", "ItemMemory", "LevelMemory"]
+
+
+class ItemMemory:
+    """Named random symbols (channels, ADLs, sub-tasks, actuations).
+
+    Each name gets its own random stream derived from one base seed, so the same seed and name
+    always give the same vector, and adding a name leaves the other vectors unchanged.
+
+    Parameters
+    ----------
+    names : sequence of str
+        Distinct symbol names.
+    dim : int
+        Dimension D in bits.
+    random_state : None, int, Generator or RandomState
+        Seed of the base stream.
+    """
+
+    def __init__(self, names: Sequence[str], dim: int, random_state=None) -> None:
+        names = tuple(str(n) for n in names)
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ValueError(f"names must be distinct, repeated: {dup}")
+        self.dim = check_dim(dim)
+        self.names = names
+        self._base = int(as_generator(random_state).integers(0, 2**63 - 1))
+        self._index = {n: i for i, n in enumerate(names)}
+        self.vectors = np.empty((len(names), n_words(self.dim)), dtype=np.uint64)
+        for i, n in enumerate(names):
+            self.vectors[i] = random(1, self.dim, np.random.default_rng(name_seed(self._base, n)))
+
+    @classmethod
+    def from_vectors(cls, names: Sequence[str], vectors: np.ndarray, dim: int) -> ItemMemory:
+        """Rebuild a memory from stored vectors (for loading saved models)."""
+        dim = check_dim(dim)
+        vectors = check_hv(vectors, "vectors", dim, min_ndim=2)
+        names = tuple(str(n) for n in names)
+        if vectors.shape != (len(names), n_words(dim)):
+            raise ValueError(
+                f"vectors has shape {vectors.shape}, expected {(len(names), n_words(dim))}"
+            )
+        if len(set(names)) != len(names):
+            raise ValueError("names must be distinct")
+        if np.any(vectors[:, -1] & ~tail_mask(dim)):
+            raise ValueError("vectors has non-zero padding bits")
+        self = cls.__new__(cls)
+        self.dim, self.names, self._base = dim, names, -1
+        self._index = {n: i for i, n in enumerate(names)}
+        self.vectors = np.ascontiguousarray(vectors)
+        return self
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
+
+    def index(self, name: str) -> int:
+        """Position of ``name``; ``KeyError`` naming it when unknown."""
+        try:
+            return self._index[name]
+        except KeyError:
+            raise KeyError(f"unknown symbol {name!r}; known: {list(self.names)}") from None
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        return self.vectors[self.index(name)]
+
+    def get(self, names: Iterable[str]) -> np.ndarray:
+        """Vectors of several names, shape ``(k, n_words)``."""
+        return self.vectors[[self.index(n) for n in names]]
+
+    def cleanup(self, query: np.ndarray) -> tuple[str, float]:
+        """The nearest symbol to one query vector and its similarity."""
+        q = check_hv(query, "query", self.dim)
+        if q.ndim != 1:
+            raise ValueError(f"query must be one vector of shape (n_words,), got {q.shape}")
+        sims = similarity(q, self.vectors, self.dim)
+        i = int(np.argmax(sims))
+        return self.names[i], float(sims[i])
+
+    def cleanup_batch(self, queries: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the nearest symbols and the full similarity matrix ``(m, len(self))``."""
+        sims = similarity(queries, self.vectors, self.dim)
+        return np.argmax(sims, axis=-1), sims
+
+
+class LevelMemory:
+    """Continuous item memory: ``n_levels`` vectors for quantised values in ``[low, high]``.
+
+    Level 0 is random; each next level flips ``D / 2 / (n_levels - 1)`` bits never flipped
+    before, so neighbouring levels are similar, similarity falls linearly with level distance,
+    and the two ends are orthogonal (D / 2 bits apart).
+
+    Parameters
+    ----------
+    n_levels : int
+        Number of quantisation levels (at least 2).
+    dim : int
+        Dimension D in bits.
+    low, high : float
+        Value range mapped onto the levels; values outside clip to the ends.
+    random_state : None, int, Generator or RandomState
+    """
+
+    def __init__(self, n_levels: int, dim: int, low: float = 0.0, high: float = 1.0,
+                 random_state=None) -> None:
+        if isinstance(n_levels, bool) or not isinstance(n_levels, int | np.integer) or n_levels < 2:
+            raise ValueError(f"n_levels must be an integer >= 2, got {n_levels!r}")
+        if not (np.isfinite(low) and np.isfinite(high)) or not high > low:
+            raise ValueError(f"need finite low < high, got low={low!r}, high={high!r}")
+        self.dim = check_dim(dim)
+        self.n_levels = int(n_levels)
+        self.low, self.high = float(low), float(high)
+        gen = as_generator(random_state)
+        base = random(1, self.dim, gen)[0]
+        order = gen.permutation(self.dim)[: self.dim // 2]
+        chunks = np.array_split(order, self.n_levels - 1)
+        bits = np.zeros((self.n_levels, self.dim), dtype=bool)
+        for lvl in range(1, self.n_levels):
+            bits[lvl] = bits[lvl - 1]
+            bits[lvl, chunks[lvl - 1]] = True
+        from shared_control.hdc._ops import pack
+
+        flips = pack(bits)
+        self.vectors = np.bitwise_xor(flips, base[None, :])
+
+    def quantize(self, values, low=None, high=None) -> np.ndarray:
+        """Level index of each value (clipping out-of-range values); NaN raises.
+
+        ``low`` and ``high`` override the memory's range and broadcast against ``values``
+        (per-channel ranges, for example).
+        """
+        v = np.asarray(values, dtype=np.float64)
+        if np.isnan(v).any():
+            raise ValueError("values contain NaN: cannot map NaN to a level")
+        lo = self.low if low is None else np.asarray(low, dtype=np.float64)
+        hi = self.high if high is None else np.asarray(high, dtype=np.float64)
+        span = np.where(np.asarray(hi - lo) > 0, hi - lo, 1.0)
+        frac = np.clip((v - lo) / span, 0.0, 1.0)
+        return np.rint(frac * (self.n_levels - 1)).astype(np.intp)
+
+    def encode(self, values, low=None, high=None) -> np.ndarray:
+        """Level vectors of ``values``, shape ``(*values.shape, n_words)``."""
+        return self.vectors[self.quantize(values, low, high)]
+
+
+class AssociativeMemory:
+    """Class prototypes from integer bit counts; online updates after finalising.
+
+    Parameters
+    ----------
+    dim : int
+        Dimension D in bits.
+    random_state : None, int, Generator or RandomState
+        Seeds the tie-break vector used when a bit count is exactly half the examples.
+    """
+
+    def __init__(self, dim: int, random_state=None) -> None:
+        self.dim = check_dim(dim)
+        self.classes: list[Hashable] = []
+        self._index: dict[Hashable, int] = {}
+        self.counts = np.zeros((0, self.dim), dtype=np.int64)
+        self.n_examples = np.zeros(0, dtype=np.int64)
+        gen = as_generator(random_state)
+        self._tie = random(1, self.dim, gen)[0]
+        self._prototypes: np.ndarray | None = None
+
+    def _class_index(self, label: Hashable) -> int:
+        if label not in self._index:
+            self._index[label] = len(self.classes)
+            self.classes.append(label)
+            self.counts = np.vstack([self.counts, np.zeros((1, self.dim), dtype=np.int64)])
+            self.n_examples = np.append(self.n_examples, 0)
+        return self._index[label]
+
+    def add(self, label: Hashable, vectors: np.ndarray) -> None:
+        """Add one ``(n_words,)`` or several ``(k, n_words)`` example vectors to class ``label``."""
+        v = check_hv(vectors, "vectors", self.dim)
+        v = v.reshape(-1, v.shape[-1])
+        if v.shape[0] == 0:
+            raise ValueError("vectors is empty: nothing to add")
+        from shared_control.hdc._ops import unpack
+
+        i = self._class_index(label)
+        self.counts[i] += unpack(v, self.dim).sum(axis=0, dtype=np.int64)
+        self.n_examples[i] += v.shape[0]
+        self._prototypes = None
+
+    def finalize(self) -> np.ndarray:
+        """Binary prototypes ``(n_classes, n_words)`` by majority of each class's examples."""
+        if not self.classes:
+            raise ValueError("the associative memory is empty: add examples first")
+        from shared_control.hdc._ops import pack, unpack
+
+        twice = 2 * self.counts
+        n = self.n_examples[:, None]
+        tie = unpack(self._tie, self.dim).astype(bool)[None, :]
+        bits = (twice > n) | ((twice == n) & tie)
+        self._prototypes = pack(bits)
+        return self._prototypes
+
+    @property
+    def prototypes(self) -> np.ndarray:
+        """The binary prototypes, finalised on demand after any update."""
+        if self._prototypes is None:
+            self.finalize()
+        return self._prototypes
+
+    def similarity(self, queries: np.ndarray) -> np.ndarray:
+        """Similarity of queries ``(*, n_words)`` to every prototype, shape ``(*, n_classes)``."""
+        return similarity(queries, self.prototypes, self.dim)
+
+    def predict(self, queries: np.ndarray) -> list:
+        """Label of the most similar prototype for each query ``(m, n_words)``."""
+        sims = self.similarity(np.atleast_2d(queries))
+        return [self.classes[i] for i in np.argmax(sims, axis=-1)]
