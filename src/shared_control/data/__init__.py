@@ -1,0 +1,58 @@
+"""Data layer: the user's profile, recordings (trials and datasets) and their file formats.
+
+- :class:`Profile` — ADLs, sub-tasks, loops and the actuation mapping (``profiles/README.md``).
+- :class:`Trial`, :class:`Dataset`, :func:`mav` — recordings as 20 Hz frames.
+- :meth:`Dataset.save` / :meth:`Dataset.load` — the HDF5 format (``docs/data-format.md``).
+- :func:`load_sequences` — sequence corpora in JSON Lines.
+- :func:`load_flexemg` — the flexemg real recordings (``shared_control.data._flexemg``).
+
+The synthetic twin lives in :mod:`shared_control.data.synthetic` (import it explicitly).
+"""
+
+from shared_control.data._dataset import Dataset, Segment, Trial, mav
+from shared_control.data._io import (
+    FORMAT_NAME,
+    FORMAT_VERSION,
+    load_sequences,
+    save_sequences,
+)
+from shared_control.data._profile import (
+    FORCE_STATES,
+    HINT_MOTIONS,
+    HINT_POSTURES,
+    PAPER_PROFILE_PATH,
+    Loop,
+    Profile,
+    SubtaskSpec,
+    default_profile,
+)
+
+__all__ = [
+    "FORCE_STATES",
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "HINT_MOTIONS",
+    "HINT_POSTURES",
+    "PAPER_PROFILE_PATH",
+    "Dataset",
+    "Loop",
+    "Profile",
+    "Segment",
+    "SubtaskSpec",
+    "Trial",
+    "default_profile",
+    "load_flexemg",
+    "load_sequences",
+    "mav",
+    "save_sequences",
+]
+
+
+def __getattr__(name: str):
+    # load_flexemg is imported on first use, so that importing the data layer never depends on
+    # the real-data loader (or its optional files) being importable.
+    if name == "load_flexemg":
+        from shared_control.data._flexemg import load_flexemg
+
+        return load_flexemg
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

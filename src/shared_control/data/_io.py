@@ -1,0 +1,492 @@
+"""File formats: datasets in HDF5 (``docs/data-format.md``) and sequence corpora in JSON Lines.
+
+Files from users are untrusted: nothing here unpickles, every string is read as UTF-8 text, every
+array is checked for dtype, shape and finiteness, and any problem raises
+:class:`~shared_control.errors.DataFormatError` naming the file, the trial and the field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import tempfile
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from shared_control.data._dataset import Dataset, Trial
+from shared_control.data._profile import Profile
+from shared_control.errors import DataFormatError, ProfileError, SharedControlError
+
+__all__ = [
+    "FORMAT_NAME",
+    "FORMAT_VERSION",
+    "load_dataset",
+    "load_sequences",
+    "save_dataset",
+    "save_sequences",
+]
+
+FORMAT_NAME = "shared-control-dataset"
+FORMAT_VERSION = 1
+
+_FRAME_FIELDS = ("emg", "acc", "subtask", "segment", "force_state", "last_rep")
+_RAW_FIELDS = ("raw_emg", "raw_acc")
+_STRING_FIELDS = ("subtask", "force_state")
+_ROOT_ATTRS = frozenset({"format", "format_version", "sha256"})
+_TRIAL_ATTRS = frozenset({"subject", "adl", "trial", "frame_rate_hz", "raw_rate_hz", "sha256"})
+
+
+def _utf8(encoded: bytes | list[bytes]) -> np.ndarray:
+    """Fixed-length UTF-8 strings (h5py writes them only from an array of its own dtype)."""
+    items = [encoded] if isinstance(encoded, bytes) else encoded
+    width = max((len(e) for e in items), default=1) or 1
+    return np.array(encoded, dtype=h5py.string_dtype("utf-8", width))
+
+
+def _put_text(obj: Any, key: str, text: str) -> None:
+    """Store a text attribute as fixed-length UTF-8."""
+    obj.attrs.create(key, _utf8(text.encode("utf-8")))
+
+
+def _put_text_dataset(obj: Any, key: str, text: str) -> None:
+    """Store a scalar fixed-length UTF-8 text dataset."""
+    obj.create_dataset(key, data=_utf8(text.encode("utf-8")))
+
+
+def _fixed_strings(values: np.ndarray) -> np.ndarray:
+    """Labels as fixed-length UTF-8 strings.
+
+    Variable-length strings live on a global heap; a damaged heap reference makes HDF5 read for
+    seconds before failing, while fixed-length strings are plain bounded bytes.
+    """
+    return _utf8([v.encode("utf-8") for v in values.tolist()])
+
+
+def _digest_trial(attrs: dict[str, Any], arrays: dict[str, np.ndarray]) -> str:
+    """SHA-256 over a trial's attributes and arrays in a fixed canonical encoding.
+
+    Stored as the group attribute ``sha256`` so that a flipped byte in the data region, which
+    HDF5 itself would read back without complaint, is detected on load.
+    """
+    h = hashlib.sha256()
+    for key in ("subject", "adl", "trial", "frame_rate_hz", "raw_rate_hz"):
+        if key in attrs:
+            h.update(f"{key}={attrs[key]!r};".encode())
+    for key in (*_FRAME_FIELDS, *_RAW_FIELDS):
+        if key not in arrays:
+            continue
+        a = arrays[key]
+        h.update(f"{key}:{a.shape}:".encode())
+        if key in _STRING_FIELDS:
+            h.update("\x00".join(a.tolist()).encode("utf-8"))
+        elif key == "last_rep":
+            h.update(a.astype(np.uint8).tobytes())
+        elif key == "segment":
+            h.update(a.astype("<i8").tobytes())
+        else:
+            h.update(np.ascontiguousarray(a, dtype="<f8").tobytes())
+    return h.hexdigest()
+
+
+def _digest_root(profile_json: str, meta_json: str, names: list[str]) -> str:
+    h = hashlib.sha256()
+    for part in (profile_json, meta_json, *names):
+        h.update(part.encode("utf-8"))
+        h.update(b"\x00")
+    return h.hexdigest()
+
+
+def save_dataset(dataset: Dataset, path: str | Path) -> None:
+    """Write ``dataset`` to ``path`` in the HDF5 layout of ``docs/data-format.md``.
+
+    Written to a temporary file in the same folder, then renamed over ``path``.
+    """
+    path = Path(path)
+    profile_json = "" if dataset.profile is None else json.dumps(dataset.profile.to_dict())
+    meta_json = json.dumps(dataset.meta, allow_nan=False)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            _put_text(f, "format", FORMAT_NAME)
+            f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+            # Datasets, not attributes: attributes are limited to 64 KiB in the default layout.
+            if profile_json:
+                _put_text_dataset(f, "profile_json", profile_json)
+            _put_text_dataset(f, "meta_json", meta_json)
+            group = f.create_group("trials")
+            names = []
+            for i, t in enumerate(dataset.trials):
+                name = f"{i:05d}"
+                names.append(name)
+                g = group.create_group(name)
+                attrs: dict[str, Any] = {
+                    "subject": t.subject,
+                    "adl": t.adl,
+                    "trial": t.trial,
+                    "frame_rate_hz": t.frame_rate_hz,
+                }
+                if t.raw_rate_hz is not None:
+                    attrs["raw_rate_hz"] = t.raw_rate_hz
+                arrays = {
+                    "emg": t.emg,
+                    "acc": t.acc,
+                    "subtask": t.subtask,
+                    "segment": t.segment,
+                    "force_state": t.force_state,
+                    "last_rep": t.last_rep,
+                }
+                if t.raw_emg is not None:
+                    arrays["raw_emg"] = t.raw_emg
+                if t.raw_acc is not None:
+                    arrays["raw_acc"] = t.raw_acc
+                for key, value in attrs.items():
+                    if isinstance(value, str):
+                        _put_text(g, key, value)
+                    else:
+                        g.attrs[key] = value
+                _put_text(g, "sha256", _digest_trial(attrs, arrays))
+                for key, a in arrays.items():
+                    if key in _STRING_FIELDS:
+                        g.create_dataset(key, data=_fixed_strings(a))
+                    elif key == "last_rep":
+                        g.create_dataset(key, data=a.astype(np.uint8))
+                    elif key == "segment":
+                        g.create_dataset(key, data=a.astype(np.int64))
+                    else:
+                        g.create_dataset(key, data=a.astype(np.float64))
+            _put_text(f, "sha256", _digest_root(profile_json, meta_json, names))
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+class _Reader:
+    """Reads one file, turning every low-level failure into a located DataFormatError."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.file_size = 0
+
+    def check_size(self, ds: Any, where: str) -> None:
+        """Refuse datasets whose declared size cannot be backed by the file.
+
+        A damaged header can declare a huge shape; reading it would allocate gigabytes before
+        HDF5 notices. Contiguous data must fit in the file; filtered (compressed) chunked data
+        is allowed a generous compression ratio.
+        """
+        n_bytes = int(np.prod(ds.shape, dtype=np.float64)) * ds.dtype.itemsize
+        limit = self.file_size if ds.chunks is None else 1000 * self.file_size + 2**20
+        if n_bytes > limit:
+            raise self.fail(
+                where,
+                f"declares shape {ds.shape} ({n_bytes} bytes), more than the file can hold "
+                f"({self.file_size} bytes): truncated or corrupt",
+            )
+
+    def fail(self, where: str, message: str) -> DataFormatError:
+        return DataFormatError(f"{self.path}: {where}: {message}")
+
+    def text_attr(self, obj: Any, key: str, where: str, required: bool = True) -> str | None:
+        if key not in obj.attrs:
+            if required:
+                raise self.fail(where, f"missing attribute {key!r}")
+            return None
+        value = obj.attrs[key]
+        if isinstance(value, bytes):
+            try:
+                value = value.decode("utf-8")
+            except UnicodeDecodeError:
+                raise self.fail(where, f"attribute {key!r} is not UTF-8 text") from None
+        if not isinstance(value, str):
+            got = type(value).__name__
+            raise self.fail(where, f"attribute {key!r} must be a string, got {got}")
+        return value
+
+    def no_unknown_attrs(self, obj: Any, where: str, allowed: frozenset[str]) -> None:
+        # Strict, like unknown datasets: a misspelt (or damaged) attribute name must not be
+        # silently ignored; extra information belongs in meta_json.
+        for key in obj.attrs:
+            if key not in allowed:
+                raise self.fail(where, f"unknown attribute {key!r} (allowed: {sorted(allowed)})")
+
+    def text_dataset(self, f: Any, key: str) -> str | None:
+        """An optional scalar UTF-8 text dataset at the root."""
+        if key not in f:
+            return None
+        ds = f[key]
+        if not isinstance(ds, h5py.Dataset) or ds.shape != ():
+            raise self.fail(key, "must be a scalar string dataset")
+        if h5py.check_string_dtype(ds.dtype) is None:
+            raise self.fail(key, f"must hold UTF-8 text, got dtype {ds.dtype}")
+        self.check_size(ds, key)
+        value = ds[()]
+        if isinstance(value, bytes):
+            try:
+                value = value.decode("utf-8")
+            except UnicodeDecodeError:
+                raise self.fail(key, "is not UTF-8 text") from None
+        if not isinstance(value, str):
+            raise self.fail(key, f"must be text, got {type(value).__name__}")
+        return value
+
+    def number_attr(self, obj: Any, key: str, where: str, kinds: str) -> Any:
+        if key not in obj.attrs:
+            raise self.fail(where, f"missing attribute {key!r}")
+        value = obj.attrs[key]
+        arr = np.asarray(value)
+        if arr.shape != () or arr.dtype.kind not in kinds:
+            raise self.fail(where, f"attribute {key!r} must be a scalar number, got {value!r}")
+        return arr.item()
+
+    def array(self, g: Any, key: str, where: str) -> np.ndarray:
+        if key not in g:
+            raise self.fail(where, f"missing dataset {key!r}")
+        ds = g[key]
+        if not isinstance(ds, h5py.Dataset):
+            raise self.fail(f"{where}.{key}", "must be a dataset, not a group")
+        self.check_size(ds, f"{where}.{key}")
+        if key in _STRING_FIELDS:
+            if h5py.check_string_dtype(ds.dtype) is None:
+                raise self.fail(f"{where}.{key}", f"must hold UTF-8 strings, got dtype {ds.dtype}")
+            if ds.ndim != 1:
+                raise self.fail(f"{where}.{key}", f"must be 1-D, got shape {ds.shape}")
+            try:
+                # asstr() decodes each element as text; nothing is unpickled.
+                values = ds.asstr("utf-8", "strict")[()]
+            except UnicodeDecodeError:
+                raise self.fail(f"{where}.{key}", "labels are not valid UTF-8") from None
+            return np.asarray(values.tolist(), dtype=str) if len(values) else np.empty(0, "<U1")
+        kind = ds.dtype.kind
+        allowed = {"segment": "iu", "last_rep": "biu"}.get(key, "iuf")
+        if kind not in allowed or ds.dtype.names is not None or ds.dtype.subdtype is not None:
+            raise self.fail(f"{where}.{key}", f"wrong dtype {ds.dtype}")
+        return ds[()]
+
+    def trial(self, g: Any, name: str) -> Trial:
+        where = f"trial {name}"
+        subject = self.text_attr(g, "subject", where)
+        adl = self.text_attr(g, "adl", where)
+        number = self.number_attr(g, "trial", where, "iu")
+        where = f"trial {subject}/{adl}/{number} (group /trials/{name})"
+        self.no_unknown_attrs(g, where, _TRIAL_ATTRS)
+        attrs: dict[str, Any] = {
+            "subject": subject,
+            "adl": adl,
+            "trial": number,
+            "frame_rate_hz": self.number_attr(g, "frame_rate_hz", where, "iuf"),
+        }
+        if "raw_rate_hz" in g.attrs:
+            attrs["raw_rate_hz"] = self.number_attr(g, "raw_rate_hz", where, "iuf")
+        # Compare declared lengths before reading anything, so a damaged length fails fast.
+        lengths = {}
+        for key in _FRAME_FIELDS:
+            if key not in g:
+                raise self.fail(where, f"missing dataset {key!r}")
+            if not isinstance(g[key], h5py.Dataset):
+                raise self.fail(f"{where}.{key}", "must be a dataset, not a group")
+            shape = g[key].shape
+            lengths[key] = shape[0] if shape else None
+        if len(set(lengths.values())) != 1:
+            got = ", ".join(f"{k}={v}" for k, v in lengths.items())
+            raise self.fail(where, f"per-frame datasets differ in length ({got})")
+        arrays = {key: self.array(g, key, where) for key in _FRAME_FIELDS}
+        for key in _RAW_FIELDS:
+            if key in g:
+                arrays[key] = self.array(g, key, where)
+        for key in g:
+            if key not in _FRAME_FIELDS and key not in _RAW_FIELDS:
+                raise self.fail(where, f"unknown dataset {key!r}")
+        try:
+            trial = Trial(
+                subject=subject,
+                adl=adl,
+                trial=number,
+                frame_rate_hz=attrs["frame_rate_hz"],
+                raw_rate_hz=attrs.get("raw_rate_hz"),
+                **arrays,
+            )
+        except DataFormatError as exc:
+            raise DataFormatError(f"{self.path}: {exc}") from None
+        digest = self.text_attr(g, "sha256", where, required=False)
+        if digest is not None:
+            canonical = {
+                "emg": trial.emg,
+                "acc": trial.acc,
+                "subtask": trial.subtask,
+                "segment": trial.segment,
+                "force_state": trial.force_state,
+                "last_rep": trial.last_rep,
+            }
+            for key in _RAW_FIELDS:
+                if key in arrays:
+                    canonical[key] = getattr(trial, key)
+            if _digest_trial(attrs, canonical) != digest:
+                raise self.fail(where, "checksum mismatch: the file is corrupt or was edited")
+        return trial
+
+    def read(self) -> Dataset:
+        if not self.path.is_file():
+            raise DataFormatError(f"{self.path}: no such file")
+        self.file_size = self.path.stat().st_size
+        try:
+            f = h5py.File(self.path, "r")
+        except (OSError, ValueError, RuntimeError) as exc:
+            raise DataFormatError(
+                f"{self.path}: not a readable HDF5 file (truncated or corrupt?): {exc}"
+            ) from None
+        with f:
+            fmt = self.text_attr(f, "format", "root")
+            self.no_unknown_attrs(f, "root", _ROOT_ATTRS)
+            if fmt != FORMAT_NAME:
+                raise self.fail("root", f"attribute 'format' is {fmt!r}, expected {FORMAT_NAME!r}")
+            version = self.number_attr(f, "format_version", "root", "iu")
+            if version != FORMAT_VERSION:
+                raise self.fail(
+                    "root",
+                    f"format_version {version} is not supported (this library reads "
+                    f"{FORMAT_VERSION})",
+                )
+            profile_json = self.text_dataset(f, "profile_json") or ""
+            meta_json = self.text_dataset(f, "meta_json") or "{}"
+            profile = None
+            if profile_json:
+                try:
+                    data = json.loads(profile_json)
+                except (ValueError, RecursionError) as exc:
+                    raise self.fail("profile_json", f"not valid JSON: {exc}") from None
+                try:
+                    profile = Profile.from_dict(data)
+                except ProfileError as exc:
+                    raise self.fail(
+                        "profile_json", "invalid embedded profile: " + "; ".join(exc.problems)
+                    ) from None
+            try:
+                meta = json.loads(meta_json)
+            except (ValueError, RecursionError) as exc:
+                raise self.fail("meta_json", f"not valid JSON: {exc}") from None
+            if not isinstance(meta, dict):
+                raise self.fail("meta_json", "must be a JSON object")
+            if "trials" not in f or not isinstance(f["trials"], h5py.Group):
+                raise self.fail("root", "missing group '/trials'")
+            for key in f:
+                if key not in ("trials", "profile_json", "meta_json"):
+                    raise self.fail("root", f"unknown member {key!r}")
+            names = sorted(f["trials"])
+            digest = self.text_attr(f, "sha256", "root", required=False)
+            if digest is not None and digest != _digest_root(profile_json, meta_json, names):
+                raise self.fail("root", "checksum mismatch: the file is corrupt or was edited")
+            trials = []
+            for name in names:
+                g = f["trials"][name]
+                if not isinstance(g, h5py.Group):
+                    raise self.fail(f"/trials/{name}", "must be a group")
+                trials.append(self.trial(g, name))
+        try:
+            return Dataset(trials, profile=profile, meta=meta)
+        except SharedControlError as exc:
+            raise DataFormatError(f"{self.path}: {exc}") from None
+
+
+def load_dataset(path: str | Path) -> Dataset:
+    """Read a dataset file; see :meth:`Dataset.load`."""
+    path = Path(path)
+    reader = _Reader(path)
+    try:
+        return reader.read()
+    except SharedControlError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError, RuntimeError, IndexError) as exc:
+        # h5py surfaces damaged metadata, checksum and decoding failures as these.
+        raise DataFormatError(
+            f"{path}: corrupt or unreadable ({type(exc).__name__}: {exc})"
+        ) from None
+
+
+# -- sequence corpora (JSON Lines) ------------------------------------------------------------
+
+
+def load_sequences(path: str | Path) -> list[tuple[str, list[str]]]:
+    """Read a sequence corpus: one JSON object per line, one line per trial.
+
+    Each line is ``{"trial": str, "subject": str, "activity": str,
+    "segments": [[label, n_frames], ...]}``; blank lines are skipped.
+
+    Returns
+    -------
+    list of (str, list of str)
+        ``(activity, [label per segment])`` per line, the same structure as
+        :meth:`Dataset.sequences`.
+
+    Raises
+    ------
+    DataFormatError
+        Naming the file and the line number of the first bad line.
+    """
+    path = Path(path)
+    try:
+        raw = path.read_bytes()
+    except OSError as exc:
+        raise DataFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise DataFormatError(f"{path}: not UTF-8 text ({exc})") from None
+    out: list[tuple[str, list[str]]] = []
+    for lineno, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+
+        def bad(message: str, lineno: int = lineno) -> DataFormatError:
+            return DataFormatError(f"{path}: line {lineno}: {message}")
+
+        try:
+            obj = json.loads(line)
+        except (ValueError, RecursionError) as exc:
+            raise bad(f"not valid JSON ({exc})") from None
+        if not isinstance(obj, dict):
+            raise bad(f"expected a JSON object, got {type(obj).__name__}")
+        for key in ("trial", "subject", "activity"):
+            if not isinstance(obj.get(key), str) or not obj[key]:
+                raise bad(f"{key!r} must be a non-empty string")
+        segs = obj.get("segments")
+        if not isinstance(segs, list) or not segs:
+            raise bad("'segments' must be a non-empty array of [label, n_frames]")
+        labels = []
+        for k, seg in enumerate(segs):
+            if (
+                not isinstance(seg, list)
+                or len(seg) != 2
+                or not isinstance(seg[0], str)
+                or not seg[0]
+                or isinstance(seg[1], bool)
+                or not isinstance(seg[1], int)
+                or seg[1] < 1
+            ):
+                raise bad(f"segments[{k}] must be [label, n_frames >= 1], got {seg!r}"[:200])
+            labels.append(seg[0])
+        out.append((obj["activity"], labels))
+    return out
+
+
+def save_sequences(dataset: Dataset | Iterable[Trial], path: str | Path) -> None:
+    """Write the trials' segment sequences as a JSON Lines corpus (see :func:`load_sequences`)."""
+    lines = []
+    for t in dataset:
+        lines.append(
+            json.dumps(
+                {
+                    "trial": t.id,
+                    "subject": t.subject,
+                    "activity": t.adl,
+                    "segments": [[s.label, s.stop - s.start] for s in t.segments()],
+                }
+            )
+        )
+    Path(path).write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")
