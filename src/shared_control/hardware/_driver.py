@@ -1,0 +1,565 @@
+"""Serial driver of the DFRobot ROB0142 hand running ``firmware/rob0142/rob0142.ino``."""
+
+from __future__ import annotations
+
+import os
+import threading
+import time
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Protocol
+
+import serial
+
+from shared_control.errors import HardwareError, ProfileError, UnknownLabelError
+from shared_control.hardware._postures import (
+    HOLD,
+    RELAX_ANGLES,
+    TIGHTEN,
+    Posture,
+    resolve_postures,
+    tighten,
+)
+from shared_control.hardware._protocol import (
+    ANGLE_MAX,
+    DEVICE_ID,
+    FLAG_MOVING,
+    FLAG_RELAXED,
+    MAX_LINE,
+    N_FINGERS,
+    TRANSIENT_ERRORS,
+    FrameError,
+    Reply,
+    decode_frame,
+    encode_limits,
+    encode_ping,
+    encode_read,
+    encode_set,
+    parse_reply,
+)
+
+try:  # termios.error is what pyserial's tcflush raises on a vanished tty; it is not an OSError
+    import termios
+
+    _IO_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, termios.error)
+except ImportError:  # pragma: no cover - Windows
+    _IO_ERRORS = (serial.SerialException, OSError)
+
+__all__ = ["HandStatus", "LinkStats", "Rob0142"]
+
+
+class _ProfileLike(Protocol):
+    @property
+    def actuations(self) -> tuple[str, ...]: ...
+
+    @property
+    def safe_actuation(self) -> str: ...
+
+
+class _Retry(Exception):
+    """One exchange failed in a way that resending may fix (timeout, damaged frame)."""
+
+
+class _RejectedError(HardwareError):
+    """The hand understood the frame and refused it (CMD/ARGS/RANGE): a bug, not a link fault,
+    so it is neither retried nor a reason to mark the link down."""
+
+
+@dataclass(frozen=True)
+class HandStatus:
+    """What the hand reports (``R``).
+
+    Attributes
+    ----------
+    angles : tuple of int
+        Current flexion per finger, degrees (thumb, index, middle, ring, little); the slewed
+        position the servos are being driven to, not a measured one (the servos have no
+        feedback wire).
+    relaxed : bool
+        The hand holds its relax posture because no ``S`` arrived since boot or since the
+        500 ms watchdog fired.
+    moving : bool
+        At least one finger has not reached its target yet.
+    """
+
+    angles: tuple[int, ...]
+    relaxed: bool
+    moving: bool
+
+
+@dataclass
+class LinkStats:
+    """Counters of the serial link since the driver was made (for logs and tests)."""
+
+    exchanges: int = 0
+    """Command/reply exchanges attempted (each retry counts)."""
+    retries: int = 0
+    timeouts: int = 0
+    bad_replies: int = 0
+    """Damaged, garbled or transient-``ERR`` replies."""
+    io_errors: int = 0
+    link_losses: int = 0
+    reconnects: int = 0
+    """Successful restorations of a lost link."""
+
+
+class Rob0142:
+    """Drive a ROB0142 hand over a serial port.
+
+    Each actuation of the profile maps to five finger angles (:data:`DEFAULT_POSTURES`);
+    :meth:`actuate` sends them, :meth:`keepalive` re-sends the last command so that the
+    firmware's 500 ms watchdog does not relax the hand.  Call one of them every controller
+    frame (20 Hz): any gap longer than 0.5 s relaxes the hand.
+
+    Every exchange is retried on timeouts and damaged frames (all commands are idempotent, so a
+    resend is harmless).  When all attempts of a call fail the link is marked down and
+    :class:`~shared_control.errors.HardwareError` is raised; later calls reopen the port (at
+    most once per backoff period, which doubles up to ``max_backoff_s``) and, once the hand
+    answers again, first command the safe posture (the profile's ``safe_actuation``) before
+    doing what was asked.  While the link is down the firmware's watchdog has relaxed the hand.
+
+    Parameters
+    ----------
+    port : str
+        A device path (``/dev/ttyACM0``, ``COM3``, a pty) or a pyserial URL (``socket://``,
+        ``rfc2217://``, ``loop://``); opened with :func:`serial.serial_for_url`.
+    baudrate : int
+        115200 for the shipped firmware.
+    timeout_s : float
+        Seconds to wait for each reply.
+    profile : Profile, optional
+        Supplies the actuation vocabulary (``profile.actuations``) and the safe posture
+        (``profile.safe_actuation``); the 19 default actuations and ``"relax"`` otherwise.
+        The safe posture is commanded on connection, after a lost link comes back and on
+        :meth:`close`; when the safe actuation is a behaviour (``hold``, as in the paper's
+        profile, or ``tighten``) the firmware's relax posture is used instead.
+    postures : mapping, optional
+        Extra or replacement postures: actuation name -> 5 angles (degrees of flexion, thumb to
+        little), ``"hold"`` or ``"tighten"``.
+    retries : int
+        Resends per call after the first attempt.
+    backoff_s, max_backoff_s : float
+        Pause before the first resend / reconnection attempt, doubled each time up to
+        ``max_backoff_s``.
+    boot_wait_s : float
+        Pause after opening the port.  Opening the port of an Arduino Uno/Nano resets it (DTR)
+        and its bootloader ignores serial input for about 2 s: use 2.0 there.
+    connect : bool
+        Open the port, ping the hand and command the safe posture now (raising
+        :class:`HardwareError` when it does not answer).  When false, the first call does it.
+    safe_on_close : bool
+        Command the safe posture (best effort) in :meth:`close`.
+
+    Raises
+    ------
+    UnknownLabelError
+        When an actuation of the profile has no posture.
+    ProfileError
+        When the safe actuation is not one of the actuations.
+    HardwareError
+        When ``connect`` is true and the hand does not answer.
+    """
+
+    def __init__(
+        self,
+        port: str | os.PathLike[str],
+        baudrate: int = 115200,
+        timeout_s: float = 0.2,
+        profile: _ProfileLike | None = None,
+        postures: Mapping[str, Sequence[int] | str] | None = None,
+        *,
+        retries: int = 2,
+        backoff_s: float = 0.05,
+        max_backoff_s: float = 2.0,
+        boot_wait_s: float = 0.0,
+        connect: bool = True,
+        safe_on_close: bool = True,
+    ) -> None:
+        if timeout_s <= 0:
+            raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
+        if retries < 0:
+            raise ValueError(f"retries must be >= 0, got {retries}")
+        if backoff_s < 0 or max_backoff_s < backoff_s:
+            raise ValueError("need 0 <= backoff_s <= max_backoff_s")
+        self.port = os.fspath(port)
+        self.baudrate = int(baudrate)
+        self.timeout_s = float(timeout_s)
+        self.retries = int(retries)
+        self.backoff_s = float(backoff_s)
+        self.max_backoff_s = float(max_backoff_s)
+        self.boot_wait_s = float(boot_wait_s)
+        self.safe_on_close = bool(safe_on_close)
+
+        names = None if profile is None else tuple(profile.actuations)
+        self.postures: dict[str, Posture] = resolve_postures(names, postures)
+        self.actuations: tuple[str, ...] = tuple(self.postures)
+        self.safe_actuation: str = "relax" if profile is None else profile.safe_actuation
+        if self.safe_actuation not in self.postures:
+            raise ProfileError(
+                f"safe_actuation {self.safe_actuation!r} is not one of the actuations"
+            )
+        safe = self.postures[self.safe_actuation]
+        # A behaviour (the paper's safe actuation is "hold") cannot be the posture to resume
+        # from: after a link loss "hold" would re-close a grip the watchdog has already
+        # released.  The firmware's own relax posture is then the safe one.
+        self.safe_angles: tuple[int, ...] = RELAX_ANGLES if isinstance(safe, str) else safe
+
+        self.stats = LinkStats()
+        self.firmware_version: str | None = None
+        self.last_error: BaseException | None = None
+        self._lock = threading.RLock()
+        self._serial: serial.SerialBase | None = None
+        self._link_up = False
+        self._closed = False
+        self._restore_failures = 0
+        self._next_restore_at = 0.0
+        self._targets: tuple[int, ...] | None = None
+        self._last_set: tuple[int, ...] | None = None
+        self._last_actuation: str | None = None
+        if connect:
+            self.connect()
+
+    # -- public API ------------------------------------------------------------------------
+
+    @property
+    def link_up(self) -> bool:
+        """Whether the last exchange with the hand succeeded."""
+        return self._link_up
+
+    @property
+    def targets(self) -> tuple[int, ...] | None:
+        """The angles last confirmed by the hand (after its clamping), degrees."""
+        return self._targets
+
+    @property
+    def last_actuation(self) -> str | None:
+        """The name given to the last successful :meth:`actuate` (``None`` after a restore)."""
+        return self._last_actuation
+
+    def connect(self) -> None:
+        """(Re)open the port, ping the hand and command the safe posture.
+
+        Raises
+        ------
+        HardwareError
+            When the port cannot be opened or the hand does not answer.
+        """
+        with self._lock:
+            self._closed = False
+            self._close_port()
+            self._link_up = False
+            try:
+                self._bring_up(attempts=self.retries + 1)
+            except HardwareError:
+                self._schedule_restore()
+                self._close_port()
+                raise
+
+    def reconnect(self, port: str | os.PathLike[str] | None = None) -> None:
+        """Reconnect now, ignoring the backoff, optionally to a different ``port``."""
+        with self._lock:
+            if port is not None:
+                self.port = os.fspath(port)
+            self.connect()
+
+    def close(self) -> None:
+        """Command the safe posture (when ``safe_on_close`` and the link is up), close the port.
+
+        Later calls raise :class:`HardwareError` until :meth:`connect` is called.
+        """
+        with self._lock:
+            if self._closed:
+                return
+            if self.safe_on_close and self._link_up and self._serial is not None:
+                try:
+                    self._exchange(encode_set(self.safe_angles), "S")
+                except (HardwareError, _Retry, *_IO_ERRORS):
+                    pass  # the firmware watchdog relaxes the hand 0.5 s after we stop anyway
+            self._close_port()
+            self._link_up = False
+            self._closed = True
+
+    def __enter__(self) -> Rob0142:
+        """The driver itself (already connected unless made with ``connect=False``)."""
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def ping(self) -> str:
+        """Ask the hand who it is; returns the firmware version (e.g. ``"1.0"``)."""
+        reply = self._request(encode_ping(), "P")
+        return reply.fields[1]
+
+    def read_angles(self) -> tuple[int, ...]:
+        """Current finger flexion angles, degrees (thumb, index, middle, ring, little)."""
+        return self.status().angles
+
+    def status(self) -> HandStatus:
+        """Angles and state flags reported by the hand."""
+        values = self._request(encode_read(), "R").ints(N_FINGERS + 1)
+        flags = values[-1]
+        return HandStatus(
+            values[:N_FINGERS],
+            relaxed=bool(flags & FLAG_RELAXED),
+            moving=bool(flags & FLAG_MOVING),
+        )
+
+    def limits(self) -> tuple[tuple[int, int], ...]:
+        """The safe (min, max) flexion range of each finger, degrees, as set in the firmware."""
+        v = self._request(encode_limits(), "L").ints(2 * N_FINGERS)
+        return tuple((v[2 * i], v[2 * i + 1]) for i in range(N_FINGERS))
+
+    def set_angles(self, angles: Sequence[float]) -> tuple[int, ...]:
+        """Command five flexion angles (degrees, 0-180, rounded to integers).
+
+        Returns
+        -------
+        tuple of int
+            The targets the hand accepted, after clamping to each finger's safe range.
+        """
+        return self._set(_as_angles(angles))
+
+    def actuate(self, name: str) -> tuple[int, ...]:
+        """Perform actuation ``name`` of the profile.
+
+        Fixed postures send their angles; ``hold`` and the wrist motions (the ROB0142 has no
+        wrist) re-send the current targets; ``tighten_grip`` closes the engaged fingers of the
+        current targets by :data:`TIGHTEN_STEP_DEG`; ``release`` opens the hand.
+
+        Returns
+        -------
+        tuple of int
+            The targets the hand accepted.
+
+        Raises
+        ------
+        UnknownLabelError
+            When ``name`` is not an actuation of the profile.
+        HardwareError
+            When the hand cannot be reached.
+        """
+        posture = self.postures.get(name)
+        if posture is None:
+            raise UnknownLabelError(
+                f"unknown actuation {name!r}; known: {', '.join(self.actuations)}"
+            )
+        with self._lock:
+            self._ensure_link()  # a restore resets the targets to the safe posture first
+            if posture == HOLD:
+                angles = self._targets if self._targets is not None else self.safe_angles
+            elif posture == TIGHTEN:
+                base = self._targets if self._targets is not None else self.safe_angles
+                angles = tighten(base)
+            else:
+                angles = posture  # type: ignore[assignment]
+            out = self._set(tuple(angles))
+            self._last_actuation = name
+            return out
+
+    def keepalive(self) -> None:
+        """Re-send the last command (a ping before any) to feed the firmware's watchdog.
+
+        Call it on every controller frame that does not actuate (20 Hz); the hand relaxes when
+        it hears no valid command for 0.5 s.  Re-sending the last ``S`` also restores the
+        commanded posture if the watchdog had fired during a pause.
+        """
+        with self._lock:
+            if self._last_set is None:
+                self.ping()
+            else:
+                self._set(self._last_set)
+
+    # -- internals -------------------------------------------------------------------------
+
+    def _set(self, angles: tuple[int, ...]) -> tuple[int, ...]:
+        frame = encode_set(angles)
+        with self._lock:
+            reply = self._request(frame, "S")
+            self._last_set = angles
+            self._targets = reply.ints(N_FINGERS)
+            return self._targets
+
+    def _request(self, frame: bytes, kind: str) -> Reply:
+        with self._lock:
+            self._ensure_link()
+            try:
+                return self._attempts(frame, kind, self.retries + 1)
+            except _RejectedError:
+                raise
+            except HardwareError as exc:
+                self._link_down(exc)
+                raise
+
+    def _ensure_link(self) -> None:
+        if self._closed:
+            raise HardwareError(f"ROB0142 on {self.port} is closed; call connect()")
+        if self._link_up:
+            return
+        wait = self._next_restore_at - time.monotonic()
+        if wait > 0:
+            raise HardwareError(
+                f"ROB0142 link on {self.port} is down ({self.last_error}); "
+                f"next reconnection attempt in {wait:.2f} s"
+            )
+        try:
+            # One attempt only: while the link is down each call stalls for at most one
+            # timeout, and the backoff keeps most calls from paying even that.
+            self._bring_up(attempts=1)
+        except HardwareError:
+            self._schedule_restore()
+            self._close_port()
+            raise
+        self.stats.reconnects += 1
+
+    def _bring_up(self, attempts: int) -> None:
+        """Open the port, check it is a ROB0142, command the safe posture."""
+        self._open_port()
+        if self.boot_wait_s > 0:
+            time.sleep(self.boot_wait_s)
+        reply = self._attempts(encode_ping(), "P", attempts)
+        self.firmware_version = reply.fields[1]
+        reply = self._attempts(encode_set(self.safe_angles), "S", attempts)
+        self._targets = reply.ints(N_FINGERS)
+        self._last_set = self.safe_angles
+        self._last_actuation = None
+        self._link_up = True
+        self._restore_failures = 0
+        self._next_restore_at = 0.0
+
+    def _schedule_restore(self) -> None:
+        delay = min(self.backoff_s * 2**self._restore_failures, self.max_backoff_s)
+        self._restore_failures += 1
+        self._next_restore_at = time.monotonic() + delay
+
+    def _link_down(self, exc: BaseException) -> None:
+        if self._link_up:
+            self.stats.link_losses += 1
+        self._link_up = False
+        self.last_error = exc
+        self._close_port()
+        self._next_restore_at = 0.0  # the next call may try to reconnect straight away
+
+    def _open_port(self) -> None:
+        if self._serial is not None:
+            return
+        try:
+            ser = serial.serial_for_url(
+                self.port,
+                baudrate=self.baudrate,
+                timeout=self.timeout_s,
+                write_timeout=self.timeout_s,
+                do_not_open=True,
+            )
+            ser.open()
+        except (*_IO_ERRORS, ValueError) as exc:
+            self.stats.io_errors += 1
+            self.last_error = exc
+            raise HardwareError(f"cannot open ROB0142 port {self.port}: {exc}") from exc
+        self._serial = ser
+
+    def _close_port(self) -> None:
+        ser, self._serial = self._serial, None
+        if ser is not None:
+            try:
+                ser.close()
+            except _IO_ERRORS:
+                pass  # already gone; nothing left to release
+
+    def _attempts(self, frame: bytes, kind: str, attempts: int) -> Reply:
+        """Up to ``attempts`` exchanges with backoff; HardwareError when all fail."""
+        last: BaseException | None = None
+        for attempt in range(attempts):
+            if attempt:
+                self.stats.retries += 1
+                time.sleep(min(self.backoff_s * 2 ** (attempt - 1), self.max_backoff_s))
+            try:
+                self._open_port()
+                return self._exchange(frame, kind)
+            except _Retry as exc:
+                last = exc
+            except _IO_ERRORS as exc:
+                self.stats.io_errors += 1
+                last = exc
+                self._close_port()  # reopen on the next attempt
+            except _RejectedError:
+                raise
+            except HardwareError as exc:
+                last = exc  # the port could not be reopened
+        self.last_error = last
+        cmd = frame.split(b"*")[0].decode("ascii")
+        raise HardwareError(
+            f"ROB0142 on {self.port}: no valid reply to {cmd!r} after {attempts} attempt(s): "
+            f"{last}"
+        ) from last
+
+    def _exchange(self, frame: bytes, kind: str) -> Reply:
+        """Send one frame and wait for its reply (raises _Retry or an I/O error)."""
+        ser = self._serial
+        assert ser is not None
+        self.stats.exchanges += 1
+        # Drop stale replies of earlier timed-out attempts, and start with an empty line so a
+        # half-sent line left in the hand's buffer cannot merge with this frame.
+        ser.reset_input_buffer()
+        ser.write(b"\n" + frame)
+        deadline = time.monotonic() + self.timeout_s
+        while True:
+            if time.monotonic() >= deadline:
+                self.stats.timeouts += 1
+                raise _Retry(f"timeout after {self.timeout_s} s")
+            line = ser.read_until(b"\n", MAX_LINE + 8)
+            if not line.endswith(b"\n"):
+                if len(line) < MAX_LINE + 8:
+                    self.stats.timeouts += 1
+                    raise _Retry(f"timeout after {self.timeout_s} s (got {line!r})")
+                self.stats.bad_replies += 1
+                raise _Retry("reply line too long")
+            try:
+                body = decode_frame(line)
+                if not body:
+                    continue
+                reply = parse_reply(body)
+                if not reply.ok:
+                    if reply.error in TRANSIENT_ERRORS:
+                        raise _Retry(f"hand received a damaged frame: ERR,{reply.error}")
+                    raise _RejectedError(
+                        f"ROB0142 rejected {frame!r}: ERR,{reply.error} (a driver/firmware "
+                        "mismatch, not a link fault)"
+                    )
+                if reply.kind != kind:
+                    continue  # a late reply to an earlier command
+                _check_reply(reply)
+            except FrameError as exc:
+                self.stats.bad_replies += 1
+                raise _Retry(f"bad reply {line!r}: {exc}") from exc
+            except _Retry:
+                self.stats.bad_replies += 1
+                raise
+            return reply
+
+
+def _check_reply(reply: Reply) -> None:
+    if reply.kind == "P":
+        if len(reply.fields) != 2 or reply.fields[0] != DEVICE_ID:
+            raise FrameError("ARGS", f"ping answered by {reply.fields!r}, not a {DEVICE_ID}")
+    elif reply.kind == "S":
+        reply.ints(N_FINGERS)
+    elif reply.kind == "R":
+        reply.ints(N_FINGERS + 1)
+    else:
+        reply.ints(2 * N_FINGERS)
+
+
+def _as_angles(angles: Sequence[float]) -> tuple[int, ...]:
+    try:
+        values = [float(a) for a in angles]
+    except (TypeError, ValueError):
+        raise ValueError(f"angles must be {N_FINGERS} numbers, got {angles!r}") from None
+    if len(values) != N_FINGERS:
+        raise ValueError(
+            f"need {N_FINGERS} angles (thumb, index, middle, ring, little), got {len(values)}"
+        )
+    for i, a in enumerate(values):
+        if not 0.0 <= a <= ANGLE_MAX:  # also rejects NaN
+            raise ValueError(f"angle {i} is {a}; angles are 0-{ANGLE_MAX} degrees of flexion")
+    return tuple(round(a) for a in values)

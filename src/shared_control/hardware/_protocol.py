@@ -1,0 +1,301 @@
+"""The ROB0142 serial line protocol: framing, checksums, commands and replies.
+
+Pure functions, no I/O.  One frame is one line of printable ASCII::
+
+    <body>*HH\\n
+
+where ``HH`` is the XOR of every byte of ``<body>`` as two hex digits (as in NMEA 0183). The
+host sends commands (``P``, ``R``, ``L``, ``S,a0,a1,a2,a3,a4``); the hand answers each valid
+command with ``OK,<command>,...`` and each bad line with ``ERR,<code>``.  The full grammar, the
+error codes and the watchdog are in ``docs/hardware.md``; ``firmware/rob0142/protocol.h``
+implements the same rules on the Arduino and a test checks both against each other.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from shared_control.errors import HardwareError
+
+__all__ = [
+    "ANGLE_MAX",
+    "DEVICE_ID",
+    "ERROR_CODES",
+    "FIRMWARE_VERSION",
+    "FLAG_MOVING",
+    "FLAG_RELAXED",
+    "MAX_LINE",
+    "N_FINGERS",
+    "TRANSIENT_ERRORS",
+    "Command",
+    "FrameError",
+    "Reply",
+    "checksum",
+    "decode_frame",
+    "encode_frame",
+    "encode_limits",
+    "encode_ping",
+    "encode_read",
+    "encode_set",
+    "parse_command",
+    "parse_reply",
+]
+
+N_FINGERS = 5
+MAX_LINE = 64
+"""Most characters in one frame, CR and LF excluded (body, ``*`` and the two hex digits)."""
+ANGLE_MAX = 180
+DEVICE_ID = "ROB0142"
+FIRMWARE_VERSION = "1.0"
+FLAG_RELAXED = 1
+"""``R`` reply flag: the hand holds the relax posture (no ``S`` since boot or the watchdog)."""
+FLAG_MOVING = 2
+"""``R`` reply flag: at least one finger has not reached its target yet."""
+
+ERROR_CODES: dict[str, str] = {
+    "FRAME": "no '*HH' trailer, bad hex digits, empty body or a second '*'",
+    "CKSUM": "the checksum does not match the body",
+    "LONG": f"more than {MAX_LINE} characters before the newline",
+    "CHAR": "a byte outside printable ASCII (0x20-0x7E) other than CR",
+    "CMD": "unknown command",
+    "ARGS": "wrong number of fields, or a field that is not 1-3 decimal digits",
+    "RANGE": f"an angle above {ANGLE_MAX}",
+}
+"""Error codes of ``ERR,<code>`` replies, in the order the hand checks them."""
+
+TRANSIENT_ERRORS = frozenset({"FRAME", "CKSUM", "LONG", "CHAR"})
+"""Codes that mean the line was damaged in transit; resending the same command may succeed."""
+
+_COMMANDS = frozenset({"P", "R", "L", "S"})
+_DIGITS = frozenset("0123456789")
+
+
+class FrameError(HardwareError, ValueError):
+    """A line that is not a valid frame.
+
+    Parameters
+    ----------
+    code : str
+        One of :data:`ERROR_CODES` (``FRAME``, ``CKSUM``, ``LONG``, ``CHAR`` for framing problems,
+        ``CMD``, ``ARGS``, ``RANGE`` for bad command contents).
+    message : str
+        What is wrong, for people.
+    """
+
+    def __init__(self, code: str, message: str) -> None:
+        self.code = code
+        super().__init__(f"{code}: {message}")
+
+
+@dataclass(frozen=True)
+class Command:
+    """A parsed host command.
+
+    Attributes
+    ----------
+    kind : str
+        ``"P"`` (ping), ``"R"`` (read angles), ``"L"`` (read limits) or ``"S"`` (set angles).
+    angles : tuple of int
+        The five requested flexion angles in degrees for ``S``, empty otherwise.
+    """
+
+    kind: str
+    angles: tuple[int, ...] = ()
+
+
+@dataclass(frozen=True)
+class Reply:
+    """A parsed reply of the hand.
+
+    Attributes
+    ----------
+    ok : bool
+        ``True`` for ``OK,...``, ``False`` for ``ERR,<code>``.
+    kind : str
+        The command answered (``P``, ``R``, ``L``, ``S``); empty for errors.
+    fields : tuple of str
+        The fields after the kind (``OK``) or the error code alone (``ERR``).
+    """
+
+    ok: bool
+    kind: str
+    fields: tuple[str, ...]
+
+    @property
+    def error(self) -> str | None:
+        """The error code of an ``ERR`` reply, ``None`` for ``OK``."""
+        return None if self.ok else self.fields[0]
+
+    def ints(self, n: int) -> tuple[int, ...]:
+        """The fields as exactly ``n`` non-negative integers.
+
+        Raises
+        ------
+        FrameError
+            With code ``ARGS`` when the count or a field is wrong.
+        """
+        if len(self.fields) != n or not all(_is_uint(f, 5) for f in self.fields):
+            raise FrameError(
+                "ARGS", f"reply to {self.kind} should hold {n} integers, got {self.fields!r}"
+            )
+        return tuple(int(f) for f in self.fields)
+
+
+def checksum(body: bytes | str) -> int:
+    """XOR of the bytes of ``body`` (ASCII when given as ``str``), 0-255."""
+    data = body.encode("ascii") if isinstance(body, str) else body
+    c = 0
+    for b in data:
+        c ^= b
+    return c
+
+
+def encode_frame(body: str) -> bytes:
+    """Frame ``body`` as ``body*HH\\n``.
+
+    Parameters
+    ----------
+    body : str
+        Printable ASCII without ``*``, at most ``MAX_LINE - 3`` characters.
+
+    Raises
+    ------
+    ValueError
+        When the body could not be sent as one valid frame.
+    """
+    if not body:
+        raise ValueError("frame body is empty")
+    if len(body) > MAX_LINE - 3:
+        raise ValueError(f"frame body is {len(body)} characters, at most {MAX_LINE - 3} fit")
+    if not all(" " <= ch <= "~" for ch in body) or "*" in body:
+        raise ValueError(f"frame body {body!r} must be printable ASCII without '*'")
+    return f"{body}*{checksum(body):02X}\n".encode("ascii")
+
+
+def decode_frame(line: bytes) -> str:
+    """Check one received line and return its body.
+
+    ``line`` may end with ``\\n``; CR bytes are ignored wherever they are (so CRLF works), as on
+    the hand.  Checks run in the hand's order: ``LONG``, ``CHAR``, ``FRAME``, ``CKSUM``.
+
+    Parameters
+    ----------
+    line : bytes
+        One line as read from the port.
+
+    Returns
+    -------
+    str
+        The body (without ``*HH``); empty for an empty line, which is not an error.
+
+    Raises
+    ------
+    FrameError
+        With the code of the first problem found.
+    """
+    if not isinstance(line, bytes | bytearray):
+        raise TypeError(f"line must be bytes, got {type(line).__name__}")
+    data = bytes(line)
+    if data.endswith(b"\n"):
+        data = data[:-1]
+    data = data.replace(b"\r", b"")
+    if len(data) > MAX_LINE:
+        raise FrameError("LONG", f"line of {len(data)} characters, at most {MAX_LINE} allowed")
+    bad = next((b for b in data if b < 0x20 or b > 0x7E), None)
+    if bad is not None:
+        raise FrameError("CHAR", f"byte 0x{bad:02X} is not printable ASCII")
+    if not data:
+        return ""
+    text = data.decode("ascii")
+    if len(text) < 4 or text[-3] != "*":
+        raise FrameError("FRAME", f"{text!r} does not end with '*HH'")
+    hex_digits = text[-2:]
+    if not all(ch in "0123456789abcdefABCDEF" for ch in hex_digits):
+        raise FrameError("FRAME", f"checksum {hex_digits!r} is not two hex digits")
+    body = text[:-3]
+    if "*" in body:
+        raise FrameError("FRAME", f"{text!r} holds more than one '*'")
+    expected = checksum(body)
+    if int(hex_digits, 16) != expected:
+        raise FrameError(
+            "CKSUM", f"checksum {hex_digits.upper()} of {body!r} should be {expected:02X}"
+        )
+    return body
+
+
+def _is_uint(field: str, max_digits: int) -> bool:
+    return 1 <= len(field) <= max_digits and all(ch in _DIGITS for ch in field)
+
+
+def parse_command(body: str) -> Command:
+    """Parse a command body as the hand does.
+
+    Raises
+    ------
+    FrameError
+        ``CMD`` for an unknown command, ``ARGS`` for wrong fields, ``RANGE`` for angles > 180.
+    """
+    name, sep, rest = body.partition(",")
+    if name not in _COMMANDS:
+        raise FrameError("CMD", f"unknown command {name!r}")
+    if name != "S":
+        if sep:
+            raise FrameError("ARGS", f"command {name} takes no fields, got {body!r}")
+        return Command(name)
+    fields = rest.split(",") if sep else []
+    if len(fields) != N_FINGERS or not all(_is_uint(f, 3) for f in fields):
+        raise FrameError(
+            "ARGS", f"S needs {N_FINGERS} angles of 1-3 digits, got {body!r}"
+        )
+    angles = tuple(int(f) for f in fields)
+    if any(a > ANGLE_MAX for a in angles):
+        raise FrameError("RANGE", f"angles {angles} exceed {ANGLE_MAX} degrees")
+    return Command("S", angles)
+
+
+def parse_reply(body: str) -> Reply:
+    """Parse a reply body (``OK,<kind>,...`` or ``ERR,<code>``).
+
+    Raises
+    ------
+    FrameError
+        With code ``FRAME`` when the body is neither.
+    """
+    parts = body.split(",")
+    if parts[0] == "OK" and len(parts) >= 2 and parts[1] in _COMMANDS:
+        return Reply(True, parts[1], tuple(parts[2:]))
+    if parts[0] == "ERR" and len(parts) == 2 and parts[1]:
+        return Reply(False, "", (parts[1],))
+    raise FrameError("FRAME", f"{body!r} is not a reply")
+
+
+def _check_angles(angles: Sequence[int]) -> tuple[int, ...]:
+    values = tuple(angles)
+    if len(values) != N_FINGERS:
+        raise ValueError(f"need {N_FINGERS} angles (thumb..little), got {len(values)}")
+    for i, a in enumerate(values):
+        if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a <= ANGLE_MAX:
+            raise ValueError(f"angle {i} is {a!r}; angles are integers 0-{ANGLE_MAX} degrees")
+    return values
+
+
+def encode_set(angles: Sequence[int]) -> bytes:
+    """Frame ``S,a0,...,a4``: set the five flexion targets (integer degrees, 0-180)."""
+    values = _check_angles(angles)
+    return encode_frame("S," + ",".join(str(a) for a in values))
+
+
+def encode_read() -> bytes:
+    """Frame ``R``: read the current finger angles and flags."""
+    return encode_frame("R")
+
+
+def encode_ping() -> bytes:
+    """Frame ``P``: ping, answered with the device id and firmware version."""
+    return encode_frame("P")
+
+
+def encode_limits() -> bytes:
+    """Frame ``L``: read the per-finger safe ranges."""
+    return encode_frame("L")

@@ -1,0 +1,364 @@
+"""The Rob0142 driver against the emulator over a pseudo-terminal."""
+
+from __future__ import annotations
+
+import math
+import os
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from shared_control.errors import HardwareError, ProfileError, UnknownLabelError
+from shared_control.hardware import (
+    DEFAULT_LIMITS,
+    DEFAULT_POSTURES,
+    RELAX_ANGLES,
+    Command,
+    ManualClock,
+    Rob0142,
+    Rob0142Emulator,
+    encode_frame,
+    tighten,
+)
+
+pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs POSIX ptys")
+
+
+def eventually(fn: Callable[[], object], timeout_s: float = 10.0, pause_s: float = 0.05):
+    """Call ``fn`` until it returns without raising (returning its result) or time runs out."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return fn()
+        except Exception:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(pause_s)
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def clamp(angles):
+    return tuple(min(max(a, lo), hi) for a, (lo, hi) in zip(angles, DEFAULT_LIMITS, strict=True))
+
+
+def S(*angles):
+    return Command("S", tuple(angles))
+
+
+def assert_resumed_safely(commands, posture):
+    """Ping first, then the safe posture, then the requested one, and no other S in between.
+
+    (Pings may repeat when an attempt timed out on a loaded machine.)"""
+    sets = [c for c in commands if c.kind == "S"]
+    assert sets == [S(*RELAX_ANGLES), S(*posture)]
+    assert commands[0] == Command("P")
+
+
+def test_connect_pings_then_commands_the_safe_posture(hand, emulator):
+    assert hand.link_up
+    assert hand.firmware_version == "1.0"
+    assert emulator.commands() == [Command("P"), S(*RELAX_ANGLES)]
+    assert hand.targets == RELAX_ANGLES
+    assert hand.ping() == "1.0"
+    assert hand.limits() == DEFAULT_LIMITS
+
+
+def test_every_actuation_of_the_table(hand, emulator):
+    hand.actuate("power_grasp")
+    for name, posture in DEFAULT_POSTURES.items():
+        before = hand.targets
+        got = hand.actuate(name)
+        if posture == "hold":
+            assert got == before, name
+        elif posture == "tighten":
+            assert got == clamp(tighten(before)), name
+            assert got != before  # the power grasp really closed further
+        else:
+            assert got == clamp(posture), name
+        assert emulator.state()[1] == got, name
+        assert hand.last_actuation == name
+
+
+def test_tighten_repeatedly_stops_at_the_limits(hand):
+    hand.actuate("finger_point")
+    for _ in range(10):
+        got = hand.actuate("tighten_grip")
+    assert got == clamp((180, 0, 180, 180, 180))  # the pointing index stays straight
+
+
+def test_unknown_actuation_sends_nothing(hand, emulator):
+    n = len(emulator.commands())
+    with pytest.raises(UnknownLabelError, match="'fly'"):
+        hand.actuate("fly")
+    assert len(emulator.commands()) == n
+
+
+def test_set_and_read_angles_follow_the_slew(hand, clock):
+    assert hand.set_angles([15, 170.4, 20, 20, 20.0]) == (15, 170, 20, 20, 20)
+    clock.advance(0.1)
+    status = hand.status()
+    assert status.moving and not status.relaxed
+    assert status.angles == (15, 80, 20, 20, 20)  # 60 degrees in 0.1 s
+    clock.advance(0.2)
+    assert hand.read_angles() == (15, 170, 20, 20, 20)
+    assert not hand.status().moving
+
+
+@pytest.mark.parametrize(
+    "angles", [[1, 2, 3, 4], [0] * 6, [181, 0, 0, 0, 0], [-1, 0, 0, 0, 0],
+               [math.nan, 0, 0, 0, 0], ["a", 0, 0, 0, 0], 5],
+)
+def test_set_angles_validates_before_sending(hand, emulator, angles):
+    n = len(emulator.commands())
+    with pytest.raises(ValueError):
+        hand.set_angles(angles)
+    assert len(emulator.commands()) == n
+
+
+def test_watchdog_relaxes_the_hand_and_keepalive_restores(hand, clock, emulator):
+    hand.actuate("power_grasp")
+    clock.advance(0.6)  # no command for 600 ms
+    status = hand.status()
+    assert status.relaxed
+    clock.advance(0.3)
+    assert hand.read_angles() == RELAX_ANGLES
+    hand.keepalive()  # re-sends the power grasp
+    assert emulator.state()[1] == clamp(DEFAULT_POSTURES["power_grasp"])
+    assert not hand.status().relaxed
+
+
+def test_keepalive_feeds_the_watchdog(hand, clock, emulator):
+    hand.actuate("key_grip")
+    for _ in range(10):
+        clock.advance(0.4)
+        hand.keepalive()
+    clock.advance(0.4)
+    positions, targets, relaxed = emulator.state()
+    assert not relaxed
+    assert targets == positions == clamp(DEFAULT_POSTURES["key_grip"])
+    assert emulator.commands()[-1] == S(*DEFAULT_POSTURES["key_grip"])
+
+
+def test_watchdog_in_real_time():
+    with Rob0142Emulator() as emu, Rob0142(emu.port, timeout_s=2.0) as hand:
+        hand.actuate("power_grasp")
+        time.sleep(0.8)  # longer than the 0.5 s watchdog, whatever the load
+        assert hand.status().relaxed
+        assert emu.state()[1] == RELAX_ANGLES
+
+
+def test_profile_vocabulary_and_safe_posture(emulator):
+    profile = SimpleNamespace(actuations=("open_hand", "power_grasp", "my_grip"),
+                              safe_actuation="open_hand")
+    with Rob0142(emulator.port, timeout_s=2.0, profile=profile,
+                 postures={"my_grip": (40, 50, 60, 70, 80)}) as hand:
+        assert hand.actuations == profile.actuations
+        assert emulator.commands()[-1] == S(0, 0, 0, 0, 0)
+        assert hand.actuate("my_grip") == (40, 50, 60, 70, 80)
+        with pytest.raises(UnknownLabelError):
+            hand.actuate("l_grip")  # in the default table but not in this profile
+    assert emulator.commands()[-1] == S(0, 0, 0, 0, 0)  # closing commands the safe posture
+
+
+def test_profile_problems_are_reported_before_any_io():
+    with pytest.raises(UnknownLabelError, match="my_grip"):
+        Rob0142("/nonexistent", profile=SimpleNamespace(actuations=("relax", "my_grip"),
+                                                        safe_actuation="relax"))
+    with pytest.raises(ProfileError, match="not one of"):
+        Rob0142("/nonexistent", profile=SimpleNamespace(actuations=("relax",),
+                                                        safe_actuation="open_hand"))
+
+
+def test_paper_profile_is_covered_by_the_table():
+    path = ROOT / "profiles" / "paper.toml"
+    data = pytest.importorskip("shared_control.data")
+    if not path.exists() or not hasattr(data, "Profile"):
+        pytest.skip("profiles/paper.toml or shared_control.data.Profile not available yet")
+    profile = data.Profile.load(path)
+    hand = Rob0142("loop://", profile=profile, connect=False)
+    assert set(hand.actuations) == set(profile.actuations)
+    assert hand.safe_actuation == profile.safe_actuation
+    if profile.safe_actuation in ("hold", "wrist_flex", "tighten_grip"):
+        assert hand.safe_angles == RELAX_ANGLES  # a behaviour cannot be resumed from
+
+
+def test_hold_as_safe_actuation_resumes_from_relax(emulator):
+    profile = SimpleNamespace(actuations=("power_grasp", "hold"), safe_actuation="hold")
+    with Rob0142(emulator.port, timeout_s=2.0, profile=profile) as hand:
+        assert hand.safe_angles == RELAX_ANGLES
+        assert emulator.commands() == [Command("P"), S(*RELAX_ANGLES)]
+        hand.actuate("power_grasp")
+        assert hand.actuate("hold") == clamp(DEFAULT_POSTURES["power_grasp"])
+
+
+def test_damaged_replies_are_retried(emulator):
+    with Rob0142(emulator.port, timeout_s=2.0, retries=3, backoff_s=0.01) as hand:
+        emulator.corrupt_replies(2)
+        assert hand.actuate("tripod_grip") == clamp(DEFAULT_POSTURES["tripod_grip"])
+        assert hand.stats.bad_replies == 2 and hand.stats.retries == 2
+        assert hand.link_up
+
+
+def test_damaged_requests_are_retried(hand, emulator):
+    emulator.corrupt_requests(1)
+    assert hand.ping() == "1.0"
+    assert emulator.errors() == ["CKSUM"]
+    assert hand.stats.retries == 1
+
+
+def test_lost_reply_times_out_and_is_retried(emulator):
+    with Rob0142(emulator.port, timeout_s=0.5, retries=3, backoff_s=0.01) as hand:
+        emulator.drop_replies(1)
+        assert hand.actuate("hook_grip") == clamp(DEFAULT_POSTURES["hook_grip"])
+        assert hand.stats.timeouts >= 1
+        assert hand.link_up
+
+
+def test_rejected_command_is_not_retried_nor_a_link_fault(hand, emulator):
+    with pytest.raises(HardwareError, match="ERR,ARGS"):
+        hand._request(encode_frame("S,1,2,3"), "S")  # what a driver/firmware mismatch looks like
+    assert hand.link_up and hand.stats.retries == 0
+    assert emulator.errors() == ["ARGS"]
+
+
+def test_silent_hand_marks_the_link_down_then_recovers_safely(emulator):
+    hand = Rob0142(emulator.port, timeout_s=0.2, retries=1, backoff_s=0.01, max_backoff_s=0.05)
+    with hand:
+        hand.actuate("power_grasp")
+        emulator.mute = True
+        with pytest.raises(HardwareError, match="no valid reply"):
+            hand.actuate("closed_pinch")
+        assert not hand.link_up and hand.stats.link_losses == 1
+        with pytest.raises(HardwareError):
+            hand.keepalive()  # still silent: a reconnection attempt fails
+        n = len(emulator.commands())
+        emulator.mute = False
+        assert eventually(lambda: hand.actuate("closed_pinch")) == clamp(
+            DEFAULT_POSTURES["closed_pinch"])
+        assert hand.link_up and hand.stats.reconnects == 1
+        # Back on the link: ping, the safe posture, then what was asked.
+        assert_resumed_safely(emulator.commands()[n:], DEFAULT_POSTURES["closed_pinch"])
+
+
+def test_unplugged_hand_reconnects_on_the_same_path(tmp_path):
+    link = tmp_path / "rob0142"
+    first = Rob0142Emulator(link=link)
+    first.start()
+    hand = Rob0142(str(link), timeout_s=1.0, retries=1, backoff_s=0.01, max_backoff_s=0.1)
+    try:
+        hand.actuate("spherical_grip")
+        first.stop()  # unplugged
+        with pytest.raises(HardwareError):
+            hand.actuate("spherical_grip")
+        assert not hand.link_up
+        with pytest.raises(HardwareError):
+            eventually(lambda: hand.keepalive(), timeout_s=0.3)  # nothing to connect to
+        with Rob0142Emulator(link=link) as second:  # plugged back in
+            eventually(lambda: hand.actuate("spherical_grip"))
+            assert hand.link_up
+            assert_resumed_safely(second.commands(), DEFAULT_POSTURES["spherical_grip"])
+    finally:
+        hand.close()
+        first.stop()
+
+
+def test_reconnect_to_a_new_port():
+    first, second = Rob0142Emulator(), Rob0142Emulator()
+    first.start()
+    second.start()  # before first stops, so the kernel cannot hand out the same pty
+    try:
+        old_port = first.port
+        hand = Rob0142(old_port, timeout_s=1.0, retries=0)
+        first.stop()
+        with pytest.raises(HardwareError):
+            hand.read_angles()
+        with pytest.raises(RuntimeError):
+            _ = first.port  # a stopped emulator has no port
+        with second, hand:
+            assert second.port != old_port
+            hand.reconnect(second.port)
+            assert hand.link_up and hand.read_angles() == RELAX_ANGLES
+            assert second.commands()[:2] == [Command("P"), S(*RELAX_ANGLES)]
+    finally:
+        first.stop()
+
+
+def test_backoff_spaces_reconnection_attempts(tmp_path):
+    with pytest.raises(HardwareError, match="cannot open"):
+        Rob0142(str(tmp_path / "absent"))
+    hand = Rob0142(str(tmp_path / "absent"), connect=False, backoff_s=5.0, max_backoff_s=5.0)
+    with pytest.raises(HardwareError, match="cannot open"):
+        hand.ping()  # tries, fails
+    with pytest.raises(HardwareError, match="next reconnection attempt"):
+        hand.ping()  # within the backoff: fails fast without touching the port
+    assert hand.stats.io_errors == 1
+
+
+def test_loop_url_opens_but_an_echo_is_not_a_hand():
+    with pytest.raises(HardwareError, match="not a reply"):
+        Rob0142("loop://", timeout_s=0.1, retries=0)
+    hand = Rob0142("loop://", timeout_s=0.1, retries=1, backoff_s=0.0, connect=False)
+    with pytest.raises(HardwareError):
+        hand.actuate("relax")
+    # The first call is a reconnection, which makes a single attempt.
+    assert not hand.link_up and hand.stats.bad_replies == hand.stats.exchanges == 1
+
+
+def test_connect_false_connects_on_first_use(emulator):
+    hand = Rob0142(emulator.port, timeout_s=2.0, connect=False)
+    assert not hand.link_up and emulator.commands() == []
+    assert hand.actuate("l_grip") == clamp(DEFAULT_POSTURES["l_grip"])
+    assert emulator.commands() == [Command("P"), S(*RELAX_ANGLES), S(*DEFAULT_POSTURES["l_grip"])]
+    hand.close()
+
+
+def test_closed_driver_refuses_calls(emulator):
+    hand = Rob0142(emulator.port, timeout_s=2.0, safe_on_close=False)
+    hand.actuate("power_grasp")
+    hand.close()
+    hand.close()  # idempotent
+    assert emulator.commands()[-1] == S(*DEFAULT_POSTURES["power_grasp"])
+    with pytest.raises(HardwareError, match="closed"):
+        hand.keepalive()
+    hand.connect()
+    assert hand.ping() == "1.0"
+    hand.close()
+
+
+def test_two_threads_share_the_driver(hand):
+    errors = []
+
+    def work(name):
+        try:
+            for _ in range(40):
+                hand.actuate(name)
+                hand.keepalive()
+        except Exception as exc:  # pragma: no cover - reported below
+            errors.append(exc)
+
+    threads = [threading.Thread(target=work, args=(n,)) for n in ("power_grasp", "open_hand")]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    assert errors == []
+    assert hand.stats.bad_replies == 0 and hand.stats.retries == 0
+
+
+def test_emulator_lifecycle_errors():
+    with pytest.raises(ValueError, match="limits"):
+        Rob0142Emulator(limits=[(0, 180)] * 3)
+    emu = Rob0142Emulator(clock=ManualClock())
+    with pytest.raises(RuntimeError):
+        _ = emu.port
+    emu.start()
+    try:
+        with pytest.raises(RuntimeError):
+            emu.start()
+    finally:
+        emu.stop()
