@@ -1,0 +1,105 @@
+"""Simulation layer: a MuJoCo Shadow-hand scene with force feedback, as a gymnasium environment.
+
+Importing this package registers ``shared_control/ShadowHandADL-v0``::
+
+    import gymnasium, shared_control.sim
+    env = gymnasium.make("shared_control/ShadowHandADL-v0")
+    obs, info = env.reset(seed=0, options={"adl": "drink_from_cup"})
+    obs, reward, terminated, truncated, info = env.unwrapped.actuate("power_grasp", n_steps=30)
+    info["force_state"], info["contact_force_n"]
+
+See ``docs/simulation.md`` for the scene, the postures, the force-state thresholds and the
+closed-loop protocol (:mod:`shared_control.sim.closed_loop`).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import gymnasium
+
+from shared_control.sim._env import ACTUATIONS, LIFT_HEIGHT_M, REACH_GAP_M, ShadowHandADLEnv
+from shared_control.sim._force import FORCE_STATES, ForceReading, ForceStateDetector
+from shared_control.sim._postures import ACTUATOR_NAMES, POSTURE_DOCS, POSTURES, RAMP_S
+from shared_control.sim._scene import OBJECTS, TABLE_TOP_Z, object_for_adl
+
+__all__ = [
+    "ACTUATIONS",
+    "ACTUATOR_NAMES",
+    "ENV_ID",
+    "FORCE_STATES",
+    "LIFT_HEIGHT_M",
+    "OBJECTS",
+    "POSTURES",
+    "POSTURE_DOCS",
+    "RAMP_S",
+    "REACH_GAP_M",
+    "TABLE_TOP_Z",
+    "ForceReading",
+    "ForceStateDetector",
+    "ShadowHandADLEnv",
+    "object_for_adl",
+    "render_actuations",
+]
+
+#: The registered gymnasium id.
+ENV_ID = "shared_control/ShadowHandADL-v0"
+
+#: Episode limit of the registered environment: 60 s of task at the default 10 ms step.
+_MAX_EPISODE_STEPS = 6000
+
+if ENV_ID not in gymnasium.registry:
+    gymnasium.register(
+        id=ENV_ID,
+        entry_point="shared_control.sim._env:ShadowHandADLEnv",
+        max_episode_steps=_MAX_EPISODE_STEPS,
+    )
+
+
+def render_actuations(
+    out_dir: str | Path, width: int = 480, height: int = 360, settle_s: float = 0.6
+) -> list[Path]:
+    """Write one PNG per actuation (hand alone, two views side by side) to ``out_dir``.
+
+    Needs an OpenGL backend for offscreen rendering (set ``MUJOCO_GL=egl`` or ``osmesa`` before
+    importing mujoco). Relative actuations (``hold``, ``tighten_grip``, ``release``) start from
+    a power grasp; the others from the open hand.
+
+    Returns
+    -------
+    list of Path
+        The files written, ``<out_dir>/<actuation>.png``.
+
+    Raises
+    ------
+    RuntimeError
+        When no renderer can be created (no OpenGL backend).
+    """
+    import matplotlib.image
+    import mujoco
+    import numpy as np
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    env = ShadowHandADLEnv(width=width, height=height)
+    written = []
+    try:
+        cam = mujoco.MjvCamera()
+        cam.distance = 0.36
+        for name in ACTUATIONS:
+            env.reset(seed=0, options={"object": "none"})
+            steps = max(1, round(settle_s / env.control_dt_s))
+            if name in ("hold", "tighten_grip", "release"):
+                env.actuate("power_grasp", n_steps=steps)
+            env.actuate(name, n_steps=steps * (2 if name == "tighten_grip" else 1))
+            cam.lookat[:] = env.data.xpos[env.scene.palm_body] + np.array([0.06, 0.03, 0.0])
+            views = []
+            for az, el in ((90.0, -15.0), (200.0, -25.0)):
+                cam.azimuth, cam.elevation = az, el
+                views.append(env.render_image(cam))
+            path = out / f"{name}.png"
+            matplotlib.image.imsave(path, np.concatenate(views, axis=1))
+            written.append(path)
+    finally:
+        env.close()
+    return written

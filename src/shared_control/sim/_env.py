@@ -1,0 +1,642 @@
+"""The gymnasium environment ``shared_control/ShadowHandADL-v0``.
+
+A Shadow hand on a table-top scene (see :mod:`shared_control.sim._scene`) with one object per
+ADL. The prosthesis controls 21 actuators: the Shadow hand's 20 plus a forearm roll (pronation
+and supination, which the Shadow hand lacks). The user's own arm (reach toward the object, lift)
+is not part of the action: episode scripts move it with :meth:`ShadowHandADLEnv.move_arm`.
+
+* ``reset(seed=, options={"adl": "drink_from_cup"})`` puts that ADL's object in front of the
+  palm, 2 cm away, with seeded jitter (options: ``adl``, ``object``, ``friction``,
+  ``jitter_m``).
+* ``step(action)``: ``action`` in [-1, 1]^21 are joint targets normalised to each actuator's
+  control range, applied at once.
+* ``actuate(name)``: a named actuation of the profile (see :mod:`shared_control.sim._postures`),
+  reached by interpolating the targets over 0.3 s of simulated time; returns the step tuple.
+
+Each step advances ``control_dt_s`` (default 10 ms = 5 physics steps of 2 ms). ``info`` carries
+``force_state`` (one of ``FORCE_STATES``), ``contact_force_n`` (N), the slip speed, the object
+height above the table and whether it is lifted.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from functools import lru_cache
+from typing import Any, ClassVar
+
+import gymnasium
+import mujoco
+import numpy as np
+from gymnasium import spaces
+
+from shared_control.errors import UnknownLabelError
+from shared_control.sim._force import FORCE_STATES, ForceReading, ForceStateDetector
+from shared_control.sim._postures import (
+    ACTUATOR_NAMES,
+    GRIP_FLEXION,
+    POSTURE_DOCS,
+    POSTURES,
+    RAMP_S,
+    TIGHTEN_MAX_STEPS,
+    TIGHTEN_STEP_RAD,
+    WRIST_ACTUATORS,
+)
+from shared_control.sim._scene import (
+    OBJECTS,
+    TABLE_TOP_Z,
+    SceneModel,
+    build_scene,
+    object_for_adl,
+)
+
+__all__ = ["ACTUATIONS", "LIFT_HEIGHT_M", "REACH_GAP_M", "ShadowHandADLEnv"]
+
+#: Every actuation name the environment knows (the 19 of the paper's profile).
+ACTUATIONS: tuple[str, ...] = tuple(POSTURE_DOCS)
+#: Gap between the palm and the object's near face after reset (m).
+REACH_GAP_M = 0.02
+#: An object counts as lifted when its base is this far above the table top (m), it touches the
+#: hand and it touches nothing else (a toppled object lying on its side is not lifted).
+LIFT_HEIGHT_M = 0.03
+_SETTLE_S = 0.1
+#: Severity order used to merge the force states of one window (slipping needs action first).
+_BY_SEVERITY = ("no_contact", "touch", "gripping", "slipping")
+_SEVERITY = {s: k for k, s in enumerate(_BY_SEVERITY)}
+
+
+@lru_cache(maxsize=2)
+def _shared_scene(objects: tuple[str, ...]) -> SceneModel:
+    return build_scene(objects)
+
+
+class ShadowHandADLEnv(gymnasium.Env):
+    """Shadow hand + ADL objects in MuJoCo, with force-state feedback.
+
+    Parameters
+    ----------
+    adl : str, optional
+        Default ADL for :meth:`reset` when ``options`` gives none (default: ``"open_jar"``).
+    control_dt_s : float, default 0.01
+        Simulated seconds per :meth:`step` (a multiple of the 2 ms physics step).
+    ramp_s : float, default 0.3
+        Seconds over which :meth:`actuate` moves the targets to a new posture.
+    detector : ForceStateDetector, optional
+        Force-state thresholds (defaults of :class:`ForceStateDetector`).
+    force_window_s : float, default 0.05
+        The reported force state is the most severe one detected over this window (one 50 ms
+        controller frame), in the order no_contact < touch < gripping < slipping: contact
+        chatter (an object bouncing on the palm for a step) must not flicker the state.
+    render_mode : {None, "rgb_array"}
+    width, height : int
+        Rendered image size (pixels).
+    camera : str
+        Camera of the scene used by :meth:`render` (``front``, ``side`` or ``top``).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
+
+    def __init__(
+        self,
+        adl: str | None = None,
+        control_dt_s: float = 0.01,
+        ramp_s: float = RAMP_S,
+        detector: ForceStateDetector | None = None,
+        force_window_s: float = 0.05,
+        render_mode: str | None = None,
+        width: int = 480,
+        height: int = 360,
+        camera: str = "front",
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        scene = _shared_scene(tuple(OBJECTS))
+        # Each environment owns its model copy: friction and other options are edited per episode.
+        self.scene = scene
+        self.model = copy.deepcopy(scene.model)
+        self.data = mujoco.MjData(self.model)
+        n_sub = round(control_dt_s / self.model.opt.timestep)
+        if n_sub < 1 or not math.isclose(n_sub * self.model.opt.timestep, control_dt_s):
+            raise ValueError(f"control_dt_s must be a multiple of 0.002 s, got {control_dt_s!r}")
+        if not ramp_s >= 0:
+            raise ValueError(f"ramp_s must be >= 0, got {ramp_s!r}")
+        self.n_substeps = int(n_sub)
+        self.control_dt_s = float(control_dt_s)
+        self.ramp_s = float(ramp_s)
+        self.detector = detector or ForceStateDetector()
+        if not force_window_s >= 0:
+            raise ValueError(f"force_window_s must be >= 0, got {force_window_s!r}")
+        self._window = max(1, round(force_window_s / control_dt_s))
+        self.default_adl = adl or "open_jar"
+        self.render_mode = render_mode
+        self.width, self.height, self.camera = int(width), int(height), camera
+        self._renderer: mujoco.Renderer | None = None
+
+        m = self.model
+        self._act = scene.hand_actuators
+        self._ctrl_lo = m.actuator_ctrlrange[self._act, 0].copy()
+        self._ctrl_hi = m.actuator_ctrlrange[self._act, 1].copy()
+        self._act_index = {a: i for i, a in enumerate(ACTUATOR_NAMES)}
+        self._flex_idx = np.array([self._act_index[a] for a in GRIP_FLEXION])
+        self._flex_sign = np.array(list(GRIP_FLEXION.values()))
+        hand_joints = [j for j in range(m.njnt)
+                       if m.joint(j).name.startswith("robot0:") or m.joint(j).name == "arm:roll"]
+        self._hand_qpos = np.array([m.jnt_qposadr[j] for j in hand_joints])
+        self._hand_dof = np.array([m.jnt_dofadr[j] for j in hand_joints])
+        self._act_qpos = m.jnt_qposadr[m.actuator_trnid[self._act, 0]]
+        self._reach_q = int(m.jnt_qposadr[m.joint("arm:reach").id])
+        self._lift_q = int(m.jnt_qposadr[m.joint("arm:lift").id])
+        self._arm_act = np.array([scene.arm_actuators["reach"], scene.arm_actuators["lift"]])
+        self._geom_object = np.full(m.ngeom, -1, dtype=np.int64)
+        for k, name in enumerate(scene.object_names):
+            self._geom_object[scene.object_geoms[name]] = k
+        self._is_hand_geom = np.zeros(m.ngeom, dtype=bool)
+        self._is_hand_geom[scene.hand_geoms] = True
+        self._base_friction = m.geom_friction.copy()
+        self._base_contype = m.geom_contype.copy()
+        self._base_conaffinity = m.geom_conaffinity.copy()
+        self._grasp_sites = {n: m.site(f"{n}:grasp").id for n in scene.object_names}
+        self._grasp_site = self._grasp_sites["jar"]
+        self._object_k = 0
+
+        n_h = len(self._hand_qpos)
+        n_t = len(scene.touch_sensors)
+        box = lambda n, lo=-np.inf: spaces.Box(lo, np.inf, (n,), np.float64)  # noqa: E731
+        self.observation_space = spaces.Dict({
+            "qpos": box(n_h),
+            "qvel": box(n_h),
+            "touch": box(n_t, 0.0),
+            "object_pos": box(3),
+            "object_quat": spaces.Box(-1.0, 1.0, (4,), np.float64),
+            "contact_force": box(1, 0.0),
+            "force_state": spaces.Discrete(len(FORCE_STATES)),
+        })  # fmt: skip
+        self.action_space = spaces.Box(-1.0, 1.0, (len(self._act),), np.float32)
+
+        self._object = "jar"
+        self._adl = self.default_adl
+        self._reset_state()
+        self._arm_home = np.zeros(2)
+
+    # ------------------------------------------------------------------ state helpers
+    def _reset_state(self) -> None:
+        self._targets = np.zeros(len(self._act))
+        self._ramp_from = self._targets.copy()
+        self._ramp_to = self._targets.copy()
+        self._ramp_t0 = 0.0
+        self._ramp_dur = 0.0
+        self._arm_from = np.zeros(2)
+        self._arm_to = np.zeros(2)
+        self._arm_t0 = 0.0
+        self._arm_dur = 0.0
+        self._actuation: str | None = None
+        self._dirty = True
+        self._actuation_t0 = 0.0
+        self._grip_targets: np.ndarray | None = None
+        self._grip_name: str | None = None
+        self._tighten = 0
+        self._tighten_due = 0.0
+        self._last_rel: np.ndarray | None = None
+        self._reading = ForceReading("no_contact", 0.0, 0, False, 0.0)
+        self._recent: list[int] = []
+        self._state = "no_contact"
+        self._lifted_since: float | None = None
+        self._on_support = False
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since reset (s)."""
+        return float(self.data.time)
+
+    @property
+    def object_name(self) -> str:
+        """Name of the object of the current episode."""
+        return self._object
+
+    @property
+    def adl(self) -> str:
+        """ADL of the current episode."""
+        return self._adl
+
+    @property
+    def actuation(self) -> str | None:
+        """The actuation last driven by :meth:`actuate` (None after a raw :meth:`step`)."""
+        return self._actuation
+
+    @property
+    def targets(self) -> dict[str, float]:
+        """Current (interpolated) joint targets per actuator name (rad)."""
+        return {a: float(self._targets[i]) for i, a in enumerate(ACTUATOR_NAMES)}
+
+    def _posture_vector(self, base: np.ndarray, posture: dict[str, float]) -> np.ndarray:
+        out = base.copy()
+        for joint, value in posture.items():
+            out[self._act_index[joint]] = value
+        return np.clip(out, self._ctrl_lo, self._ctrl_hi)
+
+    def _start_ramp(self, goal: np.ndarray, duration_s: float) -> None:
+        self._ramp_from = self._targets.copy()
+        self._ramp_to = np.clip(goal, self._ctrl_lo, self._ctrl_hi)
+        self._ramp_t0 = self.time_s
+        self._ramp_dur = float(duration_s)
+        self._dirty = True
+        if duration_s <= 0:
+            self._targets = self._ramp_to.copy()
+
+    def _update_targets(self) -> None:
+        if not (self._dirty or self._ramp_dur > 0 or self._arm_dur > 0):
+            return  # ctrl already holds the targets
+        self._dirty = False
+        if self._ramp_dur > 0:
+            a = min(1.0, (self.time_s - self._ramp_t0) / self._ramp_dur)
+            self._targets = self._ramp_from + a * (self._ramp_to - self._ramp_from)
+            if a >= 1.0:
+                self._ramp_dur = 0.0
+        if self._arm_dur > 0:
+            a = min(1.0, (self.time_s - self._arm_t0) / self._arm_dur)
+            arm = self._arm_from + a * (self._arm_to - self._arm_from)
+            if a >= 1.0:
+                self._arm_dur = 0.0
+        else:
+            arm = self._arm_to
+        self.data.ctrl[self._act] = self._targets
+        self.data.ctrl[self._arm_act] = self._arm_home + arm
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Start an episode with the ADL's object in front of the open hand.
+
+        Parameters
+        ----------
+        seed : int, optional
+            Seeds the placement jitter.
+        options : dict, optional
+            ``adl`` (str): the ADL, whose object is chosen by :func:`object_for_adl`;
+            ``object`` (str): an object of :data:`OBJECTS` instead (``"none"``: no object in
+            front of the hand); ``friction`` (float):
+            sliding friction of the object (default its own, 1.0); ``jitter_m`` (float):
+            placement jitter half-range (default 0.005 m).
+        """
+        super().reset(seed=seed)
+        options = dict(options or {})
+        unknown = set(options) - {"adl", "object", "friction", "jitter_m"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}")
+        self._adl = str(options.get("adl", self.default_adl))
+        obj = options.get("object") or object_for_adl(self._adl)
+        if obj != "none" and obj not in OBJECTS:
+            raise UnknownLabelError(f"unknown object {obj!r}; known: {', '.join(OBJECTS)}")
+        self._object = obj
+        # "none": every object stays parked (the first one is tracked for the observation).
+        spec = OBJECTS[obj if obj != "none" else "jar"]
+        jitter = float(options.get("jitter_m", 0.005))
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self._reset_state()
+        m.geom_friction[:] = self._base_friction
+        if obj == "none":
+            self._object = self.scene.object_names[0]
+        self._grasp_site = self._grasp_sites[self._object]
+        self._object_k = self.scene.object_names.index(self._object)
+        # Parked objects neither collide nor fall (gravity-compensated, contacts off): the physics
+        # then only pays for the object in use.
+        m.geom_contype[:] = self._base_contype
+        m.geom_conaffinity[:] = self._base_conaffinity
+        for name in self.scene.object_names:
+            active = obj != "none" and name == self._object
+            m.body_gravcomp[self.scene.object_bodies[name]] = 0.0 if active else 1.0
+            if not active:
+                m.geom_contype[self.scene.object_geoms[name]] = 0
+                m.geom_conaffinity[self.scene.object_geoms[name]] = 0
+        if "friction" in options:
+            mu = float(options["friction"])
+            if not mu >= 0:
+                raise ValueError(f"friction must be >= 0, got {mu!r}")
+            m.geom_friction[self.scene.object_geoms[self._object], 0] = mu
+
+        # Hand open, wrist neutral, arm at the object's grasp height.
+        open_t = self._posture_vector(np.zeros(len(self._act)), POSTURES["open_hand"])
+        self._targets = open_t.copy()
+        self._ramp_from = open_t.copy()
+        self._ramp_to = open_t.copy()
+        d.qpos[self._act_qpos] = open_t
+        self._arm_home = np.array([0.0, spec.grasp_height_m])
+        d.qpos[self._reach_q] = 0.0
+        d.qpos[self._lift_q] = spec.grasp_height_m
+        for name in self.scene.object_names:
+            adr = self.scene.object_qpos[name]
+            d.qpos[adr : adr + 3] = self.scene.park_pos[name]
+            d.qpos[adr + 3 : adr + 7] = (1, 0, 0, 0)
+        mujoco.mj_forward(m, d)
+        palm_y = self._palm_surface_y()
+        rng = self.np_random
+        dx, dy = rng.uniform(-jitter, jitter, 2)
+        yaw = rng.uniform(-0.1, 0.1)
+        if obj != "none":
+            adr = self.scene.object_qpos[self._object]
+            d.qpos[adr : adr + 3] = (
+                self._palm_center()[0] + spec.grasp_x_m + dx,
+                palm_y + REACH_GAP_M + spec.near_face_m + abs(dy),
+                TABLE_TOP_Z + 0.0005,
+            )
+            d.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0, 0, math.sin(yaw / 2))
+        self._update_targets()
+        mujoco.mj_forward(m, d)
+        for _ in range(round(_SETTLE_S / m.opt.timestep)):
+            mujoco.mj_step(m, d)
+        d.time = 0.0
+        self._last_rel = None
+        self._observe_contacts(first=True)
+        return self._obs(), self._info()
+
+    def step(self, action):
+        """Apply normalised joint targets ``action`` (shape (21,), in [-1, 1]) for one step."""
+        a = np.asarray(action, dtype=np.float64)
+        if a.shape != self.action_space.shape:
+            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError("action contains NaN or infinity")
+        a = np.clip(a, -1.0, 1.0)
+        goal = self._ctrl_lo + (a + 1.0) * 0.5 * (self._ctrl_hi - self._ctrl_lo)
+        self._actuation = None
+        self._start_ramp(goal, 0.0)
+        return self._advance()
+
+    def actuate(self, name: str, n_steps: int = 1):
+        """Drive the named actuation for ``n_steps`` control steps.
+
+        Calling it again with the same name continues the motion already under way (a
+        controller repeats its actuation every frame); a new name starts a new ramp from the
+        current targets. See :data:`POSTURE_DOCS` for what each name does.
+
+        Returns
+        -------
+        tuple
+            ``(observation, reward, terminated, truncated, info)`` of the last step.
+
+        Raises
+        ------
+        UnknownLabelError
+            If ``name`` is not one of :data:`ACTUATIONS`.
+        """
+        if name not in POSTURE_DOCS:
+            raise UnknownLabelError(
+                f"unknown actuation {name!r}; known: {', '.join(ACTUATIONS)}"
+            )
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        self._command(name)
+        out = None
+        for _ in range(int(n_steps)):
+            out = self._advance()
+            if name == "tighten_grip":
+                self._command(name)
+        return out
+
+    def _goal(self) -> np.ndarray:
+        """The targets being moved to (the ramp's end), or the current ones."""
+        return self._ramp_to.copy() if self._ramp_dur > 0 else self._targets.copy()
+
+    def _command(self, name: str) -> None:
+        new = name != self._actuation
+        now = self.time_s
+        if name == "hold":
+            pass  # keep the commanded targets; a ramp under way completes
+        elif name == "tighten_grip":
+            if new:
+                self._tighten_due = now
+            if now >= self._tighten_due and self._tighten < TIGHTEN_MAX_STEPS:
+                # One step on entry, then one every 2 * ramp_s while tighten_grip lasts.
+                self._tighten_due = now + 2 * self.ramp_s
+                base = self._grip_targets if self._grip_targets is not None else self._goal()
+                self._tighten += 1
+                goal = self._goal()
+                closed = base[self._flex_idx] + self._flex_sign * TIGHTEN_STEP_RAD * self._tighten
+                goal[self._flex_idx] = closed
+                self._start_ramp(goal, self.ramp_s)
+        elif name == "release":
+            if new:
+                goal = self._goal()
+                open_t = self._posture_vector(goal, POSTURES["open_hand"])
+                goal[self._flex_idx] = open_t[self._flex_idx]
+                self._grip_targets = None
+                self._grip_name = None
+                self._tighten = 0
+                self._start_ramp(goal, self.ramp_s)
+        elif new:
+            posture = POSTURES[name]
+            goal = self._posture_vector(self._goal(), posture)
+            if any(j not in WRIST_ACTUATORS for j in posture):
+                # A finger posture: the grip that tighten_grip / release refer to.
+                self._grip_targets = goal.copy()
+                if name == self._grip_name and self._tighten:
+                    # Re-commanding the grip in force keeps the closure tighten_grip added.
+                    goal[self._flex_idx] += self._flex_sign * TIGHTEN_STEP_RAD * self._tighten
+                else:
+                    self._tighten = 0
+                self._grip_name = name
+            self._start_ramp(goal, self.ramp_s)
+        if new:
+            self._actuation = name
+            self._actuation_t0 = now
+
+    def move_arm(
+        self, reach_m: float | None = None, lift_m: float | None = None, duration_s: float = 0.5
+    ) -> None:
+        """Move the user's arm (not the prosthesis) over ``duration_s`` seconds.
+
+        Parameters
+        ----------
+        reach_m : float, optional
+            Travel toward the object from the reset position (m; the object is
+            :data:`REACH_GAP_M` away). None keeps the current target.
+        lift_m : float, optional
+            Height of the palm above its reset height (m). None keeps the current target.
+        duration_s : float
+            Time to get there (linear interpolation).
+        """
+        goal = self._arm_to.copy()
+        if reach_m is not None:
+            goal[0] = float(reach_m)
+        if lift_m is not None:
+            goal[1] = float(lift_m)
+        if not np.all(np.isfinite(goal)):
+            raise ValueError("arm targets must be finite")
+        cur = self._arm_now()
+        self._arm_from = cur
+        self._arm_to = goal
+        self._arm_t0 = self.time_s
+        self._arm_dur = max(float(duration_s), 0.0)
+        self._dirty = True
+
+    def _arm_now(self) -> np.ndarray:
+        if self._arm_dur > 0:
+            a = min(1.0, (self.time_s - self._arm_t0) / self._arm_dur)
+            return self._arm_from + a * (self._arm_to - self._arm_from)
+        return self._arm_to.copy()
+
+    @property
+    def arm_position(self) -> tuple[float, float]:
+        """Actual (reach_m, lift_m) of the user's arm, relative to its reset position."""
+        q = self.data.qpos
+        return (float(q[self._reach_q] - self._arm_home[0]),
+                float(q[self._lift_q] - self._arm_home[1]))
+
+    @property
+    def arm_target(self) -> tuple[float, float]:
+        """Current (reach_m, lift_m) target of the user's arm."""
+        r, z = self._arm_now()
+        return float(r), float(z)
+
+    def push_object(self, force_n=(0.0, 0.0, 0.0)) -> None:
+        """Apply a constant external force (N, world frame) to the object until changed."""
+        f = np.asarray(force_n, dtype=np.float64).reshape(3)
+        self.data.xfrc_applied[:] = 0.0
+        self.data.xfrc_applied[self.scene.object_bodies[self._object], :3] = f
+
+    def _advance(self):
+        m, d = self.model, self.data
+        for _ in range(self.n_substeps):
+            self._update_targets()
+            mujoco.mj_step(m, d)
+        self._observe_contacts()
+        obs, info = self._obs(), self._info()
+        height = info["object_height_m"]
+        reward = 1.0 if (info["lifted"] and info["force_state"] == "gripping") else 0.0
+        terminated = bool(height < -0.05)  # dropped off the table
+        return obs, reward, terminated, False, info
+
+    # ------------------------------------------------------------------ sensing
+    def _palm_surface_y(self) -> float:
+        g = self.data.geom("robot0:C_palm0")
+        size = self.model.geom("robot0:C_palm0").size
+        return float((g.xpos - g.xmat.reshape(3, 3)[:, 1] * size[1])[1])
+
+    def _palm_center(self) -> np.ndarray:
+        return self.data.geom("robot0:C_palm0").xpos.copy()
+
+    def _object_rel(self) -> tuple[np.ndarray, np.ndarray]:
+        """Grasp-site position and orientation of the object in the palm frame."""
+        d = self.data
+        pb = self.scene.palm_body
+        rot = d.xmat[pb].reshape(3, 3)
+        pos = rot.T @ (d.site_xpos[self._grasp_site] - d.xpos[pb])
+        q = np.empty(4)
+        qinv = np.empty(4)
+        mujoco.mju_negQuat(qinv, d.xquat[pb])
+        mujoco.mju_mulQuat(q, qinv, d.xquat[self.scene.object_bodies[self._object]])
+        if q[0] < 0:
+            q = -q
+        return pos, q
+
+    def contact_forces(self) -> np.ndarray:
+        """Normal forces of the hand-object contacts on the object, (n_contacts, 3), N, world."""
+        m, d = self.model, self.data
+        n = d.ncon
+        if n == 0:
+            self._on_support = False
+            return np.zeros((0, 3))
+        geom = d.contact.geom[:n]
+        k = self._object_k
+        obj1 = self._geom_object[geom[:, 0]] == k
+        obj2 = self._geom_object[geom[:, 1]] == k
+        hand1 = self._is_hand_geom[geom[:, 0]]
+        hand2 = self._is_hand_geom[geom[:, 1]]
+        sel = np.flatnonzero((obj1 & hand2) | (obj2 & hand1))
+        # Held objects touch the hand and nothing of the world (table, floor).
+        other = np.where(obj1, geom[:, 1], geom[:, 0])
+        self._on_support = bool(np.any((obj1 | obj2) & ~self._is_hand_geom[other]))
+        out = np.zeros((len(sel), 3))
+        buf = np.zeros(6)
+        frames = d.contact.frame[:n]
+        for row, i in enumerate(sel):
+            mujoco.mj_contactForce(m, d, int(i), buf)
+            # Normal component only: friction would tilt every force toward the slip direction
+            # and hide that the contacts squeeze from opposite sides. It acts on geom2.
+            f = buf[0] * frames[i, :3]
+            out[row] = f if obj2[i] else -f
+        return out
+
+    def _observe_contacts(self, first: bool = False) -> None:
+        pos, _ = self._object_rel()
+        if first or self._last_rel is None:
+            slip = 0.0
+        else:
+            slip = float(np.linalg.norm(pos - self._last_rel)) / self.control_dt_s
+        self._last_rel = pos
+        self._reading = self.detector.read(self.contact_forces(), slip)
+        self._recent.append(_SEVERITY[self._reading.state])
+        del self._recent[: -self._window]
+        self._state = _BY_SEVERITY[max(self._recent)]
+        if self._is_lifted():
+            if self._lifted_since is None:
+                self._lifted_since = self.time_s
+        else:
+            self._lifted_since = None
+
+    def _is_lifted(self) -> bool:
+        """Held up by the hand: base above LIFT_HEIGHT_M, touching the hand and nothing else."""
+        return (self._object_height() > LIFT_HEIGHT_M and self._reading.n_contacts > 0
+                and not self._on_support)
+
+    def _object_height(self) -> float:
+        adr = self.scene.object_qpos[self._object]
+        return float(self.data.qpos[adr + 2] - TABLE_TOP_Z)
+
+    @property
+    def force_state(self) -> str:
+        """The force state reported at the last step (most severe over ``force_window_s``)."""
+        return self._state
+
+    def _obs(self) -> dict[str, Any]:
+        d = self.data
+        pos, quat = self._object_rel()
+        return {
+            "qpos": d.qpos[self._hand_qpos].astype(np.float64),
+            "qvel": d.qvel[self._hand_dof].astype(np.float64),
+            "touch": np.maximum(d.sensordata[self.scene.touch_sensors], 0.0).astype(np.float64),
+            "object_pos": pos.astype(np.float64),
+            "object_quat": np.clip(quat, -1.0, 1.0).astype(np.float64),
+            "contact_force": np.array([self._reading.total_force_n], dtype=np.float64),
+            "force_state": int(FORCE_STATES.index(self._state)),
+        }
+
+    def _info(self) -> dict[str, Any]:
+        r = self._reading
+        height = self._object_height()
+        lifted_s = 0.0 if self._lifted_since is None else self.time_s - self._lifted_since
+        return {
+            "force_state": self._state,
+            "raw_force_state": r.state,
+            "contact_force_n": r.total_force_n,
+            "n_contacts": r.n_contacts,
+            "opposing": r.opposing,
+            "slip_speed_m_s": r.slip_speed_m_s,
+            "object": self._object,
+            "adl": self._adl,
+            "object_height_m": height,
+            "lifted": self._is_lifted(),
+            "lifted_for_s": lifted_s,
+            "actuation": self._actuation,
+            "time_s": self.time_s,
+        }
+
+    # ------------------------------------------------------------------ rendering
+    def render(self):
+        """An RGB image (H, W, 3) uint8 of the scene from ``camera`` (render_mode rgb_array)."""
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without render_mode='rgb_array'")
+            return None
+        return self.render_image()
+
+    def render_image(self, camera: str | mujoco.MjvCamera | None = None) -> np.ndarray:
+        """Render the scene now, whatever the render mode (needs an OpenGL backend)."""
+        if self._renderer is None:
+            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        self._renderer.update_scene(self.data, camera=camera or self.camera)
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None

@@ -1,0 +1,448 @@
+"""The simulated scene: the Shadow hand on a movable arm, a table and one object per ADL.
+
+The Shadow Dexterous Hand model (MJCF, meshes, 92 touch sensors) is the one shipped inside the
+installed ``gymnasium-robotics`` wheel. We only read its XML and mesh files; we never import
+``gymnasium_robotics`` (its package import prints warnings and its hand environment classes do
+not work with current MuJoCo). The hand files are included into a scene of our own with
+:class:`mujoco.MjSpec`, then edited:
+
+* the hand is mounted in a "handshake" pose: fingers along world +x, palm facing world +y, thumb
+  up, so upright objects standing on the table are grasped from the side;
+* the forearm gets a roll hinge ``arm:roll`` (pronation/supination; the Shadow hand has no
+  forearm rotation of its own) with a position actuator, which the environment treats as the 21st
+  prosthesis actuator;
+* the hand mount sits on two slide joints of an ``arm`` body, ``arm:reach`` (world y, toward
+  the object) and ``arm:lift`` (world z). They stand for the user's own arm, moved by the episode
+  script, not by the prosthesis. Every hand body is gravity-compensated (``gravcomp=1``) so
+  the stiff arm servos only carry the object.
+
+World frame: z up, the table top at :data:`TABLE_TOP_Z` metres. Objects are freejoint bodies
+built from primitives, standing upright with their body origin at the centre of their base; the
+objects not in use are parked on the floor far from the hand.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from dataclasses import dataclass, field
+from functools import lru_cache
+from pathlib import Path
+
+import mujoco
+import numpy as np
+
+from shared_control.errors import SharedControlError
+
+__all__ = [
+    "ADL_OBJECT_KEYWORDS",
+    "OBJECTS",
+    "TABLE_TOP_Z",
+    "ObjectSpec",
+    "SceneModel",
+    "build_scene",
+    "hand_asset_dir",
+    "object_for_adl",
+]
+
+#: Height of the table top above the floor (m).
+TABLE_TOP_Z = 0.40
+#: Height of the arm body (and palm centre, at lift 0) above the table top (m).
+_ARM_BASE_Z = TABLE_TOP_Z
+#: World position of the hand mount relative to the arm body; puts the palm centre near x = 0.
+_MOUNT_POS = (-0.35, 0.0, 0.0)
+#: Where parked (unused) objects wait on the floor: far along +x, 0.3 m apart.
+_PARK_X0, _PARK_DX = 1.5, 0.3
+
+# Handshake pose: columns are the mount's local axes in world coordinates
+# (local x = thumb side -> world z, local -y = palm normal -> world +y, local z = fingers -> +x).
+_MOUNT_ROT = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+@dataclass(frozen=True)
+class ObjectSpec:
+    """One graspable object, made of MuJoCo primitives.
+
+    Attributes
+    ----------
+    name : str
+        Body name (also the prefix of its geoms).
+    geoms : tuple of dict
+        Keyword arguments of each geom (``type``, ``size``, ``pos``, ``mass`` in kg,
+        ``rgba``...), positions in the object frame (origin at the base centre, z up).
+    grasp_height_m : float
+        Height above the table of the part to grasp; the arm puts the palm centre there.
+    grasp_x_m : float
+        World x of the object's axis, relative to the palm centre (+x = toward the fingertips).
+    near_face_m : float
+        Distance from the object's axis to its surface facing the palm (m), for the reach.
+    friction : float
+        Sliding friction coefficient of every geom of the object.
+    """
+
+    name: str
+    geoms: tuple[dict, ...]
+    grasp_height_m: float
+    grasp_x_m: float
+    near_face_m: float
+    friction: float = 1.0
+    description: str = ""
+
+
+def _cyl(r, hh, z, mass, rgba, **kw):
+    return dict(type="cylinder", size=(r, hh, 0), pos=(0, 0, z), mass=mass, rgba=rgba, **kw)
+
+
+_GLASS = (0.95, 0.95, 0.7, 0.9)
+
+#: The objects, one per ADL of the paper's profile (stand-ins built from primitives).
+OBJECTS: dict[str, ObjectSpec] = {
+    o.name: o
+    for o in (
+        ObjectSpec(
+            "jar",
+            (
+                _cyl(0.035, 0.055, 0.055, 0.08, (0.6, 0.8, 0.6, 0.9)),
+                _cyl(0.037, 0.012, 0.122, 0.02, (0.8, 0.2, 0.2, 1.0)),
+            ),
+            grasp_height_m=0.065,
+            grasp_x_m=0.0,
+            near_face_m=0.035,
+            description="jar (cylinder r 35 mm, 11 cm tall, 100 g) with a red cap",
+        ),
+        ObjectSpec(
+            "cup",
+            (
+                _cyl(0.034, 0.045, 0.045, 0.12, (0.2, 0.45, 0.9, 1.0)),
+                # The handle faces away from the palm (+y): a vertical bar held off by two struts.
+                dict(type="capsule", size=(0.007, 0.025, 0), pos=(0, 0.062, 0.05), mass=0.01,
+                     rgba=(0.2, 0.45, 0.9, 1.0)),
+                dict(type="box", size=(0.006, 0.016, 0.005), pos=(0, 0.048, 0.078), mass=0.005,
+                     rgba=(0.2, 0.45, 0.9, 1.0)),
+                dict(type="box", size=(0.006, 0.016, 0.005), pos=(0, 0.048, 0.022), mass=0.005,
+                     rgba=(0.2, 0.45, 0.9, 1.0)),
+            ),
+            grasp_height_m=0.05,
+            grasp_x_m=0.0,
+            near_face_m=0.034,
+            # A hook grip holds the cup by friction of the fingers against the palm alone; with
+            # a plain mug (mu 1) it slides out, so the stand-in has a rubber sleeve.
+            friction=2.0,
+            description="cup (cylinder r 34 mm, 9 cm tall) with a rubber sleeve (friction 2), "
+            "handle away from the palm",
+        ),
+        ObjectSpec(
+            "bulb",
+            (
+                _cyl(0.014, 0.016, 0.016, 0.04, (0.7, 0.7, 0.7, 1.0)),
+                dict(type="sphere", size=(0.03, 0, 0), pos=(0, 0, 0.058), mass=0.02, rgba=_GLASS),
+            ),
+            grasp_height_m=0.058,
+            grasp_x_m=0.035,
+            near_face_m=0.03,
+            description="light bulb (glass sphere r 30 mm on a metal base)",
+        ),
+        ObjectSpec(
+            "comb",
+            (
+                _cyl(0.03, 0.004, 0.004, 0.03, (0.3, 0.3, 0.3, 1.0)),
+                dict(type="box", size=(0.012, 0.004, 0.06), pos=(0, 0, 0.068), mass=0.02,
+                     rgba=(0.1, 0.1, 0.1, 1.0)),
+                dict(type="box", size=(0.03, 0.003, 0.015), pos=(0, 0, 0.143), mass=0.01,
+                     rgba=(0.1, 0.1, 0.1, 1.0)),
+            ),
+            grasp_height_m=0.07,
+            grasp_x_m=0.045,
+            near_face_m=0.004,
+            description="comb stand-in (flat handle 24x8 mm upright on a small foot)",
+        ),
+        ObjectSpec(
+            "lace",
+            (
+                dict(type="box", size=(0.05, 0.03, 0.02), pos=(0, 0.0, 0.02), mass=0.15,
+                     rgba=(0.5, 0.3, 0.2, 1.0)),
+                dict(type="capsule", size=(0.005, 0.03, 0), pos=(0, -0.025, 0.07), mass=0.005,
+                     rgba=(0.9, 0.9, 0.9, 1.0)),
+            ),
+            grasp_height_m=0.075,
+            grasp_x_m=0.06,
+            near_face_m=0.03,
+            description="shoe stand-in (box) with an upright lace end (capsule r 5 mm)",
+        ),
+        ObjectSpec(
+            "toothbrush",
+            (
+                _cyl(0.022, 0.004, 0.004, 0.03, (0.3, 0.3, 0.3, 1.0)),
+                dict(type="capsule", size=(0.014, 0.07, 0), pos=(0, 0, 0.08), mass=0.02,
+                     rgba=(0.2, 0.8, 0.8, 1.0)),
+            ),
+            grasp_height_m=0.07,
+            grasp_x_m=0.015,
+            near_face_m=0.014,
+            description="toothbrush stand-in (built-up handle, capsule r 14 mm, on a small foot)",
+        ),
+    )
+}
+
+#: ADL-name keywords -> object, tried in order (the first keyword found in the ADL name wins).
+ADL_OBJECT_KEYWORDS: tuple[tuple[str, str], ...] = (
+    ("jar", "jar"),
+    ("cup", "cup"),
+    ("drink", "cup"),
+    ("bulb", "bulb"),
+    ("light", "bulb"),
+    ("comb", "comb"),
+    ("hair", "comb"),
+    ("lace", "lace"),
+    ("shoe", "lace"),
+    ("tooth", "toothbrush"),
+    ("brush", "toothbrush"),
+)
+
+
+def object_for_adl(adl: str) -> str:
+    """The object used for ``adl``: matched by keyword, else the jar (a generic cylinder).
+
+    >>> object_for_adl("drink_from_cup"), object_for_adl("tie_shoelaces")
+    ('cup', 'lace')
+    """
+    for key, obj in ADL_OBJECT_KEYWORDS:
+        if key in adl:
+            return obj
+    return "jar"
+
+
+def hand_asset_dir() -> Path:
+    """The ``envs/assets`` directory of the installed gymnasium-robotics wheel.
+
+    Found with :func:`importlib.util.find_spec`, which locates the package without importing it.
+
+    Raises
+    ------
+    SharedControlError
+        If gymnasium-robotics is not installed or its hand model files are missing.
+    """
+    spec = importlib.util.find_spec("gymnasium_robotics")
+    if spec is None or not spec.submodule_search_locations:
+        raise SharedControlError(
+            "the Shadow hand model comes from the gymnasium-robotics package, which is not "
+            "installed (pip install gymnasium-robotics==1.4.2)"
+        )
+    root = Path(next(iter(spec.submodule_search_locations))) / "envs" / "assets"
+    missing = [p for p in (root / "hand" / "robot_touch_sensors_92.xml", root / "stls" / "hand")
+               if not p.exists()]
+    if missing:
+        raise SharedControlError(f"gymnasium-robotics hand model incomplete: missing {missing}")
+    return root
+
+
+_INCLUDES = ("shared.xml", "shared_asset.xml", "robot_touch_sensors_92.xml",
+             "shared_touch_sensors_92.xml")
+
+
+def _scene_xml(root: Path) -> str:
+    mesh = (root / "stls" / "hand").as_posix()
+    tex = (root / "textures").as_posix()
+    return f"""<mujoco model="shared_control_adl">
+  <compiler angle="radian" meshdir="{mesh}" texturedir="{tex}"/>
+  <option timestep="0.002" iterations="20" cone="elliptic" impratio="4"/>
+  <include file="shared.xml"/>
+  <include file="shared_touch_sensors_92.xml"/>
+  <asset><include file="shared_asset.xml"/></asset>
+  <visual><global offwidth="1280" offheight="960"/></visual>
+  <worldbody>
+    <light name="sun" directional="true" pos="0 0 3" dir="-0.3 0.3 -1" diffuse="0.8 0.8 0.8"
+           castshadow="false"/>
+    <light name="fill" directional="true" pos="0 0 3" dir="0.3 0.5 -1" diffuse="0.3 0.3 0.3"
+           castshadow="false"/>
+    <geom name="floor" type="plane" size="3 3 0.1" rgba="0.35 0.35 0.38 1"/>
+    <geom name="table" type="box" pos="0.05 0.15 {TABLE_TOP_Z - 0.02}" size="0.3 0.25 0.02"
+          rgba="0.62 0.47 0.32 1"/>
+    <body name="arm" pos="0 0 {_ARM_BASE_Z}" gravcomp="1">
+      <joint name="arm:reach" type="slide" axis="0 1 0" range="-0.1 0.2" damping="150"/>
+      <joint name="arm:lift" type="slide" axis="0 0 1" range="-0.05 0.4" damping="150"/>
+      <geom type="sphere" size="0.01" contype="0" conaffinity="0" mass="1" group="3"/>
+      <include file="robot_touch_sensors_92.xml"/>
+    </body>
+    <camera name="front" pos="0.45 -0.45 0.72" xyaxes="0.707 0.707 0 -0.32 0.32 0.89"/>
+    <camera name="side" pos="0.05 0.75 0.62" xyaxes="-1 0 0 0 -0.3 0.95"/>
+    <camera name="top" pos="0.0 0.05 1.05" xyaxes="1 0 0 0 1 0"/>
+  </worldbody>
+</mujoco>"""
+
+
+@dataclass
+class SceneModel:
+    """A compiled scene and the indices the environment needs.
+
+    Attributes
+    ----------
+    model : mujoco.MjModel
+    hand_actuators : ndarray of int
+        The 20 Shadow hand actuators followed by ``arm:A_roll`` (21 prosthesis actuators).
+    arm_actuators : dict
+        ``{"reach": id, "lift": id}``: the user's-arm servos (not part of the action).
+    object_bodies, object_qpos, object_dof : dict
+        Per object name: body id, address of its 7 freejoint qpos, address of its 6 dofs.
+    object_geoms : dict
+        Per object name: array of its geom ids.
+    hand_geoms : ndarray of int
+        Collision geoms of the hand (for finger-object contacts).
+    geom_finger : ndarray of int
+        For every geom of the model, which hand part it belongs to (index into ``FINGERS``) or
+        -1 for non-hand geoms.
+    touch_sensors : ndarray of int
+        Sensor ids of the 92 touch sensors, in model order.
+    touch_finger : ndarray of int
+        Hand part of each touch sensor (index into ``FINGERS``).
+    """
+
+    model: mujoco.MjModel
+    hand_actuators: np.ndarray
+    arm_actuators: dict[str, int]
+    object_names: tuple[str, ...]
+    object_bodies: dict[str, int]
+    object_qpos: dict[str, int]
+    object_dof: dict[str, int]
+    object_geoms: dict[str, np.ndarray]
+    hand_geoms: np.ndarray
+    geom_finger: np.ndarray
+    touch_sensors: np.ndarray
+    touch_finger: np.ndarray
+    palm_body: int
+    table_geom: int
+    park_pos: dict[str, np.ndarray] = field(default_factory=dict)
+
+
+#: Hand parts used to group contacts and touch sensors ("th" opposes the others).
+FINGERS = ("ff", "mf", "rf", "lf", "th", "palm")
+
+
+def _finger_of(name: str) -> int:
+    n = name.removeprefix("robot0:").lower()
+    for k, f in enumerate(FINGERS[:5]):
+        if n.startswith(("c_" + f, "v_" + f, "ts_" + f, f)):
+            return k
+    return len(FINGERS) - 1  # palm, wrist, forearm, metacarpal
+
+
+@lru_cache(maxsize=4)
+def _compiled_spec_xml(objects: tuple[str, ...]) -> tuple[str, tuple[tuple[str, bytes], ...]]:
+    root = hand_asset_dir()
+    include = tuple((n, (root / "hand" / n).read_bytes()) for n in _INCLUDES)
+    return _scene_xml(root), include
+
+
+def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
+    """Compile the scene with the hand, the table and ``objects`` (default: all of them).
+
+    Parameters
+    ----------
+    objects : tuple of str, optional
+        Names in :data:`OBJECTS`; every object is in the model, parked on the floor until an
+        episode places it in front of the palm.
+
+    Returns
+    -------
+    SceneModel
+    """
+    names = tuple(OBJECTS) if objects is None else tuple(objects)
+    unknown = [n for n in names if n not in OBJECTS]
+    if unknown:
+        from shared_control.errors import UnknownLabelError
+
+        raise UnknownLabelError(f"unknown scene objects {unknown}; known: {', '.join(OBJECTS)}")
+    xml, include = _compiled_spec_xml(names)
+    spec = mujoco.MjSpec.from_string(xml, include=dict(include))
+
+    mount = spec.body("robot0:hand mount")
+    mount.pos = list(_MOUNT_POS)
+    from scipy.spatial.transform import Rotation
+
+    mount.quat = Rotation.from_matrix(_MOUNT_ROT).as_quat(scalar_first=True).tolist()
+    mount.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT  # drop the file's euler
+    # Pronation/supination about the forearm axis (the mount's local z).
+    mount.add_joint(name="arm:roll", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                    range=[-1.6, 1.6], damping=2.0, armature=0.01)
+    for body in spec.bodies:
+        if body.name.startswith("robot0:"):
+            body.gravcomp = 1.0
+    # Touch-sensor boxes are drawn semi-transparent by the hand file; hide them (group 4).
+    for site in spec.sites:
+        if site.name.startswith("robot0:T_"):
+            site.group = 4
+
+    spec.add_actuator(name="arm:A_roll", target="arm:roll",
+                      trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-1.6, 1.6], ctrllimited=1,
+                      forcerange=[-6, 6], forcelimited=1, gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                      biastype=mujoco.mjtBias.mjBIAS_AFFINE, gainprm=[15] + [0] * 9,
+                      biasprm=[0, -15, -1.0] + [0] * 7)
+    for joint, kp in (("arm:reach", 3000.0), ("arm:lift", 3000.0)):
+        spec.add_actuator(name=joint.replace(":", ":A_"), target=joint,
+                          trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-0.1, 0.4], ctrllimited=1,
+                          gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                          biastype=mujoco.mjtBias.mjBIAS_AFFINE, gainprm=[kp] + [0] * 9,
+                          biasprm=[0, -kp, 0] + [0] * 7)
+
+    park = {}
+    for k, name in enumerate(names):
+        o = OBJECTS[name]
+        pos = np.array([_PARK_X0 + _PARK_DX * k, 0.5, 0.0])
+        park[name] = pos
+        body = spec.worldbody.add_body(name=name, pos=pos.tolist())
+        body.add_freejoint(name=f"{name}:free")
+        for g, geom in enumerate(o.geoms):
+            kw = dict(geom)
+            gtype = {"cylinder": mujoco.mjtGeom.mjGEOM_CYLINDER,
+                     "box": mujoco.mjtGeom.mjGEOM_BOX,
+                     "capsule": mujoco.mjtGeom.mjGEOM_CAPSULE,
+                     "sphere": mujoco.mjtGeom.mjGEOM_SPHERE}[kw.pop("type")]
+            size = list(kw.pop("size")) + [0] * 3
+            body.add_geom(name=f"{name}:g{g}", type=gtype, size=size[:3],
+                          pos=list(kw.pop("pos")), mass=kw.pop("mass"), rgba=list(kw.pop("rgba")),
+                          friction=[o.friction, 0.01, 0.001], condim=4)
+        body.add_site(name=f"{name}:grasp", pos=[0, 0, o.grasp_height_m], size=[0.004, 0, 0],
+                      group=3)
+    model = spec.compile()
+    return _index(model, names, park)
+
+
+def _index(model: mujoco.MjModel, names: tuple[str, ...], park: dict) -> SceneModel:
+    def aid(n):
+        return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_ACTUATOR, n)
+
+    hand_act = [i for i in range(model.nu) if model.actuator(i).name.startswith("robot0:A_")]
+    hand_act.append(aid("arm:A_roll"))
+    bodies, qpos, dof, geoms = {}, {}, {}, {}
+    for n in names:
+        b = model.body(n).id
+        j = model.joint(f"{n}:free").id
+        bodies[n], qpos[n], dof[n] = b, int(model.jnt_qposadr[j]), int(model.jnt_dofadr[j])
+        geoms[n] = np.flatnonzero(model.geom_bodyid == b)
+    geom_finger = np.full(model.ngeom, -1, dtype=np.int64)
+    hand = []
+    for g in range(model.ngeom):
+        name = model.geom(g).name
+        if name.startswith("robot0:C_"):
+            geom_finger[g] = _finger_of(name)
+            hand.append(g)
+    touch = [s for s in range(model.nsensor)
+             if model.sensor_type[s] == mujoco.mjtSensor.mjSENS_TOUCH
+             and model.sensor(s).name.startswith("robot0:TS_")]
+    touch_finger = np.array([_finger_of(model.sensor(s).name) for s in touch], dtype=np.int64)
+    return SceneModel(
+        model=model,
+        hand_actuators=np.array(hand_act, dtype=np.int64),
+        arm_actuators={"reach": aid("arm:A_reach"), "lift": aid("arm:A_lift")},
+        object_names=names,
+        object_bodies=bodies,
+        object_qpos=qpos,
+        object_dof=dof,
+        object_geoms=geoms,
+        hand_geoms=np.array(hand, dtype=np.int64),
+        geom_finger=geom_finger,
+        touch_sensors=np.array(touch, dtype=np.int64),
+        touch_finger=touch_finger,
+        palm_body=model.body("robot0:palm").id,
+        table_geom=model.geom("table").id,
+        park_pos=park,
+    )

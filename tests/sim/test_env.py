@@ -1,0 +1,150 @@
+"""The ShadowHandADL environment: registration, spaces, postures and scripted force states."""
+
+import gymnasium
+import numpy as np
+import pytest
+
+from shared_control.data import default_profile
+from shared_control.errors import UnknownLabelError
+from shared_control.sim import (
+    ACTUATIONS,
+    ACTUATOR_NAMES,
+    ENV_ID,
+    POSTURES,
+    ShadowHandADLEnv,
+    object_for_adl,
+)
+from shared_control.sim.closed_loop import LIFT_M, REACH_M
+
+
+@pytest.fixture(scope="module")
+def env():
+    e = ShadowHandADLEnv()
+    yield e
+    e.close()
+
+
+def test_registered_and_makes():
+    e = gymnasium.make(ENV_ID)
+    try:
+        assert isinstance(e.unwrapped, ShadowHandADLEnv)
+        assert e.spec.max_episode_steps == 6000
+    finally:
+        e.close()
+
+
+def test_model_has_20_hand_actuators_plus_roll(env):
+    m = env.model
+    hand = [m.actuator(i).name for i in range(m.nu) if m.actuator(i).name.startswith("robot0:A_")]
+    assert len(hand) == 20
+    assert env.action_space.shape == (21,) == (len(ACTUATOR_NAMES),)
+
+
+def test_check_env(env):
+    from gymnasium.utils.env_checker import check_env
+
+    check_env(env, skip_render_check=True)
+
+
+def test_profile_actuations_all_known(env):
+    profile = default_profile()
+    assert set(profile.actuations) == set(ACTUATIONS)
+    with pytest.raises(UnknownLabelError, match="unknown actuation"):
+        env.actuate("moonwalk")
+
+
+def test_reset_places_adl_object_near_palm_with_seeded_jitter(env):
+    for adl in default_profile().adls:
+        obs, info = env.reset(seed=3, options={"adl": adl})
+        assert info["object"] == object_for_adl(adl)
+        assert info["force_state"] == "no_contact"
+        assert abs(info["object_height_m"]) < 0.005  # standing on the table
+        assert np.linalg.norm(obs["object_pos"]) < 0.2
+    a = env.reset(seed=1, options={"adl": "open_jar"})[0]["object_pos"]
+    b = env.reset(seed=1, options={"adl": "open_jar"})[0]["object_pos"]
+    c = env.reset(seed=2, options={"adl": "open_jar"})[0]["object_pos"]
+    np.testing.assert_allclose(a, b)
+    assert not np.allclose(a, c)
+    with pytest.raises(UnknownLabelError):
+        env.reset(options={"object": "piano"})
+
+
+def test_actuate_ramps_to_posture_then_holds(env):
+    env.reset(seed=0, options={"object": "none"})
+    env.actuate("power_grasp", n_steps=3)
+    mid = env.targets["FFJ2"]
+    goal = POSTURES["power_grasp"]["FFJ2"]
+    assert 0.0 < mid < goal  # 30 ms into a 300 ms ramp
+    env.actuate("power_grasp", n_steps=40)
+    assert env.targets["FFJ2"] == pytest.approx(goal)
+    q = env.data.qpos[env.model.joint("robot0:FFJ2").qposadr[0]]
+    assert q > 0.6 * goal  # the joint followed its target
+    before = env.targets
+    env.actuate("hold", n_steps=10)
+    assert env.targets == before
+
+
+def test_tighten_release_relax_and_wrist(env):
+    env.reset(seed=0, options={"object": "none"})
+    env.actuate("spherical_grip", n_steps=40)
+    grip = env.targets
+    env.actuate("tighten_grip", n_steps=40)
+    tight = env.targets
+    assert tight["FFJ2"] > grip["FFJ2"] and tight["MFJ1"] > grip["MFJ1"]
+    assert tight["FFJ3"] == grip["FFJ3"]  # abduction untouched
+    env.actuate("wrist_pronate", n_steps=40)
+    pron = env.targets
+    assert pron["ROLL"] == pytest.approx(POSTURES["wrist_pronate"]["ROLL"])
+    assert pron["FFJ2"] == tight["FFJ2"]  # fingers kept
+    env.actuate("release", n_steps=40)
+    rel = env.targets
+    assert rel["FFJ2"] == pytest.approx(POSTURES["open_hand"]["FFJ2"])
+    assert rel["ROLL"] == pron["ROLL"]  # release leaves the forearm
+    env.actuate("relax", n_steps=40)
+    assert env.targets["ROLL"] == 0.0 and env.targets["WRJ0"] == 0.0
+
+
+def test_step_with_raw_action(env):
+    env.reset(seed=0)
+    info = env.step(np.zeros(21, dtype=np.float32))[4]
+    lo, hi = env.model.actuator_ctrlrange[env.scene.hand_actuators].T
+    np.testing.assert_allclose(env.data.ctrl[env.scene.hand_actuators], (lo + hi) / 2)
+    assert info["actuation"] is None and info["contact_force_n"] >= 0.0
+    with pytest.raises(ValueError, match="shape"):
+        env.step(np.zeros(20))
+
+
+def _states(env, plan):
+    seen = [env.force_state]
+    for kind, arg, n in plan:
+        if kind == "arm":
+            env.move_arm(**arg)
+        elif kind == "push":
+            env.push_object(arg)
+        else:
+            for _ in range(n):
+                s = env.actuate(arg)[4]["force_state"]
+                if s != seen[-1]:
+                    seen.append(s)
+    return seen
+
+
+def test_scripted_touch(env):
+    env.reset(seed=0, options={"object": "jar"})
+    seen = _states(env, [("arm", {"reach_m": REACH_M, "duration_s": 0.3}, 0),
+                         ("act", "open_hand", 60)])
+    assert seen[0] == "no_contact" and "touch" in seen
+    assert "gripping" not in seen and env.force_state == "touch"
+
+
+def test_scripted_grip_then_slip(env):
+    env.reset(seed=0, options={"object": "toothbrush"})
+    seen = _states(env, [("arm", {"reach_m": REACH_M, "duration_s": 0.3}, 0),
+                         ("act", "open_hand", 40), ("act", "power_grasp", 80),
+                         ("arm", {"lift_m": LIFT_M, "duration_s": 0.5}, 0), ("act", "hold", 80)])
+    assert env.force_state == "gripping", seen
+    info = env.actuate("hold")[4]
+    assert info["lifted"] and info["contact_force_n"] > 1.0
+    # Pull the held object down: it slides through the fingers.
+    seen = _states(env, [("push", (0.0, 0.0, -5.0), 0), ("act", "hold", 10)])
+    assert "slipping" in seen
