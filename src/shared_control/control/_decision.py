@@ -1,0 +1,95 @@
+"""The per-frame output of the shared controller and the fail-safe reasons it can carry."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+__all__ = ["LAYERS", "REASONS", "Decision"]
+
+#: Layers whose confidence is checked against a threshold, in pipeline order.
+LAYERS = ("adl", "subtask", "intent", "recall")
+
+#: Every reason a decision can fall back to the safe actuation, with what it means.
+#: ``docs/control.md`` has the same table; ``tests/control`` checks both stay in sync.
+REASONS: dict[str, str] = {
+    "warming_up": "fewer frames than one window (100 frames, 5 s) seen since start or reset",
+    "bad_emg": "EMG frame is not a 1-D array of the trained channel count",
+    "nan_emg": "EMG frame contains NaN or infinity",
+    "bad_acc": "accelerometer frame is not a 1-D array of 3 axes",
+    "nan_acc": "accelerometer frame contains NaN or infinity",
+    "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
+    "bad_timestamp": "timestamp is not a finite number",
+    "stale_frame": "timestamp does not increase (repeated or out-of-order frame)",
+    "missing_frames": "gap between timestamps longer than 2 frame periods",
+    "degraded_window": "too many held (substituted) frames inside the current window",
+    "no_subtask": "no sub-task recognised yet in this ADL (waiting for the classifier)",
+    "low_confidence": "a layer's confidence is below its threshold (see Decision.unsure)",
+}
+
+
+@dataclass(frozen=True, slots=True)
+class Decision:
+    """What the controller decided for one 50 ms frame.
+
+    Attributes
+    ----------
+    frame : int
+        Index of the frame since the controller started or was reset (0-based, counts every
+        call to ``step`` including faulty frames).
+    actuation : str
+        The actuation to send to the hand; the profile's safe actuation when ``safe``.
+    safe : bool
+        True when the safe actuation was chosen instead of the recalled one.
+    reason : str
+        Empty when not ``safe``; otherwise one key of :data:`REASONS` (several joined by ``+``
+        when more than one fault applies to the frame).
+    adl : str or None
+        The recognised ADL (None before the first recognition).
+    last_subtask : str or None
+        The recognised previous sub-task (layer 1, after error correction when enabled).
+    subtask : str or None
+        The predicted current sub-task (layer 2, filtered when correction is enabled).
+    recalled_actuation : str or None
+        Layer 3's answer for ``(adl, subtask, force_state)`` even when overridden by ``safe``.
+    force_state : str or None
+        The force state given to ``step`` when valid, else None.
+    adl_confidence, subtask_confidence, intent_confidence, recall_confidence : float
+        Per-layer confidence in [0, 1] (0 when the layer has not produced an output yet):
+        ADL posterior of the chosen ADL, classifier posterior of the recognised sub-task,
+        probability of the predicted sub-task, recall confidence.
+    confidence : float
+        Overall confidence: the product of the four layer confidences (the probability that the
+        whole chain is right if the layers erred independently).
+    unsure : tuple of str
+        Layers (names in :data:`LAYERS`) whose confidence is below their threshold.
+    timestamp_s : float or None
+        The timestamp passed to ``step`` (seconds), if any.
+    """
+
+    frame: int
+    actuation: str
+    safe: bool
+    reason: str = ""
+    adl: str | None = None
+    last_subtask: str | None = None
+    subtask: str | None = None
+    recalled_actuation: str | None = None
+    force_state: str | None = None
+    adl_confidence: float = 0.0
+    subtask_confidence: float = 0.0
+    intent_confidence: float = 0.0
+    recall_confidence: float = 0.0
+    confidence: float = 0.0
+    unsure: tuple[str, ...] = ()
+    timestamp_s: float | None = None
+
+    @property
+    def reasons(self) -> tuple[str, ...]:
+        """The individual fail-safe reasons (empty when not ``safe``)."""
+        return tuple(self.reason.split("+")) if self.reason else ()
+
+    def to_dict(self) -> dict:
+        """Plain JSON-serialisable form (for logs and the CLI)."""
+        return {name: getattr(self, name) for name in self.__slots__} | {
+            "unsure": list(self.unsure)
+        }

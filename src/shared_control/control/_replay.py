@@ -1,0 +1,43 @@
+"""Stream a recorded trial through a fitted controller, frame by frame."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+
+from shared_control.control._decision import Decision
+
+__all__ = ["replay"]
+
+
+def replay(controller, trial, realtime: bool = False, reset: bool = True) -> Iterator[Decision]:
+    """Yield the controller's decision for every frame of ``trial``.
+
+    Parameters
+    ----------
+    controller : SharedController
+        A fitted controller.
+    trial : Trial
+        The recording (``emg``, ``acc``, ``force_state``, ``frame_rate_hz``).
+    realtime : bool
+        Pace the frames at the trial's frame rate (sleeping between them) as a live sensor
+        would; otherwise run as fast as possible.
+    reset : bool
+        Start a fresh stream (empty windows) before the first frame.
+
+    Yields
+    ------
+    Decision
+        One per frame, with ``timestamp_s`` = frame index / frame rate.
+    """
+    if reset:
+        controller.reset()
+    period = 1.0 / float(trial.frame_rate_hz)
+    start = time.perf_counter()
+    for i in range(trial.n_frames):
+        if realtime:
+            delay = start + i * period - time.perf_counter()
+            if delay > 0:
+                time.sleep(delay)
+        yield controller.step(trial.emg[i], trial.acc[i], str(trial.force_state[i]),
+                              timestamp_s=i * period)

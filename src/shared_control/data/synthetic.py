@@ -1,0 +1,319 @@
+"""The synthetic twin of the paper's dataset: EMG, accelerometer and force states for any profile.
+
+:func:`generate` renders subjects performing every ADL of a profile in its habitual order, with
+recurrent loops repeated a random number of times. The signals are physiologically motivated
+rather than noise around class means:
+
+- **EMG** (59 channels of a flexible array wrapped round the forearm, MAV frames in mV at 20 Hz):
+  six muscle synergies (grip, open, pinch, wrist, pronate, supinate) and three postural
+  components (brachioradialis, tonic wrist extensors / flexors), each a smooth map of Gaussian
+  blobs over the electrode grid. A sub-task mixes the synergies with a time course (pre-shaping
+  while approaching, grip from first contact, movement-locked bursts, rhythmic alternation of
+  the rotators while twisting); the ADL adds a tonic gesture and the arm posture drives the
+  postural components. Subjects differ in electrode shift, gains and recruitment; trials in
+  timing, amplitude and arm position; the amplitude drifts up and the spectrum down with
+  fatigue; MAV estimation noise and a noise floor complete it. During the last repetition of a
+  loop the EMG carries a weak onset of the pattern of the sub-task that follows the loop.
+- **Accelerometer** (3 axes, g, MAV frames): gravity through the forearm orientation of each
+  sub-task's posture plus its movement (twisting oscillations about the forearm axis, sweeps,
+  lifts, reaches, tilts, presses, fine strokes), per-subject style and sensor noise.
+- **Force state** per frame, consistent with contact: ``no_contact`` while approaching,
+  ``touch`` at first contact, ``gripping`` while holding, short ``slipping`` episodes.
+
+``difficulty`` scales every nuisance (noise, subject and trial variation) and weakens the
+last-repetition cue; its default 1.0 is calibrated so that the paper's baselines land near the
+paper's accuracies (``docs/data.md``, ``benchmarks/calibrate_synthetic.py``).
+
+Examples
+--------
+>>> from shared_control.data import default_profile
+>>> from shared_control.data.synthetic import generate
+>>> ds = generate(default_profile(), n_subjects=1, n_trials=2, adls=["open_jar"])
+>>> [t.id for t in ds]
+['S1/open_jar/0', 'S1/open_jar/1']
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Iterable, Sequence
+from numbers import Integral, Real
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from shared_control.data._dataset import Dataset, Trial
+from shared_control.data._profile import FORCE_STATES, Profile, default_profile
+from shared_control.data._synthetic_anatomy import N_SYNERGIES
+from shared_control.data._synthetic_render import (
+    FRAME_RATE_HZ,
+    RAW_RATE_HZ,
+    Nuisance,
+    SegmentPlan,
+    draw_subject,
+    raw_signals,
+    render_trial,
+    spatial_smoother,
+)
+from shared_control.data._synthetic_tasks import ADLModel, build_models, name_words
+
+__all__ = ["GENERATOR_VERSION", "UNBOUNDED_EXTRA_REPEATS", "generate"]
+
+#: Bumped whenever the same arguments would give different signals.
+GENERATOR_VERSION = "1.0"
+#: A loop without ``max_repeats`` repeats at most ``min_repeats + UNBOUNDED_EXTRA_REPEATS`` times.
+UNBOUNDED_EXTRA_REPEATS = 4
+#: Strength of the last-repetition cue at ``difficulty = 1`` (fraction of a full activation).
+CUE_STRENGTH = 0.6
+_MAX_RAW_BYTES = 4 * 2**30
+_FORCE_NAMES = np.array(FORCE_STATES)
+
+
+def _stream(seed: int, *key: int) -> np.random.Generator:
+    # spawn keys are (kind, subject, ...): the stream of a trial never depends on which other
+    # trials are generated
+    return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=tuple(key)))
+
+
+def _check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < lo or (hi is not None and value > hi):
+        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
+        raise ValueError(f"{name} must be {rng}, got {value!r}")
+    return int(value)
+
+
+def _as_profile(profile: Any) -> Profile:
+    if profile is None:
+        return default_profile()
+    if isinstance(profile, Profile):
+        return profile
+    if isinstance(profile, str | Path):
+        return Profile.load(profile)
+    raise ValueError(f"profile must be a Profile, a path or None, got {type(profile).__name__}")
+
+
+def _loop_plan(
+    profile: Profile, adl: str, model: ADLModel, rng: np.random.Generator
+) -> list[SegmentPlan]:
+    """The trial's segment sequence: habitual order with each loop repeated a random number of
+    times, and the cue pattern for the segments of each loop's last repetition."""
+    loops = profile.loops(adl)
+    counts = {}
+    for k, lp in enumerate(loops):
+        hi = lp.max_repeats
+        if hi is None:
+            hi = lp.min_repeats + UNBOUNDED_EXTRA_REPEATS
+        counts[k] = int(rng.integers(lp.min_repeats, hi + 1))
+    names = list(profile.subtasks(adl))
+    cue_of: dict[str, np.ndarray] = {}
+    for k, lp in enumerate(loops):
+        i0, i1 = names.index(lp.first), names.index(lp.last)
+
+        def mix(name: str) -> np.ndarray:
+            m = model.subtasks[name]
+            return m.grip * m.grip_vec + m.motion_vec
+
+        cur = np.mean([mix(s) for s in names[i0 : i1 + 1]], axis=0)
+        cue = 0.3 * model.loop_cues[k]
+        if i1 + 1 < len(names):
+            cue = cue + np.clip(mix(names[i1 + 1]) - 0.5 * cur, 0.0, None)
+        cue = cue / max(float(cue.max()), 1e-9)
+        for s in names[i0 : i1 + 1]:
+            cue_of[s] = cue
+    plan = []
+    for name, last in profile.habitual_segments(adl, counts):
+        plan.append(SegmentPlan(name=name, last_rep=bool(last), cue_vec=cue_of.get(name)))
+    return plan
+
+
+def _raw_keys(raw_subset: Any, keys: list[tuple[str, str, int]]) -> set[tuple[str, str, int]]:
+    if raw_subset is None:
+        return set(keys)
+    if isinstance(raw_subset, Integral) and not isinstance(raw_subset, bool):
+        if raw_subset < 0:
+            raise ValueError(f"raw_subset must be >= 0, got {raw_subset!r}")
+        return set(keys[: int(raw_subset)])
+    if isinstance(raw_subset, str | bytes) or not isinstance(raw_subset, Iterable):
+        raise ValueError(
+            "raw_subset must be None, a count or a list of (subject, adl, trial), "
+            f"got {raw_subset!r}"
+        )
+    known = set(keys)
+    out = set()
+    for item in raw_subset:
+        try:
+            subject, adl, trial = item
+            key = (str(subject), str(adl), int(trial))
+        except (TypeError, ValueError):
+            raise ValueError(
+                f"raw_subset entries must be (subject, adl, trial), got {item!r}"
+            ) from None
+        if key not in known:
+            raise ValueError(f"raw_subset entry {item!r} is not a generated trial")
+        out.add(key)
+    return out
+
+
+def generate(
+    profile: Profile | str | Path | None = None,
+    n_subjects: int = 4,
+    n_trials: int = 5,
+    seed: int = 0,
+    difficulty: float = 1.0,
+    n_channels: int = 59,
+    raw: bool = False,
+    raw_subset: Any = None,
+    *,
+    adls: Sequence[str] | None = None,
+    segment_frames: int = 100,
+) -> Dataset:
+    """Generate the synthetic twin of the paper's dataset.
+
+    Parameters
+    ----------
+    profile : Profile, path or None
+        The user's profile; ``None`` uses the paper's (``default_profile()``).
+    n_subjects : int, default 4
+        Subjects ``"S1"`` .. ``"S<n>"``.
+    n_trials : int, default 5
+        Trials per (subject, ADL), numbered ``0 .. n_trials - 1``.
+    seed : int, default 0
+        Non-negative seed. Every subject and every (subject, ADL, trial) has its own random
+        stream, so a subset (fewer subjects, trials or ADLs) gives identical trials.
+    difficulty : float, default 1.0
+        Scale of the nuisance variability (>= 0, at most 5): sensor and MAV noise, subject and
+        trial variation, timing jitter; the last-repetition cue weakens as ``2 / (1 + d)``.
+        0 gives noise-free, perfectly repeatable subjects; 1 is calibrated to the paper.
+    n_channels : int, default 59
+        EMG channels (1 .. 64) of the 16 x 4 forearm array.
+    raw : bool, default False
+        Also render the 1 kHz raw signals (``Trial.raw_emg`` in mV, ``Trial.raw_acc`` in g,
+        ``raw_rate_hz = 1000``) with ``mav(raw, 1000)`` equal to the frames (EMG) or within the
+        sensor noise (accelerometer).
+    raw_subset : None, int or iterable of (subject, adl, trial), optional
+        Which trials get raw signals when ``raw`` is True: all (None), the first ``k`` in dataset
+        order, or the listed ones. A one-minute trial takes about 30 MB.
+    adls : sequence of str, optional
+        Only these ADLs of the profile (default: all, in profile order).
+    segment_frames : int, default 100
+        Nominal segment length in frames (the paper's 5 s window); each segment is jittered by
+        up to +-20 % x difficulty and by the subject's speed.
+
+    Returns
+    -------
+    Dataset
+        Trials ordered by subject, ADL, trial; ``meta`` holds the generator settings.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (naming it), an unknown ADL, or a raw request above 4 GiB.
+    """
+    prof = _as_profile(profile)
+    n_subjects = _check_int("n_subjects", n_subjects, 1, 1000)
+    n_trials = _check_int("n_trials", n_trials, 1, 1000)
+    seed = _check_int("seed", seed, 0)
+    n_channels = _check_int("n_channels", n_channels, 1, 64)
+    segment_frames = _check_int("segment_frames", segment_frames, 20, 2000)
+    if (
+        isinstance(difficulty, bool)
+        or not isinstance(difficulty, Real)
+        or not math.isfinite(float(difficulty))
+        or not 0.0 <= float(difficulty) <= 5.0
+    ):
+        raise ValueError(f"difficulty must be a number in [0, 5], got {difficulty!r}")
+    d = float(difficulty)
+    if not isinstance(raw, bool | np.bool_):
+        raise ValueError(f"raw must be a bool, got {raw!r}")
+    if adls is None:
+        adl_list = list(prof.adls)
+    else:
+        if isinstance(adls, str):
+            adls = [adls]
+        adl_list = list(adls)
+        unknown = [a for a in adl_list if a not in prof.adls]
+        if unknown or not adl_list:
+            raise ValueError(
+                f"adls must be ADLs of profile {prof.name!r}; unknown: {unknown} "
+                f"(known: {', '.join(prof.adls)})"
+            )
+    subjects = [f"S{i + 1}" for i in range(n_subjects)]
+    keys = [(s, a, t) for s in subjects for a in adl_list for t in range(n_trials)]
+    raw_keys = _raw_keys(raw_subset, keys) if raw else set()
+
+    nz = Nuisance()
+    models = build_models(prof)
+    smoother = spatial_smoother(n_channels)
+    cue_strength = CUE_STRENGTH * 2.0 / (1.0 + d)
+
+    trials: list[Trial] = []
+    raw_bytes = 0
+    for si, subject in enumerate(subjects):
+        params = draw_subject(_stream(seed, 1, si), si, n_channels, d, nz)
+        for adl in adl_list:
+            model = models[adl]
+            subject_task = {}
+            for name in model.subtasks:
+                r = _stream(seed, 2, si, *name_words(adl, name))
+                subject_task[name] = (
+                    float(r.normal(0.0, nz.subject_task_posture_rad * d)),
+                    float(r.normal(0.0, nz.subject_task_posture_rad * d)),
+                    float(np.exp(r.normal(0.0, 0.1 * d))),
+                    float(np.exp(r.normal(0.0, 0.05 * d))),
+                    np.exp(r.normal(0.0, nz.subject_mix * d, N_SYNERGIES)),
+                )
+            for ti in range(n_trials):
+                rng = _stream(seed, 3, si, *name_words(adl), ti)
+                plan = _loop_plan(prof, adl, model, rng)
+                out = render_trial(
+                    rng, params, subject_task, model, plan, n_channels, segment_frames, d, nz,
+                    smoother, cue_strength,
+                )
+                lengths = out["lengths"]
+                raw_emg = raw_acc = None
+                if (subject, adl, ti) in raw_keys:
+                    raw_bytes += int(lengths.sum()) * 50 * (n_channels + 3) * 8
+                    if raw_bytes > _MAX_RAW_BYTES:
+                        raise ValueError(
+                            "raw signals for this many trials exceed 4 GiB; pass raw_subset "
+                            "(a count or a list of (subject, adl, trial))"
+                        )
+                    raw_emg, raw_acc = raw_signals(
+                        _stream(seed, 4, si, *name_words(adl), ti), out, out["emg"]
+                    )
+                seg_idx = np.repeat(np.arange(len(plan)), lengths)
+                trials.append(
+                    Trial(
+                        subject=subject,
+                        adl=adl,
+                        trial=ti,
+                        emg=out["emg"],
+                        acc=out["acc"],
+                        subtask=np.repeat(np.array([p.name for p in plan]), lengths),
+                        segment=seg_idx,
+                        force_state=_FORCE_NAMES[out["force"]],
+                        last_rep=np.repeat(np.array([p.last_rep for p in plan]), lengths),
+                        frame_rate_hz=FRAME_RATE_HZ,
+                        raw_emg=raw_emg,
+                        raw_acc=raw_acc,
+                        raw_rate_hz=RAW_RATE_HZ if raw_emg is not None else None,
+                    )
+                )
+    meta = {
+        "source": "synthetic",
+        "generator": "shared_control.data.synthetic",
+        "version": GENERATOR_VERSION,
+        "seed": seed,
+        "difficulty": d,
+        "n_subjects": n_subjects,
+        "n_trials": n_trials,
+        "n_channels": n_channels,
+        "segment_frames": segment_frames,
+        "adls": adl_list,
+        "profile": prof.name,
+        "raw": bool(raw),
+    }
+    return Dataset(trials, profile=prof, meta=meta)

@@ -1,0 +1,33 @@
+"""Layer 1: recognise the ADL and the last-repetition indicator from EMG (HDC) and the last
+sub-task from the accelerometer (MiniRocket / Rocket).
+
+- :class:`HDCClassifier` — scikit-learn HDC classifier of windows ``(n_cases, n_channels,
+  n_frames)`` (spatial channel-xor-level encoding, n-grams, prototypes, online ``partial_fit``),
+  with :class:`StreamingEncoder` for frame-by-frame use.
+- :class:`ADLRecognizer` — ADL from 5 s EMG windows shifted by 2 s, and
+  :meth:`ADLRecognizer.predict_last_rep_proba`, the EMG last-repetition indicator.
+- :class:`SubtaskClassifier` — sub-task from accelerometer windows ``(n_cases, 3, n_frames)``.
+
+See ``docs/recognition.md`` for windowing, parameters and measured accuracy.
+"""
+
+from shared_control.recognition._adl import ADLRecognizer, indicator_segments, window_starts
+from shared_control.recognition._hdc_classifier import HDCClassifier, StreamingEncoder
+from shared_control.recognition._subtask import (
+    FEATURES,
+    SubtaskClassifier,
+    derived_channels,
+    subtask_windows,
+)
+
+__all__ = [
+    "FEATURES",
+    "ADLRecognizer",
+    "HDCClassifier",
+    "StreamingEncoder",
+    "SubtaskClassifier",
+    "derived_channels",
+    "indicator_segments",
+    "subtask_windows",
+    "window_starts",
+]

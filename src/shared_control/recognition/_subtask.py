@@ -1,0 +1,334 @@
+"""Sub-task recognition from accelerometer windows with random convolutional kernels.
+
+Pipeline: optional derived channels per axis (moving standard deviation over 10 frames, jerk),
+then aeon's MiniRocket (default) or Rocket transform, then a linear classifier with calibrated
+probabilities (standardised features + multinomial logistic regression by default).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.linear_model import LogisticRegression, RidgeClassifierCV
+from sklearn.preprocessing import StandardScaler
+from sklearn.utils.validation import check_is_fitted
+
+from shared_control.errors import UnknownLabelError
+from shared_control.recognition._validation import check_int, check_panel
+
+__all__ = ["FEATURES", "SubtaskClassifier", "derived_channels", "subtask_windows"]
+
+#: Names of the channel groups :func:`derived_channels` can produce.
+FEATURES = ("raw", "mstd", "jerk")
+
+#: MiniRocket's kernels have length 9: shorter windows cannot be transformed.
+MIN_FRAMES = 9
+
+
+def _moving_std(x: np.ndarray, width: int) -> np.ndarray:
+    # Causal standard deviation over the last ``width`` frames (fewer at the start), so the
+    # derived channel has the window's length and never looks at future frames.
+    n = x.shape[-1]
+    c1 = np.cumsum(x, axis=-1)
+    c2 = np.cumsum(x * x, axis=-1)
+    c1 = np.concatenate([np.zeros_like(c1[..., :1]), c1], axis=-1)
+    c2 = np.concatenate([np.zeros_like(c2[..., :1]), c2], axis=-1)
+    hi = np.arange(1, n + 1)
+    lo = np.maximum(hi - width, 0)
+    cnt = (hi - lo).astype(np.float64)
+    s1 = c1[..., hi] - c1[..., lo]
+    s2 = c2[..., hi] - c2[..., lo]
+    var = np.maximum(s2 / cnt - (s1 / cnt) ** 2, 0.0)
+    return np.sqrt(var)
+
+
+def derived_channels(X: np.ndarray, features=FEATURES, width: int = 10) -> np.ndarray:
+    """Stack the requested channel groups of windows ``(n_cases, n_channels, n_frames)``.
+
+    Parameters
+    ----------
+    X : (n_cases, n_channels, n_frames) float
+    features : sequence of {"raw", "mstd", "jerk"}
+        ``raw`` the input, ``mstd`` the causal moving standard deviation over ``width`` frames,
+        ``jerk`` the first difference (frame to frame, 0 for the first frame).
+    width : int
+        Moving-window length in frames.
+
+    Returns
+    -------
+    (n_cases, len(features) * n_channels, n_frames) float64, groups in ``features`` order.
+    """
+    parts = []
+    for f in features:
+        if f == "raw":
+            parts.append(X)
+        elif f == "mstd":
+            parts.append(_moving_std(X, width))
+        elif f == "jerk":
+            parts.append(np.diff(X, axis=-1, prepend=X[..., :1]))
+        else:
+            raise ValueError(f"unknown feature {f!r}; choose from {FEATURES}")
+    return np.ascontiguousarray(np.concatenate(parts, axis=1))
+
+
+def _softmax(z: np.ndarray) -> np.ndarray:
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def _logits(d: np.ndarray) -> np.ndarray:
+    # Ridge decision values -> per-class logits (binary: one column for classes_[1]).
+    return np.stack([-d, d], axis=1) if d.ndim == 1 else d
+
+
+def _loo_ridge_decisions(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
+                         alpha: float) -> np.ndarray:
+    """Exact leave-one-out decision values of ridge one-vs-rest ({-1, 1} targets, intercept).
+
+    With centred features the hat matrix is ``1/n + K (K + alpha I)^-1`` (``K`` the Gram
+    matrix), and the LOO prediction of case i is ``(yhat_i - h_ii y_i) / (1 - h_ii)``.
+    """
+    n = F.shape[0]
+    Y = -np.ones((n, n_classes))
+    Y[np.arange(n), y_idx] = 1.0
+    if n_classes == 2:
+        Y = Y[:, 1:]
+    Fc = F - F.mean(axis=0)
+    w, V = np.linalg.eigh(Fc @ Fc.T)
+    w = np.clip(w, 0.0, None)
+    H = (V * (w / (w + alpha))) @ V.T + 1.0 / n
+    h = np.clip(np.diag(H), None, 1.0 - 1e-9)
+    d = (H @ Y - h[:, None] * Y) / (1.0 - h[:, None])
+    return d[:, 0] if n_classes == 2 else d
+
+
+def _fit_temperature(logits: np.ndarray, y_idx: np.ndarray) -> float:
+    """The softmax temperature minimising a smoothed NLL of held-out (LOO) logits.
+
+    The targets put ``1 - eps`` on the true class, ``eps = 1 / (n + 2)`` spread over the
+    others (Laplace's rule: even after ``n`` correct held-out predictions the next one can be
+    wrong), so perfectly separated training data does not drive the temperature to zero.
+    """
+    from scipy.optimize import minimize_scalar
+
+    n, k = logits.shape
+    eps = 1.0 / (n + 2)
+    target = np.full((n, k), eps / max(k - 1, 1))
+    target[np.arange(n), y_idx] = 1.0 - eps
+
+    def loss(log_t):
+        p = _softmax(logits / np.exp(log_t))
+        return -np.mean(np.sum(target * np.log(np.clip(p, 1e-300, None)), axis=1))
+
+    res = minimize_scalar(loss, bounds=(np.log(1e-3), np.log(1e3)), method="bounded")
+    return float(np.exp(res.x))
+
+
+class SubtaskClassifier(ClassifierMixin, BaseEstimator):
+    """Sub-task classifier of accelerometer windows ``(n_cases, n_axes, n_frames)``.
+
+    Parameters
+    ----------
+    kernel : {"minirocket", "rocket"}, default="minirocket"
+        The random-kernel transform (aeon). The paper used Rocket.
+    n_kernels : int, default=10_000
+        Number of kernels (MiniRocket rounds it down to a multiple of 84).
+    features : tuple of {"raw", "mstd", "jerk"}, default=("raw", "mstd", "jerk")
+        Channel groups fed to the transform (see :func:`derived_channels`). The default (the
+        paper's) was chosen by measurement (docs/recognition.md): it is the only choice at
+        least as accurate as raw MiniRocket on every dataset tried (synthetic twin,
+        BasicMotions, PickupGestureWiimoteZ); raw + jerk and raw + mstd each lost to raw on
+        one of them.
+    std_frames : int, default=10
+        Width of the moving standard deviation (frames).
+    classifier : {"ridge", "logistic"}, default="ridge"
+        ``ridge``: standardised features + RidgeClassifierCV (alphas 1e-3..1e3), probabilities
+        ``softmax(decision / T)`` with the temperature ``T`` fitted on the exact
+        leave-one-out decision values of the training set (so they are calibrated on held-out
+        predictions, not on the over-fitted training ones). ``logistic``: standardised
+        features + multinomial logistic regression (slower; probabilities from the model).
+    C : float, default=1.0
+        Inverse regularisation of the logistic regression.
+    random_state : None or int
+        Seeds the kernels; the fit is deterministic for a fixed integer.
+    n_jobs : int, default=1
+        Threads of the transform.
+
+    Attributes
+    ----------
+    classes_ : ndarray of labels
+    n_channels_ : int
+        Input channels (axes) seen in ``fit``.
+    transformer_ : aeon MiniRocket or Rocket
+    scaler_ : StandardScaler
+    estimator_ : the linear classifier
+    temperature_ : float
+        Softmax temperature of the ridge probabilities (1.0 for logistic).
+    """
+
+    def __init__(self, kernel: str = "minirocket", n_kernels: int = 10_000,
+                 features: tuple[str, ...] = ("raw", "mstd", "jerk"), std_frames: int = 10,
+                 classifier: str = "ridge", C: float = 1.0, random_state=None,
+                 n_jobs: int = 1) -> None:
+        self.kernel = kernel
+        self.n_kernels = n_kernels
+        self.features = features
+        self.std_frames = std_frames
+        self.classifier = classifier
+        self.C = C
+        self.random_state = random_state
+        self.n_jobs = n_jobs
+
+    def _check_params(self) -> tuple[str, ...]:
+        if self.kernel not in ("minirocket", "rocket"):
+            raise ValueError(f"kernel must be 'minirocket' or 'rocket', got {self.kernel!r}")
+        if self.classifier not in ("logistic", "ridge"):
+            raise ValueError(f"classifier must be 'logistic' or 'ridge', got {self.classifier!r}")
+        check_int(self.n_kernels, "n_kernels", 84 if self.kernel == "minirocket" else 1)
+        check_int(self.std_frames, "std_frames", 2)
+        check_int(self.n_jobs, "n_jobs", 1)
+        feats = (self.features,) if isinstance(self.features, str) else tuple(self.features)
+        if not feats:
+            raise ValueError("features must name at least one channel group")
+        for f in feats:
+            if f not in FEATURES:
+                raise ValueError(f"unknown feature {f!r}; choose from {FEATURES}")
+        if len(set(feats)) != len(feats):
+            raise ValueError(f"features has repeats: {feats}")
+        if not (isinstance(self.C, float | int) and self.C > 0):
+            raise ValueError(f"C must be a positive number, got {self.C!r}")
+        return feats
+
+    def _make_transformer(self):
+        seed = self.random_state
+        if seed is not None and not isinstance(seed, int | np.integer):
+            raise ValueError("random_state must be None or an integer (aeon seeds numba with it)")
+        if self.kernel == "minirocket":
+            from aeon.transformations.collection.convolution_based import MiniRocket
+
+            return MiniRocket(n_kernels=int(self.n_kernels), n_jobs=int(self.n_jobs),
+                              random_state=seed)
+        from aeon.transformations.collection.convolution_based import Rocket
+
+        return Rocket(n_kernels=int(self.n_kernels), n_jobs=int(self.n_jobs), random_state=seed)
+
+    def _features(self, X: np.ndarray) -> np.ndarray:
+        feats = self._check_params()
+        Z = derived_channels(X, feats, int(self.std_frames))
+        return np.asarray(self.transformer_.transform(Z), dtype=np.float64)
+
+    def fit(self, X, y) -> SubtaskClassifier:
+        """Draw the kernels on ``X`` and fit the linear classifier.
+
+        Parameters
+        ----------
+        X : (n_cases, n_axes, n_frames) float, n_frames >= 9
+        y : (n_cases,) sub-task labels (at least two distinct)
+        """
+        feats = self._check_params()
+        X = check_panel(X, "X", None, MIN_FRAMES)
+        y = np.asarray(y)
+        if y.ndim != 1 or y.shape[0] != X.shape[0]:
+            raise ValueError(f"y must be 1-D with {X.shape[0]} labels, got shape {y.shape}")
+        classes = np.unique(y)
+        if classes.size < 2:
+            raise ValueError(f"need at least two sub-task labels to fit, got {list(classes)}")
+        self.n_channels_ = X.shape[1]
+        self.n_frames_ = X.shape[2]
+        Z = derived_channels(X, feats, int(self.std_frames))
+        self.transformer_ = self._make_transformer()
+        F = np.asarray(self.transformer_.fit_transform(Z), dtype=np.float64)
+        self.scaler_ = StandardScaler().fit(F)
+        Fs = self.scaler_.transform(F)
+        if self.classifier == "logistic":
+            self.estimator_ = LogisticRegression(C=float(self.C), max_iter=2000)
+            self.estimator_.fit(Fs, y)
+            self.temperature_ = 1.0
+        else:
+            self.estimator_ = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10))
+            self.estimator_.fit(Fs, y)
+            y_idx = np.searchsorted(self.estimator_.classes_, y)
+            d = _loo_ridge_decisions(Fs, y_idx, len(self.estimator_.classes_),
+                                     float(self.estimator_.alpha_))
+            self.temperature_ = _fit_temperature(_logits(d), y_idx)
+        self.classes_ = self.estimator_.classes_
+        return self
+
+    def _prep(self, X) -> np.ndarray:
+        check_is_fitted(self, "estimator_")
+        X = check_panel(X, "X", self.n_channels_, MIN_FRAMES)
+        return self.scaler_.transform(self._features(X))
+
+    def decision_function(self, X) -> np.ndarray:
+        """Linear scores ``(n_cases, n_classes)`` (``(n_cases,)`` for two classes)."""
+        return self.estimator_.decision_function(self._prep(X))
+
+    def predict_proba(self, X) -> np.ndarray:
+        """Sub-task probabilities ``(n_cases, n_classes)``, columns ordered by ``classes_``."""
+        Fs = self._prep(X)
+        if self.classifier == "logistic":
+            return self.estimator_.predict_proba(Fs)
+        return _softmax(_logits(self.estimator_.decision_function(Fs)) / self.temperature_)
+
+    def predict(self, X) -> np.ndarray:
+        """Most probable sub-task of each window."""
+        return self.classes_[np.argmax(self.predict_proba(X), axis=1)]
+
+    def score_labels(self, X, y) -> float:
+        """Accuracy on ``(X, y)``; labels never seen in fit raise :class:`UnknownLabelError`."""
+        y = np.asarray(y)
+        unknown = sorted({str(v) for v in y if v not in set(self.classes_.tolist())})
+        if unknown:
+            raise UnknownLabelError(f"labels not seen in fit: {unknown}")
+        return float(np.mean(self.predict(X) == y))
+
+    def __sklearn_tags__(self):
+        tags = super().__sklearn_tags__()
+        tags.input_tags.three_d_array = True
+        tags.input_tags.two_d_array = False
+        tags.non_deterministic = self.random_state is None
+        return tags
+
+
+def subtask_windows(trial, window_frames: int = 100, mode: str = "segment",
+                    ) -> tuple[np.ndarray, np.ndarray]:
+    """One accelerometer window per segment of a trial, labelled with the segment's sub-task.
+
+    Parameters
+    ----------
+    trial : shared_control.data.Trial
+    window_frames : int
+        Frames per window (100 = 5 s at 20 Hz, the paper's).
+    mode : {"segment", "end"}
+        ``"segment"`` (default, the paper's "full window of each training example"): the
+        segment's own frames linearly resampled to ``window_frames``. ``"end"``: the
+        ``window_frames`` frames ending at the segment's end (``stop - window_frames .. stop``,
+        padded at the front by repeating the first frame near the trial start), i.e. what a
+        controller sees when the sub-task has just ended.
+
+    Returns
+    -------
+    X : (n_segments, n_axes, window_frames) float64
+    y : (n_segments,) str
+    """
+    W = check_int(window_frames, "window_frames", MIN_FRAMES)
+    if mode not in ("segment", "end"):
+        raise ValueError(f"mode must be 'segment' or 'end', got {mode!r}")
+    acc = np.asarray(trial.acc, dtype=np.float64)
+    xs, ys = [], []
+    for s in trial.segments():
+        if mode == "segment":
+            seg = acc[s.start : s.stop]
+            src = np.linspace(0.0, seg.shape[0] - 1, W)
+            grid = np.arange(seg.shape[0])
+            w = np.stack([np.interp(src, grid, seg[:, k]) for k in range(seg.shape[1])], axis=1)
+        else:
+            lo = s.stop - W
+            if lo >= 0:
+                w = acc[lo : s.stop]
+            else:
+                w = np.concatenate([np.repeat(acc[:1], -lo, axis=0), acc[: s.stop]])
+        xs.append(w.T)
+        ys.append(s.label)
+    return np.stack(xs), np.array(ys)

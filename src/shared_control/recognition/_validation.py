@@ -1,0 +1,81 @@
+"""Input checks shared by the recognisers: every bad input gets a ValueError naming the problem."""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+
+import numpy as np
+
+__all__ = ["check_int", "check_panel", "check_real"]
+
+
+def check_int(value, name: str, low: int | None = None) -> int:
+    """An integer parameter (not bool) at least ``low``."""
+    if isinstance(value, bool) or not isinstance(value, Integral | np.integer):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if low is not None and int(value) < low:
+        raise ValueError(f"{name} must be >= {low}, got {value!r}")
+    return int(value)
+
+
+def check_real(value, name: str, low: float | None = None, high: float | None = None,
+               low_open: bool = False) -> float:
+    """A finite real parameter within ``[low, high]`` (``(low, high]`` when ``low_open``)."""
+    if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    v = float(value)
+    if not np.isfinite(v):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    if low is not None and (v < low or (low_open and v == low)):
+        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
+    if high is not None and v > high:
+        raise ValueError(f"{name} must be <= {high}, got {value!r}")
+    return v
+
+
+def check_panel(X, name: str = "X", n_channels: int | None = None, min_frames: int = 1,
+                what: str = "frames") -> np.ndarray:
+    """Check a time-series panel ``(n_cases, n_channels, n_frames)`` and return it as float64.
+
+    Raises
+    ------
+    ValueError
+        When ``X`` is not numeric, not 3-D, empty, has the wrong channel count, windows shorter
+        than ``min_frames`` or non-finite values (the first offending case is named).
+    """
+    if isinstance(X, list | tuple) and len(X) and not isinstance(X[0], np.ndarray | list | tuple):
+        raise ValueError(f"{name} must be a 3-D array (n_cases, n_channels, n_{what})")
+    try:
+        arr = np.asarray(X)
+    except ValueError as exc:  # ragged nested lists
+        raise ValueError(f"{name} must be a rectangular 3-D array: {exc}") from None
+    if arr.dtype == object or not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+        raise ValueError(f"{name} must hold numbers, got dtype {arr.dtype}")
+    if np.iscomplexobj(arr):
+        raise ValueError(f"{name} must hold real numbers, got complex dtype {arr.dtype}")
+    if arr.ndim != 3:
+        raise ValueError(
+            f"{name} must be 3-D (n_cases, n_channels, n_{what}), got shape {arr.shape}"
+        )
+    n, c, t = arr.shape
+    if n == 0:
+        raise ValueError(f"{name} has no cases (shape {arr.shape})")
+    if c == 0:
+        raise ValueError(f"{name} has no channels (shape {arr.shape})")
+    if n_channels is not None and c != n_channels:
+        raise ValueError(
+            f"{name} has {c} channels, but the model was fitted with {n_channels}"
+        )
+    if t < min_frames:
+        raise ValueError(
+            f"{name} windows have {t} {what}, need at least {min_frames}"
+        )
+    arr = np.asarray(arr, dtype=np.float64)
+    finite = np.isfinite(arr)
+    if not finite.all():
+        bad = np.argwhere(~finite)[0]
+        raise ValueError(
+            f"{name} contains NaN or infinite values (first at case {bad[0]}, channel {bad[1]}, "
+            f"{what[:-1] if what.endswith('s') else what} {bad[2]})"
+        )
+    return arr

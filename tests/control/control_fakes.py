@@ -1,0 +1,128 @@
+"""Small duck-typed stand-ins for layers 1-3, so the controller's logic is tested alone.
+
+The fake sensors encode the truth directly: EMG channel 0 holds the ADL index, accelerometer
+axis 0 the sub-task index of the frame; the fake classifiers read them back from the window
+(the newest ``recent`` frames for the sub-task), optionally with a fixed confusion.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+N_CH = 4
+ADLS = ("pour", "wipe")
+SUBTASKS = {"pour": ("reach", "grasp", "tilt"), "wipe": ("reach", "press", "sweep")}
+ACTUATIONS = ("open_hand", "power_grasp", "wrist_flex", "hold", "relax")
+
+
+class FakeProfile:
+    name = "fake"
+    safe_actuation = "hold"
+    actuations = ACTUATIONS
+    adls = ADLS
+
+    def subtasks(self, adl):
+        return SUBTASKS[adl]
+
+    def actuation(self, adl, subtask, force_state):
+        i = SUBTASKS[adl].index(subtask)
+        return ACTUATIONS[i] if force_state != "gripping" else "relax"
+
+
+class FakeEmgStream:
+    def __init__(self, window):
+        self.window = window
+        self.reset()
+
+    def reset(self):
+        self.frames = []
+
+    def push(self, frame):
+        self.frames.append(np.asarray(frame)[0])
+        self.frames = self.frames[-self.window:]
+
+    def adl_proba(self):
+        i = round(float(np.mean(self.frames)))
+        p = np.full(len(ADLS), 0.1)
+        p[min(max(i, 0), len(ADLS) - 1)] = 0.9
+        return p / p.sum()
+
+    def indicator_states(self, adl):
+        return np.zeros(len(SUBTASKS[adl]))
+
+
+class FakeLayers:
+    """Fake layers; ``confusion[(adl, true_index)] = reported_index`` injects classifier errors."""
+
+    adls = ADLS
+    n_emg_channels = N_CH
+
+    subtask_window_frames = 10
+
+    def __init__(self, seg_frames=30, confusion=None, sub_conf=0.8, recall_conf=0.9):
+        self.seg_frames = seg_frames
+        self.confusion = confusion or {}
+        self.sub_conf = sub_conf
+        self.recall_conf = recall_conf
+        self.profile = FakeProfile()
+        self.n_subtask_calls = 0
+        self.n_recall_calls = 0
+
+    def emg_stream(self, window_frames):
+        return FakeEmgStream(window_frames)
+
+    def subtask_proba(self, adl, acc_window):
+        self.n_subtask_calls += 1
+        n = len(SUBTASKS[adl])
+        i = round(float(np.median(acc_window[:, 0])))
+        i = self.confusion.get((adl, i), i)
+        p = np.full(n, (1.0 - self.sub_conf) / (n - 1))
+        p[min(max(i, 0), n - 1)] = self.sub_conf
+        return p
+
+    def class_prior(self, adl):
+        n = len(SUBTASKS[adl])
+        return np.full(n, 1.0 / n)
+
+    def duration(self, adl):
+        return np.full(len(SUBTASKS[adl]), float(self.seg_frames))
+
+    def initial(self, adl):
+        p = np.full(len(SUBTASKS[adl]), 0.05)
+        p[0] = 1.0
+        return p / p.sum()
+
+    def loop_hazard(self, adl):
+        return None
+
+    def indicator_prior(self, adl):
+        return np.full(len(SUBTASKS[adl]), 0.1)
+
+    def transition(self, adl, indicator):
+        # The habitual order 0 -> 1 -> 2 -> 0, almost deterministic.
+        n = len(SUBTASKS[adl])
+        t = np.full((n, n), 0.05)
+        for i in range(n):
+            t[i, (i + 1) % n] = 0.9
+        return t / t.sum(axis=1, keepdims=True)
+
+    def recall(self, adl, subtask, force_state):
+        self.n_recall_calls += 1
+        return self.profile.actuation(adl, subtask, force_state), self.recall_conf
+
+
+def stream(adl_index, seg_frames=30, n_cycles=3, warm=100):
+    """EMG/acc frames of one fake trial: ``warm`` frames of sub-task 0, then cycles of 0, 1, 2.
+
+    Returns (emg, acc, subtask index per frame).
+    """
+    labels = [0] * warm
+    for _ in range(n_cycles):
+        for s in range(3):
+            labels += [s] * seg_frames
+    labels = np.asarray(labels)
+    emg = np.zeros((labels.size, N_CH))
+    emg[:, 0] = adl_index
+    acc = np.zeros((labels.size, 3))
+    acc[:, 0] = labels
+    return emg, acc, labels

@@ -1,0 +1,200 @@
+"""Fail-safe, scheduling and tracking logic of SharedController, on fake layers (no training)."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from control_fakes import N_CH, SUBTASKS, FakeLayers, FakeProfile, stream
+from sklearn.exceptions import NotFittedError
+
+from shared_control.control import REASONS, Decision, SharedController
+
+
+def make(layers=None, **params):
+    return SharedController._from_layers(FakeProfile(), layers or FakeLayers(), **params)
+
+
+def run(ctrl, emg, acc, force="touch"):
+    return [ctrl.step(emg[i], acc[i], force, timestamp_s=i * 0.05) for i in range(len(emg))]
+
+
+def test_step_before_fit_raises_not_fitted():
+    ctrl = SharedController(FakeProfile())
+    with pytest.raises(NotFittedError):
+        ctrl.step(np.zeros(N_CH), np.zeros(3), "touch")
+
+
+def test_warm_up_is_safe_then_tracks_subtasks():
+    ctrl = make()
+    emg, acc, labels = stream(0)
+    out = run(ctrl, emg, acc)
+    assert all(d.safe and d.reason == "warming_up" for d in out[:99])
+    assert all(d.actuation == "hold" for d in out[:99])
+    assert out[-1].adl == "pour"
+    # Late in every segment (after the lag of the detector) the prediction is the truth.
+    names = SUBTASKS["pour"]
+    for start in range(100 + 30, len(labels), 30):
+        d = out[start + 20]
+        assert d.subtask == names[labels[start + 20]], start
+        assert not d.safe
+        assert d.actuation == FakeProfile().actuation("pour", d.subtask, "touch")
+    hits = [d.subtask == names[s] for d, s in zip(out[130:], labels[130:], strict=True)]
+    assert np.mean(hits) > 0.75
+    assert [d.frame for d in out] == list(range(len(out)))
+
+
+def test_correction_off_uses_dbn_next_of_recognised_label():
+    ctrl = make(correction=False)
+    emg, acc, _labels = stream(1)
+    out = run(ctrl, emg, acc)
+    names = SUBTASKS["wipe"]
+    d = out[100 + 30 + 15]
+    assert d.adl == "wipe"
+    assert d.last_subtask == names[0] and d.subtask == names[1]
+    assert 0.0 < d.confidence <= 1.0
+
+
+def test_scheduling_and_recall_cache():
+    layers = FakeLayers()
+    ctrl = make(layers)
+    emg, acc, _ = stream(0, n_cycles=4)
+    run(ctrl, emg, acc)
+    n_after = len(emg) - 100
+    # every 10 frames, staggered by 5 frames from the ADL recognizer
+    assert layers.n_subtask_calls == len(range(5, n_after + 1, 10))
+    # recall is a function of (adl, sub-task, force): one call per distinct input
+    assert layers.n_recall_calls == 3
+
+
+@pytest.mark.parametrize(
+    ("emg", "acc", "force", "reason"),
+    [
+        (np.full(N_CH, np.nan), np.zeros(3), "touch", "nan_emg"),
+        (np.zeros(N_CH + 1), np.zeros(3), "touch", "bad_emg"),
+        ("garbage", np.zeros(3), "touch", "bad_emg"),
+        (None, np.zeros(3), "touch", "bad_emg"),
+        (np.zeros((2, N_CH)), np.zeros(3), "touch", "bad_emg"),
+        (np.zeros(N_CH), np.array([0, np.inf, 0]), "touch", "nan_acc"),
+        (np.zeros(N_CH), np.zeros(2), "touch", "bad_acc"),
+        (np.zeros(N_CH), np.zeros(3), "squeezing", "unknown_force_state"),
+        (np.zeros(N_CH), np.zeros(3), None, "unknown_force_state"),
+        (np.zeros(N_CH), np.zeros(3), 3, "unknown_force_state"),
+    ],
+)
+def test_bad_inputs_give_safe_actuation_with_reason(emg, acc, force, reason):
+    ctrl = make()
+    e, a, _ = stream(0)
+    out = run(ctrl, e[:160], a[:160])
+    assert not out[-1].safe
+    d = ctrl.step(emg, acc, force, timestamp_s=160 * 0.05)
+    assert d.safe and d.actuation == "hold"
+    assert reason in d.reasons and d.reason.split("+")[0] == reason
+    # the next good frame is fine again (one held frame is tolerated)
+    d2 = ctrl.step(e[160], a[160], "touch", timestamp_s=161 * 0.05)
+    assert not d2.safe, d2.reason
+
+
+def test_timestamps_stale_missing_and_bad():
+    ctrl = make()
+    e, a, _ = stream(0)
+    run(ctrl, e[:160], a[:160])
+    t = 159 * 0.05
+    assert ctrl.step(e[0], a[0], "touch", timestamp_s=t).reason == "stale_frame"
+    assert ctrl.step(e[0], a[0], "touch", timestamp_s=t - 1).reason == "stale_frame"
+    assert ctrl.step(e[0], a[0], "touch", timestamp_s=float("nan")).reason == "bad_timestamp"
+    assert ctrl.step(e[0], a[0], "touch", timestamp_s="x").reason == "bad_timestamp"
+    # 2 periods is still fine, more is a fault; the gap is held so the schedule keeps time
+    assert not ctrl.step(e[160], a[160], "touch", timestamp_s=t + 0.1).safe
+    n = ctrl._n_pushed
+    d = ctrl.step(e[161], a[161], "touch", timestamp_s=t + 0.1 + 0.2)
+    assert d.safe and d.reason == "missing_frames"
+    assert ctrl._n_pushed == n + 4
+    # timestamps are optional
+    assert not ctrl.step(e[162], a[162], "touch").safe
+
+
+def test_long_gap_restarts_the_windows():
+    ctrl = make()
+    e, a, _ = stream(0)
+    run(ctrl, e[:160], a[:160])
+    d = ctrl.step(e[160], a[160], "touch", timestamp_s=160 * 0.05 + 60.0)
+    assert d.reasons == ("missing_frames", "warming_up")
+    assert d.adl is None and d.subtask is None
+
+
+def test_many_held_frames_degrade_the_window():
+    ctrl = make(max_held_frames=3)
+    e, a, _ = stream(0)
+    run(ctrl, e[:160], a[:160])
+    bad = np.full(N_CH, np.nan)
+    reasons = [ctrl.step(bad, a[0], "touch").reason for _ in range(5)]
+    assert reasons[:3] == ["nan_emg"] * 3
+    assert reasons[3] == "nan_emg+degraded_window"
+    good = [ctrl.step(e[160], a[160], "touch") for _ in range(100)]
+    assert good[0].reason == "degraded_window"
+    assert not good[-1].safe
+
+
+def test_low_confidence_names_the_unsure_layers():
+    ctrl = make(FakeLayers(sub_conf=0.6, recall_conf=0.7),
+                confidence_threshold={"recall": 0.8, "adl": 0.5})
+    e, a, _ = stream(0)
+    d = run(ctrl, e, a)[-1]
+    assert d.safe and d.reason == "low_confidence"
+    assert d.unsure == ("recall",)
+    assert d.recalled_actuation is not None and d.actuation == "hold"
+    ok = make(FakeLayers(recall_conf=0.7), confidence_threshold=0.5)
+    assert not run(ok, e, a)[-1].safe
+
+
+def test_unknown_force_state_still_feeds_the_windows():
+    ctrl = make()
+    e, a, _ = stream(0)
+    out = [ctrl.step(e[i], a[i], "bogus") for i in range(len(e))]
+    assert all(d.safe for d in out)
+    assert out[-1].reason == "unknown_force_state"
+    assert out[-1].subtask is not None  # the layers kept running
+
+
+def test_invalid_parameters_raise():
+    with pytest.raises(ValueError, match="confidence_threshold"):
+        make(confidence_threshold=1.5)
+    with pytest.raises(ValueError, match="unknown layers"):
+        make(confidence_threshold={"bogus": 0.1})
+    with pytest.raises(ValueError, match="hysteresis"):
+        make(hysteresis=0)
+
+
+def test_decision_is_frozen_and_json_serialisable():
+    ctrl = make()
+    e, a, _ = stream(0)
+    d = run(ctrl, e, a)[-1]
+    assert isinstance(d, Decision)
+    with pytest.raises(AttributeError):
+        d.actuation = "x"
+    back = json.loads(json.dumps(d.to_dict()))
+    assert back["actuation"] == d.actuation and back["frame"] == d.frame
+    assert math.isclose(back["confidence"], d.confidence)
+
+
+def test_reset_restarts_the_frame_index():
+    ctrl = make()
+    e, a, _ = stream(0)
+    run(ctrl, e[:120], a[:120])
+    ctrl.reset()
+    d = ctrl.step(e[0], a[0], "touch")
+    assert d.frame == 0 and d.reason == "warming_up"
+
+
+def test_every_reason_is_documented():
+    from pathlib import Path
+
+    doc = Path(__file__).resolve().parents[2] / "docs" / "control.md"
+    if not doc.exists():
+        pytest.skip("docs/control.md not written yet")
+    text = doc.read_text(encoding="utf-8")
+    missing = [r for r in REASONS if f"`{r}`" not in text]
+    assert not missing

@@ -1,0 +1,144 @@
+"""SubtaskClassifier: derived channels, MiniRocket / Rocket, calibrated probabilities, errors."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from sklearn.base import clone
+
+from shared_control.recognition import SubtaskClassifier, derived_channels, subtask_windows
+from shared_control.recognition._subtask import _loo_ridge_decisions
+
+NK = 336  # 4 x 84 kernels keeps the tests fast
+
+
+def _motions(n=48, t=40, seed=0):
+    # Three sub-task classes with different movement: still, slow sway, fast shake.
+    rng = np.random.default_rng(seed)
+    y = np.arange(n) % 3
+    tt = np.arange(t) / 20.0
+    X = np.empty((n, 3, t))
+    for i, c in enumerate(y):
+        f = (0.0, 0.5, 3.0)[c]
+        ph = rng.uniform(0, 2 * np.pi, 3)
+        X[i] = (np.array([[0.0], [0.0], [1.0]]) + 0.3 * np.sin(2 * np.pi * f * tt + ph[:, None])
+                + 0.05 * rng.standard_normal((3, t)))
+    return X, np.array(["still", "sway", "shake"])[y]
+
+
+def test_derived_channels():
+    X = np.arange(2 * 2 * 12, dtype=float).reshape(2, 2, 12) ** 1.5
+    Z = derived_channels(X, ("raw", "mstd", "jerk"), width=4)
+    assert Z.shape == (2, 6, 12)
+    np.testing.assert_array_equal(Z[:, :2], X)
+    np.testing.assert_allclose(Z[0, 2, 6], np.std(X[0, 0, 3:7]))  # causal window of 4
+    np.testing.assert_allclose(Z[0, 2, 1], np.std(X[0, 0, :2]))  # shorter at the start
+    np.testing.assert_allclose(Z[:, 4:, 1:], np.diff(X, axis=-1))
+    np.testing.assert_array_equal(Z[:, 4:, 0], 0.0)
+    with pytest.raises(ValueError, match="unknown feature"):
+        derived_channels(X, ("raw", "fft"))
+
+
+@pytest.mark.parametrize("classifier", ["ridge", "logistic"])
+def test_learns_and_gives_probabilities(classifier):
+    X, y = _motions()
+    clf = SubtaskClassifier(n_kernels=NK, features=("raw", "mstd", "jerk"),
+                            classifier=classifier, random_state=0).fit(X[:36], y[:36])
+    assert list(clf.classes_) == ["shake", "still", "sway"]
+    p = clf.predict_proba(X[36:])
+    assert p.shape == (12, 3)
+    np.testing.assert_allclose(p.sum(axis=1), 1.0)
+    assert np.all((p > 0) & (p < 1))  # probabilities, not one-hot
+    np.testing.assert_array_equal(clf.classes_[p.argmax(axis=1)], clf.predict(X[36:]))
+    assert np.mean(clf.predict(X[36:]) == y[36:]) >= 0.9
+
+
+def test_rocket_kernel_and_determinism():
+    X, y = _motions()
+    a = SubtaskClassifier(kernel="rocket", n_kernels=100, random_state=3).fit(X, y)
+    b = clone(a).fit(X, y)
+    np.testing.assert_allclose(a.predict_proba(X), b.predict_proba(X))
+    assert a.transformer_.__class__.__name__ == "Rocket"
+    m = SubtaskClassifier(n_kernels=NK, random_state=3).fit(X, y)
+    np.testing.assert_allclose(m.predict_proba(X), clone(m).fit(X, y).predict_proba(X))
+
+
+def test_loo_ridge_matches_refitting():
+    from sklearn.linear_model import Ridge
+
+    rng = np.random.default_rng(0)
+    F = rng.standard_normal((15, 6))
+    yi = np.arange(15) % 3
+    d = _loo_ridge_decisions(F, yi, 3, alpha=2.0)
+    Y = -np.ones((15, 3))
+    Y[np.arange(15), yi] = 1
+    for i in (0, 7):
+        keep = np.arange(15) != i
+        r = Ridge(alpha=2.0).fit(F[keep], Y[keep])
+        np.testing.assert_allclose(d[i], r.predict(F[i : i + 1])[0], atol=1e-8)
+
+
+def test_bad_input():
+    X, y = _motions()
+    clf = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, y)
+    with pytest.raises(ValueError, match="at least 9"):
+        clf.predict(X[:, :, :8])
+    with pytest.raises(ValueError, match="at least 9"):
+        SubtaskClassifier(n_kernels=NK).fit(X[:, :, :5], y)
+    with pytest.raises(ValueError, match="channels"):
+        clf.predict(X[:, :2])
+    with pytest.raises(ValueError, match="3-D"):
+        clf.predict(X[0])
+    bad = X[:3].copy()
+    bad[2, 1, 5] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        clf.predict(bad)
+    with pytest.raises(ValueError, match="kernel"):
+        SubtaskClassifier(kernel="hydra").fit(X, y)
+    with pytest.raises(ValueError, match="feature"):
+        SubtaskClassifier(features=("raw", "nope")).fit(X, y)
+    with pytest.raises(ValueError, match="two"):
+        SubtaskClassifier(n_kernels=NK).fit(X, np.full(len(y), "a"))
+    from shared_control.errors import UnknownLabelError
+
+    with pytest.raises(UnknownLabelError, match="jump"):
+        clf.score_labels(X[:2], ["still", "jump"])
+
+
+def test_basic_motions_published_accuracy():
+    try:
+        from aeon.datasets import load_basic_motions
+
+        Xtr, ytr = load_basic_motions(split="train")
+        Xte, yte = load_basic_motions(split="test")
+    except Exception as exc:  # not shipped offline
+        pytest.skip(f"BasicMotions cannot be loaded offline: {exc}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        clf = SubtaskClassifier(n_kernels=840, random_state=0).fit(Xtr, ytr)
+    assert np.mean(clf.predict(Xte) == yte) == 1.0
+
+
+class _FakeTrial:
+    def __init__(self):
+        from shared_control.data import Segment
+
+        self.acc = np.arange(60 * 3, dtype=float).reshape(60, 3)
+        self._segs = [Segment("a", 0, 20, False), Segment("b", 20, 60, False)]
+
+    def segments(self):
+        return self._segs
+
+
+def test_subtask_windows_modes():
+    tr = _FakeTrial()
+    X, y = subtask_windows(tr, window_frames=30, mode="end")
+    assert X.shape == (2, 3, 30) and list(y) == ["a", "b"]
+    np.testing.assert_array_equal(X[1], tr.acc[30:60].T)
+    np.testing.assert_array_equal(X[0][:, :10], np.repeat(tr.acc[:1].T, 10, axis=1))
+    X, _ = subtask_windows(tr, window_frames=10, mode="segment")
+    np.testing.assert_allclose(X[0, 0, [0, -1]], tr.acc[[0, 19], 0])
+    with pytest.raises(ValueError, match="mode"):
+        subtask_windows(tr, mode="middle")
