@@ -46,6 +46,17 @@ def _n_jobs(text: str) -> int:
     return v
 
 
+def _dims(text: str) -> tuple[int, ...]:
+    try:
+        dims = tuple(int(t) for t in text.split(",") if t.strip())
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated integers, got {text!r}") from None
+    if not dims or min(dims) < 64:
+        raise argparse.ArgumentTypeError("--capacity-dims needs integers >= 64")
+    return dims
+
+
 def _existing_file(text: str) -> Path:
     p = Path(text)
     if not p.is_file():
@@ -70,6 +81,11 @@ def _add_eval_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0, help="random seed of every model")
     p.add_argument("--capacity-seeds", type=_positive_int, default=20,
                    help="seeds per dimension in the recall-capacity sweep (Fig. 5)")
+    p.add_argument("--n-kernels", type=_positive_int, default=10_000,
+                   help="ROCKET kernels of the sub-task classifier (default 10000)")
+    p.add_argument("--capacity-dims", type=_dims, default=None,
+                   help="comma-separated dimensions of the capacity sweep "
+                   "(default 256,512,1024,2048,4096,8192,10000,16384)")
     p.add_argument("--no-sim", action="store_true",
                    help="skip the closed-loop MuJoCo episode")
 
@@ -154,7 +170,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
                   f"{len(profile.adls)} ADLs, {profile.n_subtasks} sub-tasks")
     cfg = pipeline.Config(dim=args.dim, n_jobs=args.n_jobs, seed=args.seed,
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
-                          source="synthetic twin", data_seed=args.data_seed)
+                          source="synthetic twin", data_seed=args.data_seed,
+                          n_kernels=args.n_kernels, capacity_dims=args.capacity_dims)
     pipeline.run_all(dataset, profile, args.out, cfg, console=console)
     return EXIT_OK
 
@@ -171,7 +188,8 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         t.validate_against(profile)
     cfg = pipeline.Config(dim=args.dim, n_jobs=args.n_jobs, seed=args.seed,
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
-                          source=str(args.data))
+                          source=str(args.data), n_kernels=args.n_kernels,
+                          capacity_dims=args.capacity_dims)
     pipeline.run_all(dataset, profile, args.out, cfg, console=pipeline.make_console())
     return EXIT_OK
 
@@ -237,7 +255,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
             n_safe += 1
             reasons[d.reason] += 1
         if i % args.every == 0:
-            line = (f"{i:6d} adl={d.adl} last={d.recognized_subtask} next={d.predicted_subtask} "
+            line = (f"{i:6d} adl={d.adl} last={d.last_subtask} next={d.subtask} "
                     f"act={d.actuation} conf={d.confidence:.2f}")
             if d.safe:
                 line += f" SAFE({d.reason})"

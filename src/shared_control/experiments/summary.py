@@ -1,0 +1,180 @@
+"""Headline numbers of every evaluation beside the paper's, for the report and the console.
+
+Every number here is read from the metrics dict the experiments returned; nothing is recomputed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from shared_control.experiments.report import Section
+
+__all__ = ["headline_rows", "print_table", "sections"]
+
+
+def _pct(x: float | None, digits: int = 1) -> str:
+    return "n/a" if x is None else f"{100 * x:.{digits}f}%"
+
+
+def _pts(x: float | None) -> str:
+    return "n/a" if x is None else f"{100 * x:+.1f} pts"
+
+
+def _neg(x: float | None) -> float | None:
+    return None if x is None else -x
+
+
+def _get(d: dict, *keys, default=None):
+    for k in keys:
+        if not isinstance(d, dict) or k not in d:
+            return default
+        d = d[k]
+    return d
+
+
+def headline_rows(metrics: dict[str, Any]) -> list[list[str]]:
+    """Rows ``[figure, quantity, paper, measured]`` of the summary table."""
+    rows: list[list[str]] = []
+    m = metrics.get("fig3a_adl")
+    if m and "skipped" not in m:
+        rows.append(["Fig. 3a", "ADL from EMG (HDC), leave-one-trial-out (lowest subject)",
+                     "92.5% (> 91%)",
+                     f"{_pct(m['mean_accuracy'])} ({_pct(m['min_subject_accuracy'])})"])
+        if m.get("indicator_balanced_accuracy") is not None:
+            rows.append(["Fig. 3a", "  EMG last-repetition indicator (balanced accuracy)", "-",
+                         _pct(m["indicator_balanced_accuracy"])])
+    m = metrics.get("fig3b_subtask")
+    if m and "skipped" not in m:
+        rows.append(["Fig. 3b", "sub-task from accelerometer (ROCKET), given the ADL", "91.7%",
+                     _pct(m["mean_accuracy"])])
+    m = metrics.get("fig4a_intent")
+    if m and "skipped" not in m:
+        pm = m["per_model"]
+        rows.append(["Fig. 4a", "next sub-task, ideal input (DBN, true indicator)", "92%",
+                     _pct(pm["dbn"]["mean"])])
+        rows.append(["Fig. 4a", "  baseline: Markov chain (no indicator)", "-",
+                     _pct(pm["markov"]["mean"])])
+        if "dbn_noisy" in pm:
+            rows.append(["Fig. 4a", "  DBN, indicator flipped 10% (EMG-indicator stand-in)", "-",
+                         _pct(pm["dbn_noisy"]["mean"])])
+    m = metrics.get("fig4b_integration")
+    if m and "skipped" not in m:
+        rows += _integration_rows(m)
+    m = metrics.get("fig5_capacity")
+    if m and "skipped" not in m:
+        at = _get(m, "summary", "at_paper_dim") or {}
+        tp = at.get("two_pv")
+        if tp:
+            pv = list(tp["per_pv"].values())
+            rows.append(["Fig. 5", "recall, two PVs, D=10,000 (overall / PV1 / PV2)",
+                         "98.4% / 97.9% / 100%",
+                         f"{_pct(tp['mean'])} / {_pct(pv[0])} / {_pct(pv[1])}"])
+        for v in ("naive", "pruned"):
+            if v in at:
+                rows.append(["Fig. 5", f"recall, {v}, D=10,000", "< 98.4%", _pct(at[v]["mean"])])
+        reach = _get(m, "summary", "min_dim_reaching_target") or {}
+        for v in ("per_adl", "corrected"):
+            if reach.get(v) is not None:
+                rows.append(["beyond", f"smallest D with >= 98.4% recall, {v}", "-",
+                             f"D={reach[v]}"])
+    m = metrics.get("closed_loop")
+    if m and "skipped" not in m:
+        rows += _closed_loop_rows(m)
+    return rows
+
+
+def _integration_rows(m: dict) -> list[list[str]]:
+    ideal = _get(m, "ideal", "mean")
+    emg = _get(m, "ideal_emg_indicator", "mean")
+    raw = _get(m, "integrated", "mean")
+    corr = _get(m, "corrected", "mean")
+    rows = [
+        ["Fig. 4b", "next sub-task, ideal input (true sub-task and indicator)", "92%",
+         _pct(ideal)],
+        ["Fig. 4b", "  true sub-task, EMG indicator (the paper's Fig. 4a input)", "92%",
+         _pct(emg)],
+        ["Fig. 4b", "next sub-task, integrated (layer 1 -> layer 2), loss vs ideal",
+         "about -10 pts", f"{_pct(raw)} ({_pts(_neg(_get(m, 'loss', 'integrated')))})"],
+        ["beyond", "integrated with error correction (forward filtering), loss vs ideal",
+         "target: >= -3 pts", f"{_pct(corr)} ({_pts(_neg(_get(m, 'loss', 'corrected')))})"],
+    ]
+    act = _get(m, "actuation", "oracle_segmentation", "corrected", "mean")
+    if act is not None:
+        rows.append(["beyond", "actuation accuracy per frame, segment ends known (corrected)",
+                     "-", _pct(act)])
+    stream = _get(m, "actuation", "streaming", "corrected", "accuracy")
+    if stream is not None:
+        subj = _get(m, "actuation", "streaming", "subject")
+        rows.append(["beyond", f"actuation accuracy per frame, streaming controller ({subj})",
+                     "-", _pct(stream)])
+    return rows
+
+
+def _closed_loop_rows(m: dict) -> list[list[str]]:
+    per = m.get("per_adl") or {}
+    ok = sum(1 for v in per.values() if v.get("success"))
+    return [["sim", "closed-loop grasps held (MuJoCo Shadow hand)", "-", f"{ok}/{len(per)} ADLs"]]
+
+
+def print_table(metrics: dict[str, Any], console) -> None:
+    """Print the summary table to a rich console."""
+    from rich.table import Table
+
+    t = Table(title="shared-control: measured beside the paper")
+    for h in ("figure", "quantity", "paper", "measured"):
+        t.add_column(h)
+    for r in headline_rows(metrics):
+        t.add_row(*r)
+    console.print(t)
+
+
+_TWIN = (
+    "**What the data is.** Unless the report says otherwise, the numbers come from the synthetic "
+    "twin of the paper's protocol (`shared_control.data.synthetic`): 59-channel EMG built from "
+    "muscle synergies over an electrode grid with per-subject gains and electrode shift, fatigue "
+    "drift and noise; a 3-axis accelerometer from forearm orientation and each sub-task's "
+    "motion; habitual sub-task orders from the profile with random loop repetitions; a weak EMG "
+    "cue during the last repetition. It reproduces the protocol (6 ADLs, 75 sub-tasks, 4 "
+    "subjects x 5 trials, 50 ms MAV frames), not the paper's recordings: its difficulty is "
+    "calibrated so the paper's methods land near the paper's accuracies, so agreement with the "
+    "paper's figures is by construction, and differences between methods on it are what it can "
+    "show. See docs/data.md."
+)
+
+
+def sections(metrics: dict[str, Any], stages: list[tuple[str, str]],
+             out_dir: Path) -> list[Section]:
+    """Report sections: the summary table, then one section per evaluation with its figure."""
+    cfg = metrics.get("config", {})
+    ds = metrics.get("dataset", {})
+    intro = Section("Summary", paragraphs=[
+        f"Data: {cfg.get('source', '?')} ({ds.get('n_trials', '?')} trials, "
+        f"{len(ds.get('subjects', []))} subjects, {len(ds.get('adls', []))} ADLs, profile "
+        f"`{ds.get('profile', '?')}`). D = {cfg.get('dim')}, seed {cfg.get('seed')}. Total time "
+        f"{metrics.get('timings_s', {}).get('total', 0):.0f} s.",
+    ], header=["figure", "quantity", "paper", "measured"], rows=headline_rows(metrics))
+    if cfg.get("source") == "synthetic twin":
+        intro.paragraphs.append(_TWIN)
+    out = [intro]
+    for key, label in stages:
+        m = metrics.get(key, {})
+        s = Section(label)
+        if "skipped" in m:
+            s.paragraphs.append(f"Skipped: {m['skipped']}")
+        else:
+            s.paragraphs += _notes(key, m)
+            if (Path(out_dir) / f"{key}.png").exists():
+                s.images.append(f"{key}.png")
+        s.paragraphs.append(f"Time: {metrics.get('timings_s', {}).get(key, 0):.1f} s.")
+        out.append(s)
+    return out
+
+
+def _notes(key: str, m: dict) -> list[str]:
+    notes = m.get("notes")
+    if isinstance(notes, str):
+        return [notes]
+    if isinstance(notes, list):
+        return [str(n) for n in notes]
+    return []
