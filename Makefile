@@ -18,7 +18,7 @@ $(STAMP): $(BIN)/python pyproject.toml
 	touch $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/shared-control demo --out $(OUT)
+	$(BIN)/shared-control demo --out $(OUT) --n-jobs 2
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -121,9 +121,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output dataset file (.h5)")
     p.add_argument("--profile", type=_existing_file, default=None,
                    help="profile TOML (default: the bundled profiles/paper.toml)")
-    p.add_argument("--n-subjects", type=_positive_int, default=4)
-    p.add_argument("--n-trials", type=_positive_int, default=5)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--n-subjects", type=_positive_int, default=4, help="synthetic subjects")
+    p.add_argument("--n-trials", type=_positive_int, default=5,
+                   help="trials per subject and ADL")
+    p.add_argument("--seed", type=int, default=0, help="seed of the synthetic twin")
     p.add_argument("--raw", action="store_true",
                    help="also store 1 kHz raw signals for the first trial of each ADL")
 
@@ -134,8 +135,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output model directory")
     p.add_argument("--subject", default=None,
                    help="fit on this subject only (controllers are fitted per user)")
-    p.add_argument("--dim", type=_positive_int, default=10_000)
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--dim", type=_positive_int, default=10_000,
+                   help="hypervector dimension D in bits (default 10000)")
+    p.add_argument("--n-kernels", type=_positive_int, default=10_000,
+                   help="ROCKET kernels of the sub-task classifier (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of every model")
 
     p = sub.add_parser("run", help="stream a stored trial through a saved controller")
     p.add_argument("--model", type=_existing_dir, required=True, help="saved controller directory")
@@ -223,7 +227,8 @@ def _cmd_fit(args: argparse.Namespace) -> int:
             raise _UsageError(f"--subject {args.subject!r} not in {args.data} "
                               f"(subjects: {', '.join(dataset.subjects)})")
         dataset = dataset.select(subject=args.subject)
-    ctl = SharedController(profile, dim=args.dim, random_state=args.seed).fit(dataset)
+    ctl = SharedController(profile, dim=args.dim, n_kernels=args.n_kernels,
+                           random_state=args.seed).fit(dataset)
     ctl.save(args.out)
     print(f"fitted on {len(dataset)} trials; saved to {args.out}")
     return EXIT_OK

@@ -63,21 +63,7 @@ def headline_rows(metrics: dict[str, Any]) -> list[list[str]]:
         rows += _integration_rows(m)
     m = metrics.get("fig5_capacity")
     if m and "skipped" not in m:
-        at = _get(m, "summary", "at_paper_dim") or {}
-        tp = at.get("two_pv")
-        if tp:
-            pv = list(tp["per_pv"].values())
-            rows.append(["Fig. 5", "recall, two PVs, D=10,000 (overall / PV1 / PV2)",
-                         "98.4% / 97.9% / 100%",
-                         f"{_pct(tp['mean'])} / {_pct(pv[0])} / {_pct(pv[1])}"])
-        for v in ("naive", "pruned"):
-            if v in at:
-                rows.append(["Fig. 5", f"recall, {v}, D=10,000", "< 98.4%", _pct(at[v]["mean"])])
-        reach = _get(m, "summary", "min_dim_reaching_target") or {}
-        for v in ("per_adl", "corrected"):
-            if reach.get(v) is not None:
-                rows.append(["beyond", f"smallest D with >= 98.4% recall, {v}", "-",
-                             f"D={reach[v]}"])
+        rows += _capacity_rows(m)
     m = metrics.get("closed_loop")
     if m and "skipped" not in m:
         rows += _closed_loop_rows(m)
@@ -108,6 +94,30 @@ def _integration_rows(m: dict) -> list[list[str]]:
         subj = _get(m, "actuation", "streaming", "subject")
         rows.append(["beyond", f"actuation accuracy per frame, streaming controller ({subj})",
                      "-", _pct(stream)])
+    return rows
+
+
+def _capacity_rows(m: dict) -> list[list[str]]:
+    dims = m["dims"]
+    k = dims.index(10_000) if 10_000 in dims else len(dims) - 1
+    d = f"D={dims[k]:,}"
+    rows = []
+    tp = m["variants"].get("two_pv")
+    if tp:
+        pv = [tp["per_pv"][name]["mean"][k] for name in tp["pv_names"]]
+        rows.append(["Fig. 5", f"recall, two PVs, {d} (overall / PV1 / PV2)",
+                     "98.4% / 97.9% / 100% (D=10,000)",
+                     f"{_pct(tp['mean'][k])} / {_pct(pv[0])} / {_pct(pv[1])}"])
+    for v in ("pruned", "naive"):
+        if v in m["variants"]:
+            rows.append(["Fig. 5", f"recall, {v}, {d}", "below two PVs",
+                         _pct(m["variants"][v]["mean"][k])])
+    reach = _get(m, "summary", "min_dim_reaching_target") or {}
+    for v in ("two_pv", "per_adl", "corrected"):
+        if v in reach:
+            rows.append(["Fig. 5" if v == "two_pv" else "beyond",
+                         f"smallest swept D with mean recall >= 98.4%, {v}", "-",
+                         "none swept" if reach[v] is None else f"D={reach[v]:,}"])
     return rows
 
 
