@@ -116,6 +116,7 @@ def main(argv=None) -> None:
     norm = (frames - clf.channel_low_) * clf._inv_span
     _torchhd(norm, args.dim, 21, min(args.repeats, 500))
 
+    clf.encode_sequence(emg[:300], 100, 40)  # warm-up (loads the cached kernels)
     a = time.perf_counter()
     _, starts = clf.encode_sequence(emg, 100, 40)
     dt = time.perf_counter() - a
@@ -150,10 +151,13 @@ def main(argv=None) -> None:
           f"indicator): {fit_s:.2f} s; predict the 6 held-out trials: {pred_s:.2f} s")
     xtr = [subtask_windows(t) for t in ds.select(adl="open_jar").exclude(trials=0)]
     Xtr, ytr = np.concatenate([x for x, _ in xtr]), np.concatenate([v for _, v in xtr])
-    a = time.perf_counter()
-    SubtaskClassifier(random_state=0).fit(Xtr, ytr)
+    ts = []
+    for _ in range(3):
+        a = time.perf_counter()
+        SubtaskClassifier(random_state=0).fit(Xtr, ytr)
+        ts.append(time.perf_counter() - a)
     print(f"SubtaskClassifier fit, one (subject, ADL) LOTO fold ({len(ytr)} windows): "
-          f"{time.perf_counter() - a:.2f} s")
+          f"median of 3 {np.median(ts):.2f} s")
 
 
 if __name__ == "__main__":
