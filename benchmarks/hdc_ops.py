@@ -15,9 +15,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _timing import time_us  # noqa: E402
-
-from shared_control import hdc  # noqa: E402
+from _timing import time_us
+from shared_control import hdc
 
 N_CHANNELS = 59
 N_LEVELS = 21
