@@ -9,6 +9,7 @@ from shared_control.sim import ShadowHandADLEnv
 from shared_control.sim.closed_loop import (
     HOLD_S,
     ReplayController,
+    episode_frames,
     grasp_and_lift,
     habitual_frames,
     run_episode,
@@ -29,10 +30,10 @@ def profile():
 
 
 def _cup_frames(profile):
-    # reach, grasp, lift and hold the cup: the first sub-tasks of drink_from_cup.
+    # reach, align, grasp, lift and raise the cup: drink_from_cup up to the segment after the
+    # first lift.
     frames = habitual_frames(profile, "drink_from_cup")
-    subs = ["reach_cup", "grasp_handle", "lift_cup", "bring_to_mouth"]
-    return [s for s in frames if s in subs]
+    return frames[: episode_frames(profile, "drink_from_cup", frames)]
 
 
 class _Recorder:
@@ -60,7 +61,8 @@ def test_replay_controller_closes_the_loop_on_the_cup(env, profile):
     assert res.actuation_agreement == 1.0 and res.n_faults == 0
     assert res.success and res.max_lifted_s >= HOLD_S
     acts = {row["actuation"] for row in res.trace}
-    assert {"open_hand", "hook_grip"} <= acts
+    # align_handle pinches the handle and supinates; grasp_handle then keeps that grip.
+    assert {"open_hand", "closed_pinch", "wrist_supinate"} <= acts
     row = res.trace[-1]
     assert set(row) >= {"frame", "time_s", "true_subtask", "actuation", "force_state",
                         "contact_force_n", "object_height_m", "fault"}
@@ -124,4 +126,64 @@ def test_scripted_episode_and_grasp(env, profile):
     assert res.success and res.force_state_counts["gripping"] > 0
     g = grasp_and_lift(env, obj="bulb", seed=1)
     assert g["grip"] == "tripod_grip" and g["success"]
+    # The mug hangs from its handle in the hook grip (the handle's top strut on the fingers).
+    g = grasp_and_lift(env, obj="cup", seed=1)
+    assert g["grip"] == "hook_grip" and g["success"] and g["final_height_m"] > 0.05
     assert g["force_states_seen"][0] == "no_contact" and "gripping" in g["force_states_seen"]
+
+
+class _Always:
+    def __init__(self, name):
+        self.name = name
+
+    def step(self, emg, acc, force_state):
+        class D:
+            actuation = self.name
+
+        return D()
+
+
+def test_the_user_lifts_only_a_held_object(env, profile):
+    subs = ["reach_toothbrush"] * 30 + ["lift_toothbrush"] * 20
+    # An open hand never holds the object: the arm stays down through the lift segment.
+    run_episode(env, _Always("open_hand"), profile=profile, adl="brush_teeth", subtasks=subs)
+    assert env.arm_target[1] == 0.0
+    # A power grasp holds it: the arm rises during the lift segment.
+    res = run_episode(env, _Always("power_grasp"), profile=profile, adl="brush_teeth",
+                      subtasks=subs)
+    assert env.arm_target[1] > 0.0 and res.max_height_m > 0.01
+
+
+def test_no_slip_reported_while_the_object_stands_on_the_table(env, profile):
+    # While the fingers close on the jar standing on the table it moves: the detector alone
+    # calls that a slip; the environment reports touch or gripping instead.
+    frames = habitual_frames(profile, "open_jar")
+    frames = frames[: episode_frames(profile, "open_jar", frames)]
+    raw, reported = [], []
+    detect, observe = env.detector.read, env._observe_contacts
+
+    def read(forces, slip):
+        out = detect(forces, slip)
+        raw.append((out.state, env._on_support))
+        return out
+
+    def observed(first=False):
+        observe(first)
+        reported.append((env._reading.state, env._on_support))
+
+    env.detector.read, env._observe_contacts = read, observed
+    try:
+        run_episode(env, ReplayController(profile, "open_jar", frames), profile=profile,
+                    adl="open_jar", subtasks=frames, seed=0)
+    finally:
+        del env.detector.read, env._observe_contacts
+    assert ("slipping", True) in raw  # the case arises...
+    assert ("slipping", True) not in reported  # ...and is not reported as a slip
+    assert any(s == "gripping" for s, _ in reported)
+
+
+def test_object_friction_governs_the_grasp(env):
+    # Contact priorities: the object's friction, not the hand's larger one, holds it.
+    assert grasp_and_lift(env, obj="toothbrush", seed=0)["success"]
+    slippery = grasp_and_lift(env, obj="toothbrush", seed=0, reset_options={"friction": 0.1})
+    assert not slippery["success"]

@@ -12,7 +12,8 @@ import pytest
 
 _SCRIPT = """
 import sys
-from shared_control.sim import ACTUATIONS, ShadowHandADLEnv, render_actuations
+from shared_control.sim import (ACTUATIONS, ShadowHandADLEnv, render_actuations,
+                                render_contact_sheet)
 try:
     probe = ShadowHandADLEnv(width=64, height=48)
     probe.reset(seed=0)
@@ -23,6 +24,7 @@ except Exception as exc:
     sys.exit(0)
 paths = render_actuations(sys.argv[1], width=96, height=72, settle_s=0.2)
 assert [p.stem for p in paths] == list(ACTUATIONS), paths
+sheet = render_contact_sheet(sys.argv[1] + "/sheet/actuations.png", tile=(64, 48), settle_s=0.2)
 print("OK", len(paths))
 """
 
@@ -43,3 +45,10 @@ def test_render_actuations(tmp_path):
     pngs = sorted(tmp_path.glob("*.png"))
     assert len(pngs) == 19 and all(p.stat().st_size > 500 for p in pngs)
     assert pngs[0].read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    from PIL import Image
+
+    with Image.open(tmp_path / "sheet" / "actuations.png") as sheet:
+        # 19 tiles of 64 x 48 px in 5 columns (4 rows), each with an 18 px label strip.
+        assert sheet.size == (5 * 64, 4 * (48 + 18))
+        colours = sheet.convert("RGB").getcolors(maxcolors=4096)
+        assert colours is not None and len(colours) > 20  # rendered, not blank

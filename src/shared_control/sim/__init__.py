@@ -9,7 +9,9 @@ Importing this package registers ``shared_control/ShadowHandADL-v0``::
     info["force_state"], info["contact_force_n"]
 
 See ``docs/simulation.md`` for the scene, the postures, the force-state thresholds and the
-closed-loop protocol (:mod:`shared_control.sim.closed_loop`).
+closed-loop protocol (:mod:`shared_control.sim.closed_loop`). :func:`render_contact_sheet`
+draws the 19 actuations on one PNG (``docs/img/actuations.png``), :func:`render_actuations` one
+PNG each; both need an offscreen OpenGL backend (``MUJOCO_GL=egl``).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ __all__ = [
     "ShadowHandADLEnv",
     "object_for_adl",
     "render_actuations",
+    "render_contact_sheet",
 ]
 
 #: The registered gymnasium id.
@@ -54,6 +57,95 @@ if ENV_ID not in gymnasium.registry:
         entry_point="shared_control.sim._env:ShadowHandADLEnv",
         max_episode_steps=_MAX_EPISODE_STEPS,
     )
+
+
+def _actuation_frames(env, settle_s: float):
+    """Yield ``(name, env)`` with the hand (no object) in each actuation's posture."""
+    steps = max(1, round(settle_s / env.control_dt_s))
+    for name in ACTUATIONS:
+        env.reset(seed=0, options={"object": "none"})
+        if name in ("hold", "tighten_grip", "release"):
+            env.actuate("power_grasp", n_steps=steps)
+        env.actuate(name, n_steps=steps * (2 if name == "tighten_grip" else 1))
+        yield name, env
+
+
+def render_contact_sheet(
+    path: str | Path,
+    tile: tuple[int, int] = (256, 192),
+    columns: int = 5,
+    settle_s: float = 0.6,
+    view: tuple[float, float] = (240.0, -20.0),
+) -> Path:
+    """Write one PNG with a labelled tile per actuation (19 tiles in a grid).
+
+    Each tile shows the hand alone, from one camera (azimuth, elevation in degrees), after
+    ``settle_s`` seconds of simulated time in the posture. Relative actuations (``hold``,
+    ``tighten_grip``, ``release``) start from a power grasp. The image is quantised to 256
+    colours so that the sheet stays small (about 200-300 KB at the default size).
+
+    Needs an OpenGL backend for offscreen rendering (set ``MUJOCO_GL=egl`` or ``osmesa``
+    before mujoco is first imported)::
+
+        MUJOCO_GL=egl python -c "import shared_control.sim as s; \
+            s.render_contact_sheet('docs/img/actuations.png')"
+
+    Parameters
+    ----------
+    path : str or Path
+        Output PNG (parent folders are created).
+    tile : (int, int)
+        Width and height of one tile, pixels.
+    columns : int
+        Tiles per row.
+    settle_s : float
+        Simulated seconds spent in each posture before the picture (s).
+    view : (float, float)
+        Camera azimuth and elevation, degrees.
+
+    Returns
+    -------
+    Path
+        The file written.
+
+    Raises
+    ------
+    RuntimeError
+        When no renderer can be created (no OpenGL backend).
+    """
+    import mujoco
+    import numpy as np
+    from PIL import Image, ImageDraw, ImageFont
+
+    width, height = int(tile[0]), int(tile[1])
+    if width < 32 or height < 32 or columns < 1:
+        raise ValueError(f"tile must be at least 32x32 pixels and columns >= 1, got {tile}, "
+                         f"{columns}")
+    label_h = 18
+    rows = -(-len(ACTUATIONS) // columns)
+    sheet = Image.new("RGB", (columns * width, rows * (height + label_h)), "white")
+    draw = ImageDraw.Draw(sheet)
+    try:
+        font = ImageFont.load_default(size=13)
+    except TypeError:  # Pillow < 10.1 has no sized default font
+        font = ImageFont.load_default()
+    env = ShadowHandADLEnv(width=width, height=height)
+    try:
+        cam = mujoco.MjvCamera()
+        cam.distance = 0.36
+        cam.azimuth, cam.elevation = view
+        for k, (name, e) in enumerate(_actuation_frames(env, settle_s)):
+            cam.lookat[:] = e.data.xpos[e.scene.palm_body] + np.array([0.06, 0.03, 0.0])
+            img = Image.fromarray(e.render_image(cam))
+            x, y = (k % columns) * width, (k // columns) * (height + label_h)
+            sheet.paste(img, (x, y + label_h))
+            draw.text((x + 4, y + 2), f"{k + 1}. {name}", fill="black", font=font)
+    finally:
+        env.close()
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    sheet.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(out, optimize=True)
+    return out
 
 
 def render_actuations(
@@ -86,12 +178,7 @@ def render_actuations(
     try:
         cam = mujoco.MjvCamera()
         cam.distance = 0.36
-        for name in ACTUATIONS:
-            env.reset(seed=0, options={"object": "none"})
-            steps = max(1, round(settle_s / env.control_dt_s))
-            if name in ("hold", "tighten_grip", "release"):
-                env.actuate("power_grasp", n_steps=steps)
-            env.actuate(name, n_steps=steps * (2 if name == "tighten_grip" else 1))
+        for name, _ in _actuation_frames(env, settle_s):
             cam.lookat[:] = env.data.xpos[env.scene.palm_body] + np.array([0.06, 0.03, 0.0])
             views = []
             for az, el in ((90.0, -15.0), (200.0, -25.0)):

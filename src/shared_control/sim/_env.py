@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import copy
 import math
+from dataclasses import replace
 from functools import lru_cache
 from typing import Any, ClassVar
 
@@ -222,6 +223,11 @@ class ShadowHandADLEnv(gymnasium.Env):
     def actuation(self) -> str | None:
         """The actuation last driven by :meth:`actuate` (None after a raw :meth:`step`)."""
         return self._actuation
+
+    @property
+    def grip(self) -> str | None:
+        """The finger posture in force (the last finger actuation; None after ``release``)."""
+        return self._grip_name
 
     @property
     def targets(self) -> dict[str, float]:
@@ -564,7 +570,15 @@ class ShadowHandADLEnv(gymnasium.Env):
         else:
             slip = float(np.linalg.norm(pos - self._last_rel)) / self.control_dt_s
         self._last_rel = pos
-        self._reading = self.detector.read(self.contact_forces(), slip)
+        reading = self.detector.read(self.contact_forces(), slip)
+        if reading.state == "slipping" and self._on_support:
+            # The object still stands on the table: it moves because the closing fingers push
+            # it into place, it is not sliding out of a grip (which needs it to hang in the
+            # hand). Reporting a slip here made the profile tighten a grip that had not yet
+            # formed, which squeezed objects out of the hand.
+            grip = reading.total_force_n >= self.detector.grip_threshold_n
+            reading = replace(reading, state="gripping" if grip else "touch")
+        self._reading = reading
         self._recent.append(_SEVERITY[self._reading.state])
         del self._recent[: -self._window]
         self._state = _BY_SEVERITY[max(self._recent)]

@@ -46,6 +46,11 @@ __all__ = [
 
 #: Height of the table top above the floor (m).
 TABLE_TOP_Z = 0.40
+#: Sliding friction of object-table contacts. Contact priorities (table 2 > objects 1 > hand 0)
+#: make this value govern object-table contacts and the object's own friction govern
+#: hand-object contacts (MuJoCo otherwise takes the larger of the two geoms' values, so an
+#: object's friction below the hand's 1.0 had no effect).
+TABLE_FRICTION = 1.0
 #: Height of the arm body (and palm centre, at lift 0) above the table top (m).
 _ARM_BASE_Z = TABLE_TOP_Z
 #: World position of the hand mount relative to the arm body; puts the palm centre near x = 0.
@@ -77,6 +82,9 @@ class ObjectSpec:
         Distance from the object's axis to its surface facing the palm (m), for the reach.
     friction : float
         Sliding friction coefficient of every geom of the object.
+    spin_friction_m : float
+        Torsional friction of its contacts (m): the radius of the soft contact patch times the
+        sliding friction. It resists the object turning about the contact normal.
     """
 
     name: str
@@ -85,6 +93,7 @@ class ObjectSpec:
     grasp_x_m: float
     near_face_m: float
     friction: float = 1.0
+    spin_friction_m: float = 0.01
     description: str = ""
 
 
@@ -102,33 +111,41 @@ OBJECTS: dict[str, ObjectSpec] = {
             "jar",
             (
                 _cyl(0.035, 0.055, 0.055, 0.08, (0.6, 0.8, 0.6, 0.9)),
-                _cyl(0.037, 0.012, 0.122, 0.02, (0.8, 0.2, 0.2, 1.0)),
+                # The cap is no wider than the jar: a 2 mm lip was the first thing the open
+                # thumb touched in the reach, and the closing thumb then tipped the jar over.
+                _cyl(0.033, 0.012, 0.122, 0.02, (0.8, 0.2, 0.2, 1.0)),
             ),
             grasp_height_m=0.065,
-            grasp_x_m=0.0,
+            # Axis 30 mm toward the fingertips: the curled fingers then wrap the far side of
+            # the jar and oppose the palm and thumb (with the axis at the palm centre only the
+            # palm and thumb touched it and the jar slid out when lifted).
+            grasp_x_m=0.03,
             near_face_m=0.035,
+            # The palm pad flattens against the broad jar: a contact patch of about 3 cm
+            # radius resists the jar pivoting about the palm normal (with the default 1 cm
+            # patch the jar swung out of the grasp when lifted, 2 of 5 trials).
+            spin_friction_m=0.03,
             description="jar (cylinder r 35 mm, 11 cm tall, 100 g) with a red cap",
         ),
         ObjectSpec(
             "cup",
             (
-                _cyl(0.034, 0.045, 0.045, 0.12, (0.2, 0.45, 0.9, 1.0)),
-                # The handle faces away from the palm (+y): a vertical bar held off by two struts.
-                dict(type="capsule", size=(0.007, 0.025, 0), pos=(0, 0.062, 0.05), mass=0.01,
-                     rgba=(0.2, 0.45, 0.9, 1.0)),
-                dict(type="box", size=(0.006, 0.016, 0.005), pos=(0, 0.048, 0.078), mass=0.005,
-                     rgba=(0.2, 0.45, 0.9, 1.0)),
-                dict(type="box", size=(0.006, 0.016, 0.005), pos=(0, 0.048, 0.022), mass=0.005,
-                     rgba=(0.2, 0.45, 0.9, 1.0)),
+                _cyl(0.034, 0.055, 0.055, 0.12, (0.2, 0.45, 0.9, 1.0)),
+                # A large jug-style handle facing the palm (-y): a vertical bar hanging from a
+                # broad top strut, 64 mm out from the wall. The curled fingers of the hook grip
+                # pass between the bar and the wall, the strut rests on them (the load path of
+                # a real hook grip) and the palm stops the bar from swinging in. The loop is
+                # open at the bottom so that all four fingers fit under the strut.
+                dict(type="capsule", size=(0.006, 0.032, 0), pos=(0, -0.098, 0.068),
+                     mass=0.01, rgba=(0.2, 0.45, 0.9, 1.0)),
+                dict(type="box", size=(0.021, 0.034, 0.004), pos=(0.015, -0.066, 0.104),
+                     mass=0.01, rgba=(0.2, 0.45, 0.9, 1.0)),
             ),
-            grasp_height_m=0.05,
-            grasp_x_m=0.0,
-            near_face_m=0.034,
-            # A hook grip holds the cup by friction of the fingers against the palm alone; with
-            # a plain mug (mu 1) it slides out, so the stand-in has a rubber sleeve.
-            friction=2.0,
-            description="cup (cylinder r 34 mm, 9 cm tall) with a rubber sleeve (friction 2), "
-            "handle away from the palm",
+            grasp_height_m=0.066,
+            grasp_x_m=0.045,
+            near_face_m=0.104,
+            description="mug (cylinder r 34 mm, 11 cm tall, 140 g) with a large handle facing "
+            "the palm (bar 64 mm out from the wall, broad top strut)",
         ),
         ObjectSpec(
             "bulb",
@@ -158,15 +175,18 @@ OBJECTS: dict[str, ObjectSpec] = {
         ObjectSpec(
             "lace",
             (
-                dict(type="box", size=(0.05, 0.03, 0.02), pos=(0, 0.0, 0.02), mass=0.15,
-                     rgba=(0.5, 0.3, 0.2, 1.0)),
-                dict(type="capsule", size=(0.005, 0.03, 0), pos=(0, -0.025, 0.07), mass=0.005,
+                # The shoe itself is not modelled: the lace end (capsule r 5 mm) rises from a
+                # small weighted foot that stands for the eyelet. Pinching it and pulling it up
+                # by the lift height stands for pulling the lace tight. (A 150 g shoe box
+                # lifted by its lace tilted about its far edge and slid out of the pinch.)
+                _cyl(0.02, 0.004, 0.004, 0.02, (0.5, 0.3, 0.2, 1.0)),
+                dict(type="capsule", size=(0.005, 0.035, 0), pos=(0, 0, 0.05), mass=0.005,
                      rgba=(0.9, 0.9, 0.9, 1.0)),
             ),
             grasp_height_m=0.075,
             grasp_x_m=0.06,
-            near_face_m=0.03,
-            description="shoe stand-in (box) with an upright lace end (capsule r 5 mm)",
+            near_face_m=0.005,
+            description="lace end (capsule r 5 mm, 7 cm) standing on a small foot (the eyelet)",
         ),
         ObjectSpec(
             "toothbrush",
@@ -176,7 +196,9 @@ OBJECTS: dict[str, ObjectSpec] = {
                      rgba=(0.2, 0.8, 0.8, 1.0)),
             ),
             grasp_height_m=0.07,
-            grasp_x_m=0.015,
+            # 20 mm toward the fingertips (was 15): the fingers close around the handle rather
+            # than on its near side (1 of 5 trials lost the grip before the lift at 15 mm).
+            grasp_x_m=0.02,
             near_face_m=0.014,
             description="toothbrush stand-in (built-up handle, capsule r 14 mm, on a small foot)",
         ),
@@ -256,7 +278,7 @@ def _scene_xml(root: Path) -> str:
            castshadow="false"/>
     <geom name="floor" type="plane" size="3 3 0.1" rgba="0.35 0.35 0.38 1"/>
     <geom name="table" type="box" pos="0.05 0.15 {TABLE_TOP_Z - 0.02}" size="0.3 0.25 0.02"
-          rgba="0.62 0.47 0.32 1"/>
+          rgba="0.62 0.47 0.32 1" friction="{TABLE_FRICTION} 0.005 0.0001" priority="2"/>
     <body name="arm" pos="0 0 {_ARM_BASE_Z}" gravcomp="1">
       <joint name="arm:reach" type="slide" axis="0 1 0" range="-0.1 0.2" damping="150"/>
       <joint name="arm:lift" type="slide" axis="0 0 1" range="-0.05 0.4" damping="150"/>
@@ -399,7 +421,11 @@ def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
             size = list(kw.pop("size")) + [0] * 3
             body.add_geom(name=f"{name}:g{g}", type=gtype, size=size[:3],
                           pos=list(kw.pop("pos")), mass=kw.pop("mass"), rgba=list(kw.pop("rgba")),
-                          friction=[o.friction, 0.01, 0.001], condim=4)
+                          friction=[o.friction, o.spin_friction_m, 0.001], condim=4,
+                          # Object over hand (0), table (2) over object: a hand contact takes
+                          # the object's friction (so a slippery object is slippery), a table
+                          # contact the table's.
+                          priority=1)
         body.add_site(name=f"{name}:grasp", pos=[0, 0, o.grasp_height_m], size=[0.004, 0, 0],
                       group=3)
     model = spec.compile()

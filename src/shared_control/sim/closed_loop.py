@@ -9,9 +9,10 @@ Every controller frame (50 ms at 20 Hz) the loop
 3. drives that actuation for one frame (``frame_s / control_dt_s`` simulation steps), and
 4. moves the user's arm as the user would in the current (true) sub-task: the profile's
    ``motion`` hint of the sub-task (``reach``: toward the object, stopping 12 mm past the
-   first contact; ``lift``/``carry``: palm up by :data:`LIFT_M`; ``lower``: back down;
-   ``retract``: back away; other motions leave the arm still: the wrist and fingers are the
-   prosthesis' job).
+   first contact; ``lift``/``carry``/``pull``: palm up by :data:`LIFT_M`, but only once the
+   hand holds the object (see :func:`hand_holds`: a user does not lift an empty hand away from
+   the object, they wait for the grip); ``lower``: back down; ``retract``: back away; other
+   motions leave the arm still: the wrist and fingers are the prosthesis' job).
 
 A grasp **succeeds** when the object stays held up for at least :data:`HOLD_S` (1 s) without
 interruption: its base more than ``LIFT_HEIGHT_M`` (3 cm) above the table top, touching the hand
@@ -39,6 +40,8 @@ __all__ = [
     "ReplayController",
     "ReplayDecision",
     "arm_motion",
+    "episode_frames",
+    "hand_holds",
     "run_episode",
     "scripted_episode",
 ]
@@ -52,9 +55,13 @@ REACH_M = REACH_GAP_M + 0.003
 #: Longest reach of an episode's ``reach`` motion (m); it stops earlier, at the first contact.
 REACH_MAX_M = REACH_GAP_M + 0.02
 #: How far past the first contact the reach goes on (m): a light press.
-REACH_PRESS_M = 0.012
+REACH_PRESS_M = 0.005
 #: Fraction of a segment the user takes to complete an arm motion.
 _MOTION_FRACTION = 0.7
+#: Arm motions that raise the hand (and wait for the grip).
+_LIFTS = ("lift", "carry", "pull")
+#: Finger postures that do not close on an object (a touch with these is no grip).
+_OPEN_SHAPES = frozenset({"open_hand", "relax", "open_pinch", "finger_point", "l_grip"})
 
 
 class Controller(Protocol):
@@ -148,11 +155,47 @@ def arm_motion(profile, adl: str, subtask: str) -> str:
     return "still"
 
 
+def hand_holds(env: ShadowHandADLEnv) -> bool:
+    """Whether the user would see the object held: gripping or slipping, or touched while the
+    hand's finger posture is a closing grip (a hook grip holds a handle without squeezing it
+    from opposite sides)."""
+    state = env.force_state
+    if state in ("gripping", "slipping"):
+        return True
+    return state == "touch" and env.grip is not None and env.grip not in _OPEN_SHAPES
+
+
+def episode_frames(profile, adl: str, subtasks, extra_segments: int = 1) -> int:
+    """Frames up to the end of the segment(s) after the first lifting segment of ``subtasks``.
+
+    A trial can last two minutes while its grasp and lift take its first 15-30 s; playing
+    only this prefix keeps closed-loop runs short without cutting the grasp short. The first
+    segment whose arm motion lifts (``lift``, ``carry`` or ``pull``) and ``extra_segments``
+    segments after it are kept (the user lifts once the hand holds, which may be late in the
+    lift segment, and success needs 1 s held). Without a lifting segment, every frame.
+    """
+    labels = [str(x) for x in subtasks]
+    seen_lift = False
+    left = int(extra_segments)
+    for i, sub in enumerate(labels):
+        if i and sub != labels[i - 1]:
+            if seen_lift:
+                if left == 0:
+                    return i
+                left -= 1
+            elif arm_motion(profile, adl, labels[i - 1]) in _LIFTS:
+                seen_lift = True
+                if left == 0:
+                    return i
+                left -= 1
+    return len(labels)
+
+
 def _apply_motion(env: ShadowHandADLEnv, motion: str, duration_s: float) -> None:
     dur = max(0.2, _MOTION_FRACTION * duration_s)
     if motion == "reach":
         env.move_arm(reach_m=REACH_MAX_M, duration_s=dur)
-    elif motion in ("lift", "carry"):
+    elif motion in _LIFTS:
         env.move_arm(lift_m=LIFT_M, duration_s=dur)
     elif motion == "lower":
         env.move_arm(lift_m=0.0, duration_s=dur)
@@ -296,14 +339,22 @@ def run_episode(
     lifted_run = max_lifted = max_height = 0.0
     prev_sub = None
     reaching = False
+    lift_due = 0  # frame at which a pending lift's segment ends (0: no pending lift)
     seg_len = _segment_lengths(subtasks)
     for i in range(n):
         sub = subtasks[i]
         if sub != prev_sub:
             motion = arm_motion(profile, adl, sub)
-            _apply_motion(env, motion, seg_len[i] * frame_s)
+            lift_due = 0
+            if motion in _LIFTS and not hand_holds(env) and env.arm_target[1] < LIFT_M:
+                lift_due = i + seg_len[i]  # wait for the grip, within this segment
+            else:
+                _apply_motion(env, motion, seg_len[i] * frame_s)
             reaching = motion == "reach"
             prev_sub = sub
+        if lift_due and hand_holds(env):
+            _apply_motion(env, "lift", (lift_due - i) * frame_s)
+            lift_due = 0
         if reaching and env.force_state != "no_contact":
             # The user stops the reach on contact, keeping a light press (REACH_PRESS_M) so the
             # contact lasts, instead of shoving the object away.
