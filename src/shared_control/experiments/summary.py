@@ -123,8 +123,14 @@ def _capacity_rows(m: dict) -> list[list[str]]:
 
 def _closed_loop_rows(m: dict) -> list[list[str]]:
     per = m.get("per_adl") or {}
-    ok = sum(1 for v in per.values() if v.get("success"))
-    return [["sim", "closed-loop grasps held (MuJoCo Shadow hand)", "-", f"{ok}/{len(per)} ADLs"]]
+    rows = []
+    for who, label in (("oracle_success", "true actuations (oracle)"),
+                       ("controller_success", "fitted controller, recorded EMG/acc")):
+        vals = [bool(v[who]) for v in per.values() if v.get(who) is not None]
+        if vals:
+            rows.append(["sim", f"closed loop, object lifted and held: {label}", "-",
+                         f"{sum(vals)}/{len(vals)} ADLs"])
+    return rows
 
 
 def print_table(metrics: dict[str, Any], console) -> None:
