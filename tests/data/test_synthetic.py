@@ -104,6 +104,9 @@ def test_determinism_and_subsets(profile):
     c = generate(profile, n_subjects=1, n_trials=1, seed=7, adls=["brush_teeth"])
     ref = a.select(subject="S1", adl="brush_teeth", trials=0)[0]
     assert c[0] == ref
+    # the movements and force states do not depend on the number of EMG channels
+    e = generate(profile, n_subjects=1, n_trials=1, seed=7, adls=["brush_teeth"], n_channels=8)
+    assert np.array_equal(e[0].acc, ref.acc) and np.array_equal(e[0].force_state, ref.force_state)
     # another seed gives other signals
     d = generate(profile, n_subjects=1, n_trials=1, seed=8, adls=["brush_teeth"])
     assert not np.array_equal(d[0].acc[:50], ref.acc[:50])
@@ -295,3 +298,14 @@ def test_bad_arguments_raise_value_error(profile, kwargs):
 def test_bad_profile_raises_value_error():
     with pytest.raises(ValueError):
         generate(42)
+
+
+def test_round_trip_through_dataset_file(profile, tmp_path):
+    from shared_control.data import Dataset
+
+    ds = generate(profile, n_subjects=1, n_trials=1, seed=9, adls=["tie_shoelaces"])
+    path = tmp_path / "twin.h5"
+    ds.save(path)
+    back = Dataset.load(path)
+    assert back.meta["seed"] == 9 and back.meta["version"] == GENERATOR_VERSION
+    assert back[0] == ds[0]

@@ -76,7 +76,7 @@ class Nuisance:
     segment_freq: float = 0.06
     duration_jitter: float = 0.20  # segment length +- this fraction
     wobble_rad: float = 0.03  # slow posture wobble
-    irregular_ms2: float = 0.20  # irregular arm acceleration (m/s^2)
+    irregular_ms2: float = 0.22  # irregular arm acceleration (m/s^2)
     effort: float = 0.15  # slow fluctuation of muscle effort
     mav_fluct: float = 1.0  # the estimation noise of MAV over 50 ms (physics, x difficulty)
     acc_noise: float = 1.0  # accelerometer sensor noise (x ACC_NOISE_G)
@@ -117,20 +117,34 @@ class SegmentPlan:
 def draw_subject(
     rng: np.random.Generator, index: int, n_channels: int, d: float, nz: Nuisance
 ) -> SubjectParams:
-    """Draw one subject's parameters from its own stream."""
+    """Draw one subject's parameters from its own stream.
+
+    Scalars are drawn before the per-channel arrays, so a subject moves the same way whatever
+    ``n_channels`` is.
+    """
+    angle_shift = float(rng.normal(0.0, nz.electrode_shift_rad * d))
+    axial_shift = float(rng.normal(0.0, nz.electrode_shift_cm * d))
+    gain = float(np.exp(rng.normal(0.0, nz.subject_gain * d)))
+    amp_style = float(np.exp(rng.normal(0.0, nz.style_amp * d)))
+    speed = float(np.exp(rng.normal(0.0, nz.style_speed * d)))
+    pitch_offset = float(rng.normal(0.0, nz.subject_posture_rad * d))
+    roll_offset = float(rng.normal(0.0, nz.subject_posture_rad * d))
+    consistency = float(rng.uniform(*nz.consistency))
+    chan_gain = np.exp(rng.normal(0.0, nz.channel_gain * d, n_channels))
+    floor = NOISE_FLOOR_MV * np.exp(rng.normal(0.0, 0.2, n_channels))
     return SubjectParams(
         index=index,
         name=f"S{index + 1}",
-        angle_shift=float(rng.normal(0.0, nz.electrode_shift_rad * d)),
-        axial_shift=float(rng.normal(0.0, nz.electrode_shift_cm * d)),
-        gain=float(np.exp(rng.normal(0.0, nz.subject_gain * d))),
-        chan_gain=np.exp(rng.normal(0.0, nz.channel_gain * d, n_channels)),
-        floor=NOISE_FLOOR_MV * np.exp(rng.normal(0.0, 0.2, n_channels)),
-        amp_style=float(np.exp(rng.normal(0.0, nz.style_amp * d))),
-        speed=float(np.exp(rng.normal(0.0, nz.style_speed * d))),
-        pitch_offset=float(rng.normal(0.0, nz.subject_posture_rad * d)),
-        roll_offset=float(rng.normal(0.0, nz.subject_posture_rad * d)),
-        consistency=float(rng.uniform(*nz.consistency)),
+        angle_shift=angle_shift,
+        axial_shift=axial_shift,
+        gain=gain,
+        chan_gain=chan_gain,
+        floor=floor,
+        amp_style=amp_style,
+        speed=speed,
+        pitch_offset=pitch_offset,
+        roll_offset=roll_offset,
+        consistency=consistency,
     )
 
 
@@ -323,7 +337,11 @@ def render_trial(
     trial_roll = rng.normal(0.0, nz.trial_posture_rad * d * cons)
     tonic = adl.tonic_vec * np.exp(rng.normal(0.0, nz.trial_tonic * d * cons, N_SYNERGIES))
     trial_gain = subject.gain * float(np.exp(rng.normal(0.0, nz.trial_gain * d)))
-    chan_gain = subject.chan_gain * np.exp(rng.normal(0.0, nz.trial_channel_gain * d, n_channels))
+    # channel-sized draws come from a child stream: the movements do not depend on n_channels
+    chan_rng = np.random.default_rng(rng.integers(0, 2**63))
+    chan_gain = subject.chan_gain * np.exp(
+        chan_rng.normal(0.0, nz.trial_channel_gain * d, n_channels)
+    )
     maps = source_maps(
         n_channels,
         subject.angle_shift + rng.normal(0.0, nz.trial_shift_rad * d),
@@ -459,7 +477,7 @@ def render_trial(
     env = (x @ maps) * (UNIT_MV * trial_gain) * chan_gain * fatigue[:, None] + subject.floor
     band = EMG_BAND_HZ * (1.0 - np.clip(fat_freq * time_min, 0.0, 0.5))
     sigma = nz.mav_fluct * d * np.sqrt(np.pi / 2 - 1) / np.sqrt(2.0 * band * 0.05)
-    eps = rng.standard_normal((n_frames, n_channels)) @ smoother
+    eps = chan_rng.standard_normal((n_frames, n_channels)) @ smoother
     emg = env * np.exp(sigma[:, None] * eps - 0.5 * sigma[:, None] ** 2)
 
     return {
