@@ -63,6 +63,9 @@ def test_shapes_and_values(small, profile):
 
 
 def test_sequences_follow_habitual_order_and_last_rep(small, profile):
+    from shared_control.data.synthetic import _movable
+
+    deviated = 0
     for t in small:
         labels = t.labels()
         counts = _loop_counts(profile, t.adl, labels)
@@ -70,13 +73,44 @@ def test_sequences_follow_habitual_order_and_last_rep(small, profile):
             assert lp.min_repeats <= counts[k] <= lp.max_repeats
         expected = profile.habitual_segments(t.adl, counts)
         got = [(s.label, s.last_rep) for s in t.segments()]
-        assert got == expected
+        # departures from the habit only move or drop steps outside the loops
+        movable = set(_movable(profile, t.adl))
+        assert [g for g in got if g[0] not in movable] == [
+            e for e in expected if e[0] not in movable]
+        assert {g[0] for g in got} <= {e[0] for e in expected}
+        deviated += got != expected
         assert set(labels) <= set(profile.subtasks(t.adl))
         # last_rep is constant per segment and matches the per-frame labels
         for s in t.segments():
             assert (t.last_rep[s.start : s.stop] == s.last_rep).all()
         if not profile.loops(t.adl):
             assert not t.last_rep.any()
+    assert deviated >= 1  # the user is not a metronome: some trials leave the habitual order
+
+
+def test_no_habit_deviations_at_difficulty_zero(profile):
+    ds = generate(profile, n_subjects=2, n_trials=3, seed=1, difficulty=0.0, segment_frames=20)
+    for t in ds:
+        counts = _loop_counts(profile, t.adl, t.labels())
+        assert [(s.label, s.last_rep) for s in t.segments()] == profile.habitual_segments(
+            t.adl, counts)
+
+
+def test_habit_deviations_cost_the_ideal_dbn_a_few_points(profile):
+    from shared_control.intent import IntentModel
+
+    ds = generate(profile, n_subjects=1, n_trials=5, seed=0, segment_frames=20)
+    seqs, inds = ds.sequences(), ds.indicators()
+    acc = []
+    for k in range(5):
+        train = [i for i, t in enumerate(ds) if t.trial != k]
+        test = [i for i, t in enumerate(ds) if t.trial == k]
+        m = IntentModel().fit([seqs[i] for i in train], [inds[i] for i in train])
+        for i in test:
+            adl, labels = seqs[i]
+            for j in range(1, len(labels)):
+                acc.append(m.predict_next(adl, labels[j - 1], inds[i][j - 1]) == labels[j])
+    assert 0.8 < np.mean(acc) < 0.99
 
 
 def test_loop_repeats_vary_and_stay_in_bounds(profile):

@@ -58,14 +58,21 @@ from shared_control.data._synthetic_render import (
 )
 from shared_control.data._synthetic_tasks import ADLModel, build_models, name_words
 
-__all__ = ["GENERATOR_VERSION", "UNBOUNDED_EXTRA_REPEATS", "generate"]
+__all__ = ["GENERATOR_VERSION", "HABIT_PERSONAL", "HABIT_SLIP", "UNBOUNDED_EXTRA_REPEATS",
+           "generate"]
 
 #: Bumped whenever the same arguments would give different signals.
-GENERATOR_VERSION = "1.0"
+GENERATOR_VERSION = "1.1"
 #: A loop without ``max_repeats`` repeats at most ``min_repeats + UNBOUNDED_EXTRA_REPEATS`` times.
 UNBOUNDED_EXTRA_REPEATS = 4
 #: Strength of the last-repetition cue at ``difficulty = 1`` (fraction of a full activation).
 CUE_STRENGTH = 0.6
+#: Probability, per step outside the loops at difficulty 1, that the user slips from the habitual
+#: order (a step left out, or done after the next one). Slips are not learnable.
+HABIT_SLIP = 0.03
+#: Probability, at difficulty 1, that a subject's personal habit (doing two fixed adjacent steps
+#: of an ADL in the other order) shows in a trial; a per-user model can learn it.
+HABIT_PERSONAL = 0.25
 _MAX_RAW_BYTES = 4 * 2**30
 _FORCE_NAMES = np.array(FORCE_STATES)
 
@@ -126,6 +133,76 @@ def _loop_plan(
     plan = []
     for name, last in profile.habitual_segments(adl, counts):
         plan.append(SegmentPlan(name=name, last_rep=bool(last), cue_vec=cue_of.get(name)))
+    return plan
+
+
+def _movable(profile: Profile, adl: str) -> list[str]:
+    """Sub-tasks that may leave the habitual order: outside every loop, not the first, and not
+    right after a loop (whose last-repetition cue announces the step that follows it)."""
+    names = list(profile.subtasks(adl))
+    in_loop = set()
+    after_loop = set()
+    for lp in profile.loops(adl):
+        i0, i1 = names.index(lp.first), names.index(lp.last)
+        in_loop.update(names[i0 : i1 + 1])
+        if i1 + 1 < len(names):
+            after_loop.add(names[i1 + 1])
+    return [n for n in names[1:] if n not in in_loop and n not in after_loop]
+
+
+def _contact(profile: Profile, adl: str, name: str) -> object:
+    return profile.subtask_spec(adl, name).hints.get("contact")
+
+
+def _personal_habit(profile: Profile, adl: str, rng: np.random.Generator) -> tuple[str, str] | None:
+    """A subject's fixed pair of adjacent movable steps, sometimes done the other way round."""
+    names = list(profile.subtasks(adl))
+    movable = set(_movable(profile, adl))
+    c = [_contact(profile, adl, n) for n in names]
+    pairs = [(names[i], names[i + 1]) for i in range(1, len(names) - 2)
+             if names[i] in movable and names[i + 1] in movable
+             and c[i - 1] == c[i] == c[i + 1] == c[i + 2]]
+    if not pairs:
+        return None
+    return pairs[int(rng.integers(len(pairs)))]
+
+
+def _habit_deviations(plan: list[SegmentPlan], movable: set[str], personal: tuple[str, str] | None,
+                      contact: dict[str, object], d: float,
+                      rng: np.random.Generator) -> list[SegmentPlan]:
+    """Apply the user's departures from the habitual order to a trial's segment plan.
+
+    Only runs of steps with one contact (hand on the object or not) change, so the contact
+    sequence, and with it the force states, stays consistent: a step done after the next one
+    (all four steps around the swap share their contact), or left out between two steps of its
+    own contact.
+    """
+    plan = list(plan)
+    p_personal = min(1.0, HABIT_PERSONAL * d)
+    if personal is not None and rng.random() < p_personal:
+        names = [p.name for p in plan]
+        if personal[0] in names and personal[1] in names:
+            i, j = names.index(personal[0]), names.index(personal[1])
+            if j == i + 1:
+                plan[i], plan[j] = plan[j], plan[i]
+    p_slip = min(1.0, HABIT_SLIP * d)
+    i = 1
+    while i < len(plan):
+        here = plan[i].name
+        if here in movable and rng.random() < p_slip:
+            same_next = (i + 2 < len(plan) and plan[i + 1].name in movable
+                         and contact[plan[i - 1].name] == contact[here]
+                         == contact[plan[i + 1].name] == contact[plan[i + 2].name])
+            same_around = (i + 1 < len(plan) and contact[plan[i - 1].name] == contact[here]
+                           == contact[plan[i + 1].name])
+            if same_next and (rng.random() < 0.5 or not same_around):
+                plan[i], plan[i + 1] = plan[i + 1], plan[i]  # done after the next step
+                i += 2
+                continue
+            if same_around:
+                del plan[i]  # left out
+                continue
+        i += 1
     return plan
 
 
@@ -265,9 +342,14 @@ def generate(
                     float(np.exp(r.normal(0.0, 0.05 * d))),
                     np.exp(r.normal(0.0, nz.subject_mix * d, N_SYNERGIES)),
                 )
+            movable = set(_movable(prof, adl))
+            contact = {n: _contact(prof, adl, n) for n in prof.subtasks(adl)}
+            personal = _personal_habit(prof, adl, _stream(seed, 6, si, *name_words(adl)))
             for ti in range(n_trials):
                 rng = _stream(seed, 3, si, *name_words(adl), ti)
                 plan = _loop_plan(prof, adl, model, rng)
+                plan = _habit_deviations(plan, movable, personal, contact, d,
+                                         _stream(seed, 5, si, *name_words(adl), ti))
                 out = render_trial(
                     rng, params, subject_task, model, plan, n_channels, segment_frames, d, nz,
                     smoother, cue_strength,
