@@ -146,16 +146,16 @@ def print_table(metrics: dict[str, Any], console) -> None:
 
 
 _TWIN = (
-    "**What the data is.** Unless the report says otherwise, the numbers come from the synthetic "
+    '**What the data is.** Unless the report says otherwise, the numbers come from the synthetic '
     "twin of the paper's protocol (`shared_control.data.synthetic`): 59-channel EMG built from "
-    "muscle synergies over an electrode grid with per-subject gains and electrode shift, fatigue "
-    "drift and noise; a 3-axis accelerometer from forearm orientation and each sub-task's "
-    "motion; habitual sub-task orders from the profile with random loop repetitions; a weak EMG "
-    "cue during the last repetition. It reproduces the protocol (6 ADLs, 75 sub-tasks, 4 "
-    "subjects x 5 trials, 50 ms MAV frames), not the paper's recordings: its difficulty is "
-    "calibrated so the paper's methods land near the paper's accuracies, so agreement with the "
+    'muscle synergies over an electrode grid with per-subject gains and electrode shift, fatigue '
+    "drift and noise; a 3-axis accelerometer from forearm orientation and each sub-task's motion; "
+    'habitual sub-task orders from the profile with random loop repetitions, personal habits and '
+    'slips; a weak EMG cue during the last repetition. It reproduces the protocol (6 ADLs, 75 sub-'
+    "tasks, 4 subjects x 5 trials, 50 ms MAV frames), not the paper's recordings: its difficulty is"
+    " calibrated so the paper's methods land near the paper's accuracies, so agreement with the "
     "paper's figures is by construction, and differences between methods on it are what it can "
-    "show. See docs/data.md."
+    'show. See docs/data.md.'
 )
 
 
@@ -187,10 +187,63 @@ def sections(metrics: dict[str, Any], stages: list[tuple[str, str]],
     return out
 
 
+def _by(d: dict, key: str = "mean") -> str:
+    return ", ".join(f"{k} {_pct(v[key] if isinstance(v, dict) else v)}" for k, v in d.items())
+
+
 def _notes(key: str, m: dict) -> list[str]:
-    notes = m.get("notes")
+    """Short paragraphs of numbers from one experiment's result (nothing recomputed)."""
+    out: list[str] = []
+    try:
+        if key == "fig3a_adl":
+            out.append("Leave-one-trial-out within each subject; accuracy over 5 s EMG windows "
+                       "shifted by 2 s. Per subject: " + _by(m["per_subject"]) + ". Per ADL: "
+                       + _by(m["per_adl"]) + ". The paper: 92.5% on average, every subject "
+                       "above 91%.")
+        elif key == "fig3b_subtask":
+            out.append("One ROCKET classifier per (subject, ADL, fold) on the accelerometer plus "
+                       "moving standard deviation and jerk, one window per segment. Per subject: "
+                       + _by(m["per_subject"]) + ". Per ADL: " + _by(m["per_adl"]) + ".")
+        elif key == "fig4a_intent":
+            pm = m["per_model"]
+            out.append("Ideal input: the true previous sub-task and the true last-repetition "
+                       "indicator; every step from t = 1, repetitions included. DBN per ADL: "
+                       + _by(pm["dbn"]["per_adl"]) + ".")
+            out.append("Where the indicator helps (DBN minus Markov chain): "
+                       + ", ".join(f"{k} {_pts(v)}" for k, v in m["indicator_gain"].items())
+                       + "; it matters on the ADLs with recurrent sub-tasks.")
+            dg = m.get("duration_gain") or {}
+            if dg:
+                out.append("Duration-aware hazard on the recurrent ADLs (beyond the paper): "
+                           + ", ".join(f"{k.replace('_', ' ')} {_pts(v)}"
+                                       for k, v in dg.items() if v is not None) + ".")
+        elif key == "fig5_capacity":
+            at = _get(m, "summary", "at_paper_dim") or {}
+            if "two_pv" in at and at["two_pv"].get("analytical") is not None:
+                out.append(f"At D = 10,000 the two-PV model recalls {_pct(at['two_pv']['mean'], 2)}"
+                           f" of the 300 queries (analytical model with independent random "
+                           f"vectors: {_pct(at['two_pv']['analytical'], 2)}); the paper reports "
+                           "98.4%. Measured curves sit at or slightly below the analytical ones "
+                           "because items share base vectors (the same actuation or force state "
+                           "in many items); docs/recall.md discusses the gap to the paper.")
+        elif key == "fig4b_integration":
+            loss = m["loss"]["per_adl"]
+            out.append("Loss against ideal input per ADL, uncorrected -> corrected: " + ", ".join(
+                f"{a} {100 * v['integrated']:.1f} -> {100 * v['corrected']:.1f} pts"
+                for a, v in loss.items()) + ".")
+            l1 = m.get("layer1", {})
+            out.append("Layer 1 on the same folds: sub-task classifier "
+                       f"{_pct(_get(l1, 'subtask_accuracy', 'mean'))} per segment, EMG "
+                       f"indicator {_pct(_get(l1, 'indicator_accuracy', 'mean'))} on recurrent "
+                       f"segments, ADL {_pct(_get(l1, 'adl_window_accuracy', 'mean'))} per 5 s "
+                       "window.")
+        elif key == "closed_loop":
+            out += [str(n) for n in m.get("notes", [])]
+    except (KeyError, TypeError, ValueError):  # a result without the usual keys: no prose
+        pass
+    notes = m.get("notes") if key != "closed_loop" else None
     if isinstance(notes, str):
-        return [notes]
-    if isinstance(notes, list):
-        return [str(n) for n in notes]
-    return []
+        out.append(notes)
+    elif isinstance(notes, list):
+        out += [str(n) for n in notes]
+    return out
