@@ -180,9 +180,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
-def _cmd_evaluate(args: argparse.Namespace) -> int:
+def _dataset_and_profile(args: argparse.Namespace):
+    """The dataset of ``--data`` and the profile of ``--profile`` (or the file's own), checked
+    against each other."""
     from shared_control.data import Dataset
-    from shared_control.experiments import pipeline
 
     dataset = Dataset.load(args.data)
     profile = _load_profile(args.profile) if args.profile else dataset.profile
@@ -190,6 +191,13 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
         raise _UsageError(f"{args.data}: no profile embedded; pass --profile")
     for t in dataset.trials:
         t.validate_against(profile)
+    return dataset, profile
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> int:
+    from shared_control.experiments import pipeline
+
+    dataset, profile = _dataset_and_profile(args)
     cfg = pipeline.Config(dim=args.dim, n_jobs=args.n_jobs, seed=args.seed,
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
                           source=str(args.data), n_kernels=args.n_kernels,
@@ -216,12 +224,8 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     from shared_control.control import SharedController
-    from shared_control.data import Dataset
 
-    dataset = Dataset.load(args.data)
-    profile = _load_profile(args.profile) if args.profile else dataset.profile
-    if profile is None:
-        raise _UsageError(f"{args.data}: no profile embedded; pass --profile")
+    dataset, profile = _dataset_and_profile(args)
     if args.subject is not None:
         if args.subject not in dataset.subjects:
             raise _UsageError(f"--subject {args.subject!r} not in {args.data} "
