@@ -70,3 +70,10 @@ def test_generate_fit_and_replay(tmp_path, capsys):
     assert "replaying S1/" in out and "fail-safe decisions" in out
     assert main(["run", "--model", str(model), "--replay", str(data), "--trial", "999"]) == 2
     assert main(["fit", "--data", str(data), "--out", str(model), "--subject", "S9"]) == 2
+    # evaluate: the same evaluations on a dataset file, with its embedded profile
+    report = tmp_path / "report"
+    assert main(["evaluate", "--data", str(data), "--out", str(report), *TINY]) == 0
+    metrics = json.loads((report / "metrics.json").read_text())
+    assert metrics["config"]["source"] == str(data)
+    assert metrics["dataset"]["n_trials"] == 12
+    assert "synthetic twin of the paper's protocol" not in (report / "report.md").read_text()
