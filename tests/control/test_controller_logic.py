@@ -28,7 +28,8 @@ def test_step_before_fit_raises_not_fitted():
 
 
 def test_warm_up_is_safe_then_tracks_subtasks():
-    ctrl = make()
+    # The paper-style pipeline: full-window warm-up, segment ends from label changes.
+    ctrl = make(tracking="segments", warmup_frames=None, subtask_every_frames=10)
     emg, acc, labels = stream(0)
     out = run(ctrl, emg, acc)
     assert all(d.safe and d.reason == "warming_up" for d in out[:99])
@@ -46,8 +47,51 @@ def test_warm_up_is_safe_then_tracks_subtasks():
     assert [d.frame for d in out] == list(range(len(out)))
 
 
+def test_short_warm_up_and_frame_tracking():
+    ctrl = make()  # defaults: 20-frame warm-up, first sub-task, "frames" tracking
+    emg, acc, labels = stream(0)
+    out = run(ctrl, emg, acc)
+    assert all(d.safe and d.reason == "warming_up" for d in out[:19])
+    # From the 20th frame the ADL comes from the partial window and the sub-task is the DBN's
+    # first one (the trial starts there), so the hand already acts.
+    assert all(d.adl == "pour" and d.subtask == "reach" for d in out[19:100])
+    # ... once the sticky ADL filter is confident enough (a few partial-window recognitions);
+    # before that it is the low-confidence fail-safe
+    assert all(d.reason == "low_confidence" and d.unsure == ("adl",) for d in out[19:100]
+               if d.safe)
+    assert all(not d.safe for d in out[70:100])
+    assert out[80].actuation == FakeProfile().actuation("pour", "reach", "touch")
+    names = SUBTASKS["pour"]
+    # The frame tracker follows the classifier within a few ticks of every boundary.
+    for start in range(100 + 30, len(labels), 30):
+        d = out[start + 15]
+        assert d.subtask == names[labels[start + 15]], start
+        assert d.last_subtask == names[labels[start - 1]], start
+    hits = [d.subtask == names[s] for d, s in zip(out[100:], labels[100:], strict=True)]
+    assert np.mean(hits) > 0.8
+
+
+def test_frame_tracking_resists_one_wrong_classification():
+    # The classifier reports "tilt" for "grasp" windows: the DBN (reach -> grasp) and the
+    # duration keep the belief honest only while the evidence is weak, so with a confident
+    # wrong classifier the tracker follows it, but never leaves a valid sub-task.
+    ctrl = make(FakeLayers(confusion={("pour", 1): 2}, sub_conf=0.5))
+    emg, acc, _labels = stream(0)
+    out = run(ctrl, emg, acc)
+    assert all(d.subtask in SUBTASKS["pour"] for d in out[19:])
+    assert 0.0 < out[-1].confidence <= 1.0
+
+
+def test_frame_tracking_without_first_subtask_waits_for_the_classifier():
+    ctrl = make(first_subtask=False)
+    emg, acc, _ = stream(0)
+    out = run(ctrl, emg, acc)
+    assert all(d.reason == "no_subtask" for d in out[19:100])
+    assert not out[110].safe
+
+
 def test_correction_off_uses_dbn_next_of_recognised_label():
-    ctrl = make(correction=False)
+    ctrl = make(correction=False, tracking="segments", subtask_every_frames=10)
     emg, acc, _labels = stream(1)
     out = run(ctrl, emg, acc)
     names = SUBTASKS["wipe"]
@@ -63,8 +107,8 @@ def test_scheduling_and_recall_cache():
     emg, acc, _ = stream(0, n_cycles=4)
     run(ctrl, emg, acc)
     n_after = len(emg) - 100
-    # every 10 frames, staggered by 5 frames from the ADL recognizer
-    assert layers.n_subtask_calls == len(range(5, n_after + 1, 10))
+    # every 5 frames, staggered by 2 frames from the ADL recognizer and the EMG indicator
+    assert layers.n_subtask_calls == len(range(2, n_after + 1, 5))
     # recall is a function of (adl, sub-task, force): one call per distinct input
     assert layers.n_recall_calls == 3
 
@@ -166,6 +210,12 @@ def test_invalid_parameters_raise():
         make(confidence_threshold={"bogus": 0.1})
     with pytest.raises(ValueError, match="hysteresis"):
         make(hysteresis=0)
+    with pytest.raises(ValueError, match="tracking"):
+        make(tracking="hmm")
+    with pytest.raises(ValueError, match="warmup_frames"):
+        make(warmup_frames=101)
+    with pytest.raises(ValueError, match="frame_evidence_weight"):
+        make(frame_evidence_weight=0)
 
 
 def test_decision_is_frozen_and_json_serialisable():

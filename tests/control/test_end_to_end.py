@@ -50,7 +50,10 @@ def test_replay_gives_one_valid_decision_per_frame(profile, fitted, decisions):
     assert len(out) == trial.n_frames
     assert [d.frame for d in out] == list(range(trial.n_frames))
     assert all(d.actuation in profile.actuations for d in out)
-    assert all(d.safe and d.reason == "warming_up" for d in out[:99])
+    assert all(d.safe and d.reason == "warming_up" for d in out[:19])
+    # after the 1 s warm-up the ADL recognizer answers on the partial EMG window, and the
+    # sub-task is the DBN's first one until the classifier has a full window
+    assert all(d.adl in ADLS and d.subtask is not None for d in out[19:100])
     live = [d for d in out[100:] if not d.safe]
     assert len(live) > trial.n_frames // 2
     assert all(d.adl in ADLS and d.subtask in profile.subtasks(d.adl) for d in live)
@@ -177,3 +180,14 @@ def test_integration_experiment_runs_and_plots(tmp_path, profile, dataset):
     assert res["paper"]["integration_loss"] == 0.10
     integration.plot(res, tmp_path / "fig.png")
     assert (tmp_path / "fig.png").stat().st_size > 1000
+
+
+def test_current_windows_are_labelled_by_their_last_frame(dataset):
+    from shared_control.control._adapters import current_windows
+
+    trial = dataset.trials[0]
+    acc, labels = current_windows(trial, 100, 20)
+    stops = list(range(100, trial.n_frames + 1, 20))
+    assert acc.shape == (len(stops), 3, 100)
+    assert labels == [str(trial.subtask[f - 1]) for f in stops]
+    np.testing.assert_array_equal(acc[1], trial.acc[20:120].T)

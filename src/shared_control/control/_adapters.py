@@ -10,8 +10,10 @@ Training (``fit_layers``):
   stream encodes each EMG frame once (one incremental encoder serves both; see
   docs/control.md).
 - Sub-task classifier: one :class:`~shared_control.recognition.SubtaskClassifier` per ADL on the
-  accelerometer windows of ``window_frames`` frames ending at each segment end (what the stream
-  sees when a segment has just ended).
+  accelerometer windows of ``window_frames`` frames: with ``tracking="frames"`` (default) windows
+  ending every ``CURRENT_STEP_FRAMES`` (20) frames labelled with the sub-task of their last frame
+  (what the stream sees at any tick); with ``tracking="segments"`` the windows ending at each
+  segment end (what the stream sees when a segment has just ended).
 - Layer 2: :class:`~shared_control.intent.IntentModel` on ``dataset.sequences()`` and
   ``dataset.indicators()`` with the profile's vocabulary.
 - Layer 3: :class:`~shared_control.recall.ReactiveRecall` on the profile.
@@ -31,7 +33,8 @@ import numpy as np
 from shared_control import hdc
 from shared_control.errors import ModelFormatError
 
-__all__ = ["RealLayers", "acc_window", "emg_window", "fit_layers", "segment_windows"]
+__all__ = ["RealLayers", "acc_window", "current_windows", "emg_window", "fit_layers",
+           "segment_windows"]
 
 
 # ---------------------------------------------------------------------------------- windows
@@ -64,6 +67,26 @@ def segment_windows(trial, n_frames: int = 100) -> tuple[np.ndarray, np.ndarray,
     acc = np.stack([acc_window(trial, s.stop, n_frames) for s in segs])
     emg = np.stack([emg_window(trial, s.stop, n_frames) for s in segs])
     return acc, emg, segs
+
+
+#: Spacing of the "current sub-task" training windows, frames (20: 1 s; 10 gave no better
+#: accuracy on subjects 1-2 for twice the training time).
+CURRENT_STEP_FRAMES = 20
+
+
+def current_windows(trial, n_frames: int = 100, step: int = CURRENT_STEP_FRAMES
+                    ) -> tuple[np.ndarray, list[str]]:
+    """Accelerometer windows ending every ``step`` frames, labelled by their last frame's sub-task.
+
+    The windows end at frames ``n_frames, n_frames + step, ...`` (exclusive; only full
+    windows, as the stream classifies only full windows). Returns ``acc (n, 3, n_frames)`` and
+    the labels: what the ``"frames"`` tracker's classifier sees at every tick.
+    """
+    stops = range(n_frames, trial.n_frames + 1, int(step))
+    if not stops:
+        stops = [trial.n_frames]
+    acc = np.stack([acc_window(trial, f, n_frames) for f in stops])
+    return acc, [str(trial.subtask[f - 1]) for f in stops]
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:
@@ -224,7 +247,20 @@ class EmgStream:
         self.frames.push(frame)
 
     def adl_proba(self) -> np.ndarray:
-        return self.layers.adl.proba_encoded(self.encoder.window_vector()[None, :])[0]
+        enc = self.encoder
+        if enc.ready:
+            vec = enc.window_vector()
+        else:
+            # A partial window (the controller's shortened warm-up): the majority of the
+            # n-grams seen so far, the same bundling as a full window over fewer n-grams.
+            from shared_control.recognition import _kernels
+
+            n = enc.n_frames - enc.n + 1
+            if n < 1:
+                raise ValueError(f"only {enc.n_frames} EMG frames, an n-gram needs {enc.n}")
+            vec = np.empty(enc.classifier.n_words_, dtype=np.uint64)
+            _kernels.counts_majority(enc._counts, n, enc.classifier._window_tie, vec)
+        return self.layers.adl.proba_encoded(vec[None, :])[0]
 
     def indicator_states(self, adl: str) -> np.ndarray:
         return indicator_states(self.layers.adl, self.frames.window().T, adl,
@@ -350,6 +386,8 @@ class RealLayers:
         self.adl = adl  # a fitted recognition.ADLRecognizer (ADL + last-repetition indicators)
         self.adls = tuple(str(c) for c in adl.classes_)
         self.n_emg_channels = int(adl.n_channels_)
+        #: Frames the EMG encoder needs before its first (partial-window) answer.
+        self.min_emg_frames = int(adl.classifier_.ngram)
         self.subtask = subtask
         self.intent = intent
         self.recall_model = recall
@@ -521,6 +559,7 @@ def fit_layers(ctrl, dataset, adl_rec=None, subtask_models=None, recall=None) ->
                             step_frames=int(ctrl.adl_every_frames), random_state=seeds[0])
         adl_rec.fit(trials)
 
+    frames = getattr(ctrl, "tracking", "segments") == "frames"
     by_adl: dict[str, list] = {}
     for t in trials:
         by_adl.setdefault(t.adl, []).append(t)
@@ -533,8 +572,12 @@ def fit_layers(ctrl, dataset, adl_rec=None, subtask_models=None, recall=None) ->
         length = {s: [] for s in labels}
         for t in ts:
             a, _, segs = segment_windows(t, w)
+            if frames:
+                a, lab = current_windows(t, w, CURRENT_STEP_FRAMES)
+                y += lab
+            else:
+                y += [s.label for s in segs]
             acc.append(a)
-            y += [s.label for s in segs]
             for s in segs:
                 length[s.label].append(s.stop - s.start)
         acc_x = np.concatenate(acc)

@@ -25,6 +25,7 @@ DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.
 
 _N_ACC = 3
 _ADL_SWITCH = 0.05  # prior probability that the ADL changes between two recognitions (2 s)
+_HMM_FLOOR = 0.01  # uniform floor of the "frames" tracker's transition per classifier period
 
 
 def _thresholds(value) -> dict[str, float]:
@@ -59,12 +60,15 @@ def _positive_int(value, name: str) -> int:
 class SharedController(BaseEstimator):
     """Multi-layer shared controller over a stream of 20 Hz EMG + accelerometer frames.
 
-    Layer 1 recognises the ADL (HDC on EMG, every ``adl_every_frames``) and the last sub-task
-    (MiniRocket on the accelerometer, every ``subtask_every_frames``); a change of the
-    sub-task label that persists for ``hysteresis`` classifications marks a segment end, at
-    which layer 2 (the ADL's DBN) predicts the current sub-task; layer 3 recalls the actuation
-    for (ADL, sub-task, force state). Any fault or low confidence gives the profile's safe
-    actuation with the reason. See ``docs/control.md``.
+    Layer 1 recognises the ADL (HDC on EMG, every ``adl_every_frames``; on the partial window
+    after a short warm-up) and classifies the accelerometer window (MiniRocket, every
+    ``subtask_every_frames``). With ``tracking="frames"`` (default) a forward filter over the
+    current sub-task combines that posterior with layer 2 (the ADL's DBN: where the user goes
+    next) and the learned sub-task durations; with ``tracking="segments"`` a label change that
+    persists for ``hysteresis`` classifications marks a segment end, at which the DBN predicts
+    the current sub-task. Layer 3 recalls the actuation for (ADL, sub-task, force state). Any
+    fault or low confidence gives the profile's safe actuation with the reason. See
+    ``docs/control.md``.
 
     Parameters
     ----------
@@ -83,6 +87,24 @@ class SharedController(BaseEstimator):
         Period of the ADL recognizer, frames (40 = the paper's 2 s window shift).
     window_frames : int
         Length of the EMG and accelerometer windows, frames (100 = 5 s at 20 Hz).
+    warmup_frames : int or None
+        Frames buffered after a (re)start before the first decision (``warming_up`` until
+        then). From there until the window is full the ADL is recognised on the partial EMG
+        window every ``subtask_every_frames`` frames; None means ``window_frames`` (no
+        partial windows).
+    first_subtask : bool
+        Before the first segment end of an ADL has been detected, take the DBN's most probable
+        first sub-task as the current one (a trial starts at its first sub-task) instead of
+        answering ``no_subtask``.
+    tracking : {"frames", "segments"}
+        How the current sub-task is followed. ``"frames"`` (default): the sub-task classifier is
+        trained on windows labelled with the sub-task at their last frame, and a forward filter
+        (an HMM whose per-tick transition is the learned duration for staying and the DBN for
+        moving on) folds its posterior in at every classification. ``"segments"``: the
+        classifier recognises the segment that has just ended, a label change marks a segment
+        end and the DBN predicts the next sub-task (the paper's pipeline; see docs/control.md).
+    frame_evidence_weight : float
+        Exponent of the classifier likelihood in the ``"frames"`` filter.
     hysteresis : int
         Consecutive sub-task classifications a new label needs before it counts as a segment
         end (1 = switch at once).
@@ -106,8 +128,10 @@ class SharedController(BaseEstimator):
     """
 
     def __init__(self, profile, dim: int = 10_000, recall_variant: str = "two_pv",
-                 confidence_threshold=None, subtask_every_frames: int = 10,
-                 adl_every_frames: int = 40, window_frames: int = 100, hysteresis: int = 2,
+                 confidence_threshold=None, subtask_every_frames: int = 5,
+                 adl_every_frames: int = 40, window_frames: int = 100,
+                 warmup_frames: int | None = 20, first_subtask: bool = True,
+                 tracking: str = "frames", frame_evidence_weight: float = 1.0, hysteresis: int = 2,
                  adl_hysteresis: int = 2, correction: bool = True, evidence_weight: float = 0.5,
                  max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, random_state=None) -> None:
@@ -118,6 +142,10 @@ class SharedController(BaseEstimator):
         self.subtask_every_frames = subtask_every_frames
         self.adl_every_frames = adl_every_frames
         self.window_frames = window_frames
+        self.warmup_frames = warmup_frames
+        self.first_subtask = first_subtask
+        self.tracking = tracking
+        self.frame_evidence_weight = frame_evidence_weight
         self.hysteresis = hysteresis
         self.adl_hysteresis = adl_hysteresis
         self.correction = correction
@@ -148,8 +176,18 @@ class SharedController(BaseEstimator):
         for name in ("subtask_every_frames", "adl_every_frames", "window_frames", "hysteresis",
                      "adl_hysteresis", "max_held_frames"):
             _positive_int(getattr(self, name), name)
+        if self.warmup_frames is not None:
+            _positive_int(self.warmup_frames, "warmup_frames")
+            if self.warmup_frames > self.window_frames:
+                raise ValueError(f"warmup_frames ({self.warmup_frames}) must not exceed "
+                                 f"window_frames ({self.window_frames})")
         if not (isinstance(self.frame_rate_hz, Real) and self.frame_rate_hz > 0):
             raise ValueError(f"frame_rate_hz must be positive, got {self.frame_rate_hz!r}")
+        if self.tracking not in ("frames", "segments"):
+            raise ValueError(f"tracking must be 'frames' or 'segments', got {self.tracking!r}")
+        if not (isinstance(self.frame_evidence_weight, Real) and self.frame_evidence_weight > 0):
+            raise ValueError("frame_evidence_weight must be positive, got "
+                             f"{self.frame_evidence_weight!r}")
         if not (isinstance(self.evidence_weight, Real) and self.evidence_weight > 0):
             raise ValueError(f"evidence_weight must be positive, got {self.evidence_weight!r}")
 
@@ -201,6 +239,8 @@ class SharedController(BaseEstimator):
         try:
             profile = Profile.from_dict(state["profile"])
             params = dict(state["params"])
+            # Files written before the "frames" tracker hold segment-end classifiers.
+            params.setdefault("tracking", "segments")
         except ProfileError as exc:
             raise ModelFormatError(f"{directory}/controller.json: bad profile: {exc}") from None
         except (KeyError, TypeError) as exc:
@@ -218,10 +258,15 @@ class SharedController(BaseEstimator):
         self.subtasks_ = {adl: tuple(prof.subtasks(adl)) for adl in self.layers_.adls}
         self.n_emg_channels_ = int(self.layers_.n_emg_channels)
         self._period_s = 1.0 / float(self.frame_rate_hz)
+        w0 = self.window_frames if self.warmup_frames is None else int(self.warmup_frames)
+        # The EMG encoder needs at least one n-gram before it can answer.
+        self._warmup = max(w0, int(getattr(self.layers_, "min_emg_frames", 1)))
         # Tabulate recall: it is a pure function of three small discrete inputs, so the stream
         # never pays for an HDC query (and latency does not depend on the input history).
         self._recall_cache: dict[tuple[str, str, str], tuple[str, float]] = {}
         self._trans_cache: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        self._init_cache: dict[str, np.ndarray] = {}
+        self._hmm_cache: dict[str, np.ndarray] = {}
         self._emg = self.layers_.emg_stream(self.window_frames)
         self._sub_window = min(int(self.layers_.subtask_window_frames), self.window_frames)
         # Frames between a segment's start and its detection: the label flips once the newest
@@ -287,6 +332,8 @@ class SharedController(BaseEstimator):
         self._current: int | None = None  # predicted current sub-task
         self._sub_conf = 0.0
         self._int_conf = 0.0
+        # "frames" tracking: belief over the current sub-task (None until the first tick).
+        self._fbelief: np.ndarray | None = None
 
     # ------------------------------------------------------------------ input checks
     def _vector(self, x, n: int, bad: str, nan: str, faults: list[str]) -> np.ndarray | None:
@@ -397,9 +444,16 @@ class SharedController(BaseEstimator):
     def _scheduled(self) -> None:
         w = self.window_frames
         n = self._n_pushed
-        if n < w or self._acc.n_held > self.max_held_frames:
+        if n < self._warmup or self._acc.n_held > self.max_held_frames:
             return
         k = n - w
+        if n < w:
+            # Partial window (after the warm-up): only the ADL, more often than later, so the
+            # sticky filter has settled by the time the full window arrives. The sub-task
+            # classifier waits for a full window (it was trained on full ones).
+            if (n - self._warmup) % self.subtask_every_frames == 0:
+                self._run_adl()
+            return
         if k % self.adl_every_frames == 0:
             self._run_adl()
         # Staggered: the sub-task classifier runs half a period after the EMG indicator and the
@@ -407,7 +461,8 @@ class SharedController(BaseEstimator):
         # frame does one heavy thing.
         if self._adl is not None:
             phase = k % self.subtask_every_frames
-            if phase == 0:
+            if phase == 0 and self.tracking == "segments":
+                # (the "frames" tracker does not use the EMG indicator)
                 self._ind_hist.append(
                     (self._n_pushed, np.asarray(self._emg.indicator_states(self._adl))))
             if phase == self.subtask_every_frames // 2:
@@ -443,6 +498,19 @@ class SharedController(BaseEstimator):
                 self._adl, self._adl_cand, self._adl_count = label, None, 0
                 self._reset_subtask()
         self._adl_conf = float(proba[self.layers_.adls.index(self._adl)])
+        if self.first_subtask and self._stable is None:
+            # No segment end seen yet for this ADL: it is in its first sub-task (the DBN's
+            # initial distribution), which layer 1 will confirm or correct.
+            init = self._initial(self._adl)
+            self._current = int(np.argmax(init))
+            self._sub_conf = self._int_conf = float(init[self._current])
+
+    def _initial(self, adl: str) -> np.ndarray:
+        t = self._init_cache.get(adl)
+        if t is None:
+            t = np.asarray(self.layers_.initial(adl), dtype=np.float64)
+            self._init_cache[adl] = t
+        return t
 
     def _transitions(self, adl: str) -> tuple[np.ndarray, np.ndarray]:
         """The DBN's transition matrices for indicator 0 and 1 (cached)."""
@@ -463,12 +531,63 @@ class SharedController(BaseEstimator):
             return None
         return min(self._ind_hist, key=lambda e: abs(e[0] - frame))[1]
 
+    def _hmm(self, adl: str) -> np.ndarray:
+        """Transition of the current sub-task over one classifier period (cached).
+
+        Stay with probability ``exp(-k / duration)`` (a geometric duration with the learned
+        mean), otherwise move on as the DBN says (the average of its two indicator matrices,
+        self-transitions removed: a repetition of the same sub-task has the same actuation), plus
+        a small floor so a wrong belief can always recover.
+        """
+        a = self._hmm_cache.get(adl)
+        if a is None:
+            t0, t1, _ = self._transitions(adl)
+            move = 0.5 * (t0 + t1)
+            np.fill_diagonal(move, 0.0)
+            rows = move.sum(axis=1, keepdims=True)
+            n = move.shape[0]
+            move = np.where(rows > 0, move / np.where(rows > 0, rows, 1.0), 1.0 / n)
+            dur = np.maximum(np.asarray(self.layers_.duration(adl), dtype=np.float64), 1.0)
+            stay = np.exp(-float(self.subtask_every_frames) / dur)
+            a = np.diag(stay) + (1.0 - stay)[:, None] * move
+            a = (1.0 - _HMM_FLOOR) * a + _HMM_FLOOR / n
+            self._hmm_cache[adl] = a
+        return a
+
+    def _run_frames(self, adl: str, post: np.ndarray) -> None:
+        """One tick of the ``"frames"`` tracker: predict with the HMM, update with the window."""
+        if self._fbelief is None:
+            init = self._initial(adl)
+            if self._history or self._n_pushed - self.window_frames >= self.adl_every_frames:
+                # The ADL changed mid-stream: where it is in its sequence is unknown.
+                init = 0.5 * init + 0.5 / init.size
+            prior = init
+        else:
+            prior = self._fbelief @ self._hmm(adl)
+        lik = scaled_likelihood(post, self.layers_.class_prior(adl), self.frame_evidence_weight)
+        b = prior * lik
+        b /= b.sum()
+        self._fbelief = b
+        cur = int(np.argmax(b))
+        if self._current is not None and cur != self._current and self._stable is not None:
+            # The tracked sub-task changed: the one before is the recognised previous one.
+            self._last = self._current
+            self._last_conf = self._sub_conf
+            self._history.append(self._last)
+        self._stable = cur
+        self._current = cur
+        self._sub_conf = float(b[cur])
+        self._int_conf = float(prior[cur])
+
     def _run_subtask(self) -> None:
         adl = self._adl
         post = np.asarray(
             self.layers_.subtask_proba(adl, self._acc.window()[-self._sub_window:]),
             dtype=np.float64,
         )
+        if self.tracking == "frames":
+            self._run_frames(adl, post)
+            return
         label = int(np.argmax(post))
 
         if label == self._stable:
@@ -590,7 +709,7 @@ class SharedController(BaseEstimator):
 
     def _decide(self, frame: int, faults: list[str], fs: str | None,
                 ts: float | None) -> Decision:
-        if self._n_pushed < self.window_frames:
+        if self._n_pushed < self._warmup:
             faults.append("warming_up")
         elif self._acc.n_held > self.max_held_frames:
             faults.append("degraded_window")

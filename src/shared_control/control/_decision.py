@@ -12,7 +12,7 @@ LAYERS = ("adl", "subtask", "intent", "recall")
 #: Every reason a decision can fall back to the safe actuation, with what it means.
 #: ``docs/control.md`` has the same table; ``tests/control`` checks both stay in sync.
 REASONS: dict[str, str] = {
-    "warming_up": "fewer frames than one window (100 frames, 5 s) seen since start or reset",
+    "warming_up": "fewer than warmup_frames (20 frames, 1 s) seen since start, reset or a long gap",
     "bad_emg": "EMG frame is not a 1-D array of the trained channel count",
     "nan_emg": "EMG frame contains NaN or infinity",
     "bad_acc": "accelerometer frame is not a 1-D array of 3 axes",

@@ -11,7 +11,8 @@ Usage::
     integration.plot(result, "fig4b_integration.png")
 
 ``run(dataset, profile, *, dim=10_000, n_jobs=1, n_kernels=10_000, random_state=0,
-evidence_weight=0.5, stream_subject="first", max_stream_trials=None) -> dict`` does a
+evidence_weight=0.5, stream_subject="first", max_stream_trials=None, controller_params=None)
+-> dict`` does a
 leave-one-trial-out within each subject (the paper's protocol; 5 folds per subject). In a fold
 the layers are fitted once on the subject's other trials (ADL recognizer + EMG indicator,
 one sub-task classifier per ADL, the DBN; the recall layer depends only on the profile and is
@@ -48,9 +49,11 @@ fitted once per run) and reused by every evaluation of the held-out trials:
   ``t`` is made when ``t-1`` ends), the ADL is the recognizer's output on the latest complete
   EMG window (safe actuation before the first one), for the ``integrated`` and ``corrected``
   sub-task predictions. ``streaming``: the streaming :class:`~shared_control.control.
-  SharedController` replayed frame by frame over the held-out trials of ``stream_subject``
-  (no boundaries given; fail-safe decisions count as wrong unless the safe actuation happens to
-  be right), with and without correction.
+  SharedController` (its defaults, updated by ``controller_params``) replayed frame by frame
+  over the held-out trials of ``stream_subject`` (``"first"``, ``"all"``, a name or a list; no
+  boundaries given; fail-safe decisions count as wrong unless the safe actuation happens to be
+  right), with and without correction: ``accuracy``, ``subtask_accuracy`` (ADL and sub-task
+  right), ``safe_fraction``, ``reasons`` and ``per_subject``.
 
 ``plot(result, path)`` draws the per-ADL accuracies (ideal, integrated, corrected) side by side
 with the losses, and the end-to-end actuation accuracies, as a PNG.
@@ -87,7 +90,7 @@ def _cell_add(cells: dict, key, hits: int, total: int) -> None:
 
 
 def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, weight, recall,
-                   stream: bool, max_stream_trials):
+                   stream: bool, max_stream_trials, controller_params=None):
     from shared_control.control import SharedController
     from shared_control.control._adapters import (
         fit_layers,
@@ -101,17 +104,22 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
     mine = dataset.select(subject=subject)
     train = mine.select(trials=[t for t in {tr.trial for tr in mine.trials} if t != trial_no])
     test = [t for t in mine.trials if t.trial == trial_no]
-    ctrl = SharedController(profile, dim=dim, n_kernels=n_kernels, random_state=seed)
+    cparams = dict(controller_params or {})
+    ctrl = SharedController(profile, dim=dim, n_kernels=n_kernels, random_state=seed, **cparams)
     ctrl._check_params()
     # The offline evaluation classifies "the window of segment t-1" as the paper (the segment's
     # own frames resampled to 100, recognition's default); the streaming controller can only
     # see the 100 frames ending now, so it gets classifiers trained on those ("end" windows).
-    seg_models = {}
+    seg_models, seg_prior = {}, {}
     for adl in sorted({t.adl for t in train.trials}):
         ts = [t for t in train.trials if t.adl == adl]
         X = np.concatenate([subtask_windows(t, 100, mode="segment")[0] for t in ts])
         y = np.concatenate([subtask_windows(t, 100, mode="segment")[1] for t in ts])
         seg_models[adl] = fit_subtask(X, y, profile.subtasks(adl), n_kernels, seed)
+        # The filter divides by the class prior of *these* classifiers (one window per
+        # segment), whatever windows the streamed controller's classifiers were trained on.
+        counts = np.array([np.sum(y == s) for s in profile.subtasks(adl)], dtype=np.float64)
+        seg_prior[adl] = counts / counts.sum()
     layers = fit_layers(ctrl, train, recall=recall, subtask_models=None if stream else seg_models)
     rec, intent = layers.adl, layers.intent
     W = int(ctrl.window_frames)
@@ -166,7 +174,7 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         }
         t0, t1 = layers.transition(adl, 0.0), layers.transition(adl, 1.0)
         pc = filter_sequence(post[:-1], t0, t1, ind_s[:-1], layers.indicator_prior(adl),
-                             layers.initial(adl), layers.class_prior(adl), weight,
+                             layers.initial(adl), seg_prior[adl], weight,
                              layers.loop_hazard(adl))
         preds["corrected"] = [int(v) for v in pc]
 
@@ -202,7 +210,8 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         streaming = {}
         for corr in (True, False):
             c = SharedController._from_layers(profile, layers, dim=dim, correction=corr,
-                                              n_kernels=n_kernels, evidence_weight=weight)
+                                              n_kernels=n_kernels, evidence_weight=weight,
+                                              **cparams)
             c.precompute_recall()
             hits = total = safe = sub_hits = 0
             reasons: Counter = Counter()
@@ -220,7 +229,7 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
                         reasons[r] += 1
             streaming["corrected" if corr else "uncorrected"] = {
                 "hits": hits, "frames": total, "safe": safe, "subtask_hits": sub_hits,
-                "reasons": dict(reasons)}
+                "reasons": dict(reasons), "subject": subject}
     return cells, streaming
 
 
@@ -247,8 +256,9 @@ def _summary(cells: dict, adls: list[str], subjects: list[str]) -> dict[str, Any
 
 
 def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int = 10_000,
-        random_state: int = 0, evidence_weight: float = 0.5, stream_subject: str | None = "first",
-        max_stream_trials: int | None = None) -> dict[str, Any]:
+        random_state: int = 0, evidence_weight: float = 0.5, stream_subject="first",
+        max_stream_trials: int | None = None,
+        controller_params: dict | None = None) -> dict[str, Any]:
     """Integrated leave-one-trial-out evaluation (see the module docstring).
 
     Parameters
@@ -268,11 +278,16 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     evidence_weight : float
         Exponent of the classifier likelihood in the filter (0.5: chosen on subjects 1-2 of
         the synthetic twin, between 0.25 and 1).
-    stream_subject : str, "first" or None
-        Subject whose held-out trials are also replayed through the streaming controller
+    stream_subject : str, "first", "all", list of str or None
+        Subject(s) whose held-out trials are also replayed through the streaming controller
         (None: skip the streaming evaluation).
     max_stream_trials : int, optional
         Cap on streamed trials per fold (None: all the fold's held-out trials).
+    controller_params : dict, optional
+        Extra :class:`~shared_control.control.SharedController` parameters of the streamed
+        controller (for example ``{"tracking": "segments", "warmup_frames": None,
+        "first_subtask": False, "subtask_every_frames": 10}``, the controller before the
+        frame tracker).
 
     Returns
     -------
@@ -286,8 +301,13 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     adls = [a for a in profile.adls if a in set(dataset.adls)]
     if stream_subject == "first":
         stream_subject = subjects[0] if subjects else None
-    if stream_subject is not None and stream_subject not in subjects:
-        raise ValueError(f"stream_subject {stream_subject!r} is not in the dataset {subjects}")
+    elif stream_subject == "all":
+        stream_subject = list(subjects)
+    streamed = ([] if stream_subject is None else
+                [stream_subject] if isinstance(stream_subject, str) else list(stream_subject))
+    bad = [s for s in streamed if s not in subjects]
+    if bad:
+        raise ValueError(f"stream_subject {bad!r} is not in the dataset {subjects}")
     recall = ReactiveRecall(variant="two_pv", dim=int(dim), random_state=random_state).fit(profile)
     folds = []
     for s in subjects:
@@ -298,7 +318,7 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     # Each fold gets only its subject's trials (less to send to the worker processes).
     per_subject = {s: dataset.select(subject=s) for s in subjects}
     args = [(per_subject[s], profile, s, k, int(dim), int(n_kernels), int(random_state),
-             float(evidence_weight), recall, s == stream_subject, max_stream_trials)
+             float(evidence_weight), recall, s in streamed, max_stream_trials, controller_params)
             for s, k in folds]
     if n_jobs == 1:
         parts = [_evaluate_fold(*a) for a in args]
@@ -309,6 +329,7 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
 
     total: dict[str, dict] = {}
     stream_tot: dict[str, dict] = {}
+    stream_subj: dict[str, dict] = {}
     for cells, streaming in parts:
         for name, cs in cells.items():
             for key, (h, n) in cs.items():
@@ -319,6 +340,10 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
             for k in ("hits", "frames", "safe", "subtask_hits"):
                 agg[k] += st[k]
             agg["reasons"].update(st["reasons"])
+            per = stream_subj.setdefault(mode, {}).setdefault(st["subject"], [0, 0, 0])
+            per[0] += st["hits"]
+            per[1] += st["subtask_hits"]
+            per[2] += st["frames"]
 
     out: dict[str, Any] = {"adls": adls, "subjects": subjects}
     for name in _PRED:
@@ -356,9 +381,13 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
             actuation["streaming"][mode] = {
                 "accuracy": agg["hits"] / fr, "safe_fraction": agg["safe"] / fr,
                 "subtask_accuracy": agg["subtask_hits"] / fr, "frames": agg["frames"],
-                "reasons": {k: v / fr for k, v in sorted(agg["reasons"].items())}}
+                "reasons": {k: v / fr for k, v in sorted(agg["reasons"].items())},
+                "per_subject": {s: {"accuracy": h / max(n, 1), "subtask_accuracy": sh / max(n, 1),
+                                    "frames": n}
+                                for s, (h, sh, n) in sorted(stream_subj[mode].items())}}
     out["actuation"] = actuation
     out["params"] = {"dim": int(dim), "n_kernels": int(n_kernels), "random_state": random_state,
+                     "controller_params": dict(controller_params or {}),
                      "evidence_weight": float(evidence_weight), "n_folds": len(folds),
                      "window_frames": 100, "recall_variant": "two_pv"}
     out["seconds"] = time.perf_counter() - t0
