@@ -42,8 +42,16 @@ from shared_control.data import FORCE_STATES
 
 __all__ = ["plot", "run"]
 
-#: Frames the controller needs before its first decision (one 5 s window at 20 Hz).
+#: Frames a controller without a ``warmup_frames`` setting needs before its first decision (one
+#: 5 s window at 20 Hz).
 _WARMUP_FRAMES = 100
+
+
+def _warmup(controller) -> int:
+    w = getattr(controller, "warmup_frames", None)
+    if w is None:
+        w = getattr(controller, "window_frames", _WARMUP_FRAMES)
+    return int(w)
 
 
 def _split(dataset, subject):
@@ -233,6 +241,7 @@ def run(
         else:
             fit_error = "no trials left to fit a controller"
 
+    warmup = _warmup(controller) if controller is not None else _WARMUP_FRAMES
     env = ShadowHandADLEnv()
     episodes: list[dict[str, Any]] = []
     full: dict[tuple[str, str], list] = {}
@@ -267,7 +276,7 @@ def run(
                     row.update(
                         actuation_agreement=_agreement(res.trace, profile, adl),
                         actuation_agreement_after_warmup=_agreement(
-                            res.trace, profile, adl, start=_WARMUP_FRAMES),
+                            res.trace, profile, adl, start=warmup),
                         n_safe=n_safe,
                         safe_share=round(n_safe / max(1, res.n_frames), 4),
                         safe_reasons=dict(reasons.most_common()),
@@ -313,7 +322,7 @@ def run(
         "simulated.",
         "Actuation agreement = share of the controller's frames whose actuation equals the "
         "oracle's for the same frame (true sub-task, force state of that episode). The first "
-        f"{_WARMUP_FRAMES} frames (5 s) are always the safe actuation (warming_up), so "
+        f"{warmup} frames ({warmup / 20:g} s) are always the safe actuation (warming_up), so "
         "'actuation_agreement_after_warmup' is also given.",
         "Fail-safe decisions: frames where the controller answered the safe actuation "
         f"('{getattr(profile, 'safe_actuation', 'hold')}'), counted by reason "
