@@ -16,6 +16,7 @@ from shared_control.control import (
     mixed_transition,
     scaled_likelihood,
 )
+from shared_control.control._filter import HabitContext
 
 # A 3-state chain 0 -> 1 -> 2 -> 0, almost deterministic.
 T = np.array([[0.05, 0.9, 0.05], [0.05, 0.05, 0.9], [0.9, 0.05, 0.05]])
@@ -85,3 +86,56 @@ def test_filter_sequence_uses_the_hazard_to_count_a_self_loop():
     assert got.tolist() == truth[1:]
     without = filter_sequence(post, t0, t1, flat, prior, [1, 0, 0], [1 / 3] * 3, 1.0, None)
     assert without.tolist() != truth[1:]
+
+
+def test_indicator_weight_tempers_an_overconfident_indicator():
+    plain = indicator_posterior([0.99, 0.01], [0.25, 0.25])
+    soft = indicator_posterior([0.99, 0.01], [0.25, 0.25], weight=0.25)
+    assert plain[0] > soft[0] > 0.25 > soft[1] > plain[1]
+    # the ratio is raised to the weight: (99 ** 0.25) * (1 / 3) odds
+    assert soft[0] / (1 - soft[0]) == pytest.approx(99 ** 0.25 / 3, rel=1e-3)
+    assert indicator_posterior([0.99], [0.0], weight=0.25)[0] == 0.0
+
+
+def test_filter_sequence_without_loops_is_the_plain_forward_filter():
+    rng = np.random.default_rng(0)
+    post = rng.dirichlet(np.ones(3), size=6)
+    ind = rng.random((6, 3))
+    prior = np.array([0.1, 0.4, 0.2])
+    t1 = np.roll(np.eye(3), 2, axis=1) * 0.8 + 0.2 / 3
+    got = filter_sequence(post, T, t1, ind, prior, [0.6, 0.3, 0.1], [0.5, 0.3, 0.2], 0.7,
+                          indicator_weight=0.5)
+    trans = np.stack([mixed_transition(T, t1, indicator_posterior(ind[t], prior, 0.5))
+                      for t in range(6)])
+    want, _ = filter_predictions(post, trans, [0.6, 0.3, 0.1], [0.5, 0.3, 0.2], 0.7)
+    np.testing.assert_array_equal(got, want)
+
+
+def test_habit_context_resolves_a_personal_swap():
+    labels = ["a", "b", "c", "d"]
+    # the user does b, c the other way round in half the trials
+    seqs = [list("abcd"), list("acbd"), list("abcd"), list("acbd")]
+    ctx = HabitContext(labels, seqs, kappa=1.0)
+    dbn = np.full((4, 4), 0.05)
+    dbn[0, 1] = dbn[1, 2] = dbn[2, 3] = dbn[3, 3] = 0.85  # habitual order a b c d
+    joint = np.zeros((5, 4))
+    joint[0, 2] = 1.0  # a then c (the swap): b comes next
+    assert int(np.argmax(ctx.predict(joint, dbn).sum(axis=0))) == 1
+    joint[:] = 0.0
+    joint[1, 2] = 1.0  # b then c: d comes next
+    assert int(np.argmax(ctx.predict(joint, dbn).sum(axis=0))) == 3
+    joint[:] = 0.0
+    joint[3, 2] = 1.0  # never seen (d then c): the DBN's row
+    np.testing.assert_allclose(ctx.predict(joint, dbn).sum(axis=0), dbn[2])
+    # sequence-level: the swap trial a c b d
+    post = np.eye(4)[[0, 2, 1]] * 0.9 + 0.025
+    ind = np.zeros((3, 4))
+    prior = np.zeros(4)
+    first = filter_sequence(post, dbn, dbn, ind, prior, [1, 0, 0, 0], [0.25] * 4, 1.0)
+    second = filter_sequence(post, dbn, dbn, ind, prior, [1, 0, 0, 0], [0.25] * 4, 1.0,
+                             context=ctx)
+    # after a: b and c are equally common, the DBN's habitual b wins; after a, c: b (the swap)
+    assert second.tolist() == [1, 1, 3]
+    assert first.tolist() == [1, 3, 2]  # the first-order DBN expects d after c
+    with pytest.raises(ValueError, match="kappa"):
+        HabitContext(labels, seqs, kappa=0.0)

@@ -9,6 +9,7 @@ from shared_control.control._controller import DEFAULT_THRESHOLDS, SharedControl
 from shared_control.control._decision import LAYERS, REASONS, Decision
 from shared_control.control._filter import (
     ForwardFilter,
+    HabitContext,
     LoopHazard,
     filter_predictions,
     filter_sequence,
@@ -24,6 +25,7 @@ __all__ = [
     "REASONS",
     "Decision",
     "ForwardFilter",
+    "HabitContext",
     "LoopHazard",
     "SharedController",
     "filter_predictions",

@@ -21,6 +21,7 @@ import numpy as np
 
 __all__ = [
     "ForwardFilter",
+    "HabitContext",
     "LoopHazard",
     "filter_predictions",
     "filter_sequence",
@@ -59,7 +60,7 @@ def scaled_likelihood(posterior, class_prior, weight: float = 1.0) -> np.ndarray
     return _normalise(lik)
 
 
-def indicator_posterior(evidence, prior) -> np.ndarray:
+def indicator_posterior(evidence, prior, weight: float = 1.0) -> np.ndarray:
     """Per-state ``P(E = 1 | S = i, EMG)`` from the EMG indicator and the DBN's ``P(E = 1 | S)``.
 
     The EMG indicator compares a "last" and a "not last" prototype with equal weight, so its
@@ -67,11 +68,23 @@ def indicator_posterior(evidence, prior) -> np.ndarray:
     the prior (a loop of 2-6 turns ends on about one turn in four), giving
     ``q_i = pi_i p_i / (pi_i p_i + (1 - pi_i)(1 - p_i))``. Sub-tasks that never end a loop
     (``pi_i`` near 0) are not fooled by a spurious indicator.
+
+    ``weight`` tempers the likelihood ratio, ``(p_i / (1 - p_i)) ** weight``: the prototypes'
+    output is near 0 or 1 even when they are wrong (10-25 % of the recurrent segments of the
+    synthetic twin), so the plain ratio (``weight = 1``) overrules the loop hazard too often.
     """
     p = np.clip(np.asarray(evidence, dtype=np.float64), 0.0, 1.0)
     pi = np.clip(np.asarray(prior, dtype=np.float64), 0.0, 1.0)
-    num = pi * p
-    den = num + (1.0 - pi) * (1.0 - p)
+    w = float(weight)
+    if w == 1.0:
+        a, b = p, 1.0 - p
+    else:
+        # Tempered ratio; p is kept off 0 and 1 so that 0 ** w and 1 ** w stay decisive only
+        # as far as the floor allows.
+        pc = np.clip(p, _PROB_FLOOR, 1.0 - _PROB_FLOOR)
+        a, b = pc ** w, (1.0 - pc) ** w
+    num = pi * a
+    den = num + (1.0 - pi) * b
     return np.divide(num, den, out=np.zeros_like(num), where=den > 0)
 
 
@@ -196,9 +209,75 @@ class LoopHazard:
         return pi
 
 
+class HabitContext:
+    """Second-order transition counts of one user's ADL: ``P(s_t | s_{t-2}, s_{t-1})``.
+
+    The DBN is first order, so a user's own habit of doing two adjacent steps the other way
+    round (``a, c, b, d`` instead of ``a, b, c, d``) leaves it undecided after ``c``: ``b`` (the
+    swap) and ``d`` (the habitual order) both follow ``c`` in training. The sub-task before
+    decides. The counts ``n(a, b, c)`` of the training trials are shrunk towards the DBN's row
+    with a Dirichlet prior of ``kappa`` pseudo-counts,
+    ``P(c | a, b) = (n(a, b, c) + kappa T_q[b, c]) / (n(a, b) + kappa)``, so an unseen pair
+    ``(a, b)`` (a recognition error, a slip) falls back to the DBN. Transitions out of the last
+    sub-task of a loop stay first order: there the repeat count, the loop hazard and the EMG
+    indicator decide, not the sub-task before.
+
+    Parameters
+    ----------
+    labels : sequence of str
+        The ADL's sub-tasks (state order).
+    sequences : iterable of sequence of str
+        Training trials' segment labels, one sequence per trial.
+    kappa : float
+        Pseudo-count of the DBN prior (> 0).
+    first_order : iterable of str
+        Sub-tasks whose outgoing transition stays the DBN's (the loops' last sub-tasks).
+    """
+
+    def __init__(self, labels, sequences, kappa: float = 1.0, first_order=()) -> None:
+        if not float(kappa) > 0.0:
+            raise ValueError(f"kappa must be > 0, got {kappa!r}")
+        labels = list(labels)
+        index = {s: i for i, s in enumerate(labels)}
+        n = len(labels)
+        counts = np.zeros((n + 1, n, n))  # row n: the start of a trial
+        for seq in sequences:
+            ids = [n] + [index[s] for s in seq]
+            for a, b, c in zip(ids[:-2], ids[1:-1], ids[2:], strict=False):
+                counts[a, b, c] += 1.0
+        self.counts = counts
+        self.kappa = float(kappa)
+        pair = counts.sum(axis=2)
+        lam = pair / (pair + self.kappa)
+        for s in first_order:
+            if s in index:
+                lam[:, index[s]] = 0.0
+        self.lam = lam
+        freq = np.divide(counts, pair[:, :, None], out=np.zeros_like(counts),
+                         where=pair[:, :, None] > 0)
+        self._data = lam[:, :, None] * freq
+
+    def predict(self, joint, transition) -> np.ndarray:
+        """Next pair belief ``B'[b, c] = sum_a B[a, b] P(c | a, b)`` from ``B[a, b]``.
+
+        ``joint`` is ``(n_states + 1, n_states)`` (row ``n_states``: no sub-task before) and
+        ``transition`` the DBN's (indicator-mixed) first-order matrix.
+        """
+        joint = np.asarray(joint, dtype=np.float64)
+        back = (joint * (1.0 - self.lam)).sum(axis=0)
+        return np.einsum("ab,abc->bc", joint, self._data) + back[:, None] * transition
+
+
 def filter_sequence(posteriors, t0, t1, indicator, indicator_prior, initial, class_prior,
-                    weight: float = 1.0, hazard: LoopHazard | None = None) -> np.ndarray:
+                    weight: float = 1.0, hazard: LoopHazard | None = None, *,
+                    indicator_weight: float = 1.0,
+                    context: HabitContext | None = None) -> np.ndarray:
     """Forward filter of one trial with the DBN's two transition matrices and the EMG indicator.
+
+    The loop hazard needs the number of turns already done, which the filter does not know for
+    sure: the belief is kept jointly over the sub-task and the turn count of every loop (exact
+    marginalisation, a handful of count combinations per trial), and, with ``context``, over
+    the previous sub-task too (second-order habits, :class:`HabitContext`).
 
     Parameters
     ----------
@@ -213,7 +292,11 @@ def filter_sequence(posteriors, t0, t1, indicator, indicator_prior, initial, cla
     initial, class_prior, weight
         As in :func:`filter_predictions`.
     hazard : LoopHazard, optional
-        Count-dependent indicator prior of the loops (history = corrected estimates so far).
+        Count-dependent indicator prior of the loops.
+    indicator_weight : float
+        Exponent of the EMG indicator's likelihood ratio, see :func:`indicator_posterior`.
+    context : HabitContext, optional
+        Second-order transitions of the user (None: the DBN's first-order ones).
 
     Returns
     -------
@@ -221,13 +304,56 @@ def filter_sequence(posteriors, t0, t1, indicator, indicator_prior, initial, cla
         ``argmax prior_t`` for ``t = 1 .. n-1``.
     """
     posteriors = np.asarray(posteriors, dtype=np.float64)
-    f = ForwardFilter(initial)
-    history: list[int] = []
+    t0 = np.asarray(t0, dtype=np.float64)
+    t1 = np.asarray(t1, dtype=np.float64)
+    indicator = np.asarray(indicator, dtype=np.float64)
+    n = t0.shape[0]
+    init = ForwardFilter(initial).initial
+    tables = {} if hazard is None else dict(hazard.tables)
+    loops = sorted(tables)
+    slot = {s: k for k, s in enumerate(loops)}
+    # belief[counts] = B[a, b]: a the sub-task before (row n: none), b the current segment's;
+    # without context only row n is used (a first-order filter). Counts are capped where the
+    # hazard table stops changing, which bounds the number of combinations.
+    caps = [tables[s].size - 2 for s in loops]
+    start = np.zeros((n + 1, n))
+    start[n] = init
+    belief = {tuple(0 for _ in loops): start}
     out = np.empty(posteriors.shape[0], dtype=np.intp)
     for t in range(posteriors.shape[0]):
-        belief = f.update(scaled_likelihood(posteriors[t], class_prior, weight))
-        pi = indicator_prior if hazard is None else hazard.prior(indicator_prior, history)
-        q = indicator_posterior(indicator[t], pi)
-        history.append(int(np.argmax(belief)))
-        out[t] = int(np.argmax(f.predict(mixed_transition(t0, t1, q))))
+        lik = np.clip(scaled_likelihood(posteriors[t], class_prior, weight), _PROB_FLOOR, None)
+        total = 0.0
+        for key in belief:
+            belief[key] = belief[key] * lik[None, :]
+            total += float(belief[key].sum())
+        if not np.isfinite(total) or total <= 0.0:
+            belief = {key: np.full((n + 1, n), 1.0 / ((n + 1) * n)) for key in belief}
+            total = float(len(belief))
+        nxt: dict[tuple, np.ndarray] = {}
+        for key, joint in belief.items():
+            joint = joint / total
+            pi = np.array(indicator_prior, dtype=np.float64)
+            for s, h in tables.items():
+                pi[s] = h[min(key[slot[s]] + 1, h.size - 1)]
+            trans = mixed_transition(t0, t1, indicator_posterior(indicator[t], pi,
+                                                                 indicator_weight))
+            if context is None:
+                pair = joint.sum(axis=0)[:, None] * trans
+            else:
+                pair = context.predict(joint, trans)
+            # Segment t becomes "the sub-task before"; a loop's last sub-task adds a turn.
+            for b in range(n):
+                new = list(key)
+                if b in slot:
+                    k = slot[b]
+                    new[k] = min(new[k] + 1, caps[k])
+                new = tuple(new)
+                if new not in nxt:
+                    nxt[new] = np.zeros((n + 1, n))
+                if context is None:
+                    nxt[new][n] += pair[b]
+                else:
+                    nxt[new][b] += pair[b]
+        belief = nxt
+        out[t] = int(np.argmax(sum(j.sum(axis=0) for j in belief.values())))
     return out

@@ -11,8 +11,8 @@ Usage::
     integration.plot(result, "fig4b_integration.png")
 
 ``run(dataset, profile, *, dim=10_000, n_jobs=1, n_kernels=10_000, random_state=0,
-evidence_weight=0.5, stream_subject="first", max_stream_trials=None, controller_params=None)
--> dict`` does a
+evidence_weight=0.5, indicator_weight=0.25, habit_kappa=1.0, stream_subject="first",
+max_stream_trials=None, controller_params=None) -> dict`` does a
 leave-one-trial-out within each subject (the paper's protocol; 5 folds per subject). In a fold
 the layers are fitted once on the subject's other trials (ADL recognizer + EMG indicator,
 one sub-task classifier per ADL, the DBN; the recall layer depends only on the profile and is
@@ -35,7 +35,16 @@ fitted once per run) and reused by every evaluation of the held-out trials:
     class prior (tempered by ``evidence_weight``) is the likelihood of segment ``t-1``, combined
     with the DBN prior carried from ``t-2``, which re-estimates segment ``t-1`` before
     predicting ``t``; the indicator is a latent node with the EMG indicator as per-state
-    evidence and the loop hazard (repeat count given the corrected history) as prior.
+    evidence (likelihood ratio tempered by ``indicator_weight``) and the loop hazard as prior,
+    the turn count being marginalised exactly; the user's second-order habits
+    (:class:`~shared_control.control._filter.HabitContext`, the training trials' counts of
+    ``(s_{t-2}, s_{t-1}, s_t)`` shrunk to the DBN with ``habit_kappa`` pseudo-counts) replace
+    the DBN's first-order transition outside the loops' last sub-tasks;
+  - ``corrected_first_order``: the same filter with the DBN's first-order transitions only
+    (the share of the correction that needs no habit model);
+  - ``ideal_second_order``: the true previous two sub-tasks and the true indicator through the
+    same second-order model (the ideal of ``corrected``; ``ideal`` is first order, so
+    ``corrected`` can beat it).
 
   Each has ``mean`` (over (subject, ADL) cells, as the intent experiment), ``pooled``,
   ``per_adl[adl] = {"mean", "std", "per_subject"}`` and ``per_subject``; ``loss`` holds
@@ -80,7 +89,8 @@ PAPER: dict[str, Any] = {
              "points of next-sub-task accuracy on average; error correction is future work"),
 }
 
-_PRED = ("ideal", "ideal_emg_indicator", "integrated", "integrated_true_indicator", "corrected")
+_PRED = ("ideal", "ideal_emg_indicator", "integrated", "integrated_true_indicator", "corrected",
+         "corrected_first_order", "ideal_second_order")
 
 
 def _cell_add(cells: dict, key, hits: int, total: int) -> None:
@@ -90,7 +100,8 @@ def _cell_add(cells: dict, key, hits: int, total: int) -> None:
 
 
 def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, weight, recall,
-                   stream: bool, max_stream_trials, controller_params=None):
+                   stream: bool, max_stream_trials, controller_params=None,
+                   indicator_weight=0.25, habit_kappa=1.0):
     from shared_control.control import SharedController
     from shared_control.control._adapters import (
         fit_layers,
@@ -98,7 +109,7 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         indicator_states,
         segment_windows,
     )
-    from shared_control.control._filter import filter_sequence
+    from shared_control.control._filter import HabitContext, filter_sequence
     from shared_control.recognition import subtask_windows
 
     mine = dataset.select(subject=subject)
@@ -121,6 +132,13 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         counts = np.array([np.sum(y == s) for s in profile.subtasks(adl)], dtype=np.float64)
         seg_prior[adl] = counts / counts.sum()
     layers = fit_layers(ctrl, train, recall=recall, subtask_models=None if stream else seg_models)
+    # The user's second-order habits, from the same training trials as the DBN.
+    habits = {}
+    if habit_kappa is not None:
+        for adl in seg_models:
+            seqs = [seq for a, seq in train.sequences() if a == adl]
+            habits[adl] = HabitContext(profile.subtasks(adl), seqs, float(habit_kappa),
+                                       [lp.last for lp in profile.loops(adl)])
     rec, intent = layers.adl, layers.intent
     W = int(ctrl.window_frames)
     act_table: dict[tuple[str, str, str], str] = {}
@@ -173,10 +191,23 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
                                           for i in range(1, n)],
         }
         t0, t1 = layers.transition(adl, 0.0), layers.transition(adl, 1.0)
-        pc = filter_sequence(post[:-1], t0, t1, ind_s[:-1], layers.indicator_prior(adl),
-                             layers.initial(adl), seg_prior[adl], weight,
-                             layers.loop_hazard(adl))
-        preds["corrected"] = [int(v) for v in pc]
+        ctx = habits.get(adl)
+        for name, c in (("corrected", ctx), ("corrected_first_order", None)):
+            pc = filter_sequence(post[:-1], t0, t1, ind_s[:-1], layers.indicator_prior(adl),
+                                 layers.initial(adl), seg_prior[adl], weight,
+                                 layers.loop_hazard(adl), indicator_weight=indicator_weight,
+                                 context=c)
+            preds[name] = [int(v) for v in pc]
+        ideal2 = []
+        for i in range(1, n):
+            trans = t1 if true_ind[i - 1] else t0
+            if ctx is None:
+                ideal2.append(int(np.argmax(trans[truth[i - 1]])))
+                continue
+            joint = np.zeros((len(labels) + 1, len(labels)))
+            joint[truth[i - 2] if i >= 2 else len(labels), truth[i - 1]] = 1.0
+            ideal2.append(int(np.argmax(ctx.predict(joint, trans).sum(axis=0))))
+        preds["ideal_second_order"] = ideal2
 
         for name, p in preds.items():
             _cell_add(cells[name], key, np.sum(np.array(p) == truth[1:]), n - 1)
@@ -256,7 +287,8 @@ def _summary(cells: dict, adls: list[str], subjects: list[str]) -> dict[str, Any
 
 
 def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int = 10_000,
-        random_state: int = 0, evidence_weight: float = 0.5, stream_subject="first",
+        random_state: int = 0, evidence_weight: float = 0.5, indicator_weight: float = 0.25,
+        habit_kappa: float | None = 1.0, stream_subject="first",
         max_stream_trials: int | None = None,
         controller_params: dict | None = None) -> dict[str, Any]:
     """Integrated leave-one-trial-out evaluation (see the module docstring).
@@ -278,6 +310,13 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     evidence_weight : float
         Exponent of the classifier likelihood in the filter (0.5: chosen on subjects 1-2 of
         the synthetic twin, between 0.25 and 1).
+    indicator_weight : float
+        Exponent of the EMG indicator's likelihood ratio in the filter (0.25: chosen on subjects
+        1-2 of the synthetic twin among 0.125, 0.25, 0.5, 1).
+    habit_kappa : float or None
+        Pseudo-count of the DBN prior of the second-order habit model (1: subjects 1-2 gave the
+        same accuracy for 0.5, 1 and 2); None: first-order DBN only (``corrected`` then equals
+        ``corrected_first_order``).
     stream_subject : str, "first", "all", list of str or None
         Subject(s) whose held-out trials are also replayed through the streaming controller
         (None: skip the streaming evaluation).
@@ -318,7 +357,8 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     # Each fold gets only its subject's trials (less to send to the worker processes).
     per_subject = {s: dataset.select(subject=s) for s in subjects}
     args = [(per_subject[s], profile, s, k, int(dim), int(n_kernels), int(random_state),
-             float(evidence_weight), recall, s in streamed, max_stream_trials, controller_params)
+             float(evidence_weight), recall, s in streamed, max_stream_trials, controller_params,
+             float(indicator_weight), None if habit_kappa is None else float(habit_kappa))
             for s, k in folds]
     if n_jobs == 1:
         parts = [_evaluate_fold(*a) for a in args]
@@ -349,8 +389,11 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     for name in _PRED:
         out[name] = _summary(total.get(name, {}), adls, subjects)
     loss: dict[str, Any] = {"per_adl": {}}
-    for name in ("integrated", "corrected", "integrated_true_indicator"):
+    for name in ("integrated", "corrected", "integrated_true_indicator", "corrected_first_order"):
         loss[name] = out["ideal"]["mean"] - out[name]["mean"]
+    # The correction's loss against its own (second-order) ideal.
+    loss["corrected_vs_second_order_ideal"] = (out["ideal_second_order"]["mean"]
+                                               - out["corrected"]["mean"])
     # The paper's Fig. 4a already used the EMG indicator; only the sub-task input changed in
     # Fig. 4b. This loss is measured the same way.
     loss["vs_emg_indicator"] = {n: out["ideal_emg_indicator"]["mean"] - out[n]["mean"]
@@ -359,10 +402,10 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
         if adl in out["ideal"]["per_adl"]:
             base = out["ideal"]["per_adl"][adl]["mean"]
             loss["per_adl"][adl] = {n: base - out[n]["per_adl"][adl]["mean"]
-                                    for n in ("integrated", "corrected")}
+                                    for n in ("integrated", "corrected", "corrected_first_order")}
     loss["per_subject"] = {
         s: {n: out["ideal"]["per_subject"][s] - out[n]["per_subject"][s]
-            for n in ("integrated", "corrected")}
+            for n in ("integrated", "corrected", "corrected_first_order")}
         for s in subjects if s in out["ideal"]["per_subject"]
     }
     out["loss"] = loss
@@ -388,7 +431,10 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     out["actuation"] = actuation
     out["params"] = {"dim": int(dim), "n_kernels": int(n_kernels), "random_state": random_state,
                      "controller_params": dict(controller_params or {}),
-                     "evidence_weight": float(evidence_weight), "n_folds": len(folds),
+                     "evidence_weight": float(evidence_weight),
+                     "indicator_weight": float(indicator_weight),
+                     "habit_kappa": None if habit_kappa is None else float(habit_kappa),
+                     "n_folds": len(folds),
                      "window_frames": 100, "recall_variant": "two_pv"}
     out["seconds"] = time.perf_counter() - t0
     out["paper"] = PAPER

@@ -85,6 +85,17 @@ def _integration_rows(m: dict) -> list[list[str]]:
         ["beyond", "integrated with error correction (forward filtering), loss vs ideal",
          "target: >= -3 pts", f"{_pct(corr)} ({_pts(_neg(_get(m, 'loss', 'corrected')))})"],
     ]
+    fo = _get(m, "corrected_first_order", "mean")
+    if fo is not None:
+        rows.append(["beyond", "  the same, first-order filter only (no habit context)",
+                     "target: >= -3 pts",
+                     f"{_pct(fo)} ({_pts(_neg(_get(m, 'loss', 'corrected_first_order')))})"])
+    so = _get(m, "ideal_second_order", "mean")
+    if so is not None:
+        rows.append(["beyond", "  corrected vs the same second-order model with ideal input",
+                     "target: >= -3 pts",
+                     f"{_pct(so)} ideal ("
+                     f"{_pts(_neg(_get(m, 'loss', 'corrected_vs_second_order_ideal')))})"])
     act = _get(m, "actuation", "oracle_segmentation", "corrected", "mean")
     if act is not None:
         rows.append(["beyond", "actuation accuracy per frame, segment ends known (corrected)",
