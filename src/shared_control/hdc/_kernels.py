@@ -18,8 +18,12 @@ def n_planes(n: int) -> int:
 
 
 @njit(cache=True)
-def _compare_planes(planes, k, nw, tie, out):
-    # count > k and count == k, bit-sliced: scan the counter planes from the top bit down.
+def compare_planes(planes, k, nw, tie, use_tie, out):
+    """Threshold bit-sliced counts: ``out = (count > k) | (count == k & tie)``.
+
+    ``planes[p]`` holds bit ``p`` of the count of every bit position; the tie bits apply only
+    when ``use_tie`` (an even number of bundled vectors).
+    """
     npl = planes.shape[0]
     for w in range(nw):
         gt = np.uint64(0)
@@ -31,7 +35,7 @@ def _compare_planes(planes, k, nw, tie, out):
             else:
                 gt = gt | (eq & pw)
                 eq = eq & ~pw
-        out[w] = gt | (eq & tie[w])
+        out[w] = (gt | (eq & tie[w])) if use_tie else gt
 
 
 @njit(cache=True)
@@ -51,7 +55,6 @@ def majority_3d(x, tie, use_tie, out):
     npl = n_planes(n)
     planes = np.zeros((npl, nw), dtype=np.uint64)
     carry = np.empty(nw, dtype=np.uint64)
-    zero_tie = np.zeros(nw, dtype=np.uint64)
     k = n // 2
     for j in range(m):
         planes[:, :] = 0
@@ -65,10 +68,7 @@ def majority_3d(x, tie, use_tie, out):
                     c = carry[w]
                     planes[p, w] = t ^ c
                     carry[w] = t & c
-        if use_tie:
-            _compare_planes(planes, k, nw, tie, out[j])
-        else:
-            _compare_planes(planes, k, nw, zero_tie, out[j])
+        compare_planes(planes, k, nw, tie, use_tie, out[j])
 
 
 @njit(cache=True)

@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from shared_control.hdc._kernels import compare_planes
+
 _ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
 
 
@@ -119,21 +121,7 @@ def _finish(acc, buf, full, cy, n, tie, use_tie, out):
                 c = cy[w]
                 acc[k, w] = a ^ c
                 cy[w] = a & c
-    half = n // 2
-    for w in range(nw):
-        gt = np.uint64(0)
-        eq = _ONES
-        for p in range(npl - 1, -1, -1):
-            pw = acc[p, w]
-            if (half >> p) & 1:
-                eq = eq & pw
-            else:
-                gt = gt | (eq & pw)
-                eq = eq & ~pw
-        if use_tie:
-            out[w] = gt | (eq & tie[w])
-        else:
-            out[w] = gt
+    compare_planes(acc, n // 2, nw, tie, use_tie, out)
 
 
 @njit(cache=True)
