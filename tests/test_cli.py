@@ -77,3 +77,12 @@ def test_generate_fit_and_replay(tmp_path, capsys):
     assert metrics["config"]["source"] == str(data)
     assert metrics["dataset"]["n_trials"] == 12
     assert "synthetic twin of the paper's protocol" not in (report / "report.md").read_text()
+
+
+def test_evaluate_refuses_too_few_trials_for_leave_one_out(tmp_path, capsys):
+    data = tmp_path / "one.h5"
+    assert main(["generate", "--out", str(data), "--n-subjects", "1", "--n-trials", "1"]) == 0
+    capsys.readouterr()
+    assert main(["evaluate", "--data", str(data), "--out", str(tmp_path / "o"), *TINY]) == 2
+    err = capsys.readouterr().err
+    assert "one.h5" in err and "at least 2 trials" in err and "S1/open_jar (1)" in err

@@ -198,6 +198,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> int:
     from shared_control.experiments import pipeline
 
     dataset, profile = _dataset_and_profile(args)
+    pipeline.check_protocol(dataset, str(args.data))
     cfg = pipeline.Config(dim=args.dim, n_jobs=args.n_jobs, seed=args.seed,
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
                           source=str(args.data), n_kernels=args.n_kernels,

@@ -20,7 +20,7 @@ import numpy as np
 
 from shared_control.experiments import summary
 
-__all__ = ["Config", "make_console", "run_all"]
+__all__ = ["Config", "check_protocol", "make_console", "run_all"]
 
 
 @dataclass
@@ -58,6 +58,28 @@ class Config:
     data_seed: int | None = None
     n_kernels: int = 10_000
     capacity_dims: tuple[int, ...] | None = None
+
+
+def check_protocol(dataset, source: str = "the dataset") -> None:
+    """Check that ``dataset`` supports leave-one-trial-out within each subject.
+
+    Raises
+    ------
+    DataFormatError
+        Naming the subject and ADL that has fewer than two trial numbers.
+    """
+    from shared_control.errors import DataFormatError
+
+    if len(dataset) == 0:
+        raise DataFormatError(f"{source}: no trials")
+    trials: dict[tuple[str, str], set[int]] = {}
+    for t in dataset.trials:
+        trials.setdefault((t.subject, t.adl), set()).add(int(t.trial))
+    few = [f"{s}/{a} ({len(n)})" for (s, a), n in sorted(trials.items()) if len(n) < 2]
+    if few:
+        raise DataFormatError(
+            f"{source}: leave-one-trial-out needs at least 2 trials per subject and ADL; "
+            f"too few in {', '.join(few[:5])}" + (" ..." if len(few) > 5 else ""))
 
 
 def make_console():
