@@ -41,6 +41,15 @@ def test_bad_input_file_is_one_line_exit_2(tmp_path, capsys):
     assert "broken.h5" in err and "Traceback" not in err
 
 
+def test_profile_problems_are_reported_on_one_line(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "x"\nactuations = [1]\n')
+    assert main(["generate", "--out", str(tmp_path / "x.h5"), "--profile", str(bad)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1
+    assert "bad.toml" in err and "actuations[0]" in err and "safe_actuation" in err
+
+
 def test_demo_writes_report_metrics_and_figures(tmp_path):
     out = tmp_path / "demo"
     code = main(["demo", "--out", str(out), "--n-subjects", "1", "--n-trials", "2", *TINY])

@@ -290,7 +290,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return _COMMANDS[args.command](args)
     except (SharedControlError, _UsageError) as exc:
-        msg = str(exc).strip()
+        # one line: a profile with several problems lists them separated by "; "
+        first, *rest = [ln.strip() for ln in str(exc).strip().splitlines() if ln.strip()] or [""]
+        msg = first + (" " + "; ".join(rest) if rest else "")
         print(f"shared-control {args.command}: error: {msg}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
