@@ -71,18 +71,22 @@ def _existing_dir(text: str) -> Path:
     return p
 
 
+def _add_model_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--dim", type=_positive_int, default=10_000,
+                   help="hypervector dimension D in bits (default 10000, as in the paper)")
+    p.add_argument("--n-kernels", type=_positive_int, default=10_000,
+                   help="ROCKET kernels of the sub-task classifier (default 10000)")
+    p.add_argument("--seed", type=int, default=0, help="random seed of every model")
+
+
 def _add_eval_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--out", type=Path, default=Path("demo-out"),
                    help="output directory for report.md, report.html, metrics.json and PNGs")
-    p.add_argument("--dim", type=_positive_int, default=10_000,
-                   help="hypervector dimension D in bits (default 10000, as in the paper)")
+    _add_model_options(p)
     p.add_argument("--n-jobs", type=_n_jobs, default=1,
                    help="parallel cross-validation folds through joblib (-1: all cores)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of every model")
     p.add_argument("--capacity-seeds", type=_positive_int, default=20,
                    help="seeds per dimension in the recall-capacity sweep (Fig. 5)")
-    p.add_argument("--n-kernels", type=_positive_int, default=10_000,
-                   help="ROCKET kernels of the sub-task classifier (default 10000)")
     p.add_argument("--capacity-dims", type=_dims, default=None,
                    help="comma-separated dimensions of the capacity sweep "
                    "(default 256,512,1024,2048,4096,8192,10000,16384)")
@@ -135,11 +139,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, required=True, help="output model directory")
     p.add_argument("--subject", default=None,
                    help="fit on this subject only (controllers are fitted per user)")
-    p.add_argument("--dim", type=_positive_int, default=10_000,
-                   help="hypervector dimension D in bits (default 10000)")
-    p.add_argument("--n-kernels", type=_positive_int, default=10_000,
-                   help="ROCKET kernels of the sub-task classifier (default 10000)")
-    p.add_argument("--seed", type=int, default=0, help="random seed of every model")
+    _add_model_options(p)
 
     p = sub.add_parser("run", help="stream a stored trial through a saved controller")
     p.add_argument("--model", type=_existing_dir, required=True, help="saved controller directory")

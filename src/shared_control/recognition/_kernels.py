@@ -17,6 +17,19 @@ _ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
 
 
 @njit(cache=True, inline="always")
+def _full_add(acc, buf, k, cin, cout):
+    # Word-wise full adder at plane k: acc[k] + buf[k] + cin -> sum in acc[k], carry in cout
+    # (cout may be cin: each word is read before it is written).
+    for w in range(acc.shape[1]):
+        a = acc[k, w]
+        b = buf[k, w]
+        c = cin[w]
+        t = a ^ b
+        acc[k, w] = t ^ c
+        cout[w] = (a & b) | (c & t)
+
+
+@njit(cache=True, inline="always")
 def _planes_needed(n):
     p = 1
     while (1 << p) <= n:
@@ -67,13 +80,7 @@ def _push(x, acc, buf, full, cy):
             buf[0, w] = x[w]
         full[0] = True
         return
-    for w in range(nw):
-        a = acc[0, w]
-        b = buf[0, w]
-        c = x[w]
-        t = a ^ b
-        acc[0, w] = t ^ c
-        cy[w] = (a & b) | (c & t)
+    _full_add(acc, buf, 0, x, cy)
     full[0] = False
     k = 1
     while True:
@@ -82,13 +89,7 @@ def _push(x, acc, buf, full, cy):
                 buf[k, w] = cy[w]
             full[k] = True
             return
-        for w in range(nw):
-            a = acc[k, w]
-            b = buf[k, w]
-            c = cy[w]
-            t = a ^ b
-            acc[k, w] = t ^ c
-            cy[w] = (a & b) | (c & t)
+        _full_add(acc, buf, k, cy, cy)
         full[k] = False
         k += 1
 
@@ -108,13 +109,7 @@ def _finish(acc, buf, full, cy, n, tie, use_tie, out):
         cy[w] = 0
     for k in range(npl):
         if full[k]:
-            for w in range(nw):
-                a = acc[k, w]
-                b = buf[k, w]
-                c = cy[w]
-                t = a ^ b
-                acc[k, w] = t ^ c
-                cy[w] = (a & b) | (c & t)
+            _full_add(acc, buf, k, cy, cy)
         else:
             for w in range(nw):
                 a = acc[k, w]
