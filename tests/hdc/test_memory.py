@@ -92,3 +92,80 @@ def test_associative_memory_online_update():
     assert am.n_examples.tolist() == [9, 9, 9]
     with pytest.raises(ValueError, match="empty"):
         hdc.AssociativeMemory(64).finalize()
+
+
+def _small_memory(dim=200):
+    am = hdc.AssociativeMemory(dim, random_state=5)
+    vecs = hdc.random(7, dim, 2)
+    am.add(3, vecs[:4])
+    am.add(0, vecs[4:6])  # an even count: ties decided by the tie vector
+    am.add("c", vecs[6])
+    return am, vecs
+
+
+def test_associative_memory_state_round_trip_gives_identical_predictions():
+    import json
+
+    am, vecs = _small_memory()
+    meta, arrays = am.to_state()
+    json.dumps(meta)
+    assert meta["type"] == "AssociativeMemory" and meta["classes"] == [3, 0, "c"]
+    back = hdc.AssociativeMemory.from_state(json.loads(json.dumps(meta)), arrays)
+    assert back.classes == am.classes and len(back) == 3 and "c" in back
+    assert np.array_equal(back.prototypes, am.prototypes)
+    q = hdc.random(20, 200, 9)
+    assert back.predict(q) == am.predict(q)
+    assert np.array_equal(back.tie, am.tie)
+    back.add(0, vecs[0])  # the restored memory keeps learning
+    am.add(0, vecs[0])
+    assert np.array_equal(back.prototypes, am.prototypes)
+    arrays["counts"][0, 0] += 1  # the saved arrays are copies
+    assert not np.array_equal(arrays["counts"], back.counts)
+
+
+def test_associative_memory_relabel_keeps_counts():
+    am, _ = _small_memory()
+    protos = am.prototypes.copy()
+    am.relabel({3: 4, "c": 9})
+    assert am.classes == [4, 0, 9] and am.index(9) == 2
+    assert np.array_equal(am.prototypes, protos)
+    with pytest.raises(KeyError, match="unknown class"):
+        am.relabel({3: 1})
+    with pytest.raises(ValueError, match="merge"):
+        am.relabel({4: 0})
+    with pytest.raises(KeyError, match="unknown class 7"):
+        am.index(7)
+
+
+@pytest.mark.parametrize("edit, key", [
+    (lambda m, a: m.update(type="ItemMemory"), "type"),
+    (lambda m, a: m.update(version=2), "version"),
+    (lambda m, a: m.update(dim=-1), "dim"),
+    (lambda m, a: m.update(dim=True), "dim"),
+    (lambda m, a: m.update(classes=[1, 1, 2]), "classes"),
+    (lambda m, a: m.update(classes=[1.5, 0, "c"]), "classes"),
+    (lambda m, a: m.update(classes="abc"), "classes"),
+    (lambda m, a: a.pop("tie"), "tie"),
+    (lambda m, a: a.update(counts=a["counts"].astype(np.float64)), "counts"),
+    (lambda m, a: a.update(counts=a["counts"][:, :-1]), "counts"),
+    (lambda m, a: a.update(counts=-a["counts"]), "counts"),
+    (lambda m, a: a.update(counts=a["counts"] + 10), "counts"),
+    (lambda m, a: a.update(n_examples=-a["n_examples"]), "n_examples"),
+    (lambda m, a: a.update(n_examples=a["n_examples"].tolist()), "n_examples"),
+    (lambda m, a: a.update(tie=a["tie"] | np.uint64(1 << 63)), "tie"),
+    (lambda m, a: a.update(tie=a["tie"].astype(np.int64)), "tie"),
+])
+def test_associative_memory_from_state_rejects_tampering(edit, key):
+    from shared_control.errors import ModelFormatError
+
+    meta, arrays = _small_memory()[0].to_state()
+    edit(meta, arrays)
+    with pytest.raises(ModelFormatError, match=key):
+        hdc.AssociativeMemory.from_state(meta, arrays)
+
+
+def test_associative_memory_to_state_refuses_unstorable_labels():
+    am = hdc.AssociativeMemory(64, random_state=0)
+    am.add(("a", 1), hdc.random(1, 64, 0))
+    with pytest.raises(ValueError, match="cannot be saved"):
+        am.to_state()

@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Hashable, Iterable, Sequence
+from collections.abc import Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
 from shared_control._rng import as_generator, name_seed
+from shared_control.errors import ModelFormatError
 from shared_control.hdc._ops import (
     check_dim,
     check_hv,
@@ -172,7 +173,20 @@ class AssociativeMemory:
         Dimension D in bits.
     random_state : None, int, Generator or RandomState
         Seeds the tie-break vector used when a bit count is exactly half the examples.
+
+    Attributes
+    ----------
+    classes : list
+        Class labels in insertion order (the row order of ``counts`` and ``prototypes``).
+        Change them with :meth:`relabel`, never by assignment.
+    counts : ndarray of int64, shape (n_classes, dim)
+        Number of examples of each class with each bit set.
+    n_examples : ndarray of int64, shape (n_classes,)
+        Number of examples added to each class.
     """
+
+    #: Version of the :meth:`to_state` layout.
+    STATE_VERSION = 1
 
     def __init__(self, dim: int, random_state=None) -> None:
         self.dim = check_dim(dim)
@@ -183,6 +197,24 @@ class AssociativeMemory:
         gen = as_generator(random_state)
         self._tie = random(1, self.dim, gen)[0]
         self._prototypes: np.ndarray | None = None
+
+    def __len__(self) -> int:
+        return len(self.classes)
+
+    def __contains__(self, label: object) -> bool:
+        return label in self._index
+
+    def index(self, label: Hashable) -> int:
+        """Row of class ``label``; ``KeyError`` naming it when unknown."""
+        try:
+            return self._index[label]
+        except KeyError:
+            raise KeyError(f"unknown class {label!r}; known: {self.classes}") from None
+
+    @property
+    def tie(self) -> np.ndarray:
+        """A copy of the tie-break vector ``(n_words,)``: the bit taken when a count is a tie."""
+        return self._tie.copy()
 
     def _class_index(self, label: Hashable) -> int:
         if label not in self._index:
@@ -204,6 +236,30 @@ class AssociativeMemory:
         self.counts[i] += unpack(v, self.dim).sum(axis=0, dtype=np.int64)
         self.n_examples[i] += v.shape[0]
         self._prototypes = None
+
+    def relabel(self, mapping: Mapping[Hashable, Hashable]) -> None:
+        """Rename classes in place, keeping their counts and row order.
+
+        Parameters
+        ----------
+        mapping : mapping
+            Old label -> new label. Labels not in ``mapping`` keep their name.
+
+        Raises
+        ------
+        KeyError
+            When ``mapping`` names a class the memory does not hold.
+        ValueError
+            When two classes would end up with the same label.
+        """
+        unknown = [k for k in mapping if k not in self._index]
+        if unknown:
+            raise KeyError(f"relabel: unknown class(es) {unknown}; known: {self.classes}")
+        new = [mapping.get(c, c) for c in self.classes]
+        if len(set(new)) != len(new):
+            raise ValueError(f"relabel would merge classes: {new}")
+        self.classes = new
+        self._index = {c: i for i, c in enumerate(new)}
 
     def finalize(self) -> np.ndarray:
         """Binary prototypes ``(n_classes, n_words)`` by majority of each class's examples."""
@@ -233,3 +289,98 @@ class AssociativeMemory:
         """Label of the most similar prototype for each query ``(m, n_words)``."""
         sims = self.similarity(np.atleast_2d(queries))
         return [self.classes[i] for i in np.argmax(sims, axis=-1)]
+
+    # -------------------------------------------------------------------------- persistence
+    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The memory as JSON-able metadata and plain arrays (see :meth:`from_state`).
+
+        Returns
+        -------
+        meta : dict
+            ``type``, ``version``, ``dim`` and ``classes`` (each label an ``int`` or ``str``).
+        arrays : dict of str to ndarray
+            ``counts`` int64 ``(n_classes, dim)``, ``n_examples`` int64 ``(n_classes,)`` and
+            ``tie`` uint64 ``(n_words,)``.
+
+        Raises
+        ------
+        ValueError
+            When a class label is neither an integer nor a string (it could not be stored).
+        """
+        classes = []
+        for c in self.classes:
+            if isinstance(c, np.generic):
+                c = c.item()
+            if isinstance(c, bool) or not isinstance(c, int | str):
+                raise ValueError(f"class label {c!r} cannot be saved: use int or str labels")
+            classes.append(c)
+        meta = {"type": "AssociativeMemory", "version": self.STATE_VERSION, "dim": self.dim,
+                "classes": classes}
+        arrays = {"counts": self.counts.astype(np.int64, copy=True),
+                  "n_examples": self.n_examples.astype(np.int64, copy=True),
+                  "tie": self._tie.copy()}
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: Mapping[str, np.ndarray]) -> AssociativeMemory:
+        """Rebuild a memory from :meth:`to_state` output, checking every field.
+
+        Raises
+        ------
+        ModelFormatError
+            Naming the key when the type, version, dimension, labels or any array is wrong
+            (dtype, shape, negative counts, counts above the number of examples, padding bits).
+        """
+        meta, arrays = _state_parts(meta, arrays)
+        if meta.get("type") != "AssociativeMemory":
+            raise ModelFormatError(f"type: expected 'AssociativeMemory', got {meta.get('type')!r}")
+        if meta.get("version") != cls.STATE_VERSION:
+            raise ModelFormatError(f"version: unsupported {meta.get('version')!r}, "
+                                   f"this release reads {cls.STATE_VERSION}")
+        dim = meta.get("dim")
+        if isinstance(dim, bool) or not isinstance(dim, int) or dim < 1:
+            raise ModelFormatError(f"dim: expected a positive integer, got {dim!r}")
+        classes = meta.get("classes")
+        if not isinstance(classes, list) or any(
+                isinstance(c, bool) or not isinstance(c, int | str) for c in classes):
+            raise ModelFormatError("classes: expected a list of int or str labels")
+        if len(set(classes)) != len(classes):
+            raise ModelFormatError(f"classes: repeated labels in {classes}")
+        k = len(classes)
+        counts = _state_array(arrays, "counts", np.int64, (k, dim))
+        n_ex = _state_array(arrays, "n_examples", np.int64, (k,))
+        tie = _state_array(arrays, "tie", np.uint64, (n_words(dim),))
+        if (n_ex < 0).any():
+            raise ModelFormatError("n_examples: negative example count")
+        if (counts < 0).any() or (counts > n_ex[:, None]).any():
+            raise ModelFormatError("counts: bit counts must lie in [0, n_examples] per class")
+        if tie[-1] & ~tail_mask(dim):
+            raise ModelFormatError("tie: non-zero padding bits")
+        self = cls.__new__(cls)
+        self.dim = dim
+        self.classes = list(classes)
+        self._index = {c: i for i, c in enumerate(self.classes)}
+        self.counts = np.ascontiguousarray(counts, dtype=np.int64).copy()
+        self.n_examples = np.ascontiguousarray(n_ex, dtype=np.int64).copy()
+        self._tie = np.ascontiguousarray(tie).copy()
+        self._prototypes = None
+        return self
+
+
+def _state_parts(meta, arrays) -> tuple[dict, Mapping]:
+    if not isinstance(meta, dict):
+        raise ModelFormatError(f"meta: expected a dict, got {type(meta).__name__}")
+    if not isinstance(arrays, Mapping):
+        raise ModelFormatError(f"arrays: expected a mapping, got {type(arrays).__name__}")
+    return meta, arrays
+
+
+def _state_array(arrays: Mapping, key: str, dtype, shape: tuple) -> np.ndarray:
+    if key not in arrays:
+        raise ModelFormatError(f"{key}: missing array")
+    a = arrays[key]
+    if not isinstance(a, np.ndarray) or a.dtype != dtype or a.shape != shape:
+        got = (a.dtype, a.shape) if isinstance(a, np.ndarray) else type(a).__name__
+        raise ModelFormatError(f"{key}: expected {np.dtype(dtype)} array of shape {shape}, "
+                               f"got {got}")
+    return a
