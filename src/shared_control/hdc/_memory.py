@@ -16,6 +16,7 @@ from shared_control.hdc._ops import (
     similarity,
     tail_mask,
 )
+from shared_control.state import check_array, check_field, check_keys, check_type
 
 __all__ = ["AssociativeMemory", "ItemMemory", "LevelMemory"]
 
@@ -331,31 +332,23 @@ class AssociativeMemory:
             Naming the key when the type, version, dimension, labels or any array is wrong
             (dtype, shape, negative counts, counts above the number of examples, padding bits).
         """
-        meta, arrays = _state_parts(meta, arrays)
-        if meta.get("type") != "AssociativeMemory":
-            raise ModelFormatError(f"type: expected 'AssociativeMemory', got {meta.get('type')!r}")
-        if meta.get("version") != cls.STATE_VERSION:
-            raise ModelFormatError(f"version: unsupported {meta.get('version')!r}, "
-                                   f"this release reads {cls.STATE_VERSION}")
-        dim = meta.get("dim")
-        if isinstance(dim, bool) or not isinstance(dim, int) or dim < 1:
-            raise ModelFormatError(f"dim: expected a positive integer, got {dim!r}")
-        classes = meta.get("classes")
-        if not isinstance(classes, list) or any(
-                isinstance(c, bool) or not isinstance(c, int | str) for c in classes):
-            raise ModelFormatError("classes: expected a list of int or str labels")
+        check_type(meta, "AssociativeMemory", (cls.STATE_VERSION,))
+        where = getattr(meta, "path", "")  # the prefix of a nested state, for messages
+        check_keys(meta, ["dim", "classes"])
+        dim = check_field(meta, "dim", int, low=1)
+        classes = check_field(meta, "classes", list)
+        if any(isinstance(c, bool) or not isinstance(c, int | str) for c in classes):
+            raise ModelFormatError(f"state field '{where}classes': labels must be int or str")
         if len(set(classes)) != len(classes):
-            raise ModelFormatError(f"classes: repeated labels in {classes}")
+            raise ModelFormatError(f"state field '{where}classes': repeated labels in {classes}")
         k = len(classes)
-        counts = _state_array(arrays, "counts", np.int64, (k, dim))
-        n_ex = _state_array(arrays, "n_examples", np.int64, (k,))
-        tie = _state_array(arrays, "tie", np.uint64, (n_words(dim),))
-        if (n_ex < 0).any():
-            raise ModelFormatError("n_examples: negative example count")
-        if (counts < 0).any() or (counts > n_ex[:, None]).any():
-            raise ModelFormatError("counts: bit counts must lie in [0, n_examples] per class")
+        n_ex = check_array(arrays, "n_examples", dtype=np.int64, shape=(k,), low=0)
+        counts = check_array(arrays, "counts", dtype=np.int64, shape=(k, dim), low=0)
+        tie = check_array(arrays, "tie", dtype=np.uint64, shape=(n_words(dim),))
+        if (counts > n_ex[:, None]).any():
+            raise ModelFormatError(f"array '{where}counts': bit counts above n_examples")
         if tie[-1] & ~tail_mask(dim):
-            raise ModelFormatError("tie: non-zero padding bits")
+            raise ModelFormatError(f"array '{where}tie': non-zero padding bits")
         self = cls.__new__(cls)
         self.dim = dim
         self.classes = list(classes)
@@ -366,21 +359,3 @@ class AssociativeMemory:
         self._prototypes = None
         return self
 
-
-def _state_parts(meta, arrays) -> tuple[dict, Mapping]:
-    if not isinstance(meta, dict):
-        raise ModelFormatError(f"meta: expected a dict, got {type(meta).__name__}")
-    if not isinstance(arrays, Mapping):
-        raise ModelFormatError(f"arrays: expected a mapping, got {type(arrays).__name__}")
-    return meta, arrays
-
-
-def _state_array(arrays: Mapping, key: str, dtype, shape: tuple) -> np.ndarray:
-    if key not in arrays:
-        raise ModelFormatError(f"{key}: missing array")
-    a = arrays[key]
-    if not isinstance(a, np.ndarray) or a.dtype != dtype or a.shape != shape:
-        got = (a.dtype, a.shape) if isinstance(a, np.ndarray) else type(a).__name__
-        raise ModelFormatError(f"{key}: expected {np.dtype(dtype)} array of shape {shape}, "
-                               f"got {got}")
-    return a
