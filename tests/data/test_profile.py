@@ -327,3 +327,17 @@ def test_readme_example_is_a_valid_profile():
     assert p.subtasks("open_jar") == ("reach_jar", "untwist", "realign", "place_cap")
     assert p.loops("open_jar") == (Loop("untwist", "realign", 2, 6),)
     assert p.habitual_order("open_jar")[1:5] == ["untwist", "realign", "untwist", "realign"]
+
+
+def test_shared_vocabulary_is_defined_once_in_data():
+    import shared_control.data as data
+
+    assert data.LABEL_SEP == "::"
+    assert data.RELATIVE_ACTUATIONS == ("hold", "tighten_grip", "release")
+    assert set(data.RELATIVE_ACTUATIONS) <= set(default_profile().actuations)
+    assert data.FORCE_STATES == ("no_contact", "touch", "slipping", "gripping")
+    # snake_case profile names can never contain the label separator
+    with pytest.raises(ProfileError, match="snake_case"):
+        d = small_dict()
+        d["adl"][0]["subtask"][0]["name"] = "re::ach"
+        Profile.from_dict(d)

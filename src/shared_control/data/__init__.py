@@ -1,6 +1,7 @@
 """Data layer: the user's profile, recordings (trials and datasets) and their file formats.
 
 - :class:`Profile` — ADLs, sub-tasks, loops and the actuation mapping (``profiles/README.md``).
+- The shared vocabulary: :data:`FORCE_STATES`, :data:`RELATIVE_ACTUATIONS`, :data:`LABEL_SEP`.
 - :class:`Trial`, :class:`Dataset`, :func:`mav` — recordings as 20 Hz frames.
 - :meth:`Dataset.save` / :meth:`Dataset.load` — the HDF5 format (``docs/data-format.md``).
 - :func:`load_sequences` — sequence corpora in JSON Lines.
@@ -17,14 +18,18 @@ from shared_control.data._io import (
     save_sequences,
 )
 from shared_control.data._profile import (
-    FORCE_STATES,
-    HINT_MOTIONS,
-    HINT_POSTURES,
     PAPER_PROFILE_PATH,
     Loop,
     Profile,
     SubtaskSpec,
     default_profile,
+)
+from shared_control.data._vocabulary import (
+    FORCE_STATES,
+    HINT_MOTIONS,
+    HINT_POSTURES,
+    LABEL_SEP,
+    RELATIVE_ACTUATIONS,
 )
 
 __all__ = [
@@ -33,7 +38,9 @@ __all__ = [
     "FORMAT_VERSION",
     "HINT_MOTIONS",
     "HINT_POSTURES",
+    "LABEL_SEP",
     "PAPER_PROFILE_PATH",
+    "RELATIVE_ACTUATIONS",
     "Dataset",
     "Loop",
     "Profile",

@@ -18,6 +18,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any
 
+from shared_control.data._vocabulary import FORCE_STATES, HINT_MOTIONS, HINT_POSTURES
 from shared_control.errors import ProfileError, UnknownLabelError
 
 __all__ = [
@@ -30,29 +31,6 @@ __all__ = [
     "SubtaskSpec",
     "default_profile",
 ]
-
-#: The four force states detected from the finger force sensors, in this fixed order.
-FORCE_STATES: tuple[str, ...] = ("no_contact", "touch", "slipping", "gripping")
-
-#: Values allowed for the ``motion`` generator hint (see ``profiles/README.md``).
-HINT_MOTIONS: tuple[str, ...] = (
-    "still",
-    "reach",
-    "retract",
-    "lift",
-    "lower",
-    "carry",
-    "twist",
-    "sweep",
-    "tilt",
-    "pull",
-    "push",
-    "press",
-    "fine",
-)
-
-#: Values allowed for the ``posture`` generator hint (forearm / arm posture).
-HINT_POSTURES: tuple[str, ...] = ("neutral", "pronated", "supinated", "raised", "low")
 
 #: The bundled profile of the paper (6 ADLs, 75 sub-tasks, 22 force-independent, 19 actuations).
 PAPER_PROFILE_PATH: Path = Path(__file__).resolve().parent / "profiles" / "paper.toml"

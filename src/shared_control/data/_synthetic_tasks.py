@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shared_control.data._profile import HINT_MOTIONS, HINT_POSTURES
 from shared_control.data._synthetic_anatomy import N_SYNERGIES
+from shared_control.data._vocabulary import HINT_MOTIONS, HINT_POSTURES
 
 __all__ = [
     "ADLModel",

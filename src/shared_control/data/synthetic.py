@@ -44,7 +44,7 @@ from typing import Any
 import numpy as np
 
 from shared_control.data._dataset import Dataset, Trial
-from shared_control.data._profile import FORCE_STATES, Profile, default_profile
+from shared_control.data._profile import Profile, default_profile
 from shared_control.data._synthetic_anatomy import N_SYNERGIES
 from shared_control.data._synthetic_render import (
     FRAME_RATE_HZ,
@@ -57,6 +57,7 @@ from shared_control.data._synthetic_render import (
     spatial_smoother,
 )
 from shared_control.data._synthetic_tasks import ADLModel, build_models, name_words
+from shared_control.data._vocabulary import FORCE_STATES
 
 __all__ = ["GENERATOR_VERSION", "HABIT_PERSONAL", "HABIT_SLIP", "UNBOUNDED_EXTRA_REPEATS",
            "generate"]

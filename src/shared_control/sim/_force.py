@@ -32,10 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-try:  # the data layer owns the vocabulary; keep sim importable on its own
-    from shared_control.data import FORCE_STATES
-except ImportError:  # pragma: no cover - only while the data layer is being rebuilt
-    FORCE_STATES = ("no_contact", "touch", "slipping", "gripping")
+from shared_control.data import FORCE_STATES  # the data layer owns the vocabulary
 
 __all__ = ["FORCE_STATES", "ForceReading", "ForceStateDetector"]
 
