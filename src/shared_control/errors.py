@@ -10,6 +10,7 @@ __all__ = [
     "DataFormatError",
     "HardwareError",
     "ModelFormatError",
+    "OutputExistsError",
     "ProfileError",
     "SharedControlError",
     "UnknownLabelError",
@@ -50,6 +51,11 @@ class DataFormatError(SharedControlError, ValueError):
 
 class ModelFormatError(SharedControlError, ValueError):
     """A saved model directory or file is malformed, truncated or tampered with."""
+
+
+class OutputExistsError(SharedControlError, FileExistsError):
+    """An output path is taken: a saved model (replace it with ``force=True``), a folder of
+    other files, a file where a folder is wanted, or a symbolic link (never written through)."""
 
 
 class UnknownLabelError(SharedControlError, ValueError):
