@@ -1,0 +1,762 @@
+"""User-level metrics of a controller's decision stream, frame by frame over whole trials.
+
+What a user of the hand gets is the actuation sent on every 50 ms frame. This module measures
+that stream against the trial's truth, the profile's actuation for the true ADL, sub-task and
+force state of every frame (``profile.actuation(adl, subtask, force_state)``). The report, the
+benchmark (``benchmarks/end_to_end.py``) and the tests share it.
+
+Usage::
+
+    from shared_control.control import SharedController, replay
+    from shared_control.experiments import metrics
+    ctrl = SharedController(profile).fit(train)
+    per_trial = [metrics.evaluate(list(replay(ctrl, t)), metrics.TrialTruth.from_trial(t),
+                                  profile) for t in test.trials]
+    metrics.summarize(per_trial)          # pooled figures (a plain dict)
+    metrics.by_subject(per_trial)         # the same per subject
+
+Definitions (per trial; ``truth[f]`` is the profile's actuation of frame ``f``, ``sent[f]`` the
+decision's ``actuation``, safe decisions included):
+
+- **actuation accuracy**: share of frames with ``sent[f] == truth[f]``. Pooled over trials it is
+  frame-weighted.
+- **chatter**: ``changes`` counts the frames ``f > 0`` with ``sent[f] != sent[f - 1]``;
+  ``true_changes`` the same on ``truth``. Reported as changes per minute of stream and as
+  ``changes_ratio = changes / true_changes`` (pooled: sums over trials).
+- **transition latency**: for every true sub-task boundary ``b`` (first frame of a segment,
+  ``b > 0``) where the true actuation changes (``truth[b] != truth[b - 1]``), the time from
+  ``b`` to the first frame ``f >= b`` of the same segment with ``sent[f] == truth[f]``:
+  ``(f - b) / frame_rate_hz`` in ms (0 when the hand switches on the boundary frame). A
+  transition is **missed** when no such frame comes before the segment ends or within
+  ``latency_cap_ms``; it counts as ``latency_cap_ms`` in the percentiles (a pessimistic,
+  right-censored value: p50 equal to the cap means half the transitions were missed) and in
+  ``n_missed``. Percentiles use numpy's default linear interpolation.
+- **harmful decisions**: frames where the hand is sent an opening actuation
+  (:data:`OPENING_ACTUATIONS`: ``open_hand``, ``relax``, ``release``) while an object is held
+  (true force state in :data:`HELD_FORCE_STATES`: ``slipping`` or ``gripping``) and the true
+  sub-task is not a **release sub-task**. A release sub-task is one for which the profile
+  itself opens the hand in a contact state: ``profile.actuation(adl, s, fs)`` is an opening
+  actuation for some ``fs`` in ``touch``, ``slipping``, ``gripping`` (:func:`release_subtasks`:
+  the ``release_*`` and ``place_*`` steps of the paper's profile, the reaches and rests whose
+  actuation is ``open_hand``/``relax`` whatever the force, and ``realign``/``regrip_bulb``,
+  which release a held cap or bulb). With that definition a harmful frame is always a wrong
+  frame. ``harmful_events`` counts the maximal runs of consecutive harmful frames (each one a
+  possible drop).
+- **cause of every wrong frame**, the first rule that applies, in this order
+  (:data:`CAUSES`):
+
+  1. ``warmup``: the decision is safe and one of its reasons is ``warming_up``;
+  2. ``failsafe``: the decision is safe (another reason) and either nothing was recalled
+     (``recalled_actuation`` is None) or the recalled actuation was the true one: the fail-safe
+     alone cost the frame;
+  3. ``adl``: the decided ADL is not the trial's (None counts as wrong);
+  4. ``lag``: the ADL is right and the decided sub-task is the true *previous* sub-task (the
+     label of the latest earlier segment whose label differs from the current one): the tracker
+     has not followed the boundary yet;
+  5. ``intent``: the ADL is right and the decided sub-task is otherwise wrong (ahead, another
+     step, None);
+  6. ``recall``: ADL and sub-task right, the recalled actuation is wrong (safe or not).
+
+  The six counts add up to the wrong frames. The decided sub-task of the frame tracker is the
+  fused layer 1 + 2 belief, so ``lag`` and ``intent`` split the sub-task errors by their kind
+  rather than by layer.
+
+Aggregation (:func:`summarize`, :func:`by_subject`) pools the per-trial counts (frames,
+changes, transitions, causes), so pooled figures are exact sums, never means of means.
+
+The rest of the module runs the streams: :func:`stream_subject` fits a controller per fold of
+one subject and replays its held-out trials; :func:`difficulty_sweep` does it at several twin
+difficulties for the paper's pipeline and ours; :func:`plot` draws the sweep.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "CAUSES",
+    "HELD_FORCE_STATES",
+    "OPENING_ACTUATIONS",
+    "PAPER_PARAMS",
+    "DecisionStream",
+    "TrialMetrics",
+    "TrialTruth",
+    "by_subject",
+    "difficulty_sweep",
+    "evaluate",
+    "plot",
+    "release_subtasks",
+    "stream_subject",
+    "summarize",
+    "true_actuations",
+]
+
+#: Actuations that open the hand or let go of an object (in the paper's profile).
+OPENING_ACTUATIONS: tuple[str, ...] = ("open_hand", "relax", "release")
+
+#: Force states in which the hand holds an object.
+HELD_FORCE_STATES: tuple[str, ...] = ("slipping", "gripping")
+
+#: Force states in which the hand touches or holds an object (release sub-task test).
+_CONTACT_STATES: tuple[str, ...] = ("touch", "slipping", "gripping")
+
+#: Causes of a wrong frame, in attribution order (see the module docstring).
+CAUSES: tuple[str, ...] = ("warmup", "failsafe", "adl", "lag", "intent", "recall")
+
+#: ``SharedController`` parameters of the paper's uncorrected pipeline: segment-end tracking,
+#: raw classifier labels and the DBN's arg-max (everything else at the controller's defaults).
+PAPER_PARAMS: dict[str, Any] = {"tracking": "segments", "correction": False}
+
+#: Default cap of a transition latency, ms (one 5 s window).
+DEFAULT_LATENCY_CAP_MS = 5000.0
+
+
+# ----------------------------------------------------------------------------- inputs
+def _opt_str(value: Any, what: str, i: int) -> str | None:
+    if value is None:
+        return None
+    if isinstance(value, np.str_):
+        return str(value)
+    if not isinstance(value, str):
+        raise ValueError(f"{what}[{i}] must be a string or None, got {type(value).__name__}")
+    return value
+
+
+@dataclass(frozen=True)
+class DecisionStream:
+    """The fields of a controller's decisions that the metrics read, one entry per frame.
+
+    Parameters
+    ----------
+    actuation : sequence of str, shape (n_frames,)
+        The actuation sent to the hand (the safe one on safe frames).
+    safe : sequence of bool, shape (n_frames,), optional
+        Whether the safe actuation replaced the recalled one (default: all False).
+    reason : sequence of str, shape (n_frames,), optional
+        Fail-safe reasons joined by ``+`` (empty when not safe; default: all empty).
+    adl, subtask, recalled : sequence of str or None, shape (n_frames,), optional
+        The decided ADL, current sub-task and recalled actuation (default: all None).
+
+    Raises
+    ------
+    ValueError
+        If a field has the wrong length or type (naming the field and frame).
+    """
+
+    actuation: tuple[str, ...]
+    safe: tuple[bool, ...] = ()
+    reason: tuple[str, ...] = ()
+    adl: tuple[str | None, ...] = ()
+    subtask: tuple[str | None, ...] = ()
+    recalled: tuple[str | None, ...] = ()
+
+    def __post_init__(self) -> None:
+        act = tuple(self.actuation)
+        n = len(act)
+        for i, a in enumerate(act):
+            if _opt_str(a, "actuation", i) is None:
+                raise ValueError(f"actuation[{i}] must be a string, got None")
+        object.__setattr__(self, "actuation", tuple(str(a) for a in act))
+        fields = {"safe": (False, bool), "reason": ("", str), "adl": (None, None),
+                  "subtask": (None, None), "recalled": (None, None)}
+        for name, (default, kind) in fields.items():
+            raw = tuple(getattr(self, name))
+            if not raw:
+                raw = (default,) * n
+            if len(raw) != n:
+                raise ValueError(f"{name} has {len(raw)} frames but actuation has {n}")
+            if kind is bool:
+                for i, v in enumerate(raw):
+                    if not isinstance(v, bool | np.bool_):
+                        raise ValueError(f"safe[{i}] must be a bool, got {type(v).__name__}")
+                raw = tuple(bool(v) for v in raw)
+            elif kind is str:
+                raw = tuple(_opt_str(v, name, i) or "" for i, v in enumerate(raw))
+            else:
+                raw = tuple(_opt_str(v, name, i) for i, v in enumerate(raw))
+            object.__setattr__(self, name, raw)
+
+    def __len__(self) -> int:
+        return len(self.actuation)
+
+    @classmethod
+    def from_decisions(cls, decisions: Iterable[Any]) -> DecisionStream:
+        """Collect the fields of :class:`~shared_control.control.Decision` objects.
+
+        Reads ``actuation``, ``safe``, ``reason``, ``adl``, ``subtask`` and
+        ``recalled_actuation`` of each decision.
+        """
+        ds = list(decisions)
+        return cls(
+            actuation=tuple(d.actuation for d in ds),
+            safe=tuple(bool(d.safe) for d in ds),
+            reason=tuple(d.reason or "" for d in ds),
+            adl=tuple(d.adl for d in ds),
+            subtask=tuple(d.subtask for d in ds),
+            recalled=tuple(d.recalled_actuation for d in ds),
+        )
+
+
+@dataclass(frozen=True)
+class TrialTruth:
+    """What really happened in one trial, frame by frame.
+
+    Parameters
+    ----------
+    adl : str
+        The trial's ADL.
+    subtask : sequence of str, shape (n_frames,)
+        True sub-task of every frame.
+    force_state : sequence of str, shape (n_frames,)
+        True force state of every frame (names of ``FORCE_STATES``).
+    segment : sequence of int, shape (n_frames,), optional
+        Segment index of every frame (a repeated sub-task is a new segment); default: a new
+        segment wherever the sub-task label changes.
+    frame_rate_hz : float
+        Frame rate, Hz (20 in the paper's recordings).
+    subject : str
+        Subject name (for :func:`by_subject`).
+    trial : int
+        Trial number.
+
+    Raises
+    ------
+    ValueError
+        If the arrays disagree in length or ``frame_rate_hz`` is not positive.
+    """
+
+    adl: str
+    subtask: tuple[str, ...]
+    force_state: tuple[str, ...]
+    segment: tuple[int, ...] = ()
+    frame_rate_hz: float = 20.0
+    subject: str = ""
+    trial: int = 0
+
+    def __post_init__(self) -> None:
+        sub = tuple(str(s) for s in self.subtask)
+        fs = tuple(str(s) for s in self.force_state)
+        n = len(sub)
+        if len(fs) != n:
+            raise ValueError(f"force_state has {len(fs)} frames but subtask has {n}")
+        seg = tuple(int(s) for s in self.segment)
+        if not seg:
+            seg_arr = np.zeros(n, dtype=np.int64)
+            if n > 1:
+                seg_arr[1:] = np.cumsum(np.array(sub[1:], dtype=object)
+                                        != np.array(sub[:-1], dtype=object))
+            seg = tuple(int(s) for s in seg_arr)
+        if len(seg) != n:
+            raise ValueError(f"segment has {len(seg)} frames but subtask has {n}")
+        rate = self.frame_rate_hz
+        if isinstance(rate, bool) or not isinstance(rate, int | float) or not rate > 0 \
+                or not np.isfinite(rate):
+            raise ValueError(f"frame_rate_hz must be a positive number, got {rate!r}")
+        object.__setattr__(self, "subtask", sub)
+        object.__setattr__(self, "force_state", fs)
+        object.__setattr__(self, "segment", seg)
+        object.__setattr__(self, "frame_rate_hz", float(rate))
+
+    def __len__(self) -> int:
+        return len(self.subtask)
+
+    @classmethod
+    def from_trial(cls, trial: Any) -> TrialTruth:
+        """The truth of a :class:`~shared_control.data.Trial`."""
+        return cls(adl=str(trial.adl), subtask=tuple(str(s) for s in trial.subtask),
+                   force_state=tuple(str(s) for s in trial.force_state),
+                   segment=tuple(int(s) for s in trial.segment),
+                   frame_rate_hz=float(trial.frame_rate_hz), subject=str(trial.subject),
+                   trial=int(trial.trial))
+
+
+def release_subtasks(profile: Any, adl: str,
+                     opening: Sequence[str] = OPENING_ACTUATIONS) -> frozenset[str]:
+    """The sub-tasks of ``adl`` in which the profile itself opens the hand on contact.
+
+    A sub-task is a release sub-task when ``profile.actuation(adl, s, fs)`` is in ``opening``
+    for at least one contact force state (``touch``, ``slipping``, ``gripping``).
+
+    Raises
+    ------
+    UnknownLabelError
+        If the profile does not know ``adl``.
+    """
+    opening = frozenset(opening)
+    return frozenset(s for s in profile.subtasks(adl)
+                     if any(profile.actuation(adl, s, fs) in opening for fs in _CONTACT_STATES))
+
+
+def true_actuations(profile: Any, truth: TrialTruth) -> tuple[str, ...]:
+    """The profile's actuation of every frame of ``truth``.
+
+    Raises
+    ------
+    UnknownLabelError
+        For an ADL, sub-task or force state the profile does not know.
+    """
+    cache: dict[tuple[str, str], str] = {}
+    out = []
+    for s, fs in zip(truth.subtask, truth.force_state, strict=True):
+        key = (s, fs)
+        a = cache.get(key)
+        if a is None:
+            a = cache[key] = profile.actuation(truth.adl, s, fs)
+        out.append(a)
+    return tuple(out)
+
+
+# ----------------------------------------------------------------------------- per trial
+@dataclass
+class TrialMetrics:
+    """The metrics of one trial (counts, so that trials can be pooled exactly).
+
+    Attributes
+    ----------
+    subject, adl : str
+        Whose trial and which ADL.
+    trial : int
+        Trial number.
+    n_frames : int
+        Frames of the trial.
+    frame_rate_hz : float
+        Frame rate, Hz.
+    n_correct : int
+        Frames whose sent actuation is the true one.
+    n_safe : int
+        Safe decisions (right or wrong).
+    changes, true_changes : int
+        Actuation changes of the sent stream and of the truth.
+    latencies_ms : ndarray of float
+        One latency per measured transition, ms; a missed transition holds the cap.
+    missed : ndarray of bool
+        Which transitions were missed (never right within the segment and the cap).
+    harmful_frames, harmful_events : int
+        Harmful frames and maximal runs of them.
+    causes : dict
+        Wrong frames per cause (keys :data:`CAUSES`, in that order).
+    frame_cause : tuple of str
+        The cause of every frame ("" for a right frame).
+    """
+
+    subject: str
+    adl: str
+    trial: int
+    n_frames: int
+    frame_rate_hz: float
+    n_correct: int
+    n_safe: int
+    changes: int
+    true_changes: int
+    latencies_ms: np.ndarray
+    missed: np.ndarray
+    harmful_frames: int
+    harmful_events: int
+    causes: dict[str, int] = field(default_factory=dict)
+    frame_cause: tuple[str, ...] = ()
+
+    @property
+    def accuracy(self) -> float:
+        """Share of frames with the right actuation (nan for an empty trial)."""
+        return self.n_correct / self.n_frames if self.n_frames else float("nan")
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the trial, s."""
+        return self.n_frames / self.frame_rate_hz
+
+
+def _previous_labels(truth: TrialTruth) -> list[str | None]:
+    """Per frame, the label of the latest earlier segment whose label differs from its own."""
+    out: list[str | None] = []
+    prev: str | None = None  # previous different label, as of the current segment
+    cur_label: str | None = None
+    cur_seg: int | None = None
+    for s, g in zip(truth.subtask, truth.segment, strict=True):
+        if g != cur_seg:
+            if cur_label is not None and s != cur_label:
+                prev = cur_label
+            cur_label, cur_seg = s, g
+        out.append(prev)
+    return out
+
+
+def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profile: Any, *,
+             opening: Sequence[str] = OPENING_ACTUATIONS,
+             held: Sequence[str] = HELD_FORCE_STATES,
+             latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS) -> TrialMetrics:
+    """Every metric of one trial (definitions in the module docstring).
+
+    Parameters
+    ----------
+    decisions : DecisionStream or iterable of Decision
+        The controller's decisions, one per frame of the trial.
+    truth : TrialTruth
+        The trial's truth.
+    profile : Profile
+        The user's profile (the true actuation and the release sub-tasks).
+    opening : sequence of str
+        Actuations that open or release the hand.
+    held : sequence of str
+        Force states in which an object is held.
+    latency_cap_ms : float
+        Longest transition latency counted, ms; later (or never) is a missed transition.
+
+    Returns
+    -------
+    TrialMetrics
+
+    Raises
+    ------
+    ValueError
+        If the stream and the truth differ in length, or ``latency_cap_ms`` is not positive.
+    UnknownLabelError
+        If the truth names an ADL, sub-task or force state the profile does not know.
+    """
+    stream = decisions if isinstance(decisions, DecisionStream) else \
+        DecisionStream.from_decisions(decisions)
+    n = len(truth)
+    if len(stream) != n:
+        raise ValueError(f"the decision stream has {len(stream)} frames but trial "
+                         f"{truth.subject}/{truth.adl}/{truth.trial} has {n}")
+    cap = latency_cap_ms
+    if isinstance(cap, bool) or not isinstance(cap, int | float) or not cap > 0 \
+            or not np.isfinite(cap):
+        raise ValueError(f"latency_cap_ms must be a positive number, got {cap!r}")
+    want = true_actuations(profile, truth)
+    sent = stream.actuation
+    right = [a == w for a, w in zip(sent, want, strict=True)]
+
+    changes = sum(sent[f] != sent[f - 1] for f in range(1, n))
+    true_changes = sum(want[f] != want[f - 1] for f in range(1, n))
+
+    # Transition latency: boundaries where the true actuation changes.
+    period_ms = 1000.0 / truth.frame_rate_hz
+    seg = truth.segment
+    lat, miss = [], []
+    starts = [f for f in range(1, n) if seg[f] != seg[f - 1]]
+    ends = [*starts[1:], n]
+    for b, e in zip(starts, ends, strict=True):
+        if want[b] == want[b - 1]:
+            continue
+        first = next((f for f in range(b, e) if right[f]), None)
+        ms = None if first is None else (first - b) * period_ms
+        if ms is None or ms > cap:
+            lat.append(float(cap))
+            miss.append(True)
+        else:
+            lat.append(float(ms))
+            miss.append(False)
+
+    # Harmful frames: opening while held outside a release sub-task.
+    opening_set, held_set = frozenset(opening), frozenset(held)
+    releases = release_subtasks(profile, truth.adl, opening_set)
+    harmful = [sent[f] in opening_set and truth.force_state[f] in held_set
+               and truth.subtask[f] not in releases for f in range(n)]
+    events = sum(h and (f == 0 or not harmful[f - 1]) for f, h in enumerate(harmful))
+
+    # Cause of every wrong frame, first rule that applies.
+    prev = _previous_labels(truth)
+    causes = dict.fromkeys(CAUSES, 0)
+    frame_cause = []
+    for f in range(n):
+        if right[f]:
+            frame_cause.append("")
+            continue
+        safe = stream.safe[f]
+        reasons = stream.reason[f].split("+") if stream.reason[f] else []
+        recalled = stream.recalled[f]
+        if safe and "warming_up" in reasons:
+            c = "warmup"
+        elif safe and (recalled is None or recalled == want[f]):
+            c = "failsafe"
+        elif stream.adl[f] != truth.adl:
+            c = "adl"
+        elif stream.subtask[f] != truth.subtask[f]:
+            c = "lag" if prev[f] is not None and stream.subtask[f] == prev[f] else "intent"
+        else:
+            c = "recall"
+        causes[c] += 1
+        frame_cause.append(c)
+
+    return TrialMetrics(
+        subject=truth.subject, adl=truth.adl, trial=truth.trial, n_frames=n,
+        frame_rate_hz=truth.frame_rate_hz, n_correct=int(sum(right)),
+        n_safe=int(sum(stream.safe)), changes=int(changes), true_changes=int(true_changes),
+        latencies_ms=np.asarray(lat, dtype=np.float64), missed=np.asarray(miss, dtype=bool),
+        harmful_frames=int(sum(harmful)), harmful_events=int(events), causes=causes,
+        frame_cause=tuple(frame_cause),
+    )
+
+
+# ----------------------------------------------------------------------------- pooling
+def _ratio(a: float, b: float) -> float:
+    return float(a / b) if b else float("nan")
+
+
+def summarize(trials: Iterable[TrialMetrics]) -> dict[str, Any]:
+    """Pooled metrics of several trials, as a JSON-serialisable dict.
+
+    Keys: ``n_trials``, ``n_frames``, ``duration_s``, ``accuracy``, ``safe_share``,
+    ``changes``, ``true_changes``, ``changes_per_min``, ``true_changes_per_min``,
+    ``changes_ratio``, ``n_transitions``, ``n_missed``, ``latency_ms_p50``,
+    ``latency_ms_p90``, ``latency_ms_mean`` (missed ones at the cap), ``harmful_frames``,
+    ``harmful_events``, ``wrong_frames``, ``causes`` (wrong frames per cause) and
+    ``cause_share`` (per cause, share of *all* frames, so accuracy + the shares = 1).
+    Ratios of empty totals are nan.
+    """
+    ts = list(trials)
+    n = sum(t.n_frames for t in ts)
+    dur = sum(t.duration_s for t in ts)
+    ch = sum(t.changes for t in ts)
+    tch = sum(t.true_changes for t in ts)
+    lat = np.concatenate([t.latencies_ms for t in ts]) if ts else np.zeros(0)
+    miss = np.concatenate([t.missed for t in ts]) if ts else np.zeros(0, dtype=bool)
+    causes = {c: sum(t.causes.get(c, 0) for t in ts) for c in CAUSES}
+    nan = float("nan")
+    return {
+        "n_trials": len(ts),
+        "n_frames": int(n),
+        "duration_s": float(dur),
+        "accuracy": _ratio(sum(t.n_correct for t in ts), n),
+        "safe_share": _ratio(sum(t.n_safe for t in ts), n),
+        "changes": int(ch),
+        "true_changes": int(tch),
+        "changes_per_min": _ratio(ch, dur / 60.0),
+        "true_changes_per_min": _ratio(tch, dur / 60.0),
+        "changes_ratio": _ratio(ch, tch),
+        "n_transitions": int(lat.size),
+        "n_missed": int(miss.sum()),
+        "latency_ms_p50": float(np.percentile(lat, 50)) if lat.size else nan,
+        "latency_ms_p90": float(np.percentile(lat, 90)) if lat.size else nan,
+        "latency_ms_mean": float(lat.mean()) if lat.size else nan,
+        "harmful_frames": int(sum(t.harmful_frames for t in ts)),
+        "harmful_events": int(sum(t.harmful_events for t in ts)),
+        "wrong_frames": int(sum(causes.values())),
+        "causes": causes,
+        "cause_share": {c: _ratio(v, n) for c, v in causes.items()},
+    }
+
+
+def by_subject(trials: Iterable[TrialMetrics]) -> dict[str, dict[str, Any]]:
+    """:func:`summarize` per subject, subjects in first-seen order."""
+    groups: dict[str, list[TrialMetrics]] = {}
+    for t in trials:
+        groups.setdefault(t.subject, []).append(t)
+    return {s: summarize(g) for s, g in groups.items()}
+
+
+def by_adl(trials: Iterable[TrialMetrics]) -> dict[str, dict[str, Any]]:
+    """:func:`summarize` per ADL, ADLs in first-seen order."""
+    groups: dict[str, list[TrialMetrics]] = {}
+    for t in trials:
+        groups.setdefault(t.adl, []).append(t)
+    return {a: summarize(g) for a, g in groups.items()}
+
+
+# ----------------------------------------------------------------------------- streaming
+def _fit_and_replay(data, profile, test_trial_nos, params, latency_cap_ms):
+    """Fit on ``data`` minus the test trials, replay the test trials; list of TrialMetrics."""
+    from shared_control.control import SharedController, replay
+
+    test = data.select(trials=list(test_trial_nos))
+    train = data.exclude(trials=list(test_trial_nos))
+    ctrl = SharedController(profile, **params).fit(train)
+    if hasattr(ctrl, "precompute_recall"):
+        ctrl.precompute_recall()
+    return [evaluate(DecisionStream.from_decisions(replay(ctrl, t)), TrialTruth.from_trial(t),
+                     profile, latency_cap_ms=latency_cap_ms)
+            for t in test.trials]
+
+
+def _folds(data, folds: str) -> list[list[int]]:
+    nos = sorted({t.trial for t in data.trials})
+    if len(nos) < 2:
+        raise ValueError(f"need at least two trial numbers per subject, got {nos}")
+    if folds == "loto":
+        return [[k] for k in nos]
+    if folds == "last":
+        return [[nos[-1]]]
+    raise ValueError(f"folds must be 'loto' or 'last', got {folds!r}")
+
+
+def stream_subject(dataset: Any, profile: Any, subject: str, *, folds: str = "last",
+                   controller_params: Mapping[str, Any] | None = None,
+                   latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS,
+                   n_jobs: int = 1) -> list[TrialMetrics]:
+    """Fit a controller on one subject's trials and replay its held-out trials.
+
+    A prosthesis is fitted to its user: every fold fits
+    ``SharedController(profile, **controller_params)`` on the subject's own training trials
+    (all ADLs) and replays each held-out trial from a fresh stream (``control.replay``).
+
+    Parameters
+    ----------
+    dataset : Dataset
+        Recordings (only ``subject``'s trials are used).
+    profile : Profile
+        The user's profile.
+    subject : str
+        The subject.
+    folds : {"last", "loto"}
+        ``"last"``: train on every trial number but the last, test the last (one fit);
+        ``"loto"``: leave-one-trial-out over the trial numbers (one fit per trial number).
+    controller_params : mapping, optional
+        ``SharedController`` keyword arguments (``dim``, ``n_kernels``, ``random_state``, ...).
+    latency_cap_ms : float
+        Passed to :func:`evaluate`.
+    n_jobs : int
+        Folds fitted in parallel (joblib processes).
+
+    Returns
+    -------
+    list of TrialMetrics
+        One per held-out trial, in fold order.
+
+    Raises
+    ------
+    ValueError
+        If the subject is not in the dataset, has fewer than two trial numbers, or ``folds``
+        is unknown.
+    """
+    data = dataset.select(subject=subject)
+    if not len(data):
+        raise ValueError(f"subject {subject!r} is not in the dataset "
+                         f"(subjects: {', '.join(dataset.subjects)})")
+    params = dict(controller_params or {})
+    jobs = [(data, profile, f, params, latency_cap_ms) for f in _folds(data, folds)]
+    if n_jobs == 1 or len(jobs) == 1:
+        parts = [_fit_and_replay(*j) for j in jobs]
+    else:
+        from joblib import Parallel, delayed
+
+        parts = Parallel(n_jobs=n_jobs)(delayed(_fit_and_replay)(*j) for j in jobs)
+    return [m for p in parts for m in p]
+
+
+def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile: Any = None,
+                     n_subjects: int = 4, n_trials: int = 5, seed: int = 0,
+                     tuning_subjects: Sequence[str] = ("S1", "S2"),
+                     report_subjects: Sequence[str] = ("S3", "S4"), folds: str = "last",
+                     pipelines: Mapping[str, Mapping[str, Any]] | None = None,
+                     controller_params: Mapping[str, Any] | None = None,
+                     include_tuning: bool = False, n_jobs: int = 1) -> dict[str, Any]:
+    """Per-frame actuation accuracy of the paper's pipeline and ours over twin difficulties.
+
+    At each difficulty the synthetic twin is generated
+    (``synthetic.generate(profile, n_subjects, n_trials, seed=seed, difficulty=d)``) and every
+    pipeline is fitted per subject and replayed (:func:`stream_subject`) on the
+    ``report_subjects`` (held out: the controller's settings were chosen on
+    ``tuning_subjects``, which are measured only with ``include_tuning``).
+
+    Parameters
+    ----------
+    levels : sequence of float
+        Twin difficulties (1 is calibrated to the paper).
+    profile : Profile, optional
+        Default: ``default_profile()``.
+    n_subjects, n_trials, seed : int
+        Twin size and seed.
+    tuning_subjects, report_subjects : sequence of str
+        Subjects the settings were tuned on, and the ones reported.
+    folds : {"last", "loto"}
+        See :func:`stream_subject`.
+    pipelines : mapping, optional
+        Name -> ``SharedController`` parameters; default ``{"paper": PAPER_PARAMS,
+        "ours": {}}`` (ours = the controller's defaults).
+    controller_params : mapping, optional
+        Parameters common to every pipeline (``dim``, ``n_kernels``, ``random_state``).
+    include_tuning : bool
+        Also measure the tuning subjects (reported apart).
+    n_jobs : int
+        Folds in parallel.
+
+    Returns
+    -------
+    dict
+        ``levels``, ``pipelines`` (names), ``report_subjects``, ``tuning_subjects``, and
+        ``results[name]``: one entry per level with ``difficulty``, ``accuracy`` (pooled over
+        the report subjects), ``per_subject`` (accuracy), and ``summary`` (:func:`summarize`);
+        with ``include_tuning`` also ``tuning_accuracy``.
+
+    Raises
+    ------
+    ValueError
+        For no level, a level outside the generator's range, or unknown subjects.
+    """
+    from shared_control.data import default_profile
+    from shared_control.data.synthetic import generate
+
+    prof = default_profile() if profile is None else profile
+    levels = [float(x) for x in levels]
+    if not levels:
+        raise ValueError("levels must hold at least one difficulty")
+    pipes = {"paper": dict(PAPER_PARAMS), "ours": {}} if pipelines is None else \
+        {str(k): dict(v) for k, v in pipelines.items()}
+    common = dict(controller_params or {})
+    subjects = list(report_subjects) + (list(tuning_subjects) if include_tuning else [])
+    out: dict[str, Any] = {"levels": levels, "pipelines": list(pipes),
+                           "report_subjects": list(report_subjects),
+                           "tuning_subjects": list(tuning_subjects), "folds": folds,
+                           "results": {name: [] for name in pipes}}
+    for d in levels:
+        data = generate(prof, n_subjects=n_subjects, n_trials=n_trials, seed=seed, difficulty=d)
+        missing = [s for s in subjects if s not in data.subjects]
+        if missing:
+            raise ValueError(f"subjects {missing} are not in the twin ({data.subjects})")
+        for name, params in pipes.items():
+            per = {s: stream_subject(data, prof, s, folds=folds,
+                                     controller_params=common | params, n_jobs=n_jobs)
+                   for s in subjects}
+            rep = [m for s in report_subjects for m in per[s]]
+            entry = {"difficulty": d, "accuracy": summarize(rep)["accuracy"],
+                     "per_subject": {s: summarize(per[s])["accuracy"] for s in subjects},
+                     "summary": summarize(rep)}
+            if include_tuning:
+                entry["tuning_accuracy"] = summarize(
+                    [m for s in tuning_subjects for m in per[s]])["accuracy"]
+            out["results"][name].append(entry)
+    return out
+
+
+def plot(result: Mapping[str, Any], path: str | Path) -> None:
+    """The difficulty sweep as a PNG: accuracy per level, one line per pipeline.
+
+    Parameters
+    ----------
+    result : dict
+        What :func:`difficulty_sweep` returned.
+    path : str or Path
+        Output file.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    styles = {"paper": ("#dd8452", "o"), "ours": ("#55a868", "s")}
+    for name, rows in result["results"].items():
+        colour, marker = styles.get(name, (None, "^"))
+        xs = [r["difficulty"] for r in rows]
+        ys = [r["accuracy"] for r in rows]
+        ax.plot(xs, ys, marker=marker, color=colour, label=name)
+        for x, y in zip(xs, ys, strict=True):
+            ax.annotate(f"{y:.1%}", (x, y), textcoords="offset points", xytext=(0, 6),
+                        ha="center", fontsize=7)
+    ax.set_xlabel("twin difficulty (1 = calibrated to the paper)")
+    ax.set_ylabel("per-frame actuation accuracy")
+    ax.set_ylim(0, 1.02)
+    ax.grid(alpha=0.3)
+    subjects = ", ".join(result.get("report_subjects", []))
+    ax.set_title(f"Streaming actuation accuracy vs difficulty (held out: {subjects})",
+                 fontsize=10)
+    ax.legend(loc="lower left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
