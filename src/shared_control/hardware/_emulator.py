@@ -18,7 +18,8 @@ import os
 import select
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections import deque
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
 from shared_control.hardware._postures import DEFAULT_LIMITS, RELAX_ANGLES
@@ -234,12 +235,18 @@ class Rob0142Emulator:
         As in :class:`FirmwareModel`.
     watchdog_s : float
         Watchdog period, seconds (0.5 on the real hand).
+    reply_delay_s : float
+        Seconds between executing a command and sending its reply (0 by default), as a busy
+        microcontroller or a USB hub can add.  Always wall-clock time (``time.monotonic``), even
+        with a :class:`ManualClock`, because it is the driver's real timeout it plays against.
 
     Attributes
     ----------
     mute : bool
         When true, incoming bytes are thrown away: the hand hears nothing (a broken wire or a
         hung board) and answers nothing.
+    reply_delay_s : float
+        May be changed while the emulator runs; applies to replies produced afterwards.
     """
 
     def __init__(
@@ -250,7 +257,11 @@ class Rob0142Emulator:
         relax: Sequence[int] = RELAX_ANGLES,
         step_deg: int = 6,
         watchdog_s: float = 0.5,
+        reply_delay_s: float = 0.0,
     ) -> None:
+        if not reply_delay_s >= 0:  # also rejects NaN
+            raise ValueError(f"reply_delay_s must be >= 0, got {reply_delay_s}")
+        self.reply_delay_s = float(reply_delay_s)
         self.link = Path(link) if link is not None else None
         self.clock = clock if clock is not None else time.monotonic
         self._model_args = (limits, relax, step_deg, max(1, round(watchdog_s * 1000)))
@@ -268,6 +279,8 @@ class Rob0142Emulator:
         self._corrupt_replies = 0
         self._corrupt_requests = 0
         self._corrupting_line = False
+        self._delays: deque[float] = deque()
+        self._outbox: deque[tuple[float, bytes]] = deque()  # (wall-clock due time, bytes)
 
     # -- lifecycle -------------------------------------------------------------------------
 
@@ -293,6 +306,7 @@ class Rob0142Emulator:
         self._t0 = self.clock()
         limits, relax, step_deg, watchdog_ms = self._model_args
         self._model = FirmwareModel(limits, relax, step_deg, watchdog_ms, now_ms=0)
+        self._outbox.clear()
         self._stop.clear()
         self._thread = threading.Thread(target=self._serve, name="rob0142-emulator", daemon=True)
         self._thread.start()
@@ -369,6 +383,19 @@ class Rob0142Emulator:
         with self._lock:
             self._corrupt_replies += n
 
+    def delay_replies(self, delays_s: Iterable[float]) -> None:
+        """Send the next replies late: the k-th next reply ``delays_s[k]`` seconds after its
+        command was executed (instead of :attr:`reply_delay_s`).
+
+        Replies leave in order, as on a serial line: one that is due earlier waits behind a
+        later one still pending.
+        """
+        values = [float(d) for d in delays_s]
+        if not all(d >= 0 for d in values):
+            raise ValueError(f"delays must be >= 0 seconds, got {values}")
+        with self._lock:
+            self._delays.extend(values)
+
     def corrupt_requests(self, n: int) -> None:
         """Flip one bit in each of the next ``n`` received lines (the hand answers ``ERR``)."""
         with self._lock:
@@ -385,11 +412,14 @@ class Rob0142Emulator:
         master = self._master
         assert master is not None
         while not self._stop.is_set():
+            wait = 0.01
+            if self._outbox:
+                wait = min(wait, max(0.0, self._outbox[0][0] - time.monotonic()))
             try:
-                ready, _, _ = select.select([master], [], [], 0.01)
+                ready, _, _ = select.select([master], [], [], wait)
                 data = os.read(master, 4096) if ready else b""
             except BlockingIOError:
-                continue
+                data = b""
             except OSError:
                 return  # pty gone
             with self._lock:
@@ -397,10 +427,27 @@ class Rob0142Emulator:
                     data = b""
                 data = self._damage_requests(data)
                 replies = self._require_model().feed(data, self.now_ms())
-                out = self._outgoing(replies)
+                self._schedule(self._outgoing(replies))
+            out = self._due()
             if out:
                 with contextlib.suppress(OSError):  # a full buffer drops, as a UART would
                     os.write(master, out)
+
+    def _schedule(self, replies: list[bytes]) -> None:
+        now = time.monotonic()
+        for reply in replies:
+            delay = self._delays.popleft() if self._delays else self.reply_delay_s
+            due = now + delay
+            if self._outbox:
+                due = max(due, self._outbox[-1][0])  # in order, like bytes on a wire
+            self._outbox.append((due, reply))
+
+    def _due(self) -> bytes:
+        now = time.monotonic()
+        out = bytearray()
+        while self._outbox and self._outbox[0][0] <= now:
+            out += self._outbox.popleft()[1]
+        return bytes(out)
 
     def _damage_requests(self, data: bytes) -> bytes:
         if not self._corrupt_requests and not self._corrupting_line:
@@ -415,8 +462,8 @@ class Rob0142Emulator:
                 self._corrupting_line = True  # one flip per line
         return bytes(buf)
 
-    def _outgoing(self, replies: list[bytes]) -> bytes:
-        out = bytearray()
+    def _outgoing(self, replies: list[bytes]) -> list[bytes]:
+        out = []
         for reply in replies:
             if self._drop:
                 self._drop -= 1
@@ -426,5 +473,5 @@ class Rob0142Emulator:
                 damaged = bytearray(reply)
                 damaged[1] ^= 0x01
                 reply = bytes(damaged)
-            out += reply
-        return bytes(out)
+            out.append(reply)
+        return out
