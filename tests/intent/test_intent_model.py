@@ -43,9 +43,9 @@ def test_fit_returns_self_and_sets_fitted_state(data):
     seqs, inds = data
     m = IntentModel()
     assert m.fit(seqs, inds) is m
-    assert m.activities_ == ("open_jar", "comb_hair")
+    assert m.adls_ == ("open_jar", "comb_hair")
     assert list(m.classes_["open_jar"]) == ["grasp", "untwist", "realign", "place_cap", "release"]
-    assert m.labels_("comb_hair") == ("pick_up", "comb", "put_down")
+    assert m.labels("comb_hair") == ("pick_up", "comb", "put_down")
     assert m.n_sequences_ == {"open_jar": 12, "comb_hair": 12}
     assert m.conditional_["open_jar"].shape == (2, 5, 5)
 
@@ -67,7 +67,7 @@ def test_additive_smoothing_values():
 def test_vocabulary_gives_unseen_labels_probability():
     seqs = [("a", ["x", "y"])]
     m = IntentModel(alpha=0.1).fit(seqs, labels={"a": ["x", "y", "w"]})
-    assert m.labels_("a") == ("x", "y", "w")
+    assert m.labels("a") == ("x", "y", "w")
     assert 0 < m.predict_proba_next("a", "x")["w"] < 0.1
     with pytest.raises(UnknownLabelError, match="segment 1"):
         IntentModel().fit([("a", ["x", "q"])], labels={"a": ["x", "y"]})
@@ -79,7 +79,7 @@ def test_vocabulary_gives_unseen_labels_probability():
         ([("a", [])], None, "no segments"),
         ([("a", "xy")], None, "not a string"),
         ([("a", ["x", 3])], None, "segment 1"),
-        ([(None, ["x"])], None, "activity"),
+        ([(None, ["x"])], None, "the ADL"),
         ([("a", ["x", "y"])], [[0]], "1 values for 2 segments"),
         ([("a", ["x", "y"])], [[0, 2]], "segment 1: expected 0 or 1"),
         ([("a", ["x", "y"])], [[0, 1], [0, 0]], "2 entries but there are 1"),
@@ -95,12 +95,14 @@ def test_bad_params_raise():
         IntentModel(alpha=-1).fit([("a", ["x"])])
     with pytest.raises(ValueError, match="unknown_subtask"):
         IntentModel(unknown_subtask="zero").fit([("a", ["x"])])
+    with pytest.raises(ValueError, match="duration_penalty"):
+        IntentModel(duration_penalty=1e300).fit([("a", ["x"])])
 
 
 # ---------------------------------------------------------------- unknowns and the start
 
 
-def test_unknown_activity_raises(model):
+def test_unknown_adl_raises(model):
     with pytest.raises(UnknownLabelError, match="tie_shoes"):
         model.predict_proba_next("tie_shoes", "grasp")
     with pytest.raises(UnknownLabelError):
@@ -145,8 +147,8 @@ def test_bad_indicator_value_raises(model):
 def test_probabilities_sum_to_one(data, use_indicator, duration_aware):
     seqs, inds = data
     m = IntentModel(use_indicator=use_indicator, duration_aware=duration_aware).fit(seqs, inds)
-    for adl in m.activities_:
-        labels = m.labels_(adl)
+    for adl in m.adls_:
+        labels = m.labels(adl)
         for prev in [None, "unknown", *labels]:
             for ind in (None, 0, 1, 0.3):
                 p = m.predict_proba_next(adl, prev, ind)
@@ -175,7 +177,7 @@ def test_marginal_and_soft_indicator(model):
     p0 = np.array(list(model.predict_proba_next("open_jar", "realign", 0).values()))
     p1 = np.array(list(model.predict_proba_next("open_jar", "realign", 1).values()))
     pm = np.array(list(model.predict_proba_next("open_jar", "realign").values()))
-    w = model.indicator_prior_["open_jar"][model.labels_("open_jar").index("realign")]
+    w = model.indicator_prior_["open_jar"][model.labels("open_jar").index("realign")]
     np.testing.assert_allclose(pm, (1 - w) * p0 + w * p1)
     ps = np.array(list(model.predict_proba_next("open_jar", "realign", 0.25).values()))
     np.testing.assert_allclose(ps, 0.75 * p0 + 0.25 * p1)
@@ -192,7 +194,7 @@ def test_indicator_noise_tempers_the_evidence(data):
     assert p_noisy["place_cap"] < p_exact["place_cap"]
     assert max(p_noisy, key=p_noisy.get) == "place_cap"
     # Bayes' rule with the prior P(E = 1 | realign) and a 10% flip rate.
-    i = exact.labels_("open_jar").index("realign")
+    i = exact.labels("open_jar").index("realign")
     prior1 = exact.indicator_prior_["open_jar"][i]
     w = 0.9 * prior1 / (0.9 * prior1 + 0.1 * (1 - prior1))
     p0 = np.array(list(exact.predict_proba_next("open_jar", "realign", 0).values()))
@@ -218,8 +220,8 @@ def test_fit_without_indicators_is_the_markov_chain(data):
     seqs, _ = data
     a = IntentModel(use_indicator=True).fit(seqs)
     b = IntentModel(use_indicator=False).fit(seqs)
-    for adl in a.activities_:
-        for prev in a.labels_(adl):
+    for adl in a.adls_:
+        for prev in a.labels(adl):
             for ind in (0, 1, None):
                 assert a.predict_proba_next(adl, prev, ind) == pytest.approx(
                     b.predict_proba_next(adl, prev), abs=0.02
@@ -235,7 +237,7 @@ def test_fit_without_indicators_is_the_markov_chain(data):
 def test_batch_equals_single(data, duration_aware, noise):
     seqs, inds = data
     m = IntentModel(duration_aware=duration_aware, indicator_noise=noise).fit(seqs, inds)
-    labels = m.labels_("open_jar")
+    labels = m.labels("open_jar")
     prevs = [None, "juggle", *labels, *labels, *labels]
     indic = [None, 1] + [0] * len(labels) + [1] * len(labels) + [None] * len(labels)
     batch = m.predict_proba_next_batch("open_jar", prevs, indic)
@@ -254,7 +256,7 @@ def test_batch_equals_single(data, duration_aware, noise):
     for t in range(1, len(seq)):
         hist = m.predict_proba_next_history(adl, seq[:t], ind[:t])
         np.testing.assert_allclose(proba[t - 1], list(hist.values()))
-    assert m.predict_sequence(adl, seq, ind) == [m.labels_(adl)[c] for c in proba.argmax(axis=1)]
+    assert m.predict_sequence(adl, seq, ind) == [m.labels(adl)[c] for c in proba.argmax(axis=1)]
 
 
 def test_transition_matrix_matches_predictions(model):
@@ -330,77 +332,137 @@ def test_indicator_model_is_exact_on_ideal_input():
 # ---------------------------------------------------------------- persistence
 
 
+def _through_json(meta: dict, arrays: dict) -> tuple[dict, dict]:
+    return json.loads(json.dumps(meta)), {k: v.copy() for k, v in arrays.items()}
+
+
 @pytest.mark.parametrize(
-    ("duration_aware", "duration_model"),
-    [(False, "empirical"), (True, "empirical"), (True, "logistic")],
+    ("duration_aware", "duration_model", "noise"),
+    [(False, "empirical", 0.0), (True, "empirical", 0.0), (True, "logistic", 0.2)],
 )
-def test_save_load_round_trip(data, duration_aware, duration_model):
+def test_state_round_trip_gives_identical_predictions(data, duration_aware, duration_model, noise):
     seqs, inds = data
-    m = IntentModel(alpha=0.3, duration_aware=duration_aware, duration_model=duration_model)
-    m.fit(seqs, inds)
-    text = json.dumps(m.to_dict())
-    m2 = IntentModel.from_dict(json.loads(text))
+    m = IntentModel(
+        alpha=0.3, duration_aware=duration_aware, duration_model=duration_model,
+        indicator_noise=noise,
+    ).fit(seqs, inds)
+    meta, arrays = m.to_state()
+    assert meta["type"] == "IntentModel" and meta["version"] == 1
+    assert all(a.dtype == np.int64 for a in arrays.values())
+    m2 = IntentModel.from_state(*_through_json(meta, arrays))
     assert m2.get_params() == m.get_params()
-    assert m2.activities_ == m.activities_
-    for adl in m.activities_:
+    assert m2.adls_ == m.adls_ and m2.n_sequences_ == m.n_sequences_
+    for adl in m.adls_:
+        assert m2.labels(adl) == m.labels(adl)
         np.testing.assert_array_equal(m2.conditional_[adl], m.conditional_[adl])
         np.testing.assert_array_equal(m2.initial_[adl], m.initial_[adl])
+        np.testing.assert_array_equal(m2.transition_matrix(adl, 0.3)[1],
+                                      m.transition_matrix(adl, 0.3)[1])
     for (adl, seq), ind in zip(seqs, inds, strict=True):
         np.testing.assert_array_equal(
             m2.predict_proba_sequence(adl, seq, ind), m.predict_proba_sequence(adl, seq, ind)
         )
 
 
-def _tamper(d, path, value):
-    node = d
+def _set(meta, arrays, path, value):
+    if path[0] == "arrays":
+        if value is None:
+            del arrays[path[1]]
+        elif callable(value):
+            arrays[path[1]] = value(arrays[path[1]])
+        else:
+            arrays[path[1]] = value
+        return
+    node = meta
     for key in path[:-1]:
         node = node[key]
-    node[path[-1]] = value
+    if value is None:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+
+
+def _neg(a):
+    a = a.copy()
+    a.flat[0] = -1
+    return a
 
 
 @pytest.mark.parametrize(
     ("path", "value", "match"),
     [
-        (("format",), "other", "format"),
+        (("type",), "Other", "type"),
         (("version",), 99, "version"),
-        (("params", "alpha"), -1.0, "alpha"),
+        (("extra",), 1, "extra"),
+        (("params", "alpha"), -1.0, "params/alpha"),
+        (("params", "alpha"), float("inf"), "params/alpha"),
+        (("params", "alpha"), 1e300, "params/alpha"),
         (("params", "use_indicator"), "yes", "use_indicator"),
-        (("params", "pickle"), True, "params"),
-        (("activities",), [], "activities"),
-        (("activities", 0, "labels"), ["grasp", "grasp", "a", "b", "c"], "duplicate"),
-        (("activities", 0, "labels"), ["grasp"], "shape"),
-        (("activities", 0, "first_counts"), [12, 0, 0, 0, -1], "negative"),
-        (("activities", 0, "first_counts"), [11, 0, 0, 0, 0], "n_sequences"),
-        (("activities", 0, "transition_counts"), [[1.0]], "shape"),
-        (("activities", 0, "transition_counts", 0, 0, 0), float("nan"), "non-finite"),
-        (("activities", 0, "transition_counts", 0, 0, 0), "x", "numbers"),
-        (("activities", 0, "visit_counts"), [[1, 2, 3]], "lists"),
-        (("activities", 0, "visit_counts", 0, 0), [1.0, 2.0], "without duration_aware"),
-        (("activities", 1, "name"), "open_jar", "duplicate activity"),
-        (("activities", 0, "n_sequences"), True, "n_sequences"),
+        (("params", "duration_model"), "tabular", "duration_model"),
+        (("params", "indicator_noise"), 0.5, "indicator_noise"),
+        (("params", "pickle"), True, "pickle"),
+        (("params", "unknown_subtask"), None, "unknown_subtask"),
+        (("adls",), [], "adls"),
+        (("adls", 0, "labels"), ["grasp", "grasp", "a", "b", "c"], "duplicate"),
+        (("adls", 0, "labels"), ["grasp"], "adl0/first_counts"),
+        (("adls", 0, "labels"), "grasp", "adls/0/labels"),
+        (("adls", 0, "other"), 1, "adls/0/other"),
+        (("adls", 1, "name"), "open_jar", "duplicate ADL"),
+        (("adls", 0, "n_sequences"), True, "n_sequences"),
+        (("adls", 0, "n_sequences"), 11, "n_sequences=11"),
+        (("arrays", "adl0/first_counts"), _neg, "adl0/first_counts"),
+        (("arrays", "adl0/first_counts"), lambda a: a.astype(np.float64), "dtype"),
+        (("arrays", "adl0/first_counts"), lambda a: a * 10**10, "above"),
+        (("arrays", "adl0/transition_counts"), lambda a: a[:, :1], "shape"),
+        (("arrays", "adl0/transition_counts"), None, "missing"),
+        (("arrays", "adl0/visit_counts"), lambda a: a[:, :0], "visit count"),
+        (("arrays", "adl0/visit_counts"), lambda a: a + 1, "without duration_aware"),
+        (("arrays", "adl5/visit_counts"), np.zeros(3, dtype=np.int64), "unexpected"),
+        (("arrays", "adl0/first_counts"), np.array(["a"] * 5), "dtype"),
     ],
 )
-def test_tampered_dict_raises(model, path, value, match):
-    d = json.loads(json.dumps(model.to_dict()))
-    _tamper(d, path, value)
+def test_tampered_state_raises(model, path, value, match):
+    meta, arrays = _through_json(*model.to_state())
+    _set(meta, arrays, path, value)
     with pytest.raises(ModelFormatError, match=match):
-        IntentModel.from_dict(d)
+        IntentModel.from_state(meta, arrays)
 
 
 def test_tampered_duration_counts_raise(data):
     seqs, inds = data
-    d = IntentModel(duration_aware=True).fit(seqs, inds).to_dict()
-    d["activities"][1]["visit_counts"][1][0][0] = -1.0
-    with pytest.raises(ModelFormatError, match="negative"):
-        IntentModel.from_dict(d)
-    d["activities"][1]["visit_counts"] = d["activities"][1]["visit_counts"][:2]
-    with pytest.raises(ModelFormatError, match="visit_counts"):
-        IntentModel.from_dict(d)
+    meta, arrays = IntentModel(duration_aware=True).fit(seqs, inds).to_state()
+    bad = dict(arrays, **{"adl1/visit_counts": _neg(arrays["adl1/visit_counts"])})
+    with pytest.raises(ModelFormatError, match="adl1/visit_counts"):
+        IntentModel.from_state(meta, bad)
+    bad = dict(arrays, **{"adl1/visit_counts": arrays["adl1/visit_counts"][:2]})
+    with pytest.raises(ModelFormatError, match="adl1/visit_counts"):
+        IntentModel.from_state(meta, bad)
+    no_indicator = IntentModel(use_indicator=False).fit(seqs).to_state()
+    bad = dict(no_indicator[1], **{"adl0/transition_counts": arrays["adl0/transition_counts"]})
+    with pytest.raises(ModelFormatError, match="without use_indicator"):
+        IntentModel.from_state(no_indicator[0], bad)
 
 
-def test_from_dict_rejects_non_mapping():
+def test_from_state_rejects_non_mappings():
     with pytest.raises(ModelFormatError):
-        IntentModel.from_dict([1, 2])
+        IntentModel.from_state([1, 2], {})
+    meta, _ = IntentModel().fit([("a", ["x", "y"])]).to_state()
+    with pytest.raises(ModelFormatError):
+        IntentModel.from_state(meta, [1, 2])
+
+
+def test_whatever_loads_predicts():
+    """Extreme but accepted counts (huge, all zero with alpha = 0) give finite predictions."""
+    seqs = [("a", ["x", "y", "y", "z"]), ("a", ["x", "y", "z"])]
+    for params in ({"alpha": 0.0}, {"duration_aware": True, "duration_penalty": 0.0}):
+        meta, arrays = IntentModel(**params).fit(seqs, [[0, 0, 1, 0], [0, 1, 0]]).to_state()
+        arrays = {k: v * 10**8 for k, v in arrays.items()}
+        meta["adls"][0]["n_sequences"] = 2 * 10**8
+        m = IntentModel.from_state(meta, arrays)
+        for prev in (None, "x", "y", "z", "w"):
+            p = m.predict_proba_next("a", prev, 0.5)
+            assert np.isfinite(list(p.values())).all()
+        assert np.isfinite(m.predict_proba_sequence("a", ["x", "y", "y", "y"])).all()
 
 
 def test_fits_a_load_sequences_corpus(tmp_path):

@@ -37,8 +37,8 @@ def test_lookup_table_equals_variable_elimination(data, pgmpy, use_indicator, no
     m = IntentModel(alpha=0.2, use_indicator=use_indicator, indicator_noise=noise)
     m.fit(seqs, inds)
     evidence_node = "observed_indicator_0" if noise else "indicator_0"
-    for adl in m.activities_:
-        labels = m.labels_(adl)
+    for adl in m.adls_:
+        labels = m.labels(adl)
         net = m.network(adl)
         assert net.check_model()
         bn = net.get_constant_bn()
@@ -60,7 +60,7 @@ def test_lookup_table_equals_dbn_inference(data, pgmpy):
     seqs, inds = data
     m = IntentModel(alpha=0.2).fit(seqs, inds)
     adl = "open_jar"
-    labels = m.labels_(adl)
+    labels = m.labels(adl)
     inference = pgmpy["DBNInference"](m.network(adl))
     node = ("subtask", 1)
     for prev in labels:
@@ -85,6 +85,6 @@ def test_network_structure_and_cpds(data):
         ("subtask", 1, "indicator", 1),
     }
     cpd = net.get_cpds(("subtask", 1))
-    assert cpd.state_names[("subtask", 1)] == list(m.labels_("comb_hair"))
+    assert cpd.state_names[("subtask", 1)] == list(m.labels("comb_hair"))
     markov = IntentModel(use_indicator=False).fit(seqs).network("comb_hair")
     assert {(str(u[0]), str(v[0])) for u, v in markov.edges()} == {("subtask", "subtask")}

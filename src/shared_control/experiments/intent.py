@@ -104,7 +104,7 @@ class _MostFrequent:
         for adl, seq in sequences:
             counts.setdefault(adl, Counter()).update(seq[1:] or seq)
         self.label_ = {adl: c.most_common(1)[0][0] for adl, c in counts.items()}
-        self.activities_ = tuple(self.label_)
+        self.adls_ = tuple(self.label_)
         return self
 
     def predict_sequence(self, adl: str, seq: list[str], indicators=None) -> list[str]:
@@ -152,7 +152,7 @@ def _evaluate_fold(
             model = IntentModel(alpha=alpha, **kwargs).fit(seqs, inds)
         cells = out.setdefault(name, {})
         for subject, trial, adl, labels, ind in test:
-            if len(labels) < 2 or adl not in getattr(model, "activities_", (adl,)):
+            if len(labels) < 2 or adl not in getattr(model, "adls_", (adl,)):
                 continue
             given = {"true": ind, "none": None, "noisy": noisy.get((subject, trial, adl))}[evidence]
             pred = model.predict_sequence(adl, labels, given)
