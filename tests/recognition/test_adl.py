@@ -2,44 +2,14 @@
 
 from __future__ import annotations
 
-import zlib
-
 import numpy as np
 import pytest
+from recognition_data import DIM, C
+from recognition_data import adl_trial as _trial
 
-from shared_control.data import Dataset, Trial
+from shared_control.data import Dataset
 from shared_control.errors import UnknownLabelError
 from shared_control.recognition import ADLRecognizer, window_starts
-
-C = 12
-DIM = 1024
-
-
-def _trial(adl: str, k: int, seed: int) -> Trial:
-    """ADL 'a' or 'b': reach (30 frames), then a loop x / y repeated 3 times, then done (20).
-
-    Each sub-task has its own EMG pattern per ADL; the last repetition of the loop carries a
-    strong extra cue on channel 0 near its end, which the indicator must pick up.
-    """
-    rng = np.random.default_rng(seed)
-    pat = {lab: np.random.default_rng(zlib.crc32(f"{adl}/{lab}".encode())).random(C)
-           for lab in ("reach", "x", "y", "done")}
-    plan = [("reach", 30, False)]
-    for r in range(3):
-        plan += [("x", 25, r == 2), ("y", 25, r == 2)]
-    plan += [("done", 20, False)]
-    emg, sub, seg, last = [], [], [], []
-    for i, (lab, n, lr) in enumerate(plan):
-        e = pat[lab][None, :] + 0.15 * rng.standard_normal((n, C))
-        if lr:
-            e[-10:, 0] += 2.0
-        emg.append(np.abs(e))
-        sub += [lab] * n
-        seg += [i] * n
-        last += [lr] * n
-    n = len(sub)
-    return Trial("S1", adl, k, np.concatenate(emg), np.zeros((n, 3)), np.array(sub),
-                 np.array(seg), np.array(["no_contact"] * n), np.array(last))
 
 
 @pytest.fixture(scope="module")

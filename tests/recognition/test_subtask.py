@@ -6,26 +6,12 @@ import warnings
 
 import numpy as np
 import pytest
+from recognition_data import NK
+from recognition_data import motions as _motions
 from sklearn.base import clone
 
 from shared_control.recognition import SubtaskClassifier, derived_channels, subtask_windows
 from shared_control.recognition._subtask import _loo_ridge_decisions
-
-NK = 336  # 4 x 84 kernels keeps the tests fast
-
-
-def _motions(n=48, t=40, seed=0):
-    # Three sub-task classes with different movement: still, slow sway, fast shake.
-    rng = np.random.default_rng(seed)
-    y = np.arange(n) % 3
-    tt = np.arange(t) / 20.0
-    X = np.empty((n, 3, t))
-    for i, c in enumerate(y):
-        f = (0.0, 0.5, 3.0)[c]
-        ph = rng.uniform(0, 2 * np.pi, 3)
-        X[i] = (np.array([[0.0], [0.0], [1.0]]) + 0.3 * np.sin(2 * np.pi * f * tt + ph[:, None])
-                + 0.05 * rng.standard_normal((3, t)))
-    return X, np.array(["still", "sway", "shake"])[y]
 
 
 def test_derived_channels():

@@ -6,12 +6,24 @@ sub-task from the accelerometer (MiniRocket / Rocket).
   with :class:`StreamingEncoder` for frame-by-frame use.
 - :class:`ADLRecognizer` — ADL from 5 s EMG windows shifted by 2 s, and
   :meth:`ADLRecognizer.predict_last_rep_proba`, the EMG last-repetition indicator.
-- :class:`SubtaskClassifier` — sub-task from accelerometer windows ``(n_cases, 3, n_frames)``.
+- :class:`SubtaskClassifier` — sub-task from accelerometer windows ``(n_cases, 3, n_frames)``,
+  and :class:`CompiledSubtask`, its run-time form (:meth:`SubtaskClassifier.compile`).
+- :class:`ADLStream` — an :class:`ADLRecognizer` fed one EMG frame at a time
+  (:meth:`ADLRecognizer.stream`).
+
+Every estimator saves itself as ``to_state() -> (meta, arrays)`` and
+``from_state(meta, arrays)`` (see :mod:`shared_control.state`).
 
 See ``docs/recognition.md`` for windowing, parameters and measured accuracy.
 """
 
-from shared_control.recognition._adl import ADLRecognizer, indicator_segments, window_starts
+from shared_control.recognition._adl import (
+    ADLRecognizer,
+    ADLStream,
+    indicator_segments,
+    window_starts,
+)
+from shared_control.recognition._compiled import CompiledSubtask
 from shared_control.recognition._hdc_classifier import HDCClassifier, StreamingEncoder
 from shared_control.recognition._subtask import (
     FEATURES,
@@ -23,6 +35,8 @@ from shared_control.recognition._subtask import (
 __all__ = [
     "FEATURES",
     "ADLRecognizer",
+    "ADLStream",
+    "CompiledSubtask",
     "HDCClassifier",
     "StreamingEncoder",
     "SubtaskClassifier",

@@ -24,17 +24,23 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
-from shared_control.errors import UnknownLabelError
+from shared_control.errors import ModelFormatError, UnknownLabelError
 from shared_control.recognition import _kernels
 from shared_control.recognition._hdc_classifier import HDCClassifier, StreamingEncoder
+from shared_control.recognition._persist import check_params
 from shared_control.recognition._validation import check_int, check_panel
+from shared_control.state import check_field, check_keys, check_type, nest, unnest
 
-__all__ = ["ADLRecognizer", "indicator_segments", "window_starts"]
+__all__ = ["ADLRecognizer", "ADLStream", "indicator_segments", "window_starts"]
 
+#: Separator of the prototype names (``"adl::subtask"``, ``"subtask::0"``).
 _SEP = "::"
-_ENCODER_ATTRS = ("channel_low_", "channel_high_", "_inv_span", "channel_vectors_",
-                  "level_vectors_", "_table", "_spatial_tie", "_window_tie", "n_channels_",
-                  "n_features_in_")
+_STATE_VERSION = 1
+#: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
+_PARAM_KINDS = {"dim": int, "window_frames": int, "step_frames": int, "n_levels": int,
+                "ngram": int, "clip_quantile": float, "temperature": float, "prototypes": str,
+                "indicator": bool, "indicator_frames": int, "indicator_ngram": int,
+                "missing_value": (float, type(None))}
 
 
 def _ngrams(spatial: np.ndarray, n: int, dim: int) -> np.ndarray:
@@ -205,9 +211,7 @@ class ADLRecognizer(BaseEstimator):
         clf._start_memory()
         clf.add_encoded(np.concatenate(adl_vecs), labels)
         self.classifier_ = clf
-        self.prototype_adl_ = np.array([str(c).split(_SEP)[0] for c in clf.classes_])
-        self.classes_ = np.unique(self.prototype_adl_)
-        self._proto_index = np.searchsorted(self.classes_, self.prototype_adl_)
+        self._set_prototypes(clf.classes_)
         self.recurrent_ = {a: tuple(sorted(r)) for a, r in recurrent.items()}
         self.indicators_ = {}
         for adl, vecs in ind_vecs.items():
@@ -217,6 +221,12 @@ class ADLRecognizer(BaseEstimator):
             self.indicators_[adl] = ind
         self.n_channels_ = n_ch
         return self
+
+    def _set_prototypes(self, names) -> None:
+        # The ADL of each prototype, the ADL names and each prototype's column among them.
+        self.prototype_adl_ = np.array([str(c).split(_SEP)[0] for c in names])
+        self.classes_ = np.unique(self.prototype_adl_)
+        self._proto_index = np.searchsorted(self.classes_, self.prototype_adl_)
 
     @staticmethod
     def _end_window(clf: HDCClassifier, grams: np.ndarray, stop: int, window: int, n: int):
@@ -230,8 +240,7 @@ class ADLRecognizer(BaseEstimator):
     def _share_encoder(self, classes: np.ndarray) -> HDCClassifier:
         ind = self._hdc()
         ind.ngram = self.indicator_ngram
-        for a in _ENCODER_ATTRS:
-            setattr(ind, a, getattr(self.classifier_, a))
+        ind._adopt_encoder(self.classifier_)
         ind.classes_ = classes
         ind._start_memory()
         return ind
@@ -375,20 +384,82 @@ class ADLRecognizer(BaseEstimator):
             ind = self.indicators_.get(adls[i])
             if ind is None:
                 continue
-            names = [str(c).rsplit(_SEP, 1) for c in ind.classes_]
-            keep = np.ones(len(names), dtype=bool)
-            if subs[i] is not None:
-                keep = np.array([nm[0] == subs[i] for nm in names])
-                if not keep.any():
-                    continue
             if vecs is None:  # every indicator shares the encoder: encode the tails once
                 vecs = ind._transform(tail)
-            sims = ind.similarity_encoded(vecs[i : i + 1])[0][keep]
-            last = np.array([nm[1] == "1" for nm in names])[keep]
-            z = sims / float(self.temperature)
-            e = np.exp(z - z.max())
-            out[i] = float(e[last].sum() / e.sum())
+            out[i] = self._last_rep(ind, ind.similarity_encoded(vecs[i : i + 1])[0], subs[i])
         return float(out[0]) if single else out
+
+    def _last_rep(self, ind: HDCClassifier, sims: np.ndarray, subtask) -> float:
+        # Softmax mass of the "last repetition" prototypes among those of ``subtask`` (all
+        # recurrent sub-tasks when None); 0.0 when the sub-task has no prototype.
+        names = [str(c).rsplit(_SEP, 1) for c in ind.classes_]
+        keep = np.ones(len(names), dtype=bool)
+        if subtask is not None:
+            keep = np.array([nm[0] == subtask for nm in names])
+            if not keep.any():
+                return 0.0
+        last = np.array([nm[1] == "1" for nm in names])[keep]
+        z = sims[keep] / float(self.temperature)
+        e = np.exp(z - z.max())
+        return float(e[last].sum() / e.sum())
+
+    def indicator_states(self, emg_window, adl: str, labels) -> np.ndarray:
+        """P(last repetition) of the segment ending with ``emg_window``, for every sub-task.
+
+        Element ``i`` equals ``predict_last_rep_proba(emg_window, adl, subtask=labels[i])``
+        (0.0 for sub-tasks that never recur), computed with one encoding of the window's last
+        ``indicator_frames`` frames: the per-state evidence a Bayesian filter over the ADL's
+        sub-tasks needs.
+
+        Parameters
+        ----------
+        emg_window : (n_channels, n_frames) float
+            EMG frames up to the end of the segment, ``n_frames >= indicator_ngram``.
+        adl : str
+            The current ADL.
+        labels : sequence of str
+            The ADL's sub-tasks (e.g. the profile's order).
+
+        Returns
+        -------
+        (len(labels),) float64
+
+        Raises
+        ------
+        UnknownLabelError
+            For an ADL not seen in ``fit``.
+        ValueError
+            For a window of the wrong shape or with NaN / infinite values.
+        """
+        check_is_fitted(self, "classifier_")
+        if adl not in set(self.classes_.tolist()):
+            raise UnknownLabelError(f"unknown ADL {adl!r}; known: {self.classes_.tolist()}")
+        labels = list(labels)
+        out = np.zeros(len(labels))
+        ind = self.indicators_.get(adl)
+        if ind is None or not labels:
+            return out
+        x = np.asarray(emg_window)
+        if x.ndim != 2:
+            raise ValueError(f"emg_window must be (n_channels, n_frames), got shape {x.shape}")
+        tail = check_panel(x[None, :, -int(self.indicator_frames):], "emg_window",
+                           self.n_channels_, int(self.indicator_ngram))
+        sims = ind.similarity_encoded(ind._transform(tail))[0]
+        for i, lab in enumerate(labels):
+            out[i] = self._last_rep(ind, sims, lab)
+        return out
+
+    def stream(self, window_frames: int | None = None) -> ADLStream:
+        """A frame-by-frame view of this recogniser (see :class:`ADLStream`).
+
+        Parameters
+        ----------
+        window_frames : int, optional
+            ADL window length (frames); default ``window_frames``.
+        """
+        check_is_fitted(self, "classifier_")
+        return ADLStream(self, int(self.window_frames) if window_frames is None
+                         else window_frames)
 
     def streaming_encoder(self) -> StreamingEncoder:
         """Frame-by-frame encoder of the ADL classifier over the last ``window_frames`` frames."""
@@ -423,13 +494,199 @@ class ADLRecognizer(BaseEstimator):
                 old = clf.classes_
                 merged = np.unique(np.concatenate([old, np.array(new)]))
                 remap = {int(i): int(np.searchsorted(merged, c)) for i, c in enumerate(old)}
-                mem = clf.memory_
-                mem.classes = [remap[int(c)] for c in mem.classes]
-                mem._index = {c: i for i, c in enumerate(mem.classes)}
+                clf.memory_.relabel({c: remap[int(c)] for c in clf.memory_.classes})
                 counts = np.zeros(len(merged), dtype=np.int64)
                 counts[[remap[i] for i in range(len(old))]] = clf.n_examples_
                 clf.classes_, clf.n_examples_ = merged, counts
-                self.prototype_adl_ = np.array([str(c).split(_SEP)[0] for c in merged])
-                self._proto_index = np.searchsorted(self.classes_, self.prototype_adl_)
+                self._set_prototypes(merged)
             clf.add_encoded(vecs, lab)
         return self
+
+    # --------------------------------------------------------------------------- persistence
+    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The fitted recogniser as JSON-able metadata and plain arrays (see :meth:`from_state`).
+
+        The ADL classifier is nested under ``classifier`` (with the encoder), the indicator of
+        the ``i``-th ADL of ``indicator_adls`` under ``indicator<i>`` (prototypes only: the
+        indicators share the ADL classifier's encoder).
+        """
+        check_is_fitted(self, "classifier_")
+        meta: dict = {"type": "ADLRecognizer", "version": _STATE_VERSION,
+                      "params": {k: getattr(self, k) for k in _PARAM_KINDS},
+                      "n_channels": int(self.n_channels_),
+                      "recurrent": {a: list(v) for a, v in self.recurrent_.items()},
+                      "indicator_adls": list(self.indicators_)}
+        m, arrays = nest("classifier", *self.classifier_.to_state())
+        meta.update(m)
+        for i, ind in enumerate(self.indicators_.values()):
+            m, a = nest(f"indicator{i}", *ind.to_state(include_encoder=False))
+            meta.update(m)
+            arrays.update(a)
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> ADLRecognizer:
+        """Rebuild a fitted recogniser from :meth:`to_state` output, checking every field.
+
+        Raises
+        ------
+        ModelFormatError
+            Naming the field or array that is missing, mistyped, out of range or inconsistent
+            (for example a classifier whose parameters differ from the recogniser's).
+        """
+        check_type(meta, "ADLRecognizer", (_STATE_VERSION,))
+        adls = check_field(meta, "indicator_adls", list)
+        check_keys(meta, ("params", "n_channels", "recurrent", "indicator_adls", "classifier"),
+                   [f"indicator{i}" for i in range(len(adls))])
+        rec = check_params(meta, cls, _PARAM_KINDS)
+        clf = HDCClassifier.from_state(*unnest("classifier", meta, arrays))
+        for k, v in (("dim", rec.dim), ("n_levels", rec.n_levels), ("ngram", rec.ngram),
+                     ("clip_quantile", rec.clip_quantile), ("temperature", rec.temperature),
+                     ("missing_value", rec.missing_value)):
+            if getattr(clf, k) != v:
+                raise ModelFormatError(f"state field 'classifier/params': {k}="
+                                       f"{getattr(clf, k)!r} differs from the recogniser's {v!r}")
+        n_ch = check_field(meta, "n_channels", int, low=1)
+        if n_ch != clf.n_channels_:
+            raise ModelFormatError(f"state field 'n_channels': {n_ch}, the classifier has "
+                                   f"{clf.n_channels_}")
+        if clf.classes_.dtype.kind != "U":
+            raise ModelFormatError("state field 'classifier/classes': ADL prototypes are named "
+                                   "by strings")
+        names = [str(c) for c in clf.classes_]
+        if rec.prototypes == "subtask" and any(_SEP not in c for c in names):
+            raise ModelFormatError(f"state field 'classifier/classes': prototypes must be "
+                                   f"named 'adl{_SEP}subtask'")
+        rec.classifier_ = clf
+        rec._set_prototypes(clf.classes_)
+        known = set(rec.classes_.tolist())
+        recurrent = check_field(meta, "recurrent", dict)
+        rec.recurrent_ = {}
+        for a, subs in recurrent.items():
+            subs = check_field(recurrent, a, list)
+            if a not in known or any(not isinstance(x, str) for x in subs):
+                raise ModelFormatError(f"state field 'recurrent': ADL {a!r} unknown or its "
+                                       "sub-tasks are not strings")
+            rec.recurrent_[a] = tuple(subs)
+        rec.indicators_ = {}
+        if len(set(adls)) != len(adls):
+            raise ModelFormatError("state field 'indicator_adls': repeated ADLs")
+        for i, a in enumerate(adls):
+            if not isinstance(a, str) or a not in known:
+                raise ModelFormatError(f"state field 'indicator_adls': unknown ADL {a!r}")
+            ind = HDCClassifier.from_state(*unnest(f"indicator{i}", meta, arrays),
+                                           encoder_from=clf)
+            if ind.ngram != rec.indicator_ngram or ind.temperature != rec.temperature:
+                raise ModelFormatError(f"state field 'indicator{i}/params': ngram or "
+                                       "temperature differs from the recogniser's")
+            for c in ind.classes_:
+                parts = str(c).rsplit(_SEP, 1)
+                if ind.classes_.dtype.kind != "U" or len(parts) != 2 or parts[1] not in ("0", "1"):
+                    raise ModelFormatError(f"state field 'indicator{i}/classes': expected "
+                                           f"'subtask{_SEP}0' / 'subtask{_SEP}1', got {c!r}")
+            rec.indicators_[a] = ind
+        rec.n_channels_ = n_ch
+        return rec
+
+
+class ADLStream:
+    """A fitted :class:`ADLRecognizer` fed one EMG frame at a time.
+
+    Each :meth:`push` encodes the frame once (one spatial vector and one n-gram update, see
+    :class:`StreamingEncoder`) and keeps the last ``window_frames`` frames for the indicator.
+
+    Parameters
+    ----------
+    recognizer : ADLRecognizer
+        A fitted recogniser.
+    window_frames : int
+        ADL window length (frames), at least the recogniser's ``ngram``.
+
+    Attributes
+    ----------
+    window_frames : int
+    n_channels : int
+    """
+
+    def __init__(self, recognizer: ADLRecognizer, window_frames: int) -> None:
+        check_is_fitted(recognizer, "classifier_")
+        self.recognizer = recognizer
+        self._encoder = recognizer.classifier_.streaming_encoder(window_frames)
+        self.window_frames = self._encoder.window_frames
+        self.n_channels = int(recognizer.n_channels_)
+        self._frames = np.zeros((self.window_frames, self.n_channels), dtype=np.float64)
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget every frame pushed so far."""
+        self._encoder.reset()
+        self._pos = 0
+        self._n = 0
+
+    @property
+    def n_frames(self) -> int:
+        """Frames pushed since the last :meth:`reset` (not capped at ``window_frames``)."""
+        return self._n
+
+    @property
+    def min_frames(self) -> int:
+        """Frames needed before :meth:`adl_proba` and :meth:`indicator_states` answer.
+
+        The larger of the ADL ``ngram`` and, when the recogniser has indicators, the
+        ``indicator_ngram``.
+        """
+        rec = self.recognizer
+        n = int(rec.ngram)
+        return max(n, int(rec.indicator_ngram)) if rec.indicators_ else n
+
+    def push(self, frame) -> None:
+        """Add one EMG frame ``(n_channels,)``.
+
+        Raises
+        ------
+        ValueError
+            For a frame of the wrong shape or with NaN / infinite values (nothing is added).
+        """
+        self._encoder.push(frame)  # checks shape and finiteness before changing anything
+        self._frames[self._pos] = frame
+        self._pos = (self._pos + 1) % self.window_frames
+        self._n += 1
+
+    def window(self) -> np.ndarray:
+        """The buffered frames ``(n_channels, min(n_frames, window_frames))``, oldest first."""
+        k = min(self._n, self.window_frames)
+        if self._n <= self.window_frames:
+            return np.ascontiguousarray(self._frames[:k].T)
+        p = self._pos
+        return np.ascontiguousarray(np.concatenate((self._frames[p:], self._frames[:p])).T)
+
+    def _check_ready(self) -> None:
+        if self._n < self.min_frames:
+            raise ValueError(f"only {self._n} EMG frames pushed, need {self.min_frames}")
+
+    def adl_proba(self) -> np.ndarray:
+        """ADL probabilities ``(n_adls,)`` ordered like ``recognizer.classes_``.
+
+        Before a full window, the bundle of the n-grams seen so far
+        (:meth:`StreamingEncoder.partial_vector`).
+
+        Raises
+        ------
+        ValueError
+            Before :attr:`min_frames` frames.
+        """
+        self._check_ready()
+        return self.recognizer.proba_encoded(self._encoder.partial_vector()[None, :])[0]
+
+    def indicator_states(self, adl: str, labels) -> np.ndarray:
+        """:meth:`ADLRecognizer.indicator_states` of the buffered window.
+
+        Raises
+        ------
+        ValueError
+            Before :attr:`min_frames` frames.
+        UnknownLabelError
+            For an ADL the recogniser does not know.
+        """
+        self._check_ready()
+        return self.recognizer.indicator_states(self.window(), adl, labels)

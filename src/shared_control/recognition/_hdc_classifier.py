@@ -27,9 +27,16 @@ from sklearn.utils.validation import check_is_fitted, column_or_1d
 
 from shared_control import hdc
 from shared_control._rng import as_generator
-from shared_control.errors import UnknownLabelError
+from shared_control.errors import ModelFormatError, UnknownLabelError
 from shared_control.recognition import _kernels
+from shared_control.recognition._persist import (
+    check_hv_array,
+    check_params,
+    labels_from_meta,
+    labels_to_meta,
+)
 from shared_control.recognition._validation import check_int, check_panel, check_real
+from shared_control.state import check_array, check_field, check_keys, check_type, nest, unnest
 
 __all__ = ["HDCClassifier", "StreamingEncoder"]
 
@@ -387,6 +394,143 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
         tags.input_tags.two_d_array = False
         return tags
 
+    # --------------------------------------------------------------------------- persistence
+    def _adopt_encoder(self, other: HDCClassifier) -> None:
+        # Share (not copy) the item memories and value range of another fitted classifier.
+        for a in _ENCODER_ATTRS:
+            setattr(self, a, getattr(other, a))
+
+    def to_state(self, *, include_encoder: bool = True) -> tuple[dict, dict[str, np.ndarray]]:
+        """The fitted model as JSON-able metadata and plain arrays (see :meth:`from_state`).
+
+        Parameters
+        ----------
+        include_encoder : bool, default=True
+            Store the encoder (value range, item memories, tie vectors). False stores the
+            prototypes only, for a classifier that shares another one's encoder (the
+            :class:`ADLRecognizer` indicators); restore it with ``encoder_from``.
+
+        Returns
+        -------
+        meta : dict
+            ``type``, ``version``, ``params`` (every constructor parameter but
+            ``random_state``), ``classes``, ``n_channels``, ``encoder`` (``"own"`` or
+            ``"shared"``) and the nested ``memory`` state.
+        arrays : dict of str to ndarray
+            ``n_examples`` int64 and ``memory/*``; with the encoder also ``channel_low``,
+            ``channel_high`` float64 ``(n_channels,)``, ``channel_vectors`` uint64
+            ``(n_channels, n_words)``, ``level_vectors`` uint64 ``(n_levels, n_words)``,
+            ``spatial_tie``, ``window_tie`` uint64 ``(n_words,)``.
+        """
+        check_is_fitted(self, "memory_")
+        meta: dict = {"type": "HDCClassifier", "version": _STATE_VERSION,
+                      "params": {k: getattr(self, k) for k in _PARAM_KINDS},
+                      "classes": labels_to_meta(self.classes_),
+                      "n_channels": int(self.n_channels_),
+                      "encoder": "own" if include_encoder else "shared"}
+        arrays = {"n_examples": np.asarray(self.n_examples_, dtype=np.int64).copy()}
+        if include_encoder:
+            arrays.update(channel_low=self.channel_low_.copy(),
+                          channel_high=self.channel_high_.copy(),
+                          channel_vectors=self.channel_vectors_.copy(),
+                          level_vectors=self.level_vectors_.copy(),
+                          spatial_tie=self._spatial_tie.copy(),
+                          window_tie=self._window_tie.copy())
+        m, a = nest("memory", *self.memory_.to_state())
+        meta.update(m)
+        arrays.update(a)
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray], *,
+                   encoder_from: HDCClassifier | None = None) -> HDCClassifier:
+        """Rebuild a fitted classifier from :meth:`to_state` output, checking every field.
+
+        Parameters
+        ----------
+        meta, arrays
+            The state.
+        encoder_from : HDCClassifier, optional
+            The fitted classifier whose encoder a state saved with ``include_encoder=False``
+            shares (required for such a state, refused for one with its own encoder).
+
+        Raises
+        ------
+        ModelFormatError
+            Naming the field or array that is missing, mistyped, out of range, of the wrong
+            shape, non-finite or inconsistent with the others.
+        """
+        check_type(meta, "HDCClassifier", (_STATE_VERSION,))
+        check_keys(meta, ("params", "classes", "n_channels", "encoder", "memory"))
+        clf = check_params(meta, cls, _PARAM_KINDS)
+        dim, n_levels = int(clf.dim), int(clf.n_levels)
+        classes = labels_from_meta(meta, "classes")
+        n_ch = check_field(meta, "n_channels", int, low=1)
+        kind = check_field(meta, "encoder", str, choices=("own", "shared"))
+        if kind == "shared":
+            if encoder_from is None:
+                raise ModelFormatError("state field 'encoder': this classifier shares another "
+                                       "one's encoder; pass encoder_from")
+            check_is_fitted(encoder_from, "channel_vectors_")
+            for k in ("dim", "n_levels", "clip_quantile", "missing_value"):
+                if getattr(encoder_from, k) != getattr(clf, k):
+                    raise ModelFormatError(f"state field 'params': {k}={getattr(clf, k)!r} "
+                                           "differs from the shared encoder's "
+                                           f"{getattr(encoder_from, k)!r}")
+            if int(encoder_from.n_channels_) != n_ch:
+                raise ModelFormatError(f"state field 'n_channels': {n_ch}, the shared encoder "
+                                       f"has {encoder_from.n_channels_}")
+            clf._adopt_encoder(encoder_from)
+        else:
+            if encoder_from is not None:
+                raise ModelFormatError("state field 'encoder': the state has its own encoder")
+            low = check_array(arrays, "channel_low", dtype=np.float64, shape=(n_ch,),
+                              finite=True)
+            high = check_array(arrays, "channel_high", dtype=np.float64, shape=(n_ch,),
+                               finite=True)
+            if np.any(high < low):
+                raise ModelFormatError("array 'channel_high': below channel_low")
+            clf.channel_low_ = np.ascontiguousarray(low, dtype=np.float64).copy()
+            clf.channel_high_ = np.ascontiguousarray(high, dtype=np.float64).copy()
+            span = clf.channel_high_ - clf.channel_low_
+            clf._inv_span = np.where(span > 0, 1.0 / np.where(span > 0, span, 1.0), 0.0)
+            if not np.isfinite(clf._inv_span).all():
+                raise ModelFormatError("array 'channel_high': value range too small")
+            clf.channel_vectors_ = check_hv_array(arrays, "channel_vectors", dim, n_ch).copy()
+            clf.level_vectors_ = check_hv_array(arrays, "level_vectors", dim, n_levels).copy()
+            clf._spatial_tie = check_hv_array(arrays, "spatial_tie", dim).copy()
+            clf._window_tie = check_hv_array(arrays, "window_tie", dim).copy()
+            clf._table = None
+            clf._ensure_table()
+            clf.n_channels_ = clf.n_features_in_ = n_ch
+        if classes.size > 1 and not np.all(classes[:-1] < classes[1:]):
+            raise ModelFormatError("state field 'classes': labels must be sorted")
+        k = len(classes)
+        n_ex = check_array(arrays, "n_examples", dtype=np.int64, shape=(k,), low=0)
+        memory = hdc.AssociativeMemory.from_state(*unnest("memory", meta, arrays))
+        if memory.dim != dim:
+            raise ModelFormatError(f"state field 'memory/dim': {memory.dim}, expected {dim}")
+        keys = list(memory.classes)
+        if not keys or any(not isinstance(c, int) or not 0 <= c < k for c in keys):
+            raise ModelFormatError(f"state field 'memory/classes': expected class indices in "
+                                   f"[0, {k}), at least one, got {keys}")
+        if not np.array_equal(memory.n_examples, n_ex[keys]) or np.any(
+                np.delete(n_ex, keys) != 0):
+            raise ModelFormatError("array 'n_examples': does not match the memory's counts")
+        clf.classes_ = classes
+        clf.memory_ = memory
+        clf.n_examples_ = n_ex.astype(np.int64).copy()
+        return clf
+
+
+_STATE_VERSION = 1
+#: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
+_PARAM_KINDS = {"dim": int, "n_levels": int, "ngram": int, "clip_quantile": float,
+                "temperature": float, "missing_value": (float, type(None))}
+_ENCODER_ATTRS = ("channel_low_", "channel_high_", "_inv_span", "channel_vectors_",
+                  "level_vectors_", "_table", "_spatial_tie", "_window_tie", "n_channels_",
+                  "n_features_in_")
+
 
 class StreamingEncoder:
     """Incremental window encoding for the controller: one frame in, O(D) work.
@@ -468,6 +612,27 @@ class StreamingEncoder:
             )
         out = np.empty(self.classifier.n_words_, dtype=np.uint64)
         _kernels.counts_majority(self._counts, self.n_ngrams, self.classifier._window_tie, out)
+        return out
+
+    def partial_vector(self) -> np.ndarray:
+        """The window vector so far ``(n_words,)``: the majority of the n-grams pushed.
+
+        Equals :meth:`window_vector` once the window is full; before that it bundles the
+        ``n_frames - ngram + 1`` n-grams seen since :meth:`reset` (the same majority over
+        fewer n-grams, ties from the same vector).
+
+        Raises
+        ------
+        ValueError
+            Before the first n-gram (fewer than ``ngram`` frames pushed).
+        """
+        if self.ready:
+            return self.window_vector()
+        m = self.n_frames - self.n + 1
+        if m < 1:
+            raise ValueError(f"only {self.n_frames} frames pushed, an n-gram needs {self.n}")
+        out = np.empty(self.classifier.n_words_, dtype=np.uint64)
+        _kernels.counts_majority(self._counts, m, self.classifier._window_tie, out)
         return out
 
     def predict_proba(self) -> np.ndarray:

@@ -13,8 +13,11 @@ from sklearn.linear_model import LogisticRegression, RidgeClassifierCV
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
-from shared_control.errors import UnknownLabelError
+from shared_control.errors import ModelFormatError, UnknownLabelError
+from shared_control.recognition._compiled import CompiledSubtask
+from shared_control.recognition._persist import check_params
 from shared_control.recognition._validation import check_int, check_panel
+from shared_control.state import check_field, check_keys, check_type, nest, unnest
 
 __all__ = ["FEATURES", "SubtaskClassifier", "derived_channels", "subtask_windows"]
 
@@ -23,6 +26,12 @@ FEATURES = ("raw", "mstd", "jerk")
 
 #: MiniRocket's kernels have length 9: shorter windows cannot be transformed.
 MIN_FRAMES = 9
+
+_STATE_VERSION = 1
+#: Constructor parameters stored in a state (not ``random_state``: it only draws the kernels
+#: in fit; not ``n_jobs``: a run-time choice).
+_PARAM_KINDS = {"kernel": str, "n_kernels": int, "features": (tuple, str), "std_frames": int,
+                "classifier": str, "C": float}
 
 
 def _moving_std(x: np.ndarray, width: int) -> np.ndarray:
@@ -253,23 +262,128 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
                                      float(self.estimator_.alpha_))
             self.temperature_ = _fit_temperature(_logits(d), y_idx)
         self.classes_ = self.estimator_.classes_
+        self.compiled_ = self._compile(self.classes_) if self.kernel == "minirocket" else None
         return self
 
     def _prep(self, X) -> np.ndarray:
-        check_is_fitted(self, "estimator_")
-        X = check_panel(X, "X", self.n_channels_, MIN_FRAMES)
-        return self.scaler_.transform(self._features(X))
+        check_is_fitted(self, "classes_")
+        return check_panel(X, "X", self.n_channels_, MIN_FRAMES)
 
     def decision_function(self, X) -> np.ndarray:
         """Linear scores ``(n_cases, n_classes)`` (``(n_cases,)`` for two classes)."""
-        return self.estimator_.decision_function(self._prep(X))
+        X = self._prep(X)
+        if self.compiled_ is not None:
+            d = self.compiled_.decision(X, int(self.n_jobs))
+            return d[:, 0] if d.shape[1] == 1 else d
+        return self.estimator_.decision_function(self.scaler_.transform(self._features(X)))
 
     def predict_proba(self, X) -> np.ndarray:
         """Sub-task probabilities ``(n_cases, n_classes)``, columns ordered by ``classes_``."""
-        Fs = self._prep(X)
+        X = self._prep(X)
+        if self.compiled_ is not None:
+            return self.compiled_.class_proba(X, int(self.n_jobs))
+        Fs = self.scaler_.transform(self._features(X))
         if self.classifier == "logistic":
             return self.estimator_.predict_proba(Fs)
         return _softmax(_logits(self.estimator_.decision_function(Fs)) / self.temperature_)
+
+    # ---------------------------------------------------------------- run-time form and state
+    def _compile(self, labels) -> CompiledSubtask:
+        feats = self._check_params()
+        est = self.estimator_
+        return CompiledSubtask(
+            labels, self.classes_.tolist(), self.transformer_.parameters, self.scaler_.mean_,
+            self.scaler_.scale_, np.atleast_2d(est.coef_), np.atleast_1d(est.intercept_),
+            features=feats, std_frames=int(self.std_frames), kind=self.classifier,
+            temperature=float(self.temperature_), n_axes=int(self.n_channels_))
+
+    def compile(self, labels=None) -> CompiledSubtask:
+        """The run-time form: kernel arrays and the linear map, without per-call overhead.
+
+        Parameters
+        ----------
+        labels : sequence, optional
+            Output columns of :meth:`CompiledSubtask.predict_proba` (e.g. every sub-task of
+            the ADL in profile order; labels never seen in fit get probability 0). Default
+            ``classes_``.
+
+        Raises
+        ------
+        ValueError
+            For a Rocket classifier (only MiniRocket compiles).
+        UnknownLabelError
+            When ``labels`` misses one of ``classes_``.
+        """
+        check_is_fitted(self, "classes_")
+        if self.compiled_ is None:
+            raise ValueError("only a MiniRocket SubtaskClassifier compiles (kernel='rocket')")
+        if labels is None:
+            return self.compiled_
+        labels = list(labels)
+        if len(set(labels)) != len(labels):
+            raise ValueError(f"labels has repeats: {labels}")
+        c = self.compiled_
+        return CompiledSubtask(labels, c.classes, c.parameters, c.mean, c.scale, c.coef,
+                               c.intercept, features=c.features, std_frames=c.std_frames,
+                               kind=c.kind, temperature=c.temperature, n_axes=c.n_axes)
+
+    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The fitted classifier as JSON-able metadata and arrays (MiniRocket only).
+
+        The state is the constructor parameters (but ``random_state`` and ``n_jobs``), the
+        window length seen in fit and the nested :class:`CompiledSubtask` state; a restored
+        classifier predicts through its compiled form (``transformer_``, ``scaler_`` and
+        ``estimator_`` exist only after ``fit``).
+
+        Raises
+        ------
+        ValueError
+            For a Rocket classifier.
+        """
+        c = self.compile()
+        meta = {"type": "SubtaskClassifier", "version": _STATE_VERSION,
+                "params": {k: (list(v) if isinstance(v, tuple) else v)
+                           for k in _PARAM_KINDS for v in [getattr(self, k)]},
+                "n_frames": int(self.n_frames_)}
+        m, arrays = nest("compiled", *c.to_state())
+        meta.update(m)
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> SubtaskClassifier:
+        """Rebuild a fitted classifier from :meth:`to_state` output, checking every field.
+
+        Raises
+        ------
+        ModelFormatError
+            Naming the field or array at fault.
+        """
+        check_type(meta, "SubtaskClassifier", (_STATE_VERSION,))
+        check_keys(meta, ("params", "n_frames", "compiled"))
+        params = check_field(meta, "params", dict)
+        if isinstance(params.get("features"), list):
+            params = {**params, "features": tuple(params["features"])}
+        clf = check_params({"params": params}, cls, _PARAM_KINDS)
+        if clf.kernel != "minirocket":
+            raise ModelFormatError("state field 'params': only kernel='minirocket' is stored")
+        compiled = CompiledSubtask.from_state(*unnest("compiled", meta, arrays))
+        n_frames = check_field(meta, "n_frames", int, low=compiled.min_frames, high=10**7)
+        if compiled.kind != clf.classifier or list(compiled.labels) != list(compiled.classes):
+            raise ModelFormatError("state field 'compiled': linear model kind or labels differ "
+                                   "from the classifier's")
+        feats = (clf.features,) if isinstance(clf.features, str) else tuple(clf.features)
+        if tuple(compiled.features) != feats or compiled.std_frames != clf.std_frames:
+            raise ModelFormatError("state field 'compiled/features': differs from the "
+                                   "classifier's parameters")
+        classes = np.asarray(compiled.classes)
+        if not np.all(classes[:-1] < classes[1:]):
+            raise ModelFormatError("state field 'compiled/classes': labels must be sorted")
+        clf.classes_ = classes
+        clf.n_channels_ = compiled.n_axes
+        clf.n_frames_ = n_frames
+        clf.temperature_ = compiled.temperature
+        clf.compiled_ = compiled
+        return clf
 
     def predict(self, X) -> np.ndarray:
         """Most probable sub-task of each window."""
