@@ -246,3 +246,40 @@ def test_plot_of_a_sweep(tmp_path):
     path = tmp_path / "sweep.png"
     metrics.plot(result, path)
     assert path.stat().st_size > 1000
+
+
+# --------------------------------------------------------------------- real controller, tiny
+TINY = {"dim": 512, "n_kernels": 84, "random_state": 0}
+TWO_ADLS = ("drink_from_cup", "brush_teeth")
+
+
+def test_stream_folds_replays_every_held_out_trial():
+    from shared_control.data.synthetic import generate
+
+    profile = default_profile()
+    data = generate(profile, n_subjects=1, n_trials=2, seed=0, adls=TWO_ADLS)
+    parts = metrics.stream_folds(data, profile, folds="loto", controller_params=TINY,
+                                 on_fold=lambda ctrl, test, subject: len(test))
+    assert [(p["subject"], p["test_trials"], p["extra"]) for p in parts] == \
+        [("S1", [0], 2), ("S1", [1], 2)]
+    ms = [m for p in parts for m in p["metrics"]]
+    assert sorted((m.adl, m.trial) for m in ms) == sorted(
+        (a, k) for a in TWO_ADLS for k in (0, 1))
+    for m in ms:
+        assert m.n_frames == data.select(adl=m.adl, trials=[m.trial]).trials[0].n_frames
+        assert m.n_correct + sum(m.causes.values()) == m.n_frames
+    with pytest.raises(ValueError, match="S9"):
+        metrics.stream_folds(data, profile, ["S9"], controller_params=TINY)
+
+
+def test_difficulty_sweep_returns_plain_data(tmp_path):
+    result = metrics.difficulty_sweep((1.0, 2.0), n_subjects=1, n_trials=2,
+                                      tuning_subjects=(), report_subjects=("S1",),
+                                      controller_params=TINY, adls=TWO_ADLS)
+    assert result["levels"] == [1.0, 2.0] and result["pipelines"] == ["paper", "ours"]
+    for rows in result["results"].values():
+        assert [r["difficulty"] for r in rows] == [1.0, 2.0]
+        assert all(0.0 <= r["accuracy"] <= 1.0 for r in rows)
+        assert all(r["per_subject"]["S1"] == r["accuracy"] for r in rows)
+    metrics.plot(result, tmp_path / "sweep.png")
+    assert (tmp_path / "sweep.png").exists()

@@ -64,8 +64,8 @@ decision's ``actuation``, safe decisions included):
 Aggregation (:func:`summarize`, :func:`by_subject`) pools the per-trial counts (frames,
 changes, transitions, causes), so pooled figures are exact sums, never means of means.
 
-The rest of the module runs the streams: :func:`stream_subject` fits a controller per fold of
-one subject and replays its held-out trials; :func:`difficulty_sweep` does it at several twin
+The rest of the module runs the streams: :func:`stream_folds` fits a controller per fold of
+each subject and replays its held-out trials; :func:`difficulty_sweep` does it at several twin
 difficulties for the paper's pipeline and ours; :func:`plot` draws the sweep.
 """
 
@@ -86,11 +86,13 @@ __all__ = [
     "DecisionStream",
     "TrialMetrics",
     "TrialTruth",
+    "by_adl",
     "by_subject",
     "difficulty_sweep",
     "evaluate",
     "plot",
     "release_subtasks",
+    "stream_folds",
     "stream_subject",
     "summarize",
     "true_actuations",
@@ -560,18 +562,26 @@ def by_adl(trials: Iterable[TrialMetrics]) -> dict[str, dict[str, Any]]:
 
 
 # ----------------------------------------------------------------------------- streaming
-def _fit_and_replay(data, profile, test_trial_nos, params, latency_cap_ms):
-    """Fit on ``data`` minus the test trials, replay the test trials; list of TrialMetrics."""
+def _fit_and_replay(data, profile, subject, test_trial_nos, params, latency_cap_ms, on_fold):
+    """One fold: fit on the subject's other trials, replay the test trials."""
+    import time
+
     from shared_control.control import SharedController, replay
 
     test = data.select(trials=list(test_trial_nos))
     train = data.exclude(trials=list(test_trial_nos))
+    t0 = time.perf_counter()
     ctrl = SharedController(profile, **params).fit(train)
     if hasattr(ctrl, "precompute_recall"):
         ctrl.precompute_recall()
-    return [evaluate(DecisionStream.from_decisions(replay(ctrl, t)), TrialTruth.from_trial(t),
-                     profile, latency_cap_ms=latency_cap_ms)
-            for t in test.trials]
+    t1 = time.perf_counter()
+    ms = [evaluate(DecisionStream.from_decisions(replay(ctrl, t)), TrialTruth.from_trial(t),
+                   profile, latency_cap_ms=latency_cap_ms)
+          for t in test.trials]
+    t2 = time.perf_counter()
+    extra = None if on_fold is None else on_fold(ctrl, test, subject)
+    return {"subject": subject, "test_trials": list(test_trial_nos), "metrics": ms,
+            "fit_s": t1 - t0, "replay_s": t2 - t1, "extra": extra}
 
 
 def _folds(data, folds: str) -> list[list[int]]:
@@ -585,58 +595,77 @@ def _folds(data, folds: str) -> list[list[int]]:
     raise ValueError(f"folds must be 'loto' or 'last', got {folds!r}")
 
 
-def stream_subject(dataset: Any, profile: Any, subject: str, *, folds: str = "last",
-                   controller_params: Mapping[str, Any] | None = None,
-                   latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS,
-                   n_jobs: int = 1) -> list[TrialMetrics]:
-    """Fit a controller on one subject's trials and replay its held-out trials.
+def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = None, *,
+                 folds: str = "last", controller_params: Mapping[str, Any] | None = None,
+                 latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS, n_jobs: int = 1,
+                 on_fold: Any = None) -> list[dict[str, Any]]:
+    """Fit a controller per fold of every subject and replay the fold's held-out trials.
 
     A prosthesis is fitted to its user: every fold fits
-    ``SharedController(profile, **controller_params)`` on the subject's own training trials
+    ``SharedController(profile, **controller_params)`` on one subject's own training trials
     (all ADLs) and replays each held-out trial from a fresh stream (``control.replay``).
 
     Parameters
     ----------
     dataset : Dataset
-        Recordings (only ``subject``'s trials are used).
+        Recordings.
     profile : Profile
         The user's profile.
-    subject : str
-        The subject.
+    subjects : sequence of str, optional
+        Subjects to stream (default: all of the dataset's).
     folds : {"last", "loto"}
-        ``"last"``: train on every trial number but the last, test the last (one fit);
-        ``"loto"``: leave-one-trial-out over the trial numbers (one fit per trial number).
+        ``"last"``: train on every trial number but the last, test the last (one fit per
+        subject); ``"loto"``: leave-one-trial-out over the trial numbers (one fit per trial
+        number).
     controller_params : mapping, optional
         ``SharedController`` keyword arguments (``dim``, ``n_kernels``, ``random_state``, ...).
     latency_cap_ms : float
         Passed to :func:`evaluate`.
     n_jobs : int
-        Folds fitted in parallel (joblib processes).
+        Folds fitted in parallel (joblib processes; 1 runs in this process).
+    on_fold : callable, optional
+        ``on_fold(controller, test_dataset, subject)`` called in the fold's process after the
+        replays (e.g. a closed-loop run); its (picklable) result is the fold's ``extra``.
 
     Returns
     -------
-    list of TrialMetrics
-        One per held-out trial, in fold order.
+    list of dict
+        One per fold, in (subject, fold) order: ``subject``, ``test_trials`` (trial numbers),
+        ``metrics`` (a :class:`TrialMetrics` per held-out trial), ``fit_s``, ``replay_s``
+        (wall seconds) and ``extra``.
 
     Raises
     ------
     ValueError
-        If the subject is not in the dataset, has fewer than two trial numbers, or ``folds``
+        If a subject is not in the dataset or has fewer than two trial numbers, or ``folds``
         is unknown.
     """
-    data = dataset.select(subject=subject)
-    if not len(data):
-        raise ValueError(f"subject {subject!r} is not in the dataset "
-                         f"(subjects: {', '.join(dataset.subjects)})")
+    names = list(dataset.subjects) if subjects is None else [str(s) for s in subjects]
     params = dict(controller_params or {})
-    jobs = [(data, profile, f, params, latency_cap_ms) for f in _folds(data, folds)]
+    jobs = []
+    for s in names:
+        data = dataset.select(subject=s)
+        if not len(data):
+            raise ValueError(f"subject {s!r} is not in the dataset "
+                             f"(subjects: {', '.join(dataset.subjects)})")
+        jobs += [(data, profile, s, f, params, latency_cap_ms, on_fold)
+                 for f in _folds(data, folds)]
     if n_jobs == 1 or len(jobs) == 1:
-        parts = [_fit_and_replay(*j) for j in jobs]
-    else:
-        from joblib import Parallel, delayed
+        return [_fit_and_replay(*j) for j in jobs]
+    from joblib import Parallel, delayed
 
-        parts = Parallel(n_jobs=n_jobs)(delayed(_fit_and_replay)(*j) for j in jobs)
-    return [m for p in parts for m in p]
+    return list(Parallel(n_jobs=n_jobs)(delayed(_fit_and_replay)(*j) for j in jobs))
+
+
+def stream_subject(dataset: Any, profile: Any, subject: str, *, folds: str = "last",
+                   controller_params: Mapping[str, Any] | None = None,
+                   latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS,
+                   n_jobs: int = 1) -> list[TrialMetrics]:
+    """The :class:`TrialMetrics` of one subject's held-out trials (:func:`stream_folds`)."""
+    parts = stream_folds(dataset, profile, [subject], folds=folds,
+                         controller_params=controller_params, latency_cap_ms=latency_cap_ms,
+                         n_jobs=n_jobs)
+    return [m for p in parts for m in p["metrics"]]
 
 
 def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile: Any = None,
@@ -645,7 +674,8 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
                      report_subjects: Sequence[str] = ("S3", "S4"), folds: str = "last",
                      pipelines: Mapping[str, Mapping[str, Any]] | None = None,
                      controller_params: Mapping[str, Any] | None = None,
-                     include_tuning: bool = False, n_jobs: int = 1) -> dict[str, Any]:
+                     include_tuning: bool = False, adls: Sequence[str] | None = None,
+                     n_jobs: int = 1) -> dict[str, Any]:
     """Per-frame actuation accuracy of the paper's pipeline and ours over twin difficulties.
 
     At each difficulty the synthetic twin is generated
@@ -673,6 +703,8 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
         Parameters common to every pipeline (``dim``, ``n_kernels``, ``random_state``).
     include_tuning : bool
         Also measure the tuning subjects (reported apart).
+    adls : sequence of str, optional
+        Only these ADLs of the twin (default: all; fewer for a quick look).
     n_jobs : int
         Folds in parallel.
 
@@ -705,14 +737,16 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
                            "tuning_subjects": list(tuning_subjects), "folds": folds,
                            "results": {name: [] for name in pipes}}
     for d in levels:
-        data = generate(prof, n_subjects=n_subjects, n_trials=n_trials, seed=seed, difficulty=d)
+        data = generate(prof, n_subjects=n_subjects, n_trials=n_trials, seed=seed, difficulty=d,
+                        adls=adls)
         missing = [s for s in subjects if s not in data.subjects]
         if missing:
             raise ValueError(f"subjects {missing} are not in the twin ({data.subjects})")
         for name, params in pipes.items():
-            per = {s: stream_subject(data, prof, s, folds=folds,
-                                     controller_params=common | params, n_jobs=n_jobs)
-                   for s in subjects}
+            per: dict[str, list[TrialMetrics]] = {s: [] for s in subjects}
+            for part in stream_folds(data, prof, subjects, folds=folds,
+                                     controller_params=common | params, n_jobs=n_jobs):
+                per[part["subject"]] += part["metrics"]
             rep = [m for s in report_subjects for m in per[s]]
             entry = {"difficulty": d, "accuracy": summarize(rep)["accuracy"],
                      "per_subject": {s: summarize(per[s])["accuracy"] for s in subjects},
