@@ -24,6 +24,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
+from shared_control.data import LABEL_SEP
 from shared_control.errors import ModelFormatError, UnknownLabelError
 from shared_control.recognition import _kernels
 from shared_control.recognition._hdc_classifier import HDCClassifier, StreamingEncoder
@@ -34,7 +35,7 @@ from shared_control.state import check_field, check_keys, check_type, nest, unne
 __all__ = ["ADLRecognizer", "ADLStream", "indicator_segments", "window_starts"]
 
 #: Separator of the prototype names (``"adl::subtask"``, ``"subtask::0"``).
-_SEP = "::"
+_SEP = LABEL_SEP
 _STATE_VERSION = 1
 #: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
 _PARAM_KINDS = {"dim": int, "window_frames": int, "step_frames": int, "n_levels": int,
