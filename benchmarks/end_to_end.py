@@ -1,0 +1,164 @@
+"""End-to-end actuation quality of the streaming controller: what the user of the hand gets.
+
+Generates the synthetic twin (4 subjects x 6 ADLs x 5 trials by default), fits
+``SharedController(profile, dim=..., n_kernels=..., random_state=0)`` per subject and replays
+held-out trials frame by frame (``control.replay``), then measures them with
+``shared_control.experiments.metrics`` (per-frame actuation accuracy, chatter, transition
+latency, harmful frames, the cause of every wrong frame; definitions in that module).
+
+Protocol: a prosthesis is fitted to its user, so every controller is fitted on one subject's
+own trials. ``--folds loto`` (default): leave-one-trial-out, 5 fits per subject, every trial of
+every subject is replayed once as held-out; ``--folds last``: one fit per subject on trials
+0..3, trial 4 replayed. Settings are chosen on the tuning subjects S1-S2; the figures of the
+last line are pooled over the **held-out subjects** (``--held-out``, default S3,S4); every
+subject's row is printed. The closed loop (the full-trial MuJoCo runner) runs when
+``shared_control.sim.episode`` exists; otherwise its figures are nan and a line says so.
+
+Run (about 8-10 min on 2 busy cores at the defaults; ``--quick`` in about 1-2 min)::
+
+    NUMBA_CACHE_DIR=.numba-cache nice -n 10 .venv/bin/python benchmarks/end_to_end.py
+    .venv/bin/python benchmarks/end_to_end.py --quick
+    .venv/bin/python benchmarks/end_to_end.py --difficulty 1.5
+    .venv/bin/python benchmarks/end_to_end.py --paper               # the paper's pipeline
+    .venv/bin/python benchmarks/end_to_end.py --params '{"frame_evidence_weight": 0.7}'
+
+The last line is (one line)::
+
+    actuation_acc=0.XXXX changes_ratio=X.XX latency_ms_p50=XXX drops=N
+    closed_loop_success=0.XX oracle_success=0.XX
+
+``drops`` counts the closed loop's drops caused by the controller when the closed loop runs;
+without it, the open-loop harmful events (runs of frames that open the hand while an object is
+held outside a release sub-task) of the held-out replays, as a line above says.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+import math
+import time
+from pathlib import Path
+from typing import Any
+
+from shared_control.data import default_profile
+from shared_control.data.synthetic import generate
+from shared_control.experiments import metrics
+
+_CAUSE_HEAD = {"warmup": "warm", "failsafe": "fsafe", "adl": "adl", "lag": "lag",
+               "intent": "intnt", "recall": "recl"}
+
+
+def _fmt_ms(x: float) -> str:
+    return "nan" if math.isnan(x) else f"{x:.0f}"
+
+
+def _row(name: str, s: dict[str, Any], role: str = "") -> str:
+    causes = " ".join(f"{100 * s['cause_share'][c]:5.1f}" for c in metrics.CAUSES)
+    return (f"{name:16s} {role:8s} {s['n_frames']:7d} {s['accuracy']:7.2%} "
+            f"{s['changes_per_min']:6.1f} {s['true_changes_per_min']:6.1f} "
+            f"{s['changes_ratio']:5.2f} {_fmt_ms(s['latency_ms_p50']):>5s} "
+            f"{_fmt_ms(s['latency_ms_p90']):>5s} {s['n_missed']:4d}/{s['n_transitions']:<4d} "
+            f"{s['harmful_frames']:5d} {s['harmful_events']:4d} {s['safe_share']:6.1%}  {causes}")
+
+
+def _header(first: str) -> str:
+    causes = " ".join(f"{_CAUSE_HEAD[c]:>5s}" for c in metrics.CAUSES)
+    return (f"{first:16s} {'role':8s} {'frames':>7s} {'acc':>7s} {'chg/mn':>6s} "
+            f"{'tru/mn':>6s} {'ratio':>5s} {'p50ms':>5s} {'p90ms':>5s} {'miss/trans':>9s} "
+            f"{'harmf':>5s} {'evts':>4s} {'safe':>6s}  {causes}   (causes: % of all frames)")
+
+
+def _closed_loop_available() -> bool:
+    return importlib.util.find_spec("shared_control.sim.episode") is not None
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n-subjects", type=int, default=4)
+    ap.add_argument("--n-trials", type=int, default=5)
+    ap.add_argument("--dim", type=int, default=10_000)
+    ap.add_argument("--n-kernels", type=int, default=10_000)
+    ap.add_argument("--difficulty", type=float, default=1.0)
+    ap.add_argument("--seed", type=int, default=0, help="twin seed")
+    ap.add_argument("--folds", choices=("loto", "last"), default="loto")
+    ap.add_argument("--held-out", default="S3,S4",
+                    help="comma-separated subjects pooled in the last line")
+    ap.add_argument("--params", default="{}",
+                    help="extra SharedController parameters as JSON (candidate settings)")
+    ap.add_argument("--paper", action="store_true",
+                    help="the paper's uncorrected segment pipeline (metrics.PAPER_PARAMS)")
+    ap.add_argument("--n-jobs", type=int, default=2)
+    ap.add_argument("--no-closed-loop", action="store_true")
+    ap.add_argument("--json", type=Path, help="write every figure to this JSON file")
+    ap.add_argument("--quick", action="store_true",
+                    help="2000 kernels, --folds last (a quick look, not the figure; D stays: "
+                         "the recall layer needs D=10,000)")
+    args = ap.parse_args()
+    if args.quick:
+        args.n_kernels, args.folds = 2000, "last"
+
+    params: dict[str, Any] = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": 0}
+    if args.paper:
+        params |= metrics.PAPER_PARAMS
+    params |= json.loads(args.params)
+    t_start = time.perf_counter()
+    profile = default_profile()
+    data = generate(profile, n_subjects=args.n_subjects, n_trials=args.n_trials, seed=args.seed,
+                    difficulty=args.difficulty)
+    held = [s for s in args.held_out.split(",") if s in data.subjects]
+    print(f"twin: {args.n_subjects} subjects x {len(data.adls)} ADLs x {args.n_trials} trials, "
+          f"difficulty {args.difficulty}, seed {args.seed}; folds={args.folds}; "
+          f"controller {params}")
+
+    closed = _closed_loop_available() and not args.no_closed_loop
+    parts = metrics.stream_folds(data, profile, folds=args.folds, controller_params=params,
+                                 n_jobs=args.n_jobs)
+    per_trial = [m for p in parts for m in p["metrics"]]
+    fit_s = sum(p["fit_s"] for p in parts)
+    replay_s = sum(p["replay_s"] for p in parts)
+    print(f"{len(parts)} fits ({fit_s:.0f} s), {len(per_trial)} trials replayed "
+          f"({replay_s:.0f} s), summed over workers")
+
+    subjects = metrics.by_subject(per_trial)
+    print(_header("subject"))
+    for s, summ in subjects.items():
+        print(_row(s, summ, "held-out" if s in held else "tuning"))
+    pool = [m for m in per_trial if m.subject in held] if held else per_trial
+    pooled = metrics.summarize(pool)
+    print(_row("held-out" if held else "all (no held-out)", pooled))
+    print(_row("all subjects", metrics.summarize(per_trial)))
+    print(_header("ADL (held-out)"))
+    for a, summ in metrics.by_adl(pool).items():
+        print(_row(a, summ))
+    wrong = pooled["wrong_frames"]
+    print("wrong frames of the held-out subjects by cause (share of the wrong frames): "
+          + ", ".join(f"{c} {pooled['causes'][c] / wrong:.1%}" if wrong else f"{c} -"
+                      for c in metrics.CAUSES))
+
+    cl_success = oracle_success = float("nan")
+    drops = pooled["harmful_events"]
+    if closed:
+        print("closed loop: shared_control.sim.episode exists but is not wired in this "
+              "benchmark yet")
+    else:
+        why = "--no-closed-loop" if args.no_closed_loop else \
+            "the full-trial runner shared_control.sim.episode does not exist yet"
+        print(f"closed loop: not run ({why}): closed_loop_success and oracle_success are nan; "
+              f"drops = open-loop harmful events of the held-out replays")
+
+    if args.json:
+        out = {"args": vars(args) | {"json": str(args.json)}, "controller": params,
+               "held_out": held, "pooled": pooled, "per_subject": subjects,
+               "per_adl": metrics.by_adl(pool), "fit_s": fit_s, "replay_s": replay_s,
+               "closed_loop": None}
+        args.json.write_text(json.dumps(out, indent=1, default=float))
+    print(f"wall: {time.perf_counter() - t_start:.0f} s")
+    print(f"actuation_acc={pooled['accuracy']:.4f} changes_ratio={pooled['changes_ratio']:.2f} "
+          f"latency_ms_p50={_fmt_ms(pooled['latency_ms_p50'])} drops={drops} "
+          f"closed_loop_success={cl_success:.2f} oracle_success={oracle_success:.2f}")
+
+
+if __name__ == "__main__":
+    main()
