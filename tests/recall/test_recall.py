@@ -8,7 +8,7 @@ import pytest
 from sklearn.exceptions import NotFittedError
 
 from shared_control.data import FORCE_STATES, default_profile
-from shared_control.errors import ModelFormatError, UnknownLabelError
+from shared_control.errors import ModelFormatError, SharedControlError, UnknownLabelError
 from shared_control.recall import VARIANTS, ReactiveRecall
 
 
@@ -192,43 +192,59 @@ def test_pv_is_the_majority_of_the_bindings():
 
 # -- persistence ---------------------------------------------------------------------------------
 
+def _json(state):
+    meta, arrays = state
+    return json.loads(json.dumps(meta)), {k: v.copy() for k, v in arrays.items()}
+
+
+def _same(other, rr, paper):
+    assert other.variant == rr.variant and other.dim_ == rr.dim_
+    assert other.get_params() == rr.get_params()
+    assert other.n_items_ == rr.n_items_ and other.pv_names_ == rr.pv_names_
+    assert np.array_equal(other.pvs_, rr.pvs_)
+    assert other.safe_actuation_ == paper.safe_actuation
+    assert other.recall_accuracy(per_pv=True) == rr.recall_accuracy(per_pv=True)
+    queries = list(paper.items())[::7]
+    got = other.recall_batch([(a, s, f) for a, s, f, _ in queries])
+    want = rr.recall_batch([(a, s, f) for a, s, f, _ in queries])
+    assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+
+
 @pytest.mark.parametrize("variant", ["two_pv", "corrected"])
-def test_save_load_round_trip(paper, tmp_path, variant):
+def test_state_round_trip(paper, variant):
     rr = ReactiveRecall(variant, dim=1000, random_state=2).fit(paper)
-    path = tmp_path / "recall.npz"
-    rr.save(path)
-    back = ReactiveRecall.load(path)
-    again = ReactiveRecall.from_arrays(rr.to_arrays())
-    for other in (back, again):
-        assert other.variant == variant and other.dim_ == 1000
-        assert other.n_items_ == rr.n_items_ and other.pv_names_ == rr.pv_names_
-        assert np.array_equal(other.pvs_, rr.pvs_)
-        assert other.safe_actuation_ == paper.safe_actuation
-        assert other.recall_accuracy(per_pv=True) == rr.recall_accuracy(per_pv=True)
-        assert other.recall("comb_hair", paper.subtasks("comb_hair")[1], "touch") == rr.recall(
-            "comb_hair", paper.subtasks("comb_hair")[1], "touch")
+    meta, arrays = rr.to_state()
+    assert meta["type"] == "ReactiveRecall" and meta["version"] == 1
+    assert sorted(arrays) == sorted(
+        ["pvs", "adl_vectors", "subtask_vectors", "force_vectors", "actuation_vectors"])
+    _same(ReactiveRecall.from_state(*_json((meta, arrays))), rr, paper)
 
 
-def _meta(arrays):
-    return json.loads(str(arrays["metadata"][()]))
+def test_save_load_round_trip(paper, tmp_path):
+    rr = ReactiveRecall("per_adl", dim=1000, random_state=2).fit(paper)
+    out = rr.save(tmp_path / "recall")
+    _same(ReactiveRecall.load(out), rr, paper)
+    with pytest.raises(SharedControlError):
+        rr.save(tmp_path / "recall")  # an existing model is replaced only with force=True
+    rr.save(tmp_path / "recall", force=True)
+    _same(ReactiveRecall.load(out), rr, paper)
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "manifest.json").write_text("{not json")
+    with pytest.raises(ModelFormatError, match="junk"):
+        ReactiveRecall.load(junk)
 
 
-def _with_meta(arrays, meta):
-    out = dict(arrays)
-    out["metadata"] = np.array(json.dumps(meta))
-    return out
-
-
-def test_tampering_is_detected(paper, tmp_path):
+def test_tampering_is_detected(paper):
     rr = ReactiveRecall("two_pv", dim=1000, random_state=2).fit(paper)
-    good = rr.to_arrays()
+    meta, good = _json(rr.to_state())
 
-    def expect(arrays, match):
+    def expect(arrays, match, m=None):
         with pytest.raises(ModelFormatError, match=match):
-            ReactiveRecall.from_arrays(arrays)
+            ReactiveRecall.from_state(meta if m is None else m, arrays)
 
-    expect({**good, "pvs": good["pvs"].astype(np.int64)}, "pvs must have dtype uint64")
-    expect({**good, "pvs": good["pvs"][:1]}, r"pvs has shape \(1, 16\), expected \(2, 16\)")
+    expect({**good, "pvs": good["pvs"].astype(np.int64)}, "pvs.*dtype")
+    expect({**good, "pvs": good["pvs"][:1]}, r"pvs.*shape \(1, 16\), expected \(2, 16\)")
     expect({**good, "actuation_vectors": good["actuation_vectors"][:, :15]}, "actuation_vectors")
     padded = good["force_vectors"].copy()
     padded[0, -1] |= np.uint64(1) << np.uint64(63)  # bit 1023 > dim = 1000
@@ -236,40 +252,33 @@ def test_tampering_is_detected(paper, tmp_path):
     flipped = good["pvs"].copy()
     flipped[0, 3] ^= np.uint64(1)
     expect({**good, "pvs": flipped}, "checksum")
-    expect({k: v for k, v in good.items() if k != "pvs"}, r"missing \['pvs'\]")
-    expect({**good, "extra": np.zeros(1)}, r"extra \['extra'\]")
-    expect({**good, "metadata": np.array("{not json")}, "not valid JSON")
-    expect({**good, "metadata": np.zeros(3)}, "metadata must be a 0-d unicode array")
+    expect({k: v for k, v in good.items() if k != "pvs"}, "'pvs': missing")
+    expect({**good, "extra": np.zeros(1)}, "'extra': unexpected")
     expect(["not", "a", "mapping"], "mapping")
+    expect({**good, "pvs": np.array([object()] * 32, dtype=object).reshape(2, 16)}, "dtype")
 
-    meta = _meta(good)
-    m = json.loads(json.dumps(meta))
-    m["subtasks"][0]["actuation"][0] = "moonwalk"
-    expect(_with_meta(good, m), "subtasks\\[0\\]: unknown actuation 'moonwalk'")
-    m = json.loads(json.dumps(meta))
-    m["adls"][1] = m["adls"][0]
-    expect(_with_meta(good, m), "adls repeats names")
-    m = json.loads(json.dumps(meta))
-    m["n_items"] = [300]
-    expect(_with_meta(good, m), "n_items")
-    m = json.loads(json.dumps(meta))
-    m["variant"] = "naive"
-    expect(_with_meta(good, m), "pvs has shape|pv_names")
-    m = json.loads(json.dumps(meta))
-    m["dim"] = True
-    expect(_with_meta(good, m), "'dim' must be int")
-    m = json.loads(json.dumps(meta))
-    m["safe_actuation"] = "fly"
-    expect(_with_meta(good, m), "safe_actuation")
-    m = json.loads(json.dumps(meta))
-    m["subtasks"][1]["force_independent"] = True  # grasp_jar varies with force
-    expect(_with_meta(good, m), "subtasks\\[1\\]: force-independent sub-task with varying")
+    def edited(change):
+        m = json.loads(json.dumps(meta))
+        change(m)
+        return m
 
-    junk = tmp_path / "junk.npz"
-    junk.write_bytes(b"definitely not an npz archive")
-    with pytest.raises(ModelFormatError, match=r"junk\.npz"):
-        ReactiveRecall.load(junk)
-    pickled = tmp_path / "pickled.npz"
-    np.savez(pickled, **{**good, "pvs": np.array([object()], dtype=object)})
-    with pytest.raises(ModelFormatError, match=r"pickled\.npz"):
-        ReactiveRecall.load(pickled)
+    cases = [
+        (lambda m: m["subtasks"][0]["actuation"].__setitem__(0, "moonwalk"),
+         "subtasks/0.*unknown actuation 'moonwalk'"),
+        (lambda m: m["adls"].__setitem__(1, m["adls"][0]), "adls.*repeats names"),
+        (lambda m: m.__setitem__("n_items", [300]), "n_items"),
+        (lambda m: m.__setitem__("variant", "naive"), "pvs.*shape|pv_names"),
+        (lambda m: m.__setitem__("variant", "best"), "variant"),
+        (lambda m: m.__setitem__("dim", True), "'dim': must be int"),
+        (lambda m: m.__setitem__("dim", 10**15), "shape"),
+        (lambda m: m.__setitem__("safe_actuation", "fly"), "safe_actuation"),
+        (lambda m: m.__setitem__("type", "IntentModel"), "type"),
+        (lambda m: m.__setitem__("version", 2), "version"),
+        (lambda m: m.__setitem__("colour", "red"), "colour"),
+        (lambda m: m.pop("checksum"), "checksum"),
+        (lambda m: m.__setitem__("random_state", "seed"), "random_state"),
+        (lambda m: m["subtasks"][1].__setitem__("force_independent", True),
+         "subtasks/1.*force-independent sub-task with varying"),
+    ]
+    for change, match in cases:
+        expect(good, match, edited(change))

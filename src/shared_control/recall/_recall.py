@@ -2,9 +2,7 @@
 
 from __future__ import annotations
 
-import hashlib
-import json
-from collections.abc import Iterable
+from collections.abc import Mapping
 from numbers import Integral
 from pathlib import Path
 from typing import Any
@@ -15,19 +13,18 @@ from sklearn.exceptions import NotFittedError
 
 from shared_control._rng import as_generator
 from shared_control.data import FORCE_STATES
-from shared_control.errors import ModelFormatError, UnknownLabelError
+from shared_control.errors import UnknownLabelError
 from shared_control.hdc import ItemMemory, bundle, n_words, pack, tail_mask, unpack
 from shared_control.recall import _kernels
+from shared_control.recall._state import recall_from_state, recall_to_state
 
 __all__ = ["VARIANTS", "ReactiveRecall"]
 
 #: The program-vector layouts :class:`ReactiveRecall` implements.
 VARIANTS: tuple[str, ...] = ("naive", "pruned", "two_pv", "per_adl", "corrected")
 
-_FORMAT = "shared_control.recall.ReactiveRecall"
-_VERSION = 1
+_KIND = "ReactiveRecall"  # the kind of model folder ReactiveRecall.save writes
 _NO_FORCE = len(FORCE_STATES)  # row of the force table that is all zeros: "no force bound"
-_ARRAY_KEYS = ("pvs", "adl_vectors", "subtask_vectors", "force_vectors", "actuation_vectors")
 # The corrected variant repeats its correction pass at most this many times (it stops earlier
 # as soon as every stored item recalls correctly with the required margin).
 _MAX_CORRECTION_PASSES = 64
@@ -444,154 +441,65 @@ class ReactiveRecall(BaseEstimator):
         return int(self.pvs_.shape[0] * self.dim_)
 
     # -- persistence ---------------------------------------------------------------------------
-    def to_arrays(self) -> dict[str, np.ndarray]:
-        """The fitted model as plain numpy arrays (no pickle), for ``np.savez`` or embedding.
+    def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        """The fitted model as JSON-able ``meta`` and ``uint64`` vector ``arrays`` (no pickle).
 
         Returns
         -------
-        dict
-            ``"metadata"`` (0-d unicode array holding JSON: variant, dim, names, the actuation
-            table, n_items and a checksum of the vectors) and the uint64 arrays ``"pvs"``,
-            ``"adl_vectors"``, ``"subtask_vectors"``, ``"force_vectors"``,
-            ``"actuation_vectors"``.
+        meta : dict
+            ``type``, ``version``, the variant, ``dim``, the names, the actuation table,
+            ``n_items`` and a checksum of the vectors (layout in ``shared_control.recall._state``).
+        arrays : dict of str to ndarray
+            ``pvs``, ``adl_vectors``, ``subtask_vectors``, ``force_vectors``,
+            ``actuation_vectors`` (copies).
         """
         if not hasattr(self, "_lookup"):
             raise NotFittedError("this ReactiveRecall is not fitted yet; call fit(profile)")
-        arrays = {
-            "pvs": self.pvs_,
-            "adl_vectors": self.adl_vectors_,
-            "subtask_vectors": self.subtask_vectors_,
-            "force_vectors": self.force_vectors_,
-            "actuation_vectors": self.actuation_vectors_,
-        }
-        meta = {
-            "format": _FORMAT,
-            "version": _VERSION,
-            "variant": self._variant,
-            "dim": self.dim_,
-            "adls": list(self.adls_),
-            "force_states": list(FORCE_STATES),
-            "actuations": list(self.actuations_),
-            "safe_actuation": self.safe_actuation_,
-            "subtasks": [
-                {"adl": a, "name": s, "force_independent": bool(self.force_independent_[i]),
-                 "actuation": [self.actuations_[k] for k in self.table_[i]]}
-                for i, (a, s) in enumerate(self.subtasks_)
-            ],
-            "pv_names": list(self.pv_names_),
-            "n_items": list(self.n_items_),
-            "checksum": _checksum(arrays),
-        }
-        out = {k: np.array(v, copy=True) for k, v in arrays.items()}
-        out["metadata"] = np.array(json.dumps(meta, sort_keys=True))
-        return out
+        return recall_to_state(self)
 
     @classmethod
-    def from_arrays(cls, arrays, source: str | None = None) -> ReactiveRecall:
-        """Rebuild a fitted model from :meth:`to_arrays` output, validating everything.
+    def from_state(cls, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
+                   ) -> ReactiveRecall:
+        """Rebuild a fitted model from :meth:`to_state` output, with identical recalls.
 
         Raises
         ------
         ModelFormatError
-            Naming the problem (missing or extra entries, wrong dtype or shape, non-zero padding
-            bits, unknown or repeated names, an inconsistent table, a checksum mismatch).
+            Naming the field or array (missing or extra entries, wrong dtype or shape, non-zero
+            padding bits, unknown or repeated names, an inconsistent table, a checksum mismatch).
         """
-        where = f"{source}: " if source else ""
+        return recall_from_state(cls, meta, arrays)
 
-        def bad(msg: str) -> ModelFormatError:
-            return ModelFormatError(f"{where}{msg}")
+    def save(self, directory: str | Path, *, force: bool = False,
+             provenance: Mapping[str, Any] | None = None) -> Path:
+        """Write the model into ``directory`` with :func:`shared_control.state.save_state`.
 
-        if not hasattr(arrays, "keys"):
-            raise bad(f"expected a mapping of arrays, got {type(arrays).__name__}")
-        keys = set(arrays.keys())
-        expected = {*_ARRAY_KEYS, "metadata"}
-        if keys != expected:
-            missing, extra = sorted(expected - keys), sorted(keys - expected)
-            raise bad(f"entries do not match the recall format: missing {missing}, extra {extra}")
-        meta = _read_metadata(arrays["metadata"], bad)
-        dim = meta["dim"]
-        nw = n_words(dim)
-        n_sub = len(meta["subtasks"])
-        shapes = {
-            "pvs": (len(meta["pv_names"]), nw),
-            "adl_vectors": (len(meta["adls"]), nw),
-            "subtask_vectors": (n_sub, nw),
-            "force_vectors": (len(FORCE_STATES), nw),
-            "actuation_vectors": (len(meta["actuations"]), nw),
-        }
-        vecs = {}
-        for k in _ARRAY_KEYS:
-            a = arrays[k]
-            if not isinstance(a, np.ndarray):
-                raise bad(f"{k} must be a numpy array, got {type(a).__name__}")
-            if a.dtype != np.uint64:
-                raise bad(f"{k} must have dtype uint64, got {a.dtype}")
-            if a.shape != shapes[k]:
-                raise bad(f"{k} has shape {a.shape}, expected {shapes[k]} for dim={dim}")
-            if a.size and np.any(a[:, -1] & ~tail_mask(dim)):
-                raise bad(f"{k} has non-zero padding bits beyond dim={dim}")
-            vecs[k] = np.ascontiguousarray(a)
-        if _checksum(vecs) != meta["checksum"]:
-            raise bad("checksum mismatch: the vectors were modified or corrupted")
-        self = cls(variant=meta["variant"], dim=dim)
-        act_index = {a: k for k, a in enumerate(meta["actuations"])}
-        self.dim_ = dim
-        self.adls_ = tuple(meta["adls"])
-        self.subtasks_ = tuple((s["adl"], s["name"]) for s in meta["subtasks"])
-        self.force_states_ = FORCE_STATES
-        self.actuations_ = tuple(meta["actuations"])
-        self.classes_ = np.array(self.actuations_)
-        self.safe_actuation_ = meta["safe_actuation"]
-        self.force_independent_ = np.array([s["force_independent"] for s in meta["subtasks"]],
-                                           dtype=bool)
-        self.table_ = np.array([[act_index[a] for a in s["actuation"]] for s in meta["subtasks"]],
-                               dtype=np.intp).reshape(n_sub, len(FORCE_STATES))
-        self.pvs_ = vecs["pvs"].copy()
-        self.adl_vectors_ = vecs["adl_vectors"].copy()
-        self.subtask_vectors_ = vecs["subtask_vectors"].copy()
-        self.force_vectors_ = vecs["force_vectors"].copy()
-        self.actuation_vectors_ = vecs["actuation_vectors"].copy()
-        self._variant = meta["variant"]
-        self._build_tables()
-        if tuple(meta["pv_names"]) != self.pv_names_:
-            raise bad(f"pv_names {meta['pv_names']} do not match variant {meta['variant']!r} "
-                      f"(expected {list(self.pv_names_)})")
-        if tuple(meta["n_items"]) != self.n_items_:
-            raise bad(f"n_items {meta['n_items']} do not match the stored table "
-                      f"(expected {list(self.n_items_)})")
-        return self
+        The folder holds a checksummed manifest with the metadata and the arrays; it is written
+        atomically and never through a symlink. ``force=True`` replaces a saved model.
 
-    def save(self, path: str | Path) -> None:
-        """Write the model to ``path`` as an uncompressed ``.npz`` (no pickle), exactly there."""
-        with open(path, "wb") as fh:
-            np.savez(fh, **self.to_arrays())
+        Returns
+        -------
+        pathlib.Path
+            The directory.
+        """
+        from shared_control.state import save_state
+
+        meta, arrays = self.to_state()
+        return save_state(directory, meta, arrays, kind=_KIND, force=force,
+                          provenance=provenance)
 
     @classmethod
-    def load(cls, path: str | Path) -> ReactiveRecall:
-        """Read a model written by :meth:`save` (``allow_pickle=False``), validating it.
+    def load(cls, directory: str | Path) -> ReactiveRecall:
+        """Read a model written by :meth:`save`, validating it.
 
         Raises
         ------
         ModelFormatError
-            Naming the file when it cannot be read or fails validation.
+            Naming the folder and the field when it cannot be read or fails validation.
         """
-        source = str(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                arrays = {k: z[k] for k in z.files}
-        except (OSError, ValueError, EOFError) as exc:
-            raise ModelFormatError(f"{source}: cannot read recall model: {exc}") from None
-        return cls.from_arrays(arrays, source=source)
+        from shared_control.state import load_state
 
-
-def _checksum(arrays: dict[str, np.ndarray]) -> str:
-    h = hashlib.blake2b(digest_size=16)
-    for k in _ARRAY_KEYS:
-        a = np.ascontiguousarray(arrays[k], dtype="<u8")
-        h.update(k.encode())
-        h.update(np.asarray(a.shape, dtype="<i8").tobytes())
-        h.update(a.tobytes())
-    return h.hexdigest()
+        return cls.from_state(*load_state(directory, kind=_KIND))
 
 
 def _read_profile(profile):
@@ -626,74 +534,3 @@ def _read_profile(profile):
             raise ValueError(f"sub-task {a}/{s} is flagged force-independent but its actuation "
                              f"changes with the force state: {row}")
     return adls, subtasks, fi, table, actuations, str(safe)
-
-
-def _read_metadata(raw, bad) -> dict[str, Any]:
-    if isinstance(raw, np.ndarray):
-        if raw.shape != () or raw.dtype.kind != "U":
-            raise bad(f"metadata must be a 0-d unicode array, got {raw.dtype} {raw.shape}")
-        raw = str(raw[()])
-    if not isinstance(raw, str):
-        raise bad(f"metadata must be JSON text, got {type(raw).__name__}")
-    try:
-        meta = json.loads(raw)
-    except json.JSONDecodeError as exc:
-        raise bad(f"metadata is not valid JSON: {exc}") from None
-    if not isinstance(meta, dict):
-        raise bad("metadata must be a JSON object")
-    fields = {"format": str, "version": int, "variant": str, "dim": int, "adls": list,
-              "force_states": list, "actuations": list, "safe_actuation": str, "subtasks": list,
-              "pv_names": list, "n_items": list, "checksum": str}
-    for k, t in fields.items():
-        if k not in meta:
-            raise bad(f"metadata lacks {k!r}")
-        if not isinstance(meta[k], t) or (t is int and isinstance(meta[k], bool)):
-            raise bad(f"metadata field {k!r} must be {t.__name__}, got {meta[k]!r}")
-    if meta["format"] != _FORMAT or meta["version"] != _VERSION:
-        raise bad(f"not a recall model of format {_FORMAT} v{_VERSION}: "
-                  f"{meta['format']!r} v{meta['version']}")
-    if meta["variant"] not in VARIANTS:
-        raise bad(f"unknown variant {meta['variant']!r}; known: {', '.join(VARIANTS)}")
-    if meta["dim"] < 64:
-        raise bad(f"dim must be >= 64, got {meta['dim']}")
-    if meta["force_states"] != list(FORCE_STATES):
-        raise bad(f"force_states {meta['force_states']} differ from {list(FORCE_STATES)}")
-    for k in ("adls", "actuations", "pv_names"):
-        _check_names(meta[k], k, bad)
-    if meta["safe_actuation"] not in meta["actuations"]:
-        raise bad(f"safe_actuation {meta['safe_actuation']!r} is not one of the actuations")
-    if not all(isinstance(n, int) and not isinstance(n, bool) for n in meta["n_items"]):
-        raise bad("n_items must be a list of integers")
-    seen = set()
-    for i, s in enumerate(meta["subtasks"]):
-        where = f"subtasks[{i}]"
-        if not isinstance(s, dict) or set(s) != {"adl", "name", "force_independent", "actuation"}:
-            raise bad(f"{where} must have exactly adl, name, force_independent, actuation")
-        if s["adl"] not in meta["adls"]:
-            raise bad(f"{where}: unknown ADL {s['adl']!r}")
-        if not isinstance(s["name"], str) or not s["name"]:
-            raise bad(f"{where}: name must be a non-empty string")
-        if (s["adl"], s["name"]) in seen:
-            raise bad(f"{where}: repeated sub-task {s['adl']}/{s['name']}")
-        seen.add((s["adl"], s["name"]))
-        if not isinstance(s["force_independent"], bool):
-            raise bad(f"{where}: force_independent must be true or false")
-        acts = s["actuation"]
-        if not isinstance(acts, list) or len(acts) != len(FORCE_STATES):
-            raise bad(f"{where}: actuation must list {len(FORCE_STATES)} names")
-        for a in acts:
-            if a not in meta["actuations"]:
-                raise bad(f"{where}: unknown actuation {a!r}")
-        if s["force_independent"] and len(set(acts)) != 1:
-            raise bad(f"{where}: force-independent sub-task with varying actuations {acts}")
-    if not meta["subtasks"]:
-        raise bad("metadata lists no sub-tasks")
-    return meta
-
-
-def _check_names(names: Iterable, field: str, bad) -> None:
-    names = list(names)
-    if not names or not all(isinstance(n, str) and n for n in names):
-        raise bad(f"{field} must be a non-empty list of non-empty strings")
-    if len(set(names)) != len(names):
-        raise bad(f"{field} repeats names: {sorted({n for n in names if names.count(n) > 1})}")
