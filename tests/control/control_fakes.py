@@ -1,13 +1,16 @@
 """Small duck-typed stand-ins for layers 1-3, so the controller's logic is tested alone.
 
-The fake sensors encode the truth directly: EMG channel 0 holds the ADL index, accelerometer
-axis 0 the sub-task index of the frame; the fake classifiers read them back from the window
+The fake sensors encode the truth directly: EMG channel 0 holds the ADL index (plus a little
+noise, as live electrodes never repeat a value), accelerometer axis 0 the sub-task index of the
+frame; the fake classifiers read them back from the window
 (the newest ``recent`` frames for the sub-task), optionally with a fixed confusion.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from shared_control.control import SensorRanges
 
 N_CH = 4
 ADLS = ("pour", "wipe")
@@ -47,8 +50,8 @@ class FakeEmgStream:
         p[min(max(i, 0), len(ADLS) - 1)] = 0.9
         return p / p.sum()
 
-    def indicator_states(self, adl):
-        return np.zeros(len(SUBTASKS[adl]))
+    def indicator_states(self, adl, labels):
+        return np.zeros(len(labels))
 
 
 class FakeLayers:
@@ -56,7 +59,7 @@ class FakeLayers:
 
     adls = ADLS
     n_emg_channels = N_CH
-
+    min_emg_frames = 1
     subtask_window_frames = 10
 
     def __init__(self, seg_frames=30, confusion=None, sub_conf=0.8, recall_conf=0.9):
@@ -110,6 +113,12 @@ class FakeLayers:
         self.n_recall_calls += 1
         return self.profile.actuation(adl, subtask, force_state), self.recall_conf
 
+    def sensor_ranges(self):
+        return self.ranges
+
+    #: What the fake trials span (EMG up to ADL index + noise, acc steps of one sub-task).
+    ranges = SensorRanges(emg_max=2.1, acc_abs_max=2.0, acc_step_max=1.0)
+
 
 def stream(adl_index, seg_frames=30, n_cycles=3, warm=100):
     """EMG/acc frames of one fake trial: ``warm`` frames of sub-task 0, then cycles of 0, 1, 2.
@@ -121,8 +130,9 @@ def stream(adl_index, seg_frames=30, n_cycles=3, warm=100):
         for s in range(3):
             labels += [s] * seg_frames
     labels = np.asarray(labels)
-    emg = np.zeros((labels.size, N_CH))
-    emg[:, 0] = adl_index
+    noise = np.random.default_rng(adl_index).uniform(0.01, 0.05, (labels.size, N_CH))
+    emg = noise.copy()
+    emg[:, 0] += adl_index
     acc = np.zeros((labels.size, 3))
     acc[:, 0] = labels
     return emg, acc, labels

@@ -10,11 +10,19 @@ import pytest
 from control_fakes import N_CH, SUBTASKS, FakeLayers, FakeProfile, stream
 from sklearn.exceptions import NotFittedError
 
-from shared_control.control import REASONS, Decision, SharedController
+from shared_control.control import (
+    REASONS,
+    ADLHysteresis,
+    Decision,
+    FrameTracker,
+    SegmentTracker,
+    SensorCheck,
+    SharedController,
+)
 
 
 def make(layers=None, **params):
-    return SharedController._from_layers(FakeProfile(), layers or FakeLayers(), **params)
+    return SharedController.from_layers(FakeProfile(), layers or FakeLayers(), **params)
 
 
 def run(ctrl, emg, acc, force="touch"):
@@ -29,7 +37,7 @@ def test_step_before_fit_raises_not_fitted():
 
 def test_warm_up_is_safe_then_tracks_subtasks():
     # The paper-style pipeline: full-window warm-up, segment ends from label changes.
-    ctrl = make(tracking="segments", warmup_frames=None, subtask_every_frames=10)
+    ctrl = make(subtask_tracker=SegmentTracker(), warmup_frames=None, subtask_every_frames=10)
     emg, acc, labels = stream(0)
     out = run(ctrl, emg, acc)
     assert all(d.safe and d.reason == "warming_up" for d in out[:99])
@@ -91,7 +99,8 @@ def test_frame_tracking_without_first_subtask_waits_for_the_classifier():
 
 
 def test_correction_off_uses_dbn_next_of_recognised_label():
-    ctrl = make(correction=False, tracking="segments", subtask_every_frames=10)
+    ctrl = make(adl_tracker=ADLHysteresis(), subtask_tracker=SegmentTracker(correction=False),
+                subtask_every_frames=10)
     emg, acc, _labels = stream(1)
     out = run(ctrl, emg, acc)
     names = SUBTASKS["wipe"]
@@ -121,17 +130,25 @@ def test_scheduling_and_recall_cache():
         ("garbage", np.zeros(3), "touch", "bad_emg"),
         (None, np.zeros(3), "touch", "bad_emg"),
         (np.zeros((2, N_CH)), np.zeros(3), "touch", "bad_emg"),
-        (np.zeros(N_CH), np.array([0, np.inf, 0]), "touch", "nan_acc"),
-        (np.zeros(N_CH), np.zeros(2), "touch", "bad_acc"),
-        (np.zeros(N_CH), np.zeros(3), "squeezing", "unknown_force_state"),
-        (np.zeros(N_CH), np.zeros(3), None, "unknown_force_state"),
-        (np.zeros(N_CH), np.zeros(3), 3, "unknown_force_state"),
+        (np.full(N_CH, 1j), np.zeros(3), "touch", "bad_emg"),
+        (np.ma.masked_array(np.ones(N_CH), mask=True), np.zeros(3), "touch", "bad_emg"),
+        ([10**400] * N_CH, np.zeros(3), "touch", "bad_emg"),
+        ("good", np.array([0, np.inf, 0]), "touch", "nan_acc"),
+        ("good", np.zeros(2), "touch", "bad_acc"),
+        ("good", np.array([0.0, 1e6, 0.0]), "touch", "implausible_acc"),
+        ("good", np.zeros(3), "squeezing", "unknown_force_state"),
+        ("good", np.zeros(3), None, "unknown_force_state"),
+        ("good", np.zeros(3), 3, "unknown_force_state"),
+        (-np.ones(N_CH), np.zeros(3), "touch", "implausible_emg"),
+        (np.zeros(N_CH), np.zeros(3), "touch", "stuck_emg"),
     ],
 )
 def test_bad_inputs_give_safe_actuation_with_reason(emg, acc, force, reason):
     ctrl = make()
     e, a, _ = stream(0)
     out = run(ctrl, e[:160], a[:160])
+    if isinstance(emg, str) and emg == "good":
+        emg = e[160] + 1e-3
     assert not out[-1].safe
     d = ctrl.step(emg, acc, force, timestamp_s=160 * 0.05)
     assert d.safe and d.actuation == "hold"
@@ -148,8 +165,10 @@ def test_timestamps_stale_missing_and_bad():
     t = 159 * 0.05
     assert ctrl.step(e[0], a[0], "touch", timestamp_s=t).reason == "stale_frame"
     assert ctrl.step(e[0], a[0], "touch", timestamp_s=t - 1).reason == "stale_frame"
-    assert ctrl.step(e[0], a[0], "touch", timestamp_s=float("nan")).reason == "bad_timestamp"
-    assert ctrl.step(e[0], a[0], "touch", timestamp_s="x").reason == "bad_timestamp"
+    assert ctrl.step(e[1], a[1], "touch", timestamp_s=float("nan")).reason == "bad_timestamp"
+    assert ctrl.step(e[2], a[2], "touch", timestamp_s="x").reason == "bad_timestamp"
+    for bad in (1.7e308, 10**400, -1e300):
+        assert ctrl.step(e[3], a[3], "touch", timestamp_s=bad).reason == "bad_timestamp"
     # 2 periods is still fine, more is a fault; the gap is held so the schedule keeps time
     assert not ctrl.step(e[160], a[160], "touch", timestamp_s=t + 0.1).safe
     n = ctrl._n_pushed
@@ -177,7 +196,7 @@ def test_many_held_frames_degrade_the_window():
     reasons = [ctrl.step(bad, a[0], "touch").reason for _ in range(5)]
     assert reasons[:3] == ["nan_emg"] * 3
     assert reasons[3] == "nan_emg+degraded_window"
-    good = [ctrl.step(e[160], a[160], "touch") for _ in range(100)]
+    good = [ctrl.step(e[160 + i], a[160], "touch") for i in range(100)]
     assert good[0].reason == "degraded_window"
     assert not good[-1].safe
 
@@ -209,13 +228,25 @@ def test_invalid_parameters_raise():
     with pytest.raises(ValueError, match="unknown layers"):
         make(confidence_threshold={"bogus": 0.1})
     with pytest.raises(ValueError, match="hysteresis"):
-        make(hysteresis=0)
-    with pytest.raises(ValueError, match="tracking"):
-        make(tracking="hmm")
+        make(subtask_tracker=SegmentTracker(hysteresis=0))
+    with pytest.raises(ValueError, match="subtask_tracker"):
+        make(subtask_tracker="hmm")
     with pytest.raises(ValueError, match="warmup_frames"):
         make(warmup_frames=101)
-    with pytest.raises(ValueError, match="frame_evidence_weight"):
-        make(frame_evidence_weight=0)
+    with pytest.raises(ValueError, match="evidence_weight"):
+        make(subtask_tracker=FrameTracker(evidence_weight=0))
+    with pytest.raises(ValueError, match="stuck_frames"):
+        make(sensor_check=SensorCheck(stuck_frames=1))
+
+
+def test_tracker_parameters_are_nested_sklearn_parameters():
+    ctrl = SharedController(FakeProfile(), subtask_tracker=SegmentTracker())
+    ctrl.set_params(subtask_tracker__hysteresis=3, adl_tracker=ADLHysteresis(n=4))
+    params = ctrl.get_params()
+    assert params["subtask_tracker__hysteresis"] == 3 and params["adl_tracker__n"] == 4
+    fitted = make(**{k: v for k, v in ctrl.get_params(deep=False).items() if k != "profile"})
+    assert fitted.subtask_tracker_.hysteresis == 3
+    assert fitted.subtask_tracker_ is not ctrl.subtask_tracker  # cloned, never mutated
 
 
 def test_decision_is_frozen_and_json_serialisable():
@@ -248,3 +279,37 @@ def test_every_reason_is_documented():
     text = doc.read_text(encoding="utf-8")
     missing = [r for r in REASONS if f"`{r}`" not in text]
     assert not missing
+
+
+@pytest.mark.parametrize(
+    ("fault", "reason"),
+    [
+        (lambda e, i: e + 21.0, "implausible_emg"),  # 10x the training maximum (2.1)
+        (lambda e, i: -e, "implausible_emg"),  # negative MAV
+        (lambda e, i: np.full_like(e, 0.3), "stuck_emg"),  # a frozen frame
+        (lambda e, i: np.zeros_like(e), "stuck_emg"),  # all-zero EMG
+    ],
+)
+def test_sustained_implausible_emg_is_safe_within_one_second_and_recovers(fault, reason):
+    ctrl = make()
+    e, a, _ = stream(0, n_cycles=12)
+    ok = run(ctrl, e[:200], a[:200])
+    assert not ok[-1].safe
+    bad = [ctrl.step(fault(e[i], i), a[i], "touch", timestamp_s=i * 0.05)
+           for i in range(200, 600)]  # 20 s of the fault
+    # safe from at most 1 s (20 frames) after the onset to the end, with the reason named
+    assert all(d.safe and d.actuation == "hold" for d in bad[20:])
+    assert all(reason in d.reasons for d in bad[20:])
+    good = [ctrl.step(e[i], a[i], "touch", timestamp_s=i * 0.05) for i in range(600, 900)]
+    # the held frames leave the 5 s window, then the controller acts again
+    assert not any(d.safe for d in good[110:])
+
+
+def test_implausible_acc_jump_and_range():
+    ctrl = make()
+    e, a, _ = stream(0, n_cycles=8)
+    run(ctrl, e[:200], a[:200])
+    far = [ctrl.step(e[i], a[i] + np.array([0.0, 0.0, 1e6]), "touch") for i in range(200, 260)]
+    assert all("implausible_acc" in d.reasons for d in far)
+    good = [ctrl.step(e[i], a[i], "touch") for i in range(260, 520)]
+    assert not any(d.safe for d in good[110:])

@@ -11,8 +11,14 @@ import json
 import numpy as np
 import pytest
 
-from shared_control.control import SharedController, replay
-from shared_control.errors import DataFormatError, ModelFormatError
+from shared_control.control import (
+    SegmentTracker,
+    SharedController,
+    current_windows,
+    replay,
+    segment_windows,
+)
+from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
 ADLS = ["open_jar", "drink_from_cup"]
 DIM = 1024
@@ -69,13 +75,11 @@ def test_replay_gives_one_valid_decision_per_frame(profile, fitted, decisions):
 def test_save_load_round_trip_gives_identical_decisions(tmp_path, fitted, decisions):
     trial, out = decisions
     fitted.save(tmp_path / "ctrl")
-    names = sorted(p.name for p in (tmp_path / "ctrl").iterdir())
-    assert names == ["arrays.npz", "controller.json", "manifest.json"]
     loaded = SharedController.load(tmp_path / "ctrl")
     again = list(replay(loaded, trial))
     assert [d.to_dict() for d in again] == [d.to_dict() for d in out]
-    state = json.loads((tmp_path / "ctrl" / "controller.json").read_text())
-    assert state["profile"]["name"] == "paper" and state["params"]["dim"] == DIM
+    assert loaded.get_params(deep=True).keys() == fitted.get_params(deep=True).keys()
+    assert loaded.subtask_tracker_.get_params() == fitted.subtask_tracker_.get_params()
 
 
 def _saved(tmp_path, fitted, name="c"):
@@ -84,45 +88,97 @@ def _saved(tmp_path, fitted, name="c"):
     return d
 
 
+def _files(d):
+    return sorted(p for p in d.iterdir() if p.is_file())
+
+
 def test_tampered_or_truncated_directory_is_a_model_format_error(tmp_path, fitted):
-    d = _saved(tmp_path, fitted, "tamper")
-    doc = json.loads((d / "controller.json").read_text())
-    doc["params"]["hysteresis"] = 5
-    (d / "controller.json").write_text(json.dumps(doc))
-    with pytest.raises(ModelFormatError, match=r"controller\.json"):
-        SharedController.load(d)
-
-    d = _saved(tmp_path, fitted, "trunc")
-    data = (d / "arrays.npz").read_bytes()
-    (d / "arrays.npz").write_bytes(data[: len(data) // 2])
-    with pytest.raises(ModelFormatError, match=r"arrays\.npz.*truncated"):
-        SharedController.load(d)
-
-    d = _saved(tmp_path, fitted, "flip")
-    data = bytearray((d / "arrays.npz").read_bytes())
-    data[len(data) // 2] ^= 0xFF
-    (d / "arrays.npz").write_bytes(bytes(data))
-    with pytest.raises(ModelFormatError, match="sha256"):
-        SharedController.load(d)
-
-    d = _saved(tmp_path, fitted, "nomanifest")
-    (d / "manifest.json").unlink()
-    with pytest.raises(ModelFormatError, match="manifest"):
-        SharedController.load(d)
-    with pytest.raises(ModelFormatError, match="not a directory"):
+    d = _saved(tmp_path, fitted, "probe")
+    for i, name in enumerate(p.name for p in _files(d)):
+        for how in ("flip", "truncate", "remove"):
+            t = _saved(tmp_path, fitted, f"{how}{i}")
+            f = t / name
+            data = f.read_bytes()
+            if how == "flip":
+                b = bytearray(data)
+                b[len(b) // 2] ^= 0xFF
+                f.write_bytes(bytes(b))
+            elif how == "truncate":
+                f.write_bytes(data[: len(data) // 2])
+            else:
+                f.unlink()
+            with pytest.raises(ModelFormatError):
+                SharedController.load(t)
+    with pytest.raises(ModelFormatError):
         SharedController.load(tmp_path / "does-not-exist")
 
 
-def test_consistent_but_malformed_content_is_a_model_format_error(tmp_path, fitted):
-    # Rewrite the arrays with a wrong shape and a matching manifest: the content checks fire.
-    from shared_control.control._persist import read_dir, write_dir
+def _leaves(meta, path=()):
+    if isinstance(meta, dict):
+        for k, v in meta.items():
+            yield from _leaves(v, (*path, k))
+    elif isinstance(meta, list):
+        for i, v in enumerate(meta):
+            yield from _leaves(v, (*path, i))
+    else:
+        yield path, meta
 
-    d = _saved(tmp_path, fitted, "shape")
-    state, arrays = read_dir(d)
-    arrays["adl/channel_low"] = arrays["adl/channel_low"][:-1]
-    write_dir(d, {k: v for k, v in state.items() if k not in ("format", "version")}, arrays)
-    with pytest.raises(ModelFormatError):
-        SharedController.load(d)
+
+def _set(meta, path, value):
+    for k in path[:-1]:
+        meta = meta[k]
+    meta[path[-1]] = value
+
+
+def test_whatever_loads_steps(tmp_path, fitted, decisions):
+    # Consistent edits (the manifest rewritten by the state container itself): every loaded
+    # parameter and array is validated, so a model that loads can always step.
+    import copy
+
+    from shared_control import state
+
+    trial, _ = decisions
+    d = _saved(tmp_path, fitted, "edit")
+    meta, arrays = state.load_state(d, kind="SharedController")
+    leaves = [p for p, v in _leaves(meta) if not isinstance(v, str)]
+    rng = np.random.default_rng(0)
+    picks = [leaves[i] for i in rng.choice(len(leaves), size=min(40, len(leaves)),
+                                            replace=False)]
+    n_rejected = 0
+    for k, path in enumerate(picks):
+        for bad in (None, -1, 0, 1e300):
+            m = copy.deepcopy(meta)
+            _set(m, path, bad)
+            t = tmp_path / f"e{k}_{bad}"
+            state.save_state(t, m, arrays, kind="SharedController")
+            try:
+                ctrl = SharedController.load(t)
+            except ModelFormatError:
+                n_rejected += 1
+                continue
+            for f in range(0, trial.n_frames, 7):
+                ctrl.step(trial.emg[f], trial.acc[f], str(trial.force_state[f]))
+    assert n_rejected > 0
+    # arrays: a wrong shape, a wrong dtype and a NaN, each in turn
+    for key in sorted(arrays)[:: max(1, len(arrays) // 12)]:
+        for how in ("shape", "dtype", "nan"):
+            a = dict(arrays)
+            v = np.asarray(a[key])
+            if how == "shape":
+                a[key] = v.reshape(-1)[:-1] if v.size > 1 else np.zeros(3, v.dtype)
+            elif how == "dtype":
+                a[key] = v.astype(np.complex128)
+            elif v.dtype.kind == "f":
+                a[key] = np.where(np.arange(v.size).reshape(v.shape) == 0, np.nan, v)
+            else:
+                continue
+            t = tmp_path / f"a_{key.replace('/', '_')}_{how}"
+            try:
+                state.save_state(t, meta, a, kind="SharedController")
+            except (ValueError, TypeError):
+                continue  # the container refuses to write it at all
+            with pytest.raises(ModelFormatError):
+                SharedController.load(t)
 
 
 def test_fit_rejects_trials_outside_the_profile(profile, dataset):
@@ -131,37 +187,61 @@ def test_fit_rejects_trials_outside_the_profile(profile, dataset):
     d = profile.to_dict()
     d["adl"] = [a for a in d["adl"] if a["name"] != "drink_from_cup"]
     small = Profile.from_dict(d)
-    with pytest.raises(DataFormatError, match="drink_from_cup"):
+    with pytest.raises(UnknownLabelError, match="drink_from_cup"):
         SharedController(small, dim=DIM, n_kernels=N_KERNELS).fit(dataset)
 
 
-@pytest.mark.parametrize("kind", ["ridge", "logistic"])
-def test_fast_subtask_path_equals_subtask_classifier(profile, dataset, kind):
-    from shared_control.control._adapters import FastSubtask, segment_windows
+def test_fit_rejects_trials_shorter_than_the_window(profile, dataset):
+    w = max(t.n_frames for t in dataset.trials) + 1
+    with pytest.raises(DataFormatError, match=f"at least {w}"):
+        SharedController(profile, dim=DIM, n_kernels=N_KERNELS, window_frames=w,
+                         warmup_frames=20).fit(dataset.select(trials=[0]))
+
+
+def test_open_ended_loop_fits_and_streams(profile, dataset):
+    from shared_control.data import Profile
+
+    d = profile.to_dict()
+    for a in d["adl"]:
+        for loop in a.get("loop", []):
+            loop.pop("max_repeats", None)
+    open_ended = Profile.from_dict(d)
+    assert any(lp.max_repeats is None for a in open_ended.adls for lp in open_ended.loops(a))
+    ctrl = SharedController(open_ended, dim=DIM, n_kernels=N_KERNELS, random_state=0,
+                            subtask_tracker=SegmentTracker()).fit(dataset.select(trials=[0, 1]))
+    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
+    out = list(replay(ctrl, trial))
+    assert len(out) == trial.n_frames and not out[-1].reason.startswith("warming")
+
+
+def test_compiled_subtask_equals_subtask_classifier(profile, dataset):
     from shared_control.recognition import SubtaskClassifier
 
     trials = dataset.select(adl="open_jar").trials
     X = np.concatenate([segment_windows(t)[0] for t in trials[:2]])
     y = np.concatenate([[s.label for s in t.segments()] for t in trials[:2]])
-    clf = SubtaskClassifier(n_kernels=N_KERNELS, classifier=kind, random_state=0).fit(X, y)
-    fast = FastSubtask.from_classifier(clf, profile.subtasks("open_jar"))
-    assert fast.kind == clf.classifier
+    clf = SubtaskClassifier(n_kernels=N_KERNELS, random_state=0).fit(X, y)
+    fast = clf.compile(profile.subtasks("open_jar"))
     Xt = segment_windows(trials[2])[0]
     cols = [profile.subtasks("open_jar").index(c) for c in clf.classes_]
-    np.testing.assert_allclose(fast.proba(Xt)[:, cols], clf.predict_proba(Xt), atol=1e-9)
+    np.testing.assert_allclose(fast.predict_proba(Xt)[:, cols], clf.predict_proba(Xt),
+                               atol=1e-9)
 
 
-def test_indicator_states_match_the_recognizer(fitted, dataset, profile):
-    from shared_control.control._adapters import indicator_states, segment_windows
-
-    rec = fitted.layers_.adl
+def test_stream_indicator_states_match_the_recognizer(fitted, dataset, profile):
+    rec = fitted.layers_.adl_recognizer
     t = dataset.select(trials=[2], adl="open_jar").trials[0]
     _, emg, segs = segment_windows(t)
     labels = profile.subtasks("open_jar")
     for i in (3, len(segs) // 2, len(segs) - 2):
-        got = indicator_states(rec, emg[i], "open_jar", labels)
+        got = rec.indicator_states(emg[i], "open_jar", labels)
         want = [rec.predict_last_rep_proba(emg[i], adl="open_jar", subtask=s) for s in labels]
         np.testing.assert_allclose(got, want, atol=1e-12)
+        stream = rec.stream(emg.shape[2])
+        for f in emg[i].T:
+            stream.push(f)
+        np.testing.assert_allclose(stream.indicator_states("open_jar", labels), got,
+                                   atol=1e-12)
 
 
 def test_integration_experiment_runs_and_plots(tmp_path, profile, dataset):
@@ -183,8 +263,6 @@ def test_integration_experiment_runs_and_plots(tmp_path, profile, dataset):
 
 
 def test_current_windows_are_labelled_by_their_last_frame(dataset):
-    from shared_control.control._adapters import current_windows
-
     trial = dataset.trials[0]
     acc, labels = current_windows(trial, 100, 20)
     stops = list(range(100, trial.n_frames + 1, 20))

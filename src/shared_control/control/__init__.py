@@ -1,8 +1,18 @@
-"""The streaming shared controller (issue 6): layers 1-3 integrated over a 20 Hz frame stream.
+"""The streaming shared controller: layers 1-3 integrated over a 20 Hz frame stream.
 
-``SharedController.step(emg_frame, acc_frame, force_state)`` returns one :class:`Decision` per
-50 ms frame, with the safe actuation and a reason on any fault or low confidence;
-``replay(controller, trial)`` streams a recorded trial through it. See ``docs/control.md``.
+- :class:`SharedController` — ``step(emg_frame, acc_frame, force_state)`` returns one
+  :class:`Decision` per 50 ms frame, with the safe actuation and a reason on any fault or low
+  confidence; ``fit``, ``adapt``, ``save``/``load``, ``from_layers``.
+- Trackers (nested parameters of the controller): :class:`FrameTracker` and
+  :class:`SegmentTracker` follow the current sub-task, :class:`ADLFilter` and
+  :class:`ADLHysteresis` smooth the ADL; :class:`SensorCheck` sets the plausibility limits.
+- :func:`fit_layers` and :class:`FittedLayers` — layers 1-3 fitted and composed through the
+  public API of ``recognition``, ``intent`` and ``recall`` (:class:`Layers` is the surface).
+- :func:`replay` streams a recorded trial through a controller.
+- The error-correction filters (:func:`filter_sequence`, :class:`HabitContext`, ...) and the
+  trailing windows of a trial (:func:`segment_windows`, ...).
+
+See ``docs/control.md``.
 """
 
 from shared_control.control._controller import DEFAULT_THRESHOLDS, SharedController
@@ -17,21 +27,55 @@ from shared_control.control._filter import (
     mixed_transition,
     scaled_likelihood,
 )
+from shared_control.control._layers import EmgStream, FittedLayers, Layers, fit_layers
 from shared_control.control._replay import replay
+from shared_control.control._sensors import SensorCheck, SensorRanges
+from shared_control.control._trackers import (
+    ADLFilter,
+    ADLHysteresis,
+    AdlView,
+    FrameTracker,
+    SegmentTracker,
+    Timing,
+)
+from shared_control.control._windows import (
+    CURRENT_STEP_FRAMES,
+    acc_window,
+    current_windows,
+    emg_window,
+    segment_windows,
+)
 
 __all__ = [
+    "CURRENT_STEP_FRAMES",
     "DEFAULT_THRESHOLDS",
     "LAYERS",
     "REASONS",
+    "ADLFilter",
+    "ADLHysteresis",
+    "AdlView",
     "Decision",
+    "EmgStream",
+    "FittedLayers",
     "ForwardFilter",
+    "FrameTracker",
     "HabitContext",
+    "Layers",
     "LoopHazard",
+    "SegmentTracker",
+    "SensorCheck",
+    "SensorRanges",
     "SharedController",
+    "Timing",
+    "acc_window",
+    "current_windows",
+    "emg_window",
     "filter_predictions",
     "filter_sequence",
+    "fit_layers",
     "indicator_posterior",
     "mixed_transition",
     "replay",
     "scaled_likelihood",
+    "segment_windows",
 ]

@@ -168,10 +168,11 @@ class LoopHazard:
 
     The DBN's indicator node has a static prior ``P(E = 1 | S)``; but a loop performed
     ``min_repeats .. max_repeats`` times cannot end on its first turn when ``min_repeats > 1``
-    and must end at ``max_repeats``. The hazard of the repeat count ``n`` (empirical
-    distribution of the training trials' counts over ``[min_repeats, max_repeats]`` with a
-    Dirichlet ``beta`` pseudo-count) replaces the static prior of the loop's last sub-task, given
-    how many turns the corrected history already holds.
+    and must end at ``max_repeats`` (an open-ended loop, ``max_repeats=None``, never must).
+    The hazard of the repeat count ``n`` (empirical distribution of the training trials' counts
+    over ``[min_repeats, max_repeats]`` with a Dirichlet ``beta`` pseudo-count) replaces the
+    static prior of the loop's last sub-task, given how many turns the corrected history
+    already holds.
 
     Parameters
     ----------
@@ -189,15 +190,25 @@ class LoopHazard:
         index = {s: i for i, s in enumerate(labels)}
         self.tables: dict[int, np.ndarray] = {}
         for loop in loops:
-            lo, hi = int(loop.min_repeats), int(loop.max_repeats)
-            seen = list(counts.get(loop.last, ()))
+            seen = [int(n) for n in counts.get(loop.last, ())]
+            lo = int(loop.min_repeats)
+            if loop.max_repeats is None:
+                # An open-ended loop: the support reaches past the longest training count by
+                # as much again, and beyond it the hazard stays at a coin flip (nothing seen
+                # tells when the user stops).
+                top = max([lo, *seen])
+                hi, beyond = top + max(2, top - lo + 1), 0.5
+            else:
+                hi, beyond = int(loop.max_repeats), 1.0
             ns = np.arange(lo, hi + 1)
             pn = np.array([seen.count(int(n)) for n in ns], dtype=np.float64) + float(beta)
             pn /= pn.sum()
             h = np.zeros(hi + 2)
             tail = np.cumsum(pn[::-1])[::-1]  # P(n >= k)
             h[lo:hi + 1] = pn / tail
-            h[hi + 1:] = 1.0
+            h[hi + 1:] = beyond
+            if loop.max_repeats is None:
+                h[hi] = beyond
             self.tables[index[loop.last]] = h
 
     def prior(self, base, history) -> np.ndarray:

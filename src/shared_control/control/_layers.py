@@ -1,22 +1,40 @@
-"""The narrow interface the streaming controller needs from layers 1-3.
+"""Layers 1-3 as the controller sees them: the :class:`Layers` surface, its fitted form and fit.
 
-The controller never calls the estimators of ``recognition``, ``intent`` and ``recall`` directly:
-it talks to a :class:`Layers` object (built from the fitted estimators by
-:mod:`shared_control.control._adapters`, or a small fake in the tests). Keeping this surface
-small lets the fail-safe and scheduling logic be tested without training anything, and lets
-the adapters absorb API differences of the layers.
-
-Every sub-task vector is ordered like ``profile.subtasks(adl)``; every ADL vector like
+The controller never calls the estimators of ``recognition``, ``intent`` and ``recall``
+directly: it talks to a :class:`Layers` object, :class:`FittedLayers` (built by
+:func:`fit_layers` from the public API of those packages) or a small fake in the tests. Every
+sub-task vector is ordered like ``profile.subtasks(adl)``; every ADL vector like
 ``Layers.adls``.
+
+Training (:func:`fit_layers`):
+
+- ADL recognizer: :class:`~shared_control.recognition.ADLRecognizer` on EMG windows of
+  ``window_frames`` (100) every ``adl_every_frames`` (40) frames of each trial (the paper's 5 s
+  window shifted by 2 s), with its EMG last-repetition indicator sharing the encoder.
+- Sub-task classifier: one :class:`~shared_control.recognition.SubtaskClassifier` per ADL on
+  accelerometer windows of ``window_frames`` frames, compiled to its run-time form: with
+  ``subtask_windows="current"`` windows ending every ``CURRENT_STEP_FRAMES`` (20) frames
+  labelled with the sub-task of their last frame (what a frame tracker sees at any tick);
+  with ``"segments"`` the windows ending at each segment end.
+- Layer 2: :class:`~shared_control.intent.IntentModel` on ``dataset.sequences()`` and
+  ``dataset.indicators()`` with the profile's vocabulary.
+- Layer 3: :class:`~shared_control.recall.ReactiveRecall` on the profile.
 """
 
 from __future__ import annotations
 
-from typing import Protocol
+from collections.abc import Callable
+from typing import Any, Protocol
 
 import numpy as np
 
-__all__ = ["EmgStream", "Layers"]
+from shared_control import state
+from shared_control.control._filter import LoopHazard
+from shared_control.control._sensors import SensorRanges
+from shared_control.control._windows import CURRENT_STEP_FRAMES, current_windows, segment_windows
+from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
+
+__all__ = ["EmgStream", "FittedLayers", "Layers", "fit_layers"]
 
 
 class EmgStream(Protocol):
@@ -35,9 +53,10 @@ class EmgStream(Protocol):
     def adl_proba(self) -> np.ndarray:
         """Posterior over ``Layers.adls`` for the current window, shape ``(n_adls,)``."""
 
-    def indicator_states(self, adl: str) -> np.ndarray:
-        """For each sub-task of ``adl``: the probability that the segment ending now, if it is
-        that sub-task, is the last repetition of its loop (0 for sub-tasks that never recur)."""
+    def indicator_states(self, adl: str, labels) -> np.ndarray:
+        """For each sub-task in ``labels``: the probability that the segment ending now, if it
+        is that sub-task, is the last repetition of its loop (0 for sub-tasks that never
+        recur)."""
 
 
 class Layers(Protocol):
@@ -45,6 +64,8 @@ class Layers(Protocol):
 
     adls: tuple[str, ...]
     n_emg_channels: int
+    #: Frames the EMG stream needs before its first (partial-window) answer.
+    min_emg_frames: int
     #: Length of the trailing accelerometer window given to the sub-task classifier (frames).
     subtask_window_frames: int
 
@@ -63,8 +84,8 @@ class Layers(Protocol):
     def initial(self, adl: str) -> np.ndarray:
         """Distribution of the first sub-task of the ADL."""
 
-    def loop_hazard(self, adl: str):
-        """The ADL's :class:`~shared_control.control._filter.LoopHazard` (None without loops)."""
+    def loop_hazard(self, adl: str) -> LoopHazard | None:
+        """The ADL's :class:`LoopHazard` (None without loops)."""
 
     def indicator_prior(self, adl: str) -> np.ndarray:
         """``P(indicator = 1 | sub-task)`` of the DBN (how often each sub-task is a last one)."""
@@ -74,3 +95,339 @@ class Layers(Protocol):
 
     def recall(self, adl: str, subtask: str, force_state: str) -> tuple[str, float]:
         """Layer 3: the actuation and its confidence."""
+
+    def sensor_ranges(self) -> SensorRanges | None:
+        """What the training recordings spanned (None: no plausibility limits)."""
+
+
+def _float_list(meta, key: str, n: int, *, low: float = 0.0) -> np.ndarray:
+    v = state.check_field(meta, key, list)
+    try:
+        a = np.asarray(v, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ModelFormatError(f"state field {key!r}: expected {n} numbers") from None
+    if a.shape != (n,) or not np.isfinite(a).all() or (a < low).any():
+        raise ModelFormatError(f"state field {key!r}: expected {n} finite numbers >= {low}")
+    return a
+
+
+class FittedLayers:
+    """Fitted layers 1-3 with the surface the controller needs (see :class:`Layers`).
+
+    Parameters
+    ----------
+    profile : Profile
+    adl_recognizer : ADLRecognizer
+        Fitted, with its last-repetition indicators.
+    subtask_models : dict of str to CompiledSubtask
+        Per ADL, the run-time sub-task classifier; its columns follow the profile's order.
+    intent : IntentModel
+    recall_model : ReactiveRecall
+    durations, class_priors : dict of str to array_like
+        Per ADL, the mean sub-task duration (frames) and the classifier's class prior.
+    subtask_window_frames : int
+        Accelerometer window of the sub-task classifiers, frames.
+    loop_counts : dict
+        Per ADL and loop (keyed by its last sub-task), the turns of each training trial.
+    ranges : SensorRanges or None
+        What the training recordings spanned.
+    """
+
+    def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
+                 durations: dict, class_priors: dict, subtask_window_frames: int,
+                 loop_counts: dict, ranges: SensorRanges | None = None) -> None:
+        self.profile = profile
+        self.adl_recognizer = adl_recognizer
+        self.adls = tuple(str(c) for c in adl_recognizer.classes_)
+        self.n_emg_channels = int(adl_recognizer.n_channels_)
+        self.subtask_models = dict(subtask_models)
+        self.intent = intent
+        self.recall_model = recall_model
+        self.durations = {a: np.asarray(v, dtype=np.float64) for a, v in durations.items()}
+        self.class_priors = {a: np.asarray(v, dtype=np.float64) for a, v in class_priors.items()}
+        self.subtask_window_frames = int(subtask_window_frames)
+        self.loop_counts = {a: {k: [int(n) for n in v] for k, v in c.items()}
+                            for a, c in loop_counts.items()}
+        self.ranges = ranges
+        self.min_emg_frames = int(adl_recognizer.stream().min_frames)
+        for adl in self.adls:
+            if adl not in profile.adls:
+                raise UnknownLabelError(f"ADL {adl!r} of the recognizer is not in profile "
+                                        f"{profile.name!r}")
+            want = tuple(profile.subtasks(adl))
+            for name, got in (("intent model", tuple(intent.labels(adl))),
+                              ("sub-task classifier", tuple(self.subtask_models[adl].labels))):
+                if got != want:
+                    raise UnknownLabelError(f"{name} of ADL {adl!r} has sub-tasks {list(got)}, "
+                                            f"the profile {list(want)}")
+            if self.durations[adl].shape != (len(want),) or self.class_priors[adl].shape != (
+                    len(want),):
+                raise ValueError(f"durations / class priors of ADL {adl!r} need {len(want)} "
+                                 "values")
+        self._hazards = {a: LoopHazard(profile.subtasks(a), profile.loops(a),
+                                       self.loop_counts.get(a, {}))
+                         for a in self.adls if profile.loops(a)}
+
+    # ------------------------------------------------------------------ the Layers surface
+    def emg_stream(self, window_frames: int):
+        return self.adl_recognizer.stream(window_frames)
+
+    def subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray:
+        return self.subtask_models[adl].predict_proba(np.ascontiguousarray(acc_window.T)[None])[0]
+
+    def class_prior(self, adl: str) -> np.ndarray:
+        return self.class_priors[adl]
+
+    def duration(self, adl: str) -> np.ndarray:
+        return self.durations[adl]
+
+    def initial(self, adl: str) -> np.ndarray:
+        return np.asarray(self.intent.initial_[adl], dtype=np.float64)
+
+    def loop_hazard(self, adl: str) -> LoopHazard | None:
+        return self._hazards.get(adl)
+
+    def indicator_prior(self, adl: str) -> np.ndarray:
+        return np.asarray(self.intent.indicator_prior_[adl], dtype=np.float64)
+
+    def transition(self, adl: str, indicator: float) -> np.ndarray:
+        return self.intent.transition_matrix(adl, float(indicator))[1]
+
+    def recall(self, adl: str, subtask: str, force_state: str) -> tuple[str, float]:
+        return self.recall_model.recall(adl, subtask, force_state)
+
+    def sensor_ranges(self) -> SensorRanges | None:
+        return self.ranges
+
+    def warm_up(self) -> None:
+        """Run the numba kernels once (compilation and caches) before the first real frame."""
+        s = self.emg_stream(self.subtask_window_frames)
+        for _ in range(max(self.min_emg_frames, 1)):
+            s.push(np.full(self.n_emg_channels, 1e-3))
+        s.adl_proba()
+        for m in self.subtask_models.values():
+            m.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
+            break
+
+    def adapt(self, dataset, *, weight: float = 1.0) -> None:
+        """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
+        trials = list(getattr(dataset, "trials", dataset))
+        _check_trials(trials, self.profile, 1)
+        unknown = sorted({t.adl for t in trials} - set(self.adls))
+        if unknown:
+            raise UnknownLabelError(f"ADLs {unknown} were not in the training data of this "
+                                    f"model ({list(self.adls)})")
+        self.adl_recognizer.adapt(trials, weight=weight)
+
+    # ------------------------------------------------------------------ state
+    def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        meta: dict[str, Any] = {
+            "type": "FittedLayers", "version": 1,
+            "adls": list(self.adls),
+            "durations": {a: v.tolist() for a, v in self.durations.items()},
+            "class_priors": {a: v.tolist() for a, v in self.class_priors.items()},
+            "subtask_window_frames": self.subtask_window_frames,
+            "loop_counts": self.loop_counts,
+            "ranges": None if self.ranges is None else self.ranges.to_list(),
+            "subtask": {},
+        }
+        arrays: dict[str, np.ndarray] = {}
+        for name, part in (("adl", self.adl_recognizer), ("intent", self.intent),
+                           ("recall", self.recall_model)):
+            m, a = state.nest(name, *part.to_state())
+            meta.update(m)
+            arrays.update(a)
+        for i, adl in enumerate(self.adls):
+            m, a = state.nest(f"subtask{i}", *self.subtask_models[adl].to_state())
+            meta["subtask"][adl] = f"subtask{i}"
+            meta.update(m)
+            arrays.update(a)
+        return meta, arrays
+
+    @classmethod
+    def from_state(cls, profile, meta: dict, arrays: dict) -> FittedLayers:
+        """Rebuild the layers of ``to_state``; ModelFormatError naming any bad field."""
+        from shared_control.intent import IntentModel
+        from shared_control.recall import ReactiveRecall
+        from shared_control.recognition import ADLRecognizer, CompiledSubtask
+
+        state.check_type(meta, "FittedLayers")
+        adls = state.check_field(meta, "adls", list)
+        if not adls or any(a not in profile.adls for a in adls):
+            raise ModelFormatError(f"state field 'adls': {adls!r} must be ADLs of the profile")
+        rec = ADLRecognizer.from_state(*state.unnest("adl", meta, arrays))
+        intent = IntentModel.from_state(*state.unnest("intent", meta, arrays))
+        recall = ReactiveRecall.from_state(*state.unnest("recall", meta, arrays))
+        keys = state.check_field(meta, "subtask", dict)
+        durations, priors, subtask = {}, {}, {}
+        for adl in adls:
+            n = len(profile.subtasks(adl))
+            key = keys.get(adl)
+            if not isinstance(key, str) or "/" in key or not key:
+                raise ModelFormatError(f"state field 'subtask': no classifier for ADL {adl!r}")
+            subtask[adl] = CompiledSubtask.from_state(*state.unnest(key, meta, arrays))
+            durations[adl] = _float_list(state.check_field(meta, "durations", dict), adl, n,
+                                         low=1e-9)
+            priors[adl] = _float_list(state.check_field(meta, "class_priors", dict), adl, n)
+        window = state.check_field(meta, "subtask_window_frames", int, low=1, high=100_000)
+        counts = state.check_field(meta, "loop_counts", dict)
+        loop_counts = {}
+        for adl, per in counts.items():
+            if adl not in adls or not isinstance(per, dict):
+                raise ModelFormatError(f"state field 'loop_counts': bad entry {adl!r}")
+            loop_counts[adl] = {}
+            for k, v in per.items():
+                if not isinstance(v, list) or any(
+                        isinstance(x, bool) or not isinstance(x, int) or not 0 <= x <= 10**6
+                        for x in v):
+                    raise ModelFormatError(f"state field 'loop_counts.{adl}.{k}': expected "
+                                           "counts")
+                loop_counts[adl][k] = v
+        ranges = state.check_field(meta, "ranges", list, optional=True)
+        if ranges is not None:
+            r = np.asarray(ranges, dtype=np.float64) if all(
+                isinstance(x, int | float) and not isinstance(x, bool) for x in ranges) else None
+            if r is None or r.shape != (3,) or not np.isfinite(r).all() or (r < 0).any():
+                raise ModelFormatError("state field 'ranges': expected 3 finite numbers >= 0")
+            ranges = SensorRanges(*map(float, r))
+        if tuple(str(c) for c in rec.classes_) != tuple(adls):
+            raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
+        try:
+            return cls(profile, rec, subtask, intent, recall, durations, priors, window,
+                       loop_counts, ranges)
+        except (UnknownLabelError, ValueError, KeyError) as exc:
+            raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
+
+
+# ------------------------------------------------------------------------------------ fit
+def _check_trials(trials: list, profile, window_frames: int) -> None:
+    if not trials:
+        raise DataFormatError("the dataset has no trials")
+    known = set(profile.adls)
+    for t in trials:
+        where = f"trial {t.subject}/{t.adl}/{t.trial}"
+        if t.adl not in known:
+            raise UnknownLabelError(f"{where}: ADL {t.adl!r} is not in profile {profile.name!r}")
+        bad = sorted({str(s) for s in np.unique(t.subtask)} - set(profile.subtasks(t.adl)))
+        if bad:
+            raise UnknownLabelError(f"{where}: sub-tasks {bad} are not in the profile's "
+                                    f"{t.adl!r}")
+        if t.n_frames < window_frames:
+            raise DataFormatError(f"{where}: {t.n_frames} frames; fitting needs at least "
+                                  f"{window_frames} (the window, window_frames)")
+    n_ch = {int(t.emg.shape[1]) for t in trials}
+    if len(n_ch) > 1:
+        raise DataFormatError(f"the trials have different EMG channel counts {sorted(n_ch)}")
+
+
+def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
+               adl_every_frames: int = 40, n_kernels: int = 10_000,
+               recall_variant: str = "two_pv", subtask_windows: str = "current",
+               random_state=None, adl_recognizer=None, subtask_models: dict | None = None,
+               recall_model=None, progress: Callable[[str, int, int], None] | None = None,
+               ) -> FittedLayers:
+    """Train every layer on ``dataset`` (see the module docstring).
+
+    Parameters
+    ----------
+    profile : Profile
+    dataset : Dataset
+        Labelled trials; every trial at least ``window_frames`` long.
+    dim : int
+        Hypervector dimension of the ADL recognizer, its indicator and recall, bits.
+    window_frames, adl_every_frames : int
+        EMG / accelerometer window and ADL window shift, frames.
+    n_kernels : int
+        ROCKET kernels of each sub-task classifier.
+    recall_variant : str
+        ``ReactiveRecall`` variant.
+    subtask_windows : {"current", "segments"}
+        Training windows of the sub-task classifiers (``tracker.windows``).
+    random_state : None, int or Generator
+        Seeds every layer.
+    adl_recognizer, subtask_models, recall_model : optional
+        Already fitted parts to reuse (experiments share them within a fold);
+        ``subtask_models`` is a dict by ADL of ``CompiledSubtask``.
+    progress : callable, optional
+        ``progress(stage, done, total)`` after each stage.
+
+    Raises
+    ------
+    UnknownLabelError
+        A trial's ADL or sub-task is not in the profile.
+    DataFormatError
+        No trials, a trial shorter than the window, mixed channel counts, or an ADL with
+        fewer than two sub-tasks in training.
+    """
+    from shared_control._rng import as_generator
+    from shared_control.intent import IntentModel
+    from shared_control.recall import ReactiveRecall
+    from shared_control.recognition import ADLRecognizer, SubtaskClassifier
+
+    if subtask_windows not in ("current", "segments"):
+        raise ValueError(f"subtask_windows must be 'current' or 'segments', got "
+                         f"{subtask_windows!r}")
+    trials = list(dataset.trials)
+    w = int(window_frames)
+    _check_trials(trials, profile, w)
+    by_adl: dict[str, list] = {}
+    for t in trials:
+        by_adl.setdefault(t.adl, []).append(t)
+    total = len(by_adl) + 3
+    done = 0
+
+    def step(stage: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(stage, done, total)
+
+    seeds = [int(s) for s in as_generator(random_state).integers(0, 2**31 - 1, size=3)]
+    if adl_recognizer is None:
+        adl_recognizer = ADLRecognizer(dim=int(dim), window_frames=w,
+                                       step_frames=int(adl_every_frames),
+                                       random_state=seeds[0]).fit(trials)
+    step("ADL recognizer")
+    subtask = dict(subtask_models or {})
+    durations: dict[str, list[float]] = {}
+    priors: dict[str, list[float]] = {}
+    for adl, ts in by_adl.items():
+        labels = tuple(profile.subtasks(adl))
+        acc, y = [], []
+        length = {s: [] for s in labels}
+        for t in ts:
+            a, _, segs = segment_windows(t, w)
+            if subtask_windows == "current":
+                a, lab = current_windows(t, w, CURRENT_STEP_FRAMES)
+                y += lab
+            else:
+                y += [s.label for s in segs]
+            acc.append(a)
+            for s in segs:
+                length[s.label].append(s.stop - s.start)
+        if adl not in subtask:
+            if len(set(y)) < 2:
+                raise DataFormatError(f"ADL {adl!r}: the training trials show fewer than two "
+                                      "sub-tasks; the sub-task classifier needs two or more")
+            clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seeds[1])
+            subtask[adl] = clf.fit(np.concatenate(acc), np.array(y)).compile(labels)
+        overall = float(np.mean([v for vs in length.values() for v in vs]))
+        durations[adl] = [float(np.mean(length[s])) if length[s] else overall for s in labels]
+        counts = np.array([y.count(s) for s in labels], dtype=np.float64)
+        priors[adl] = (counts / counts.sum()).tolist()
+        step(f"sub-task classifier {adl}")
+
+    loop_counts = {adl: {loop.last: [seq.count(loop.last) for a, seq in dataset.sequences()
+                                     if a == adl] for loop in profile.loops(adl)}
+                   for adl in by_adl}
+    intent = IntentModel(alpha=0.1).fit(
+        dataset.sequences(), dataset.indicators(),
+        labels={a: profile.subtasks(a) for a in by_adl},
+    )
+    step("intent model")
+    if recall_model is None:
+        recall_model = ReactiveRecall(variant=recall_variant, dim=int(dim),
+                                      random_state=seeds[2]).fit(profile)
+    step("recall")
+    return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
+                        priors, w, loop_counts, SensorRanges.of(trials))

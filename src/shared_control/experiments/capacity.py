@@ -67,9 +67,8 @@ def _one_seed(profile, variant: str, dims: Sequence[int], seed: int) -> dict[str
     agree = None  # per query: agreeing bits of the correct actuation, summed over dims
     for d in dims:
         rr = ReactiveRecall(variant=variant, dim=int(d), random_state=seed).fit(profile)
-        dist, truth, _ = rr.query_distances()
+        dist, truth, pv = rr.query_distances()
         best = dist.argmin(axis=1)  # the first nearest wins a tie, as in recall()
-        pv = rr._q_pv
         ok = best == truth
         acc.append(float(ok.mean()))
         per_pv.append([float(ok[pv == p].mean()) if np.any(pv == p) else 1.0

@@ -61,8 +61,9 @@ fitted once per run) and reused by every evaluation of the held-out trials:
   SharedController` (its defaults, updated by ``controller_params``) replayed frame by frame
   over the held-out trials of ``stream_subject`` (``"first"``, ``"all"``, a name or a list; no
   boundaries given; fail-safe decisions count as wrong unless the safe actuation happens to be
-  right), with and without correction: ``accuracy``, ``subtask_accuracy`` (ADL and sub-task
-  right), ``safe_fraction``, ``reasons`` and ``per_subject``.
+  right), with and without correction (``uncorrected``: the ADL switches after two agreeing
+  recognitions, a segment tracker uses hard labels): ``accuracy``, ``subtask_accuracy``
+  (ADL and sub-task right), ``safe_fraction``, ``reasons`` and ``per_subject``.
 
 ``plot(result, path)`` draws the per-ADL accuracies (ideal, integrated, corrected) side by side
 with the losses, and the end-to-end actuation accuracies, as a PNG.
@@ -102,22 +103,28 @@ def _cell_add(cells: dict, key, hits: int, total: int) -> None:
 def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, weight, recall,
                    stream: bool, max_stream_trials, controller_params=None,
                    indicator_weight=0.25, habit_kappa=1.0):
-    from shared_control.control import SharedController
-    from shared_control.control._adapters import (
+    from sklearn.base import clone
+
+    from shared_control.control import (
+        ADLHysteresis,
+        HabitContext,
+        SegmentTracker,
+        SharedController,
+        filter_sequence,
         fit_layers,
-        fit_subtask,
-        indicator_states,
         segment_windows,
     )
-    from shared_control.control._filter import HabitContext, filter_sequence
-    from shared_control.recognition import subtask_windows
+    from shared_control.recognition import SubtaskClassifier, subtask_windows
 
     mine = dataset.select(subject=subject)
     train = mine.select(trials=[t for t in {tr.trial for tr in mine.trials} if t != trial_no])
     test = [t for t in mine.trials if t.trial == trial_no]
     cparams = dict(controller_params or {})
-    ctrl = SharedController(profile, dim=dim, n_kernels=n_kernels, random_state=seed, **cparams)
-    ctrl._check_params()
+    # Validates the streamed controller's parameters before any fitting.
+    probe = SharedController(profile, dim=dim, n_kernels=n_kernels, random_state=seed,
+                             **cparams)
+    probe._check_params()
+    tracker = probe.subtask_tracker_
     # The offline evaluation classifies "the window of segment t-1" as the paper (the segment's
     # own frames resampled to 100, recognition's default); the streaming controller can only
     # see the 100 frames ending now, so it gets classifiers trained on those ("end" windows).
@@ -126,12 +133,17 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         ts = [t for t in train.trials if t.adl == adl]
         X = np.concatenate([subtask_windows(t, 100, mode="segment")[0] for t in ts])
         y = np.concatenate([subtask_windows(t, 100, mode="segment")[1] for t in ts])
-        seg_models[adl] = fit_subtask(X, y, profile.subtasks(adl), n_kernels, seed)
+        clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seed).fit(X, y)
+        seg_models[adl] = clf.compile(profile.subtasks(adl))
         # The filter divides by the class prior of *these* classifiers (one window per
         # segment), whatever windows the streamed controller's classifiers were trained on.
         counts = np.array([np.sum(y == s) for s in profile.subtasks(adl)], dtype=np.float64)
         seg_prior[adl] = counts / counts.sum()
-    layers = fit_layers(ctrl, train, recall=recall, subtask_models=None if stream else seg_models)
+    layers = fit_layers(profile, train, dim=dim, window_frames=probe.window_frames,
+                        adl_every_frames=probe.adl_every_frames, n_kernels=n_kernels,
+                        recall_variant=probe.recall_variant, subtask_windows=tracker.windows,
+                        random_state=seed, recall_model=recall,
+                        subtask_models=None if stream else seg_models)
     # The user's second-order habits, from the same training trials as the DBN.
     habits = {}
     if habit_kappa is not None:
@@ -139,8 +151,8 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
             seqs = [seq for a, seq in train.sequences() if a == adl]
             habits[adl] = HabitContext(profile.subtasks(adl), seqs, float(habit_kappa),
                                        [lp.last for lp in profile.loops(adl)])
-    rec, intent = layers.adl, layers.intent
-    W = int(ctrl.window_frames)
+    rec, intent = layers.adl_recognizer, layers.intent
+    W = int(probe.window_frames)
     act_table: dict[tuple[str, str, str], str] = {}
 
     def act(adl, sub, fs):
@@ -160,10 +172,10 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         _, emg_w, segs = segment_windows(t, W)
         truth = np.array([index[s.label] for s in segs])
         true_ind = [int(s.last_rep) for s in segs]
-        post = seg_models[adl].proba(subtask_windows(t, W, mode="segment")[0])
+        post = seg_models[adl].predict_proba(subtask_windows(t, W, mode="segment")[0])
         raw = post.argmax(axis=1)
         # Per-state EMG indicator: ind_s[i, j] = P(last rep | segment i is sub-task j, EMG).
-        ind_s = np.stack([indicator_states(rec, emg_w[i], adl, labels) for i in range(len(segs))])
+        ind_s = np.stack([rec.indicator_states(emg_w[i], adl, labels) for i in range(len(segs))])
         ind_p = ind_s[np.arange(len(segs)), raw]  # the indicator of the recognised sub-task
         key = (subject, adl)
         _cell_add(cells["subtask_clf"], key, np.sum(raw == truth), len(segs))
@@ -240,9 +252,16 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
     if stream:
         streaming = {}
         for corr in (True, False):
-            c = SharedController._from_layers(profile, layers, dim=dim, correction=corr,
-                                              n_kernels=n_kernels, evidence_weight=weight,
-                                              **cparams)
+            # "uncorrected": the ADL follows the recognizer after two agreeing windows and a
+            # segment tracker queries the DBN with hard labels, as in the paper.
+            params = dict(cparams)
+            sub = clone(tracker)
+            if isinstance(sub, SegmentTracker):
+                sub.set_params(correction=corr, evidence_weight=weight)
+            params["subtask_tracker"] = sub
+            params["adl_tracker"] = probe.adl_tracker_ if corr else ADLHysteresis()
+            c = SharedController.from_layers(profile, layers, dim=dim, n_kernels=n_kernels,
+                                             random_state=seed, **params)
             c.precompute_recall()
             hits = total = safe = sub_hits = 0
             reasons: Counter = Counter()
@@ -324,9 +343,10 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
         Cap on streamed trials per fold (None: all the fold's held-out trials).
     controller_params : dict, optional
         Extra :class:`~shared_control.control.SharedController` parameters of the streamed
-        controller (for example ``{"tracking": "segments", "warmup_frames": None,
-        "first_subtask": False, "subtask_every_frames": 10}``, the controller before the
-        frame tracker).
+        controller (for example ``{"subtask_tracker": SegmentTracker(), "warmup_frames":
+        None, "first_subtask": False, "subtask_every_frames": 10}``, the paper-style
+        segment tracking). The ``uncorrected`` stream swaps in ``ADLHysteresis()`` and, for a
+        ``SegmentTracker``, ``correction=False``.
 
     Returns
     -------

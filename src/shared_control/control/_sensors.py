@@ -1,0 +1,167 @@
+"""Sensor frame checks: shape and finiteness, then plausibility against the fitted data.
+
+A frame that fails a check is not fed to the layers: the controller holds the last good frame
+in its windows (so their timing is kept) and answers the safe actuation with the reason. The
+plausibility limits come from the training recordings (``SensorRanges``), scaled by
+documented factors (``docs/reliability.md``):
+
+- ``implausible_emg``: a channel below ``-emg_tolerance`` (MAV is never negative) or above
+  ``emg_ratio`` times the largest training value;
+- ``stuck_emg``: ``stuck_frames`` consecutive bit-identical EMG frames, or an all-zero frame
+  (live electrodes never give exactly the same MAV twice, nor exactly zero);
+- ``implausible_acc``: an axis beyond ``max(acc_limit_g, acc_ratio x training maximum)``, or a
+  change between consecutive frames beyond ``acc_ratio`` times the largest training change.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+__all__ = ["SensorCheck", "SensorRanges", "as_frame"]
+
+
+@dataclass(frozen=True)
+class SensorRanges:
+    """What the training recordings spanned.
+
+    Attributes
+    ----------
+    emg_max : float
+        Largest EMG value (MAV, any channel).
+    acc_abs_max : float
+        Largest absolute accelerometer value (any axis), g.
+    acc_step_max : float
+        Largest change of an accelerometer axis between consecutive frames, g.
+    """
+
+    emg_max: float
+    acc_abs_max: float
+    acc_step_max: float
+
+    @classmethod
+    def of(cls, trials) -> SensorRanges:
+        """The ranges of a list of trials (``emg``, ``acc`` frame arrays)."""
+        emg = max(float(np.max(t.emg)) for t in trials)
+        acc = max(float(np.max(np.abs(t.acc))) for t in trials)
+        step = max((float(np.max(np.abs(np.diff(t.acc, axis=0)))) for t in trials
+                    if t.n_frames > 1), default=0.0)
+        return cls(emg, acc, step)
+
+    def to_list(self) -> list[float]:
+        return [self.emg_max, self.acc_abs_max, self.acc_step_max]
+
+
+def as_frame(x, n: int) -> tuple[np.ndarray | None, str]:
+    """``x`` as a finite float vector of length ``n``, or ``(None, problem)``.
+
+    The problem is ``"bad"`` (not a real 1-D array of ``n`` numbers: complex, masked,
+    ragged, overflowing, wrong length) or ``"nan"`` (NaN or infinity).
+    """
+    if isinstance(x, np.ma.MaskedArray):
+        return None, "bad"
+    try:
+        raw = np.asarray(x)
+        if raw.dtype.kind not in "biuf":  # complex, object (ragged, huge ints), strings
+            raw = np.asarray(raw, dtype=np.float64) if raw.dtype.kind == "O" else None
+        if raw is None:
+            return None, "bad"
+        v = np.asarray(raw, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError):
+        return None, "bad"
+    if v.shape != (n,):
+        return None, "bad"
+    if not np.isfinite(v).all():
+        return None, "nan"
+    return v, ""
+
+
+class SensorCheck(BaseEstimator):
+    """Plausibility limits of sensor frames (see the module docstring).
+
+    Parameters
+    ----------
+    emg_ratio : float
+        EMG above this multiple of the training maximum is implausible.
+    emg_tolerance : float
+        Negative EMG down to this value is accepted (filter ringing), same unit as the EMG.
+    stuck_frames : int
+        Consecutive bit-identical EMG frames that count as a stuck sensor (4 = 200 ms).
+    acc_limit_g : float
+        Accelerometer values up to this many g are always plausible.
+    acc_ratio : float
+        Multiple of the training maximum (value and frame-to-frame change) that is implausible.
+    """
+
+    def __init__(self, emg_ratio: float = 5.0, emg_tolerance: float = 0.0,
+                 stuck_frames: int = 4, acc_limit_g: float = 8.0,
+                 acc_ratio: float = 3.0) -> None:
+        self.emg_ratio = emg_ratio
+        self.emg_tolerance = emg_tolerance
+        self.stuck_frames = stuck_frames
+        self.acc_limit_g = acc_limit_g
+        self.acc_ratio = acc_ratio
+
+    def check(self) -> None:
+        """Validate the parameters (ValueError naming the bad one)."""
+        for name in ("emg_ratio", "acc_limit_g", "acc_ratio"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, Real) or not float(v) > 0.0:
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        v = self.emg_tolerance
+        if isinstance(v, bool) or not isinstance(v, Real) or not float(v) >= 0.0:
+            raise ValueError(f"emg_tolerance must be >= 0, got {v!r}")
+        v = self.stuck_frames
+        if isinstance(v, bool) or not isinstance(v, Integral) or v < 2:
+            raise ValueError(f"stuck_frames must be an integer >= 2, got {v!r}")
+
+    def start(self, ranges: SensorRanges | None) -> _SensorRun:
+        """Per-stream state; without ``ranges`` only the sign and stuck checks apply."""
+        return _SensorRun(self, ranges)
+
+
+class _SensorRun:
+    def __init__(self, check: SensorCheck, ranges: SensorRanges | None) -> None:
+        self.tol = -float(check.emg_tolerance)
+        self.stuck_frames = int(check.stuck_frames)
+        if ranges is None:
+            self.emg_hi = self.acc_hi = self.acc_step = np.inf
+        else:
+            self.emg_hi = float(check.emg_ratio) * ranges.emg_max
+            self.acc_hi = max(float(check.acc_limit_g), float(check.acc_ratio) *
+                              ranges.acc_abs_max)
+            self.acc_step = max(float(check.acc_limit_g) / 4.0, float(check.acc_ratio) *
+                                ranges.acc_step_max)
+        self.reset()
+
+    def reset(self) -> None:
+        self.prev_emg: np.ndarray | None = None
+        self.repeats = 0
+        self.prev_acc: np.ndarray | None = None
+
+    def emg(self, v: np.ndarray) -> str:
+        """'' when plausible, else the reason."""
+        if self.prev_emg is not None and np.array_equal(v, self.prev_emg):
+            self.repeats += 1
+        else:
+            self.repeats = 1
+            self.prev_emg = v
+        if self.repeats >= self.stuck_frames or not v.any():
+            return "stuck_emg"
+        if v.min() < self.tol or v.max() > self.emg_hi:
+            return "implausible_emg"
+        return ""
+
+    def acc(self, v: np.ndarray) -> str:
+        """'' when plausible, else the reason (a rejected frame is not the next reference)."""
+        if np.abs(v).max() > self.acc_hi:
+            return "implausible_acc"
+        if self.prev_acc is not None and np.abs(v - self.prev_acc).max() > self.acc_step:
+            # Accept the new level once it persists: a real jump is followed by the same level.
+            self.prev_acc = v
+            return "implausible_acc"
+        self.prev_acc = v
+        return ""

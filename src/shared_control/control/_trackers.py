@@ -1,0 +1,498 @@
+"""Trackers: how the controller follows the ADL and the current sub-task over a frame stream.
+
+A tracker is a parameter object (scikit-learn style: its ``__init__`` only stores parameters,
+so ``SharedController(subtask_tracker=FrameTracker(evidence_weight=0.8))`` and
+``set_params(subtask_tracker__evidence_weight=0.8)`` both work). ``start(...)`` returns the
+per-stream state of one ADL (a *run*), which the controller feeds and reads.
+
+Sub-task trackers (every probability vector is ordered like ``profile.subtasks(adl)``):
+
+- :class:`FrameTracker` (default): an HMM over the current sub-task, advanced once per
+  classifier period; staying has probability ``exp(-period / duration)`` (the learned mean
+  duration), moving on follows the DBN. The classifier is trained on windows labelled with the
+  sub-task of their last frame, so its posterior is evidence about the current sub-task.
+- :class:`SegmentTracker`: the paper's pipeline. The classifier recognises the segment that has
+  just ended; a label change that persists for ``hysteresis`` classifications marks a segment
+  end, at which the DBN predicts the next sub-task. With ``correction=True`` the segments are
+  forward-filtered (docs/control.md), else the DBN is queried with the recognised label and
+  the hard EMG indicator as in the paper.
+
+ADL trackers: :class:`ADLFilter` (a sticky forward filter over ADLs, default) and
+:class:`ADLHysteresis` (switch after ``n`` consecutive recognitions of a new ADL).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+from numbers import Integral, Real
+
+import numpy as np
+from sklearn.base import BaseEstimator
+
+from shared_control.control._filter import (
+    LoopHazard,
+    indicator_posterior,
+    mixed_transition,
+    scaled_likelihood,
+)
+
+__all__ = [
+    "ADLFilter",
+    "ADLHysteresis",
+    "AdlView",
+    "FrameTracker",
+    "SegmentTracker",
+    "Timing",
+]
+
+
+def _positive(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not float(value) > 0.0:
+        raise ValueError(f"{name} must be a positive number, got {value!r}")
+    return float(value)
+
+
+def _fraction(value, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not 0.0 <= float(value) < 1.0:
+        raise ValueError(f"{name} must be in [0, 1), got {value!r}")
+    return float(value)
+
+
+def _count(value, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+# ------------------------------------------------------------------------------ the ADL model
+@dataclass(eq=False)
+class AdlView:
+    """What the sub-task trackers need of one ADL's fitted layers (arrays in state order).
+
+    Attributes
+    ----------
+    labels : tuple of str
+        The ADL's sub-tasks.
+    initial : (n,) float
+        Distribution of the first sub-task.
+    t0, t1 : (n, n) float
+        The DBN's transitions given indicator 0 and 1.
+    indicator_prior : (n,) float
+        The DBN's ``P(indicator = 1 | sub-task)``.
+    duration : (n,) float
+        Mean sub-task duration in the training data, frames.
+    class_prior : (n,) float
+        Training class prior of the sub-task classifier.
+    hazard : LoopHazard or None
+        Count-dependent indicator prior of the ADL's loops.
+    """
+
+    labels: tuple[str, ...]
+    initial: np.ndarray
+    t0: np.ndarray
+    t1: np.ndarray
+    indicator_prior: np.ndarray
+    duration: np.ndarray
+    class_prior: np.ndarray
+    hazard: LoopHazard | None
+    _hmm: dict = field(default_factory=dict, repr=False)
+
+    @classmethod
+    def from_layers(cls, layers, adl: str, labels) -> AdlView:
+        """Read the view of ``adl`` from fitted layers (see ``control.Layers``)."""
+        f = np.float64
+        return cls(tuple(labels), np.asarray(layers.initial(adl), dtype=f),
+                   np.asarray(layers.transition(adl, 0.0), dtype=f),
+                   np.asarray(layers.transition(adl, 1.0), dtype=f),
+                   np.asarray(layers.indicator_prior(adl), dtype=f),
+                   np.asarray(layers.duration(adl), dtype=f),
+                   np.asarray(layers.class_prior(adl), dtype=f),
+                   layers.loop_hazard(adl))
+
+    def hmm(self, period_frames: int, floor: float) -> np.ndarray:
+        """Transition of the current sub-task over one classifier period (cached).
+
+        Stay with probability ``exp(-period / duration)`` (a geometric duration with the learned
+        mean), otherwise move on as the DBN says (the average of its two indicator matrices,
+        self-transitions removed: a repetition of the same sub-task has the same actuation),
+        plus a uniform ``floor`` so a wrong belief can always recover.
+        """
+        key = (int(period_frames), float(floor))
+        a = self._hmm.get(key)
+        if a is None:
+            move = 0.5 * (self.t0 + self.t1)
+            np.fill_diagonal(move, 0.0)
+            rows = move.sum(axis=1, keepdims=True)
+            n = move.shape[0]
+            move = np.where(rows > 0, move / np.where(rows > 0, rows, 1.0), 1.0 / n)
+            dur = np.maximum(self.duration, 1.0)
+            stay = np.exp(-float(period_frames) / dur)
+            a = np.diag(stay) + (1.0 - stay)[:, None] * move
+            a = (1.0 - floor) * a + floor / n
+            self._hmm[key] = a
+        return a
+
+
+@dataclass(frozen=True)
+class Timing:
+    """The controller's schedule, as the trackers need it (all in frames).
+
+    Attributes
+    ----------
+    period : int
+        Frames between two sub-task classifications.
+    window : int
+        Length of the controller's windows.
+    subtask_window : int
+        Length of the accelerometer window given to the sub-task classifier.
+    adl_period : int
+        Frames between two ADL recognitions on full windows.
+    """
+
+    period: int
+    window: int
+    subtask_window: int
+    adl_period: int
+
+
+# --------------------------------------------------------------------------- sub-task runs
+class _Run:
+    """Outputs shared by the sub-task runs (indices into ``view.labels``)."""
+
+    needs_indicator = False
+
+    def __init__(self, view: AdlView) -> None:
+        self.view = view
+        self.started = False  # a classification has been folded in
+        self.current: int | None = None  # the predicted current sub-task
+        self.last: int | None = None  # the recognised previous sub-task
+        self.last_conf = 0.0
+        self.sub_conf = 0.0
+        self.int_conf = 0.0
+        self.history: list[int] = []  # estimates of the closed segments
+
+    def assume_first(self) -> None:
+        """Before any classification: the ADL is in its first sub-task (the DBN's initial)."""
+        init = self.view.initial
+        self.current = int(np.argmax(init))
+        self.sub_conf = self.int_conf = float(init[self.current])
+
+
+class FrameTracker(BaseEstimator):
+    """Per-frame HMM over the current sub-task (see the module docstring).
+
+    Parameters
+    ----------
+    evidence_weight : float
+        Exponent of the classifier's scaled likelihood (1 = plain Bayes).
+    floor : float
+        Uniform floor mixed into the per-period transition, in [0, 1).
+    """
+
+    def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01) -> None:
+        self.evidence_weight = evidence_weight
+        self.floor = floor
+
+    #: Which training windows the sub-task classifier needs: ending at every tick.
+    windows = "current"
+
+    def check(self) -> None:
+        """Validate the parameters (ValueError naming the bad one)."""
+        _positive(self.evidence_weight, "evidence_weight")
+        _fraction(self.floor, "floor")
+
+    def start(self, view: AdlView, timing: Timing) -> _FrameRun:
+        """The stream state of one ADL."""
+        return _FrameRun(self, view, timing)
+
+
+class _FrameRun(_Run):
+    def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
+        super().__init__(view)
+        self.weight = float(tracker.evidence_weight)
+        self.trans = view.hmm(timing.period, float(tracker.floor))
+        self.timing = timing
+        self.belief: np.ndarray | None = None
+
+    def tick(self, post: np.ndarray, n_pushed: int) -> None:
+        """Predict with the HMM, update with the classifier posterior of the newest window."""
+        v = self.view
+        if self.belief is None:
+            prior = v.initial
+            if n_pushed - self.timing.window >= self.timing.adl_period:
+                # The ADL changed mid-stream: where the user is in its sequence is unknown.
+                prior = 0.5 * prior + 0.5 / prior.size
+        else:
+            prior = self.belief @ self.trans
+        b = prior * scaled_likelihood(post, v.class_prior, self.weight)
+        b /= b.sum()
+        self.belief = b
+        cur = int(np.argmax(b))
+        if self.current is not None and cur != self.current and self.started:
+            # The tracked sub-task changed: the one before is the recognised previous one.
+            self.last = self.current
+            self.last_conf = self.sub_conf
+            self.history.append(self.last)
+        self.started = True
+        self.current = cur
+        self.sub_conf = float(b[cur])
+        self.int_conf = float(prior[cur])
+
+
+class SegmentTracker(BaseEstimator):
+    """Segment ends from label changes, the DBN at each end (the paper's pipeline).
+
+    Parameters
+    ----------
+    hysteresis : int
+        Consecutive classifications a new label needs before it counts as a segment end
+        (1 = at once).
+    correction : bool
+        Forward-filter the segments (the classifier posterior as a scaled likelihood, the DBN
+        as the prior, the EMG indicator as soft per-state evidence with the loop hazard as its
+        prior); False: the DBN queried with the recognised label and the hard indicator.
+    evidence_weight : float
+        Exponent of the classifier likelihood in the filter (with ``correction``).
+    """
+
+    def __init__(self, hysteresis: int = 2, correction: bool = True,
+                 evidence_weight: float = 0.5) -> None:
+        self.hysteresis = hysteresis
+        self.correction = correction
+        self.evidence_weight = evidence_weight
+
+    #: Which training windows the sub-task classifier needs: ending at each segment end.
+    windows = "segments"
+
+    def check(self) -> None:
+        """Validate the parameters (ValueError naming the bad one)."""
+        _count(self.hysteresis, "hysteresis")
+        if not isinstance(self.correction, bool | np.bool_):
+            raise ValueError(f"correction must be a bool, got {self.correction!r}")
+        _positive(self.evidence_weight, "evidence_weight")
+
+    def start(self, view: AdlView, timing: Timing) -> _SegmentRun:
+        """The stream state of one ADL."""
+        return _SegmentRun(self, view, timing)
+
+
+class _SegmentRun(_Run):
+    needs_indicator = True
+
+    def __init__(self, tracker: SegmentTracker, view: AdlView, timing: Timing) -> None:
+        super().__init__(view)
+        self.hysteresis = int(tracker.hysteresis)
+        self.correction = bool(tracker.correction)
+        self.weight = float(tracker.evidence_weight)
+        k = timing.period
+        # Frames between a segment's start and its detection: the label flips once the newest
+        # half of the classifier window is the new segment, on average half a period after
+        # that, plus the hysteresis ticks.
+        self.lag = timing.subtask_window // 2 + k // 2 + (self.hysteresis - 1) * k
+        # Per-state EMG indicator evidence of recent ticks: (pushed frame, (n,) vector).
+        self.indicators: deque[tuple[int, np.ndarray]] = deque(
+            maxlen=2 + (self.lag + timing.window) // k)
+        self.stable: int | None = None  # raw label of the observed segment
+        self.post_sum: np.ndarray | None = None
+        self.n_post = 0
+        self.prior: np.ndarray | None = None
+        self.seg_end = 0  # expected end of the observed segment, in pushed frames
+        self.cand: int | None = None  # a new label waiting for its hysteresis
+        self.cand_count = 0
+        self.cand_post: list[np.ndarray] = []
+
+    def observe_indicator(self, n_pushed: int, states: np.ndarray) -> None:
+        """Record the per-state EMG indicator evidence of the window ending now."""
+        self.indicators.append((n_pushed, np.asarray(states, dtype=np.float64)))
+
+    def _indicator_at(self, frame: int) -> np.ndarray | None:
+        """Indicator evidence of the tick nearest to ``frame`` (the estimated segment end)."""
+        if not self.indicators:
+            return None
+        return min(self.indicators, key=lambda e: abs(e[0] - frame))[1]
+
+    def tick(self, post: np.ndarray, n_pushed: int) -> None:
+        """Fold in one classification of the window ending at ``n_pushed``."""
+        label = int(np.argmax(post))
+        if label == self.stable:
+            self.post_sum += post
+            self.n_post += 1
+            self.cand, self.cand_count, self.cand_post = None, 0, []
+        else:
+            if label == self.cand:
+                self.cand_count += 1
+            else:
+                self.cand, self.cand_count, self.cand_post = label, 1, []
+            self.cand_post.append(post)
+            if self.cand_count >= self.hysteresis:
+                # A segment end: the new label has been seen long enough.
+                if self.stable is None:
+                    self.prior = self.view.initial
+                else:
+                    self._close(n_pushed - self.lag)
+                self._open(self.cand, n_pushed - self.lag, np.sum(self.cand_post, axis=0),
+                           len(self.cand_post))
+                self.cand, self.cand_count, self.cand_post = None, 0, []
+        if self.stable is not None:
+            self.started = True
+            self._outputs(n_pushed)
+
+    def _open(self, label: int, start: int, post_sum: np.ndarray, n: int) -> None:
+        self.stable = label
+        self.post_sum = np.array(post_sum, dtype=np.float64)
+        self.n_post = n
+        self.seg_end = start + max(1, round(float(self.view.duration[label])))
+
+    def _estimate(self) -> np.ndarray:
+        """Belief over the observed segment's sub-task (one-hot raw label without correction)."""
+        if not self.correction:
+            b = np.zeros(len(self.view.labels))
+            b[self.stable] = 1.0
+            return b
+        b = self.prior * scaled_likelihood(self.post_sum / self.n_post, self.view.class_prior,
+                                           self.weight)
+        return b / b.sum()
+
+    def _next_prior(self, belief: np.ndarray, end: int) -> np.ndarray:
+        """Distribution of the segment after the observed one, which ends at frame ``end``."""
+        v = self.view
+        ev = self._indicator_at(end)
+        if ev is None:
+            ev = np.zeros(v.t0.shape[0])
+        if self.correction:
+            pi = v.indicator_prior if v.hazard is None else v.hazard.prior(v.indicator_prior,
+                                                                            self.history)
+            p = belief @ mixed_transition(v.t0, v.t1, indicator_posterior(ev, pi))
+        else:
+            # The paper's DBN query: the hard indicator of the recognised sub-task.
+            p = belief @ (v.t1 if ev[self.stable] >= 0.5 else v.t0)
+        return p / p.sum()
+
+    def _conf_of(self, belief: np.ndarray, i: int) -> float:
+        if self.correction:
+            return float(belief[i])
+        return float(self.post_sum[i] / self.n_post)
+
+    def _close(self, end: int) -> None:
+        """The observed segment ended at ``end``: fix its estimate, move the prior on."""
+        belief = self._estimate()
+        self.last = int(np.argmax(belief))
+        self.last_conf = self._conf_of(belief, self.last)
+        self.prior = self._next_prior(belief, end)
+        self.history.append(self.last)
+
+    def _outputs(self, n_pushed: int) -> None:
+        belief = self._estimate()
+        if n_pushed < self.seg_end:
+            # Layer 1 still sees the segment: the current sub-task is the observed one.
+            cur = int(np.argmax(belief))
+            self.current = cur
+            self.sub_conf = (self._conf_of(belief, cur) if self.last is None
+                             else self.last_conf)
+            self.int_conf = float(self.prior[cur])
+            return
+        # Past the segment's expected duration: layer 2 anticipates the next sub-task.
+        nxt = self._next_prior(belief, self.seg_end)
+        obs = int(np.argmax(belief))
+        ahead = int(np.argmax(nxt))
+        if ahead == self.stable:
+            # The DBN expects the same sub-task again (a loop on itself): the classifier cannot
+            # see that boundary, so the duration splits the segment.
+            self._close(self.seg_end)
+            self._open(self.stable, self.seg_end, self.post_sum / self.n_post, 1)
+            self._outputs(n_pushed)
+            return
+        self.last = obs
+        self.last_conf = self._conf_of(belief, obs)
+        self.sub_conf = self.last_conf
+        self.current = ahead
+        self.int_conf = float(nxt[ahead])
+
+
+# -------------------------------------------------------------------------------- ADL runs
+class ADLFilter(BaseEstimator):
+    """A sticky forward filter over ADLs.
+
+    The ADL changes rarely (``switch_prob`` per recognition), and the HDC softmax is tempered
+    (``exponent``), so one odd window does not flip the ADL and reset the sub-task tracking.
+
+    Parameters
+    ----------
+    switch_prob : float
+        Prior probability that the ADL changes between two recognitions, in [0, 1).
+    exponent : float
+        Exponent of the recognizer's posterior (its over-confidence tempered).
+    """
+
+    def __init__(self, switch_prob: float = 0.05, exponent: float = 0.3) -> None:
+        self.switch_prob = switch_prob
+        self.exponent = exponent
+
+    def check(self) -> None:
+        """Validate the parameters (ValueError naming the bad one)."""
+        _fraction(self.switch_prob, "switch_prob")
+        _positive(self.exponent, "exponent")
+
+    def start(self, n_adls: int) -> _ADLFilterRun:
+        """A fresh stream state over ``n_adls`` ADLs."""
+        return _ADLFilterRun(float(self.switch_prob), float(self.exponent), n_adls)
+
+
+class _ADLFilterRun:
+    def __init__(self, switch: float, exponent: float, n: int) -> None:
+        self.switch, self.exponent = switch, exponent
+        self.belief = np.full(n, 1.0 / n)
+        self.adl: int | None = None
+
+    def update(self, proba: np.ndarray) -> tuple[int, float]:
+        """Fold in one recognition; return the tracked ADL index and its probability."""
+        n = proba.size
+        b = ((1.0 - self.switch) * self.belief + self.switch / n) * np.clip(
+            proba, 1e-6, None) ** self.exponent
+        self.belief = b = b / b.sum()
+        self.adl = int(np.argmax(b))
+        return self.adl, float(b[self.adl])
+
+
+class ADLHysteresis(BaseEstimator):
+    """Switch to a new ADL after ``n`` consecutive recognitions of it.
+
+    Parameters
+    ----------
+    n : int
+        Recognitions a new ADL needs (1 = follow the recognizer).
+    """
+
+    def __init__(self, n: int = 2) -> None:
+        self.n = n
+
+    def check(self) -> None:
+        """Validate the parameters (ValueError naming the bad one)."""
+        _count(self.n, "n")
+
+    def start(self, n_adls: int) -> _ADLHysteresisRun:
+        """A fresh stream state (``n_adls`` is not needed)."""
+        return _ADLHysteresisRun(int(self.n))
+
+
+class _ADLHysteresisRun:
+    def __init__(self, n: int) -> None:
+        self.n = n
+        self.adl: int | None = None
+        self.cand: int | None = None
+        self.count = 0
+
+    def update(self, proba: np.ndarray) -> tuple[int, float]:
+        """Fold in one recognition; return the tracked ADL index and its probability."""
+        i = int(np.argmax(proba))
+        if self.adl is None or i == self.adl:
+            self.adl, self.cand, self.count = i, None, 0
+        else:
+            if i == self.cand:
+                self.count += 1
+            else:
+                self.cand, self.count = i, 1
+            if self.count >= self.n:
+                self.adl, self.cand, self.count = i, None, 0
+        return self.adl, float(proba[self.adl])

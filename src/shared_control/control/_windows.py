@@ -1,0 +1,59 @@
+"""Trailing windows of a trial's frames: what the stream sees at a given frame."""
+
+from __future__ import annotations
+
+import numpy as np
+
+__all__ = ["CURRENT_STEP_FRAMES", "acc_window", "current_windows", "emg_window",
+           "segment_windows"]
+
+#: Spacing of the "current sub-task" training windows, frames (20: 1 s; 10 gave no better
+#: accuracy on subjects 1-2 of the synthetic twin for twice the training time).
+CURRENT_STEP_FRAMES = 20
+
+
+def _trailing(x: np.ndarray, stop: int, n_frames: int) -> np.ndarray:
+    """Frames ``[stop - n_frames, stop)`` of ``x``, edge-padded before frame 0."""
+    start = stop - n_frames
+    if start >= 0:
+        return x[start:stop]
+    pad = np.repeat(x[:1], -start, axis=0)
+    return np.concatenate([pad, x[:stop]], axis=0)
+
+
+def acc_window(trial, stop: int, n_frames: int = 100) -> np.ndarray:
+    """Accelerometer window ``(3, n_frames)`` ending at frame ``stop`` (exclusive)."""
+    return np.ascontiguousarray(_trailing(trial.acc, stop, n_frames).T)
+
+
+def emg_window(trial, stop: int, n_frames: int = 100) -> np.ndarray:
+    """EMG window ``(n_channels, n_frames)`` ending at frame ``stop`` (exclusive)."""
+    return np.ascontiguousarray(_trailing(trial.emg, stop, n_frames).T)
+
+
+def segment_windows(trial, n_frames: int = 100) -> tuple[np.ndarray, np.ndarray, list]:
+    """Accelerometer and EMG windows ending at each segment's end, and the segments.
+
+    Returns ``acc (n_segments, 3, n_frames)``, ``emg (n_segments, n_channels, n_frames)``,
+    ``segments``.
+    """
+    segs = trial.segments()
+    acc = np.stack([acc_window(trial, s.stop, n_frames) for s in segs])
+    emg = np.stack([emg_window(trial, s.stop, n_frames) for s in segs])
+    return acc, emg, segs
+
+
+def current_windows(trial, n_frames: int = 100, step: int = CURRENT_STEP_FRAMES
+                    ) -> tuple[np.ndarray, list[str]]:
+    """Accelerometer windows ending every ``step`` frames, labelled by their last frame's sub-task.
+
+    The windows end at frames ``n_frames, n_frames + step, ...`` (exclusive; only full
+    windows, as the stream classifies only full windows; a trial shorter than ``n_frames``
+    gives its one edge-padded window). Returns ``acc (n, 3, n_frames)`` and the labels: what
+    a :class:`~shared_control.control.FrameTracker`'s classifier sees at every tick.
+    """
+    stops = range(n_frames, trial.n_frames + 1, int(step))
+    if not stops:
+        stops = [trial.n_frames]
+    acc = np.stack([acc_window(trial, f, n_frames) for f in stops])
+    return acc, [str(trial.subtask[f - 1]) for f in stops]
