@@ -14,6 +14,20 @@ naming the key (with the path of nested states, ``recognizer/hdc/dim``) and the 
 
 Composites store their children with :func:`nest` and read them back with :func:`unnest`.
 
+Saving and loading (one container for every estimator and for ``SharedController``):
+
+- :func:`save_state` ``(directory, meta, arrays, *, kind, force=False, provenance=None)``
+  writes a folder with a checksummed manifest, atomically replacing an earlier state (only
+  with ``force``), never through a symbolic link, under a writer lock;
+- :func:`load_state` ``(directory, *, kind) -> (meta, arrays)`` verifies the manifest, bounds
+  every size before reading and returns :class:`StateDict` objects whose errors name the
+  folder; :func:`read_provenance` returns the caller's provenance record;
+- :func:`check_target` tells before any work whether :func:`save_state` may write a folder;
+- :func:`atomic_writer` / :func:`atomic_write_bytes` write single files (datasets, reports) the
+  same way: new temporary in the same folder (``O_EXCL | O_NOFOLLOW``), fsync, rename.
+
+The folder layout and the caps are in ``docs/data-format.md``.
+
 Example
 -------
 >>> import numpy as np
@@ -29,6 +43,12 @@ Example
 Traceback (most recent call last):
 ...
 shared_control.errors.ModelFormatError: state field 'scale': missing
+>>> import tempfile, pathlib
+>>> folder = pathlib.Path(tempfile.mkdtemp()) / "scaler"
+>>> _ = save_state(folder, meta, arrays, kind="Scaler")
+>>> m, a = load_state(folder, kind="Scaler")
+>>> m == meta, np.array_equal(a["mean"], arrays["mean"])
+(True, True)
 """
 
 from __future__ import annotations
@@ -40,34 +60,50 @@ from typing import Any
 
 import numpy as np
 
+from shared_control._atomic import STALE_AGE_S, atomic_write_bytes, atomic_writer
+from shared_control._statedir import (
+    FORMAT,
+    MAX_ARRAY_BYTES,
+    MAX_ARRAYS,
+    MAX_ARRAYS_FILE_BYTES,
+    MAX_JSON_BYTES,
+    MAX_JSON_DEPTH,
+    MAX_PROVENANCE_BYTES,
+    VERSION,
+    StateDict,
+    check_target,
+    load_state,
+    read_kind,
+    read_provenance,
+    save_state,
+)
 from shared_control.errors import ModelFormatError
 
 __all__ = [
+    "FORMAT",
+    "MAX_ARRAYS",
+    "MAX_ARRAYS_FILE_BYTES",
+    "MAX_ARRAY_BYTES",
+    "MAX_JSON_BYTES",
+    "MAX_JSON_DEPTH",
+    "MAX_PROVENANCE_BYTES",
+    "STALE_AGE_S",
+    "VERSION",
     "StateDict",
+    "atomic_write_bytes",
+    "atomic_writer",
     "check_array",
     "check_field",
     "check_keys",
+    "check_target",
     "check_type",
+    "load_state",
     "nest",
+    "read_kind",
+    "read_provenance",
+    "save_state",
     "unnest",
 ]
-
-
-class StateDict(dict):
-    """A plain ``dict`` that remembers where it sits in a nested state (for error messages).
-
-    :func:`unnest` and :func:`load_state` return these; they behave exactly like ``dict``
-    (JSON-able, comparable to dicts). ``path`` is the nesting prefix (``"recognizer/hdc/"``)
-    and ``origin`` the file or directory the state came from (``""`` in memory).
-    """
-
-    path: str = ""
-    origin: str = ""
-
-    def __init__(self, *args: Any, path: str = "", origin: str = "", **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.path = path
-        self.origin = origin
 
 
 def _where(container: Any, key: str) -> tuple[str, str]:
