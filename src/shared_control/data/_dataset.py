@@ -11,8 +11,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
+from shared_control.data._io import read_dataset_file, write_dataset_file
 from shared_control.data._profile import FORCE_STATES, Profile
-from shared_control.errors import DataFormatError, UnknownLabelError
+from shared_control.errors import DataFormatError, SharedControlError, UnknownLabelError
 
 __all__ = ["Dataset", "Segment", "Trial", "mav"]
 
@@ -525,25 +526,58 @@ class Dataset:
         )
 
     # -- files -------------------------------------------------------------------------------
-    def save(self, path: str | Path) -> None:
+    def save(self, path: str | Path, *, overwrite: bool = True) -> None:
         """Write the dataset to an HDF5 file (layout in ``docs/data-format.md``).
 
-        The file is written to a temporary name next to ``path`` and renamed, so an interrupted
-        save never leaves a truncated file under ``path``.
-        """
-        from shared_control.data._io import save_dataset
+        The file is written to a new temporary file next to ``path`` (never through a symbolic
+        link; mode from the umask), fsynced and renamed, so an interrupted save never leaves a
+        truncated file under ``path``; temporaries of killed saves are removed by the next one.
 
-        save_dataset(self, path)
+        Parameters
+        ----------
+        path : str or Path
+            The file; its folder must exist.
+        overwrite : bool, default True
+            When False, an existing ``path`` raises
+            :class:`~shared_control.errors.OutputExistsError` (``generate`` without
+            ``--force``).
+
+        Raises
+        ------
+        OutputExistsError
+            ``path`` is a symbolic link or a folder, or exists and ``overwrite`` is False.
+        """
+        write_dataset_file(path, self.trials, self.profile, self.meta, overwrite=overwrite)
 
     @classmethod
     def load(cls, path: str | Path) -> Dataset:
         """Read a dataset written by :meth:`save` (or by hand, following the documented layout).
+
+        The sizes the file declares are checked before any array is read (a small file that
+        would decompress to gigabytes fails at once).
 
         Raises
         ------
         DataFormatError
             Naming the file, trial and field, for unreadable, truncated or inconsistent files.
         """
-        from shared_control.data._io import load_dataset
-
-        return load_dataset(path)
+        raw = read_dataset_file(path)
+        trials = []
+        for r in raw.trials:
+            try:
+                trials.append(
+                    Trial(
+                        subject=r.attrs["subject"],
+                        adl=r.attrs["adl"],
+                        trial=r.attrs["trial"],
+                        frame_rate_hz=r.attrs["frame_rate_hz"],
+                        raw_rate_hz=r.attrs.get("raw_rate_hz"),
+                        **r.arrays,
+                    )
+                )
+            except DataFormatError as exc:
+                raise DataFormatError(f"{path}: {exc}") from None
+        try:
+            return cls(trials, profile=raw.profile, meta=raw.meta)
+        except SharedControlError as exc:
+            raise DataFormatError(f"{path}: {exc}") from None

@@ -1,38 +1,55 @@
 """File formats: datasets in HDF5 (``docs/data-format.md``) and sequence corpora in JSON Lines.
 
-Files from users are untrusted: nothing here unpickles, every string is read as UTF-8 text, every
-array is checked for dtype, shape and finiteness, and any problem raises
+Files from users are untrusted: nothing here unpickles, every string is read as UTF-8 text, the
+sizes a file declares are checked before anything is read, and any problem raises
 :class:`~shared_control.errors.DataFormatError` naming the file, the trial and the field.
+
+This module knows the file layout only; :class:`~shared_control.data.Dataset` and
+:class:`~shared_control.data.Trial` (which import it, never the other way round) turn the raw
+records into validated objects. Files are written with
+:func:`shared_control.state.atomic_writer` (a new temporary in the same folder, never through a
+symbolic link, mode from the umask, renamed into place).
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
-import tempfile
 from collections.abc import Iterable
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import h5py
 import numpy as np
 
-from shared_control.data._dataset import Dataset, Trial
 from shared_control.data._profile import Profile
 from shared_control.errors import DataFormatError, ProfileError, SharedControlError
+from shared_control.state import atomic_writer
 
 __all__ = [
+    "DECLARED_RATIO",
+    "DECLARED_SLACK_BYTES",
     "FORMAT_NAME",
     "FORMAT_VERSION",
-    "load_dataset",
+    "MAX_LINE_BYTES",
+    "RawDataset",
+    "RawTrial",
     "load_sequences",
-    "save_dataset",
+    "read_dataset_file",
     "save_sequences",
+    "write_dataset_file",
 ]
 
 FORMAT_NAME = "shared-control-dataset"
 FORMAT_VERSION = 1
+
+#: A dataset file may declare at most ``DECLARED_RATIO * file size + DECLARED_SLACK_BYTES``
+#: bytes of arrays in total (checked before reading): compressed EMG shrinks 1-3x, so only a
+#: damaged or hostile file (a "compression bomb") reaches this.
+DECLARED_RATIO = 64
+DECLARED_SLACK_BYTES = 16 * 2**20
+#: Longest line of a sequence corpus (JSON Lines), in bytes.
+MAX_LINE_BYTES = 2**20
 
 _FRAME_FIELDS = ("emg", "acc", "subtask", "segment", "force_state", "last_rep")
 _RAW_FIELDS = ("raw_emg", "raw_acc")
@@ -101,70 +118,91 @@ def _digest_root(profile_json: str, meta_json: str, names: list[str]) -> str:
     return h.hexdigest()
 
 
-def save_dataset(dataset: Dataset, path: str | Path) -> None:
-    """Write ``dataset`` to ``path`` in the HDF5 layout of ``docs/data-format.md``.
+class RawTrial(NamedTuple):
+    """One trial as read from a file: its attributes and arrays, not yet validated."""
 
-    Written to a temporary file in the same folder, then renamed over ``path``.
+    name: str
+    where: str
+    attrs: dict[str, Any]
+    arrays: dict[str, np.ndarray]
+
+
+class RawDataset(NamedTuple):
+    """A dataset file's content: the embedded profile, meta and the raw trials."""
+
+    profile: Profile | None
+    meta: dict[str, Any]
+    trials: list[RawTrial]
+
+
+def write_dataset_file(
+    path: str | Path,
+    trials: Iterable[Any],
+    profile: Profile | None,
+    meta: dict[str, Any],
+    *,
+    overwrite: bool = True,
+) -> None:
+    """Write trials to ``path`` in the HDF5 layout of ``docs/data-format.md``, atomically.
+
+    ``trials`` are :class:`~shared_control.data.Trial` objects (read by attribute). The file is
+    written through :func:`shared_control.state.atomic_writer`: ``path`` keeps its old content
+    until the new file is complete, a symbolic link at ``path`` is refused, and temporaries of
+    killed runs are removed.
+
+    Raises
+    ------
+    OutputExistsError
+        ``path`` is a symbolic link or a folder, or exists and ``overwrite`` is False.
     """
     path = Path(path)
-    profile_json = "" if dataset.profile is None else json.dumps(dataset.profile.to_dict())
-    meta_json = json.dumps(dataset.meta, allow_nan=False)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent or ".")
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            _put_text(f, "format", FORMAT_NAME)
-            f.attrs["format_version"] = np.int64(FORMAT_VERSION)
-            # Datasets, not attributes: attributes are limited to 64 KiB in the default layout.
-            if profile_json:
-                _put_text_dataset(f, "profile_json", profile_json)
-            _put_text_dataset(f, "meta_json", meta_json)
-            group = f.create_group("trials")
-            names = []
-            for i, t in enumerate(dataset.trials):
-                name = f"{i:05d}"
-                names.append(name)
-                g = group.create_group(name)
-                attrs: dict[str, Any] = {
-                    "subject": t.subject,
-                    "adl": t.adl,
-                    "trial": t.trial,
-                    "frame_rate_hz": t.frame_rate_hz,
-                }
-                if t.raw_rate_hz is not None:
-                    attrs["raw_rate_hz"] = t.raw_rate_hz
-                arrays = {
-                    "emg": t.emg,
-                    "acc": t.acc,
-                    "subtask": t.subtask,
-                    "segment": t.segment,
-                    "force_state": t.force_state,
-                    "last_rep": t.last_rep,
-                }
-                if t.raw_emg is not None:
-                    arrays["raw_emg"] = t.raw_emg
-                if t.raw_acc is not None:
-                    arrays["raw_acc"] = t.raw_acc
-                for key, value in attrs.items():
-                    if isinstance(value, str):
-                        _put_text(g, key, value)
-                    else:
-                        g.attrs[key] = value
-                _put_text(g, "sha256", _digest_trial(attrs, arrays))
-                for key, a in arrays.items():
-                    if key in _STRING_FIELDS:
-                        g.create_dataset(key, data=_fixed_strings(a))
-                    elif key == "last_rep":
-                        g.create_dataset(key, data=a.astype(np.uint8))
-                    elif key == "segment":
-                        g.create_dataset(key, data=a.astype(np.int64))
-                    else:
-                        g.create_dataset(key, data=a.astype(np.float64))
-            _put_text(f, "sha256", _digest_root(profile_json, meta_json, names))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    profile_json = "" if profile is None else json.dumps(profile.to_dict())
+    meta_json = json.dumps(meta, allow_nan=False)
+    with atomic_writer(path, overwrite=overwrite) as fh, h5py.File(fh, "w") as f:
+        _write(f, trials, profile_json, meta_json)
+
+
+def _write(f: Any, trials: Iterable[Any], profile_json: str, meta_json: str) -> None:
+    _put_text(f, "format", FORMAT_NAME)
+    f.attrs["format_version"] = np.int64(FORMAT_VERSION)
+    # Datasets, not attributes: attributes are limited to 64 KiB in the default layout.
+    if profile_json:
+        _put_text_dataset(f, "profile_json", profile_json)
+    _put_text_dataset(f, "meta_json", meta_json)
+    group = f.create_group("trials")
+    names = []
+    for i, t in enumerate(trials):
+        name = f"{i:05d}"
+        names.append(name)
+        g = group.create_group(name)
+        attrs: dict[str, Any] = {
+            "subject": t.subject,
+            "adl": t.adl,
+            "trial": t.trial,
+            "frame_rate_hz": t.frame_rate_hz,
+        }
+        if t.raw_rate_hz is not None:
+            attrs["raw_rate_hz"] = t.raw_rate_hz
+        arrays = {key: getattr(t, key) for key in _FRAME_FIELDS}
+        for key in _RAW_FIELDS:
+            if getattr(t, key) is not None:
+                arrays[key] = getattr(t, key)
+        for key, value in attrs.items():
+            if isinstance(value, str):
+                _put_text(g, key, value)
+            else:
+                g.attrs[key] = value
+        _put_text(g, "sha256", _digest_trial(attrs, arrays))
+        for key, a in arrays.items():
+            if key in _STRING_FIELDS:
+                g.create_dataset(key, data=_fixed_strings(a))
+            elif key == "last_rep":
+                g.create_dataset(key, data=a.astype(np.uint8))
+            elif key == "segment":
+                g.create_dataset(key, data=a.astype(np.int64))
+            else:
+                g.create_dataset(key, data=a.astype(np.float64))
+    _put_text(f, "sha256", _digest_root(profile_json, meta_json, names))
 
 
 class _Reader:
@@ -269,7 +307,7 @@ class _Reader:
             raise self.fail(f"{where}.{key}", f"wrong dtype {ds.dtype}")
         return ds[()]
 
-    def trial(self, g: Any, name: str) -> Trial:
+    def trial(self, g: Any, name: str) -> RawTrial:
         where = f"trial {name}"
         subject = self.text_attr(g, "subject", where)
         adl = self.text_attr(g, "adl", where)
@@ -296,42 +334,44 @@ class _Reader:
         if len(set(lengths.values())) != 1:
             got = ", ".join(f"{k}={v}" for k, v in lengths.items())
             raise self.fail(where, f"per-frame datasets differ in length ({got})")
+        for key in g:
+            if key not in _FRAME_FIELDS and key not in _RAW_FIELDS:
+                raise self.fail(where, f"unknown dataset {key!r}")
         arrays = {key: self.array(g, key, where) for key in _FRAME_FIELDS}
         for key in _RAW_FIELDS:
             if key in g:
                 arrays[key] = self.array(g, key, where)
-        for key in g:
-            if key not in _FRAME_FIELDS and key not in _RAW_FIELDS:
-                raise self.fail(where, f"unknown dataset {key!r}")
-        try:
-            trial = Trial(
-                subject=subject,
-                adl=adl,
-                trial=number,
-                frame_rate_hz=attrs["frame_rate_hz"],
-                raw_rate_hz=attrs.get("raw_rate_hz"),
-                **arrays,
-            )
-        except DataFormatError as exc:
-            raise DataFormatError(f"{self.path}: {exc}") from None
         digest = self.text_attr(g, "sha256", where, required=False)
         if digest is not None:
-            canonical = {
-                "emg": trial.emg,
-                "acc": trial.acc,
-                "subtask": trial.subtask,
-                "segment": trial.segment,
-                "force_state": trial.force_state,
-                "last_rep": trial.last_rep,
-            }
-            for key in _RAW_FIELDS:
-                if key in arrays:
-                    canonical[key] = getattr(trial, key)
-            if _digest_trial(attrs, canonical) != digest:
+            try:
+                ok = _digest_trial(attrs, arrays) == digest
+            except (TypeError, ValueError, UnicodeError):
+                ok = False
+            if not ok:
                 raise self.fail(where, "checksum mismatch: the file is corrupt or was edited")
-        return trial
+        return RawTrial(name, where, attrs, arrays)
 
-    def read(self) -> Dataset:
+    def declared_bytes(self, trials: Any) -> None:
+        """Refuse a file whose arrays declare, in total, far more than it can hold."""
+        total = 0
+        limit = DECLARED_RATIO * self.file_size + DECLARED_SLACK_BYTES
+        for name in trials:
+            g = trials[name]
+            if not isinstance(g, h5py.Group):
+                continue  # reported by read()
+            for key in g:
+                ds = g[key]
+                if isinstance(ds, h5py.Dataset):
+                    total += int(np.prod(ds.shape, dtype=np.float64)) * ds.dtype.itemsize
+            if total > limit:
+                raise self.fail(
+                    "/trials",
+                    f"the arrays declare more than {total} bytes in a file of "
+                    f"{self.file_size} bytes (more than {DECLARED_RATIO}x its size + "
+                    f"{DECLARED_SLACK_BYTES >> 20} MiB): corrupt, or a compression bomb",
+                )
+
+    def read(self) -> RawDataset:
         if not self.path.is_file():
             raise DataFormatError(f"{self.path}: no such file")
         self.file_size = self.path.stat().st_size
@@ -382,20 +422,26 @@ class _Reader:
             digest = self.text_attr(f, "sha256", "root", required=False)
             if digest is not None and digest != _digest_root(profile_json, meta_json, names):
                 raise self.fail("root", "checksum mismatch: the file is corrupt or was edited")
+            self.declared_bytes(f["trials"])
             trials = []
             for name in names:
                 g = f["trials"][name]
                 if not isinstance(g, h5py.Group):
                     raise self.fail(f"/trials/{name}", "must be a group")
                 trials.append(self.trial(g, name))
-        try:
-            return Dataset(trials, profile=profile, meta=meta)
-        except SharedControlError as exc:
-            raise DataFormatError(f"{self.path}: {exc}") from None
+        return RawDataset(profile, meta, trials)
 
 
-def load_dataset(path: str | Path) -> Dataset:
-    """Read a dataset file; see :meth:`Dataset.load`."""
+def read_dataset_file(path: str | Path) -> RawDataset:
+    """Read a dataset file's raw content (checked layout, dtypes, sizes and checksums).
+
+    :meth:`shared_control.data.Dataset.load` builds the validated trials from it.
+
+    Raises
+    ------
+    DataFormatError
+        Naming the file, the trial and the field.
+    """
     path = Path(path)
     reader = _Reader(path)
     try:
@@ -412,11 +458,42 @@ def load_dataset(path: str | Path) -> Dataset:
 # -- sequence corpora (JSON Lines) ------------------------------------------------------------
 
 
+def _sequence_line(line: str, bad: Any) -> tuple[str, list[str]]:
+    try:
+        obj = json.loads(line)
+    except (ValueError, RecursionError) as exc:
+        raise bad(f"not valid JSON ({exc})") from None
+    if not isinstance(obj, dict):
+        raise bad(f"expected a JSON object, got {type(obj).__name__}")
+    for key in ("trial", "subject", "activity"):
+        if not isinstance(obj.get(key), str) or not obj[key]:
+            raise bad(f"{key!r} must be a non-empty string")
+    segs = obj.get("segments")
+    if not isinstance(segs, list) or not segs:
+        raise bad("'segments' must be a non-empty array of [label, n_frames]")
+    labels = []
+    for k, seg in enumerate(segs):
+        if (
+            not isinstance(seg, list)
+            or len(seg) != 2
+            or not isinstance(seg[0], str)
+            or not seg[0]
+            or isinstance(seg[1], bool)
+            or not isinstance(seg[1], int)
+            or seg[1] < 1
+        ):
+            raise bad(f"segments[{k}] must be [label, n_frames >= 1], got {seg!r}"[:200])
+        labels.append(seg[0])
+    return obj["activity"], labels
+
+
 def load_sequences(path: str | Path) -> list[tuple[str, list[str]]]:
     """Read a sequence corpus: one JSON object per line, one line per trial.
 
     Each line is ``{"trial": str, "subject": str, "activity": str,
-    "segments": [[label, n_frames], ...]}``; blank lines are skipped.
+    "segments": [[label, n_frames], ...]}``; blank lines are skipped. The file is read line by
+    line (lines end in ``\\n``, an optional ``\\r`` before it is dropped); a line longer than
+    :data:`MAX_LINE_BYTES` is refused without being read whole.
 
     Returns
     -------
@@ -431,62 +508,48 @@ def load_sequences(path: str | Path) -> list[tuple[str, list[str]]]:
     """
     path = Path(path)
     try:
-        raw = path.read_bytes()
+        fh = open(path, "rb")
     except OSError as exc:
         raise DataFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError as exc:
-        raise DataFormatError(f"{path}: not UTF-8 text ({exc})") from None
     out: list[tuple[str, list[str]]] = []
-    for lineno, line in enumerate(text.splitlines(), start=1):
-        if not line.strip():
-            continue
+    with fh:
+        lineno = 0
+        while True:
+            try:
+                raw = fh.readline(MAX_LINE_BYTES + 1)
+            except OSError as exc:
+                raise DataFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
+            if not raw:
+                break
+            lineno += 1
 
-        def bad(message: str, lineno: int = lineno) -> DataFormatError:
-            return DataFormatError(f"{path}: line {lineno}: {message}")
+            def bad(message: str, lineno: int = lineno) -> DataFormatError:
+                return DataFormatError(f"{path}: line {lineno}: {message}")
 
-        try:
-            obj = json.loads(line)
-        except (ValueError, RecursionError) as exc:
-            raise bad(f"not valid JSON ({exc})") from None
-        if not isinstance(obj, dict):
-            raise bad(f"expected a JSON object, got {type(obj).__name__}")
-        for key in ("trial", "subject", "activity"):
-            if not isinstance(obj.get(key), str) or not obj[key]:
-                raise bad(f"{key!r} must be a non-empty string")
-        segs = obj.get("segments")
-        if not isinstance(segs, list) or not segs:
-            raise bad("'segments' must be a non-empty array of [label, n_frames]")
-        labels = []
-        for k, seg in enumerate(segs):
-            if (
-                not isinstance(seg, list)
-                or len(seg) != 2
-                or not isinstance(seg[0], str)
-                or not seg[0]
-                or isinstance(seg[1], bool)
-                or not isinstance(seg[1], int)
-                or seg[1] < 1
-            ):
-                raise bad(f"segments[{k}] must be [label, n_frames >= 1], got {seg!r}"[:200])
-            labels.append(seg[0])
-        out.append((obj["activity"], labels))
+            if len(raw) > MAX_LINE_BYTES:
+                raise bad(f"longer than {MAX_LINE_BYTES} bytes")
+            try:
+                line = raw.decode("utf-8")
+            except UnicodeDecodeError as exc:
+                raise bad(f"not UTF-8 text ({exc})") from None
+            if not line.strip():
+                continue
+            out.append(_sequence_line(line, bad))
     return out
 
 
-def save_sequences(dataset: Dataset | Iterable[Trial], path: str | Path) -> None:
-    """Write the trials' segment sequences as a JSON Lines corpus (see :func:`load_sequences`)."""
-    lines = []
-    for t in dataset:
-        lines.append(
-            json.dumps(
-                {
-                    "trial": t.id,
-                    "subject": t.subject,
-                    "activity": t.adl,
-                    "segments": [[s.label, s.stop - s.start] for s in t.segments()],
-                }
-            )
-        )
-    Path(path).write_text("\n".join(lines) + ("\n" if lines else ""), encoding="utf-8")
+def save_sequences(dataset: Iterable[Any], path: str | Path) -> None:
+    """Write the trials' segment sequences as a JSON Lines corpus (see :func:`load_sequences`).
+
+    ``dataset`` is a :class:`~shared_control.data.Dataset` or an iterable of trials. Written
+    atomically (:func:`shared_control.state.atomic_writer`).
+    """
+    with atomic_writer(path) as fh:
+        for t in dataset:
+            obj = {
+                "trial": t.id,
+                "subject": t.subject,
+                "activity": t.adl,
+                "segments": [[s.label, s.stop - s.start] for s in t.segments()],
+            }
+            fh.write(json.dumps(obj).encode("utf-8") + b"\n")
