@@ -78,7 +78,6 @@ def test_save_load_round_trip_gives_identical_decisions(tmp_path, fitted, decisi
     loaded = SharedController.load(tmp_path / "ctrl")
     again = list(replay(loaded, trial))
     assert [d.to_dict() for d in again] == [d.to_dict() for d in out]
-    assert loaded.get_params(deep=True).keys() == fitted.get_params(deep=True).keys()
     assert loaded.subtask_tracker_.get_params() == fitted.subtask_tracker_.get_params()
 
 

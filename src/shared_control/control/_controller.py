@@ -169,6 +169,19 @@ class SharedController(BaseEstimator):
         self._setup()
         return self
 
+    def check_params(self) -> SharedController:
+        """Validate every parameter without fitting and resolve the trackers (``*_tracker_``).
+
+        ``fit`` and ``from_layers`` call it; experiments call it to fail before any work.
+
+        Raises
+        ------
+        ValueError
+            Naming the bad parameter.
+        """
+        self._check_params()
+        return self
+
     def _check_params(self) -> None:
         self.thresholds_ = _thresholds(self.confidence_threshold)
         for name in ("subtask_every_frames", "adl_every_frames", "window_frames",

@@ -13,12 +13,17 @@ LAYERS = ("adl", "subtask", "intent", "recall")
 #: ``docs/control.md`` has the same table; ``tests/control`` checks both stay in sync.
 REASONS: dict[str, str] = {
     "warming_up": "fewer than warmup_frames (20 frames, 1 s) seen since start, reset or a long gap",
-    "bad_emg": "EMG frame is not a 1-D array of the trained channel count",
+    "bad_emg": "EMG frame is not a real 1-D array of the trained channel count (wrong length, "
+               "complex, masked, text, overflowing numbers)",
     "nan_emg": "EMG frame contains NaN or infinity",
-    "bad_acc": "accelerometer frame is not a 1-D array of 3 axes",
+    "implausible_emg": "EMG below zero or above 5x the largest training value (SensorCheck)",
+    "stuck_emg": "EMG frozen (4 bit-identical frames in a row) or exactly zero (SensorCheck)",
+    "bad_acc": "accelerometer frame is not a real 1-D array of 3 axes",
     "nan_acc": "accelerometer frame contains NaN or infinity",
+    "implausible_acc": "accelerometer beyond max(8 g, 3x the training range) or a frame-to-frame "
+                       "jump beyond 3x the largest training one (SensorCheck)",
     "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
-    "bad_timestamp": "timestamp is not a finite number",
+    "bad_timestamp": "timestamp is not a finite number (or beyond 1e12 s)",
     "stale_frame": "timestamp does not increase (repeated or out-of-order frame)",
     "missing_frames": "gap between timestamps longer than 2 frame periods",
     "degraded_window": "too many held (substituted) frames inside the current window",

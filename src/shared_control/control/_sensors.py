@@ -109,14 +109,14 @@ class SensorCheck(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         for name in ("emg_ratio", "acc_limit_g", "acc_ratio"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, Real) or not float(v) > 0.0:
-                raise ValueError(f"{name} must be a positive number, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 < float(v) <= 1e6:
+                raise ValueError(f"{name} must be a number in (0, 1e6], got {v!r}")
         v = self.emg_tolerance
-        if isinstance(v, bool) or not isinstance(v, Real) or not float(v) >= 0.0:
-            raise ValueError(f"emg_tolerance must be >= 0, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 <= float(v) <= 1e6:
+            raise ValueError(f"emg_tolerance must be in [0, 1e6], got {v!r}")
         v = self.stuck_frames
-        if isinstance(v, bool) or not isinstance(v, Integral) or v < 2:
-            raise ValueError(f"stuck_frames must be an integer >= 2, got {v!r}")
+        if isinstance(v, bool) or not isinstance(v, Integral) or not 2 <= v <= 100_000:
+            raise ValueError(f"stuck_frames must be an integer in [2, 100000], got {v!r}")
 
     def start(self, ranges: SensorRanges | None) -> _SensorRun:
         """Per-stream state; without ``ranges`` only the sign and stuck checks apply."""

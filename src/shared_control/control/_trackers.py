@@ -47,9 +47,9 @@ __all__ = [
 ]
 
 
-def _positive(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not float(value) > 0.0:
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
+def _positive(value, name: str, high: float = 100.0) -> float:
+    if isinstance(value, bool) or not isinstance(value, Real) or not 0.0 < float(value) <= high:
+        raise ValueError(f"{name} must be a number in (0, {high:g}], got {value!r}")
     return float(value)
 
 
@@ -59,9 +59,9 @@ def _fraction(value, name: str) -> float:
     return float(value)
 
 
-def _count(value, name: str) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1:
-        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+def _count(value, name: str, high: int = 1000) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= high:
+        raise ValueError(f"{name} must be an integer in [1, {high}], got {value!r}")
     return int(value)
 
 

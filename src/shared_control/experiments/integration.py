@@ -122,8 +122,7 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
     cparams = dict(controller_params or {})
     # Validates the streamed controller's parameters before any fitting.
     probe = SharedController(profile, dim=dim, n_kernels=n_kernels, random_state=seed,
-                             **cparams)
-    probe._check_params()
+                             **cparams).check_params()
     tracker = probe.subtask_tracker_
     # The offline evaluation classifies "the window of segment t-1" as the paper (the segment's
     # own frames resampled to 100, recognition's default); the streaming controller can only

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from shared_control.hdc._kernels import compare_planes
+from shared_control.hdc import compare_planes
 
 _ONES = np.uint64(0xFFFFFFFFFFFFFFFF)
 
@@ -69,20 +69,20 @@ def quantize_frames(frames, low, inv_span, n_levels, use_missing, missing, out):
 
 
 @njit(cache=True, inline="always")
-def _push(x, acc, buf, full, cy):
-    # Add one row of weight 1 to a carry-save counter. Plane k holds an accumulator ``acc[k]``
-    # and at most one buffered row ``buf[k]`` of weight 2^k; a second arrival at plane k goes
-    # through a full adder whose carry moves on to plane k + 1. The branches depend on the row
-    # index only, never on the data, so the word loops vectorise.
+def _push_at(x, k0, acc, buf, full, cy):
+    # Add one row of weight 2^k0 to a carry-save counter. Plane k holds an accumulator
+    # ``acc[k]`` and at most one buffered row ``buf[k]`` of weight 2^k; a second arrival at
+    # plane k goes through a full adder whose carry moves on to plane k + 1. The branches
+    # depend on the row index only, never on the data, so the word loops vectorise.
     nw = x.shape[0]
-    if not full[0]:
+    if not full[k0]:
         for w in range(nw):
-            buf[0, w] = x[w]
-        full[0] = True
+            buf[k0, w] = x[w]
+        full[k0] = True
         return
-    _full_add(acc, buf, 0, x, cy)
-    full[0] = False
-    k = 1
+    _full_add(acc, buf, k0, x, cy)
+    full[k0] = False
+    k = k0 + 1
     while True:
         if not full[k]:
             for w in range(nw):
@@ -91,6 +91,23 @@ def _push(x, acc, buf, full, cy):
             return
         _full_add(acc, buf, k, cy, cy)
         full[k] = False
+        k += 1
+
+
+@njit(cache=True, inline="always")
+def _push(x, acc, buf, full, cy):
+    # Add one row of weight 1.
+    _push_at(x, 0, acc, buf, full, cy)
+
+
+@njit(cache=True, inline="always")
+def _push_weighted(x, q, acc, buf, full, cy):
+    # Add one row of integer weight ``q >= 0``: once at every plane where q has a one bit.
+    k = 0
+    while q > 0:
+        if q & 1:
+            _push_at(x, k, acc, buf, full, cy)
+        q >>= 1
         k += 1
 
 
@@ -178,6 +195,81 @@ def encode_frame(frame, low, inv_span, n_levels, use_missing, missing, table, ti
         _push(table[j, np.intp(np.floor(f * top + 0.5))], acc, buf, full, cy)
         m += 1
     _finish(acc, buf, full, cy, m, tie, m % 2 == 0, out)
+
+
+@njit(cache=True)
+def weighted_encode(levels, vectors, tie, out):
+    """Value-weighted spatial vector of every frame: ``sign(sum_c q_c * bipolar(vectors[c]))``.
+
+    In bits: bit i is set when the weights of the channels whose vector has bit i set add up
+    to more than half of all the weights (``tie`` where exactly half, and for a frame whose
+    weights are all zero).
+
+    Parameters
+    ----------
+    levels : (n_frames, n_channels) intp
+        Integer weight ``q`` of each channel value (its quantised level); -1 or 0 leaves the
+        channel out.
+    vectors : (n_channels, n_words) uint64
+        The channel item memory.
+    tie : (n_words,) uint64
+    out : (n_frames, n_words) uint64
+    """
+    n, c = levels.shape
+    nw = vectors.shape[1]
+    top = 0
+    for t in range(n):
+        tot = 0
+        for j in range(c):
+            if levels[t, j] > 0:
+                tot += levels[t, j]
+        top = max(top, tot)
+    npl = _planes_needed(top) + 1
+    acc = np.zeros((npl, nw), dtype=np.uint64)
+    buf = np.zeros((npl, nw), dtype=np.uint64)
+    full = np.zeros(npl, dtype=np.bool_)
+    cy = np.zeros(nw, dtype=np.uint64)
+    for t in range(n):
+        _reset(acc, full)
+        tot = 0
+        for j in range(c):
+            q = levels[t, j]
+            if q > 0:
+                _push_weighted(vectors[j], q, acc, buf, full, cy)
+                tot += q
+        _finish(acc, buf, full, cy, tot, tie, tot % 2 == 0, out[t])
+
+
+@njit(cache=True)
+def encode_frame_weighted(frame, low, inv_span, n_levels, use_missing, missing, vectors, tie,
+                          out):
+    """Quantise one frame ``(n_channels,)`` and write its value-weighted spatial vector.
+
+    Same as :func:`quantize_frames` followed by :func:`weighted_encode`, without temporaries.
+    """
+    c = frame.shape[0]
+    nw = vectors.shape[1]
+    top = n_levels - 1
+    npl = _planes_needed(c * top) + 1
+    acc = np.zeros((npl, nw), dtype=np.uint64)
+    buf = np.empty((npl, nw), dtype=np.uint64)
+    full = np.zeros(npl, dtype=np.bool_)
+    cy = np.empty(nw, dtype=np.uint64)
+    tot = 0
+    for j in range(c):
+        v = frame[j]
+        if use_missing and v == missing:
+            continue
+        f = (v - low[j]) * inv_span[j]
+        if f < 0.0:
+            f = 0.0
+        elif f > 1.0:
+            f = 1.0
+        q = np.intp(np.floor(f * top + 0.5))
+        if q > 0:
+            _push_weighted(vectors[j], q, acc, buf, full, cy)
+            tot += q
+    _finish(acc, buf, full, cy, tot, tie, tot % 2 == 0, out)
 
 
 @njit(cache=True, inline="always")
