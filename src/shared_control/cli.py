@@ -108,7 +108,7 @@ def build_parser() -> argparse.ArgumentParser:
                        "and write a report beside the paper's figures")
     _add_eval_options(p)
     p.add_argument("--profile", type=_existing_file, default=None,
-                   help="profile TOML (default: the bundled profiles/paper.toml)")
+                   help="profile TOML (default: the bundled paper profile)")
     p.add_argument("--n-subjects", type=_positive_int, default=4, help="synthetic subjects")
     p.add_argument("--n-trials", type=_positive_int, default=5,
                    help="synthetic trials per subject and ADL (leave-one-trial-out needs >= 2)")
@@ -124,7 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("generate", help="write the synthetic twin to a dataset file")
     p.add_argument("--out", type=Path, required=True, help="output dataset file (.h5)")
     p.add_argument("--profile", type=_existing_file, default=None,
-                   help="profile TOML (default: the bundled profiles/paper.toml)")
+                   help="profile TOML (default: the bundled paper profile)")
     p.add_argument("--n-subjects", type=_positive_int, default=4, help="synthetic subjects")
     p.add_argument("--n-trials", type=_positive_int, default=5,
                    help="trials per subject and ADL")

@@ -113,10 +113,12 @@ def test_paper_loops(paper):
     assert nexts == {"untwist", "place_cap"}
 
 
-def test_paper_file_canonical_and_copies_identical(paper):
+def test_paper_file_canonical_and_the_only_copy(paper):
     with open(PAPER_PROFILE_PATH, "rb") as fh:
         assert tomllib.load(fh) == paper.to_dict()
-    assert (ROOT / "profiles" / "paper.toml").read_bytes() == PAPER_PROFILE_PATH.read_bytes()
+    assert PAPER_PROFILE_PATH.parent.name == "profiles" and PAPER_PROFILE_PATH.parent.parent.name \
+        == "data"  # the package copy, what default_profile() loads and the wheel ships
+    assert not (ROOT / "profiles" / "paper.toml").exists()  # no second copy to keep equal
 
 
 def test_paper_hints(paper):
@@ -241,7 +243,7 @@ def test_every_problem_reported_at_once():
     assert "adl.open_jar.subtask.reach.actuation: unknown actuation 'fly'" in text
     assert "adl.open_jar.subtask[4].name: duplicate sub-task 'reach'" in text
     assert "adl.open_jar.loop[0]: min_repeats 9 > max_repeats 4" in text
-    assert "adl.empty_adl.subtask: an ADL needs at least one sub-task" in text
+    assert "adl.empty_adl.subtask: an ADL needs at least two sub-tasks" in text
     assert len(problems) == 7
 
 
@@ -341,3 +343,90 @@ def test_shared_vocabulary_is_defined_once_in_data():
         d = small_dict()
         d["adl"][0]["subtask"][0]["name"] = "re::ach"
         Profile.from_dict(d)
+
+
+# -- size limits and degenerate ADLs (issue 15, items 7 and 9) -------------------------------
+
+
+def test_single_subtask_adl_is_rejected_naming_it():
+    d = small_dict()
+    d["adl"].append({"name": "wave", "subtask": [{"name": "wave", "actuation": "open_hand"}]})
+    with pytest.raises(ProfileError, match=r"adl\.wave\.subtask: has a single sub-task"):
+        Profile.from_dict(d)
+
+
+def _timed(build):
+    import time
+
+    t0 = time.perf_counter()
+    with pytest.raises(ProfileError) as info:
+        build()
+    assert time.perf_counter() - t0 < 2.0  # refused at once, nothing large is built
+    return str(info.value)
+
+
+@pytest.mark.parametrize("hi", [10**8, 101])
+def test_huge_max_repeats_is_rejected(hi):
+    d = small_dict()
+    d["adl"][0]["loop"][0]["max_repeats"] = hi
+    msg = _timed(lambda: Profile.from_dict(d))
+    assert f"adl.open_jar.loop[0].max_repeats: {hi} repetitions, at most 100 allowed" in msg
+    d["adl"][0]["loop"][0] = {"first": "untwist", "last": "realign", "min_repeats": 500}
+    assert "min_repeats: 500 repetitions" in _timed(lambda: Profile.from_dict(d))
+
+
+def test_too_many_subtasks_adls_actuations_are_rejected():
+    from shared_control.data import PROFILE_LIMITS
+
+    d = small_dict()
+    subs = [{"name": f"s{i}", "actuation": "hold"} for i in range(10**5)]
+    d["adl"][0]["subtask"] = subs
+    d["adl"][0]["loop"] = []
+    msg = _timed(lambda: Profile.from_dict(d))
+    assert msg.endswith("adl.open_jar.subtask: 100000 sub-tasks, at most 100 allowed")
+    d = small_dict()
+    d["adl"] = d["adl"] * (PROFILE_LIMITS["adls"] + 1)
+    assert "adl: 65 ADLs, at most 64 allowed" in _timed(lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["actuations"] = d["actuations"] + [f"a{i}" for i in range(300)]
+    assert "actuations: 305 actuations, at most 256" in _timed(lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["adl"][0]["loop"] = d["adl"][0]["loop"] * 10**4
+    assert "adl.open_jar.loop: 10000 loops" in _timed(lambda: Profile.from_dict(d))
+
+
+def test_long_names_texts_and_hints_are_rejected():
+    d = small_dict()
+    d["adl"][0]["name"] = "a" * 65
+    assert "has 65 characters, at most 64 allowed" in _timed(lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["name"] = "x" * 2001
+    assert "name: " in _timed(lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["adl"][0]["description"] = "x" * 2001
+    assert "adl.open_jar.description" in _timed(lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["adl"][0]["subtask"][1]["hints"] = {f"h{i}": 1 for i in range(33)}
+    assert "33 hints, at most 32" in _timed(lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["adl"][0]["subtask"][1]["hints"] = {"duration_s": 1e9}
+    assert "duration_s: must be a number of seconds in (0, 60]" in _timed(
+        lambda: Profile.from_dict(d))
+    d = small_dict()
+    d["adl"][0]["subtask"][1]["hints"] = {"note": "n" * 5000}
+    assert "hints.note" in _timed(lambda: Profile.from_dict(d))
+
+
+def test_profile_text_over_the_size_limit_is_refused(tmp_path):
+    big = tmp_path / "big.toml"
+    big.write_bytes(b"# " + b"x" * 1_000_000 + b"\n")
+    assert "larger than 1,000,000 bytes" in _timed(lambda: Profile.load(big))
+    assert "larger than" in _timed(lambda: Profile.loads("#" * 1_000_001))
+
+
+def test_open_ended_loop_stays_allowed():
+    d = small_dict()
+    del d["adl"][0]["loop"][0]["max_repeats"]
+    p = Profile.from_dict(d)
+    assert p.loops("open_jar")[0].max_repeats is None
+    assert p.habitual_order("open_jar", {0: 150}).count("untwist") == 150

@@ -19,6 +19,7 @@ from shared_control.data._io import (
 )
 from shared_control.data._profile import (
     PAPER_PROFILE_PATH,
+    PROFILE_LIMITS,
     Loop,
     Profile,
     SubtaskSpec,
@@ -40,6 +41,7 @@ __all__ = [
     "HINT_POSTURES",
     "LABEL_SEP",
     "PAPER_PROFILE_PATH",
+    "PROFILE_LIMITS",
     "RELATIVE_ACTUATIONS",
     "Dataset",
     "Loop",

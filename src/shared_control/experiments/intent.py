@@ -2,10 +2,10 @@
 
 Usage::
 
-    from shared_control.data import Profile
+    from shared_control.data import default_profile
     from shared_control.data.synthetic import generate
     from shared_control.experiments import intent
-    dataset = generate(Profile.load("profiles/paper.toml"), n_subjects=4, n_trials=5, seed=0)
+    dataset = generate(default_profile(), n_subjects=4, n_trials=5, seed=0)
     result = intent.run(dataset, alpha=0.1, n_jobs=1)
     intent.plot(result, "fig4a_intent.png")
 
