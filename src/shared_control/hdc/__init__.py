@@ -22,19 +22,7 @@ from shared_control.hdc._ops import (
 )
 
 __all__ = [
-    "AssociativeMemory",
-    "ItemMemory",
-    "LevelMemory",
-    "bind",
-    "bundle",
-    "check_hv",
-    "compare_planes",
-    "hamming",
-    "n_words",
-    "pack",
-    "permute",
-    "random",
-    "similarity",
-    "tail_mask",
-    "unpack",
-]
+    "AssociativeMemory", "ItemMemory", "LevelMemory", "bind", "bundle", "check_hv",
+    "compare_planes", "hamming", "n_words", "pack", "permute", "random", "similarity",
+    "tail_mask", "unpack",
+]  # fmt: skip

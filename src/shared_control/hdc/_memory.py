@@ -21,7 +21,30 @@ from shared_control.state import check_array, check_field, check_keys, check_typ
 __all__ = ["AssociativeMemory", "ItemMemory", "LevelMemory"]
 
 
-class ItemMemory:
+class _Named:
+    """Lookup of a memory's names (``_index``: name -> row) shared by the memories below."""
+
+    _index: dict
+    _kind = "name"
+
+    def _names(self) -> Sequence:
+        raise NotImplementedError
+
+    def __len__(self) -> int:
+        return len(self._index)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._index
+
+    def index(self, name: Hashable) -> int:
+        """Row of ``name``; ``KeyError`` naming it when unknown."""
+        try:
+            return self._index[name]
+        except (KeyError, TypeError):
+            raise KeyError(f"unknown {self._kind} {name!r}; known: {list(self._names())}") from None
+
+
+class ItemMemory(_Named):
     """Named random symbols (channels, ADLs, sub-tasks, actuations).
 
     Each name gets its own random stream derived from one base seed, so the same seed and name
@@ -70,18 +93,10 @@ class ItemMemory:
         self.vectors = np.ascontiguousarray(vectors)
         return self
 
-    def __len__(self) -> int:
-        return len(self.names)
+    _kind = "symbol"
 
-    def __contains__(self, name: object) -> bool:
-        return name in self._index
-
-    def index(self, name: str) -> int:
-        """Position of ``name``; ``KeyError`` naming it when unknown."""
-        try:
-            return self._index[name]
-        except KeyError:
-            raise KeyError(f"unknown symbol {name!r}; known: {list(self.names)}") from None
+    def _names(self) -> Sequence:
+        return self.names
 
     def __getitem__(self, name: str) -> np.ndarray:
         return self.vectors[self.index(name)]
@@ -165,7 +180,7 @@ class LevelMemory:
         return self.vectors[self.quantize(values, low, high)]
 
 
-class AssociativeMemory:
+class AssociativeMemory(_Named):
     """Class prototypes from integer bit counts; online updates after finalising.
 
     Parameters
@@ -199,18 +214,10 @@ class AssociativeMemory:
         self._tie = random(1, self.dim, gen)[0]
         self._prototypes: np.ndarray | None = None
 
-    def __len__(self) -> int:
-        return len(self.classes)
+    _kind = "class"
 
-    def __contains__(self, label: object) -> bool:
-        return label in self._index
-
-    def index(self, label: Hashable) -> int:
-        """Row of class ``label``; ``KeyError`` naming it when unknown."""
-        try:
-            return self._index[label]
-        except KeyError:
-            raise KeyError(f"unknown class {label!r}; known: {self.classes}") from None
+    def _names(self) -> Sequence:
+        return self.classes
 
     @property
     def tie(self) -> np.ndarray:

@@ -148,13 +148,9 @@ class IntentModel(BaseEstimator):
         indicator_noise: float = 0.0,
         unknown_subtask: str = "prior",
     ) -> None:
-        self.alpha = alpha
-        self.use_indicator = use_indicator
-        self.duration_aware = duration_aware
-        self.duration_model = duration_model
-        self.duration_penalty = duration_penalty
-        self.indicator_noise = indicator_noise
-        self.unknown_subtask = unknown_subtask
+        self.alpha, self.use_indicator, self.duration_aware = alpha, use_indicator, duration_aware
+        self.duration_model, self.duration_penalty = duration_model, duration_penalty
+        self.indicator_noise, self.unknown_subtask = indicator_noise, unknown_subtask
 
     # ------------------------------------------------------------------ fitting
 
