@@ -3,7 +3,9 @@
 // Plain C++11 without the standard library or heap so that it builds with avr-gcc (Arduino Uno /
 // Nano) as well as with g++ on a PC.  Everything that touches hardware (Serial, Servo, millis)
 // stays in rob0142.ino; this file only turns received bytes and a millisecond clock into replies
-// and servo positions.  The protocol is specified in docs/hardware.md; the Python emulator
+// and servo positions.  Protocol version 2: every command carries a sequence number (0-999)
+// that its reply echoes, so the host can tell a late reply to an earlier command from the reply
+// to its current one.  The protocol is specified in docs/hardware.md; the Python emulator
 // (shared_control.hardware) implements the same rules and a pytest test checks that both answer
 // every frame of a script identically.
 
@@ -22,7 +24,8 @@ static const int16_t ANGLE_MAX = 180;    // protocol angles are 0..180 degrees o
 static const uint16_t TICK_MS = 10;      // slew and watchdog are evaluated every 10 ms
 
 static const char DEVICE_ID[] = "ROB0142";
-static const char FIRMWARE_VERSION[] = "1.0";
+static const char FIRMWARE_VERSION[] = "2.0";  // major number = protocol version
+static const uint16_t NO_SEQ = 0xFFFF;          // "no readable sequence number"
 
 // Reply flag bits of "OK,R,...,flags".
 static const uint8_t FLAG_RELAXED = 1;   // holding the relax posture: no S since boot/watchdog
@@ -35,7 +38,7 @@ enum ErrorCode {
   E_LONG,    // more than MAX_LINE characters before the newline
   E_CHAR,    // a byte outside printable ASCII (0x20..0x7E) other than CR
   E_CMD,     // unknown command
-  E_ARGS,    // wrong number of fields or a field that is not 1-3 decimal digits
+  E_ARGS,    // no sequence number, wrong number of fields or a field that is not 1-3 digits
   E_RANGE    // an angle above 180
 };
 
@@ -162,9 +165,9 @@ class Core {
     }
     uint8_t n = 0;
     if (overflow_) {
-      n = error_reply(E_LONG, out);
+      n = error_reply(E_LONG, NO_SEQ, out);
     } else if (bad_char_) {
-      n = error_reply(E_CHAR, out);
+      n = error_reply(E_CHAR, NO_SEQ, out);
     } else if (len_ > 0) {  // empty lines resynchronise the reader and get no answer
       n = handle_frame(now_ms, out);
     }
@@ -195,37 +198,59 @@ class Core {
     bad_char_ = false;
   }
 
-  uint8_t error_reply(uint8_t code, char* out) const {
+  // "ERR,<code>" or, when the frame's sequence number could be read, "ERR,<code>,<seq>".
+  uint8_t error_reply(uint8_t code, uint16_t seq, char* out) const {
     Writer w(out, MAX_REPLY);
     w.put("ERR,");
     w.put(error_name(code));
+    if (seq != NO_SEQ) {
+      w.put(',');
+      w.put_uint(seq);
+    }
     return w.finish();
   }
 
   uint8_t handle_frame(uint32_t now_ms, char* out) {
-    if (len_ < 4 || line_[len_ - 3] != '*') return error_reply(E_FRAME, out);
+    if (len_ < 4 || line_[len_ - 3] != '*') return error_reply(E_FRAME, NO_SEQ, out);
     int8_t hi = hex_value(line_[len_ - 2]);
     int8_t lo = hex_value(line_[len_ - 1]);
-    if (hi < 0 || lo < 0) return error_reply(E_FRAME, out);
+    if (hi < 0 || lo < 0) return error_reply(E_FRAME, NO_SEQ, out);
     uint8_t body_len = (uint8_t)(len_ - 3);
     for (uint8_t i = 0; i < body_len; ++i)
-      if (line_[i] == '*') return error_reply(E_FRAME, out);
-    if (checksum(line_, body_len) != (uint8_t)((hi << 4) | lo)) return error_reply(E_CKSUM, out);
+      if (line_[i] == '*') return error_reply(E_FRAME, NO_SEQ, out);
+    if (checksum(line_, body_len) != (uint8_t)((hi << 4) | lo))
+      return error_reply(E_CKSUM, NO_SEQ, out);
 
-    // Command name: the characters before the first ','.
+    // The frame is intact.  Fields: name "," seq ["," angle ...].
     uint8_t name_len = 0;
     while (name_len < body_len && line_[name_len] != ',') ++name_len;
+    // The sequence number is the second field when it is 1-3 decimal digits; it is echoed in
+    // every reply to this frame, errors included, so the host can match the reply.
+    uint16_t seq = NO_SEQ;
+    uint8_t rest = name_len;  // index of the ',' after the sequence field, or body_len
+    if (name_len < body_len) {
+      uint8_t digits = 0;
+      uint16_t value = 0;
+      bool ok = true;
+      for (rest = (uint8_t)(name_len + 1); rest < body_len && line_[rest] != ','; ++rest) {
+        char c = line_[rest];
+        if (c < '0' || c > '9') ok = false;
+        ++digits;
+        if (ok && digits <= 3) value = (uint16_t)(value * 10 + (c - '0'));
+      }
+      if (ok && digits >= 1 && digits <= 3) seq = value;
+    }
     char cmd = line_[0];
     if (name_len != 1 || (cmd != 'P' && cmd != 'R' && cmd != 'L' && cmd != 'S'))
-      return error_reply(E_CMD, out);
-    bool has_args = body_len > 1;
+      return error_reply(E_CMD, seq, out);
+    if (seq == NO_SEQ) return error_reply(E_ARGS, NO_SEQ, out);
 
     int16_t angles[N_FINGERS];
     if (cmd == 'S') {
-      uint8_t code = parse_angles(body_len, angles);
-      if (code != E_NONE) return error_reply(code, out);
-    } else if (has_args) {
-      return error_reply(E_ARGS, out);
+      uint8_t code = parse_angles(rest, body_len, angles);
+      if (code != E_NONE) return error_reply(code, seq, out);
+    } else if (rest < body_len) {
+      return error_reply(E_ARGS, seq, out);
     }
 
     // A valid command: bring the motion up to date, then feed the watchdog.
@@ -235,6 +260,8 @@ class Core {
     Writer w(out, MAX_REPLY);
     w.put("OK,");
     w.put(cmd);
+    w.put(',');
+    w.put_uint(seq);
     if (cmd == 'P') {
       w.put(',');
       w.put(DEVICE_ID);
@@ -266,16 +293,17 @@ class Core {
     return w.finish();
   }
 
-  // Parses "S,a,b,c,d,e" (body_len characters of line_): exactly five fields of 1-3 decimal
-  // digits (E_ARGS otherwise), each at most 180 (E_RANGE otherwise).
-  uint8_t parse_angles(uint8_t body_len, int16_t* angles) const {
-    if (body_len < 2) return E_ARGS;  // "S" alone
+  // Parses the angles of "S,<seq>,a,b,c,d,e": rest is the index of the ',' after the sequence
+  // number (body_len when there is none).  Exactly five fields of 1-3 decimal digits (E_ARGS
+  // otherwise), each at most 180 (E_RANGE otherwise).
+  uint8_t parse_angles(uint8_t rest, uint8_t body_len, int16_t* angles) const {
+    if (rest >= body_len) return E_ARGS;  // "S,<seq>" alone
     uint8_t field = 0;
     uint8_t digits = 0;
     int16_t value = 0;
     bool ok = true;
     bool too_big = false;
-    for (uint8_t i = 2; i <= body_len; ++i) {
+    for (uint8_t i = (uint8_t)(rest + 1); i <= body_len; ++i) {
       char c = (i < body_len) ? line_[i] : ',';  // a virtual ',' closes the last field
       if (c == ',') {
         if (digits == 0 || digits > 3) ok = false;

@@ -1,7 +1,8 @@
 // DFRobot ROB0142 robot hand: serial servo controller for shared-control.
 //
 // Five servos (thumb, index, middle, ring, little), one per finger, driven from an Arduino Uno or
-// Nano.  The host (shared_control.hardware.Rob0142) sends checksummed text lines at 115200 baud;
+// Nano.  The host (shared_control.hardware.Rob0142) sends checksummed text lines at 115200 baud,
+// each with a sequence number that the reply echoes (protocol 2);
 // this sketch clamps every finger to its safe range, limits the slew to what the servos can do
 // (about 0.1 s per 60 degrees) and relaxes the hand when no valid command has arrived for 500 ms.
 // The protocol is specified in docs/hardware.md and implemented in protocol.h, which the host

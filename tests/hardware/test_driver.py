@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import os
 import threading
@@ -17,11 +18,9 @@ from shared_control.hardware import (
     DEFAULT_LIMITS,
     DEFAULT_POSTURES,
     RELAX_ANGLES,
-    Command,
     ManualClock,
     Rob0142,
     Rob0142Emulator,
-    encode_frame,
     tighten,
 )
 
@@ -47,24 +46,35 @@ def clamp(angles):
 
 
 def S(*angles):
-    return Command("S", tuple(angles))
+    return ("S", tuple(angles))
+
+
+P, L = ("P", ()), ("L", ())
+
+
+def sent(emulator):
+    """What the emulator executed, without the sequence numbers: [(kind, angles), ...]."""
+    return [(c.kind, c.angles) for c in emulator.commands()]
 
 
 def assert_resumed_safely(commands, posture):
     """Ping first, then the safe posture, then the requested one, and no other S in between.
 
     (Pings may repeat when an attempt timed out on a loaded machine.)"""
-    sets = [c for c in commands if c.kind == "S"]
+    sets = [(c.kind, c.angles) for c in commands if c.kind == "S"]
     assert sets == [S(*RELAX_ANGLES), S(*posture)]
-    assert commands[0] == Command("P")
+    assert commands[0].kind == "P"
 
 
 def test_connect_pings_then_commands_the_safe_posture(hand, emulator):
     assert hand.link_up
-    assert hand.firmware_version == "1.0"
-    assert emulator.commands() == [Command("P"), S(*RELAX_ANGLES)]
+    assert hand.firmware_version == "2.0"
+    assert sent(emulator) == [P, L, S(*RELAX_ANGLES)]
     assert hand.targets == RELAX_ANGLES
-    assert hand.ping() == "1.0"
+    assert hand.hand_limits == DEFAULT_LIMITS
+    seqs = [c.seq for c in emulator.commands()]
+    assert [(b - a) % 1000 for a, b in itertools.pairwise(seqs)] == [1, 1]
+    assert hand.ping() == "2.0"
     assert hand.limits() == DEFAULT_LIMITS
 
 
@@ -141,7 +151,7 @@ def test_keepalive_feeds_the_watchdog(hand, clock, emulator):
     positions, targets, relaxed = emulator.state()
     assert not relaxed
     assert targets == positions == clamp(DEFAULT_POSTURES["key_grip"])
-    assert emulator.commands()[-1] == S(*DEFAULT_POSTURES["key_grip"])
+    assert sent(emulator)[-1] == S(*DEFAULT_POSTURES["key_grip"])
 
 
 def test_watchdog_in_real_time():
@@ -158,11 +168,11 @@ def test_profile_vocabulary_and_safe_posture(emulator):
     with Rob0142(emulator.port, timeout_s=2.0, profile=profile,
                  postures={"my_grip": (40, 50, 60, 70, 80)}) as hand:
         assert hand.actuations == profile.actuations
-        assert emulator.commands()[-1] == S(0, 0, 0, 0, 0)
+        assert sent(emulator)[-1] == S(0, 0, 0, 0, 0)
         assert hand.actuate("my_grip") == (40, 50, 60, 70, 80)
         with pytest.raises(UnknownLabelError):
             hand.actuate("l_grip")  # in the default table but not in this profile
-    assert emulator.commands()[-1] == S(0, 0, 0, 0, 0)  # closing commands the safe posture
+    assert sent(emulator)[-1] == S(0, 0, 0, 0, 0)  # closing commands the safe posture
 
 
 def test_profile_problems_are_reported_before_any_io():
@@ -175,8 +185,8 @@ def test_profile_problems_are_reported_before_any_io():
 
 
 def test_paper_profile_is_covered_by_the_table():
-    path = ROOT / "profiles" / "paper.toml"
     data = pytest.importorskip("shared_control.data")
+    path = data.PAPER_PROFILE_PATH
     if not path.exists() or not hasattr(data, "Profile"):
         pytest.skip("profiles/paper.toml or shared_control.data.Profile not available yet")
     profile = data.Profile.load(path)
@@ -191,7 +201,7 @@ def test_hold_as_safe_actuation_resumes_from_relax(emulator):
     profile = SimpleNamespace(actuations=("power_grasp", "hold"), safe_actuation="hold")
     with Rob0142(emulator.port, timeout_s=2.0, profile=profile) as hand:
         assert hand.safe_angles == RELAX_ANGLES
-        assert emulator.commands() == [Command("P"), S(*RELAX_ANGLES)]
+        assert sent(emulator) == [P, L, S(*RELAX_ANGLES)]
         hand.actuate("power_grasp")
         assert hand.actuate("hold") == clamp(DEFAULT_POSTURES["power_grasp"])
 
@@ -206,7 +216,7 @@ def test_damaged_replies_are_retried(emulator):
 
 def test_damaged_requests_are_retried(hand, emulator):
     emulator.corrupt_requests(1)
-    assert hand.ping() == "1.0"
+    assert hand.ping() == "2.0"
     assert emulator.errors() == ["CKSUM"]
     assert hand.stats.retries == 1
 
@@ -219,11 +229,38 @@ def test_lost_reply_times_out_and_is_retried(emulator):
         assert hand.link_up
 
 
-def test_rejected_command_is_not_retried_nor_a_link_fault(hand, emulator):
-    with pytest.raises(HardwareError, match="ERR,ARGS"):
-        hand._request(encode_frame("S,1,2,3"), "S")  # what a driver/firmware mismatch looks like
-    assert hand.link_up and hand.stats.retries == 0
-    assert emulator.errors() == ["ARGS"]
+def test_rejected_command_is_not_retried_nor_a_link_fault(scripted_hand):
+    """ERR,ARGS/RANGE/CMD with our sequence number: the hand understood the frame and refused
+    it, which is a driver/firmware mismatch: raised at once, no resend, the link stays up."""
+    def answer(body):
+        kind, seq = body.split(",")[:2]
+        return {"P": f"OK,P,{seq},ROB0142,2.0", "L": f"OK,L,{seq},5,150,5,170,5,170,5,170,5,170",
+                "S": f"ERR,RANGE,{seq}"}.get(kind)
+
+    device = scripted_hand(answer)
+    hand = Rob0142(device.port, timeout_s=1.0, connect=False, safe_on_close=False)
+    with pytest.raises(HardwareError, match="ERR,RANGE"):
+        hand.actuate("power_grasp")  # the first S, the one of the bring-up, is refused
+    with pytest.raises(HardwareError, match="ERR,RANGE"):
+        hand.connect()
+    assert [b[0] for b in device.received] == ["P", "L", "S", "P", "L", "S"]
+    assert hand.stats.retries == 0
+    hand.close()
+
+
+@pytest.mark.parametrize(
+    ("ping", "match"),
+    [("ERR,ARGS", "does not speak protocol 2"), ("OK,P,{seq},ROB0142,3.1", "protocol 3")],
+)
+def test_firmware_of_another_protocol_version_is_refused(scripted_hand, ping, match):
+    """Firmware 1.x answers ``P,<seq>`` with ERR,ARGS (no sequence number); 3.x says so."""
+    def answer(body):
+        return ping.format(seq=body.split(",")[1])
+
+    device = scripted_hand(answer)
+    with pytest.raises(HardwareError, match=match):
+        Rob0142(device.port, timeout_s=1.0, retries=2)
+    assert len(device.received) == 1  # not retried
 
 
 def test_silent_hand_marks_the_link_down_then_recovers_safely(emulator):
@@ -283,7 +320,7 @@ def test_reconnect_to_a_new_port():
             assert second.port != old_port
             hand.reconnect(second.port)
             assert hand.link_up and hand.read_angles() == RELAX_ANGLES
-            assert second.commands()[:2] == [Command("P"), S(*RELAX_ANGLES)]
+            assert sent(second)[:3] == [P, L, S(*RELAX_ANGLES)]
     finally:
         first.stop()
 
@@ -311,9 +348,9 @@ def test_loop_url_opens_but_an_echo_is_not_a_hand():
 
 def test_connect_false_connects_on_first_use(emulator):
     hand = Rob0142(emulator.port, timeout_s=2.0, connect=False)
-    assert not hand.link_up and emulator.commands() == []
+    assert not hand.link_up and sent(emulator) == []
     assert hand.actuate("l_grip") == clamp(DEFAULT_POSTURES["l_grip"])
-    assert emulator.commands() == [Command("P"), S(*RELAX_ANGLES), S(*DEFAULT_POSTURES["l_grip"])]
+    assert sent(emulator) == [P, L, S(*RELAX_ANGLES), S(*DEFAULT_POSTURES["l_grip"])]
     hand.close()
 
 
@@ -322,11 +359,11 @@ def test_closed_driver_refuses_calls(emulator):
     hand.actuate("power_grasp")
     hand.close()
     hand.close()  # idempotent
-    assert emulator.commands()[-1] == S(*DEFAULT_POSTURES["power_grasp"])
+    assert sent(emulator)[-1] == S(*DEFAULT_POSTURES["power_grasp"])
     with pytest.raises(HardwareError, match="closed"):
         hand.keepalive()
     hand.connect()
-    assert hand.ping() == "1.0"
+    assert hand.ping() == "2.0"
     hand.close()
 
 

@@ -28,13 +28,13 @@ def ask(model: FirmwareModel, frame: bytes, now_ms: int):
 
 def test_boot_state_is_relaxed():
     m = FirmwareModel()
-    r = ask(m, encode_read(), 0)
+    r = ask(m, encode_read(1), 0)
     assert r.ints(6) == (*RELAX_ANGLES, 1)  # flags: relaxed, not moving
 
 
 def test_set_clamps_to_finger_limits():
     m = FirmwareModel()
-    r = ask(m, encode_set([180, 0, 100, 180, 3]), 0)
+    r = ask(m, encode_set([180, 0, 100, 180, 3], 1), 0)
     assert r.ints(5) == (150, 5, 100, 170, 5)
     assert m.targets == [150, 5, 100, 170, 5]
     m2 = FirmwareModel(limits=[(0, 90)] * 5, relax=[100, 0, 0, 0, 0])
@@ -43,8 +43,8 @@ def test_set_clamps_to_finger_limits():
 
 def test_slew_is_60_degrees_per_100_ms():
     m = FirmwareModel()
-    ask(m, encode_set([15, 140, 20, 20, 20]), 1000)  # index 20 -> 140
-    r = ask(m, encode_read(), 1100)
+    ask(m, encode_set([15, 140, 20, 20, 20], 1), 1000)  # index 20 -> 140
+    r = ask(m, encode_read(1), 1100)
     assert r.ints(6) == (15, 80, 20, 20, 20, 2)  # 10 ticks x 6 deg, moving
     m.update(1200)
     assert m.positions[1] == 140 and not m.moving
@@ -52,7 +52,7 @@ def test_slew_is_60_degrees_per_100_ms():
 
 def test_watchdog_relaxes_after_500_ms_without_valid_command():
     m = FirmwareModel()
-    ask(m, encode_set([100, 100, 100, 100, 100]), 0)
+    ask(m, encode_set([100, 100, 100, 100, 100], 1), 0)
     m.update(490)
     assert not m.relaxed and m.targets == [100] * 5
     m.update(500)
@@ -63,23 +63,23 @@ def test_watchdog_relaxes_after_500_ms_without_valid_command():
 
 def test_valid_commands_feed_the_watchdog_and_bad_frames_do_not():
     m = FirmwareModel()
-    ask(m, encode_set([100] * 5), 0)
+    ask(m, encode_set([100] * 5, 1), 0)
     for t in range(300, 3000, 300):
-        assert ask(m, encode_read(), t).ok  # R feeds the watchdog too
+        assert ask(m, encode_read(1), t).ok  # R feeds the watchdog too
     assert not m.relaxed
     for t in range(3100, 3700, 100):
-        assert ask(m, b"R*00\n", t).error == "CKSUM"
+        assert ask(m, b"R,1*00\n", t).error == "CKSUM"
     assert m.relaxed
     # Only a new S leaves the relaxed state.
-    assert ask(m, encode_read(), 3700).ints(6)[-1] & 1
-    ask(m, encode_set([100] * 5), 3710)
+    assert ask(m, encode_read(1), 3700).ints(6)[-1] & 1
+    ask(m, encode_set([100] * 5, 1), 3710)
     assert not m.relaxed
 
 
 def test_idle_fast_path_matches_tick_by_tick_stepping():
     fast, slow = FirmwareModel(), FirmwareModel()
     for model in (fast, slow):
-        ask(model, encode_set([150, 170, 170, 170, 170]), 7)
+        ask(model, encode_set([150, 170, 170, 170, 170], 1), 7)
     fast.update(100_000)
     for t in range(7, 100_001):
         slow.update(t)
@@ -92,26 +92,42 @@ def test_idle_fast_path_matches_tick_by_tick_stepping():
 def test_millis_wrap_around():
     start = 2**32 - 200
     m = FirmwareModel(now_ms=start)
-    ask(m, encode_set([100] * 5), start)
+    ask(m, encode_set([100] * 5, 1), start)
     m.update((start + 400) % 2**32)  # past the wrap
     assert not m.relaxed
     m.update((start + 510) % 2**32)
     assert m.relaxed
 
 
+def test_every_reply_echoes_the_sequence_number():
+    m = FirmwareModel()
+    assert m.feed(encode_frame("P,17"), 0) == [encode_frame("OK,P,17,ROB0142,2.0")]
+    assert m.feed(encode_set([0, 90, 180, 5, 6], 999), 0) == [
+        encode_frame("OK,S,999,5,90,170,5,6")]
+    assert m.feed(encode_frame("R,007"), 0) == [encode_frame("OK,R,7,15,20,20,20,20,2")]
+    assert m.feed(encode_frame("L,0"), 0) == [
+        encode_frame("OK,L,0,5,150,5,170,5,170,5,170,5,170")]
+    # Errors about intact frames carry it too; damaged frames cannot.
+    assert m.feed(encode_frame("S,5,181,0,0,0,0"), 0) == [encode_frame("ERR,RANGE,5")]
+    assert m.feed(encode_frame("X,6"), 0) == [encode_frame("ERR,CMD,6")]
+    assert m.feed(encode_frame("P"), 0) == [encode_frame("ERR,ARGS")]  # a protocol 1 ping
+    assert m.feed(b"P,8*00\n", 0) == [encode_frame("ERR,CKSUM")]
+    assert [c.seq for c in m.executed] == [17, 999, 7, 0]
+
+
 def test_line_reader_framing():
     m = FirmwareModel()
-    frame = encode_set([90] * 5)
+    frame = encode_set([90] * 5, 1)
     # A frame split across reads, a CRLF, an empty line and two frames in one read.
     assert m.feed(frame[:5], 0) == []
     assert len(m.feed(frame[5:-1] + b"\r\n", 0)) == 1
     assert m.feed(b"\n\n", 0) == []
-    assert len(m.feed(encode_read() + encode_read(), 0)) == 2
+    assert len(m.feed(encode_read(1) + encode_read(1), 0)) == 2
     # Overflow: one ERR,LONG at the newline, and the reader recovers for the next frame.
     assert m.feed(b"S" * (3 * MAX_LINE), 0) == []
     assert m.feed(b"\n", 0) == [encode_frame("ERR,LONG")]
     assert m.feed(b"\xc3\xa9*00\n", 0) == [encode_frame("ERR,CHAR")]
-    assert ask(m, encode_read(), 0).ok
+    assert ask(m, encode_read(1), 0).ok
     assert m.rejected == ["LONG", "CHAR"]
     assert [c.kind for c in m.executed] == ["S", "R", "R", "R"]
 
@@ -127,7 +143,7 @@ def test_bad_configuration(kwargs):
 
 def test_default_limits_are_what_the_model_reports():
     m = FirmwareModel()
-    r = ask(m, encode_frame("L"), 0)
+    r = ask(m, encode_frame("L,1"), 0)
     v = r.ints(10)
     assert tuple(zip(v[::2], v[1::2], strict=True)) == DEFAULT_LIMITS
 

@@ -19,7 +19,13 @@ from shared_control.hardware import (
     parse_command,
     parse_reply,
 )
-from shared_control.hardware._protocol import encode_limits, encode_ping, encode_read
+from shared_control.hardware._protocol import (
+    PROTOCOL_VERSION,
+    encode_command,
+    encode_limits,
+    encode_ping,
+    encode_read,
+)
 
 
 def test_checksum_is_xor_of_body_bytes():
@@ -31,19 +37,31 @@ def test_checksum_is_xor_of_body_bytes():
 
 
 def test_encode_known_frames():
-    assert encode_ping() == b"P*50\n"
-    assert encode_read() == b"R*52\n"
-    assert encode_limits() == b"L*4C\n"
-    body = "S,90,45,45,45,45"
-    assert encode_set([90, 45, 45, 45, 45]) == f"{body}*{checksum(body):02X}\n".encode()
+    assert PROTOCOL_VERSION == 2
+    assert encode_ping(1) == b"P,1*4D\n"
+    assert encode_read(22) == b"R,22*7E\n"
+    assert encode_limits(999) == b"L,999*59\n"
+    body = "S,7,90,45,45,45,45"
+    assert encode_set([90, 45, 45, 45, 45], 7) == f"{body}*{checksum(body):02X}\n".encode()
+    assert encode_command("P", 0) == b"P,0*4C\n"
+
+
+@pytest.mark.parametrize(
+    ("kind", "seq", "angles"),
+    [("X", 1, ()), ("P", -1, ()), ("P", 1000, ()), ("P", 1.0, ()), ("P", True, ()),
+     ("R", 1, (1, 2, 3, 4, 5)), ("S", 1, ())],
+)
+def test_encode_command_validates(kind, seq, angles):
+    with pytest.raises(ValueError):
+        encode_command(kind, seq, angles)
 
 
 @settings(deadline=None)
-@given(st.lists(st.integers(0, 180), min_size=5, max_size=5))
-def test_set_round_trip(angles):
-    frame = encode_set(angles)
+@given(st.lists(st.integers(0, 180), min_size=5, max_size=5), st.integers(0, 999))
+def test_set_round_trip(angles, seq):
+    frame = encode_set(angles, seq)
     assert len(frame) - 1 <= MAX_LINE
-    assert parse_command(decode_frame(frame)) == Command("S", tuple(angles))
+    assert parse_command(decode_frame(frame)) == Command("S", seq, tuple(angles))
 
 
 @settings(deadline=None)
@@ -102,43 +120,51 @@ def test_encode_frame_refuses_what_cannot_be_sent():
 )
 def test_encode_set_validates(angles):
     with pytest.raises(ValueError):
-        encode_set(angles)
+        encode_set(angles, 1)
 
 
 @pytest.mark.parametrize(
-    ("body", "code"),
+    ("body", "code", "seq"),
     [
-        ("X", "CMD"), ("PP", "CMD"), ("s,1,2,3,4,5", "CMD"), (",", "CMD"),
-        ("P,1", "ARGS"), ("R,", "ARGS"), ("L,x", "ARGS"),
-        ("S", "ARGS"), ("S,", "ARGS"), ("S,1,2,3,4", "ARGS"), ("S,1,2,3,4,5,6", "ARGS"),
-        ("S,1,2,3,4,", "ARGS"), ("S,1,2,3,4,-5", "ARGS"), ("S,1,2,3,4,1000", "ARGS"),
-        ("S,1,2,3,4, 5", "ARGS"), ("S,1,2,3,4,5.0", "ARGS"), ("S,1,2,3,4,999", "RANGE"),
-        ("S,181,0,0,0,0", "RANGE"),
+        ("X", "CMD", None), ("PP", "CMD", None), ("s,1,2,3,4,5,6", "CMD", 1), (",", "CMD", None),
+        (",5", "CMD", 5), ("X,12,3", "CMD", 12), ("X,1234", "CMD", None),
+        ("P", "ARGS", None), ("R", "ARGS", None), ("L", "ARGS", None),  # protocol 1 frames
+        ("P,1,1", "ARGS", 1), ("R,", "ARGS", None), ("L,x", "ARGS", None), ("P,1,", "ARGS", 1),
+        ("P,1000", "ARGS", None), ("P,-1", "ARGS", None), ("P, 1", "ARGS", None),
+        ("S", "ARGS", None), ("S,", "ARGS", None), ("S,3", "ARGS", 3), ("S,3,", "ARGS", 3),
+        ("S,3,1,2,3,4", "ARGS", 3), ("S,3,1,2,3,4,5,6", "ARGS", 3), ("S,1,2,3,4,5", "ARGS", 1),
+        ("S,3,1,2,3,4,", "ARGS", 3), ("S,3,1,2,3,4,-5", "ARGS", 3),
+        ("S,3,1,2,3,4,1000", "ARGS", 3), ("S,3,1,2,3,4, 5", "ARGS", 3),
+        ("S,3,1,2,3,4,5.0", "ARGS", 3), ("S,3,1,2,3,4,999", "RANGE", 3),
+        ("S,0,181,0,0,0,0", "RANGE", 0), ("S,0001,1,2,3,4,5", "ARGS", None),
     ],
 )
-def test_bad_commands(body, code):
+def test_bad_commands(body, code, seq):
     with pytest.raises(FrameError) as info:
         parse_command(body)
-    assert info.value.code == code
+    assert (info.value.code, info.value.seq) == (code, seq)
 
 
 def test_good_commands():
-    assert parse_command("P") == Command("P")
-    assert parse_command("R") == Command("R")
-    assert parse_command("L") == Command("L")
-    assert parse_command("S,0,180,007,45,5") == Command("S", (0, 180, 7, 45, 5))
+    assert parse_command("P,0") == Command("P", 0)
+    assert parse_command("R,999") == Command("R", 999)
+    assert parse_command("L,007") == Command("L", 7)
+    assert parse_command("S,12,0,180,007,45,5") == Command("S", 12, (0, 180, 7, 45, 5))
 
 
 def test_replies():
-    r = parse_reply("OK,R,15,20,20,20,20,1")
-    assert r.ok and r.kind == "R" and r.error is None
+    r = parse_reply("OK,R,41,15,20,20,20,20,1")
+    assert r.ok and r.kind == "R" and r.seq == 41 and r.error is None
     assert r.ints(6) == (15, 20, 20, 20, 20, 1)
     with pytest.raises(FrameError):
         r.ints(5)
     e = parse_reply("ERR,CKSUM")
-    assert not e.ok and e.error == "CKSUM"
-    for body in ["OK", "OK,X", "ERR", "ERR,", "ERR,A,B", "HELLO", "P"]:
+    assert not e.ok and e.error == "CKSUM" and e.seq is None
+    e = parse_reply("ERR,RANGE,17")
+    assert not e.ok and e.error == "RANGE" and e.seq == 17
+    for body in ["OK", "OK,X", "OK,P", "OK,P,x", "OK,P,1000", "ERR", "ERR,", "ERR,A,B",
+                 "ERR,A,1,2", "ERR,,1", "HELLO", "P"]:
         with pytest.raises(FrameError):
             parse_reply(body)
     with pytest.raises(FrameError):
-        parse_reply("OK,S,1,2,x,4,5").ints(5)
+        parse_reply("OK,S,1,1,2,x,4,5").ints(5)

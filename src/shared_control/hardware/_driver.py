@@ -12,6 +12,14 @@ from typing import Protocol
 import serial
 
 from shared_control.errors import HardwareError, ProfileError, UnknownLabelError
+from shared_control.hardware._link import (
+    _IO_ERRORS,
+    LinkStats,
+    _pairs,
+    _RejectedError,
+    _Retry,
+    _SerialExchange,
+)
 from shared_control.hardware._postures import (
     HOLD,
     RELAX_ANGLES,
@@ -22,28 +30,12 @@ from shared_control.hardware._postures import (
 )
 from shared_control.hardware._protocol import (
     ANGLE_MAX,
-    DEVICE_ID,
     FLAG_MOVING,
     FLAG_RELAXED,
-    MAX_LINE,
     N_FINGERS,
-    TRANSIENT_ERRORS,
-    FrameError,
+    SEQ_MODULO,
     Reply,
-    decode_frame,
-    encode_limits,
-    encode_ping,
-    encode_read,
-    encode_set,
-    parse_reply,
 )
-
-try:  # termios.error is what pyserial's tcflush raises on a vanished tty; it is not an OSError
-    import termios
-
-    _IO_ERRORS: tuple[type[BaseException], ...] = (serial.SerialException, OSError, termios.error)
-except ImportError:  # pragma: no cover - Windows
-    _IO_ERRORS = (serial.SerialException, OSError)
 
 __all__ = ["HandStatus", "LinkStats", "Rob0142"]
 
@@ -54,15 +46,6 @@ class _ProfileLike(Protocol):
 
     @property
     def safe_actuation(self) -> str: ...
-
-
-class _Retry(Exception):
-    """One exchange failed in a way that resending may fix (timeout, damaged frame)."""
-
-
-class _RejectedError(HardwareError):
-    """The hand understood the frame and refused it (CMD/ARGS/RANGE): a bug, not a link fault,
-    so it is neither retried nor a reason to mark the link down."""
 
 
 @dataclass(frozen=True)
@@ -87,23 +70,7 @@ class HandStatus:
     moving: bool
 
 
-@dataclass
-class LinkStats:
-    """Counters of the serial link since the driver was made (for logs and tests)."""
-
-    exchanges: int = 0
-    """Command/reply exchanges attempted (each retry counts)."""
-    retries: int = 0
-    timeouts: int = 0
-    bad_replies: int = 0
-    """Damaged, garbled or transient-``ERR`` replies."""
-    io_errors: int = 0
-    link_losses: int = 0
-    reconnects: int = 0
-    """Successful restorations of a lost link."""
-
-
-class Rob0142:
+class Rob0142(_SerialExchange):
     """Drive a ROB0142 hand over a serial port.
 
     Each actuation of the profile maps to five finger angles (:data:`DEFAULT_POSTURES`);
@@ -111,8 +78,11 @@ class Rob0142:
     firmware's 500 ms watchdog does not relax the hand.  Call one of them every controller
     frame (20 Hz): any gap longer than 0.5 s relaxes the hand.
 
-    Every exchange is retried on timeouts and damaged frames (all commands are idempotent, so a
-    resend is harmless).  When all attempts of a call fail the link is marked down and
+    Every command carries a sequence number that its reply echoes: a reply to another command
+    (one that arrives after its own exchange timed out) is discarded, so :attr:`targets` is only
+    ever what the hand confirmed for the driver's latest command.  Every exchange is retried on
+    timeouts and damaged frames (all commands are idempotent, so a resend is harmless).  When
+    all attempts of a call fail the link is marked down and
     :class:`~shared_control.errors.HardwareError` is raised; later calls reopen the port (at
     most once per backoff period, which doubles up to ``max_backoff_s``) and, once the hand
     answers again, first command the safe posture (the profile's ``safe_actuation``) before
@@ -213,6 +183,8 @@ class Rob0142:
         self._closed = False
         self._restore_failures = 0
         self._next_restore_at = 0.0
+        self.hand_limits: tuple[tuple[int, int], ...] | None = None
+        self._seq = int.from_bytes(os.urandom(2), "big") % SEQ_MODULO
         self._targets: tuple[int, ...] | None = None
         self._last_set: tuple[int, ...] | None = None
         self._last_actuation: str | None = None
@@ -228,7 +200,10 @@ class Rob0142:
 
     @property
     def targets(self) -> tuple[int, ...] | None:
-        """The angles last confirmed by the hand (after its clamping), degrees."""
+        """The flexion targets the hand confirmed for the driver's latest ``S`` (after its
+        clamping), degrees; ``None`` when that command was not confirmed or the link is down.
+
+        ``hold`` and ``tighten_grip`` start from these."""
         return self._targets
 
     @property
@@ -272,7 +247,7 @@ class Rob0142:
                 return
             if self.safe_on_close and self._link_up and self._serial is not None:
                 try:
-                    self._exchange(encode_set(self.safe_angles), "S")
+                    self._exchange("S", self.safe_angles)
                 except (HardwareError, _Retry, *_IO_ERRORS):
                     pass  # the firmware watchdog relaxes the hand 0.5 s after we stop anyway
             self._close_port()
@@ -288,7 +263,7 @@ class Rob0142:
 
     def ping(self) -> str:
         """Ask the hand who it is; returns the firmware version (e.g. ``"1.0"``)."""
-        reply = self._request(encode_ping(), "P")
+        reply = self._request("P")
         return reply.fields[1]
 
     def read_angles(self) -> tuple[int, ...]:
@@ -297,7 +272,7 @@ class Rob0142:
 
     def status(self) -> HandStatus:
         """Angles and state flags reported by the hand."""
-        values = self._request(encode_read(), "R").ints(N_FINGERS + 1)
+        values = self._request("R").ints(N_FINGERS + 1)
         flags = values[-1]
         return HandStatus(
             values[:N_FINGERS],
@@ -307,8 +282,7 @@ class Rob0142:
 
     def limits(self) -> tuple[tuple[int, int], ...]:
         """The safe (min, max) flexion range of each finger, degrees, as set in the firmware."""
-        v = self._request(encode_limits(), "L").ints(2 * N_FINGERS)
-        return tuple((v[2 * i], v[2 * i + 1]) for i in range(N_FINGERS))
+        return _pairs(self._request("L").ints(2 * N_FINGERS))
 
     def set_angles(self, angles: Sequence[float]) -> tuple[int, ...]:
         """Command five flexion angles (degrees, 0-180, rounded to integers).
@@ -373,18 +347,23 @@ class Rob0142:
     # -- internals -------------------------------------------------------------------------
 
     def _set(self, angles: tuple[int, ...]) -> tuple[int, ...]:
-        frame = encode_set(angles)
         with self._lock:
-            reply = self._request(frame, "S")
+            try:
+                reply = self._request("S", angles)
+            except _RejectedError:
+                raise  # refused: the hand kept its targets
+            except HardwareError:
+                self._targets = None  # the hand may or may not have taken it: unknown
+                raise
             self._last_set = angles
             self._targets = reply.ints(N_FINGERS)
             return self._targets
 
-    def _request(self, frame: bytes, kind: str) -> Reply:
+    def _request(self, kind: str, angles: tuple[int, ...] = ()) -> Reply:
         with self._lock:
             self._ensure_link()
             try:
-                return self._attempts(frame, kind, self.retries + 1)
+                return self._attempts(kind, angles, self.retries + 1)
             except _RejectedError:
                 raise
             except HardwareError as exc:
@@ -417,9 +396,11 @@ class Rob0142:
         self._open_port()
         if self.boot_wait_s > 0:
             time.sleep(self.boot_wait_s)
-        reply = self._attempts(encode_ping(), "P", attempts)
+        reply = self._attempts("P", (), attempts)
         self.firmware_version = reply.fields[1]
-        reply = self._attempts(encode_set(self.safe_angles), "S", attempts)
+        reply = self._attempts("L", (), attempts)
+        self.hand_limits = _pairs(reply.ints(2 * N_FINGERS))
+        reply = self._attempts("S", self.safe_angles, attempts)
         self._targets = reply.ints(N_FINGERS)
         self._last_set = self.safe_angles
         self._last_actuation = None
@@ -436,119 +417,10 @@ class Rob0142:
         if self._link_up:
             self.stats.link_losses += 1
         self._link_up = False
+        self._targets = None
         self.last_error = exc
         self._close_port()
         self._next_restore_at = 0.0  # the next call may try to reconnect straight away
-
-    def _open_port(self) -> None:
-        if self._serial is not None:
-            return
-        try:
-            ser = serial.serial_for_url(
-                self.port,
-                baudrate=self.baudrate,
-                timeout=self.timeout_s,
-                write_timeout=self.timeout_s,
-                do_not_open=True,
-            )
-            ser.open()
-        except (*_IO_ERRORS, ValueError) as exc:
-            self.stats.io_errors += 1
-            self.last_error = exc
-            raise HardwareError(f"cannot open ROB0142 port {self.port}: {exc}") from exc
-        self._serial = ser
-
-    def _close_port(self) -> None:
-        ser, self._serial = self._serial, None
-        if ser is not None:
-            try:
-                ser.close()
-            except _IO_ERRORS:
-                pass  # already gone; nothing left to release
-
-    def _attempts(self, frame: bytes, kind: str, attempts: int) -> Reply:
-        """Up to ``attempts`` exchanges with backoff; HardwareError when all fail."""
-        last: BaseException | None = None
-        for attempt in range(attempts):
-            if attempt:
-                self.stats.retries += 1
-                time.sleep(min(self.backoff_s * 2 ** (attempt - 1), self.max_backoff_s))
-            try:
-                self._open_port()
-                return self._exchange(frame, kind)
-            except _Retry as exc:
-                last = exc
-            except _IO_ERRORS as exc:
-                self.stats.io_errors += 1
-                last = exc
-                self._close_port()  # reopen on the next attempt
-            except _RejectedError:
-                raise
-            except HardwareError as exc:
-                last = exc  # the port could not be reopened
-        self.last_error = last
-        cmd = frame.split(b"*")[0].decode("ascii")
-        raise HardwareError(
-            f"ROB0142 on {self.port}: no valid reply to {cmd!r} after {attempts} attempt(s): "
-            f"{last}"
-        ) from last
-
-    def _exchange(self, frame: bytes, kind: str) -> Reply:
-        """Send one frame and wait for its reply (raises _Retry or an I/O error)."""
-        ser = self._serial
-        assert ser is not None
-        self.stats.exchanges += 1
-        # Drop stale replies of earlier timed-out attempts, and start with an empty line so a
-        # half-sent line left in the hand's buffer cannot merge with this frame.
-        ser.reset_input_buffer()
-        ser.write(b"\n" + frame)
-        deadline = time.monotonic() + self.timeout_s
-        while True:
-            if time.monotonic() >= deadline:
-                self.stats.timeouts += 1
-                raise _Retry(f"timeout after {self.timeout_s} s")
-            line = ser.read_until(b"\n", MAX_LINE + 8)
-            if not line.endswith(b"\n"):
-                if len(line) < MAX_LINE + 8:
-                    self.stats.timeouts += 1
-                    raise _Retry(f"timeout after {self.timeout_s} s (got {line!r})")
-                self.stats.bad_replies += 1
-                raise _Retry("reply line too long")
-            try:
-                body = decode_frame(line)
-                if not body:
-                    continue
-                reply = parse_reply(body)
-                if not reply.ok:
-                    if reply.error in TRANSIENT_ERRORS:
-                        raise _Retry(f"hand received a damaged frame: ERR,{reply.error}")
-                    raise _RejectedError(
-                        f"ROB0142 rejected {frame!r}: ERR,{reply.error} (a driver/firmware "
-                        "mismatch, not a link fault)"
-                    )
-                if reply.kind != kind:
-                    continue  # a late reply to an earlier command
-                _check_reply(reply)
-            except FrameError as exc:
-                self.stats.bad_replies += 1
-                raise _Retry(f"bad reply {line!r}: {exc}") from exc
-            except _Retry:
-                self.stats.bad_replies += 1
-                raise
-            return reply
-
-
-def _check_reply(reply: Reply) -> None:
-    if reply.kind == "P":
-        if len(reply.fields) != 2 or reply.fields[0] != DEVICE_ID:
-            raise FrameError("ARGS", f"ping answered by {reply.fields!r}, not a {DEVICE_ID}")
-    elif reply.kind == "S":
-        reply.ints(N_FINGERS)
-    elif reply.kind == "R":
-        reply.ints(N_FINGERS + 1)
-    else:
-        reply.ints(2 * N_FINGERS)
-
 
 def _as_angles(angles: Sequence[float]) -> tuple[int, ...]:
     try:

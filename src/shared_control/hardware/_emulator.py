@@ -198,23 +198,25 @@ class FirmwareModel:
             cmd = parse_command(body)
         except FrameError as exc:
             self.rejected.append(exc.code)
-            return encode_frame(f"ERR,{exc.code}")
+            seq = "" if exc.seq is None else f",{exc.seq}"
+            return encode_frame(f"ERR,{exc.code}{seq}")
         self.executed.append(cmd)
         return encode_frame(self._execute(cmd, now_ms))
 
     def _execute(self, cmd: Command, now_ms: int) -> str:
         self.update(now_ms)
         self._last_valid = now_ms
+        head = f"OK,{cmd.kind},{cmd.seq}"
         if cmd.kind == "P":
-            return f"OK,P,{DEVICE_ID},{FIRMWARE_VERSION}"
+            return f"{head},{DEVICE_ID},{FIRMWARE_VERSION}"
         if cmd.kind == "S":
             self.targets = [self._clamp(i, a) for i, a in enumerate(cmd.angles)]
             self.relaxed = False
-            return "OK,S," + ",".join(map(str, self.targets))
+            return f"{head}," + ",".join(map(str, self.targets))
         if cmd.kind == "R":
             flags = (FLAG_RELAXED if self.relaxed else 0) | (FLAG_MOVING if self.moving else 0)
-            return "OK,R," + ",".join(map(str, self.positions)) + f",{flags}"
-        return "OK,L," + ",".join(f"{lo},{hi}" for lo, hi in self.limits)
+            return f"{head}," + ",".join(map(str, self.positions)) + f",{flags}"
+        return f"{head}," + ",".join(f"{lo},{hi}" for lo, hi in self.limits)
 
 
 class Rob0142Emulator:

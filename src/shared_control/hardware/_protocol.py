@@ -1,14 +1,18 @@
-"""The ROB0142 serial line protocol: framing, checksums, commands and replies.
+"""The ROB0142 serial line protocol (version 2): framing, checksums, commands and replies.
 
 Pure functions, no I/O.  One frame is one line of printable ASCII::
 
-    <body>*HH\\n
+    <body>*HH\n
 
 where ``HH`` is the XOR of every byte of ``<body>`` as two hex digits (as in NMEA 0183). The
-host sends commands (``P``, ``R``, ``L``, ``S,a0,a1,a2,a3,a4``); the hand answers each valid
-command with ``OK,<command>,...`` and each bad line with ``ERR,<code>``.  The full grammar, the
-error codes and the watchdog are in ``docs/hardware.md``; ``firmware/rob0142/protocol.h``
-implements the same rules on the Arduino and a test checks both against each other.
+host sends commands (``P,<seq>``, ``R,<seq>``, ``L,<seq>``, ``S,<seq>,a0,a1,a2,a3,a4``); the
+hand answers each valid command with ``OK,<command>,<seq>,...`` and each bad line with
+``ERR,<code>`` (``ERR,<code>,<seq>`` when the frame arrived intact and its sequence number could
+be read).  The sequence number (0-999) ties every reply to the command it answers, so a reply
+that arrives late, after the host has given up on it and sent something else, is recognised and
+discarded.  The full grammar, the error codes and the watchdog are in ``docs/hardware.md``;
+``firmware/rob0142/protocol.h`` implements the same rules on the Arduino and a test checks both
+against each other.
 """
 
 from __future__ import annotations
@@ -27,12 +31,15 @@ __all__ = [
     "FLAG_RELAXED",
     "MAX_LINE",
     "N_FINGERS",
+    "PROTOCOL_VERSION",
+    "SEQ_MODULO",
     "TRANSIENT_ERRORS",
     "Command",
     "FrameError",
     "Reply",
     "checksum",
     "decode_frame",
+    "encode_command",
     "encode_frame",
     "encode_limits",
     "encode_ping",
@@ -47,7 +54,12 @@ MAX_LINE = 64
 """Most characters in one frame, CR and LF excluded (body, ``*`` and the two hex digits)."""
 ANGLE_MAX = 180
 DEVICE_ID = "ROB0142"
-FIRMWARE_VERSION = "1.0"
+PROTOCOL_VERSION = 2
+"""Protocol version: the major number of :data:`FIRMWARE_VERSION`, checked by the driver."""
+FIRMWARE_VERSION = "2.0"
+SEQ_MODULO = 1000
+"""Sequence numbers are 0 to ``SEQ_MODULO - 1`` (1-3 decimal digits); the host counts modulo
+this."""
 FLAG_RELAXED = 1
 """``R`` reply flag: the hand holds the relax posture (no ``S`` since boot or the watchdog)."""
 FLAG_MOVING = 2
@@ -59,7 +71,7 @@ ERROR_CODES: dict[str, str] = {
     "LONG": f"more than {MAX_LINE} characters before the newline",
     "CHAR": "a byte outside printable ASCII (0x20-0x7E) other than CR",
     "CMD": "unknown command",
-    "ARGS": "wrong number of fields, or a field that is not 1-3 decimal digits",
+    "ARGS": "no sequence number, wrong number of fields, or a field that is not 1-3 digits",
     "RANGE": f"an angle above {ANGLE_MAX}",
 }
 """Error codes of ``ERR,<code>`` replies, in the order the hand checks them."""
@@ -81,10 +93,14 @@ class FrameError(HardwareError, ValueError):
         ``CMD``, ``ARGS``, ``RANGE`` for bad command contents).
     message : str
         What is wrong, for people.
+    seq : int, optional
+        The sequence number of the offending frame, when it arrived intact and its sequence
+        field could be read (the hand then echoes it: ``ERR,<code>,<seq>``).
     """
 
-    def __init__(self, code: str, message: str) -> None:
+    def __init__(self, code: str, message: str, seq: int | None = None) -> None:
         self.code = code
+        self.seq = seq
         super().__init__(f"{code}: {message}")
 
 
@@ -96,11 +112,14 @@ class Command:
     ----------
     kind : str
         ``"P"`` (ping), ``"R"`` (read angles), ``"L"`` (read limits) or ``"S"`` (set angles).
+    seq : int
+        The sequence number, 0-999, which the reply echoes.
     angles : tuple of int
         The five requested flexion angles in degrees for ``S``, empty otherwise.
     """
 
     kind: str
+    seq: int
     angles: tuple[int, ...] = ()
 
 
@@ -114,12 +133,16 @@ class Reply:
         ``True`` for ``OK,...``, ``False`` for ``ERR,<code>``.
     kind : str
         The command answered (``P``, ``R``, ``L``, ``S``); empty for errors.
+    seq : int or None
+        The sequence number of the command answered; ``None`` for an ``ERR`` about a frame
+        whose sequence number the hand could not read (a frame damaged in transit).
     fields : tuple of str
-        The fields after the kind (``OK``) or the error code alone (``ERR``).
+        The fields after the sequence number (``OK``) or the error code alone (``ERR``).
     """
 
     ok: bool
     kind: str
+    seq: int | None
     fields: tuple[str, ...]
 
     @property
@@ -231,42 +254,57 @@ def _is_uint(field: str, max_digits: int) -> bool:
 def parse_command(body: str) -> Command:
     """Parse a command body as the hand does.
 
+    The checks run in the hand's order: the command name (``CMD``), the sequence number and the
+    field count and digits (``ARGS``), the angle range (``RANGE``).  Every error carries the
+    sequence number when the second field is one (1-3 digits), whatever else is wrong.
+
     Raises
     ------
     FrameError
-        ``CMD`` for an unknown command, ``ARGS`` for wrong fields, ``RANGE`` for angles > 180.
+        ``CMD`` for an unknown command, ``ARGS`` for a missing sequence number or wrong fields,
+        ``RANGE`` for angles > 180.
     """
-    name, sep, rest = body.partition(",")
+    fields = body.split(",")
+    name = fields[0]
+    seq = int(fields[1]) if len(fields) > 1 and _is_uint(fields[1], 3) else None
     if name not in _COMMANDS:
-        raise FrameError("CMD", f"unknown command {name!r}")
-    if name != "S":
-        if sep:
-            raise FrameError("ARGS", f"command {name} takes no fields, got {body!r}")
-        return Command(name)
-    fields = rest.split(",") if sep else []
-    if len(fields) != N_FINGERS or not all(_is_uint(f, 3) for f in fields):
+        raise FrameError("CMD", f"unknown command {name!r}", seq)
+    if seq is None:
         raise FrameError(
-            "ARGS", f"S needs {N_FINGERS} angles of 1-3 digits, got {body!r}"
+            "ARGS", f"{body!r} has no sequence number (1-3 digits after {name + ','!r})"
         )
-    angles = tuple(int(f) for f in fields)
+    rest = fields[2:]
+    if name != "S":
+        if rest:
+            raise FrameError("ARGS", f"command {name} takes only a sequence number: {body!r}", seq)
+        return Command(name, seq)
+    if len(rest) != N_FINGERS or not all(_is_uint(f, 3) for f in rest):
+        raise FrameError(
+            "ARGS", f"S needs a sequence number and {N_FINGERS} angles of 1-3 digits: {body!r}",
+            seq,
+        )
+    angles = tuple(int(f) for f in rest)
     if any(a > ANGLE_MAX for a in angles):
-        raise FrameError("RANGE", f"angles {angles} exceed {ANGLE_MAX} degrees")
-    return Command("S", angles)
+        raise FrameError("RANGE", f"angles {angles} exceed {ANGLE_MAX} degrees", seq)
+    return Command("S", seq, angles)
 
 
 def parse_reply(body: str) -> Reply:
-    """Parse a reply body (``OK,<kind>,...`` or ``ERR,<code>``).
+    """Parse a reply body (``OK,<kind>,<seq>,...``, ``ERR,<code>`` or ``ERR,<code>,<seq>``).
 
     Raises
     ------
     FrameError
-        With code ``FRAME`` when the body is neither.
+        With code ``FRAME`` when the body is none of these.
     """
     parts = body.split(",")
-    if parts[0] == "OK" and len(parts) >= 2 and parts[1] in _COMMANDS:
-        return Reply(True, parts[1], tuple(parts[2:]))
-    if parts[0] == "ERR" and len(parts) == 2 and parts[1]:
-        return Reply(False, "", (parts[1],))
+    if parts[0] == "OK" and len(parts) >= 3 and parts[1] in _COMMANDS and _is_uint(parts[2], 3):
+        return Reply(True, parts[1], int(parts[2]), tuple(parts[3:]))
+    if parts[0] == "ERR" and parts[1:2] != [""] and len(parts) in (2, 3):
+        if len(parts) == 2:
+            return Reply(False, "", None, (parts[1],))
+        if _is_uint(parts[2], 3):
+            return Reply(False, "", int(parts[2]), (parts[1],))
     raise FrameError("FRAME", f"{body!r} is not a reply")
 
 
@@ -280,22 +318,54 @@ def _check_angles(angles: Sequence[int]) -> tuple[int, ...]:
     return values
 
 
-def encode_set(angles: Sequence[int]) -> bytes:
-    """Frame ``S,a0,...,a4``: set the five flexion targets (integer degrees, 0-180)."""
-    values = _check_angles(angles)
-    return encode_frame("S," + ",".join(str(a) for a in values))
+def _check_seq(seq: int) -> int:
+    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < SEQ_MODULO:
+        raise ValueError(f"sequence number {seq!r} must be an integer 0-{SEQ_MODULO - 1}")
+    return seq
 
 
-def encode_read() -> bytes:
-    """Frame ``R``: read the current finger angles and flags."""
-    return encode_frame("R")
+def encode_command(kind: str, seq: int, angles: Sequence[int] = ()) -> bytes:
+    """Frame a command: ``P,<seq>``, ``R,<seq>``, ``L,<seq>`` or ``S,<seq>,a0,...,a4``.
+
+    Parameters
+    ----------
+    kind : str
+        ``"P"``, ``"R"``, ``"L"`` or ``"S"``.
+    seq : int
+        Sequence number, 0-999; the reply echoes it.
+    angles : sequence of int
+        For ``S`` only: five flexion angles, integer degrees 0-180.
+
+    Raises
+    ------
+    ValueError
+        For an unknown kind, a bad sequence number or bad angles.
+    """
+    if kind not in _COMMANDS:
+        raise ValueError(f"unknown command {kind!r}; one of {', '.join(sorted(_COMMANDS))}")
+    head = f"{kind},{_check_seq(seq)}"
+    if kind == "S":
+        return encode_frame(head + "," + ",".join(str(a) for a in _check_angles(angles)))
+    if tuple(angles):
+        raise ValueError(f"command {kind} takes no angles")
+    return encode_frame(head)
 
 
-def encode_ping() -> bytes:
-    """Frame ``P``: ping, answered with the device id and firmware version."""
-    return encode_frame("P")
+def encode_set(angles: Sequence[int], seq: int) -> bytes:
+    """Frame ``S,<seq>,a0,...,a4``: set the five flexion targets (integer degrees, 0-180)."""
+    return encode_command("S", seq, angles)
 
 
-def encode_limits() -> bytes:
-    """Frame ``L``: read the per-finger safe ranges."""
-    return encode_frame("L")
+def encode_read(seq: int) -> bytes:
+    """Frame ``R,<seq>``: read the current finger angles and flags."""
+    return encode_command("R", seq)
+
+
+def encode_ping(seq: int) -> bytes:
+    """Frame ``P,<seq>``: ping, answered with the device id and firmware version."""
+    return encode_command("P", seq)
+
+
+def encode_limits(seq: int) -> bytes:
+    """Frame ``L,<seq>``: read the per-finger safe ranges."""
+    return encode_command("L", seq)
