@@ -72,6 +72,11 @@ def _temp_pattern(name: str, suffixes: tuple[str, ...]) -> re.Pattern[str]:
     return re.compile(rf"\.{re.escape(name)}\.(\d+)\.[0-9a-f]{{8}}\.({ends})")
 
 
+def _legacy_pattern(name: str) -> re.Pattern[str]:
+    """Temporaries of shared-control 0.1 (``tempfile.mkstemp``): no pid, removed by age only."""
+    return re.compile(rf"\.{re.escape(name)}\.[a-z0-9_]{{8}}\.tmp")
+
+
 def _pid_alive(pid: int) -> bool:
     if pid == os.getpid():
         return True
@@ -113,7 +118,9 @@ def clean_stale(
     locked : bool, default False
         The caller holds the writer lock of ``name`` (:func:`dir_lock`): every matching
         temporary is then stale. Otherwise only those whose process is gone (same host) or
-        older than :data:`STALE_AGE_S` are removed.
+        older than :data:`STALE_AGE_S` are removed. Temporaries of shared-control 0.1
+        (``.{name}.XXXXXXXX.tmp``, no pid in the name) are removed once older than
+        :data:`STALE_AGE_S`.
 
     Returns
     -------
@@ -121,6 +128,7 @@ def clean_stale(
         What was removed.
     """
     pattern = _temp_pattern(name, suffixes)
+    legacy = _legacy_pattern(name) if "tmp" in suffixes else None
     removed = []
     try:
         entries = list(os.scandir(parent))
@@ -130,6 +138,11 @@ def clean_stale(
     for entry in entries:
         m = pattern.fullmatch(entry.name)
         if m is None:
+            if legacy is not None and legacy.fullmatch(entry.name):
+                with contextlib.suppress(OSError):
+                    if now - entry.stat(follow_symlinks=False).st_mtime >= STALE_AGE_S:
+                        _remove(Path(parent) / entry.name)
+                        removed.append(Path(parent) / entry.name)
             continue
         if not locked:
             try:

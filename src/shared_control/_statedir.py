@@ -56,7 +56,7 @@ MAX_ARRAY_BYTES = 2 * 2**30
 MAX_ARRAYS_FILE_BYTES = 4 * 2**30
 
 _KIND = re.compile(r"[A-Za-z][A-Za-z0-9_.-]{0,99}")
-_KEY = re.compile(r"[A-Za-z0-9_.-]+(/[A-Za-z0-9_.-]+)*")
+_KEY = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*(/[A-Za-z0-9_-][A-Za-z0-9_.-]*)*")
 _HEX = re.compile(r"[0-9a-f]{64}")
 _STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
 
@@ -406,7 +406,8 @@ def save_state(
     meta : dict
         JSON-able state (numpy scalars are converted; floats must be finite).
     arrays : dict of str to numpy.ndarray
-        Plain numeric arrays; keys of letters, digits, ``_ . -`` and ``/`` between parts.
+        Plain numeric arrays; keys of letters, digits, ``_ . -`` and ``/`` between parts (a part
+        does not start with a dot).
     kind : str
         What the state is (``"SharedController"``, ``"ReactiveRecall"``); checked on load.
     force : bool, default False

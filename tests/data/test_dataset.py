@@ -3,13 +3,33 @@
 from __future__ import annotations
 
 import itertools
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
 
 import h5py
 import numpy as np
 import pytest
 
-from shared_control.data import FORMAT_NAME, Dataset, Segment, Trial, default_profile, mav
-from shared_control.errors import DataFormatError, SharedControlError, UnknownLabelError
+from shared_control.data import (
+    FORMAT_NAME,
+    Dataset,
+    Segment,
+    Trial,
+    default_profile,
+    load_sequences,
+    mav,
+    save_sequences,
+)
+from shared_control.errors import (
+    DataFormatError,
+    OutputExistsError,
+    SharedControlError,
+    UnknownLabelError,
+)
 
 
 @pytest.fixture(scope="module")
@@ -408,3 +428,147 @@ def test_public_api_resolves():
 
     for name in data.__all__:
         assert getattr(data, name) is not None, name
+
+
+# -- faults in writing and reading files (issue 15) ------------------------------------------
+
+
+def test_save_never_writes_through_a_symlink(dataset, tmp_path):
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    (tmp_path / "d.h5").symlink_to(victim)
+    with pytest.raises(OutputExistsError, match="symbolic link"):
+        dataset.save(tmp_path / "d.h5")
+    assert victim.read_text() == "keep me" and (tmp_path / "d.h5").is_symlink()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_save_refuses_to_overwrite_when_asked(dataset, tmp_path):
+    path = tmp_path / "d.h5"
+    dataset.save(path)
+    before = path.read_bytes()
+    with pytest.raises(OutputExistsError, match="exists"):
+        dataset.save(path, overwrite=False)
+    assert path.read_bytes() == before
+    dataset.save(path)  # the default replaces, atomically
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o002])
+def test_saved_files_follow_the_umask(dataset, tmp_path, mask):
+    old = os.umask(mask)
+    try:
+        dataset.save(tmp_path / "d.h5")
+        save_sequences(dataset, tmp_path / "c.jsonl")
+    finally:
+        os.umask(old)
+    for name in ("d.h5", "c.jsonl"):
+        assert ((tmp_path / name).stat().st_mode & 0o777) == 0o666 & ~mask, name
+
+
+KILLED_SAVE = """
+import sys
+import numpy as np
+from shared_control.data import Dataset, Trial
+n = 40_000
+trial = Trial("s", "a", 0, np.ones((n, 59)), np.ones((n, 3)), ["x"] * n, np.zeros(n, int),
+              ["touch"] * n, np.zeros(n, bool))
+ds = Dataset([trial])
+print("ready", flush=True)
+while True:
+    ds.save(sys.argv[1])
+"""
+
+
+def test_temporaries_of_killed_saves_are_removed(dataset, tmp_path):
+    path = tmp_path / "d.h5"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    left = 0
+    for delay in (0.05, 0.15, 0.3):
+        p = subprocess.Popen([sys.executable, "-c", KILLED_SAVE, str(path)],
+                             stdout=subprocess.PIPE, env=env)  # fmt: skip
+        assert p.stdout.readline() == b"ready\n"
+        time.sleep(delay)
+        p.kill()
+        p.wait()
+        p.stdout.close()
+        left += len([q for q in tmp_path.iterdir() if q.name.endswith(".tmp")])
+        if path.exists():
+            assert Dataset.load(path).trials[0].n_frames == 40_000  # old or new, complete
+    # 0.1-style leftovers (no pid in the name) go once they are old.
+    legacy = tmp_path / ".d.h5.abcd_123.tmp"
+    legacy.write_bytes(b"x" * 100)
+    os.utime(legacy, (time.time() - 7 * 3600,) * 2)
+    dataset.save(path)
+    assert [q.name for q in tmp_path.iterdir()] == ["d.h5"]
+    assert left >= 1  # the kills really left temporaries behind
+
+
+def _bomb(path, n_trials=20, n_frames=60_000):
+    """A small file whose chunked, never-written datasets declare n_trials * 33 MB."""
+    with h5py.File(path, "w") as f:
+        f.attrs["format"] = "shared-control-dataset"
+        f.attrs["format_version"] = 1
+        for k in range(n_trials):
+            g = f.create_group(f"trials/{k}")
+            g.attrs.update({"subject": "p01", "adl": "open_jar", "trial": k, "frame_rate_hz": 20.0})
+            layout = [  # fill values make every trial valid once read
+                ("emg", (n_frames, 64), "f8", 0.5),
+                ("acc", (n_frames, 3), "f8", 0.0),
+                ("subtask", (n_frames,), "S9", b"reach_jar"),
+                ("segment", (n_frames,), "i8", 0),
+                ("force_state", (n_frames,), "S5", b"touch"),
+                ("last_rep", (n_frames,), "u1", 0),
+            ]
+            for key, shape, dtype, fill in layout:
+                g.create_dataset(key, shape=shape, dtype=dtype, chunks=True, compression="gzip",
+                                 fillvalue=np.array(fill, dtype=dtype))  # fmt: skip
+    return path
+
+
+def test_declared_sizes_are_checked_before_reading(tmp_path):
+    path = _bomb(tmp_path / "bomb.h5")
+    size = path.stat().st_size
+    assert size < 2 * 2**20  # a small file declaring ~640 MB
+    start = time.perf_counter()
+    with pytest.raises(DataFormatError, match=r"bomb\.h5: /trials: the arrays declare more"):
+        Dataset.load(path)
+    assert time.perf_counter() - start < 1.0
+
+
+def test_load_sequences_streams_and_caps_lines(tmp_path):
+    from shared_control.data._io import MAX_LINE_BYTES
+
+    good = json.dumps({"trial": "t", "subject": "s", "activity": "a", "segments": [["x", 1]]})
+    path = tmp_path / "c.jsonl"
+    # A bad first line is reported without the rest of the file being read or decoded.
+    path.write_bytes(b"{broken\n" + b"\xff" * 1000 + b"\n")
+    with pytest.raises(DataFormatError, match="line 1: not valid JSON"):
+        load_sequences(path)
+    path.write_bytes((good + "\n").encode() + b"\xff\n")
+    with pytest.raises(DataFormatError, match="line 2: not UTF-8"):
+        load_sequences(path)
+    long = json.dumps({"trial": "t", "subject": "s", "activity": "a",
+                       "segments": [["x" * 100, 1]] * (MAX_LINE_BYTES // 100)})  # fmt: skip
+    path.write_text(good + "\r\n" + long + "\n")
+    with pytest.raises(DataFormatError, match=f"line 2: longer than {MAX_LINE_BYTES} bytes"):
+        load_sequences(path)
+    path.write_text(good + "\r\n\n" + good)  # CRLF and a last line without newline
+    assert load_sequences(path) == [("a", ["x"]), ("a", ["x"])]
+
+
+def test_io_does_not_import_dataset():
+    """data._io is the file layer: it must not import data._dataset (no import circle)."""
+    import ast
+
+    import shared_control.data._io as io_module
+
+    tree = ast.parse(Path(io_module.__file__).read_text("utf-8"))
+    imported = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.ImportFrom) and node.module:
+            imported.add(node.module)
+        elif isinstance(node, ast.Import):
+            imported.update(a.name for a in node.names)
+    assert "shared_control.data._dataset" not in imported
+    assert not {m for m in imported if m.startswith("shared_control.data") and m != (
+        "shared_control.data._profile")}  # fmt: skip
