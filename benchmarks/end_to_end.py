@@ -21,6 +21,11 @@ Run (about 8-10 min on 2 busy cores at the defaults; ``--quick`` in about 1-2 mi
     .venv/bin/python benchmarks/end_to_end.py --difficulty 1.5
     .venv/bin/python benchmarks/end_to_end.py --paper               # the paper's pipeline
     .venv/bin/python benchmarks/end_to_end.py --params '{"frame_evidence_weight": 0.7}'
+    .venv/bin/python benchmarks/end_to_end.py --sweep 1,1.25,1.5,2 --plot sweep.png
+
+``--sweep LEVELS`` runs ``metrics.difficulty_sweep`` instead (the paper's pipeline and ours,
+``--folds last`` by default there, held-out subjects only) and prints one row per level; it has
+no summary line.
 
 The last line is (one line)::
 
@@ -74,6 +79,34 @@ def _closed_loop_available() -> bool:
     return importlib.util.find_spec("shared_control.sim.episode") is not None
 
 
+def _sweep(args, profile, params) -> None:
+    levels = [float(x) for x in args.sweep.split(",")]
+    held = args.held_out.split(",")
+    folds = args.folds or "last"
+    common = {k: v for k, v in params.items() if k in ("dim", "n_kernels", "random_state")}
+    ours = {k: v for k, v in params.items() if k not in common}
+    print(f"difficulty sweep {levels}: held-out {held}, folds={folds}, common {common}, "
+          f"paper {metrics.PAPER_PARAMS}, ours {ours or 'defaults'}")
+    res = metrics.difficulty_sweep(levels, profile=profile, n_subjects=args.n_subjects,
+                                   n_trials=args.n_trials, seed=args.seed,
+                                   report_subjects=held, folds=folds,
+                                   pipelines={"paper": metrics.PAPER_PARAMS, "ours": ours},
+                                   controller_params=common, n_jobs=args.n_jobs)
+    print(f"{'difficulty':>10s} " + " ".join(f"{n:>8s}" for n in res["pipelines"])
+          + "   per subject")
+    for i, d in enumerate(res["levels"]):
+        rows = [res["results"][n][i] for n in res["pipelines"]]
+        per = "; ".join(f"{n}: " + " ".join(f"{s} {v:.1%}" for s, v in r["per_subject"].items())
+                        for n, r in zip(res["pipelines"], rows, strict=True))
+        print(f"{d:10.2f} " + " ".join(f"{r['accuracy']:8.2%}" for r in rows) + f"   {per}")
+    if args.plot:
+        metrics.plot(res, args.plot)
+        print(f"figure: {args.plot}")
+    if args.json:
+        args.json.write_text(json.dumps(res, indent=1, default=float))
+    print(f"wall: {time.perf_counter() - args.t_start:.0f} s")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n-subjects", type=int, default=4)
@@ -82,7 +115,8 @@ def main() -> None:
     ap.add_argument("--n-kernels", type=int, default=10_000)
     ap.add_argument("--difficulty", type=float, default=1.0)
     ap.add_argument("--seed", type=int, default=0, help="twin seed")
-    ap.add_argument("--folds", choices=("loto", "last"), default="loto")
+    ap.add_argument("--folds", choices=("loto", "last"),
+                    help="default loto (last with --sweep or --quick)")
     ap.add_argument("--held-out", default="S3,S4",
                     help="comma-separated subjects pooled in the last line")
     ap.add_argument("--params", default="{}",
@@ -92,12 +126,14 @@ def main() -> None:
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--no-closed-loop", action="store_true")
     ap.add_argument("--json", type=Path, help="write every figure to this JSON file")
+    ap.add_argument("--sweep", help="comma-separated difficulties: run the difficulty sweep")
+    ap.add_argument("--plot", type=Path, help="with --sweep: write the sweep figure here")
     ap.add_argument("--quick", action="store_true",
                     help="2000 kernels, --folds last (a quick look, not the figure; D stays: "
                          "the recall layer needs D=10,000)")
     args = ap.parse_args()
     if args.quick:
-        args.n_kernels, args.folds = 2000, "last"
+        args.n_kernels, args.folds = 2000, args.folds or "last"
 
     params: dict[str, Any] = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": 0}
     if args.paper:
@@ -105,6 +141,11 @@ def main() -> None:
     params |= json.loads(args.params)
     t_start = time.perf_counter()
     profile = default_profile()
+    if args.sweep:
+        args.t_start = t_start
+        _sweep(args, profile, params)
+        return
+    args.folds = args.folds or "loto"
     data = generate(profile, n_subjects=args.n_subjects, n_trials=args.n_trials, seed=args.seed,
                     difficulty=args.difficulty)
     held = [s for s in args.held_out.split(",") if s in data.subjects]
