@@ -116,6 +116,9 @@ class FakeLayers:
     def sensor_ranges(self):
         return self.ranges
 
+    def force_likelihood(self, adl):
+        return None
+
     #: What the fake trials span (EMG up to ADL index + noise, acc steps of one sub-task).
     ranges = SensorRanges(emg_max=2.1, acc_abs_max=2.0, acc_step_max=1.0)
 

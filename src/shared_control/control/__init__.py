@@ -28,6 +28,7 @@ from shared_control.control._filter import (
     scaled_likelihood,
 )
 from shared_control.control._layers import EmgStream, FittedLayers, Layers, fit_layers
+from shared_control.control._policy import ActuationPolicy, release_subtasks
 from shared_control.control._replay import replay
 from shared_control.control._sensors import SensorCheck, SensorRanges
 from shared_control.control._trackers import (
@@ -53,6 +54,7 @@ __all__ = [
     "REASONS",
     "ADLFilter",
     "ADLHysteresis",
+    "ActuationPolicy",
     "AdlView",
     "Decision",
     "EmgStream",
@@ -75,6 +77,7 @@ __all__ = [
     "fit_layers",
     "indicator_posterior",
     "mixed_transition",
+    "release_subtasks",
     "replay",
     "scaled_likelihood",
     "segment_windows",

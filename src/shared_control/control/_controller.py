@@ -11,6 +11,7 @@ from sklearn.exceptions import NotFittedError
 
 from shared_control.control._buffer import RingBuffer
 from shared_control.control._decision import LAYERS, Decision
+from shared_control.control._policy import ActuationPolicy
 from shared_control.control._sensors import SensorCheck, as_frame
 from shared_control.control._trackers import (
     ADLFilter,
@@ -26,6 +27,8 @@ __all__ = ["DEFAULT_THRESHOLDS", "SharedController"]
 DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.0, "recall": 0.0}
 
 _N_ACC = 3
+#: The parameter objects of the controller (saved by type name and parameters).
+_PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
 
 
 def _thresholds(value) -> dict[str, float]:
@@ -101,6 +104,9 @@ class SharedController(BaseEstimator):
         classifier is trained on the windows the tracker needs.
     sensor_check : SensorCheck or None
         Plausibility limits of the sensor frames (None: ``SensorCheck()``).
+    actuation_policy : ActuationPolicy or None
+        Dwell and grip protection between the recall and the hand (None:
+        ``ActuationPolicy()``).
     max_held_frames : int
         Substituted (held) frames tolerated inside one window before decisions become safe.
     frame_rate_hz : float
@@ -116,7 +122,7 @@ class SharedController(BaseEstimator):
                  adl_every_frames: int = 40, window_frames: int = 100,
                  warmup_frames: int | None = 20, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
-                 max_held_frames: int = 10, frame_rate_hz: float = 20.0,
+                 actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, random_state=None) -> None:
         self.profile = profile
         self.dim = dim
@@ -130,6 +136,7 @@ class SharedController(BaseEstimator):
         self.adl_tracker = adl_tracker
         self.subtask_tracker = subtask_tracker
         self.sensor_check = sensor_check
+        self.actuation_policy = actuation_policy
         self.max_held_frames = max_held_frames
         self.frame_rate_hz = frame_rate_hz
         self.n_kernels = n_kernels
@@ -203,6 +210,8 @@ class SharedController(BaseEstimator):
         self.subtask_tracker_ = self._part("subtask_tracker", FrameTracker,
                                            ("FrameTracker", "SegmentTracker"))
         self.sensor_check_ = self._part("sensor_check", SensorCheck, ("SensorCheck",))
+        self.actuation_policy_ = self._part("actuation_policy", ActuationPolicy,
+                                            ("ActuationPolicy",))
 
     def _part(self, name: str, default, kinds: tuple[str, ...]):
         value = getattr(self, name)
@@ -250,7 +259,7 @@ class SharedController(BaseEstimator):
         params.pop("profile")
         if not (params["random_state"] is None or isinstance(params["random_state"], int)):
             params["random_state"] = None  # a Generator cannot be stored; the fit is done
-        for name in ("adl_tracker", "subtask_tracker", "sensor_check"):
+        for name in _PARTS:
             part = getattr(self, f"{name}_")
             params[name] = {"type": type(part).__name__, "params": part.get_params()}
         layer_meta, arrays = self.layers_.to_state()
@@ -287,10 +296,11 @@ class SharedController(BaseEstimator):
         params = state.check_field(meta, "params", dict)
         parts = {"ADLFilter": _trackers.ADLFilter, "ADLHysteresis": _trackers.ADLHysteresis,
                  "FrameTracker": _trackers.FrameTracker,
-                 "SegmentTracker": _trackers.SegmentTracker, "SensorCheck": SensorCheck}
+                 "SegmentTracker": _trackers.SegmentTracker, "SensorCheck": SensorCheck,
+                 "ActuationPolicy": ActuationPolicy}
         params = dict(params)
         try:
-            for name in ("adl_tracker", "subtask_tracker", "sensor_check"):
+            for name in _PARTS:
                 spec = params.get(name)
                 if not isinstance(spec, dict) or spec.get("type") not in parts or not isinstance(
                         spec.get("params"), dict):
@@ -334,6 +344,7 @@ class SharedController(BaseEstimator):
         self._timing = Timing(int(self.subtask_every_frames), int(self.window_frames),
                               sub_window, int(self.adl_every_frames))
         self._sensors = self.sensor_check_.start(self.layers_.sensor_ranges())
+        self._policy = self.actuation_policy_.start(prof, self.adls_)
         self._acc = RingBuffer(self.window_frames, _N_ACC)
         self.reset()
 
@@ -349,8 +360,10 @@ class SharedController(BaseEstimator):
         """Start a new stream: empty windows, no ADL, no sub-task, frame index 0."""
         self._check_fitted()
         self._frame = 0
+        self._force: int | None = None
         self._last_ts: float | None = None
         self._sensors.reset()
+        self._policy.reset()
         self._restart_windows()
 
     def _restart_windows(self) -> None:
@@ -421,6 +434,7 @@ class SharedController(BaseEstimator):
         if fs not in self.force_states_:
             faults.append("unknown_force_state")
             fs = None
+        self._force = None if fs is None else FORCE_STATES.index(fs)
 
         if not drop:
             if ts is not None:
@@ -494,7 +508,7 @@ class SharedController(BaseEstimator):
             if phase == self.subtask_every_frames // 2:
                 post = np.asarray(self.layers_.subtask_proba(
                     self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
-                self._run.tick(post, n)
+                self._run.tick(post, n, self._force)
 
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
@@ -553,9 +567,13 @@ class SharedController(BaseEstimator):
             if unsure and not faults:
                 faults.append("low_confidence")
         safe = bool(faults) or recalled is None
+        sent, why = self._policy.decide(recalled, safe, adl, current, fs, confs["subtask"])
+        if why:
+            faults.append(why)
+            safe = True
         return Decision(
             frame=frame,
-            actuation=self.safe_actuation_ if safe else recalled,
+            actuation=sent,
             safe=safe,
             reason="+".join(faults),
             adl=adl,

@@ -28,6 +28,8 @@ REASONS: dict[str, str] = {
     "missing_frames": "gap between timestamps longer than 2 frame periods",
     "degraded_window": "too many held (substituted) frames inside the current window",
     "no_subtask": "no sub-task recognised yet in this ADL (waiting for the classifier)",
+    "protect_grip": "the hand holds an object (slipping / gripping) and the recalled actuation "
+                    "would open it outside a confident release sub-task (ActuationPolicy)",
     "low_confidence": "a layer's confidence is below its threshold (see Decision.unsure)",
 }
 

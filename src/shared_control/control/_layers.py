@@ -32,6 +32,7 @@ from shared_control import state
 from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
 from shared_control.control._windows import CURRENT_STEP_FRAMES, current_windows, segment_windows
+from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
 __all__ = ["EmgStream", "FittedLayers", "Layers", "fit_layers"]
@@ -99,6 +100,9 @@ class Layers(Protocol):
     def sensor_ranges(self) -> SensorRanges | None:
         """What the training recordings spanned (None: no plausibility limits)."""
 
+    def force_likelihood(self, adl: str) -> np.ndarray | None:
+        """``P(force state | sub-task)``, ``(n_subtasks, len(FORCE_STATES))``, or None."""
+
 
 def _float_list(meta, key: str, n: int, *, low: float = 0.0) -> np.ndarray:
     v = state.check_field(meta, key, list)
@@ -131,11 +135,14 @@ class FittedLayers:
         Per ADL and loop (keyed by its last sub-task), the turns of each training trial.
     ranges : SensorRanges or None
         What the training recordings spanned.
+    force_counts : dict of str to array_like, optional
+        Per ADL, training frames per (sub-task, force state), ``(n_subtasks, 4)``.
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
                  durations: dict, class_priors: dict, subtask_window_frames: int,
-                 loop_counts: dict, ranges: SensorRanges | None = None) -> None:
+                 loop_counts: dict, ranges: SensorRanges | None = None,
+                 force_counts: dict | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -149,6 +156,8 @@ class FittedLayers:
         self.loop_counts = {a: {k: [int(n) for n in v] for k, v in c.items()}
                             for a, c in loop_counts.items()}
         self.ranges = ranges
+        self.force_counts = {a: np.asarray(v, dtype=np.float64)
+                             for a, v in (force_counts or {}).items()}
         self.min_emg_frames = int(adl_recognizer.stream().min_frames)
         for adl in self.adls:
             if adl not in profile.adls:
@@ -164,6 +173,11 @@ class FittedLayers:
                     len(want),):
                 raise ValueError(f"durations / class priors of ADL {adl!r} need {len(want)} "
                                  "values")
+            fc = self.force_counts.get(adl)
+            if fc is not None and (fc.shape != (len(want), len(FORCE_STATES)) or not np.all(
+                    np.isfinite(fc)) or (fc < 0).any()):
+                raise ValueError(f"force counts of ADL {adl!r} must be {len(want)} x "
+                                 f"{len(FORCE_STATES)} finite counts >= 0")
         self._hazards = {a: LoopHazard(profile.subtasks(a), profile.loops(a),
                                        self.loop_counts.get(a, {}))
                          for a in self.adls if profile.loops(a)}
@@ -199,6 +213,13 @@ class FittedLayers:
     def sensor_ranges(self) -> SensorRanges | None:
         return self.ranges
 
+    def force_likelihood(self, adl: str) -> np.ndarray | None:
+        c = self.force_counts.get(adl)
+        if c is None:
+            return None
+        c = c + 1.0  # one pseudo-frame per cell: a state never seen is rare, not impossible
+        return c / c.sum(axis=1, keepdims=True)
+
     def warm_up(self) -> None:
         """Run the numba kernels once (compilation and caches) before the first real frame."""
         s = self.emg_stream(self.subtask_window_frames)
@@ -229,6 +250,7 @@ class FittedLayers:
             "subtask_window_frames": self.subtask_window_frames,
             "loop_counts": self.loop_counts,
             "ranges": None if self.ranges is None else self.ranges.to_list(),
+            "force_counts": {a: v.tolist() for a, v in self.force_counts.items()},
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -290,11 +312,21 @@ class FittedLayers:
             if r is None or r.shape != (3,) or not np.isfinite(r).all() or (r < 0).any():
                 raise ModelFormatError("state field 'ranges': expected 3 finite numbers >= 0")
             ranges = SensorRanges(*map(float, r))
+        fcounts = {}
+        for adl, v in state.check_field(meta, "force_counts", dict, optional=True,
+                                        default={}).items():
+            if adl not in adls or not isinstance(v, list):
+                raise ModelFormatError(f"state field 'force_counts': bad entry {adl!r}")
+            try:
+                fcounts[adl] = np.asarray(v, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ModelFormatError(f"state field 'force_counts.{adl}': expected a "
+                                       "table of counts") from None
         if tuple(str(c) for c in rec.classes_) != tuple(adls):
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges)
+                       loop_counts, ranges, fcounts)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
 
@@ -391,8 +423,16 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     subtask = dict(subtask_models or {})
     durations: dict[str, list[float]] = {}
     priors: dict[str, list[float]] = {}
+    force_counts: dict[str, np.ndarray] = {}
+    fs_index = {f: i for i, f in enumerate(FORCE_STATES)}
     for adl, ts in by_adl.items():
         labels = tuple(profile.subtasks(adl))
+        sub_index = {s: i for i, s in enumerate(labels)}
+        fc = np.zeros((len(labels), len(FORCE_STATES)))
+        for t in ts:
+            np.add.at(fc, ([sub_index[str(s)] for s in t.subtask],
+                           [fs_index[str(f)] for f in t.force_state]), 1.0)
+        force_counts[adl] = fc
         acc, y = [], []
         length = {s: [] for s in labels}
         for t in ts:
@@ -430,4 +470,4 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                                       random_state=seeds[2]).fit(profile)
     step("recall")
     return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
-                        priors, w, loop_counts, SensorRanges.of(trials))
+                        priors, w, loop_counts, SensorRanges.of(trials), force_counts)

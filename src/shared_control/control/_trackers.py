@@ -86,6 +86,9 @@ class AdlView:
         Training class prior of the sub-task classifier.
     hazard : LoopHazard or None
         Count-dependent indicator prior of the ADL's loops.
+    force : (n, n_force_states) float or None
+        ``P(force state | sub-task)`` of the training frames (columns ordered like
+        ``data.FORCE_STATES``), None when the layers do not provide it.
     """
 
     labels: tuple[str, ...]
@@ -96,6 +99,7 @@ class AdlView:
     duration: np.ndarray
     class_prior: np.ndarray
     hazard: LoopHazard | None
+    force: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -108,7 +112,7 @@ class AdlView:
                    np.asarray(layers.indicator_prior(adl), dtype=f),
                    np.asarray(layers.duration(adl), dtype=f),
                    np.asarray(layers.class_prior(adl), dtype=f),
-                   layers.loop_hazard(adl))
+                   layers.loop_hazard(adl), layers.force_likelihood(adl))
 
     def hmm(self, period_frames: int, floor: float) -> np.ndarray:
         """Transition of the current sub-task over one classifier period (cached).
@@ -121,17 +125,21 @@ class AdlView:
         key = (int(period_frames), float(floor))
         a = self._hmm.get(key)
         if a is None:
-            move = 0.5 * (self.t0 + self.t1)
-            np.fill_diagonal(move, 0.0)
-            rows = move.sum(axis=1, keepdims=True)
-            n = move.shape[0]
-            move = np.where(rows > 0, move / np.where(rows > 0, rows, 1.0), 1.0 / n)
-            dur = np.maximum(self.duration, 1.0)
-            stay = np.exp(-float(period_frames) / dur)
-            a = np.diag(stay) + (1.0 - stay)[:, None] * move
-            a = (1.0 - floor) * a + floor / n
-            self._hmm[key] = a
+            a = self._hmm[key] = self.period_transition(0.5 * (self.t0 + self.t1),
+                                                        period_frames, floor)
         return a
+
+    def period_transition(self, move: np.ndarray, period_frames: int,
+                          floor: float) -> np.ndarray:
+        """The per-period HMM transition for a DBN transition ``move`` (see :meth:`hmm`)."""
+        move = np.array(move, dtype=np.float64)
+        np.fill_diagonal(move, 0.0)
+        rows = move.sum(axis=1, keepdims=True)
+        n = move.shape[0]
+        move = np.where(rows > 0, move / np.where(rows > 0, rows, 1.0), 1.0 / n)
+        stay = np.exp(-float(period_frames) / np.maximum(self.duration, 1.0))
+        a = np.diag(stay) + (1.0 - stay)[:, None] * move
+        return (1.0 - floor) * a + floor / n
 
 
 @dataclass(frozen=True)
@@ -188,11 +196,22 @@ class FrameTracker(BaseEstimator):
         Exponent of the classifier's scaled likelihood (1 = plain Bayes).
     floor : float
         Uniform floor mixed into the per-period transition, in [0, 1).
+    force_weight : float
+        Exponent of the force-state likelihood ``P(force state | sub-task)`` of the training
+        frames, folded in at every tick (0: the force state is not evidence). Contact onsets
+        and releases mark the boundaries of grasping and releasing sub-tasks.
+    indicator_weight : float or None
+        With a number, the EMG last-repetition indicator (likelihood ratio tempered by this
+        exponent) and the loop hazard choose, per state, between the DBN's "loop again" and
+        "loop ends" transitions; None: their average.
     """
 
-    def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01) -> None:
+    def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
+                 force_weight: float = 0.0, indicator_weight: float | None = None) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
+        self.force_weight = force_weight
+        self.indicator_weight = indicator_weight
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -201,6 +220,11 @@ class FrameTracker(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         _positive(self.evidence_weight, "evidence_weight")
         _fraction(self.floor, "floor")
+        w = self.force_weight
+        if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
+            raise ValueError(f"force_weight must be in [0, 100], got {w!r}")
+        if self.indicator_weight is not None:
+            _positive(self.indicator_weight, "indicator_weight")
 
     def start(self, view: AdlView, timing: Timing) -> _FrameRun:
         """The stream state of one ADL."""
@@ -211,12 +235,32 @@ class _FrameRun(_Run):
     def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
         super().__init__(view)
         self.weight = float(tracker.evidence_weight)
-        self.trans = view.hmm(timing.period, float(tracker.floor))
+        self.floor = float(tracker.floor)
+        self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
+        self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
+        self.indicator_weight = tracker.indicator_weight
+        self.needs_indicator = tracker.indicator_weight is not None
+        self.indicator: np.ndarray | None = None
         self.belief: np.ndarray | None = None
 
-    def tick(self, post: np.ndarray, n_pushed: int) -> None:
-        """Predict with the HMM, update with the classifier posterior of the newest window."""
+    def observe_indicator(self, n_pushed: int, states: np.ndarray) -> None:
+        """The per-state EMG indicator of the window ending now (used at the next tick)."""
+        self.indicator = np.asarray(states, dtype=np.float64)
+
+    def _transition(self) -> np.ndarray:
+        if self.indicator is None:
+            return self.trans
+        v = self.view
+        pi = v.indicator_prior if v.hazard is None else v.hazard.prior(v.indicator_prior,
+                                                                        self.history)
+        q = indicator_posterior(self.indicator, pi, float(self.indicator_weight))
+        return v.period_transition(mixed_transition(v.t0, v.t1, q), self.timing.period,
+                                   self.floor)
+
+    def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None) -> None:
+        """Predict with the HMM, update with the classifier posterior of the newest window
+        (and the force state ``force``, an index into ``FORCE_STATES``, when weighted)."""
         v = self.view
         if self.belief is None:
             prior = v.initial
@@ -224,9 +268,12 @@ class _FrameRun(_Run):
                 # The ADL changed mid-stream: where the user is in its sequence is unknown.
                 prior = 0.5 * prior + 0.5 / prior.size
         else:
-            prior = self.belief @ self.trans
+            prior = self.belief @ self._transition()
         b = prior * scaled_likelihood(post, v.class_prior, self.weight)
-        b /= b.sum()
+        if self.force_weight and force is not None:
+            b = b * v.force[:, force] ** self.force_weight
+        s = b.sum()
+        b = b / s if s > 0 and np.isfinite(s) else prior
         self.belief = b
         cur = int(np.argmax(b))
         if self.current is not None and cur != self.current and self.started:
@@ -312,8 +359,9 @@ class _SegmentRun(_Run):
             return None
         return min(self.indicators, key=lambda e: abs(e[0] - frame))[1]
 
-    def tick(self, post: np.ndarray, n_pushed: int) -> None:
-        """Fold in one classification of the window ending at ``n_pushed``."""
+    def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None) -> None:
+        """Fold in one classification of the window ending at ``n_pushed`` (``force`` is not
+        used by this tracker)."""
         label = int(np.argmax(post))
         if label == self.stable:
             self.post_sum += post

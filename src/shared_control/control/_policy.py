@@ -1,0 +1,131 @@
+"""What is sent to the hand: the recalled actuation after a dwell and a grip-protection rule.
+
+Layer 3 answers for every frame; sending that answer as it is makes the hand chatter whenever
+the sub-task belief or the force state flickers (a half-open hand that loses and regains
+contact flips between opening and grasping). :class:`ActuationPolicy` sits between the recall
+and the hand:
+
+- **dwell**: a change of actuation is sent once the new one has been recalled for
+  ``dwell_frames`` consecutive frames; until then the previous one stays. A change that only
+  follows the force state within the same sub-task and does not open the hand (``touch`` ->
+  ``gripping``: grasp -> hold, ``slipping`` -> ``tighten_grip``) is a reflex and goes at once.
+- **grip protection**: while the hand holds an object (force state ``slipping`` or
+  ``gripping``) an opening actuation is sent only in a release sub-task of the profile (one in
+  which the profile itself opens the hand on contact) whose sub-task confidence is at least
+  ``release_confidence``; otherwise the safe actuation goes with reason ``protect_grip``.
+- a fail-safe decision is sent at once and restarts the dwell.
+"""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+
+from sklearn.base import BaseEstimator
+
+__all__ = ["DEFAULT_OPENING", "HELD_FORCE_STATES", "ActuationPolicy", "release_subtasks"]
+
+#: Actuations of the paper's profile that open the hand or let go of an object.
+DEFAULT_OPENING: tuple[str, ...] = ("open_hand", "relax", "release")
+
+#: Force states in which the hand holds an object.
+HELD_FORCE_STATES: tuple[str, ...] = ("slipping", "gripping")
+
+_CONTACT = ("touch", "slipping", "gripping")
+
+
+def release_subtasks(profile, adl: str, opening) -> frozenset[str]:
+    """Sub-tasks of ``adl`` in which the profile opens the hand in a contact force state."""
+    opening = frozenset(opening)
+    return frozenset(s for s in profile.subtasks(adl)
+                     if any(profile.actuation(adl, s, fs) in opening for fs in _CONTACT))
+
+
+class ActuationPolicy(BaseEstimator):
+    """Dwell and grip protection between layer 3 and the hand (see the module docstring).
+
+    Parameters
+    ----------
+    dwell_frames : int
+        Consecutive frames a new actuation must be recalled before it is sent (1 = at once).
+    protect_grip : bool
+        Never open a holding hand outside a confident release sub-task.
+    release_confidence : float
+        Sub-task confidence a release sub-task needs to open a holding hand, in [0, 1].
+    opening : sequence of str or None
+        The profile's opening actuations (None: those of :data:`DEFAULT_OPENING` the profile
+        has).
+    """
+
+    def __init__(self, dwell_frames: int = 1, protect_grip: bool = False,
+                 release_confidence: float = 0.0, opening=None) -> None:
+        self.dwell_frames = dwell_frames
+        self.protect_grip = protect_grip
+        self.release_confidence = release_confidence
+        self.opening = opening
+
+    def check(self) -> None:
+        """Validate the parameters (ValueError naming the bad one)."""
+        d = self.dwell_frames
+        if isinstance(d, bool) or not isinstance(d, Integral) or not 1 <= d <= 1000:
+            raise ValueError(f"dwell_frames must be an integer in [1, 1000], got {d!r}")
+        if not isinstance(self.protect_grip, bool):
+            raise ValueError(f"protect_grip must be a bool, got {self.protect_grip!r}")
+        c = self.release_confidence
+        if isinstance(c, bool) or not isinstance(c, Real) or not 0.0 <= float(c) <= 1.0:
+            raise ValueError(f"release_confidence must be in [0, 1], got {c!r}")
+        if self.opening is not None and (isinstance(self.opening, str) or not all(
+                isinstance(a, str) for a in self.opening)):
+            raise ValueError(f"opening must be a list of actuation names, got {self.opening!r}")
+
+    def start(self, profile, adls) -> _PolicyRun:
+        """Per-stream state for ``profile`` over the fitted ``adls``."""
+        if self.opening is None:
+            opening = tuple(a for a in DEFAULT_OPENING if a in profile.actuations)
+        else:
+            opening = tuple(self.opening)
+            unknown = sorted(set(opening) - set(profile.actuations))
+            if unknown:
+                raise ValueError(f"opening actuations {unknown} are not in profile "
+                                 f"{profile.name!r}")
+        release = {a: release_subtasks(profile, a, opening) for a in adls}
+        return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release)
+
+
+class _PolicyRun:
+    def __init__(self, policy: ActuationPolicy, safe: str, opening: frozenset[str],
+                 release: dict[str, frozenset[str]]) -> None:
+        self.dwell = int(policy.dwell_frames)
+        self.protect = bool(policy.protect_grip)
+        self.release_conf = float(policy.release_confidence)
+        self.safe = safe
+        self.opening = opening
+        self.release = release
+        self.reset()
+
+    def reset(self) -> None:
+        self.sent = self.safe
+        self.key: tuple | None = None  # (adl, sub-task) of the last sent actuation
+        self.cand: str | None = None
+        self.count = 0
+
+    def decide(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
+               force_state: str | None, sub_conf: float) -> tuple[str, str]:
+        """The actuation to send and a fail-safe reason ('' when not safe)."""
+        if safe or recalled is None:
+            self.reset()
+            return self.safe, ""
+        if (self.protect and force_state in HELD_FORCE_STATES and recalled in self.opening
+                and (subtask not in self.release.get(adl, ()) or sub_conf < self.release_conf)):
+            self.cand, self.count = None, 0
+            return self.safe, "protect_grip"
+        key = (adl, subtask)
+        if recalled == self.sent:
+            self.cand, self.count = None, 0
+            self.key = key
+            return recalled, ""
+        reflex = key == self.key and recalled not in self.opening
+        self.count = self.count + 1 if recalled == self.cand else 1
+        self.cand = recalled
+        if reflex or self.count >= self.dwell:
+            self.sent, self.key, self.cand, self.count = recalled, key, None, 0
+        return self.sent, ""
