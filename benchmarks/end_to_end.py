@@ -177,6 +177,9 @@ def main() -> None:
     print("wrong frames of the held-out subjects by cause (share of the wrong frames): "
           + ", ".join(f"{c} {pooled['causes'][c] / wrong:.1%}" if wrong else f"{c} -"
                       for c in metrics.CAUSES))
+    harm = pooled["harmful_frames"]
+    print(f"harmful frames of the held-out subjects ({harm}, {pooled['harmful_events']} events) "
+          "by cause: " + ", ".join(f"{c} {pooled['harmful_causes'][c]}" for c in metrics.CAUSES))
 
     cl_success = oracle_success = float("nan")
     drops = pooled["harmful_events"]

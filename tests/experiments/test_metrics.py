@@ -135,6 +135,8 @@ def test_drop_stream():
     assert (m.harmful_frames, m.harmful_events) == (4, 2)
     assert m.causes == {"warmup": 0, "failsafe": 10, "adl": 3, "lag": 0, "intent": 1,
                         "recall": 0}
+    assert m.harmful_causes == {"warmup": 0, "failsafe": 0, "adl": 3, "lag": 0, "intent": 1,
+                                "recall": 0}
     assert m.n_correct == 26
     assert m.changes == 8  # 12, 14, 16, 17, 20, 24, 27, 30
     # carry starts right (0 ms); the release never comes: missed, counted at the cap.

@@ -342,6 +342,8 @@ class TrialMetrics:
         Harmful frames and maximal runs of them.
     causes : dict
         Wrong frames per cause (keys :data:`CAUSES`, in that order).
+    harmful_causes : dict
+        Harmful frames per cause (same keys; a harmful frame is a wrong frame).
     frame_cause : tuple of str
         The cause of every frame ("" for a right frame).
     """
@@ -360,6 +362,7 @@ class TrialMetrics:
     harmful_frames: int
     harmful_events: int
     causes: dict[str, int] = field(default_factory=dict)
+    harmful_causes: dict[str, int] = field(default_factory=dict)
     frame_cause: tuple[str, ...] = ()
 
     @property
@@ -485,6 +488,10 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
             c = "recall"
         causes[c] += 1
         frame_cause.append(c)
+    harmful_causes = dict.fromkeys(CAUSES, 0)
+    for f in range(n):
+        if harmful[f]:
+            harmful_causes[frame_cause[f]] += 1
 
     return TrialMetrics(
         subject=truth.subject, adl=truth.adl, trial=truth.trial, n_frames=n,
@@ -492,7 +499,7 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
         n_safe=int(sum(stream.safe)), changes=int(changes), true_changes=int(true_changes),
         latencies_ms=np.asarray(lat, dtype=np.float64), missed=np.asarray(miss, dtype=bool),
         harmful_frames=int(sum(harmful)), harmful_events=int(events), causes=causes,
-        frame_cause=tuple(frame_cause),
+        harmful_causes=harmful_causes, frame_cause=tuple(frame_cause),
     )
 
 
@@ -508,8 +515,9 @@ def summarize(trials: Iterable[TrialMetrics]) -> dict[str, Any]:
     ``changes``, ``true_changes``, ``changes_per_min``, ``true_changes_per_min``,
     ``changes_ratio``, ``n_transitions``, ``n_missed``, ``latency_ms_p50``,
     ``latency_ms_p90``, ``latency_ms_mean`` (missed ones at the cap), ``harmful_frames``,
-    ``harmful_events``, ``wrong_frames``, ``causes`` (wrong frames per cause) and
-    ``cause_share`` (per cause, share of *all* frames, so accuracy + the shares = 1).
+    ``harmful_events``, ``harmful_causes`` (harmful frames per cause), ``wrong_frames``,
+    ``causes`` (wrong frames per cause) and ``cause_share`` (per cause, share of *all*
+    frames, so accuracy + the shares = 1).
     Ratios of empty totals are nan.
     """
     ts = list(trials)
@@ -539,6 +547,7 @@ def summarize(trials: Iterable[TrialMetrics]) -> dict[str, Any]:
         "latency_ms_mean": float(lat.mean()) if lat.size else nan,
         "harmful_frames": int(sum(t.harmful_frames for t in ts)),
         "harmful_events": int(sum(t.harmful_events for t in ts)),
+        "harmful_causes": {c: sum(t.harmful_causes.get(c, 0) for t in ts) for c in CAUSES},
         "wrong_frames": int(sum(causes.values())),
         "causes": causes,
         "cause_share": {c: _ratio(v, n) for c, v in causes.items()},
