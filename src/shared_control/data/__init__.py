@@ -17,6 +17,19 @@ from shared_control.data._io import (
     load_sequences,
     save_sequences,
 )
+from shared_control.data._postures import (
+    DEFAULT_POSTURES,
+    ENGAGED_MIN,
+    FINGERS,
+    POSTURE_FIELDS,
+    TIGHTEN_MAX_STEPS,
+    TIGHTEN_STEP,
+    HandPosture,
+    HandState,
+    PostureTable,
+    load_postures,
+    resolve_postures,
+)
 from shared_control.data._profile import (
     PAPER_PROFILE_PATH,
     PROFILE_LIMITS,
@@ -34,6 +47,9 @@ from shared_control.data._vocabulary import (
 )
 
 __all__ = [
+    "DEFAULT_POSTURES",
+    "ENGAGED_MIN",
+    "FINGERS",
     "FORCE_STATES",
     "FORMAT_NAME",
     "FORMAT_VERSION",
@@ -41,18 +57,26 @@ __all__ = [
     "HINT_POSTURES",
     "LABEL_SEP",
     "PAPER_PROFILE_PATH",
+    "POSTURE_FIELDS",
     "PROFILE_LIMITS",
     "RELATIVE_ACTUATIONS",
+    "TIGHTEN_MAX_STEPS",
+    "TIGHTEN_STEP",
     "Dataset",
+    "HandPosture",
+    "HandState",
     "Loop",
+    "PostureTable",
     "Profile",
     "Segment",
     "SubtaskSpec",
     "Trial",
     "default_profile",
     "load_flexemg",
+    "load_postures",
     "load_sequences",
     "mav",
+    "resolve_postures",
     "save_sequences",
 ]
 
