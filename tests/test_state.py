@@ -21,6 +21,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from shared_control import state
 from shared_control.errors import ModelFormatError, OutputExistsError, SharedControlError
@@ -572,3 +574,66 @@ def test_concurrent_writers_and_readers(tmp_path):
     meta, _ = load_state(d, kind="Toy")
     assert meta["pid"] in {w.pid for w in writers}
     assert hidden(tmp_path) == []
+
+
+def test_disk_full_leaves_the_old_state(saved, monkeypatch):
+    from shared_control import _statedir
+
+    real = _statedir._write_new
+
+    def full(dfd, name, *args, **kwargs):
+        if name == "arrays.npz":
+            raise OSError(28, "No space left on device")
+        return real(dfd, name, *args, **kwargs)
+
+    monkeypatch.setattr(_statedir, "_write_new", full)
+    with pytest.raises(OSError, match="No space left"):
+        save_state(saved, META, arrays(9), kind="Toy", force=True)
+    assert load_state(saved, kind="Toy")[1]["w"][0, 0] == 1.0
+    assert hidden(saved.parent) == []
+
+
+# -- fuzz: damaged files end in ModelFormatError, never in another exception ---------------------
+
+FUZZ = settings(max_examples=80, deadline=None,
+                suppress_health_check=[HealthCheck.function_scoped_fixture])  # fmt: skip
+
+
+@pytest.fixture(scope="module")
+def pristine(tmp_path_factory):
+    d = tmp_path_factory.mktemp("fuzz") / "m"
+    save_state(d, META, arrays(1), kind="Toy", provenance={"by": "fuzz"})
+    return {p.name: p.read_bytes() for p in d.iterdir()}
+
+
+@FUZZ
+@given(
+    name=st.sampled_from(["manifest.json", "meta.json", "arrays.npz", "provenance.json"]),
+    edits=st.lists(st.tuples(st.floats(0, 1, exclude_max=True), st.integers(0, 255)),
+                   max_size=6),
+    cut=st.none() | st.floats(0, 1),
+    reseal=st.booleans(),
+)
+def test_fuzz_damaged_state(pristine, tmp_path, name, edits, cut, reseal):
+    d = tmp_path / "m"
+    d.mkdir(exist_ok=True)
+    for n, data in pristine.items():
+        (d / n).write_bytes(data)
+    b = bytearray(pristine[name])
+    for where, byte in edits:
+        b[min(int(where * len(b)), len(b) - 1)] = byte
+    if cut is not None:
+        b = b[: int(cut * len(b))]
+    if reseal and name != "manifest.json":
+        rewrite(d, name, bytes(b))  # checksum regenerated: the parsers themselves are exercised
+    else:
+        (d / name).write_bytes(bytes(b))
+    try:
+        meta, arrs = load_state(d, kind="Toy")
+        read_provenance(d)
+    except ModelFormatError as exc:
+        assert str(d) in str(exc)
+        return
+    if bytes(b) != pristine[name] and not reseal:
+        assert name == "manifest.json"  # e.g. whitespace or key order inside the manifest
+    assert isinstance(meta, dict) and all(isinstance(a, np.ndarray) for a in arrs.values())

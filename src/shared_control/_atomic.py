@@ -36,6 +36,7 @@ __all__ = [
     "clean_stale",
     "current_umask",
     "dir_lock",
+    "list_temps",
     "rename_exchange",
     "rename_noreplace",
     "temp_name",
@@ -70,6 +71,15 @@ def temp_name(name: str, suffix: str = "tmp") -> str:
 def _temp_pattern(name: str, suffixes: tuple[str, ...]) -> re.Pattern[str]:
     ends = "|".join(re.escape(s) for s in suffixes)
     return re.compile(rf"\.{re.escape(name)}\.(\d+)\.[0-9a-f]{{8}}\.({ends})")
+
+
+def list_temps(parent: Path, name: str, suffix: str) -> list[Path]:
+    """The temporaries of ``name`` with ``suffix`` in ``parent`` (any process)."""
+    pattern = _temp_pattern(name, (suffix,))
+    try:
+        return [Path(parent) / e.name for e in os.scandir(parent) if pattern.fullmatch(e.name)]
+    except OSError:
+        return []
 
 
 def _legacy_pattern(name: str) -> re.Pattern[str]:

@@ -33,6 +33,7 @@ from shared_control._atomic import (
     clean_stale,
     current_umask,
     dir_lock,
+    list_temps,
     rename_exchange,
     rename_noreplace,
     temp_name,
@@ -356,7 +357,7 @@ def _recover(parent: Path, name: str) -> None:
     target = parent / name
     if not os.path.lexists(target):
         backups = sorted(
-            (p for p in parent.glob(f".{name}.*.old") if p.is_dir() and not p.is_symlink()),
+            (p for p in list_temps(parent, name, "old") if p.is_dir() and not p.is_symlink()),
             key=lambda p: p.lstat().st_mtime,
         )
         for p in reversed(backups):
@@ -639,13 +640,13 @@ def _recover_for_load(target: Path) -> Path:
     Returns the path to read: ``target``, or the backup itself when the parent is read-only.
     """
     parent, name = target.parent, target.name
-    if not any(parent.glob(f".{name}.*.old")):
+    if not list_temps(parent, name, "old"):
         return target
     with contextlib.suppress(OSError), dir_lock(parent, name):
         _recover(parent, name)
     if os.path.lexists(target):
         return target
-    backups = [p for p in parent.glob(f".{name}.*.old") if _is_our_state(p)]
+    backups = [p for p in list_temps(parent, name, "old") if _is_our_state(p)]
     return max(backups, key=lambda p: p.lstat().st_mtime) if backups else target
 
 
