@@ -1,15 +1,23 @@
 """The main job: every evaluation of the paper on one dataset, then the report.
 
-``run_all(dataset, profile, out_dir, config)`` runs, in order, the paper's Figs. 3a (ADL from
-EMG), 3b (sub-task from accelerometer), 4a (next sub-task, ideal input), 5 (recall capacity), 4b
-(integration, with and without error correction) and a closed-loop simulation episode, writing one
-PNG per figure, ``metrics.json`` and ``report.md`` / ``report.html`` into ``out_dir``.
+``run_all(dataset, profile, out_dir, config)`` runs, in the paper's order, Figs. 3a (ADL from
+EMG), 3b (sub-task from accelerometer), 4a (next sub-task, ideal input), 4b (integration, with
+and without error correction), 5 (recall capacity) and a closed-loop simulation episode, writing
+one PNG per figure, ``metrics.json`` and ``report.md`` / ``report.html`` into ``out_dir``.
+
+Before the work, :func:`check_dataset` refuses data the models cannot use (naming the trial and
+the problem) and :func:`data_warnings` lists what the data cannot support (one ADL, a constant
+accelerometer, too few trials); the warnings go to the console and into the report.
+
+Progress goes to standard error: in a terminal a bar per stage with its folds and an estimate of
+the time left, otherwise plain timestamped lines (:mod:`shared_control.experiments.progress`).
 """
 
 from __future__ import annotations
 
 import json
 import platform
+import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
@@ -19,8 +27,25 @@ from typing import Any
 import numpy as np
 
 from shared_control.experiments import summary
+from shared_control.experiments.progress import (
+    StageProgress,
+    activity,
+    make_console,
+    progress_console,
+    step_progress,
+)
 
-__all__ = ["Config", "check_protocol", "make_console", "run_all"]
+__all__ = ["MIN_TRIAL_FRAMES", "Config", "StageProgress", "activity", "chance_levels",
+           "check_dataset", "check_protocol", "data_warnings", "make_console",
+           "progress_console", "run_all", "step_progress"]
+
+#: Shortest trial the models accept, frames: the 5 s EMG window at 20 Hz (ADL recognition and
+#: the controller's windows). Shorter trials give no training window.
+MIN_TRIAL_FRAMES = 100
+
+#: Every figure file the pipeline can write (stale ones from an earlier run are removed).
+FIGURES = ("fig3a_adl.png", "fig3b_subtask.png", "fig4a_intent.png", "fig4b_integration.png",
+           "fig5_capacity.png", "closed_loop.png")
 
 
 @dataclass
@@ -44,7 +69,7 @@ class Config:
     data_seed : int or None
         Seed of the synthetic twin, when the data is synthetic.
     n_kernels : int
-        ROCKET kernels of every sub-task classifier.
+        ROCKET kernels of every sub-task classifier (every stage, the closed loop included).
     capacity_dims : tuple of int or None
         Dimensions of the capacity sweep (None: the experiment's default, 256 to 16,384).
     """
@@ -60,6 +85,7 @@ class Config:
     capacity_dims: tuple[int, ...] | None = None
 
 
+# ----------------------------------------------------------------------------- data checks
 def check_protocol(dataset, source: str = "the dataset") -> None:
     """Check that ``dataset`` supports leave-one-trial-out within each subject.
 
@@ -82,13 +108,151 @@ def check_protocol(dataset, source: str = "the dataset") -> None:
             f"too few in {', '.join(few[:5])}" + (" ..." if len(few) > 5 else ""))
 
 
-def make_console():
-    """A rich console for progress output (plain text when not a terminal)."""
-    from rich.console import Console
+def _listing(groups: dict[Any, list[str]], what: str) -> str:
+    parts = []
+    for value, ids in groups.items():
+        shown = ", ".join(ids[:2]) + (f" and {len(ids) - 2} more" if len(ids) > 2 else "")
+        parts.append(f"{value}{' ' + what if what else ''} ({shown})")
+    return "; ".join(parts)
 
-    return Console(highlight=False)
+
+def check_dataset(dataset, source: str = "the dataset", *,
+                  min_frames: int = MIN_TRIAL_FRAMES) -> None:
+    """Refuse data the models cannot be fitted on, naming the trial and the problem.
+
+    Parameters
+    ----------
+    dataset : Dataset
+        The recordings.
+    source : str
+        The file name, for the message.
+    min_frames : int
+        Shortest accepted trial, frames (default :data:`MIN_TRIAL_FRAMES`).
+
+    Raises
+    ------
+    DataFormatError
+        No trials; an accelerometer without exactly 3 axes; EMG channel counts or frame rates
+        that differ between trials; a trial shorter than ``min_frames``.
+    """
+    from shared_control.errors import DataFormatError
+
+    trials = list(dataset.trials)
+    if not trials:
+        raise DataFormatError(f"{source}: no trials")
+    for t in trials:
+        if t.acc.shape[1] != 3:
+            raise DataFormatError(
+                f"{source}: trial {t.id}: acc has {t.acc.shape[1]} axes; the sub-task classifier "
+                "needs a 3-axis accelerometer (x, y, z)")
+    by_channels: dict[int, list[str]] = {}
+    by_rate: dict[float, list[str]] = {}
+    for t in trials:
+        by_channels.setdefault(int(t.emg.shape[1]), []).append(t.id)
+        by_rate.setdefault(float(t.frame_rate_hz), []).append(t.id)
+    if len(by_channels) > 1:
+        raise DataFormatError(f"{source}: trials have different EMG channel counts: "
+                              + _listing(by_channels, "channels")
+                              + "; one model needs one electrode layout")
+    if len(by_rate) > 1:
+        raise DataFormatError(f"{source}: trials have different frame rates: "
+                              + _listing({f"{r:g} Hz": v for r, v in by_rate.items()}, "")
+                              + "; resample them to one rate")
+    short = [t for t in trials if t.n_frames < min_frames]
+    if short:
+        t = min(short, key=lambda t: t.n_frames)
+        more = f" ({len(short)} trials are too short)" if len(short) > 1 else ""
+        raise DataFormatError(
+            f"{source}: trial {t.id} has {t.n_frames} frames ({t.duration_s:.1f} s); every trial "
+            f"needs at least {min_frames} frames ({min_frames / t.frame_rate_hz:.1f} s at "
+            f"{t.frame_rate_hz:g} Hz, one EMG window){more}")
 
 
+def _constant(x: np.ndarray) -> bool:
+    return bool(x.size) and bool(np.all(x == x[:1]))
+
+
+def data_warnings(dataset, profile=None) -> list[dict[str, Any]]:
+    """What the data cannot support, as ``[{"kind", "figures": [keys], "text"}, ...]``.
+
+    ``kind`` is one of ``one_adl``, ``constant_acc``, ``constant_emg``, ``few_trials``,
+    ``one_subject``; ``figures`` lists the report sections the warning applies to.
+
+    Checks: a single ADL (ADL recognition has nothing to choose from), a constant accelerometer
+    or EMG (no signal for the layer that reads it), fewer than 3 trials per subject and ADL
+    (each leave-one-trial-out fold trains on one trial), a single subject (no spread over
+    subjects for the error bars of Figs. 4a and 4b).
+    """
+    out: list[dict[str, Any]] = []
+    trials = list(dataset.trials)
+    if not trials:
+        return out
+    adls = list(dataset.adls)
+    if len(adls) == 1:
+        out.append({"kind": "one_adl", "figures": ["fig3a_adl", "fig4b_integration",
+                                                   "closed_loop"],
+                    "text": f"The data holds one ADL ({adls[0]}): ADL recognition has nothing "
+                    "to choose from, so its accuracy (Fig. 3a) is 100% by construction and says "
+                    "nothing about the EMG."})
+    for name, attr, figs, layer in (
+            ("accelerometer", "acc", ["fig3b_subtask", "fig4b_integration", "closed_loop"],
+             "sub-task recognition (Fig. 3b) and the integrated layers"),
+            ("EMG", "emg", ["fig3a_adl", "fig4b_integration", "closed_loop"],
+             "ADL recognition (Fig. 3a), the last-repetition indicator and the integrated "
+             "layers")):
+        flat = [t.id for t in trials if _constant(getattr(t, attr))]
+        if len(flat) == len(trials):
+            out.append({"kind": f"constant_{attr}", "figures": figs,
+                        "text": f"The {name} is constant in every trial (an "
+                        f"{'EMG' if attr == 'acc' else 'accelerometer'}-only recording?): "
+                        f"{layer} have no signal to work on; their accuracies measure the "
+                        "class frequencies, not the method."})
+        elif flat:
+            out.append({"kind": f"constant_{attr}", "figures": figs,
+                        "text": f"The {name} is constant in {len(flat)} of "
+                        f"{len(trials)} trials ({', '.join(flat[:3])}"
+                        f"{' ...' if len(flat) > 3 else ''}): {layer} get no signal there."})
+    counts: dict[tuple[str, str], set[int]] = {}
+    for t in trials:
+        counts.setdefault((t.subject, t.adl), set()).add(t.trial)
+    few = sorted(k for k, v in counts.items() if len(v) < 3)
+    if few:
+        n = min(len(counts[k]) for k in few)
+        shown = ", ".join(f"{s}/{a}" for s, a in few[:3]) + (" ..." if len(few) > 3 else "")
+        out.append({"kind": "few_trials", "figures": ["fig3a_adl", "fig3b_subtask",
+                                                      "fig4a_intent", "fig4b_integration"],
+                    "text": f"Too few trials: {len(few)} subject/ADL pairs have fewer than 3 "
+                    f"({shown}; as few as {n}), so each leave-one-trial-out fold trains on "
+                    f"{n - 1} trial{'s' if n - 1 != 1 else ''} and the accuracies and their "
+                    "spread are rough (the paper used 5)."})
+    if len(dataset.subjects) == 1:
+        out.append({"kind": "one_subject", "figures": ["fig4a_intent", "fig4b_integration"],
+                    "text": "One subject: the error bars of Figs. 4a and 4b (standard deviation "
+                    "over subjects) are zero by construction."})
+    return out
+
+
+def chance_levels(dataset, profile) -> dict[str, float]:
+    """Chance levels of the figures that have one, as fractions.
+
+    ``fig3a_adl``: uniform guess over the dataset's ADLs; ``fig3b_subtask``: uniform guess over
+    each ADL's sub-tasks present in the data, averaged over ADLs; ``fig5_capacity``: uniform
+    guess over the profile's actuations.
+    """
+    out: dict[str, float] = {}
+    adls = list(dataset.adls)
+    if adls:
+        out["fig3a_adl"] = 1.0 / len(adls)
+        labels: dict[str, set[str]] = {}
+        for t in dataset.trials:
+            labels.setdefault(t.adl, set()).update(np.unique(t.subtask).tolist())
+        out["fig3b_subtask"] = float(np.mean([1.0 / len(v) for v in labels.values()]))
+    if profile is not None and profile.actuations:
+        out["fig5_capacity"] = 1.0 / len(profile.actuations)
+    return out
+
+
+# ----------------------------------------------------------------------------------- stages
 def _jsonable(x: Any) -> Any:
     if isinstance(x, dict):
         return {str(k): _jsonable(v) for k, v in x.items()}
@@ -121,20 +285,21 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
         ("fig4a_intent", "Fig. 4a: next sub-task, ideal input (DBN)",
          lambda: intent.run(dataset, n_jobs=cfg.n_jobs),
          intent.plot),
-        ("fig5_capacity", "Fig. 5: recall capacity (HDC program vectors)",
-         lambda: capacity.run(profile, n_seeds=cfg.capacity_seeds, n_jobs=cfg.n_jobs,
-                              **({"dims": cfg.capacity_dims} if cfg.capacity_dims else {})),
-         capacity.plot),
         ("fig4b_integration", "Fig. 4b: integrated layers, with error correction",
          lambda: integration.run(dataset, profile, dim=cfg.dim, n_jobs=cfg.n_jobs,
                                  n_kernels=cfg.n_kernels, random_state=cfg.seed),
          integration.plot),
+        ("fig5_capacity", "Fig. 5: recall capacity (HDC program vectors)",
+         lambda: capacity.run(profile, n_seeds=cfg.capacity_seeds, n_jobs=cfg.n_jobs,
+                              **({"dims": cfg.capacity_dims} if cfg.capacity_dims else {})),
+         capacity.plot),
     ]
     if cfg.closed_loop:
         def closed():
             from shared_control.experiments import closed_loop
 
-            return closed_loop.run(dataset, profile, dim=cfg.dim, random_state=cfg.seed)
+            return closed_loop.run(dataset, profile, dim=cfg.dim, random_state=cfg.seed,
+                                   n_kernels=cfg.n_kernels)
 
         def closed_plot(result, path):
             from shared_control.experiments import closed_loop
@@ -145,46 +310,95 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
     return stages
 
 
-def run_all(dataset, profile, out_dir: Path, cfg: Config, console=None) -> dict:
+def _write(path: Path, data: bytes) -> None:
+    """Write a file of the report atomically, never through a planted symbolic link."""
+    try:
+        from shared_control.state import atomic_write_bytes
+    except ImportError:  # the state module predates its writers
+        path.write_bytes(data)
+        return
+    atomic_write_bytes(path, data)
+
+
+def _remove_stale(out_dir: Path, written: set[str]) -> None:
+    for name in FIGURES:
+        p = out_dir / name
+        if name not in written and p.is_file() and not p.is_symlink():
+            p.unlink()
+
+
+def run_all(dataset, profile, out_dir: Path, cfg: Config, console=None, *,
+            progress=None) -> dict:
     """Run every evaluation, write the figures, ``metrics.json`` and the report.
 
-    Returns the metrics dict that was written.
-    """
-    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+    Parameters
+    ----------
+    dataset : Dataset
+        The recordings (checked with :func:`check_dataset` first).
+    profile : Profile
+        Their profile.
+    out_dir : Path
+        Report folder (created if needed; the caller decides whether it may be overwritten).
+    cfg : Config
+        Settings.
+    console : rich.console.Console, optional
+        Where the summary table goes (default standard output).
+    progress : rich.console.Console, optional
+        Where progress goes (default standard error).
 
+    Returns
+    -------
+    dict
+        The metrics that were written to ``metrics.json``.
+    """
     console = console or make_console()
+    progress = progress or progress_console()
     out_dir = Path(out_dir)
+    check_dataset(dataset, cfg.source)
     out_dir.mkdir(parents=True, exist_ok=True)
+    warnings = data_warnings(dataset, profile)
     metrics: dict[str, Any] = {
         "config": asdict(cfg),
         "dataset": {"n_trials": len(dataset), "subjects": list(dataset.subjects),
                     "adls": list(dataset.adls), "profile": profile.name},
         "environment": {"python": platform.python_version(), "machine": platform.machine()},
+        "warnings": warnings,
+        "chance": chance_levels(dataset, profile),
+        "figures": [],
         "timings_s": {},
     }
+    try:
+        from shared_control import __version__
+        metrics["environment"]["shared_control"] = __version__
+    except ImportError:  # pragma: no cover
+        pass
+    for w in warnings:
+        progress.print(f"warning: {w['text']}", markup=False, soft_wrap=True)
     stages = _stages(dataset, profile, cfg)
     t_all = time.perf_counter()
-    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.completed}/"
-                  "{task.total}"), TimeElapsedColumn(), console=console) as bar:
-        task = bar.add_task("evaluations", total=len(stages))
+    with StageProgress(progress, len(stages)) as bar, \
+            tempfile.TemporaryDirectory(prefix="shared-control-figures-") as tmp:
         for key, label, run, plot in stages:
-            bar.update(task, description=label)
             t0 = time.perf_counter()
-            try:
-                result = _jsonable(run())
-            except ImportError as exc:
-                # only optional extras (the simulator's renderer) may be missing
-                if key != "closed_loop":
-                    raise
-                result = {"skipped": f"{type(exc).__name__}: {exc}"}
-            metrics[key] = result
-            png = out_dir / f"{key}.png"
-            if "skipped" not in result:
-                plot(result, png)
+            with bar.stage(label):
+                try:
+                    result = _jsonable(run())
+                except ImportError as exc:
+                    # only optional extras (the simulator's renderer) may be missing
+                    if key != "closed_loop":
+                        raise
+                    result = {"skipped": f"{type(exc).__name__}: {exc}"}
+                metrics[key] = result
+                if "skipped" not in result:
+                    # drawn in a private folder, then moved in without following links
+                    png = Path(tmp) / f"{key}.png"
+                    plot(result, png)
+                    _write(out_dir / png.name, png.read_bytes())
+                    metrics["figures"].append(png.name)
             metrics["timings_s"][key] = round(time.perf_counter() - t0, 2)
-            bar.advance(task)
     metrics["timings_s"]["total"] = round(time.perf_counter() - t_all, 2)
-    (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2), encoding="utf-8")
+    _remove_stale(out_dir, set(metrics["figures"]))
+    _write(out_dir / "metrics.json", json.dumps(metrics, indent=2).encode("utf-8"))
     sections = summary.sections(metrics, [(k, label) for k, label, *_ in stages], out_dir)
     from shared_control.experiments.report import write_report
 

@@ -1,6 +1,9 @@
 """Headline numbers of every evaluation beside the paper's, for the report and the console.
 
-Every number here is read from the metrics dict the experiments returned; nothing is recomputed.
+Every number here is read from the metrics dict the experiments (and
+:func:`shared_control.experiments.pipeline.run_all`) returned; nothing is recomputed. One unit
+convention throughout: accuracies in %, differences in percentage points (pts), and a *loss* is
+always ideal minus measured (positive = below ideal), the sign the Fig. 4b title uses.
 """
 
 from __future__ import annotations
@@ -8,9 +11,17 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
-from shared_control.experiments.report import Section
+from shared_control.experiments.report import Figure, Section
 
-__all__ = ["headline_rows", "print_table", "sections"]
+__all__ = ["HEADER", "REPORT_ORDER", "headline_rows", "print_table", "sections"]
+
+#: Columns of the summary table.
+HEADER = ["figure", "quantity", "paper", "chance", "measured"]
+
+#: Report sections in the paper's order, then what goes beyond it. ``correction`` is a view of
+#: the ``fig4b_integration`` result (the same folds, with error correction).
+REPORT_ORDER = ("fig3a_adl", "fig3b_subtask", "fig4a_intent", "fig4b_integration",
+                "fig5_capacity", "correction", "closed_loop")
 
 
 def _pct(x: float | None, digits: int = 1) -> str:
@@ -18,11 +29,17 @@ def _pct(x: float | None, digits: int = 1) -> str:
 
 
 def _pts(x: float | None) -> str:
-    return "n/a" if x is None else f"{100 * x:+.1f} pts"
+    if x is None:
+        return "n/a"
+    v = round(100 * x, 1)
+    return "±0.0 pts" if v == 0 else f"{v:+.1f} pts"
 
 
-def _neg(x: float | None) -> float | None:
-    return None if x is None else -x
+def _loss(x: float | None) -> str:
+    """A loss (ideal minus measured, a fraction) in points: positive = below ideal."""
+    if x is None:
+        return "loss n/a"
+    return f"loss {100 * x:.1f} pts" + (" (above ideal)" if x < -0.0005 else "")
 
 
 def _get(d: dict, *keys, default=None):
@@ -33,82 +50,107 @@ def _get(d: dict, *keys, default=None):
     return d
 
 
+def _ok(m: Any) -> bool:
+    return isinstance(m, dict) and bool(m) and "skipped" not in m
+
+
+def _chance(metrics: dict, key: str) -> str:
+    c = _get(metrics, "chance", key)
+    return "-" if c is None else _pct(c)
+
+
 def headline_rows(metrics: dict[str, Any]) -> list[list[str]]:
-    """Rows ``[figure, quantity, paper, measured]`` of the summary table."""
+    """Rows ``[figure, quantity, paper, chance, measured]`` of the summary table, in the
+    report's order (sub-rows start with two spaces)."""
     rows: list[list[str]] = []
     m = metrics.get("fig3a_adl")
-    if m and "skipped" not in m:
+    if _ok(m):
         rows.append(["Fig. 3a", "ADL from EMG (HDC), leave-one-trial-out (lowest subject)",
-                     "92.5% (> 91%)",
+                     "92.5% (> 91%)", _chance(metrics, "fig3a_adl"),
                      f"{_pct(m['mean_accuracy'])} ({_pct(m['min_subject_accuracy'])})"])
         if m.get("indicator_balanced_accuracy") is not None:
             rows.append(["Fig. 3a", "  EMG last-repetition indicator (balanced accuracy)", "-",
-                         _pct(m["indicator_balanced_accuracy"])])
+                         "50.0%", _pct(m["indicator_balanced_accuracy"])])
     m = metrics.get("fig3b_subtask")
-    if m and "skipped" not in m:
+    if _ok(m):
         rows.append(["Fig. 3b", "sub-task from accelerometer (ROCKET), given the ADL", "91.7%",
-                     _pct(m["mean_accuracy"])])
+                     _chance(metrics, "fig3b_subtask"), _pct(m["mean_accuracy"])])
     m = metrics.get("fig4a_intent")
-    if m and "skipped" not in m:
+    if _ok(m):
         pm = m["per_model"]
+        majority = _pct(_get(pm, "most_frequent", "mean")) if "most_frequent" in pm else "-"
         rows.append(["Fig. 4a", "next sub-task, ideal input (DBN, true indicator)", "92%",
-                     _pct(pm["dbn"]["mean"])])
-        rows.append(["Fig. 4a", "  baseline: Markov chain (no indicator)", "-",
+                     majority, _pct(pm["dbn"]["mean"])])
+        rows.append(["Fig. 4a", "  baseline: Markov chain (no indicator)", "-", majority,
                      _pct(pm["markov"]["mean"])])
         if "dbn_noisy" in pm:
             rows.append(["Fig. 4a", "  DBN, indicator flipped 10% (EMG-indicator stand-in)", "-",
-                         _pct(pm["dbn_noisy"]["mean"])])
+                         majority, _pct(pm["dbn_noisy"]["mean"])])
     m = metrics.get("fig4b_integration")
-    if m and "skipped" not in m:
-        rows += _integration_rows(m)
+    if _ok(m):
+        rows += _integration_rows(m, metrics)
     m = metrics.get("fig5_capacity")
-    if m and "skipped" not in m:
-        rows += _capacity_rows(m)
+    if _ok(m):
+        rows += _capacity_rows(m, _chance(metrics, "fig5_capacity"))
+    m = metrics.get("fig4b_integration")
+    if _ok(m):
+        rows += _correction_rows(m, metrics)
+    m = metrics.get("fig5_capacity")
+    if _ok(m):
+        rows += _capacity_beyond_rows(m)
     m = metrics.get("closed_loop")
-    if m and "skipped" not in m:
+    if _ok(m):
         rows += _closed_loop_rows(m)
     return rows
 
 
-def _integration_rows(m: dict) -> list[list[str]]:
-    ideal = _get(m, "ideal", "mean")
-    emg = _get(m, "ideal_emg_indicator", "mean")
-    raw = _get(m, "integrated", "mean")
-    corr = _get(m, "corrected", "mean")
-    rows = [
-        ["Fig. 4b", "next sub-task, ideal input (true sub-task and indicator)", "92%",
-         _pct(ideal)],
-        ["Fig. 4b", "  true sub-task, EMG indicator (the paper's Fig. 4a input)", "92%",
-         _pct(emg)],
-        ["Fig. 4b", "next sub-task, integrated (layer 1 -> layer 2), loss vs ideal",
-         "about -10 pts", f"{_pct(raw)} ({_pts(_neg(_get(m, 'loss', 'integrated')))})"],
-        ["beyond", "integrated with error correction (forward filtering), loss vs ideal",
-         "target: >= -3 pts", f"{_pct(corr)} ({_pts(_neg(_get(m, 'loss', 'corrected')))})"],
+def _majority(metrics: dict) -> str:
+    v = _get(metrics, "fig4a_intent", "per_model", "most_frequent", "mean")
+    return "-" if v is None else _pct(v)
+
+
+def _integration_rows(m: dict, metrics: dict) -> list[list[str]]:
+    chance = _majority(metrics)
+    return [
+        ["Fig. 4b", "next sub-task, ideal input (true sub-task and indicator)", "92%", chance,
+         _pct(_get(m, "ideal", "mean"))],
+        ["Fig. 4b", "  true sub-task, EMG indicator (the paper's Fig. 4a input)", "92%", chance,
+         _pct(_get(m, "ideal_emg_indicator", "mean"))],
+        ["Fig. 4b", "next sub-task, integrated (layer 1 -> layer 2); loss vs ideal",
+         "about 10 pts loss", chance,
+         f"{_pct(_get(m, 'integrated', 'mean'))} ({_loss(_get(m, 'loss', 'integrated'))})"],
     ]
+
+
+def _correction_rows(m: dict, metrics: dict) -> list[list[str]]:
+    chance = _majority(metrics)
+    rows = [["beyond", "integrated with error correction (forward filtering); loss vs ideal",
+             "target: loss <= 3 pts", chance,
+             f"{_pct(_get(m, 'corrected', 'mean'))} ({_loss(_get(m, 'loss', 'corrected'))})"]]
     fo = _get(m, "corrected_first_order", "mean")
     if fo is not None:
         rows.append(["beyond", "  the same, first-order filter only (no habit context)",
-                     "target: >= -3 pts",
-                     f"{_pct(fo)} ({_pts(_neg(_get(m, 'loss', 'corrected_first_order')))})"])
+                     "target: loss <= 3 pts", chance,
+                     f"{_pct(fo)} ({_loss(_get(m, 'loss', 'corrected_first_order'))})"])
     so = _get(m, "ideal_second_order", "mean")
     if so is not None:
         rows.append(["beyond", "  corrected vs the same second-order model with ideal input",
-                     "target: >= -3 pts",
-                     f"{_pct(so)} ideal ("
-                     f"{_pts(_neg(_get(m, 'loss', 'corrected_vs_second_order_ideal')))})"])
+                     "target: loss <= 3 pts", chance,
+                     f"{_pct(so)} ideal "
+                     f"({_loss(_get(m, 'loss', 'corrected_vs_second_order_ideal'))})"])
     act = _get(m, "actuation", "oracle_segmentation", "corrected", "mean")
     if act is not None:
         rows.append(["beyond", "actuation accuracy per frame, segment ends known (corrected)",
-                     "-", _pct(act)])
+                     "-", "-", _pct(act)])
     stream = _get(m, "actuation", "streaming", "corrected", "accuracy")
     if stream is not None:
         subj = _get(m, "actuation", "streaming", "subject")
         rows.append(["beyond", f"actuation accuracy per frame, streaming controller ({subj})",
-                     "-", _pct(stream)])
+                     "-", "-", _pct(stream)])
     return rows
 
 
-def _capacity_rows(m: dict) -> list[list[str]]:
+def _capacity_rows(m: dict, chance: str) -> list[list[str]]:
     dims = m["dims"]
     k = dims.index(10_000) if 10_000 in dims else len(dims) - 1
     d = f"D={dims[k]:,}"
@@ -117,19 +159,24 @@ def _capacity_rows(m: dict) -> list[list[str]]:
     if tp:
         pv = [tp["per_pv"][name]["mean"][k] for name in tp["pv_names"]]
         rows.append(["Fig. 5", f"recall, two PVs, {d} (overall / PV1 / PV2)",
-                     "98.4% / 97.9% / 100% (D=10,000)",
+                     "98.4% / 97.9% / 100% (D=10,000)", chance,
                      f"{_pct(tp['mean'][k])} / {_pct(pv[0])} / {_pct(pv[1])}"])
     for v in ("pruned", "naive"):
         if v in m["variants"]:
-            rows.append(["Fig. 5", f"recall, {v}, {d}", "below two PVs",
+            rows.append(["Fig. 5", f"  recall, {v}, {d}", "below two PVs", chance,
                          _pct(m["variants"][v]["mean"][k])])
     reach = _get(m, "summary", "min_dim_reaching_target") or {}
-    for v in ("two_pv", "per_adl", "corrected"):
-        if v in reach:
-            rows.append(["Fig. 5" if v == "two_pv" else "beyond",
-                         f"smallest swept D with mean recall >= 98.4%, {v}", "-",
-                         "none swept" if reach[v] is None else f"D={reach[v]:,}"])
+    if "two_pv" in reach:
+        rows.append(["Fig. 5", "  smallest swept D with mean recall >= 98.4%, two PVs", "-", "-",
+                     "none swept" if reach["two_pv"] is None else f"D={reach['two_pv']:,}"])
     return rows
+
+
+def _capacity_beyond_rows(m: dict) -> list[list[str]]:
+    reach = _get(m, "summary", "min_dim_reaching_target") or {}
+    return [["beyond", f"smallest swept D with mean recall >= 98.4%, {v.replace('_', ' ')}",
+             "-", "-", "none swept" if reach[v] is None else f"D={reach[v]:,}"]
+            for v in ("per_adl", "corrected") if v in reach]
 
 
 def _closed_loop_rows(m: dict) -> list[list[str]]:
@@ -139,21 +186,23 @@ def _closed_loop_rows(m: dict) -> list[list[str]]:
                        ("controller_success", "fitted controller, recorded EMG/acc")):
         vals = [bool(v[who]) for v in per.values() if v.get(who) is not None]
         if vals:
-            rows.append(["sim", f"closed loop, object lifted and held: {label}", "-",
+            rows.append(["sim", f"closed loop, object lifted and held: {label}", "-", "-",
                          f"{sum(vals)}/{len(vals)} ADLs"])
     return rows
 
 
 def print_table(metrics: dict[str, Any], console) -> None:
-    """Print the summary table to a rich console."""
+    """Print the summary table (and the data warnings) to a rich console."""
     from rich.table import Table
 
     t = Table(title="shared-control: measured beside the paper")
-    for h in ("figure", "quantity", "paper", "measured"):
-        t.add_column(h)
+    for h in HEADER:
+        t.add_column(h, overflow="fold")
     for r in headline_rows(metrics):
         t.add_row(*r)
     console.print(t)
+    for w in metrics.get("warnings") or []:
+        console.print(f"warning: {w['text']}")
 
 
 _TWIN = (
@@ -169,31 +218,121 @@ _TWIN = (
     'show. See docs/data.md.'
 )
 
+_CONVENTIONS = (
+    "**How to read it.** Accuracies are in %; differences are in percentage points (pts); a "
+    "*loss* is the ideal-input accuracy minus the measured one (positive = below ideal), in the "
+    "table and in the Fig. 4b title alike. The *chance* column is what a guess without the "
+    "signal scores: a uniform guess over the ADLs (Fig. 3a) or over an ADL's sub-tasks (Fig. "
+    "3b), 50% for the balanced last-repetition indicator, always predicting the most frequent "
+    "sub-task (Figs. 4a, 4b) and a uniform guess over the actuations (Fig. 5). Each figure's "
+    "caption says what its bars and error bars are."
+)
+
+_TITLES = {
+    "fig3a_adl": "Fig. 3a: ADL from EMG (HDC)",
+    "fig3b_subtask": "Fig. 3b: sub-task from accelerometer (ROCKET)",
+    "fig4a_intent": "Fig. 4a: next sub-task, ideal input (DBN)",
+    "fig4b_integration": "Fig. 4b: integrated layers (layer 1 -> layer 2)",
+    "fig5_capacity": "Fig. 5: recall capacity (HDC program vectors)",
+    "correction": "Beyond the paper: error correction of the integrated layers",
+    "closed_loop": "Closed loop: MuJoCo Shadow hand",
+}
+
+
+def _captions(metrics: dict) -> dict[str, str]:
+    ch = metrics.get("chance") or {}
+
+    def chance(key: str, what: str) -> str:
+        return f" Chance ({what}): {_pct(ch[key])}." if ch.get(key) is not None else ""
+
+    return {
+        "fig3a_adl": (
+            "Bars: accuracy per subject and ADL over the 5 s windows of the held-out trials "
+            "(leave-one-trial-out within each subject); *overall*: the subject's pooled "
+            "accuracy. Error bars: ± one standard deviation over the held-out trials (overall: "
+            "over the folds), clipped to 0–100%. Dashed line: the paper's mean."
+            + chance("fig3a_adl", "uniform guess over the ADLs")),
+        "fig3b_subtask": (
+            "Bars: accuracy per subject and ADL over the segments of the held-out trials, the "
+            "ADL given. Error bars: ± one standard deviation over the held-out trials (overall: "
+            "over the folds), clipped to 0–100%. Dashed line: the paper's mean."
+            + chance("fig3b_subtask", "uniform guess over the ADL's sub-tasks")),
+        "fig4a_intent": (
+            "Left: accuracy per ADL, mean over subjects; error bars: ± one standard deviation "
+            "over subjects (*mean*: over the subject means). Right: each subject's pooled "
+            "accuracy (no error bars). Dashed line: the paper's mean. The *most frequent "
+            "sub-task* bars are the chance level."),
+        "fig4b_integration": (
+            "Left: next sub-task accuracy per ADL with ideal input, the integrated layers and "
+            "the corrected ones, mean over subjects; error bars: ± one standard deviation over "
+            "subjects (*mean*: none). The title's loss is ideal minus measured (positive = below "
+            "ideal). Right: per-frame actuation accuracy (no error bars)."
+            + (f" Chance (most frequent sub-task, from Fig. 4a): {_majority(metrics)}."
+               if _majority(metrics) != "-" else "")),
+        "fig5_capacity": (
+            "Lines: mean recall accuracy over the seeds; shaded band: ± one standard deviation "
+            "over the seeds; dashed: the analytical model with independent random vectors; "
+            "markers: the paper's values at D = 10,000; dotted grey line: the 98.4% target."
+            + chance("fig5_capacity", "uniform guess over the actuations")),
+        "closed_loop": (
+            "Left: per ADL, whether the object was lifted and held (1) or not (0) with the true "
+            "actuations (oracle) and with the fitted controller, and the share of frames where "
+            "the controller's actuation agreed with the oracle's. Right: one episode's object "
+            "height with strips of the force state (lower) and the actuation (upper)."),
+    }
+
+
+def _warnings_for(metrics: dict, key: str) -> list[str]:
+    key = "fig4b_integration" if key == "correction" else key
+    return [w["text"] for w in metrics.get("warnings") or [] if key in w.get("figures", ())]
+
 
 def sections(metrics: dict[str, Any], stages: list[tuple[str, str]],
              out_dir: Path) -> list[Section]:
-    """Report sections: the summary table, then one section per evaluation with its figure."""
+    """Report sections: the summary table, then one section per evaluation with its figure,
+    in :data:`REPORT_ORDER` (the paper's order, then what goes beyond it).
+
+    Parameters
+    ----------
+    metrics : dict
+        What :func:`~shared_control.experiments.pipeline.run_all` wrote to ``metrics.json``;
+        ``metrics["figures"]`` lists the PNGs written by this run.
+    stages : list of (key, label)
+        The stages that ran (others are left out).
+    out_dir : Path
+        The report folder.
+    """
     cfg = metrics.get("config", {})
     ds = metrics.get("dataset", {})
     intro = Section("Summary", paragraphs=[
         f"Data: {cfg.get('source', '?')} ({ds.get('n_trials', '?')} trials, "
         f"{len(ds.get('subjects', []))} subjects, {len(ds.get('adls', []))} ADLs, profile "
-        f"`{ds.get('profile', '?')}`). D = {cfg.get('dim')}, seed {cfg.get('seed')}. Total time "
-        f"{metrics.get('timings_s', {}).get('total', 0):.0f} s.",
-    ], header=["figure", "quantity", "paper", "measured"], rows=headline_rows(metrics))
+        f"`{ds.get('profile', '?')}`). D = {cfg.get('dim')}, {cfg.get('n_kernels')} ROCKET "
+        f"kernels, seed {cfg.get('seed')}. Total time "
+        f"{metrics.get('timings_s', {}).get('total', 0):.0f} s.", _CONVENTIONS,
+    ], header=list(HEADER), rows=headline_rows(metrics),
+        warnings=[w["text"] for w in metrics.get("warnings") or []])
     if cfg.get("source") == "synthetic twin":
         intro.paragraphs.append(_TWIN)
     out = [intro]
-    for key, label in stages:
-        m = metrics.get(key, {})
-        s = Section(label)
+    ran = dict(stages)
+    figures = set(metrics.get("figures") or [])
+    captions = _captions(metrics)
+    for key in REPORT_ORDER:
+        src = "fig4b_integration" if key == "correction" else key
+        if src not in ran:
+            continue
+        m = metrics.get(src, {})
+        s = Section(_TITLES.get(key, ran[src]), warnings=_warnings_for(metrics, key))
         if "skipped" in m:
             s.paragraphs.append(f"Skipped: {m['skipped']}")
         else:
             s.paragraphs += _notes(key, m)
-            if (Path(out_dir) / f"{key}.png").exists():
-                s.images.append(f"{key}.png")
-        s.paragraphs.append(f"Time: {metrics.get('timings_s', {}).get(key, 0):.1f} s.")
+            png = f"{src}.png"
+            if key != "correction" and png in figures and (Path(out_dir) / png).exists():
+                s.images.append(Figure(png, captions.get(key, "")))
+        if key != "correction":
+            s.paragraphs.append(f"Time: {metrics.get('timings_s', {}).get(key, 0):.1f} s.")
         out.append(s)
     return out
 
@@ -238,21 +377,34 @@ def _notes(key: str, m: dict) -> list[str]:
                            "because items share base vectors (the same actuation or force state "
                            "in many items); docs/recall.md discusses the gap to the paper.")
         elif key == "fig4b_integration":
-            loss = m["loss"]["per_adl"]
-            out.append("Loss against ideal input per ADL, uncorrected -> corrected: " + ", ".join(
-                f"{a} {100 * v['integrated']:.1f} -> {100 * v['corrected']:.1f} pts"
-                for a, v in loss.items()) + ".")
+            loss = m["loss"]
+            out.append("Ideal input is the true previous sub-task and indicator; integrated input "
+                       "is layer 1's recognition of them on the held-out trial. Loss against "
+                       f"ideal input: {_loss(loss.get('integrated'))} on average (the paper: "
+                       "about 10 pts). Per ADL: " + ", ".join(
+                           f"{a} {100 * v['integrated']:.1f} pts"
+                           for a, v in loss["per_adl"].items()) + ".")
             l1 = m.get("layer1", {})
             out.append("Layer 1 on the same folds: sub-task classifier "
                        f"{_pct(_get(l1, 'subtask_accuracy', 'mean'))} per segment, EMG "
                        f"indicator {_pct(_get(l1, 'indicator_accuracy', 'mean'))} on recurrent "
                        f"segments, ADL {_pct(_get(l1, 'adl_window_accuracy', 'mean'))} per 5 s "
                        "window.")
+        elif key == "correction":
+            loss = m["loss"]
+            out.append("The same folds as Fig. 4b, with error correction: a forward filter over "
+                       "the current sub-task folds the classifier's posterior into the DBN's "
+                       "prior instead of trusting its label (the corrected bars of the Fig. 4b "
+                       f"figure above). Loss against ideal input: {_loss(loss.get('integrated'))}"
+                       f" uncorrected, {_loss(loss.get('corrected'))} corrected. Per ADL, "
+                       "uncorrected -> corrected (pts, positive = below ideal): " + ", ".join(
+                           f"{a} {100 * v['integrated']:.1f} -> {100 * v['corrected']:.1f}"
+                           for a, v in loss["per_adl"].items()) + ".")
         elif key == "closed_loop":
             out += [str(n) for n in m.get("notes", [])]
     except (KeyError, TypeError, ValueError):  # a result without the usual keys: no prose
         pass
-    notes = m.get("notes") if key != "closed_loop" else None
+    notes = m.get("notes") if key not in ("closed_loop", "correction") else None
     if isinstance(notes, str):
         out.append(notes)
     elif isinstance(notes, list):
