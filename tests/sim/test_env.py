@@ -9,12 +9,14 @@ from shared_control.errors import UnknownLabelError
 from shared_control.sim import (
     ACTUATIONS,
     ACTUATOR_NAMES,
+    CAMERAS,
     ENV_ID,
+    MAX_EPISODE_STEPS,
     POSTURES,
     ShadowHandADLEnv,
     object_for_adl,
 )
-from shared_control.sim.closed_loop import LIFT_M, REACH_M
+from shared_control.sim._script import LIFT_M, REACH_M
 
 
 @pytest.fixture(scope="module")
@@ -28,7 +30,7 @@ def test_registered_and_makes():
     e = gymnasium.make(ENV_ID)
     try:
         assert isinstance(e.unwrapped, ShadowHandADLEnv)
-        assert e.spec.max_episode_steps == 6000
+        assert e.spec.max_episode_steps == MAX_EPISODE_STEPS == 30_000  # 300 s of 10 ms steps
     finally:
         e.close()
 
@@ -148,3 +150,24 @@ def test_scripted_grip_then_slip(env):
     # Pull the held object down: it slides through the fingers.
     seen = _states(env, [("push", (0.0, 0.0, -5.0), 0), ("act", "hold", 10)])
     assert "slipping" in seen
+
+
+def test_actuation_names_go_through_step_and_the_wrappers():
+    e = gymnasium.make(ENV_ID, max_episode_steps=3)
+    try:
+        e.reset(seed=0, options={"object": "none"})
+        out = [e.step("power_grasp") for _ in range(3)]
+        assert [o[3] for o in out] == [False, False, True]  # the time limit counted them
+        assert out[-1][4]["actuation"] == "power_grasp"
+        assert e.unwrapped.targets["FFJ2"] > 0.0
+        with pytest.raises(UnknownLabelError):
+            e.step("moonwalk")
+    finally:
+        e.close()
+
+
+def test_named_cameras():
+    assert set(CAMERAS) == {"grasp", "front", "side", "top"}
+    assert ShadowHandADLEnv().camera == "grasp"  # the default shows the grasp
+    with pytest.raises(ValueError, match="unknown camera"):
+        ShadowHandADLEnv(camera="selfie")

@@ -24,76 +24,69 @@ class _AlwaysHook:
             actuation = "open_hand" if self.n <= 20 else "hook_grip"
             adl = "drink_from_cup"
             subtask = None
+            safe = self.n <= 10
+            reason = "warming_up" if self.n <= 10 else ""
 
         return D()
 
 
 @pytest.fixture(scope="module")
-def result():
+def data():
     from shared_control.data import synthetic
 
-    profile = default_profile()
-    data = synthetic.generate(profile, n_subjects=1, n_trials=2, seed=0)
-    cup = data.select(adl="drink_from_cup")
-    return closed_loop.run(_AlwaysHook(), cup, profile, max_frames=160)
+    return synthetic.generate(default_profile(), n_subjects=2, n_trials=2, seed=0,
+                              adls=["drink_from_cup"])
+
+
+@pytest.fixture(scope="module")
+def result(data):
+    return closed_loop.run(data, default_profile(), controller=_AlwaysHook(), max_frames=160,
+                           subjects=None, seeds=[0, 1])
 
 
 def test_run_returns_plain_data(result):
     json.dumps(result)  # JSON-serialisable
-    assert result["n_episodes"] == 2
-    assert [e["driver"] for e in result["episodes"]] == ["oracle", "controller"]
+    assert result["subjects"] == ["S1", "S2"] and result["seeds"] == [0, 1]
+    assert result["n_episodes"] == 2 * 2 * 2  # subjects x seeds x (oracle, controller)
+    drivers = [e["driver"] for e in result["episodes"]]
+    assert drivers.count("oracle") == drivers.count("controller") == 4
+    assert {e["trial"] for e in result["episodes"]} == {1}  # each subject's last trial
     row = result["per_adl"]["drink_from_cup"]
-    assert row["object"] == "cup" and row["trial"] == 1  # the subject's last trial is played
-    assert row["n_frames"] == 160 and result["protocol"]["max_frames"] == 160
-    assert 0.0 <= row["actuation_agreement"] < 1.0
-    assert row["success"] == row["controller_success"]
-    assert set(result["success_rate"]) == {"oracle", "controller"}
+    assert row["object"] == "cup" and row["n_episodes"] == 4
+    assert 0.0 <= row["controller_success"] <= 1.0 and 0.0 <= row["oracle_success"] <= 1.0
+    assert row["safe_reasons"] == {"warming_up": 40} and result["safe_reasons"] == {
+        "warming_up": 40}
+    assert row["safe_share"] == pytest.approx(40 / 640)
+    assert set(result["success_rate"]) == set(result["drops"]) == {"oracle", "controller"}
     assert "paper" in result and isinstance(result["notes"], list) and result["notes"]
-    # The plotted ADL keeps its full traces; the others only a compact decision trace.
-    assert all(len(e["trace"]) == 160 for e in result["episodes"])
+    assert [e["driver"] for e in result["traces"]] == ["oracle", "controller"]
+    assert all(len(e["trace"]) == 160 for e in result["traces"])
+    assert all("trace" not in e for e in result["episodes"])
     trace = row["decision_trace"]
     assert trace[0]["frame"] == 0 and 10 < len(trace) < 160
-    assert {"true_subtask", "actuation", "oracle_actuation", "force_state"} <= set(trace[0])
-    assert result["sim_speed"]["sim_s"] == pytest.approx(2 * 160 * 0.05)
+    assert {"subtask", "actuation", "truth", "force_state", "safe"} <= set(trace[0])
+    assert result["sim_speed"]["sim_s"] == pytest.approx(8 * 160 * 0.05)
 
 
-class _SafeAtFirst(_AlwaysHook):
-    """Fails safe for 30 frames (reason 'warming_up'), then behaves like _AlwaysHook."""
+def test_n_kernels_and_dim_reach_the_fitted_controller(data, monkeypatch):
+    import shared_control.control as control
 
-    def step(self, emg, acc, force_state):
-        d = super().step(emg, acc, force_state)
-        if self.n <= 30:
-            class S:
-                actuation = "hold"
-                safe = True
-                reason = "warming_up+low_confidence"
-                subtask = None
-            return S()
-        return d
+    made = []
 
+    class FakeController(_AlwaysHook):
+        def __init__(self, profile, **kwargs):
+            super().__init__()
+            made.append(kwargs)
 
-def test_fail_safe_decisions_are_counted_by_reason():
-    from shared_control.data import synthetic
+        def fit(self, dataset):
+            self.n_fit = len(dataset.trials)
+            return self
 
-    profile = default_profile()
-    data = synthetic.generate(profile, n_subjects=1, n_trials=1, seed=0, adls=["brush_teeth"])
-    r = closed_loop.run(_SafeAtFirst(), data, profile, max_frames=60, keep_traces=False)
-    row = r["per_adl"]["brush_teeth"]
-    assert row["n_safe"] == 30 and row["safe_share"] == pytest.approx(0.5)
-    assert row["safe_reasons"] == {"warming_up": 30, "low_confidence": 30}
-    assert r["safe_reasons"] == row["safe_reasons"]
-    assert all("trace" not in e for e in r["episodes"])
-
-
-def test_episode_frames_stops_after_the_first_lift():
-    from shared_control.sim.closed_loop import episode_frames
-
-    profile = default_profile()
-    subs = ["reach_jar"] * 5 + ["grasp_jar"] * 4 + ["lift_jar"] * 3 + ["place_jar"] * 6 + [
-        "release_jar"] * 2
-    assert episode_frames(profile, "open_jar", subs) == 18
-    assert episode_frames(profile, "open_jar", subs, extra_segments=0) == 12
-    assert episode_frames(profile, "open_jar", subs[:9]) == 9  # no lift: every frame
+    monkeypatch.setattr(control, "SharedController", FakeController)
+    r = closed_loop.run(data, default_profile(), dim=512, n_kernels=84, random_state=3,
+                        max_frames=20, keep_traces=False)
+    assert made == [{"dim": 512, "n_kernels": 84, "random_state": 3}]  # one user: S1
+    assert r["protocol"]["n_kernels"] == 84 and r["traces"] == []
 
 
 def test_plot_writes_png(result, tmp_path):
@@ -102,6 +95,10 @@ def test_plot_writes_png(result, tmp_path):
     assert path.read_bytes()[:4] == b"\x89PNG"
 
 
-def test_run_needs_a_profile():
+def test_bad_arguments(data):
     with pytest.raises(ValueError, match="dataset and a profile"):
-        closed_loop.run(_AlwaysHook(), None, None)
+        closed_loop.run(None, None)
+    with pytest.raises(ValueError, match="not in the dataset"):
+        closed_loop.run(data, default_profile(), controller=_AlwaysHook(), subjects=["S7"])
+    with pytest.raises(ValueError, match="seeds"):
+        closed_loop.run(data, default_profile(), controller=_AlwaysHook(), seeds=0)

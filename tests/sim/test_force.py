@@ -3,7 +3,8 @@
 import numpy as np
 import pytest
 
-from shared_control.sim import FORCE_STATES, ForceStateDetector
+from shared_control.data import FORCE_STATES
+from shared_control.sim import ForceStateDetector
 
 
 @pytest.fixture
@@ -11,10 +12,15 @@ def det():
     return ForceStateDetector(touch_threshold_n=0.05, grip_threshold_n=1.0, slip_speed_m_s=0.03)
 
 
-def test_vocabulary_matches_data_layer():
-    from shared_control.data import FORCE_STATES as data_states
+def test_states_are_the_data_layer_vocabulary(det):
+    import shared_control.sim as sim
 
-    assert FORCE_STATES == data_states == ("no_contact", "touch", "slipping", "gripping")
+    assert not hasattr(sim, "FORCE_STATES")  # one vocabulary, in shared_control.data
+    readings = [det.read(np.zeros((0, 3))), det.read([[0, 5.0, 0]]),
+                det.read([[0, 1.0, 0], [0, -1.0, 0]]),
+                det.read([[0, 1.0, 0], [0, -1.0, 0]], slip_speed_m_s=0.1)]
+    assert [r.state for r in readings] == ["no_contact", "touch", "gripping", "slipping"]
+    assert {r.state for r in readings} == set(FORCE_STATES)
 
 
 def test_no_contact_for_empty_or_tiny_forces(det):

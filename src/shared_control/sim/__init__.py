@@ -1,192 +1,106 @@
 """Simulation layer: a MuJoCo Shadow-hand scene with force feedback, as a gymnasium environment.
 
-Importing this package registers ``shared_control/ShadowHandADL-v0``::
+Importing this package registers ``shared_control/ShadowHandADL-v0``, and on a headless Linux
+machine with ``MUJOCO_GL`` unset it picks an offscreen OpenGL backend (EGL, else OSMesa) before
+``mujoco`` is imported, so that rendering works with no environment variables::
 
     import gymnasium, shared_control.sim
-    env = gymnasium.make("shared_control/ShadowHandADL-v0")
+    env = gymnasium.make("shared_control/ShadowHandADL-v0", render_mode="rgb_array")
     obs, info = env.reset(seed=0, options={"adl": "drink_from_cup"})
-    obs, reward, terminated, truncated, info = env.unwrapped.actuate("power_grasp", n_steps=30)
-    info["force_state"], info["contact_force_n"]
+    obs, reward, terminated, truncated, info = env.step("hook_grip")   # or a (21,) array
+    image = env.render()
 
-See ``docs/simulation.md`` for the scene, the postures, the force-state thresholds and the
-closed-loop protocol (:mod:`shared_control.sim.closed_loop`). :func:`render_contact_sheet`
-draws the 19 actuations on one PNG (``docs/img/actuations.png``), :func:`render_actuations` one
-PNG each; both need an offscreen OpenGL backend (``MUJOCO_GL=egl``).
+Modules: :mod:`shared_control.sim.episode` (the closed loop: :func:`run_episode`,
+:class:`EpisodeResult`, :class:`OracleController`, the :class:`ClosedLoopEnv` wrapper),
+:mod:`shared_control.sim.video` (:func:`simulate_trial`, :func:`record_video`, recorders),
+:mod:`shared_control.sim.pictures` (contact sheet of the actuations, filmstrips). See
+``docs/simulation.md`` for the scene, the cameras, the postures, the force states and the
+closed-loop protocol.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
+from shared_control.sim._gl import select_backend
 
-import gymnasium
+select_backend()  # before anything imports mujoco
 
-from shared_control.sim._env import ACTUATIONS, LIFT_HEIGHT_M, REACH_GAP_M, ShadowHandADLEnv
-from shared_control.sim._force import FORCE_STATES, ForceReading, ForceStateDetector
-from shared_control.sim._postures import ACTUATOR_NAMES, POSTURE_DOCS, POSTURES, RAMP_S
-from shared_control.sim._scene import OBJECTS, TABLE_TOP_Z, object_for_adl
+import gymnasium  # noqa: E402
+
+from shared_control.sim._env import (  # noqa: E402
+    ACTUATIONS,
+    CAMERAS,
+    ENV_ID,
+    LIFT_HEIGHT_M,
+    MAX_EPISODE_STEPS,
+    REACH_GAP_M,
+    ShadowHandADLEnv,
+)
+from shared_control.sim._force import ForceReading, ForceStateDetector  # noqa: E402
+from shared_control.sim._postures import (  # noqa: E402
+    ACTUATOR_NAMES,
+    POSTURE_DOCS,
+    POSTURES,
+    RAMP_S,
+)
+from shared_control.sim._scene import OBJECTS, TABLE_TOP_Z, object_for_adl  # noqa: E402
+from shared_control.sim.episode import (  # noqa: E402
+    ClosedLoopEnv,
+    EpisodePlan,
+    EpisodeResult,
+    FrameDecision,
+    FrameTruth,
+    OracleController,
+    run_episode,
+)
+from shared_control.sim.pictures import (  # noqa: E402
+    render_actuations,
+    render_contact_sheet,
+    render_filmstrip,
+)
+from shared_control.sim.video import (  # noqa: E402
+    FrameRecorder,
+    VideoRecorder,
+    record_video,
+    simulate_trial,
+)
 
 __all__ = [
     "ACTUATIONS",
     "ACTUATOR_NAMES",
+    "CAMERAS",
     "ENV_ID",
-    "FORCE_STATES",
     "LIFT_HEIGHT_M",
+    "MAX_EPISODE_STEPS",
     "OBJECTS",
     "POSTURES",
     "POSTURE_DOCS",
     "RAMP_S",
     "REACH_GAP_M",
     "TABLE_TOP_Z",
+    "ClosedLoopEnv",
+    "EpisodePlan",
+    "EpisodeResult",
     "ForceReading",
     "ForceStateDetector",
+    "FrameDecision",
+    "FrameRecorder",
+    "FrameTruth",
+    "OracleController",
     "ShadowHandADLEnv",
+    "VideoRecorder",
     "object_for_adl",
+    "record_video",
     "render_actuations",
     "render_contact_sheet",
+    "render_filmstrip",
+    "run_episode",
+    "select_backend",
+    "simulate_trial",
 ]
-
-#: The registered gymnasium id.
-ENV_ID = "shared_control/ShadowHandADL-v0"
-
-#: Episode limit of the registered environment: 60 s of task at the default 10 ms step.
-_MAX_EPISODE_STEPS = 6000
 
 if ENV_ID not in gymnasium.registry:
     gymnasium.register(
         id=ENV_ID,
         entry_point="shared_control.sim._env:ShadowHandADLEnv",
-        max_episode_steps=_MAX_EPISODE_STEPS,
+        max_episode_steps=MAX_EPISODE_STEPS,
     )
-
-
-def _actuation_frames(env, settle_s: float):
-    """Yield ``(name, env)`` with the hand (no object) in each actuation's posture."""
-    steps = max(1, round(settle_s / env.control_dt_s))
-    for name in ACTUATIONS:
-        env.reset(seed=0, options={"object": "none"})
-        if name in ("hold", "tighten_grip", "release"):
-            env.actuate("power_grasp", n_steps=steps)
-        env.actuate(name, n_steps=steps * (2 if name == "tighten_grip" else 1))
-        yield name, env
-
-
-def render_contact_sheet(
-    path: str | Path,
-    tile: tuple[int, int] = (256, 192),
-    columns: int = 5,
-    settle_s: float = 0.6,
-    view: tuple[float, float] = (240.0, -20.0),
-) -> Path:
-    """Write one PNG with a labelled tile per actuation (19 tiles in a grid).
-
-    Each tile shows the hand alone, from one camera (azimuth, elevation in degrees), after
-    ``settle_s`` seconds of simulated time in the posture. Relative actuations (``hold``,
-    ``tighten_grip``, ``release``) start from a power grasp. The image is quantised to 256
-    colours so that the sheet stays small (about 200-300 KB at the default size).
-
-    Needs an OpenGL backend for offscreen rendering (set ``MUJOCO_GL=egl`` or ``osmesa``
-    before mujoco is first imported)::
-
-        MUJOCO_GL=egl python -c "import shared_control.sim as s; \
-            s.render_contact_sheet('docs/img/actuations.png')"
-
-    Parameters
-    ----------
-    path : str or Path
-        Output PNG (parent folders are created).
-    tile : (int, int)
-        Width and height of one tile, pixels.
-    columns : int
-        Tiles per row.
-    settle_s : float
-        Simulated seconds spent in each posture before the picture (s).
-    view : (float, float)
-        Camera azimuth and elevation, degrees.
-
-    Returns
-    -------
-    Path
-        The file written.
-
-    Raises
-    ------
-    RuntimeError
-        When no renderer can be created (no OpenGL backend).
-    """
-    import mujoco
-    import numpy as np
-    from PIL import Image, ImageDraw, ImageFont
-
-    width, height = int(tile[0]), int(tile[1])
-    if width < 32 or height < 32 or columns < 1:
-        raise ValueError(f"tile must be at least 32x32 pixels and columns >= 1, got {tile}, "
-                         f"{columns}")
-    label_h = 18
-    rows = -(-len(ACTUATIONS) // columns)
-    sheet = Image.new("RGB", (columns * width, rows * (height + label_h)), "white")
-    draw = ImageDraw.Draw(sheet)
-    try:
-        font = ImageFont.load_default(size=13)
-    except TypeError:  # Pillow < 10.1 has no sized default font
-        font = ImageFont.load_default()
-    env = ShadowHandADLEnv(width=width, height=height)
-    try:
-        cam = mujoco.MjvCamera()
-        cam.distance = 0.36
-        cam.azimuth, cam.elevation = view
-        for k, (name, e) in enumerate(_actuation_frames(env, settle_s)):
-            cam.lookat[:] = e.data.xpos[e.scene.palm_body] + np.array([0.06, 0.03, 0.0])
-            img = Image.fromarray(e.render_image(cam))
-            x, y = (k % columns) * width, (k // columns) * (height + label_h)
-            sheet.paste(img, (x, y + label_h))
-            draw.text((x + 4, y + 2), f"{k + 1}. {name}", fill="black", font=font)
-    finally:
-        env.close()
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    sheet.quantize(colors=256, method=Image.Quantize.MEDIANCUT).save(out, optimize=True)
-    return out
-
-
-def render_actuations(
-    out_dir: str | Path, width: int = 480, height: int = 360, settle_s: float = 0.6
-) -> list[Path]:
-    """Write one PNG per actuation (hand alone, two views side by side) to ``out_dir``.
-
-    Needs an OpenGL backend for offscreen rendering (set ``MUJOCO_GL=egl`` or ``osmesa`` before
-    importing mujoco). Relative actuations (``hold``, ``tighten_grip``, ``release``) start from
-    a power grasp; the others from the open hand.
-
-    Returns
-    -------
-    list of Path
-        The files written, ``<out_dir>/<actuation>.png``.
-
-    Raises
-    ------
-    RuntimeError
-        When no renderer can be created (no OpenGL backend).
-    """
-    import matplotlib.image
-    import mujoco
-    import numpy as np
-
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    env = ShadowHandADLEnv(width=width, height=height)
-    written = []
-    try:
-        cam = mujoco.MjvCamera()
-        cam.distance = 0.36
-        for name, _ in _actuation_frames(env, settle_s):
-            cam.lookat[:] = env.data.xpos[env.scene.palm_body] + np.array([0.06, 0.03, 0.0])
-            views = []
-            for az, el in ((90.0, -15.0), (200.0, -25.0)):
-                cam.azimuth, cam.elevation = az, el
-                views.append(env.render_image(cam))
-            path = out / f"{name}.png"
-            matplotlib.image.imsave(path, np.concatenate(views, axis=1))
-            written.append(path)
-    finally:
-        env.close()
-    return written

@@ -31,18 +31,11 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
-from shared_control.sim._force import FORCE_STATES, ForceReading, ForceStateDetector
-from shared_control.sim._postures import (
-    ACTUATOR_NAMES,
-    GRIP_FLEXION,
-    POSTURE_DOCS,
-    POSTURES,
-    RAMP_S,
-    TIGHTEN_MAX_STEPS,
-    TIGHTEN_STEP_RAD,
-    WRIST_ACTUATORS,
-)
+from shared_control.sim._drive import PostureDriver
+from shared_control.sim._force import ForceReading, ForceStateDetector
+from shared_control.sim._postures import ACTUATOR_NAMES, POSTURE_DOCS, POSTURES, RAMP_S
 from shared_control.sim._scene import (
     OBJECTS,
     TABLE_TOP_Z,
@@ -51,7 +44,30 @@ from shared_control.sim._scene import (
     object_for_adl,
 )
 
-__all__ = ["ACTUATIONS", "LIFT_HEIGHT_M", "REACH_GAP_M", "ShadowHandADLEnv"]
+__all__ = [
+    "ACTUATIONS",
+    "CAMERAS",
+    "ENV_ID",
+    "LIFT_HEIGHT_M",
+    "MAX_EPISODE_STEPS",
+    "REACH_GAP_M",
+    "ShadowHandADLEnv",
+]
+
+#: The registered gymnasium id (registered by importing :mod:`shared_control.sim`).
+ENV_ID = "shared_control/ShadowHandADL-v0"
+#: Episode limit of the registered environment: 300 s at the default 10 ms step, longer than
+#: any trial of the synthetic twin (the longest lasts 134 s). Pass ``max_episode_steps`` to
+#: ``gymnasium.make`` for another limit.
+MAX_EPISODE_STEPS = 30_000
+#: The scene's named cameras (``render_image(name)``, the ``camera`` argument).
+CAMERAS: dict[str, str] = {
+    "grasp": "the default: rides with the user's arm, from the fingertips' side and above the "
+             "object, aimed at the palm; shows the fingers closing on the object",
+    "front": "fixed, from behind the forearm and above; the back of the hand, the table",
+    "side": "fixed, across the table facing the palm; the object in front of the hand",
+    "top": "fixed, straight down on the hand and the object",
+}
 
 #: Every actuation name the environment knows (the 19 of the paper's profile).
 ACTUATIONS: tuple[str, ...] = tuple(POSTURE_DOCS)
@@ -92,10 +108,12 @@ class ShadowHandADLEnv(gymnasium.Env):
     width, height : int
         Rendered image size (pixels).
     camera : str
-        Camera of the scene used by :meth:`render` (``front``, ``side`` or ``top``).
+        Camera of the scene used by :meth:`render`, one of :data:`CAMERAS` (default
+        ``grasp``).
     """
 
-    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 25}
+    #: One rendered frame per 10 ms step is real time at 100 frames per second.
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array"], "render_fps": 100}
 
     def __init__(
         self,
@@ -107,10 +125,14 @@ class ShadowHandADLEnv(gymnasium.Env):
         render_mode: str | None = None,
         width: int = 480,
         height: int = 360,
-        camera: str = "front",
+        camera: str = "grasp",
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
+        if camera not in CAMERAS:
+            raise ValueError(f"unknown camera {camera!r}; known: {', '.join(CAMERAS)}")
+        if int(width) < 16 or int(height) < 16:
+            raise ValueError(f"width and height must be at least 16 pixels, got {width}x{height}")
         scene = _shared_scene(tuple(OBJECTS))
         # Each environment owns its model copy: friction and other options are edited per episode.
         self.scene = scene
@@ -137,9 +159,7 @@ class ShadowHandADLEnv(gymnasium.Env):
         self._act = scene.hand_actuators
         self._ctrl_lo = m.actuator_ctrlrange[self._act, 0].copy()
         self._ctrl_hi = m.actuator_ctrlrange[self._act, 1].copy()
-        self._act_index = {a: i for i, a in enumerate(ACTUATOR_NAMES)}
-        self._flex_idx = np.array([self._act_index[a] for a in GRIP_FLEXION])
-        self._flex_sign = np.array(list(GRIP_FLEXION.values()))
+        self._drive = PostureDriver(self._ctrl_lo, self._ctrl_hi, self.ramp_s)
         hand_joints = [j for j in range(m.njnt)
                        if m.joint(j).name.startswith("robot0:") or m.joint(j).name == "arm:roll"]
         self._hand_qpos = np.array([m.jnt_qposadr[j] for j in hand_joints])
@@ -181,22 +201,12 @@ class ShadowHandADLEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------ state helpers
     def _reset_state(self) -> None:
-        self._targets = np.zeros(len(self._act))
-        self._ramp_from = self._targets.copy()
-        self._ramp_to = self._targets.copy()
-        self._ramp_t0 = 0.0
-        self._ramp_dur = 0.0
+        self._drive.reset(np.zeros(len(self._act)))
         self._arm_from = np.zeros(2)
         self._arm_to = np.zeros(2)
         self._arm_t0 = 0.0
         self._arm_dur = 0.0
-        self._actuation: str | None = None
-        self._dirty = True
-        self._actuation_t0 = 0.0
-        self._grip_targets: np.ndarray | None = None
-        self._grip_name: str | None = None
-        self._tighten = 0
-        self._tighten_due = 0.0
+        self._arm_dirty = True
         self._last_rel: np.ndarray | None = None
         self._reading = ForceReading("no_contact", 0.0, 0, False, 0.0)
         self._recent: list[int] = []
@@ -222,42 +232,25 @@ class ShadowHandADLEnv(gymnasium.Env):
     @property
     def actuation(self) -> str | None:
         """The actuation last driven by :meth:`actuate` (None after a raw :meth:`step`)."""
-        return self._actuation
+        return self._drive.actuation
 
     @property
     def grip(self) -> str | None:
         """The finger posture in force (the last finger actuation; None after ``release``)."""
-        return self._grip_name
+        return self._drive.grip
 
     @property
     def targets(self) -> dict[str, float]:
         """Current (interpolated) joint targets per actuator name (rad)."""
-        return {a: float(self._targets[i]) for i, a in enumerate(ACTUATOR_NAMES)}
-
-    def _posture_vector(self, base: np.ndarray, posture: dict[str, float]) -> np.ndarray:
-        out = base.copy()
-        for joint, value in posture.items():
-            out[self._act_index[joint]] = value
-        return np.clip(out, self._ctrl_lo, self._ctrl_hi)
-
-    def _start_ramp(self, goal: np.ndarray, duration_s: float) -> None:
-        self._ramp_from = self._targets.copy()
-        self._ramp_to = np.clip(goal, self._ctrl_lo, self._ctrl_hi)
-        self._ramp_t0 = self.time_s
-        self._ramp_dur = float(duration_s)
-        self._dirty = True
-        if duration_s <= 0:
-            self._targets = self._ramp_to.copy()
+        t = self._drive.targets
+        return {a: float(t[i]) for i, a in enumerate(ACTUATOR_NAMES)}
 
     def _update_targets(self) -> None:
-        if not (self._dirty or self._ramp_dur > 0 or self._arm_dur > 0):
+        drive = self._drive
+        if not (drive.dirty or drive.ramping or self._arm_dur > 0 or self._arm_dirty):
             return  # ctrl already holds the targets
-        self._dirty = False
-        if self._ramp_dur > 0:
-            a = min(1.0, (self.time_s - self._ramp_t0) / self._ramp_dur)
-            self._targets = self._ramp_from + a * (self._ramp_to - self._ramp_from)
-            if a >= 1.0:
-                self._ramp_dur = 0.0
+        self._arm_dirty = False
+        drive.advance(self.time_s)
         if self._arm_dur > 0:
             a = min(1.0, (self.time_s - self._arm_t0) / self._arm_dur)
             arm = self._arm_from + a * (self._arm_to - self._arm_from)
@@ -265,7 +258,7 @@ class ShadowHandADLEnv(gymnasium.Env):
                 self._arm_dur = 0.0
         else:
             arm = self._arm_to
-        self.data.ctrl[self._act] = self._targets
+        self.data.ctrl[self._act] = drive.targets
         self.data.ctrl[self._arm_act] = self._arm_home + arm
 
     # ------------------------------------------------------------------ gymnasium API
@@ -321,10 +314,8 @@ class ShadowHandADLEnv(gymnasium.Env):
             m.geom_friction[self.scene.object_geoms[self._object], 0] = mu
 
         # Hand open, wrist neutral, arm at the object's grasp height.
-        open_t = self._posture_vector(np.zeros(len(self._act)), POSTURES["open_hand"])
-        self._targets = open_t.copy()
-        self._ramp_from = open_t.copy()
-        self._ramp_to = open_t.copy()
+        open_t = self._drive.posture_vector(np.zeros(len(self._act)), POSTURES["open_hand"])
+        self._drive.reset(open_t)
         d.qpos[self._act_qpos] = open_t
         self._arm_home = np.array([0.0, spec.grasp_height_m])
         d.qpos[self._reach_q] = 0.0
@@ -356,7 +347,29 @@ class ShadowHandADLEnv(gymnasium.Env):
         return self._obs(), self._info()
 
     def step(self, action):
-        """Apply normalised joint targets ``action`` (shape (21,), in [-1, 1]) for one step."""
+        """One control step: normalised joint targets, or the name of an actuation.
+
+        Parameters
+        ----------
+        action : array of shape (21,) or str
+            Joint targets normalised to each actuator's control range, in [-1, 1] (values
+            outside are clipped), applied at once; or an actuation name of :data:`ACTUATIONS`,
+            driven for one step as :meth:`actuate` does. Passing names through ``step`` lets
+            the wrappers of ``gymnasium.make`` (the time limit) see every step.
+
+        Raises
+        ------
+        UnknownLabelError
+            For an actuation name the hand does not know.
+        ValueError
+            For an array of the wrong shape or with NaN or infinity.
+        """
+        if isinstance(action, str):
+            if action not in POSTURE_DOCS:
+                raise UnknownLabelError(
+                    f"unknown actuation {action!r}; known: {', '.join(ACTUATIONS)}")
+            self._drive.command(action, self.time_s)
+            return self._advance()
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
@@ -364,16 +377,17 @@ class ShadowHandADLEnv(gymnasium.Env):
             raise ValueError("action contains NaN or infinity")
         a = np.clip(a, -1.0, 1.0)
         goal = self._ctrl_lo + (a + 1.0) * 0.5 * (self._ctrl_hi - self._ctrl_lo)
-        self._actuation = None
-        self._start_ramp(goal, 0.0)
+        self._drive.set_targets(goal, self.time_s)
         return self._advance()
 
     def actuate(self, name: str, n_steps: int = 1):
-        """Drive the named actuation for ``n_steps`` control steps.
+        """Drive the named actuation for ``n_steps`` control steps (``step(name)`` repeated).
 
         Calling it again with the same name continues the motion already under way (a
         controller repeats its actuation every frame); a new name starts a new ramp from the
-        current targets. See :data:`POSTURE_DOCS` for what each name does.
+        current targets. See :data:`POSTURE_DOCS` for what each name does. Called on the bare
+        environment, the steps bypass the wrappers of ``gymnasium.make``; the closed loop
+        drives names through :class:`shared_control.sim.ClosedLoopEnv` instead.
 
         Returns
         -------
@@ -391,60 +405,10 @@ class ShadowHandADLEnv(gymnasium.Env):
             )
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
-        self._command(name)
         out = None
         for _ in range(int(n_steps)):
-            out = self._advance()
-            if name == "tighten_grip":
-                self._command(name)
+            out = self.step(name)
         return out
-
-    def _goal(self) -> np.ndarray:
-        """The targets being moved to (the ramp's end), or the current ones."""
-        return self._ramp_to.copy() if self._ramp_dur > 0 else self._targets.copy()
-
-    def _command(self, name: str) -> None:
-        new = name != self._actuation
-        now = self.time_s
-        if name == "hold":
-            pass  # keep the commanded targets; a ramp under way completes
-        elif name == "tighten_grip":
-            if new:
-                self._tighten_due = now
-            if now >= self._tighten_due and self._tighten < TIGHTEN_MAX_STEPS:
-                # One step on entry, then one every 2 * ramp_s while tighten_grip lasts.
-                self._tighten_due = now + 2 * self.ramp_s
-                base = self._grip_targets if self._grip_targets is not None else self._goal()
-                self._tighten += 1
-                goal = self._goal()
-                closed = base[self._flex_idx] + self._flex_sign * TIGHTEN_STEP_RAD * self._tighten
-                goal[self._flex_idx] = closed
-                self._start_ramp(goal, self.ramp_s)
-        elif name == "release":
-            if new:
-                goal = self._goal()
-                open_t = self._posture_vector(goal, POSTURES["open_hand"])
-                goal[self._flex_idx] = open_t[self._flex_idx]
-                self._grip_targets = None
-                self._grip_name = None
-                self._tighten = 0
-                self._start_ramp(goal, self.ramp_s)
-        elif new:
-            posture = POSTURES[name]
-            goal = self._posture_vector(self._goal(), posture)
-            if any(j not in WRIST_ACTUATORS for j in posture):
-                # A finger posture: the grip that tighten_grip / release refer to.
-                self._grip_targets = goal.copy()
-                if name == self._grip_name and self._tighten:
-                    # Re-commanding the grip in force keeps the closure tighten_grip added.
-                    goal[self._flex_idx] += self._flex_sign * TIGHTEN_STEP_RAD * self._tighten
-                else:
-                    self._tighten = 0
-                self._grip_name = name
-            self._start_ramp(goal, self.ramp_s)
-        if new:
-            self._actuation = name
-            self._actuation_t0 = now
 
     def move_arm(
         self, reach_m: float | None = None, lift_m: float | None = None, duration_s: float = 0.5
@@ -473,7 +437,7 @@ class ShadowHandADLEnv(gymnasium.Env):
         self._arm_to = goal
         self._arm_t0 = self.time_s
         self._arm_dur = max(float(duration_s), 0.0)
-        self._dirty = True
+        self._arm_dirty = True
 
     def _arm_now(self) -> np.ndarray:
         if self._arm_dur > 0:
@@ -598,6 +562,21 @@ class ShadowHandADLEnv(gymnasium.Env):
         return float(self.data.qpos[adr + 2] - TABLE_TOP_Z)
 
     @property
+    def object_in_hand(self) -> bool:
+        """Whether the object touches the hand (a contact above the touch threshold)."""
+        return self._reading.n_contacts > 0
+
+    @property
+    def object_supported(self) -> bool:
+        """Whether the object touches anything but the hand (the table, the floor)."""
+        return self._on_support
+
+    @property
+    def object_height_m(self) -> float:
+        """Height of the object's base above the table top (m)."""
+        return self._object_height()
+
+    @property
     def force_state(self) -> str:
         """The force state reported at the last step (most severe over ``force_window_s``)."""
         return self._state
@@ -631,7 +610,7 @@ class ShadowHandADLEnv(gymnasium.Env):
             "object_height_m": height,
             "lifted": self._is_lifted(),
             "lifted_for_s": lifted_s,
-            "actuation": self._actuation,
+            "actuation": self._drive.actuation,
             "time_s": self.time_s,
         }
 
@@ -644,9 +623,28 @@ class ShadowHandADLEnv(gymnasium.Env):
         return self.render_image()
 
     def render_image(self, camera: str | mujoco.MjvCamera | None = None) -> np.ndarray:
-        """Render the scene now, whatever the render mode (needs an OpenGL backend)."""
+        """Render the scene now, whatever the render mode, as (height, width, 3) uint8 RGB.
+
+        Parameters
+        ----------
+        camera : str or mujoco.MjvCamera, optional
+            A name of :data:`CAMERAS` or a free camera; default the environment's ``camera``.
+
+        Raises
+        ------
+        RuntimeError
+            When no OpenGL context can be created (no display and no EGL or OSMesa).
+        """
+        if isinstance(camera, str) and camera not in CAMERAS:
+            raise ValueError(f"unknown camera {camera!r}; known: {', '.join(CAMERAS)}")
         if self._renderer is None:
-            self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            try:
+                self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            except Exception as exc:
+                raise RuntimeError(
+                    f"cannot render: no OpenGL context ({type(exc).__name__}: {exc}). On a "
+                    "machine without a display, install libEGL or OSMesa, or set MUJOCO_GL "
+                    "before mujoco is imported") from exc
         self._renderer.update_scene(self.data, camera=camera or self.camera)
         return self._renderer.render().copy()
 

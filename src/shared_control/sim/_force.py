@@ -32,9 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from shared_control.data import FORCE_STATES  # the data layer owns the vocabulary
-
-__all__ = ["FORCE_STATES", "ForceReading", "ForceStateDetector"]
+__all__ = ["ForceReading", "ForceStateDetector"]
 
 
 @dataclass(frozen=True)

@@ -277,13 +277,15 @@ def _scene_xml(root: Path) -> str:
     <light name="fill" directional="true" pos="0 0 3" dir="0.3 0.5 -1" diffuse="0.3 0.3 0.3"
            castshadow="false"/>
     <geom name="floor" type="plane" size="3 3 0.1" rgba="0.35 0.35 0.38 1"/>
-    <geom name="table" type="box" pos="0.05 0.15 {TABLE_TOP_Z - 0.02}" size="0.3 0.25 0.02"
+    <geom name="table" type="box" pos="0.05 0.2 {TABLE_TOP_Z - 0.02}" size="0.45 0.35 0.02"
           rgba="0.62 0.47 0.32 1" friction="{TABLE_FRICTION} 0.005 0.0001" priority="2"/>
     <body name="arm" pos="0 0 {_ARM_BASE_Z}" gravcomp="1">
       <joint name="arm:reach" type="slide" axis="0 1 0" range="-0.1 0.2" damping="150"/>
       <joint name="arm:lift" type="slide" axis="0 0 1" range="-0.05 0.4" damping="150"/>
       <geom type="sphere" size="0.01" contype="0" conaffinity="0" mass="1" group="3"/>
       <include file="robot_touch_sensors_92.xml"/>
+      <camera name="grasp" mode="targetbody" target="robot0:palm" pos="0.23 0.29 0.15"
+              fovy="45"/>
     </body>
     <camera name="front" pos="0.45 -0.45 0.72" xyaxes="0.707 0.707 0 -0.32 0.32 0.89"/>
     <camera name="side" pos="0.05 0.75 0.62" xyaxes="-1 0 0 0 -0.3 0.95"/>

@@ -1,0 +1,286 @@
+"""The user's side of a closed-loop episode: the arm's motion per sub-task, and what is carried.
+
+The prosthesis moves the fingers and the wrist; the user moves the arm. :class:`UserArm` plays
+the arm as the user would during each (true) sub-task, from the profile's ``motion`` hint:
+
+* ``reach``: toward the object, stopping :data:`REACH_PRESS_M` past the first contact;
+* ``lift``, ``carry``, ``pull``: up by :data:`LIFT_M`, once the hand holds the object
+  (:func:`hand_holds`), over the rest of the segment;
+* ``lower``: the put-down. With the object in the hand and in the air, down until it stands on
+  the table (at most to :data:`LOWER_MIN_M` below the start height), else back to the start
+  height;
+* ``retract``: back away; any other motion leaves the arm still.
+
+:func:`carry_plan` reads from the profile where the object is carried: a *carry stretch* starts
+at a sub-task whose motion lifts, and lasts until a sub-task whose actuation for a gripped object
+opens the hand (:data:`OPENING`); the ``lower`` sub-tasks of a stretch put the object down.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from shared_control.errors import UnknownLabelError
+from shared_control.sim._env import REACH_GAP_M
+
+__all__ = [
+    "LIFTS",
+    "LIFT_M",
+    "LOWER_MIN_M",
+    "OPENING",
+    "REACH_M",
+    "REACH_MAX_M",
+    "REACH_PRESS_M",
+    "CarryPlan",
+    "UserArm",
+    "arm_motion",
+    "carry_plan",
+    "grasp_and_lift",
+    "hand_holds",
+    "segment_lengths",
+]
+
+#: How high the user lifts the hand in ``lift`` / ``carry`` / ``pull`` sub-tasks (m).
+LIFT_M = 0.08
+#: Reach travel of the scripted grasp: the 2 cm gap to the object plus 3 mm of light press.
+REACH_M = REACH_GAP_M + 0.003
+#: Longest reach of an episode's ``reach`` motion (m); it stops earlier, at the first contact.
+REACH_MAX_M = REACH_GAP_M + 0.02
+#: How far past the first contact the reach goes on (m): a light press.
+REACH_PRESS_M = 0.005
+#: Lowest arm height of a put-down, relative to the start height (m; the slide's limit).
+LOWER_MIN_M = -0.05
+#: Fraction of a segment the user takes to complete an arm motion.
+MOTION_FRACTION = 0.7
+#: Arm motions that raise the hand (and wait for the grip).
+LIFTS = ("lift", "carry", "pull")
+#: Actuations that let go of an object: a sub-task whose actuation for a gripped object is one of
+#: these ends a carry stretch. The postures keep no finger closed on the object.
+OPENING = frozenset({"release", "open_hand", "relax", "open_pinch", "finger_point", "l_grip"})
+
+
+def arm_motion(profile, adl: str, subtask: str) -> str:
+    """The user's arm motion during ``subtask``: its ``motion`` hint, else guessed from its name."""
+    try:
+        motion = profile.subtask_spec(adl, subtask).hints.get("motion")
+    except (UnknownLabelError, AttributeError):
+        motion = None
+    if motion:
+        return str(motion)
+    for key in ("reach", "lift", "lower", "retract", "carry", "place"):
+        if key in subtask:
+            return {"place": "lower"}.get(key, key)
+    return "still"
+
+
+def hand_holds(env) -> bool:
+    """Whether the user would see the object held: gripping or slipping, or touched while the
+    hand's finger posture is a closing grip (a hook grip holds a handle without squeezing it
+    from opposite sides)."""
+    state = env.force_state
+    if state in ("gripping", "slipping"):
+        return True
+    return state == "touch" and env.grip is not None and env.grip not in OPENING
+
+
+def segment_lengths(labels) -> np.ndarray:
+    """For every frame, the length (frames) of the run of equal labels it belongs to."""
+    out = np.zeros(len(labels), dtype=np.int64)
+    start = 0
+    for i in range(1, len(labels) + 1):
+        if i == len(labels) or labels[i] != labels[start]:
+            out[start:i] = i - start
+            start = i
+    return out
+
+
+@dataclass(frozen=True)
+class CarryPlan:
+    """Where the profile has the object carried, frame by frame.
+
+    Attributes
+    ----------
+    stretch : ndarray of int
+        Per frame, the index of its carry stretch, or -1 outside any stretch.
+    lowering : ndarray of bool
+        Per frame, whether the stretch is in its put-down (from a ``lower`` sub-task on, until
+        the next lift).
+    first_subtask : tuple of str
+        The sub-task that starts each stretch.
+    """
+
+    stretch: np.ndarray
+    lowering: np.ndarray
+    first_subtask: tuple[str, ...]
+
+
+def _opens(profile, adl: str, subtask: str) -> bool:
+    try:
+        return profile.actuation(adl, subtask, "gripping") in OPENING
+    except UnknownLabelError:
+        return False
+
+
+def carry_plan(profile, adl: str, labels) -> CarryPlan:
+    """The carry stretches of a per-frame sub-task sequence (see the module docstring)."""
+    labels = [str(x) for x in labels]
+    n = len(labels)
+    stretch = np.full(n, -1, dtype=np.int64)
+    lowering = np.zeros(n, dtype=bool)
+    firsts: list[str] = []
+    current, lowered = -1, False
+    start = 0
+    for i in range(1, n + 1):
+        if i < n and labels[i] == labels[start]:
+            continue
+        sub = labels[start]
+        motion = arm_motion(profile, adl, sub)
+        if _opens(profile, adl, sub):
+            current = -1
+        elif motion in LIFTS:
+            if current < 0:
+                firsts.append(sub)
+                current = len(firsts) - 1
+            lowered = False
+        if current >= 0 and motion == "lower":
+            lowered = True
+        stretch[start:i] = current
+        lowering[start:i] = current >= 0 and lowered
+        start = i
+    return CarryPlan(stretch, lowering, tuple(firsts))
+
+
+class UserArm:
+    """Moves the user's arm during an episode, frame by frame, from the true sub-tasks.
+
+    Parameters
+    ----------
+    env : ClosedLoopEnv or ShadowHandADLEnv
+        Anything with ``move_arm``, ``arm_target``, ``arm_position``, ``force_state``, ``grip``,
+        ``object_in_hand``, ``object_supported`` and ``object_height_m``.
+    profile : Profile
+    adl : str
+    labels : sequence of str
+        The true sub-task of every frame.
+    frame_s : float
+        Frame period (s).
+    """
+
+    def __init__(self, env, profile, adl: str, labels, frame_s: float) -> None:
+        self.env, self.frame_s = env, float(frame_s)
+        self.labels = [str(x) for x in labels]
+        self.seg_len = segment_lengths(self.labels)
+        self._motion = {s: arm_motion(profile, adl, s) for s in set(self.labels)}
+        self._prev: str | None = None
+        self._reaching = self._lowering = False
+        self._lift_due = 0
+
+    def before_frame(self, i: int) -> None:
+        """Move the arm for frame ``i`` (call before the frame's hand actuation)."""
+        env, sub = self.env, self.labels[i]
+        if sub != self._prev:
+            self._prev = sub
+            motion = self._motion[sub]
+            self._lift_due = 0
+            duration = max(0.2, MOTION_FRACTION * self.seg_len[i] * self.frame_s)
+            self._reaching = motion == "reach"
+            self._lowering = False
+            if motion in LIFTS:
+                if hand_holds(env) or env.arm_target[1] >= LIFT_M:
+                    env.move_arm(lift_m=LIFT_M, duration_s=duration)
+                else:
+                    self._lift_due = i + int(self.seg_len[i])  # wait for the grip, in this segment
+            elif motion == "reach":
+                env.move_arm(reach_m=REACH_MAX_M, duration_s=duration)
+            elif motion == "lower":
+                if (env.object_in_hand and not env.object_supported
+                        and env.object_height_m > 0):
+                    # Lower by the object's height above the table, plus 5 mm of press, and
+                    # stop when it stands on the table.
+                    goal = env.arm_target[1] - env.object_height_m - 0.005
+                    env.move_arm(lift_m=max(LOWER_MIN_M, goal), duration_s=duration)
+                    self._lowering = True
+                else:
+                    env.move_arm(lift_m=0.0, duration_s=duration)
+            elif motion == "retract":
+                env.move_arm(reach_m=0.0, duration_s=duration)
+        if self._lift_due and hand_holds(env):
+            env.move_arm(lift_m=LIFT_M, duration_s=max(0.2, MOTION_FRACTION * (
+                self._lift_due - i) * self.frame_s))
+            self._lift_due = 0
+        if self._reaching and env.force_state != "no_contact":
+            # The user stops the reach on contact, keeping a light press so that the contact
+            # lasts, instead of shoving the object away.
+            env.move_arm(reach_m=min(env.arm_position[0] + REACH_PRESS_M, REACH_MAX_M),
+                         duration_s=0.1)
+            self._reaching = False
+        if self._lowering and env.object_supported:
+            # The object stands on the table: the put-down is done.
+            env.move_arm(lift_m=env.arm_position[1], duration_s=0.05)
+            self._lowering = False
+
+
+#: The canonical grasp of each scene object (used by :func:`grasp_and_lift`).
+CANONICAL_GRIPS = {
+    "jar": "power_grasp",
+    "cup": "hook_grip",
+    "bulb": "tripod_grip",
+    "comb": "key_grip",
+    "lace": "closed_pinch",
+    "toothbrush": "power_grasp",
+}
+
+
+def grasp_and_lift(
+    env,
+    adl: str | None = None,
+    grip: str | None = None,
+    *,
+    obj: str | None = None,
+    seed: int | None = 0,
+    lift_s: float = 1.0,
+    hold_s: float = 1.5,
+    reset_options: dict | None = None,
+) -> dict[str, Any]:
+    """A short scripted grasp on the bare environment: reach, close ``grip``, lift, hold.
+
+    Returns a dict with ``success`` (lifted for at least 1 s without interruption), the force
+    states seen and the final height. About 4 s of simulated time.
+    """
+    options = dict(reset_options or {})
+    if adl is not None:
+        options["adl"] = adl
+    if obj is not None:
+        options["object"] = obj
+    env.reset(seed=seed, options=options)
+    grip = grip or CANONICAL_GRIPS.get(env.object_name, "power_grasp")
+    seen: list[str] = []
+    run = best = 0.0
+    info: dict[str, Any] = {}
+
+    def go(name: str, seconds: float) -> None:
+        nonlocal run, best, info
+        for _ in range(max(1, round(seconds / env.control_dt_s))):
+            info = env.actuate(name)[4]
+            if not seen or seen[-1] != info["force_state"]:
+                seen.append(info["force_state"])
+            run = run + env.control_dt_s if info["lifted"] else 0.0
+            best = max(best, run)
+
+    env.move_arm(reach_m=REACH_M, duration_s=0.5)
+    go("open_hand", 0.6)
+    go(grip, 1.0)
+    env.move_arm(lift_m=LIFT_M, duration_s=lift_s)
+    go("hold", lift_s + hold_s)
+    return {
+        "object": env.object_name,
+        "grip": grip,
+        "success": best >= 1.0 - 1e-9,
+        "max_lifted_s": round(best, 3),
+        "final_height_m": round(float(info["object_height_m"]), 4),
+        "force_states_seen": seen,
+        "lifted": bool(info["lifted"]),
+    }

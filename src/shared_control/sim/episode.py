@@ -1,0 +1,644 @@
+"""The closed loop: a controller's actuations drive the simulated hand, the force state comes back.
+
+:func:`run_episode` is the one episode runner of the project. It plays a whole trial (or any
+:class:`EpisodePlan`) on an environment made by ``gymnasium.make(ENV_ID)``, whose registered
+time limit applies, through :class:`ClosedLoopEnv`, the wrapper that drives named actuations and
+the user's arm. Every controller frame (50 ms at 20 Hz) it
+
+1. moves the user's arm as the user would in the frame's true sub-task
+   (:class:`~shared_control.sim._script.UserArm`: reach, lift once the hand holds, put down,
+   retract);
+2. asks the controller ``controller.step(emg_frame, acc_frame, force_state)`` for a decision
+   (anything whose ``step`` returns an object with an ``actuation`` attribute: the fitted
+   ``SharedController``, or the :class:`OracleController`), giving it the force state the
+   simulation detected during the previous frame;
+3. drives that actuation for one frame (5 steps of 10 ms), or the profile's safe actuation
+   when the controller raised or answered a name the hand does not know (a *fault*);
+4. scores the frame against the profile: the true actuation, whether the object is held up,
+   and whether it fell while the profile has it carried (a *drop*);
+5. calls ``on_frame(frame_index, env, decision, truth)`` when given (video recording).
+
+The episode ends with the plan, or earlier when the environment terminates (the object fell off
+the table) or truncates (its time limit).
+
+**Success.** The profile carries the object in *carry stretches*
+(:func:`~shared_control.sim._script.carry_plan`): from a sub-task whose motion lifts until a
+sub-task whose actuation for a gripped object opens the hand. An episode succeeds when the
+object is held up (base > 3 cm above the table, touching the hand and nothing else) during the
+first stretch and never dropped: once held up in a stretch, it must stay in the hand until the
+stretch ends. Out of the hand for :data:`DROP_S` (or, during the put-down, its ``lower``
+sub-tasks, neither in the hand nor on the table for :data:`FALL_S`) is a drop. Releases the
+profile makes (the end of a stretch) are never drops. A plan without a carry stretch (nothing
+to hold) does not succeed.
+"""
+
+from __future__ import annotations
+
+import time
+from collections import Counter
+from dataclasses import dataclass, field
+from typing import Any
+
+import gymnasium
+import numpy as np
+
+from shared_control.data import FORCE_STATES
+from shared_control.errors import UnknownLabelError
+from shared_control.sim._env import ACTUATIONS, ShadowHandADLEnv
+from shared_control.sim._script import UserArm, carry_plan
+
+__all__ = [
+    "DROP_S",
+    "FALL_S",
+    "ClosedLoopEnv",
+    "EpisodePlan",
+    "EpisodeResult",
+    "FrameDecision",
+    "FrameTruth",
+    "OracleController",
+    "OracleDecision",
+    "habitual_plan",
+    "run_episode",
+    "scripted_episode",
+]
+
+#: A carried object out of the hand for this long is dropped (s).
+DROP_S = 0.25
+#: During a put-down, an object neither in the hand nor on the table for this long fell (s).
+FALL_S = 0.1
+
+
+class ClosedLoopEnv(gymnasium.Wrapper):
+    """The wrapper the closed loop runs on: named actuations, the user's arm and the readings.
+
+    Wraps an environment made by ``gymnasium.make("shared_control/ShadowHandADL-v0")`` (or a
+    bare :class:`ShadowHandADLEnv`). Named actuations go through ``step`` of the wrapped stack,
+    so its time limit counts them.
+
+    Raises
+    ------
+    TypeError
+        If the wrapped environment is not the Shadow-hand ADL environment.
+    """
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        if not isinstance(env.unwrapped, ShadowHandADLEnv):
+            raise TypeError(f"ClosedLoopEnv wraps the ShadowHandADL environment, got "
+                            f"{type(env.unwrapped).__name__}")
+        self._sim: ShadowHandADLEnv = env.unwrapped
+
+    def actuate(self, name: str, n_steps: int = 1):
+        """Drive actuation ``name`` for up to ``n_steps`` steps through the wrapped stack.
+
+        Stops early when a step terminates or truncates. Returns the last step's
+        ``(observation, reward, terminated, truncated, info)``.
+        """
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        out = None
+        for _ in range(int(n_steps)):
+            out = self.env.step(name)
+            if out[2] or out[3]:
+                break
+        return out
+
+    def move_arm(self, reach_m: float | None = None, lift_m: float | None = None,
+                 duration_s: float = 0.5) -> None:
+        """Move the user's arm (see :meth:`ShadowHandADLEnv.move_arm`)."""
+        self._sim.move_arm(reach_m=reach_m, lift_m=lift_m, duration_s=duration_s)
+
+    def render_image(self, camera=None) -> np.ndarray:
+        """An RGB image (H, W, 3) of the scene from ``camera`` (default: the env's camera)."""
+        return self._sim.render_image(camera)
+
+    @property
+    def control_dt_s(self) -> float:
+        """Simulated seconds per step."""
+        return self._sim.control_dt_s
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since reset (s)."""
+        return self._sim.time_s
+
+    @property
+    def force_state(self) -> str:
+        """The force state reported at the last step."""
+        return self._sim.force_state
+
+    @property
+    def grip(self) -> str | None:
+        """The finger posture in force."""
+        return self._sim.grip
+
+    @property
+    def arm_target(self) -> tuple[float, float]:
+        """Current (reach_m, lift_m) target of the user's arm."""
+        return self._sim.arm_target
+
+    @property
+    def arm_position(self) -> tuple[float, float]:
+        """Actual (reach_m, lift_m) of the user's arm."""
+        return self._sim.arm_position
+
+    @property
+    def object_name(self) -> str:
+        """The object of the episode."""
+        return self._sim.object_name
+
+    @property
+    def object_in_hand(self) -> bool:
+        """Whether the object touches the hand."""
+        return self._sim.object_in_hand
+
+    @property
+    def object_supported(self) -> bool:
+        """Whether the object touches anything but the hand."""
+        return self._sim.object_supported
+
+    @property
+    def object_height_m(self) -> float:
+        """Height of the object's base above the table top (m)."""
+        return self._sim.object_height_m
+
+
+@dataclass(frozen=True)
+class EpisodePlan:
+    """What an episode plays: the ADL, the true sub-task of every frame, and the sensor frames.
+
+    Attributes
+    ----------
+    adl : str
+    subtasks : tuple of str
+        The true sub-task of every 50 ms frame (moves the user's arm, scores the frame).
+    emg, acc : ndarray or None
+        Per-frame EMG (n_frames, n_channels) and accelerometer (n_frames, 3) given to the
+        controller; zeros when None.
+    subject, trial : str or int or None
+        Where the plan comes from (reported in the result).
+    """
+
+    adl: str
+    subtasks: tuple[str, ...]
+    emg: np.ndarray | None = None
+    acc: np.ndarray | None = None
+    subject: str | None = None
+    trial: int | None = None
+
+    def __post_init__(self) -> None:
+        subs = tuple(str(s) for s in self.subtasks)
+        object.__setattr__(self, "subtasks", subs)
+        if not subs:
+            raise ValueError("the episode plan has no frames")
+        for name in ("emg", "acc"):
+            arr = getattr(self, name)
+            if arr is not None and len(arr) < len(subs):
+                raise ValueError(f"{name} has {len(arr)} frames for {len(subs)} sub-task labels")
+
+    @classmethod
+    def from_trial(cls, trial) -> EpisodePlan:
+        """The plan of a recorded trial (its ``adl``, ``subtask``, ``emg``, ``acc``)."""
+        return cls(str(trial.adl), tuple(trial.subtask), trial.emg, trial.acc,
+                   getattr(trial, "subject", None), getattr(trial, "trial", None))
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames."""
+        return len(self.subtasks)
+
+    def head(self, n_frames: int) -> EpisodePlan:
+        """The first ``n_frames`` frames of the plan."""
+        if n_frames < 1:
+            raise ValueError(f"n_frames must be >= 1, got {n_frames!r}")
+        n = int(n_frames)
+        return EpisodePlan(self.adl, self.subtasks[:n],
+                           None if self.emg is None else self.emg[:n],
+                           None if self.acc is None else self.acc[:n], self.subject, self.trial)
+
+
+def habitual_plan(profile, adl: str, frame_rate_hz: float = 20.0, repeats=None) -> EpisodePlan:
+    """The profile's habitual order of ``adl``, each segment lasting its ``duration_s`` hint."""
+    labels: list[str] = []
+    for sub, _ in profile.habitual_segments(adl, repeats):
+        dur = float(profile.subtask_spec(adl, sub).hints.get("duration_s", 1.0))
+        labels.extend([sub] * max(1, round(dur * frame_rate_hz)))
+    return EpisodePlan(adl, tuple(labels))
+
+
+@dataclass(frozen=True)
+class OracleDecision:
+    """A decision of :class:`OracleController` (attribute names as the controller's)."""
+
+    frame: int
+    actuation: str
+    adl: str
+    subtask: str
+    force_state: str
+    safe: bool = False
+    reason: str = ""
+
+
+class OracleController:
+    """A perfect controller: the profile's actuation for each frame's true sub-task.
+
+    At frame ``i`` it answers ``profile.actuation(adl, subtasks[i], force_state)`` for the force
+    state it is given. It ignores the sensor frames. It measures what the simulation and the
+    profile allow, not what a controller learns.
+
+    Parameters
+    ----------
+    profile : Profile
+    plan : EpisodePlan or Trial
+        The true sub-task of every frame.
+
+    Raises
+    ------
+    UnknownLabelError
+        If the ADL or a sub-task is not in the profile.
+    """
+
+    def __init__(self, profile, plan) -> None:
+        if not isinstance(plan, EpisodePlan):
+            plan = EpisodePlan.from_trial(plan)
+        self.profile = profile
+        self.adl = plan.adl
+        self.subtasks = plan.subtasks
+        known = set(profile.subtasks(self.adl))  # raises UnknownLabelError for an unknown ADL
+        bad = sorted(set(self.subtasks) - known)
+        if bad:
+            raise UnknownLabelError(f"sub-tasks {bad} are not in ADL {self.adl!r} of the profile")
+        self._frame = 0
+
+    def reset(self) -> None:
+        """Start again at frame 0."""
+        self._frame = 0
+
+    def step(self, emg_frame, acc_frame, force_state: str) -> OracleDecision:
+        """The profile's actuation for the current frame's true sub-task and ``force_state``."""
+        i = min(self._frame, len(self.subtasks) - 1)
+        self._frame += 1
+        sub = self.subtasks[i]
+        return OracleDecision(i, self.profile.actuation(self.adl, sub, force_state), self.adl,
+                              sub, force_state)
+
+
+@dataclass(frozen=True)
+class FrameTruth:
+    """What the frame should have been, from the profile and the simulation.
+
+    Attributes
+    ----------
+    adl, subtask : str
+        The true ADL and sub-task.
+    force_state : str
+        The simulated force state given to the controller.
+    actuation : str or None
+        ``profile.actuation(adl, subtask, force_state)`` (None for a label the profile lacks).
+    carried : bool
+        Whether the frame is in one of the profile's carry stretches.
+    """
+
+    adl: str
+    subtask: str
+    force_state: str
+    actuation: str | None
+    carried: bool
+
+
+@dataclass(frozen=True)
+class FrameDecision:
+    """What the hand did in a frame, and why.
+
+    Attributes
+    ----------
+    actuation : str
+        The actuation driven (the safe actuation on a fault).
+    adl, subtask : str or None
+        The controller's recognised ADL and predicted sub-task, when it says.
+    safe : bool
+        The controller chose its safe actuation itself (its fail-safe).
+    reasons : tuple of str
+        Its reasons for the fail-safe.
+    fault : str
+        Empty, or why the loop overrode the controller (``controller_error: ...`` or
+        ``unknown_actuation: ...``).
+    raw : object
+        The controller's own decision object (None when it raised).
+    """
+
+    actuation: str
+    adl: str | None
+    subtask: str | None
+    safe: bool
+    reasons: tuple[str, ...]
+    fault: str
+    raw: Any = None
+
+
+@dataclass
+class EpisodeResult:
+    """Outcome of one closed-loop episode.
+
+    Attributes
+    ----------
+    adl, object : str
+    subject, trial, seed
+        Where the plan came from and the placement seed.
+    success : bool
+        Held up during the first carry stretch and no drop (see the module docstring).
+    picked_up : bool
+        Whether the object was held up during the first carry stretch.
+    drops : int
+        Drops: the object fell while the profile has it carried.
+    drop_frames : list of int
+        First frame of each drop.
+    stretches : list of dict
+        Per carry stretch: ``first_subtask``, ``start``, ``end`` (frames), ``picked_up``,
+        ``drops``.
+    lifted, held, carried : ndarray of bool, (n_frames,)
+        Per frame: the object held up; the object touching the hand; the frame in a carry
+        stretch of the profile.
+    safe_reasons : Counter
+        Frames on which the controller chose its fail-safe, by reason (a frame may carry
+        several).
+    fault_kinds : Counter
+        Frames the loop overrode, by kind (``controller_error``, ``unknown_actuation``).
+    n_frames, n_plan_frames : int
+        Frames played, and frames of the plan.
+    terminated, truncated : bool
+        The object fell off the table; the environment's time limit ended the episode.
+    sim_time_s, wall_time_s, max_lifted_s, max_height_m : float
+    actuation_agreement : float or None
+        Share of frames whose actuation equals the true one.
+    force_state_counts : dict
+        Frames per force state.
+    trace : list of dict
+        One row per frame: ``frame``, ``time_s``, ``subtask`` (true), ``force_state``,
+        ``truth`` (true actuation), ``actuation`` (driven), ``pred_adl``, ``pred_subtask``,
+        ``safe`` (reasons joined by ``+``), ``fault``, ``object_height_m``,
+        ``contact_force_n``, ``lifted``, ``carried``.
+    """
+
+    adl: str
+    object: str
+    subject: str | None
+    trial: int | None
+    seed: int | None
+    success: bool
+    picked_up: bool
+    drops: int
+    drop_frames: list[int]
+    stretches: list[dict[str, Any]]
+    lifted: np.ndarray
+    held: np.ndarray
+    carried: np.ndarray
+    safe_reasons: Counter
+    fault_kinds: Counter
+    n_frames: int
+    n_plan_frames: int
+    terminated: bool
+    truncated: bool
+    sim_time_s: float
+    wall_time_s: float
+    max_lifted_s: float
+    max_height_m: float
+    actuation_agreement: float | None
+    force_state_counts: dict[str, int]
+    trace: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def n_faults(self) -> int:
+        """Frames the loop overrode with the safe actuation."""
+        return int(sum(self.fault_kinds.values()))
+
+    @property
+    def n_safe(self) -> int:
+        """Frames on which the controller chose its fail-safe."""
+        return sum(1 for row in self.trace if row["safe"])
+
+    def to_dict(self, with_trace: bool = True) -> dict[str, Any]:
+        """Plain JSON-serialisable data (per-frame arrays as lists)."""
+        d = {k: getattr(self, k) for k in (
+            "adl", "object", "subject", "trial", "seed", "success", "picked_up", "drops",
+            "drop_frames", "stretches", "n_frames", "n_plan_frames", "terminated", "truncated",
+            "sim_time_s", "wall_time_s", "max_lifted_s", "max_height_m", "actuation_agreement",
+            "force_state_counts")}
+        d.update(safe_reasons=dict(self.safe_reasons.most_common()),
+                 fault_kinds=dict(self.fault_kinds.most_common()), n_faults=self.n_faults)
+        if with_trace:
+            d["trace"] = list(self.trace)
+        return d
+
+
+def _decide(controller, emg, acc, force_state: str, safe_actuation: str) -> FrameDecision:
+    try:
+        raw = controller.step(emg, acc, force_state)
+    except Exception as exc:  # a crashing controller is a fault like any other
+        return FrameDecision(safe_actuation, None, None, False, (),
+                             f"controller_error: {type(exc).__name__}: {exc}")
+    act = getattr(raw, "actuation", None)
+    adl, sub = getattr(raw, "adl", None), getattr(raw, "subtask", None)
+    if act not in ACTUATIONS:
+        return FrameDecision(safe_actuation, adl, sub, False, (),
+                             f"unknown_actuation: {act!r}", raw)
+    safe = bool(getattr(raw, "safe", False))
+    reasons: tuple[str, ...] = ()
+    if safe:
+        given = getattr(raw, "reasons", None)
+        if given is None:
+            given = str(getattr(raw, "reason", "") or "").split("+")
+        reasons = tuple(str(r) for r in given if r) or ("unspecified",)
+    return FrameDecision(str(act), adl, sub, safe, reasons, "", raw)
+
+
+def run_episode(
+    env: gymnasium.Env,
+    controller,
+    trial_or_plan,
+    *,
+    profile,
+    on_frame=None,
+    seed: int | None = 0,
+    reset_options: dict | None = None,
+    frame_s: float = 0.05,
+    max_frames: int | None = None,
+    safe_actuation: str | None = None,
+) -> EpisodeResult:
+    """Run ``controller`` in closed loop with the simulated hand for one trial or plan.
+
+    Parameters
+    ----------
+    env : gymnasium.Env
+        ``gymnasium.make("shared_control/ShadowHandADL-v0")`` (its time limit applies), a
+        :class:`ClosedLoopEnv`, or a bare :class:`ShadowHandADLEnv`.
+    controller : object
+        ``controller.step(emg_frame, acc_frame, force_state)`` returning an object with an
+        ``actuation`` attribute (and optionally ``adl``, ``subtask``, ``safe``, and
+        ``reasons`` or ``reason``). ``reset()`` is called first when it exists.
+    trial_or_plan : Trial or EpisodePlan
+        The ADL, the true sub-task of every frame and the sensor frames.
+    profile : Profile
+        Arm motions, true actuations, carry stretches and the safe actuation.
+    on_frame : callable, optional
+        ``on_frame(frame_index, env, decision, truth)`` after every frame, with the
+        :class:`ClosedLoopEnv`, the :class:`FrameDecision` and the :class:`FrameTruth`.
+    seed : int, optional
+        Seed of the reset (object placement jitter).
+    reset_options : dict, optional
+        Extra options for ``env.reset`` (``friction``, ``jitter_m``).
+    frame_s : float
+        Controller frame period (s), a multiple of the environment's step.
+    max_frames : int, optional
+        Play only the first ``max_frames`` frames.
+    safe_actuation : str, optional
+        Driven on a fault; default the profile's.
+
+    Returns
+    -------
+    EpisodeResult
+
+    Raises
+    ------
+    ValueError
+        For a frame period that is not a multiple of the step, or an empty plan.
+    UnknownLabelError
+        For a safe actuation the hand does not know.
+    """
+    plan = trial_or_plan if isinstance(trial_or_plan, EpisodePlan) else \
+        EpisodePlan.from_trial(trial_or_plan)
+    if max_frames is not None:
+        plan = plan.head(max_frames)
+    loop = env if isinstance(env, ClosedLoopEnv) else ClosedLoopEnv(env)
+    steps = round(frame_s / loop.control_dt_s)
+    if steps < 1 or abs(steps * loop.control_dt_s - frame_s) > 1e-9:
+        raise ValueError(f"frame_s ({frame_s}) must be a multiple of the environment's step "
+                         f"({loop.control_dt_s})")
+    safe_actuation = safe_actuation or getattr(profile, "safe_actuation", None) or "hold"
+    if safe_actuation not in ACTUATIONS:
+        raise UnknownLabelError(f"safe actuation {safe_actuation!r} is not a hand actuation")
+    adl, labels, n = plan.adl, plan.subtasks, plan.n_frames
+    carry = carry_plan(profile, adl, labels)
+    known = set(profile.subtasks(adl)) if adl in profile.adls else set()
+    truth_of = {(s, f): (profile.actuation(adl, s, f) if s in known else None)
+                for s in set(labels) for f in FORCE_STATES}
+    zeros_emg, zeros_acc = np.zeros(1), np.zeros(3)
+
+    loop.reset(seed=seed, options={"adl": adl, **(reset_options or {})})
+    if hasattr(controller, "reset"):
+        controller.reset()
+    arm = UserArm(loop, profile, adl, labels, frame_s)
+    drop_frames_carry = max(1, round(DROP_S / frame_s))
+    drop_frames_fall = max(1, round(FALL_S / frame_s))
+    lifted = np.zeros(n, dtype=bool)
+    held = np.zeros(n, dtype=bool)
+    trace: list[dict[str, Any]] = []
+    safe_reasons: Counter = Counter()
+    faults: Counter = Counter()
+    counts = dict.fromkeys(FORCE_STATES, 0)
+    stretches = [{"first_subtask": s, "start": None, "end": None, "picked_up": False, "drops": 0}
+                 for s in carry.first_subtask]
+    drops: list[int] = []
+    agree = n_truth = 0
+    run_s = max_lifted = max_height = 0.0
+    current, up, miss = -1, False, 0
+    terminated = truncated = False
+    t0 = time.perf_counter()
+    for i in range(n):
+        arm.before_frame(i)
+        force_state = loop.force_state
+        e = plan.emg[i] if plan.emg is not None else zeros_emg
+        a = plan.acc[i] if plan.acc is not None else zeros_acc
+        decision = _decide(controller, e, a, force_state, safe_actuation)
+        _, _, terminated, truncated, info = loop.actuate(decision.actuation, steps)
+        sub = labels[i]
+        truth = FrameTruth(adl, sub, force_state, truth_of[(sub, force_state)],
+                           bool(carry.stretch[i] >= 0))
+        counts[force_state] += 1
+        if truth.actuation is not None:
+            n_truth += 1
+            agree += truth.actuation == decision.actuation
+        if decision.fault:
+            faults[decision.fault.split(":", 1)[0]] += 1
+        safe_reasons.update(decision.reasons)
+        lifted[i] = info["lifted"]
+        held[i] = info["n_contacts"] > 0
+        height = float(info["object_height_m"])
+        max_height = max(max_height, height)
+        run_s = run_s + frame_s if lifted[i] else 0.0
+        max_lifted = max(max_lifted, run_s)
+
+        # Drops: once held up in a carry stretch, the object must stay in the hand (or, during
+        # the put-down, in the hand or on the table) until the stretch ends.
+        k = int(carry.stretch[i])
+        if k != current:
+            current, up, miss = k, False, 0
+            if k >= 0 and stretches[k]["start"] is None:
+                stretches[k]["start"] = i
+        if k >= 0:
+            stretches[k]["end"] = i + 1
+            if carry.lowering[i]:
+                bad, limit = not (held[i] or loop.object_supported), drop_frames_fall
+            else:
+                if i and carry.lowering[i - 1]:
+                    up = False  # lifting again after a put-down: held up once more first
+                bad, limit = not held[i], drop_frames_carry
+            if lifted[i]:
+                up = True
+                stretches[k]["picked_up"] = True
+            if up and bad:
+                miss += 1
+                if miss >= limit:
+                    drops.append(i - limit + 1)
+                    stretches[k]["drops"] += 1
+                    up, miss = False, 0
+            else:
+                miss = 0
+
+        trace.append({
+            "frame": i,
+            "time_s": round(float(info["time_s"]), 4),
+            "subtask": sub,
+            "force_state": force_state,
+            "truth": truth.actuation,
+            "actuation": decision.actuation,
+            "pred_adl": decision.adl,
+            "pred_subtask": decision.subtask,
+            "safe": "+".join(decision.reasons),
+            "fault": decision.fault,
+            "object_height_m": round(height, 5),
+            "contact_force_n": round(float(info["contact_force_n"]), 4),
+            "lifted": bool(lifted[i]),
+            "carried": truth.carried,
+        })
+        if on_frame is not None:
+            on_frame(i, loop, decision, truth)
+        if terminated or truncated:
+            break
+    wall = time.perf_counter() - t0
+    m = len(trace)
+    picked = bool(stretches and stretches[0]["picked_up"])  # nothing to carry: no success
+    return EpisodeResult(
+        adl=adl, object=loop.object_name, subject=None if plan.subject is None else
+        str(plan.subject), trial=None if plan.trial is None else int(plan.trial), seed=seed,
+        success=bool(picked and not drops), picked_up=picked, drops=len(drops),
+        drop_frames=drops, stretches=stretches, lifted=lifted[:m], held=held[:m],
+        carried=carry.stretch[:m] >= 0, safe_reasons=safe_reasons, fault_kinds=faults,
+        n_frames=m, n_plan_frames=n, terminated=bool(terminated), truncated=bool(truncated),
+        sim_time_s=round(loop.time_s, 4), wall_time_s=round(wall, 4),
+        max_lifted_s=round(max_lifted, 4), max_height_m=round(max_height, 5),
+        actuation_agreement=(agree / n_truth) if n_truth else None,
+        force_state_counts=counts, trace=trace,
+    )
+
+
+def scripted_episode(env: gymnasium.Env, profile, adl: str, *, seed: int | None = 0,
+                     repeats=None, frame_s: float = 0.05,
+                     reset_options: dict | None = None) -> EpisodeResult:
+    """The ADL's habitual order acted out by the :class:`OracleController` (no learning).
+
+    Each segment lasts its ``duration_s`` hint.
+    """
+    plan = habitual_plan(profile, adl, 1.0 / frame_s, repeats)
+    return run_episode(env, OracleController(profile, plan), plan, profile=profile,
+                       seed=seed, frame_s=frame_s, reset_options=reset_options)
