@@ -30,6 +30,8 @@ from typing import BinaryIO
 from shared_control.errors import OutputExistsError
 
 __all__ = [
+    "DIR_FLAGS",
+    "NEW_FILE_FLAGS",
     "STALE_AGE_S",
     "atomic_write_bytes",
     "atomic_writer",
@@ -37,6 +39,7 @@ __all__ = [
     "current_umask",
     "dir_lock",
     "list_temps",
+    "remove_path",
     "rename_exchange",
     "rename_noreplace",
     "temp_name",
@@ -45,8 +48,8 @@ __all__ = [
 #: A temporary whose process is gone, or older than this (s), is removed by the next writer.
 STALE_AGE_S = 6 * 3600.0
 
-_NEW_FILE = os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
-_DIR = os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC
+NEW_FILE_FLAGS = os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | os.O_CLOEXEC
+DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC
 
 
 def current_umask() -> int:
@@ -99,7 +102,7 @@ def _pid_alive(pid: int) -> bool:
     return True
 
 
-def _remove(path: Path) -> None:
+def remove_path(path: Path) -> None:
     """Remove a file, a symlink (not its target) or a folder tree (symlinks inside unfollowed)."""
     try:
         st = path.lstat()
@@ -151,7 +154,7 @@ def clean_stale(
             if legacy is not None and legacy.fullmatch(entry.name):
                 with contextlib.suppress(OSError):
                     if now - entry.stat(follow_symlinks=False).st_mtime >= STALE_AGE_S:
-                        _remove(Path(parent) / entry.name)
+                        remove_path(Path(parent) / entry.name)
                         removed.append(Path(parent) / entry.name)
             continue
         if not locked:
@@ -164,7 +167,7 @@ def clean_stale(
         elif int(m.group(1)) == os.getpid():
             continue  # our own, still in use
         path = Path(parent) / entry.name
-        _remove(path)
+        remove_path(path)
         removed.append(path)
     return removed
 
@@ -226,12 +229,12 @@ def atomic_writer(path: str | Path, *, overwrite: bool = True) -> Iterator[Binar
             raise OutputExistsError(f"{path}: exists (pass force to replace it)")
     parent = path.parent
     clean_stale(parent, path.name)
-    dfd = os.open(parent, _DIR)
+    dfd = os.open(parent, DIR_FLAGS)
     try:
         while True:
             tmp = temp_name(path.name)
             try:
-                fd = os.open(tmp, _NEW_FILE, 0o666, dir_fd=dfd)
+                fd = os.open(tmp, NEW_FILE_FLAGS, 0o666, dir_fd=dfd)
                 break
             except FileExistsError:
                 continue
@@ -270,7 +273,7 @@ def dir_lock(parent: Path, name: str, *, blocking: bool = True) -> Iterator[bool
         True when held; False only with ``blocking=False`` when another process holds it.
     """
     lock = f".{name}.lock"
-    dfd = os.open(parent, _DIR)
+    dfd = os.open(parent, DIR_FLAGS)
     fd = -1
     try:
         while True:

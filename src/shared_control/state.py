@@ -63,19 +63,21 @@ import numpy as np
 from shared_control._atomic import STALE_AGE_S, atomic_write_bytes, atomic_writer
 from shared_control._statedir import (
     FORMAT,
+    VERSION,
+    check_target,
+    load_state,
+    read_kind,
+    read_provenance,
+    save_state,
+)
+from shared_control._stateformat import (
     MAX_ARRAY_BYTES,
     MAX_ARRAYS,
     MAX_ARRAYS_FILE_BYTES,
     MAX_JSON_BYTES,
     MAX_JSON_DEPTH,
     MAX_PROVENANCE_BYTES,
-    VERSION,
     StateDict,
-    check_target,
-    load_state,
-    read_kind,
-    read_provenance,
-    save_state,
 )
 from shared_control.errors import ModelFormatError
 
