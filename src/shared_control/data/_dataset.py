@@ -141,6 +141,19 @@ def _strings(trial_id: str, field: str, value: Any) -> np.ndarray:
     return x
 
 
+def _flat(trial_id: str, field: str, value: Any, kinds: str, what: str) -> np.ndarray:
+    """A 1-D per-frame array whose dtype kind is one of ``kinds``."""
+    try:
+        x = np.asarray(value)
+    except (TypeError, ValueError) as exc:
+        raise _fail(trial_id, field, f"not an array ({exc})") from None
+    if x.dtype.kind not in kinds:
+        raise _fail(trial_id, field, f"must be {what}, got dtype {x.dtype}")
+    if x.ndim != 1:
+        raise _fail(trial_id, field, f"must be 1-D (n_frames,), got shape {x.shape}")
+    return x
+
+
 def _check_rate(trial_id: str, field: str, value: Any) -> float:
     if (
         isinstance(value, bool)
@@ -237,24 +250,8 @@ class Trial:
         self.subtask = _strings(tid, "subtask", subtask)
         self.force_state = _strings(tid, "force_state", force_state)
 
-        try:
-            seg = np.asarray(segment)
-        except (TypeError, ValueError) as exc:
-            raise _fail(tid, "segment", f"not an array ({exc})") from None
-        if seg.dtype.kind not in "iu":
-            raise _fail(tid, "segment", f"must be integers, got dtype {seg.dtype}")
-        if seg.ndim != 1:
-            raise _fail(tid, "segment", f"must be 1-D (n_frames,), got shape {seg.shape}")
-        self.segment = seg.astype(np.int64, copy=False)
-
-        try:
-            rep = np.asarray(last_rep)
-        except (TypeError, ValueError) as exc:
-            raise _fail(tid, "last_rep", f"not an array ({exc})") from None
-        if rep.dtype.kind not in "biu":
-            raise _fail(tid, "last_rep", f"must be booleans, got dtype {rep.dtype}")
-        if rep.ndim != 1:
-            raise _fail(tid, "last_rep", f"must be 1-D (n_frames,), got shape {rep.shape}")
+        self.segment = _flat(tid, "segment", segment, "iu", "integers").astype(np.int64, copy=False)
+        rep = _flat(tid, "last_rep", last_rep, "biu", "booleans")
         if rep.dtype.kind != "b" and rep.size and not np.isin(rep, (0, 1)).all():
             raise _fail(tid, "last_rep", "must hold only 0/1 or booleans")
         self.last_rep = rep.astype(bool, copy=False)
