@@ -8,20 +8,20 @@ import os
 import threading
 import time
 from collections.abc import Callable
-from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
 
+from shared_control.data import DEFAULT_POSTURES as TRUTH
+from shared_control.data import HandPosture, default_profile
 from shared_control.errors import HardwareError, ProfileError, UnknownLabelError
 from shared_control.hardware import (
     DEFAULT_LIMITS,
-    DEFAULT_POSTURES,
     RELAX_ANGLES,
     ManualClock,
     Rob0142,
     Rob0142Emulator,
-    tighten,
+    flexion_to_angles,
 )
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs POSIX ptys")
@@ -38,7 +38,14 @@ def eventually(fn: Callable[[], object], timeout_s: float = 10.0, pause_s: float
                 raise
             time.sleep(pause_s)
 
-ROOT = Path(__file__).resolve().parents[2]
+
+
+def deg(name):
+    """The angles of a posture of the truth on a hand with the default limits."""
+    return flexion_to_angles(TRUTH[name].flexion)
+
+
+SAFE = deg("relax")  # the safe posture of a driver without a profile
 
 
 def clamp(angles):
@@ -62,15 +69,15 @@ def assert_resumed_safely(commands, posture):
 
     (Pings may repeat when an attempt timed out on a loaded machine.)"""
     sets = [(c.kind, c.angles) for c in commands if c.kind == "S"]
-    assert sets == [S(*RELAX_ANGLES), S(*posture)]
+    assert sets == [S(*SAFE), S(*posture)]
     assert commands[0].kind == "P"
 
 
 def test_connect_pings_then_commands_the_safe_posture(hand, emulator):
     assert hand.link_up
     assert hand.firmware_version == "2.0"
-    assert sent(emulator) == [P, L, S(*RELAX_ANGLES)]
-    assert hand.targets == RELAX_ANGLES
+    assert sent(emulator) == [P, L, S(*SAFE)]
+    assert hand.targets == SAFE == hand.safe_angles
     assert hand.hand_limits == DEFAULT_LIMITS
     seqs = [c.seq for c in emulator.commands()]
     assert [(b - a) % 1000 for a, b in itertools.pairwise(seqs)] == [1, 1]
@@ -80,16 +87,19 @@ def test_connect_pings_then_commands_the_safe_posture(hand, emulator):
 
 def test_every_actuation_of_the_table(hand, emulator):
     hand.actuate("power_grasp")
-    for name, posture in DEFAULT_POSTURES.items():
+    for name, entry in TRUTH.items():
         before = hand.targets
+        expected = hand.angles_of(name)  # a preview sends nothing
         got = hand.actuate(name)
-        if posture == "hold":
-            assert got == before, name
-        elif posture == "tighten":
-            assert got == clamp(tighten(before)), name
-            assert got != before  # the power grasp really closed further
+        assert got == expected, name
+        if entry == "hold" or (isinstance(entry, HandPosture) and not entry.moves_fingers):
+            assert got == before, name  # no wrist on the ROB0142: the fingers hold
+        elif entry == "tighten_grip":
+            assert all(g >= b for g, b in zip(got, before, strict=True)) and got != before
+        elif entry == "release":
+            assert got == deg("open_hand")
         else:
-            assert got == clamp(posture), name
+            assert got == deg(name), name
         assert emulator.state()[1] == got, name
         assert hand.last_actuation == name
 
@@ -98,7 +108,17 @@ def test_tighten_repeatedly_stops_at_the_limits(hand):
     hand.actuate("finger_point")
     for _ in range(10):
         got = hand.actuate("tighten_grip")
-    assert got == clamp((180, 0, 180, 180, 180))  # the pointing index stays straight
+    assert got == (150, 5, 170, 170, 170)  # the pointing index stays straight
+    assert hand.actuate("release") == (5, 5, 5, 5, 5)
+    assert hand.actuate("tighten_grip") == (5, 5, 5, 5, 5)  # nothing engaged after a release
+
+
+def test_set_angles_becomes_the_grip_that_tighten_and_hold_act_on(hand):
+    assert hand.set_angles([100, 5, 90, 20, 20]) == (100, 5, 90, 20, 20)
+    assert hand.actuate("hold") == (100, 5, 90, 20, 20)
+    assert hand.actuate("wrist_supinate") == (100, 5, 90, 20, 20)
+    # Thumb and middle are engaged (flexion >= 0.3), 20 degrees per step on a ROB0142 finger.
+    assert hand.actuate("tighten_grip") == (118, 5, 111, 20, 20)
 
 
 def test_unknown_actuation_sends_nothing(hand, emulator):
@@ -138,7 +158,7 @@ def test_watchdog_relaxes_the_hand_and_keepalive_restores(hand, clock, emulator)
     clock.advance(0.3)
     assert hand.read_angles() == RELAX_ANGLES
     hand.keepalive()  # re-sends the power grasp
-    assert emulator.state()[1] == clamp(DEFAULT_POSTURES["power_grasp"])
+    assert emulator.state()[1] == deg("power_grasp")
     assert not hand.status().relaxed
 
 
@@ -150,8 +170,8 @@ def test_keepalive_feeds_the_watchdog(hand, clock, emulator):
     clock.advance(0.4)
     positions, targets, relaxed = emulator.state()
     assert not relaxed
-    assert targets == positions == clamp(DEFAULT_POSTURES["key_grip"])
-    assert sent(emulator)[-1] == S(*DEFAULT_POSTURES["key_grip"])
+    assert targets == positions == deg("key_grip")
+    assert sent(emulator)[-1] == S(*deg("key_grip"))
 
 
 def test_watchdog_in_real_time():
@@ -163,16 +183,36 @@ def test_watchdog_in_real_time():
 
 
 def test_profile_vocabulary_and_safe_posture(emulator):
-    profile = SimpleNamespace(actuations=("open_hand", "power_grasp", "my_grip"),
+    profile = SimpleNamespace(actuations=("open_hand", "power_grasp", "my_grip", "squeeze"),
                               safe_actuation="open_hand")
-    with Rob0142(emulator.port, timeout_s=2.0, profile=profile,
-                 postures={"my_grip": (40, 50, 60, 70, 80)}) as hand:
+    overrides = {"my_grip": [0.2, 0.3, 0.4, 0.5, 0.6], "squeeze": "tighten_grip"}
+    with Rob0142(emulator.port, timeout_s=2.0, profile=profile, postures=overrides) as hand:
         assert hand.actuations == profile.actuations
-        assert sent(emulator)[-1] == S(0, 0, 0, 0, 0)
-        assert hand.actuate("my_grip") == (40, 50, 60, 70, 80)
+        assert sent(emulator)[-1] == S(5, 5, 5, 5, 5)
+        assert hand.actuate("my_grip") == (34, 55, 71, 88, 104)
+        assert hand.actuate("squeeze") == (34, 75, 92, 108, 125)  # the thumb is not engaged
         with pytest.raises(UnknownLabelError):
             hand.actuate("l_grip")  # in the default table but not in this profile
-    assert sent(emulator)[-1] == S(0, 0, 0, 0, 0)  # closing commands the safe posture
+    assert sent(emulator)[-1] == S(5, 5, 5, 5, 5)  # closing commands the safe posture
+
+
+def test_bad_overrides_are_reported_before_any_io():
+    with pytest.raises(ProfileError, match=r"postures\.my_grip\.thumb"):
+        Rob0142("/nonexistent", postures={"my_grip": {"thumb": 40}})
+    with pytest.raises(ProfileError, match="relative"):
+        Rob0142("/nonexistent", postures={"hold": [0, 0, 0, 0, 0]})
+
+
+def test_postures_follow_the_limits_the_hand_reports():
+    """Recalibrated CONFIG in the sketch: the host maps flexion to the hand's own ranges."""
+    limits = [(10, 100), (20, 120), (0, 180), (30, 90), (5, 170)]
+    with Rob0142Emulator(clock=ManualClock(), limits=limits) as emu, \
+            Rob0142(emu.port, timeout_s=2.0) as hand:
+        assert hand.hand_limits == tuple(limits)
+        assert hand.actuate("open_hand") == (10, 20, 0, 30, 5)
+        assert hand.actuate("power_grasp") == flexion_to_angles(TRUTH["power_grasp"].flexion,
+                                                                limits)
+        assert hand.stats.bad_replies == 0  # no reply needed clamping: all within the ranges
 
 
 def test_profile_problems_are_reported_before_any_io():
@@ -185,16 +225,11 @@ def test_profile_problems_are_reported_before_any_io():
 
 
 def test_paper_profile_is_covered_by_the_table():
-    data = pytest.importorskip("shared_control.data")
-    path = data.PAPER_PROFILE_PATH
-    if not path.exists() or not hasattr(data, "Profile"):
-        pytest.skip("profiles/paper.toml or shared_control.data.Profile not available yet")
-    profile = data.Profile.load(path)
+    profile = default_profile()
     hand = Rob0142("loop://", profile=profile, connect=False)
-    assert set(hand.actuations) == set(profile.actuations)
-    assert hand.safe_actuation == profile.safe_actuation
-    if profile.safe_actuation in ("hold", "wrist_flex", "tighten_grip"):
-        assert hand.safe_angles == RELAX_ANGLES  # a behaviour cannot be resumed from
+    assert hand.actuations == profile.actuations
+    assert hand.safe_actuation == profile.safe_actuation == "hold"
+    assert hand.safe_angles == RELAX_ANGLES  # a relative actuation cannot be resumed from
 
 
 def test_hold_as_safe_actuation_resumes_from_relax(emulator):
@@ -203,13 +238,13 @@ def test_hold_as_safe_actuation_resumes_from_relax(emulator):
         assert hand.safe_angles == RELAX_ANGLES
         assert sent(emulator) == [P, L, S(*RELAX_ANGLES)]
         hand.actuate("power_grasp")
-        assert hand.actuate("hold") == clamp(DEFAULT_POSTURES["power_grasp"])
+        assert hand.actuate("hold") == deg("power_grasp")
 
 
 def test_damaged_replies_are_retried(emulator):
     with Rob0142(emulator.port, timeout_s=2.0, retries=3, backoff_s=0.01) as hand:
         emulator.corrupt_replies(2)
-        assert hand.actuate("tripod_grip") == clamp(DEFAULT_POSTURES["tripod_grip"])
+        assert hand.actuate("tripod_grip") == deg("tripod_grip")
         assert hand.stats.bad_replies == 2 and hand.stats.retries == 2
         assert hand.link_up
 
@@ -224,7 +259,7 @@ def test_damaged_requests_are_retried(hand, emulator):
 def test_lost_reply_times_out_and_is_retried(emulator):
     with Rob0142(emulator.port, timeout_s=0.5, retries=3, backoff_s=0.01) as hand:
         emulator.drop_replies(1)
-        assert hand.actuate("hook_grip") == clamp(DEFAULT_POSTURES["hook_grip"])
+        assert hand.actuate("hook_grip") == deg("hook_grip")
         assert hand.stats.timeouts >= 1
         assert hand.link_up
 
@@ -275,11 +310,10 @@ def test_silent_hand_marks_the_link_down_then_recovers_safely(emulator):
             hand.keepalive()  # still silent: a reconnection attempt fails
         n = len(emulator.commands())
         emulator.mute = False
-        assert eventually(lambda: hand.actuate("closed_pinch")) == clamp(
-            DEFAULT_POSTURES["closed_pinch"])
+        assert eventually(lambda: hand.actuate("closed_pinch")) == deg("closed_pinch")
         assert hand.link_up and hand.stats.reconnects == 1
         # Back on the link: ping, the safe posture, then what was asked.
-        assert_resumed_safely(emulator.commands()[n:], DEFAULT_POSTURES["closed_pinch"])
+        assert_resumed_safely(emulator.commands()[n:], deg("closed_pinch"))
 
 
 def test_unplugged_hand_reconnects_on_the_same_path(tmp_path):
@@ -298,7 +332,7 @@ def test_unplugged_hand_reconnects_on_the_same_path(tmp_path):
         with Rob0142Emulator(link=link) as second:  # plugged back in
             eventually(lambda: hand.actuate("spherical_grip"))
             assert hand.link_up
-            assert_resumed_safely(second.commands(), DEFAULT_POSTURES["spherical_grip"])
+            assert_resumed_safely(second.commands(), deg("spherical_grip"))
     finally:
         hand.close()
         first.stop()
@@ -319,8 +353,8 @@ def test_reconnect_to_a_new_port():
         with second, hand:
             assert second.port != old_port
             hand.reconnect(second.port)
-            assert hand.link_up and hand.read_angles() == RELAX_ANGLES
-            assert sent(second)[:3] == [P, L, S(*RELAX_ANGLES)]
+            assert hand.link_up and hand.targets == SAFE
+            assert sent(second)[:3] == [P, L, S(*SAFE)]
     finally:
         first.stop()
 
@@ -349,8 +383,8 @@ def test_loop_url_opens_but_an_echo_is_not_a_hand():
 def test_connect_false_connects_on_first_use(emulator):
     hand = Rob0142(emulator.port, timeout_s=2.0, connect=False)
     assert not hand.link_up and sent(emulator) == []
-    assert hand.actuate("l_grip") == clamp(DEFAULT_POSTURES["l_grip"])
-    assert sent(emulator) == [P, L, S(*RELAX_ANGLES), S(*DEFAULT_POSTURES["l_grip"])]
+    assert hand.actuate("l_grip") == deg("l_grip")
+    assert sent(emulator) == [P, L, S(*SAFE), S(*deg("l_grip"))]
     hand.close()
 
 
@@ -359,7 +393,7 @@ def test_closed_driver_refuses_calls(emulator):
     hand.actuate("power_grasp")
     hand.close()
     hand.close()  # idempotent
-    assert sent(emulator)[-1] == S(*DEFAULT_POSTURES["power_grasp"])
+    assert sent(emulator)[-1] == S(*deg("power_grasp"))
     with pytest.raises(HardwareError, match="closed"):
         hand.keepalive()
     hand.connect()

@@ -14,13 +14,9 @@ import os
 import pytest
 
 from shared_control.errors import HardwareError
-from shared_control.hardware import DEFAULT_LIMITS, Rob0142, Rob0142Emulator
+from shared_control.hardware import Rob0142, Rob0142Emulator
 
 pytestmark = pytest.mark.skipif(not hasattr(os, "openpty"), reason="needs POSIX ptys")
-
-
-def clamp(angles):
-    return tuple(min(max(a, lo), hi) for a, (lo, hi) in zip(angles, DEFAULT_LIMITS, strict=True))
 
 
 def test_power_grasp_open_hand_hold_with_a_late_reply():
@@ -33,8 +29,8 @@ def test_power_grasp_open_hand_hold_with_a_late_reply():
     with Rob0142Emulator() as emu, Rob0142(
         emu.port, timeout_s=0.6, retries=2, backoff_s=0.1, max_backoff_s=0.1
     ) as hand:
-        grasp = clamp(hand.postures["power_grasp"])
-        opened = clamp(hand.postures["open_hand"])
+        grasp = hand.angles_of("power_grasp")
+        opened = hand.angles_of("open_hand")
         emu.delay_replies([0.9, 0.4])
         assert hand.actuate("power_grasp") == grasp
         assert hand.actuate("open_hand") == opened
@@ -42,7 +38,7 @@ def test_power_grasp_open_hand_hold_with_a_late_reply():
         assert hand.actuate("hold") == opened
         assert emu.state()[1] == opened  # the hand stays open
         sets = [c.angles for c in emu.commands("S")]
-        assert clamp(sets[-1]) == opened and grasp not in map(clamp, sets[-2:])
+        assert sets[-2:] == [opened, opened]  # open_hand, then hold re-sent it
         assert hand.stats.stale_replies >= 1
 
 
@@ -53,8 +49,8 @@ def test_replies_always_later_than_the_timeout_confirm_nothing(delay_s):
     with Rob0142Emulator() as emu, Rob0142(
         emu.port, timeout_s=0.2, retries=2, backoff_s=0.05, max_backoff_s=0.05
     ) as hand:
-        grasp = hand.postures["power_grasp"]
-        opened = hand.postures["open_hand"]
+        grasp = hand.angles_of("power_grasp")
+        opened = hand.angles_of("open_hand")
         emu.reply_delay_s = delay_s
         outcomes = {}
         for name in ("power_grasp", "open_hand", "hold"):
@@ -66,7 +62,7 @@ def test_replies_always_later_than_the_timeout_confirm_nothing(delay_s):
         sets = [c.angles for c in emu.commands("S")]
         if opened in sets:
             assert grasp not in sets[sets.index(opened):]
-        assert hand.targets in (None, clamp(hand.safe_angles))
+        assert hand.targets in (None, hand.safe_angles)
         emu.reply_delay_s = 0.0
         hand.safe_on_close = False
 
@@ -75,7 +71,7 @@ def test_a_slow_hand_works_with_a_timeout_above_its_latency():
     with Rob0142Emulator(reply_delay_s=0.3) as emu, Rob0142(emu.port, timeout_s=1.5) as hand:
         for name in ("power_grasp", "open_hand", "hold"):
             hand.actuate(name)
-        assert hand.targets == clamp(hand.postures["open_hand"])
+        assert hand.targets == hand.angles_of("open_hand")
         assert hand.stats.retries == 0 and hand.stats.stale_replies == 0
 
 

@@ -1,75 +1,55 @@
-"""The posture table of the 19 actuations."""
+"""The ROB0142's side of the posture truth: flexion <-> servo angles in the calibrated ranges."""
 
 from __future__ import annotations
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
-from shared_control.errors import UnknownLabelError
+from shared_control.data import DEFAULT_POSTURES, FINGERS, HandPosture
 from shared_control.hardware import (
     DEFAULT_LIMITS,
-    DEFAULT_POSTURES,
-    HOLD,
     RELAX_ANGLES,
-    TIGHTEN,
-    TIGHTEN_STEP_DEG,
-    resolve_postures,
-    tighten,
-)
-
-PAPER_ACTUATIONS = (
-    "open_hand", "relax", "power_grasp", "closed_pinch", "open_pinch", "key_grip",
-    "finger_point", "l_grip", "wrist_flex", "wrist_extend", "wrist_pronate", "wrist_supinate",
-    "two_finger_closed_pinch", "tripod_grip", "hook_grip", "spherical_grip", "tighten_grip",
-    "hold", "release",
+    Rob0142,
+    angles_to_flexion,
+    flexion_to_angles,
 )
 
 
-def test_table_covers_the_19_actuations():
-    assert set(DEFAULT_POSTURES) == set(PAPER_ACTUATIONS)
-    assert len(DEFAULT_POSTURES) == 19
+def test_limits_and_relax_posture():
+    assert len(DEFAULT_LIMITS) == len(RELAX_ANGLES) == len(FINGERS) == 5
+    for (lo, hi), relax in zip(DEFAULT_LIMITS, RELAX_ANGLES, strict=True):
+        assert 0 <= lo <= relax <= hi <= 180
 
 
-def test_postures_are_valid_and_distinct():
-    fixed = {n: p for n, p in DEFAULT_POSTURES.items() if not isinstance(p, str)}
-    for name, angles in fixed.items():
-        assert len(angles) == 5, name
-        assert all(isinstance(a, int) and 0 <= a <= 180 for a in angles), name
-    # Grips must differ from each other once clamped (release is open_hand by design).
-    clamped = {
-        n: tuple(min(max(a, lo), hi) for a, (lo, hi) in zip(p, DEFAULT_LIMITS, strict=True))
-        for n, p in fixed.items() if n != "release"
-    }
-    assert len(set(clamped.values())) == len(clamped)
-    assert DEFAULT_POSTURES["release"] == DEFAULT_POSTURES["open_hand"]
-    assert DEFAULT_POSTURES["relax"] == RELAX_ANGLES
+def test_flexion_spans_each_fingers_calibrated_range():
+    assert flexion_to_angles([0] * 5) == tuple(lo for lo, _ in DEFAULT_LIMITS)
+    assert flexion_to_angles([1] * 5) == tuple(hi for _, hi in DEFAULT_LIMITS)
+    assert flexion_to_angles([0.5] * 5) == (78, 88, 88, 88, 88)  # 77.5 and 87.5 round up
+    assert flexion_to_angles([0.5] * 5, [(0, 100)] * 5) == (50,) * 5
 
 
-def test_wrist_motions_hold_and_tighten_is_a_behaviour():
-    for name in ("wrist_flex", "wrist_extend", "wrist_pronate", "wrist_supinate", "hold"):
-        assert DEFAULT_POSTURES[name] == HOLD
-    assert DEFAULT_POSTURES["tighten_grip"] == TIGHTEN
-
-
-def test_tighten_closes_engaged_fingers_only():
-    assert tighten((120, 0, 170, 170, 30)) == (120 + TIGHTEN_STEP_DEG, 0, 180, 180, 30)
-    assert tighten((175, 45, 44, 0, 0), step_deg=10) == (180, 55, 44, 0, 0)
-
-
-def test_resolve_with_a_profile_vocabulary_and_overrides():
-    table = resolve_postures(["relax", "my_grip", "hold"], {"my_grip": [10, 20, 30, 40, 50.0]})
-    assert list(table) == ["relax", "my_grip", "hold"]
-    assert table["my_grip"] == (10, 20, 30, 40, 50)
-    assert resolve_postures(None, {"power_grasp": "hold"})["power_grasp"] == HOLD
-
-
-def test_resolve_names_every_missing_actuation():
-    with pytest.raises(UnknownLabelError, match=r"'grip_a'.*'grip_b'"):
-        resolve_postures(["relax", "grip_a", "grip_b"])
+@given(st.lists(st.integers(0, 180), min_size=5, max_size=5))
+def test_angles_round_trip_through_flexion(angles):
+    clamped = tuple(min(max(a, lo), hi) for a, (lo, hi) in zip(angles, DEFAULT_LIMITS, strict=True))
+    assert flexion_to_angles(angles_to_flexion(angles)) == clamped
 
 
 @pytest.mark.parametrize(
-    "bad", ["squeeze", (1, 2, 3), (0, 0, 0, 0, 181), (0, 0, 0, 0, 1.5), (0, 0, 0, 0, "x"), 5],
+    "flexion", [[0.5] * 4, [0.5] * 6, [1.1, 0, 0, 0, 0], [-0.1, 0, 0, 0, 0],
+                [float("nan"), 0, 0, 0, 0], [True, 0, 0, 0, 0], ["0.5", 0, 0, 0, 0]],
 )
-def test_resolve_rejects_malformed_overrides(bad):
-    with pytest.raises(ValueError, match="my_grip"):
-        resolve_postures(None, {"my_grip": bad})
+def test_flexion_to_angles_validates(flexion):
+    with pytest.raises(ValueError):
+        flexion_to_angles(flexion)
+
+
+def test_every_grip_of_the_truth_is_distinct_on_the_hand():
+    hand = Rob0142("loop://", connect=False)
+    grips = {n: hand.angles_of(n) for n, p in DEFAULT_POSTURES.items()
+             if isinstance(p, HandPosture) and p.moves_fingers}
+    assert len(grips) == 12
+    assert len(set(grips.values())) == len(grips)
+    for name, angles in grips.items():
+        assert angles == flexion_to_angles(DEFAULT_POSTURES[name].flexion), name
+    assert hand.angles_of("release") == hand.angles_of("open_hand")

@@ -7,10 +7,11 @@ import threading
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Protocol
+from typing import Any, Protocol
 
 import serial
 
+from shared_control.data import FINGERS, HandPosture, HandState, resolve_postures
 from shared_control.errors import HardwareError, ProfileError, UnknownLabelError
 from shared_control.hardware._link import (
     _IO_ERRORS,
@@ -21,12 +22,10 @@ from shared_control.hardware._link import (
     _SerialExchange,
 )
 from shared_control.hardware._postures import (
-    HOLD,
+    DEFAULT_LIMITS,
     RELAX_ANGLES,
-    TIGHTEN,
-    Posture,
-    resolve_postures,
-    tighten,
+    angles_to_flexion,
+    flexion_to_angles,
 )
 from shared_control.hardware._protocol import (
     ANGLE_MAX,
@@ -73,9 +72,13 @@ class HandStatus:
 class Rob0142(_SerialExchange):
     """Drive a ROB0142 hand over a serial port.
 
-    Each actuation of the profile maps to five finger angles (:data:`DEFAULT_POSTURES`);
-    :meth:`actuate` sends them, :meth:`keepalive` re-sends the last command so that the
-    firmware's 500 ms watchdog does not relax the hand.  Call one of them every controller
+    Each actuation of the profile is a posture of the shared truth
+    (:data:`shared_control.data.DEFAULT_POSTURES`, with the user's overrides) or a relative
+    actuation, whose meaning :meth:`shared_control.data.PostureTable.step` defines; the driver
+    maps the resulting five digit flexions to the fingers' calibrated angle ranges (the hand's
+    ``L`` reply; the wrist fields have no servo here).  :meth:`actuate` sends them,
+    :meth:`keepalive` re-sends the last command so that the firmware's 500 ms watchdog does not
+    relax the hand.  Call one of them every controller
     frame (20 Hz): any gap longer than 0.5 s relaxes the hand.
 
     Every command carries a sequence number that its reply echoes: a reply to another command
@@ -101,11 +104,13 @@ class Rob0142(_SerialExchange):
         Supplies the actuation vocabulary (``profile.actuations``) and the safe posture
         (``profile.safe_actuation``); the 19 default actuations and ``"relax"`` otherwise.
         The safe posture is commanded on connection, after a lost link comes back and on
-        :meth:`close`; when the safe actuation is a behaviour (``hold``, as in the paper's
-        profile, or ``tighten``) the firmware's relax posture is used instead.
+        :meth:`close`; when the safe actuation is relative (``hold``, as in the paper's
+        profile) or moves no finger, the firmware's relax posture is used instead.
     postures : mapping, optional
-        Extra or replacement postures: actuation name -> 5 angles (degrees of flexion, thumb to
-        little), ``"hold"`` or ``"tighten"``.
+        Posture overrides in the format of :func:`shared_control.data.resolve_postures`
+        (normalised, e.g. ``{"my_grip": {"thumb": 0.6, "index": 0.8, ...}}``, a list of the
+        five digit flexions, or ``"tighten_grip"``); :func:`shared_control.data.load_postures`
+        reads them from TOML.
     retries : int
         Resends per call after the first attempt.
     backoff_s, max_backoff_s : float
@@ -125,7 +130,7 @@ class Rob0142(_SerialExchange):
     UnknownLabelError
         When an actuation of the profile has no posture.
     ProfileError
-        When the safe actuation is not one of the actuations.
+        When the safe actuation is not one of the actuations, or an override is malformed.
     HardwareError
         When ``connect`` is true and the hand does not answer.
     """
@@ -136,7 +141,7 @@ class Rob0142(_SerialExchange):
         baudrate: int = 115200,
         timeout_s: float = 0.2,
         profile: _ProfileLike | None = None,
-        postures: Mapping[str, Sequence[int] | str] | None = None,
+        postures: Mapping[str, Any] | None = None,
         *,
         retries: int = 2,
         backoff_s: float = 0.05,
@@ -161,7 +166,7 @@ class Rob0142(_SerialExchange):
         self.safe_on_close = bool(safe_on_close)
 
         names = None if profile is None else tuple(profile.actuations)
-        self.postures: dict[str, Posture] = resolve_postures(names, postures)
+        self.postures = resolve_postures(names, postures)
         self.actuations: tuple[str, ...] = tuple(self.postures)
         self.safe_actuation: str = "relax" if profile is None else profile.safe_actuation
         if self.safe_actuation not in self.postures:
@@ -169,10 +174,10 @@ class Rob0142(_SerialExchange):
                 f"safe_actuation {self.safe_actuation!r} is not one of the actuations"
             )
         safe = self.postures[self.safe_actuation]
-        # A behaviour (the paper's safe actuation is "hold") cannot be the posture to resume
-        # from: after a link loss "hold" would re-close a grip the watchdog has already
+        # A relative actuation (the paper's safe actuation is "hold") cannot be the posture to
+        # resume from: after a link loss "hold" would re-close a grip the watchdog has already
         # released.  The firmware's own relax posture is then the safe one.
-        self.safe_angles: tuple[int, ...] = RELAX_ANGLES if isinstance(safe, str) else safe
+        self._safe_is_relax = not (isinstance(safe, HandPosture) and safe.moves_fingers)
 
         self.stats = LinkStats()
         self.firmware_version: str | None = None
@@ -186,6 +191,7 @@ class Rob0142(_SerialExchange):
         self.hand_limits: tuple[tuple[int, int], ...] | None = None
         self._seq = int.from_bytes(os.urandom(2), "big") % SEQ_MODULO
         self._targets: tuple[int, ...] | None = None
+        self._state: HandState | None = None  # the posture state the hand confirmed last
         self._last_set: tuple[int, ...] | None = None
         self._last_actuation: str | None = None
         if connect:
@@ -203,8 +209,28 @@ class Rob0142(_SerialExchange):
         """The flexion targets the hand confirmed for the driver's latest ``S`` (after its
         clamping), degrees; ``None`` when that command was not confirmed or the link is down.
 
-        ``hold`` and ``tighten_grip`` start from these."""
+        ``hold`` and ``tighten_grip`` start from the posture state behind them."""
         return self._targets
+
+    @property
+    def safe_angles(self) -> tuple[int, ...]:
+        """The safe posture in degrees: the firmware's relax posture when the safe actuation
+        is relative, else its posture mapped to the fingers' ranges."""
+        if self._safe_is_relax:
+            return RELAX_ANGLES
+        return self._angles(self._safe_state().posture)
+
+    def angles_of(self, name: str) -> tuple[int, ...]:
+        """The angles :meth:`actuate` would command for ``name`` now, without sending them.
+
+        Raises
+        ------
+        UnknownLabelError
+            When ``name`` is not an actuation of the profile.
+        """
+        with self._lock:
+            state = self._state if self._state is not None else self._safe_state()
+            return self._angles(self.postures.step(state, name).posture)
 
     @property
     def last_actuation(self) -> str | None:
@@ -290,16 +316,26 @@ class Rob0142(_SerialExchange):
         Returns
         -------
         tuple of int
-            The targets the hand accepted, after clamping to each finger's safe range.
+            The targets the hand accepted, after clamping to each finger's safe range.  They
+            become the grip in force that ``hold``, ``tighten_grip`` and ``release`` act on.
         """
-        return self._set(_as_angles(angles))
+        with self._lock:
+            out = self._set(_as_angles(angles))
+            flexion = angles_to_flexion(out, self._limits())
+            grip = self.postures.start(HandPosture(**dict(zip(FINGERS, flexion, strict=True))))
+            self._state = HandState(grip.posture, grip.posture)
+            self._last_actuation = None
+            return out
 
     def actuate(self, name: str) -> tuple[int, ...]:
         """Perform actuation ``name`` of the profile.
 
-        Fixed postures send their angles; ``hold`` and the wrist motions (the ROB0142 has no
-        wrist) re-send the current targets; ``tighten_grip`` closes the engaged fingers of the
-        current targets by :data:`TIGHTEN_STEP_DEG`; ``release`` opens the hand.
+        The posture state the hand confirmed last goes through
+        :meth:`shared_control.data.PostureTable.step`: a grip sends its angles; ``hold`` and
+        the wrist motions (the ROB0142 has no wrist) re-send the confirmed posture;
+        ``tighten_grip`` closes the engaged fingers of the grip in force one step further (at
+        most :data:`shared_control.data.TIGHTEN_MAX_STEPS`); ``release`` opens the fingers.
+        The state advances only when the hand confirms the command.
 
         Returns
         -------
@@ -313,21 +349,16 @@ class Rob0142(_SerialExchange):
         HardwareError
             When the hand cannot be reached.
         """
-        posture = self.postures.get(name)
-        if posture is None:
+        if name not in self.postures:
             raise UnknownLabelError(
                 f"unknown actuation {name!r}; known: {', '.join(self.actuations)}"
             )
         with self._lock:
-            self._ensure_link()  # a restore resets the targets to the safe posture first
-            if posture == HOLD:
-                angles = self._targets if self._targets is not None else self.safe_angles
-            elif posture == TIGHTEN:
-                base = self._targets if self._targets is not None else self.safe_angles
-                angles = tighten(base)
-            else:
-                angles = posture  # type: ignore[assignment]
-            out = self._set(tuple(angles))
+            self._ensure_link()  # a restore resets the state to the safe posture first
+            state = self._state if self._state is not None else self._safe_state()
+            new = self.postures.step(state, name)
+            out = self._set(self._angles(new.posture))
+            self._state = new
             self._last_actuation = name
             return out
 
@@ -354,6 +385,7 @@ class Rob0142(_SerialExchange):
                 raise  # refused: the hand kept its targets
             except HardwareError:
                 self._targets = None  # the hand may or may not have taken it: unknown
+                self._state = None
                 raise
             self._last_set = angles
             self._targets = reply.ints(N_FINGERS)
@@ -400,9 +432,11 @@ class Rob0142(_SerialExchange):
         self.firmware_version = reply.fields[1]
         reply = self._attempts("L", (), attempts)
         self.hand_limits = _pairs(reply.ints(2 * N_FINGERS))
-        reply = self._attempts("S", self.safe_angles, attempts)
+        safe = self.safe_angles  # mapped to the limits the hand just reported
+        reply = self._attempts("S", safe, attempts)
         self._targets = reply.ints(N_FINGERS)
-        self._last_set = self.safe_angles
+        self._state = self._safe_state()
+        self._last_set = safe
         self._last_actuation = None
         self._link_up = True
         self._restore_failures = 0
@@ -418,9 +452,24 @@ class Rob0142(_SerialExchange):
             self.stats.link_losses += 1
         self._link_up = False
         self._targets = None
+        self._state = None
         self.last_error = exc
         self._close_port()
         self._next_restore_at = 0.0  # the next call may try to reconnect straight away
+
+    def _limits(self) -> tuple[tuple[int, int], ...]:
+        """The fingers' calibrated ranges: the hand's own (``L``) once connected."""
+        return self.hand_limits if self.hand_limits is not None else DEFAULT_LIMITS
+
+    def _angles(self, posture: HandPosture) -> tuple[int, ...]:
+        flexion = tuple(0.0 if f is None else f for f in posture.flexion)
+        return flexion_to_angles(flexion, self._limits())
+
+    def _safe_state(self) -> HandState:
+        """The state after commanding the safe posture (see :attr:`safe_angles`)."""
+        flexion = angles_to_flexion(RELAX_ANGLES, self._limits())
+        base = self.postures.start(HandPosture(**dict(zip(FINGERS, flexion, strict=True))))
+        return base if self._safe_is_relax else self.postures.step(base, self.safe_actuation)
 
 def _as_angles(angles: Sequence[float]) -> tuple[int, ...]:
     try:
