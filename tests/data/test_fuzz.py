@@ -179,3 +179,26 @@ def test_fuzz_inputs_are_really_damaged(saved):
     assert corrupt(data, [(0.0, data[0] ^ 0xFF)], None) != data
     assert len(corrupt(data, [], 0.5)) == len(data) // 2
     assert not math.isclose(len(PATHS), 0)
+
+
+CORPUS = (
+    b'{"trial": "s1/open_jar/0", "subject": "s1", "activity": "open_jar", '
+    b'"segments": [["reach_jar", 3], ["grasp_jar", 2]]}\n'
+    b'\n{"trial": "s1/comb_hair/0", "subject": "s1", "activity": "comb_hair", '
+    b'"segments": [["comb_through", 1]]}\r\n'
+)
+
+
+@FUZZ
+@given(edits=edits, cut=cuts)
+def test_sequence_corpus_corruption(tmp_path, edits, cut):
+    from shared_control.data import load_sequences
+
+    path = tmp_path / "c.jsonl"
+    path.write_bytes(corrupt(CORPUS, edits, cut))
+    try:
+        out = load_sequences(path)
+    except SharedControlError as exc:
+        assert str(path) in str(exc) and "line " in str(exc)
+        return
+    assert all(isinstance(adl, str) and adl and labels for adl, labels in out)
