@@ -28,7 +28,7 @@ from shared_control.control._filter import (
     scaled_likelihood,
 )
 from shared_control.control._layers import EmgStream, FittedLayers, Layers, fit_layers
-from shared_control.control._policy import ActuationPolicy, release_subtasks
+from shared_control.control._policy import ActuationPolicy, opening_actuations, release_subtasks
 from shared_control.control._replay import replay
 from shared_control.control._sensors import SensorCheck, SensorRanges
 from shared_control.control._trackers import (
@@ -77,6 +77,7 @@ __all__ = [
     "fit_layers",
     "indicator_posterior",
     "mixed_transition",
+    "opening_actuations",
     "release_subtasks",
     "replay",
     "scaled_likelihood",

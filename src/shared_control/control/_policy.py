@@ -22,15 +22,40 @@ from numbers import Integral, Real
 
 from sklearn.base import BaseEstimator
 
-__all__ = ["DEFAULT_OPENING", "HELD_FORCE_STATES", "ActuationPolicy", "release_subtasks"]
+__all__ = ["HELD_FORCE_STATES", "OPEN_FLEXION", "ActuationPolicy", "opening_actuations",
+           "release_subtasks"]
 
-#: Actuations of the paper's profile that open the hand or let go of an object.
-DEFAULT_OPENING: tuple[str, ...] = ("open_hand", "relax", "release")
+#: An actuation whose five finger flexions are all at most this (0 open .. 1 closed) opens the
+#: hand (the posture truth, ``data.resolve_postures``): ``open_hand`` 0, ``relax`` 0.08-0.27.
+OPEN_FLEXION = 0.3
 
 #: Force states in which the hand holds an object.
 HELD_FORCE_STATES: tuple[str, ...] = ("slipping", "gripping")
 
 _CONTACT = ("touch", "slipping", "gripping")
+
+
+def opening_actuations(profile) -> tuple[str, ...]:
+    """The profile's actuations that open the hand: ``release`` and every posture whose finger
+    flexions are all at most :data:`OPEN_FLEXION` (``data.resolve_postures``).
+
+    Raises
+    ------
+    UnknownLabelError
+        When an actuation of the profile has no posture (pass ``opening`` explicitly).
+    """
+    from shared_control.data import resolve_postures
+
+    table = resolve_postures(profile.actuations)
+    out = []
+    for name in profile.actuations:
+        p = table[name]
+        if isinstance(p, str):
+            if p == "release":
+                out.append(name)
+        elif p.moves_fingers and all(f is not None and f <= OPEN_FLEXION for f in p.flexion):
+            out.append(name)
+    return tuple(out)
 
 
 def release_subtasks(profile, adl: str, opening) -> frozenset[str]:
@@ -52,8 +77,8 @@ class ActuationPolicy(BaseEstimator):
     release_confidence : float
         Sub-task confidence a release sub-task needs to open a holding hand, in [0, 1].
     opening : sequence of str or None
-        The profile's opening actuations (None: those of :data:`DEFAULT_OPENING` the profile
-        has).
+        The profile's opening actuations (None: :func:`opening_actuations`, from the posture
+        truth).
     """
 
     def __init__(self, dwell_frames: int = 1, protect_grip: bool = False,
@@ -80,7 +105,7 @@ class ActuationPolicy(BaseEstimator):
     def start(self, profile, adls) -> _PolicyRun:
         """Per-stream state for ``profile`` over the fitted ``adls``."""
         if self.opening is None:
-            opening = tuple(a for a in DEFAULT_OPENING if a in profile.actuations)
+            opening = opening_actuations(profile)
         else:
             opening = tuple(self.opening)
             unknown = sorted(set(opening) - set(profile.actuations))
