@@ -86,7 +86,7 @@ def test_chattering_stream():
     m = metrics.evaluate(stream(edits), TRUTH, PROFILE)
     assert m.n_correct == 35
     assert (m.changes, m.true_changes) == (13, 4)  # 12, 14, 20..29 (10), 30
-    assert m.causes == {"warmup": 0, "failsafe": 0, "adl": 0, "lag": 3, "intent": 0,
+    assert m.causes == {"warmup": 0, "failsafe": 0, "policy": 0, "adl": 0, "lag": 3, "intent": 0,
                         "recall": 2}
     assert m.latencies_ms.tolist() == [0.0, 0.0]
     assert m.harmful_frames == 0
@@ -110,7 +110,7 @@ def test_late_stream():
     assert m.n_correct == 28
     assert m.latencies_ms.tolist() == [250.0, 150.0]
     assert m.missed.tolist() == [False, False]
-    assert m.causes == {"warmup": 4, "failsafe": 0, "adl": 0, "lag": 8, "intent": 0,
+    assert m.causes == {"warmup": 4, "failsafe": 0, "policy": 0, "adl": 0, "lag": 8, "intent": 0,
                         "recall": 0}
     assert m.frame_cause[:5] == ("warmup",) * 4 + ("",)
     assert (m.changes, m.n_safe) == (5, 4)  # 4, 12, 14, 25, 33
@@ -133,10 +133,10 @@ def test_drop_stream():
               for f in range(30, 40)}
     m = metrics.evaluate(stream(edits), TRUTH, PROFILE)
     assert (m.harmful_frames, m.harmful_events) == (4, 2)
-    assert m.causes == {"warmup": 0, "failsafe": 10, "adl": 3, "lag": 0, "intent": 1,
+    assert m.causes == {"warmup": 0, "failsafe": 10, "policy": 0, "adl": 3, "lag": 0, "intent": 1,
                         "recall": 0}
-    assert m.harmful_causes == {"warmup": 0, "failsafe": 0, "adl": 3, "lag": 0, "intent": 1,
-                                "recall": 0}
+    assert m.harmful_causes == {"warmup": 0, "failsafe": 0, "policy": 0, "adl": 3, "lag": 0,
+                                "intent": 1, "recall": 0}
     assert m.n_correct == 26
     assert m.changes == 8  # 12, 14, 16, 17, 20, 24, 27, 30
     # carry starts right (0 ms); the release never comes: missed, counted at the cap.
@@ -152,9 +152,19 @@ def test_drop_stream():
 def test_opening_during_a_release_subtask_is_not_harmful():
     # Releasing at frames 30-31 is right (release sub-task, still gripping); opening during the
     # reach is not harmful either (nothing held).
-    m = metrics.evaluate(stream({0: {"actuation": "release"}}), TRUTH, PROFILE)
+    m = metrics.evaluate(stream({0: {"actuation": "release", "recalled": "release"}}), TRUTH,
+                         PROFILE)
     assert m.harmful_frames == 0
     assert m.causes["recall"] == 1
+
+
+def test_a_dwell_holding_a_right_recall_is_the_policy():
+    # The recall already answers wrist_flex at frame 20, the sent actuation stays hold for 2
+    # frames (a 3-frame dwell): 100 ms of latency charged to the policy, not to a layer.
+    edits = {f: {"actuation": "hold"} for f in (20, 21)}
+    m = metrics.evaluate(stream(edits), TRUTH, PROFILE)
+    assert m.causes["policy"] == 2 and sum(m.causes.values()) == 2
+    assert m.latencies_ms.tolist() == [100.0, 0.0]
 
 
 def test_latency_cap_turns_a_slow_transition_into_a_miss():

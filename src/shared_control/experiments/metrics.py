@@ -46,18 +46,21 @@ decision's ``actuation``, safe decisions included):
   (:data:`CAUSES`):
 
   1. ``warmup``: the decision is safe and one of its reasons is ``warming_up``;
-  2. ``failsafe``: the decision is safe (another reason) and either nothing was recalled
-     (``recalled_actuation`` is None) or the recalled actuation was the true one: the fail-safe
-     alone cost the frame;
-  3. ``adl``: the decided ADL is not the trial's (None counts as wrong);
-  4. ``lag``: the ADL is right and the decided sub-task is the true *previous* sub-task (the
+  2. ``failsafe``: the decision is safe (another reason, ``protect_grip`` included) and
+     either nothing was recalled (``recalled_actuation`` is None) or the recalled actuation was
+     the true one: the fail-safe alone cost the frame;
+  3. ``policy``: the decision is not safe, its recalled actuation was the true one, yet another
+     actuation was sent (the controller's actuation policy, e.g. a dwell still holding the
+     previous actuation);
+  4. ``adl``: the decided ADL is not the trial's (None counts as wrong);
+  5. ``lag``: the ADL is right and the decided sub-task is the true *previous* sub-task (the
      label of the latest earlier segment whose label differs from the current one): the tracker
      has not followed the boundary yet;
-  5. ``intent``: the ADL is right and the decided sub-task is otherwise wrong (ahead, another
+  6. ``intent``: the ADL is right and the decided sub-task is otherwise wrong (ahead, another
      step, None);
-  6. ``recall``: ADL and sub-task right, the recalled actuation is wrong (safe or not).
+  7. ``recall``: ADL and sub-task right, the recalled actuation is wrong (safe or not).
 
-  The six counts add up to the wrong frames. The decided sub-task of the frame tracker is the
+  The seven counts add up to the wrong frames. The decided sub-task of the frame tracker is the
   fused layer 1 + 2 belief, so ``lag`` and ``intent`` split the sub-task errors by their kind
   rather than by layer.
 
@@ -82,7 +85,6 @@ __all__ = [
     "CAUSES",
     "HELD_FORCE_STATES",
     "OPENING_ACTUATIONS",
-    "PAPER_PARAMS",
     "DecisionStream",
     "TrialMetrics",
     "TrialTruth",
@@ -90,6 +92,7 @@ __all__ = [
     "by_subject",
     "difficulty_sweep",
     "evaluate",
+    "paper_params",
     "plot",
     "release_subtasks",
     "stream_folds",
@@ -108,11 +111,20 @@ HELD_FORCE_STATES: tuple[str, ...] = ("slipping", "gripping")
 _CONTACT_STATES: tuple[str, ...] = ("touch", "slipping", "gripping")
 
 #: Causes of a wrong frame, in attribution order (see the module docstring).
-CAUSES: tuple[str, ...] = ("warmup", "failsafe", "adl", "lag", "intent", "recall")
+CAUSES: tuple[str, ...] = ("warmup", "failsafe", "policy", "adl", "lag", "intent", "recall")
 
-#: ``SharedController`` parameters of the paper's uncorrected pipeline: segment-end tracking,
-#: raw classifier labels and the DBN's arg-max (everything else at the controller's defaults).
-PAPER_PARAMS: dict[str, Any] = {"tracking": "segments", "correction": False}
+
+
+def paper_params() -> dict[str, Any]:
+    """``SharedController`` parameters of the paper's uncorrected pipeline (fresh objects).
+
+    Segment-end tracking on the raw classifier labels with the DBN's arg-max
+    (``SegmentTracker(correction=False)``) and a plain 2-recognition hysteresis on the ADL
+    (``ADLHysteresis()``); everything else at the controller's defaults.
+    """
+    from shared_control.control import ADLHysteresis, SegmentTracker
+
+    return {"subtask_tracker": SegmentTracker(correction=False), "adl_tracker": ADLHysteresis()}
 
 #: Default cap of a transition latency, ms (one 5 s window).
 DEFAULT_LATENCY_CAP_MS = 5000.0
@@ -480,6 +492,8 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
             c = "warmup"
         elif safe and (recalled is None or recalled == want[f]):
             c = "failsafe"
+        elif not safe and recalled == want[f]:
+            c = "policy"
         elif stream.adl[f] != truth.adl:
             c = "adl"
         elif stream.subtask[f] != truth.subtask[f]:
@@ -706,7 +720,7 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
     folds : {"last", "loto"}
         See :func:`stream_subject`.
     pipelines : mapping, optional
-        Name -> ``SharedController`` parameters; default ``{"paper": PAPER_PARAMS,
+        Name -> ``SharedController`` parameters; default ``{"paper": paper_params(),
         "ours": {}}`` (ours = the controller's defaults).
     controller_params : mapping, optional
         Parameters common to every pipeline (``dim``, ``n_kernels``, ``random_state``).
@@ -737,7 +751,7 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
     levels = [float(x) for x in levels]
     if not levels:
         raise ValueError("levels must hold at least one difficulty")
-    pipes = {"paper": dict(PAPER_PARAMS), "ours": {}} if pipelines is None else \
+    pipes = {"paper": paper_params(), "ours": {}} if pipelines is None else \
         {str(k): dict(v) for k, v in pipelines.items()}
     common = dict(controller_params or {})
     subjects = list(report_subjects) + (list(tuning_subjects) if include_tuning else [])
