@@ -1,4 +1,4 @@
-# Two commands set everything up: `make demo` and `make test`.
+# `make demo` and `make test` set everything up; `make install` only creates .venv.
 PYTHON ?= python3
 VENV := .venv
 BIN := $(VENV)/bin
@@ -7,7 +7,7 @@ OUT ?= demo-out
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 export MPLBACKEND ?= Agg
 
-.PHONY: demo test lint bench clean
+.PHONY: install demo test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -17,8 +17,15 @@ $(STAMP): $(BIN)/python pyproject.toml
 	$(BIN)/python -m pip install --quiet -e ".[test]"
 	touch $(STAMP)
 
+install: $(STAMP)
+
+# the synthetic twin of one user (6 ADLs x 3 trials), the start of the README's video example
+twin.h5: | $(STAMP)
+	$(BIN)/shared-control generate --out $@ --n-subjects 1 --n-trials 3
+
+# the demo's own output folder is replaced on every run
 demo: $(STAMP)
-	$(BIN)/shared-control demo --out $(OUT) --n-jobs 2
+	$(BIN)/shared-control demo --out $(OUT) --n-jobs 2 --force
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks
@@ -32,4 +39,4 @@ bench: $(STAMP)
 	$(BIN)/python benchmarks/hdc_ops.py
 
 clean:
-	rm -rf $(VENV) $(OUT) .numba-cache .pytest_cache .ruff_cache
+	rm -rf $(VENV) $(OUT) .numba-cache .pytest_cache .ruff_cache twin.h5

@@ -363,6 +363,41 @@ def test_fit_refuses_an_unknown_subject_or_trial(twin, tmp_path, capsys):
     assert "no trial number 7" in _err_line(capsys)
 
 
+def test_adapt_recalibrates_and_records_the_session(model, twin, tmp_path, capsys):
+    from shared_control.recognition import ADLRecognizer
+
+    if not hasattr(ADLRecognizer, "adapt"):
+        pytest.skip("ADLRecognizer.adapt (behind SharedController.adapt) is not there yet")
+    session = _save(tmp_path, "today.h5", [_dataset(twin).trials[2]], _dataset(twin).profile)
+    out = tmp_path / "today"
+    assert main(["adapt", "--model", str(model), "--data", str(session), "--out", str(out)]) == 0
+    assert main(["info", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "adaptation 1:" in text and "today.h5" in text
+    assert main(["adapt", "--model", str(model), "--data", str(session), "--out", str(out)]) == 2
+    assert "holds a saved model" in _err_line(capsys)
+    assert main(["adapt", "--model", str(model), "--data", str(session), "--out",
+                 str(tmp_path / "x"), "--weight", "0"]) == 2
+    assert "--weight" in _err_line(capsys)
+
+
+def test_sim_writes_a_video_of_the_fitted_controller(model, twin, tmp_path, capsys):
+    import imageio.v3 as iio
+
+    video = tmp_path / "hand.gif"
+    assert main(["sim", "--model", str(model), "--replay", str(twin), "--trial", "2",
+                 "--max-frames", "12", "--video", str(video)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    frames = iio.imread(video, index=None)
+    assert frames.shape[0] == 12 and frames.ndim == 4
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]  # no temporaries
+    assert main(["sim", "--model", str(model), "--replay", str(twin), "--video",
+                 str(video)]) == 2
+    assert "exists; pass --force" in _err_line(capsys)
+    assert main(["sim", "--model", str(model), "--replay", str(twin), "--video",
+                 str(tmp_path / "hand.avi")]) == 2
+
+
 # ------------------------------------------------------------------ evaluations and report
 def test_demo_writes_a_self_contained_report_in_the_papers_order(tmp_path):
     out = tmp_path / "demo"
@@ -393,13 +428,8 @@ def test_demo_writes_a_self_contained_report_in_the_papers_order(tmp_path):
     assert main(["demo", "--out", str(out), *TINY]) == 2
 
 
-def test_evaluate_on_a_file_and_refuses_too_few_trials(twin, tmp_path, capsys):
-    report = tmp_path / "report"
-    assert main(["evaluate", "--data", str(twin), "--out", str(report), *TINY]) == 0
-    metrics = json.loads((report / "metrics.json").read_text())
-    assert metrics["config"]["source"] == str(twin)
-    assert metrics["dataset"]["n_trials"] == 12
-    assert "synthetic twin of the paper's protocol" not in (report / "report.md").read_text()
+def test_evaluate_refuses_too_few_trials_for_leave_one_out(tmp_path, capsys):
+    # evaluate on a file is run by the getting-started test
     one = tmp_path / "one.h5"
     assert main(["generate", "--out", str(one), "--n-subjects", "1", "--n-trials", "1",
                  "--adls", ADLS]) == 0
@@ -440,3 +470,39 @@ def test_plain_progress_has_timestamped_fold_lines_with_time_left():
     assert re.match(stamp + r"done in \d+ s$", lines[4])
     # the patch is gone after the stage
     assert Parallel.__call__.__module__.startswith("joblib")
+
+
+# ------------------------------------------------------------------------ getting started
+def _snippets(text: str) -> list[tuple[str, str]]:
+    return re.findall(r"^```(python|sh)\n(.*?)^```", text, flags=re.S | re.M)
+
+
+def test_getting_started_snippets_run_as_pasted(tmp_path, monkeypatch, capsys):
+    """Every ``python`` block of docs/getting-started.md runs in order in one namespace, and
+    every ``shared-control`` line of its ``sh`` blocks exits 0, in an empty folder (the
+    untagged install block, ``make ...``, is what CI itself runs)."""
+    import shlex
+    from pathlib import Path
+
+    page = Path(__file__).resolve().parents[1] / "docs" / "getting-started.md"
+    blocks = _snippets(page.read_text(encoding="utf-8"))
+    assert [k for k, _ in blocks].count("python") >= 4 and [k for k, _ in blocks].count("sh") >= 3
+    monkeypatch.chdir(tmp_path)
+    namespace: dict = {"__name__": "__getting_started__"}
+    for kind, code in blocks:
+        if kind == "python":
+            exec(compile(code, str(page), "exec"), namespace)  # noqa: S102 - our own docs
+            continue
+        for line in code.splitlines():
+            argv = shlex.split(line, comments=True)
+            if argv:
+                assert argv[0] == "shared-control", line
+                assert main(argv[1:]) == 0, line
+    out = capsys.readouterr().out
+    assert "(60, 59)" in out and "ADL accuracy" in out
+    metrics = json.loads((tmp_path / "my-report" / "metrics.json").read_text())
+    assert metrics["config"]["source"] == "my_recordings.h5"
+    assert metrics["dataset"]["n_trials"] == 6
+    assert "synthetic twin of the paper's protocol" not in (
+        tmp_path / "my-report" / "report.md").read_text()
+    assert (tmp_path / "models" / "p01" / "manifest.json").exists()

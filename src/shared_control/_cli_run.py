@@ -12,6 +12,7 @@ import hashlib
 import json
 import os
 import platform
+import secrets
 import sys
 import tempfile
 import time
@@ -370,6 +371,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if args.video.suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"--video {args.video}: expected a .mp4 or .gif file name")
     check_output_file(args.video, force=args.force, what="video file")
+    args.video.parent.mkdir(parents=True, exist_ok=True)
     ctl = SharedController.load(args.model)
     dataset = Dataset.load(args.replay)
     if not 0 <= args.trial < len(dataset):
@@ -381,14 +383,31 @@ def cmd_sim(args: argparse.Namespace) -> int:
     if seen:
         _warn(seen)
     try:
-        from shared_control.sim.video import simulate_trial
+        from shared_control.sim import simulate_trial
     except ImportError as exc:
         raise UsageError(f"the simulator cannot be loaded ({exc}); install the project with "
                          "its pinned dependencies (make install)") from None
     from shared_control.experiments import pipeline
 
-    with pipeline.activity(pipeline.progress_console(), f"simulating {trial.id}"):
-        result = simulate_trial(ctl, trial, ctl.profile, video=args.video)
+    n = trial.n_frames if args.max_frames is None else min(args.max_frames, trial.n_frames)
+    console = pipeline.progress_console()
+    with pipeline.step_progress(console, f"simulating {trial.id}", interval_s=10.0) as progress:
+        def on_frame(i, env, decision, truth) -> None:
+            progress("frames", min(i + 1, n), n)
+
+        # filmed into a hidden sibling and renamed when complete: an interrupted run never
+        # leaves a truncated video under the requested name
+        tmp = args.video.parent / (f".{args.video.stem}.{os.getpid()}."
+                                   f"{secrets.token_hex(4)}.tmp{args.video.suffix}")
+        try:
+            result = simulate_trial(ctl, trial, ctl.profile, video=tmp, on_frame=on_frame,
+                                    max_frames=args.max_frames)
+            if args.video.is_symlink():
+                raise UsageError(f"{args.video}: is a symbolic link; refusing to write through it")
+            os.replace(tmp, args.video)
+        finally:
+            if tmp.exists():
+                tmp.unlink()
     held = getattr(result, "success", None)
     print(f"wrote {args.video}: {trial.id} played in the simulated hand"
           + ("" if held is None else f"; object {'lifted and held' if held else 'not held'}"))

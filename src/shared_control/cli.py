@@ -263,6 +263,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="index of the trial in the file (see shared-control info FILE)")
     p.add_argument("--video", type=Path, required=True, help="output video (.mp4 or .gif)")
     _add_force(p, "video file")
+    p.add_argument("--max-frames", type=_int_in("every"), default=None,
+                   help="play only the first N frames of the trial (default: all)")
 
     p = _parser(sub, "info", "list what a dataset file or a saved controller holds",
                 "shared-control info twin.h5", common)

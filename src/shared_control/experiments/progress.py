@@ -255,11 +255,13 @@ def activity(console, label: str, *, heartbeat_s: float = 15.0) -> Iterator[None
 
 
 @contextlib.contextmanager
-def step_progress(console, label: str) -> Iterator[Callable[[str, int, int], None]]:
+def step_progress(console, label: str, *, interval_s: float = 0.0
+                  ) -> Iterator[Callable[[str, int, int], None]]:
     """A ``progress(stage, done, total)`` callback for a call that reports its steps (``fit``).
 
     In a terminal: a bar with the current step and an estimate of the time left. Otherwise: a
-    timestamped line per step with the elapsed time and the estimate.
+    timestamped line per step with the elapsed time and the estimate, at most one every
+    ``interval_s`` seconds (the first and the last step are always printed).
     """
     t0 = time.monotonic()
     if console.is_terminal:
@@ -284,8 +286,14 @@ def step_progress(console, label: str) -> Iterator[Callable[[str, int, int], Non
         console.print(f"{label}: done in {_clock(time.monotonic() - t0)}", markup=False)
         return
 
+    last = {"t": -float("inf"), "done": -1}
+
     def log(stage: str, done: int, total: int) -> None:
-        elapsed = time.monotonic() - t0
+        now = time.monotonic()
+        if done == last["done"] or (1 < done < total and now - last["t"] < interval_s):
+            return
+        last["t"], last["done"] = now, done
+        elapsed = now - t0
         left = elapsed / done * (total - done) if done else 0.0
         console.print(f"{_stamp()}  {label}: {stage} ({done}/{total}), {_clock(elapsed)} "
                       f"elapsed" + (f", about {_clock(left)} left" if done < total else ""),
