@@ -491,7 +491,7 @@ def test_getting_started_snippets_run_as_pasted(tmp_path, monkeypatch, capsys):
     namespace: dict = {"__name__": "__getting_started__"}
     for kind, code in blocks:
         if kind == "python":
-            exec(compile(code, str(page), "exec"), namespace)  # noqa: S102 - our own docs
+            exec(compile(code, str(page), "exec"), namespace)  # our own docs
             continue
         for line in code.splitlines():
             argv = shlex.split(line, comments=True)
