@@ -121,10 +121,12 @@ OBJECTS: dict[str, ObjectSpec] = {
             # palm and thumb touched it and the jar slid out when lifted).
             grasp_x_m=0.03,
             near_face_m=0.035,
-            # The palm pad flattens against the broad jar: a contact patch of about 3 cm
-            # radius resists the jar pivoting about the palm normal (with the default 1 cm
-            # patch the jar swung out of the grasp when lifted, 2 of 5 trials).
-            spin_friction_m=0.03,
+            # The palm pad and the four wrapped fingers press on the broad jar together, so
+            # its contacts resist the jar pivoting about their normals far more than one soft
+            # 1 cm patch. With 3 cm the lifted jar still pivoted out of the power grasp in 8 of
+            # 12 whole-trial lifts (oracle, 6 trials x 2 seeds), 5 cm 5 of 12; with 6 cm 1 of
+            # 24 (4 seeds).
+            spin_friction_m=0.06,
             description="jar (cylinder r 35 mm, 11 cm tall, 100 g) with a red cap",
         ),
         ObjectSpec(
