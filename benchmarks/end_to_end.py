@@ -146,7 +146,7 @@ def _closed_loop_report(episodes: list[dict], held: list[str]) -> dict[str, Any]
     print(f"{'group':16s} {'episodes':>8s} {'success':>8s} {'oracle':>7s} {'ratio':>6s} "
           f"{'drops':>5s} {'o.drops':>7s} {'acc':>7s} {'chg ratio':>9s} {'p50ms':>5s} "
           f"{'harmf':>5s}")
-    groups = [("all subjects", episodes)]
+    groups = [("all played", episodes)]
     if held:
         groups.append(("held-out", [e for e in episodes if e["subject"] in held]))
     for adl in dict.fromkeys(e["adl"] for e in episodes):
@@ -287,7 +287,7 @@ def main() -> None:
     if closed:
         episodes = [e for p in parts for e in (p["extra"] or [])]
         closed_out = _closed_loop_report(episodes, held)
-        key = "held-out" if "held-out" in closed_out else "all subjects"
+        key = "held-out" if "held-out" in closed_out else "all played"
         if key in closed_out:
             cl_success = closed_out[key]["success"]
             oracle_success = closed_out[key]["oracle_success"]
