@@ -506,3 +506,16 @@ def test_getting_started_snippets_run_as_pasted(tmp_path, monkeypatch, capsys):
     assert "synthetic twin of the paper's protocol" not in (
         tmp_path / "my-report" / "report.md").read_text()
     assert (tmp_path / "models" / "p01" / "manifest.json").exists()
+
+
+def test_plain_progress_shows_a_stage_without_folds_is_alive():
+    import time
+
+    from rich.console import Console
+
+    from shared_control.experiments.progress import StageProgress
+
+    buf = io.StringIO()
+    with StageProgress(Console(file=buf, width=200), 1, interval_s=0.2) as p, p.stage("Fig. 4b"):
+        time.sleep(0.7)
+    assert re.search(r"\[1/1\] Fig\. 4b: \d+ s elapsed$", buf.getvalue(), flags=re.M)

@@ -118,7 +118,7 @@ class StageProgress:
         Force plain timestamped lines (default: when ``console`` is not a terminal).
     interval_s : float
         Minimum seconds between two plain fold lines (the first and last fold of a stage are
-        always printed).
+        always printed); a stage without fold lines gets an "elapsed" line this often.
 
     Examples
     --------
@@ -187,17 +187,34 @@ class StageProgress:
             self._bar.update(self._all, description=f"stage {self._index}/{self.n_stages}")
         else:
             self._line(f"{self._label}: started")
+        stop = threading.Event()
+        beat = None
+        if self._bar is None and self.interval_s > 0:
+            # a stage whose folds do not go through joblib still shows it is alive
+            beat = threading.Thread(target=self._heartbeat, args=(stop,), daemon=True)
+            beat.start()
         ok = False
         try:
             with _count_folds(self.fold):
                 yield
             ok = True
         finally:
+            stop.set()
+            if beat is not None:
+                beat.join()
             took = time.monotonic() - self._t0
             if self._bar is not None:
                 self._bar.advance(self._all)
             elif ok:
                 self._line(f"{self._label}: done in {_clock(took)}")
+
+    def _heartbeat(self, stop: threading.Event) -> None:
+        while not stop.wait(self.interval_s / 2):
+            with self._lock:
+                now = time.monotonic()
+                if now - self._last >= self.interval_s:
+                    self._last = now
+                    self._line(f"{self._label}: {_clock(now - self._t0)} elapsed")
 
     def fold(self, done: int, total: int) -> None:
         """Record that ``done`` of ``total`` folds of the current stage are complete."""
