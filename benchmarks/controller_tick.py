@@ -14,8 +14,9 @@ Comparing settings or code in one run (the old figure printed beside the new one
   (JSON ``SharedController`` keyword arguments; default ``{}`` = the defaults), streamed in
   alternation trial by trial so that both see the same machine load;
 - ``--against-rev REV``: the same measurement of the code at git revision ``REV`` (extracted
-  with ``git archive`` into a temporary directory and run in a subprocess before this tree's),
-  e.g. ``--against-rev 7277490`` for the controller of 13 Dec 2026.
+  with ``git archive`` from the repository of the working directory into a temporary directory
+  and run in a subprocess before this tree's), e.g. ``--against-rev 7277490`` for the
+  controller of 13 Dec 2026.
 
 The last line is ``p50_ms=... p99_ms=... max_ms=...`` (target: p99 under 1 ms), followed on the
 same line by ``old_p50_ms=... old_p99_ms=... old_max_ms=...`` when something is compared.
@@ -253,7 +254,11 @@ def _measure(args, label: str) -> dict[str, float]:
 
 def _old_tree(rev: str, args) -> dict[str, float]:
     """Run this benchmark on the code of git revision ``rev``; its candidate figures."""
-    root = Path(__file__).resolve().parents[1]
+    try:  # the repository of the working directory, else the one holding this script
+        root = subprocess.run(["git", "rev-parse", "--show-toplevel"], check=True,
+                              capture_output=True, text=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        root = str(Path(__file__).resolve().parents[1])
     with tempfile.TemporaryDirectory(prefix="tick-rev-") as tmp:
         archive = subprocess.run(["git", "-C", str(root), "archive", rev, "src"],
                                  check=True, capture_output=True).stdout
