@@ -135,6 +135,11 @@ def test_bad_option_values_exit_2_naming_the_option(argv, option, capsys):
     assert option in capsys.readouterr().err
 
 
+def test_unknown_adl_exits_2(tmp_path, capsys):
+    assert main(["generate", "--out", str(tmp_path / "x.h5"), "--adls", "open_jar,juggle"]) == 2
+    assert "'juggle' is not an ADL of profile 'paper'" in _err_line(capsys)
+
+
 def test_limits_are_documented_in_help(capsys):
     with pytest.raises(SystemExit):
         main(["fit", "--help"])
@@ -437,6 +442,23 @@ def test_evaluate_refuses_too_few_trials_for_leave_one_out(tmp_path, capsys):
     assert main(["evaluate", "--data", str(one), "--out", str(tmp_path / "o"), *TINY]) == 2
     err = capsys.readouterr().err
     assert "one.h5" in err and "at least 2 trials" in err and "S1/open_jar (1)" in err
+
+
+def test_a_failing_stage_keeps_a_partial_report_and_exits_1(tmp_path, monkeypatch, capsys):
+    from shared_control.experiments import intent
+
+    def bug(*a, **k):
+        raise RuntimeError("a bug in Fig. 4a")
+
+    monkeypatch.setattr(intent, "run", bug)
+    out = tmp_path / "demo"
+    assert main(["demo", "--out", str(out), "--n-subjects", "1", "--n-trials", "2",
+                 "--adls", "drink_from_cup", *TINY]) == 1
+    assert "internal error: RuntimeError: a bug in Fig. 4a" in capsys.readouterr().err
+    page = (out / "report.html").read_text()
+    assert "Skipped: failed: RuntimeError: a bug in Fig. 4a" in page
+    assert page.count("data:image/png;base64,") == 2  # Figs. 3a and 3b were kept
+    assert "fig4b_integration" not in json.loads((out / "metrics.json").read_text())
 
 
 def test_n_kernels_reaches_the_closed_loop(monkeypatch):

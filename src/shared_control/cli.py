@@ -279,8 +279,11 @@ def _load_profile(path: Path | None):
     return default_profile() if path is None else Profile.load(path)
 
 
-def _warn(text: str) -> None:
-    print(f"warning: {text}", file=sys.stderr)
+def _check_adls(args: argparse.Namespace, profile) -> None:
+    unknown = [a for a in args.adls or () if a not in profile.adls]
+    if unknown:
+        raise UsageError(f"--adls: {unknown[0]!r} is not an ADL of profile {profile.name!r} "
+                         f"(ADLs: {', '.join(profile.adls)})")
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -288,6 +291,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     from shared_control.experiments import pipeline
 
     profile = _load_profile(args.profile)
+    _check_adls(args, profile)
     if args.n_trials < 2:
         raise UsageError("--n-trials must be at least 2 for leave-one-trial-out")
     check_output_dir(args.out, force=args.force, what="report folder")
@@ -328,6 +332,7 @@ def _cmd_generate(args: argparse.Namespace) -> int:
 
     check_output_file(args.out, force=args.force, what="dataset file")
     profile = _load_profile(args.profile)
+    _check_adls(args, profile)
     kw = {}
     if args.raw:
         kw = {"raw": True, "raw_subset": [(f"S{s + 1}", adl, 0)

@@ -376,34 +376,50 @@ def run_all(dataset, profile, out_dir: Path, cfg: Config, console=None, *,
         progress.print(f"warning: {w['text']}", markup=False, soft_wrap=True)
     stages = _stages(dataset, profile, cfg)
     t_all = time.perf_counter()
+    failure: BaseException | None = None
     with StageProgress(progress, len(stages)) as bar, \
             tempfile.TemporaryDirectory(prefix="shared-control-figures-") as tmp:
         for key, label, run, plot in stages:
             t0 = time.perf_counter()
-            with bar.stage(label):
-                try:
-                    result = _jsonable(run())
-                except ImportError as exc:
-                    # only optional extras (the simulator's renderer) may be missing
-                    if key != "closed_loop":
-                        raise
-                    result = {"skipped": f"{type(exc).__name__}: {exc}"}
-                metrics[key] = result
-                if "skipped" not in result:
-                    # drawn in a private folder, then moved in without following links
-                    png = Path(tmp) / f"{key}.png"
-                    plot(result, png)
-                    _write(out_dir / png.name, png.read_bytes())
-                    metrics["figures"].append(png.name)
+            try:
+                with bar.stage(label):
+                    _run_stage(key, run, plot, metrics, out_dir, Path(tmp))
+            except Exception as exc:
+                # keep what the earlier stages measured: the report says where it stopped
+                metrics[key] = {"skipped": f"failed: {type(exc).__name__}: {exc}"}
+                failure = exc
             metrics["timings_s"][key] = round(time.perf_counter() - t0, 2)
+            if failure is not None:
+                break
     metrics["timings_s"]["total"] = round(time.perf_counter() - t_all, 2)
     _remove_stale(out_dir, set(metrics["figures"]))
     _write(out_dir / "metrics.json", json.dumps(metrics, indent=2).encode("utf-8"))
-    sections = summary.sections(metrics, [(k, label) for k, label, *_ in stages], out_dir)
+    ran = [(k, label) for k, label, *_ in stages if k in metrics]
+    sections = summary.sections(metrics, ran, out_dir)
     from shared_control.experiments.report import write_report
 
     md, page = write_report(out_dir, "shared-control evaluation report", sections)
+    if failure is not None:
+        progress.print(f"wrote the partial report {page}", markup=False, soft_wrap=True)
+        raise failure
     summary.print_table(metrics, console)
     console.print(f"wrote {md}, {page}, {out_dir / 'metrics.json'} "
                   f"(total {metrics['timings_s']['total']:.0f} s)")
     return metrics
+
+
+def _run_stage(key: str, run, plot, metrics: dict, out_dir: Path, tmp: Path) -> None:
+    try:
+        result = _jsonable(run())
+    except ImportError as exc:
+        # only optional extras (the simulator's renderer) may be missing
+        if key != "closed_loop":
+            raise
+        result = {"skipped": f"{type(exc).__name__}: {exc}"}
+    metrics[key] = result
+    if "skipped" not in result:
+        # drawn in a private folder, then moved in without following links
+        png = tmp / f"{key}.png"
+        plot(result, png)
+        _write(out_dir / png.name, png.read_bytes())
+        metrics["figures"].append(png.name)
