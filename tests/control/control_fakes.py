@@ -119,6 +119,9 @@ class FakeLayers:
     def force_likelihood(self, adl):
         return None
 
+    def acc_adl_proba(self, acc_window):
+        return None
+
     #: What the fake trials span (EMG up to ADL index + noise, acc steps of one sub-task).
     ranges = SensorRanges(emg_max=2.1, acc_abs_max=2.0, acc_step_max=1.0)
 

@@ -113,6 +113,9 @@ class SharedController(BaseEstimator):
         Nominal frame rate, Hz; timestamps further apart than 2 periods are a fault.
     n_kernels : int
         ROCKET kernels of the sub-task classifier.
+    acc_adl_kernels : int
+        MiniRocket kernels of the accelerometer ADL classifier that ``ADLFilter(acc_weight=)``
+        fuses with the EMG recognizer (0: not trained).
     random_state : None, int or Generator
         Seeds every layer.
     """
@@ -123,7 +126,8 @@ class SharedController(BaseEstimator):
                  warmup_frames: int | None = 20, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
-                 n_kernels: int = 10_000, random_state=None) -> None:
+                 n_kernels: int = 10_000, acc_adl_kernels: int = 2_000,
+                 random_state=None) -> None:
         self.profile = profile
         self.dim = dim
         self.recall_variant = recall_variant
@@ -140,6 +144,7 @@ class SharedController(BaseEstimator):
         self.max_held_frames = max_held_frames
         self.frame_rate_hz = frame_rate_hz
         self.n_kernels = n_kernels
+        self.acc_adl_kernels = acc_adl_kernels
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
@@ -160,6 +165,7 @@ class SharedController(BaseEstimator):
             self.profile, dataset, dim=int(self.dim), window_frames=int(self.window_frames),
             adl_every_frames=int(self.adl_every_frames), n_kernels=int(self.n_kernels),
             recall_variant=self.recall_variant, subtask_windows=self.subtask_tracker_.windows,
+            acc_adl_kernels=int(self.acc_adl_kernels),
             random_state=self.random_state, progress=progress)
         self._setup()
         return self
@@ -196,6 +202,8 @@ class SharedController(BaseEstimator):
             _positive_int(getattr(self, name), name, high=100_000)
         _positive_int(self.dim, "dim", high=1 << 20)
         _positive_int(self.n_kernels, "n_kernels", high=100_000)
+        if self.acc_adl_kernels != 0:
+            _positive_int(self.acc_adl_kernels, "acc_adl_kernels", high=100_000)
         if self.warmup_frames is not None:
             _positive_int(self.warmup_frames, "warmup_frames")
             if self.warmup_frames > self.window_frames:
@@ -512,7 +520,10 @@ class SharedController(BaseEstimator):
 
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
-        i, conf = self._adl_run.update(proba)
+        acc = None
+        if self._n_pushed >= self._sub_window:
+            acc = self.layers_.acc_adl_proba(self._acc.window()[-self._sub_window:])
+        i, conf = self._adl_run.update(proba, acc)
         label = self.adls_[i]
         if label != self._adl:
             self._start_adl(label)

@@ -103,6 +103,9 @@ class Layers(Protocol):
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         """``P(force state | sub-task)``, ``(n_subtasks, len(FORCE_STATES))``, or None."""
 
+    def acc_adl_proba(self, acc_window: np.ndarray) -> np.ndarray | None:
+        """ADL posterior ``(n_adls,)`` of an accelerometer window ``(n_frames, 3)``, or None."""
+
 
 def _float_list(meta, key: str, n: int, *, low: float = 0.0) -> np.ndarray:
     v = state.check_field(meta, key, list)
@@ -137,12 +140,15 @@ class FittedLayers:
         What the training recordings spanned.
     force_counts : dict of str to array_like, optional
         Per ADL, training frames per (sub-task, force state), ``(n_subtasks, 4)``.
+    acc_adl_model : CompiledSubtask, optional
+        A MiniRocket classifier of the ADL from accelerometer windows (columns ordered like
+        ``adls``): evidence the ADL tracker may fuse with the EMG recognizer's.
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
                  durations: dict, class_priors: dict, subtask_window_frames: int,
                  loop_counts: dict, ranges: SensorRanges | None = None,
-                 force_counts: dict | None = None) -> None:
+                 force_counts: dict | None = None, acc_adl_model=None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -159,6 +165,11 @@ class FittedLayers:
         self.force_counts = {a: np.asarray(v, dtype=np.float64)
                              for a, v in (force_counts or {}).items()}
         self.min_emg_frames = int(adl_recognizer.stream().min_frames)
+        self.acc_adl_model = acc_adl_model
+        if acc_adl_model is not None and tuple(acc_adl_model.labels) != self.adls:
+            raise UnknownLabelError(f"the accelerometer ADL classifier has classes "
+                                    f"{list(acc_adl_model.labels)}, the recognizer "
+                                    f"{list(self.adls)}")
         for adl in self.adls:
             if adl not in profile.adls:
                 raise UnknownLabelError(f"ADL {adl!r} of the recognizer is not in profile "
@@ -213,6 +224,11 @@ class FittedLayers:
     def sensor_ranges(self) -> SensorRanges | None:
         return self.ranges
 
+    def acc_adl_proba(self, acc_window: np.ndarray) -> np.ndarray | None:
+        if self.acc_adl_model is None:
+            return None
+        return self.acc_adl_model.predict_proba(np.ascontiguousarray(acc_window.T)[None])[0]
+
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         c = self.force_counts.get(adl)
         if c is None:
@@ -226,9 +242,10 @@ class FittedLayers:
         for _ in range(max(self.min_emg_frames, 1)):
             s.push(np.full(self.n_emg_channels, 1e-3))
         s.adl_proba()
-        for m in self.subtask_models.values():
-            m.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
-            break
+        first = next(iter(self.subtask_models.values()), None)
+        for m in (first, self.acc_adl_model):
+            if m is not None:
+                m.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
 
     def adapt(self, dataset, *, weight: float = 1.0) -> None:
         """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
@@ -257,6 +274,10 @@ class FittedLayers:
         for name, part in (("adl", self.adl_recognizer), ("intent", self.intent),
                            ("recall", self.recall_model)):
             m, a = state.nest(name, *part.to_state())
+            meta.update(m)
+            arrays.update(a)
+        if self.acc_adl_model is not None:
+            m, a = state.nest("acc_adl", *self.acc_adl_model.to_state())
             meta.update(m)
             arrays.update(a)
         for i, adl in enumerate(self.adls):
@@ -312,6 +333,8 @@ class FittedLayers:
             if r is None or r.shape != (3,) or not np.isfinite(r).all() or (r < 0).any():
                 raise ModelFormatError("state field 'ranges': expected 3 finite numbers >= 0")
             ranges = SensorRanges(*map(float, r))
+        acc_adl = (CompiledSubtask.from_state(*state.unnest("acc_adl", meta, arrays))
+                   if meta.get("acc_adl") is not None else None)
         fcounts = {}
         for adl, v in state.check_field(meta, "force_counts", dict, optional=True,
                                         default={}).items():
@@ -326,7 +349,7 @@ class FittedLayers:
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts)
+                       loop_counts, ranges, fcounts, acc_adl)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
 
@@ -355,7 +378,8 @@ def _check_trials(trials: list, profile, window_frames: int) -> None:
 def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                adl_every_frames: int = 40, n_kernels: int = 10_000,
                recall_variant: str = "two_pv", subtask_windows: str = "current",
-               random_state=None, adl_recognizer=None, subtask_models: dict | None = None,
+               acc_adl_kernels: int = 2_000, random_state=None, adl_recognizer=None,
+               subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
                ) -> FittedLayers:
     """Train every layer on ``dataset`` (see the module docstring).
@@ -375,6 +399,11 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         ``ReactiveRecall`` variant.
     subtask_windows : {"current", "segments"}
         Training windows of the sub-task classifiers (``tracker.windows``).
+    acc_adl_kernels : int
+        MiniRocket kernels of the accelerometer ADL classifier (trained on the windows ending
+        every ``CURRENT_STEP_FRAMES`` frames of every trial, labelled with the trial's ADL);
+        0: none. Fewer kernels than the sub-task classifiers: it runs on the ADL recognizer's
+        frames and must stay cheap.
     random_state : None, int or Generator
         Seeds every layer.
     adl_recognizer, subtask_models, recall_model : optional
@@ -405,7 +434,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     by_adl: dict[str, list] = {}
     for t in trials:
         by_adl.setdefault(t.adl, []).append(t)
-    total = len(by_adl) + 3
+    total = len(by_adl) + 4
     done = 0
 
     def step(stage: str) -> None:
@@ -457,6 +486,17 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         priors[adl] = (counts / counts.sum()).tolist()
         step(f"sub-task classifier {adl}")
 
+    acc_adl = None
+    if acc_adl_kernels and len(by_adl) > 1:
+        adls = tuple(str(c) for c in adl_recognizer.classes_)
+        xs, ys = [], []
+        for t in trials:
+            a, _ = current_windows(t, w, CURRENT_STEP_FRAMES)
+            xs.append(a)
+            ys += [t.adl] * len(a)
+        clf = SubtaskClassifier(n_kernels=int(acc_adl_kernels), random_state=seeds[1])
+        acc_adl = clf.fit(np.concatenate(xs), np.array(ys)).compile(adls)
+    step("accelerometer ADL classifier")
     loop_counts = {adl: {loop.last: [seq.count(loop.last) for a, seq in dataset.sequences()
                                      if a == adl] for loop in profile.loops(adl)}
                    for adl in by_adl}
@@ -470,4 +510,4 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                                       random_state=seeds[2]).fit(profile)
     step("recall")
     return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
-                        priors, w, loop_counts, SensorRanges.of(trials), force_counts)
+                        priors, w, loop_counts, SensorRanges.of(trials), force_counts, acc_adl)

@@ -471,33 +471,45 @@ class ADLFilter(BaseEstimator):
         Prior probability that the ADL changes between two recognitions, in [0, 1).
     exponent : float
         Exponent of the recognizer's posterior (its over-confidence tempered).
+    acc_weight : float
+        Exponent of the accelerometer ADL classifier's posterior fused with the EMG one
+        (0: EMG only); used when the layers provide that classifier and a full window.
     """
 
-    def __init__(self, switch_prob: float = 0.05, exponent: float = 0.3) -> None:
+    def __init__(self, switch_prob: float = 0.05, exponent: float = 0.3,
+                 acc_weight: float = 0.0) -> None:
         self.switch_prob = switch_prob
         self.exponent = exponent
+        self.acc_weight = acc_weight
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         _fraction(self.switch_prob, "switch_prob")
         _positive(self.exponent, "exponent")
+        w = self.acc_weight
+        if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
+            raise ValueError(f"acc_weight must be in [0, 100], got {w!r}")
 
     def start(self, n_adls: int) -> _ADLFilterRun:
         """A fresh stream state over ``n_adls`` ADLs."""
-        return _ADLFilterRun(float(self.switch_prob), float(self.exponent), n_adls)
+        return _ADLFilterRun(float(self.switch_prob), float(self.exponent),
+                             float(self.acc_weight), n_adls)
 
 
 class _ADLFilterRun:
-    def __init__(self, switch: float, exponent: float, n: int) -> None:
-        self.switch, self.exponent = switch, exponent
+    def __init__(self, switch: float, exponent: float, acc_weight: float, n: int) -> None:
+        self.switch, self.exponent, self.acc_weight = switch, exponent, acc_weight
         self.belief = np.full(n, 1.0 / n)
         self.adl: int | None = None
 
-    def update(self, proba: np.ndarray) -> tuple[int, float]:
-        """Fold in one recognition; return the tracked ADL index and its probability."""
+    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None) -> tuple[int, float]:
+        """Fold in one recognition (and the accelerometer's ADL posterior, when weighted);
+        return the tracked ADL index and its probability."""
         n = proba.size
-        b = ((1.0 - self.switch) * self.belief + self.switch / n) * np.clip(
-            proba, 1e-6, None) ** self.exponent
+        lik = np.clip(proba, 1e-6, None) ** self.exponent
+        if self.acc_weight and acc_proba is not None:
+            lik = lik * np.clip(acc_proba, 1e-6, None) ** self.acc_weight
+        b = ((1.0 - self.switch) * self.belief + self.switch / n) * lik
         self.belief = b = b / b.sum()
         self.adl = int(np.argmax(b))
         return self.adl, float(b[self.adl])
@@ -531,8 +543,9 @@ class _ADLHysteresisRun:
         self.cand: int | None = None
         self.count = 0
 
-    def update(self, proba: np.ndarray) -> tuple[int, float]:
-        """Fold in one recognition; return the tracked ADL index and its probability."""
+    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None) -> tuple[int, float]:
+        """Fold in one recognition (``acc_proba`` is not used); return the tracked ADL index and
+        its probability."""
         i = int(np.argmax(proba))
         if self.adl is None or i == self.adl:
             self.adl, self.cand, self.count = i, None, 0
