@@ -171,3 +171,40 @@ def test_named_cameras():
     assert ShadowHandADLEnv().camera == "grasp"  # the default shows the grasp
     with pytest.raises(ValueError, match="unknown camera"):
         ShadowHandADLEnv(camera="selfie")
+
+
+def test_postures_are_the_data_layer_truth_mapped_to_the_joints():
+    from shared_control.data import DEFAULT_POSTURES, HandPosture
+    from shared_control.sim import _postures
+
+    assert set(ACTUATIONS) == set(DEFAULT_POSTURES)
+    for name, posture in DEFAULT_POSTURES.items():
+        if isinstance(posture, HandPosture):
+            assert dict(POSTURES[name]) == _postures.shadow_targets(posture)
+    assert not hasattr(_postures, "_TABLE")  # no second table of joint targets
+    # Wrist motions map to wrist joints only, finger grips to finger joints only.
+    assert set(POSTURES["wrist_pronate"]) == {"ROLL"} and POSTURES["wrist_pronate"]["ROLL"] < 0
+    assert not set(POSTURES["power_grasp"]) & {"WRJ0", "WRJ1", "ROLL"}
+
+
+def test_user_posture_overrides_reach_the_hand():
+    from shared_control.data import HandPosture
+    from shared_control.sim._postures import shadow_targets
+
+    soft = {"index": 0.2, "middle": 0.7, "thumb": 0.5, "description": "a softer grasp"}
+    e = ShadowHandADLEnv(postures={"power_grasp": soft})
+    try:
+        e.reset(seed=0, options={"object": "none"})
+        e.actuate("power_grasp", n_steps=40)
+        mapped = shadow_targets(HandPosture(index=0.2, middle=0.7, thumb=0.5))
+        for joint in ("FFJ2", "MFJ1", "THJ3"):
+            assert e.targets[joint] == pytest.approx(mapped[joint])
+        assert e.targets["RFJ2"] == 0.0  # a field the override leaves unset keeps the hand
+        assert e.postures.description("power_grasp") == "a softer grasp"
+        # tighten_grip follows the truth: engaged digits (flexion >= 0.3) close by 0.125.
+        state = e._drive.state
+        e.actuate("tighten_grip", n_steps=1)
+        assert e._drive.state.posture.middle == pytest.approx(state.posture.middle + 0.125)
+        assert e._drive.state.posture.index == pytest.approx(0.2)  # not engaged: unchanged
+    finally:
+        e.close()

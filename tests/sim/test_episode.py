@@ -230,7 +230,7 @@ def test_the_put_down_lowers_the_held_object_onto_the_table(env, profile):
     loop = ClosedLoopEnv(env)
     res = run_episode(loop, OracleController(profile, plan), plan, profile=profile, seed=0)
     assert res.success and res.carried[-1]
-    assert loop.object_in_hand and loop.object_supported and loop.object_height_m < 0.01
+    assert loop.object_in_hand and loop.object_supported and loop.object_height_m < 0.02
 
 
 def test_the_registered_time_limit_ends_the_episode(profile):

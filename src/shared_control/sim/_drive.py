@@ -1,32 +1,36 @@
 """Joint targets of the prosthesis: named actuations turned into ramps of position targets.
 
-:class:`PostureDriver` keeps the 21 actuator targets of the simulated hand and moves them the way
-a prosthesis motor controller would: a new posture is reached by linear interpolation over
-``ramp_s`` seconds of simulated time, and the relative actuations (``hold``, ``tighten_grip``,
-``release``) act on the grip in force. The environment asks it for the targets at every physics
-step (:meth:`PostureDriver.advance`) and writes them to ``data.ctrl``.
+:class:`PostureDriver` keeps the commanded :class:`~shared_control.data.HandState` of the posture
+truth and the 21 actuator targets of the simulated hand. Every actuation is applied to the hand
+state by :meth:`PostureTable.step <shared_control.data.PostureTable.step>` (the one definition
+of what ``hold``, ``tighten_grip`` and ``release`` do, shared with the hardware driver); the
+joints it changes are mapped by :func:`~shared_control.sim._postures.shadow_targets` and reached
+by linear interpolation over ``ramp_s`` seconds of simulated time, as a prosthesis motor
+controller would. ``tighten_grip`` repeated closes one more step every ``2 * ramp_s``.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-
 import numpy as np
 
-from shared_control.sim._postures import (
-    ACTUATOR_NAMES,
-    GRIP_FLEXION,
-    POSTURES,
+from shared_control.data import (
+    FINGERS,
     TIGHTEN_MAX_STEPS,
-    TIGHTEN_STEP_RAD,
-    WRIST_ACTUATORS,
+    HandPosture,
+    HandState,
+    PostureTable,
 )
+from shared_control.sim._postures import ACTUATOR_NAMES, shadow_targets
 
 __all__ = ["PostureDriver"]
 
+#: The fields a change of grip closure moves (the thumb's opposition keeps the little finger's
+#: cupping where it is).
+_FLEXION_FIELDS = (*FINGERS, "thumb_opposition")
+
 
 class PostureDriver:
-    """Targets (rad) of the 21 prosthesis actuators, driven by actuation names.
+    """Hand state and joint targets (rad) of the 21 prosthesis actuators, driven by names.
 
     Parameters
     ----------
@@ -34,20 +38,23 @@ class PostureDriver:
         Control range of each actuator (rad), in :data:`ACTUATOR_NAMES` order.
     ramp_s : float
         Seconds over which a new posture is reached.
+    table : PostureTable
+        What each actuation does (the posture truth, with the user's overrides).
     """
 
-    def __init__(self, ctrl_low: np.ndarray, ctrl_high: np.ndarray, ramp_s: float) -> None:
+    def __init__(self, ctrl_low: np.ndarray, ctrl_high: np.ndarray, ramp_s: float,
+                 table: PostureTable) -> None:
         self.low = np.asarray(ctrl_low, dtype=np.float64)
         self.high = np.asarray(ctrl_high, dtype=np.float64)
         self.ramp_s = float(ramp_s)
+        self.table = table
         self.index = {a: i for i, a in enumerate(ACTUATOR_NAMES)}
-        self._flex_idx = np.array([self.index[a] for a in GRIP_FLEXION])
-        self._flex_sign = np.array(list(GRIP_FLEXION.values()))
-        self.reset(np.zeros(len(ACTUATOR_NAMES)))
+        self.reset(table.start())
 
-    def reset(self, targets: np.ndarray) -> None:
-        """Hold ``targets`` (rad) with no actuation, grip or ramp in force."""
-        self.targets = np.clip(np.asarray(targets, dtype=np.float64), self.low, self.high)
+    def reset(self, state: HandState) -> None:
+        """Hold the targets of ``state`` (complete) with no actuation or ramp in force."""
+        self.state = state
+        self.targets = self.posture_vector(np.zeros(len(ACTUATOR_NAMES)), state.posture)
         self._from = self.targets.copy()
         self._to = self.targets.copy()
         self._t0 = 0.0
@@ -55,21 +62,25 @@ class PostureDriver:
         self.dirty = True
         #: The actuation last commanded (None after raw targets).
         self.actuation: str | None = None
-        #: The finger posture in force (None after ``release``).
-        self.grip: str | None = None
-        self._grip_targets: np.ndarray | None = None
-        self._tighten = 0
         self._tighten_due = 0.0
+
+    @property
+    def grip(self) -> str | None:
+        """The finger posture in force (None after ``release``)."""
+        return self.state.grip_name
 
     @property
     def ramping(self) -> bool:
         """Whether a ramp is under way."""
         return self._dur > 0
 
-    def posture_vector(self, base: np.ndarray, posture: Mapping[str, float]) -> np.ndarray:
-        """``base`` with the joints of ``posture`` replaced, clipped to the control range."""
+    def posture_vector(self, base: np.ndarray, posture: HandPosture,
+                       fields=None) -> np.ndarray:
+        """``base`` with the joints of ``posture`` (only of ``fields`` when given) replaced."""
+        if fields is not None:
+            posture = HandPosture(**{f: getattr(posture, f) for f in fields})
         out = np.array(base, dtype=np.float64)
-        for joint, value in posture.items():
+        for joint, value in shadow_targets(posture).items():
             out[self.index[joint]] = value
         return np.clip(out, self.low, self.high)
 
@@ -101,46 +112,35 @@ class PostureDriver:
         return self._to.copy() if self._dur > 0 else self.targets.copy()
 
     def command(self, name: str, now: float) -> None:
-        """Drive the actuation ``name`` (a key of :data:`POSTURES` or a relative actuation).
+        """Drive the actuation ``name`` of the table.
 
         Repeating the name continues the motion under way; ``tighten_grip`` closes the grip a
         step on entry, then one step every ``2 * ramp_s`` while it is repeated.
+
+        Raises
+        ------
+        UnknownLabelError
+            For a name the table does not know.
         """
         new = name != self.actuation
-        if name == "hold":
+        relative = self.table.relative(name)
+        if relative == "hold":
             pass  # keep the commanded targets; a ramp under way completes
-        elif name == "tighten_grip":
+        elif relative == "tighten_grip":
             if new:
                 self._tighten_due = now
-            if now >= self._tighten_due and self._tighten < TIGHTEN_MAX_STEPS:
+            if now >= self._tighten_due and self.state.tightened < TIGHTEN_MAX_STEPS:
                 self._tighten_due = now + 2 * self.ramp_s
-                base = self._grip_targets if self._grip_targets is not None else self.goal()
-                self._tighten += 1
-                goal = self.goal()
-                goal[self._flex_idx] = (base[self._flex_idx]
-                                        + self._flex_sign * TIGHTEN_STEP_RAD * self._tighten)
-                self._ramp(goal, self.ramp_s, now)
-        elif name == "release":
+                self._apply(self.table.step(self.state, name), _FLEXION_FIELDS, now)
+        elif relative == "release":
             if new:
-                goal = self.goal()
-                open_t = self.posture_vector(goal, POSTURES["open_hand"])
-                goal[self._flex_idx] = open_t[self._flex_idx]
-                self._grip_targets = None
-                self.grip = None
-                self._tighten = 0
-                self._ramp(goal, self.ramp_s, now)
+                self._apply(self.table.step(self.state, name), _FLEXION_FIELDS, now)
         elif new:
-            posture = POSTURES[name]
-            goal = self.posture_vector(self.goal(), posture)
-            if any(j not in WRIST_ACTUATORS for j in posture):
-                # A finger posture: the grip that tighten_grip / release refer to.
-                self._grip_targets = goal.copy()
-                if name == self.grip and self._tighten:
-                    # Re-commanding the grip in force keeps the closure tighten_grip added.
-                    goal[self._flex_idx] += self._flex_sign * TIGHTEN_STEP_RAD * self._tighten
-                else:
-                    self._tighten = 0
-                self.grip = name
-            self._ramp(goal, self.ramp_s, now)
+            entry = self.table[name]
+            self._apply(self.table.step(self.state, name), tuple(entry.to_dict()), now)
         if new:
             self.actuation = name
+
+    def _apply(self, state: HandState, fields, now: float) -> None:
+        self.state = state
+        self._ramp(self.posture_vector(self.goal(), state.posture, fields), self.ramp_s, now)

@@ -35,7 +35,7 @@ from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
 from shared_control.sim._drive import PostureDriver
 from shared_control.sim._force import ForceReading, ForceStateDetector
-from shared_control.sim._postures import ACTUATOR_NAMES, POSTURE_DOCS, POSTURES, RAMP_S
+from shared_control.sim._postures import ACTUATOR_NAMES, POSTURE_DOCS, RAMP_S, posture_table
 from shared_control.sim._scene import (
     OBJECTS,
     TABLE_TOP_Z,
@@ -69,7 +69,7 @@ CAMERAS: dict[str, str] = {
     "top": "fixed, straight down on the hand and the object",
 }
 
-#: Every actuation name the environment knows (the 19 of the paper's profile).
+#: Every actuation name of the default posture table (the 19 of the paper's profile).
 ACTUATIONS: tuple[str, ...] = tuple(POSTURE_DOCS)
 #: Gap between the palm and the object's near face after reset (m).
 REACH_GAP_M = 0.02
@@ -110,6 +110,10 @@ class ShadowHandADLEnv(gymnasium.Env):
     camera : str
         Camera of the scene used by :meth:`render`, one of :data:`CAMERAS` (default
         ``grasp``).
+    postures : PostureTable or dict, optional
+        What each actuation does: a :class:`shared_control.data.PostureTable`, or the user's
+        overrides of the default postures (``{name: {field: value}}``, see
+        :func:`shared_control.data.resolve_postures`). Default: the posture truth's defaults.
     """
 
     #: One rendered frame per 10 ms step is real time at 100 frames per second.
@@ -126,6 +130,7 @@ class ShadowHandADLEnv(gymnasium.Env):
         width: int = 480,
         height: int = 360,
         camera: str = "grasp",
+        postures=None,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
@@ -159,7 +164,10 @@ class ShadowHandADLEnv(gymnasium.Env):
         self._act = scene.hand_actuators
         self._ctrl_lo = m.actuator_ctrlrange[self._act, 0].copy()
         self._ctrl_hi = m.actuator_ctrlrange[self._act, 1].copy()
-        self._drive = PostureDriver(self._ctrl_lo, self._ctrl_hi, self.ramp_s)
+        table = posture_table(postures)
+        self._drive = PostureDriver(self._ctrl_lo, self._ctrl_hi, self.ramp_s, table)
+        opened = table.get("open_hand")
+        self._open_state = table.start(opened if not isinstance(opened, str) else None)
         hand_joints = [j for j in range(m.njnt)
                        if m.joint(j).name.startswith("robot0:") or m.joint(j).name == "arm:roll"]
         self._hand_qpos = np.array([m.jnt_qposadr[j] for j in hand_joints])
@@ -201,7 +209,7 @@ class ShadowHandADLEnv(gymnasium.Env):
 
     # ------------------------------------------------------------------ state helpers
     def _reset_state(self) -> None:
-        self._drive.reset(np.zeros(len(self._act)))
+        self._drive.reset(self._open_state)
         self._arm_from = np.zeros(2)
         self._arm_to = np.zeros(2)
         self._arm_t0 = 0.0
@@ -233,6 +241,16 @@ class ShadowHandADLEnv(gymnasium.Env):
     def actuation(self) -> str | None:
         """The actuation last driven by :meth:`actuate` (None after a raw :meth:`step`)."""
         return self._drive.actuation
+
+    @property
+    def postures(self):
+        """The :class:`~shared_control.data.PostureTable` the hand follows."""
+        return self._drive.table
+
+    @property
+    def actuations(self) -> tuple[str, ...]:
+        """The actuation names this hand knows (its posture table's)."""
+        return tuple(self._drive.table)
 
     @property
     def grip(self) -> str | None:
@@ -314,9 +332,8 @@ class ShadowHandADLEnv(gymnasium.Env):
             m.geom_friction[self.scene.object_geoms[self._object], 0] = mu
 
         # Hand open, wrist neutral, arm at the object's grasp height.
-        open_t = self._drive.posture_vector(np.zeros(len(self._act)), POSTURES["open_hand"])
-        self._drive.reset(open_t)
-        d.qpos[self._act_qpos] = open_t
+        self._drive.reset(self._open_state)
+        d.qpos[self._act_qpos] = self._drive.targets
         self._arm_home = np.array([0.0, spec.grasp_height_m])
         d.qpos[self._reach_q] = 0.0
         d.qpos[self._lift_q] = spec.grasp_height_m
@@ -365,10 +382,7 @@ class ShadowHandADLEnv(gymnasium.Env):
             For an array of the wrong shape or with NaN or infinity.
         """
         if isinstance(action, str):
-            if action not in POSTURE_DOCS:
-                raise UnknownLabelError(
-                    f"unknown actuation {action!r}; known: {', '.join(ACTUATIONS)}")
-            self._drive.command(action, self.time_s)
+            self._drive.command(action, self.time_s)  # UnknownLabelError for unknown names
             return self._advance()
         a = np.asarray(action, dtype=np.float64)
         if a.shape != self.action_space.shape:
@@ -399,9 +413,9 @@ class ShadowHandADLEnv(gymnasium.Env):
         UnknownLabelError
             If ``name`` is not one of :data:`ACTUATIONS`.
         """
-        if name not in POSTURE_DOCS:
+        if name not in self._drive.table:
             raise UnknownLabelError(
-                f"unknown actuation {name!r}; known: {', '.join(ACTUATIONS)}"
+                f"unknown actuation {name!r}; known: {', '.join(self._drive.table)}"
             )
         if n_steps < 1:
             raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")

@@ -1,50 +1,56 @@
-"""Hand postures and motions: what each actuation name of a profile does to the simulated hand.
+"""The posture truth on the Shadow hand: normalised postures mapped to the 21 joint targets.
 
-Every actuation of the paper's profile maps to joint targets (radians) for the 21 prosthesis
-actuators (the 20 of the Shadow hand plus the forearm roll ``ROLL``). A posture may set only some
-actuators: finger grips leave the wrist and forearm where they are, wrist motions leave the
-fingers. The environment moves from the current targets to the new ones over
-:data:`RAMP_S` seconds of simulated time (linear interpolation), like a prosthesis motor
-controller would.
-
-Four actuations are relative to the current state rather than fixed postures:
-
-* ``hold``: keep the commanded targets (no new command; a ramp under way completes, so a
-  grasp that was closing keeps its full squeeze);
-* ``tighten_grip``: close the current grip further (each flexion target moved toward its
-  flexed limit by :data:`TIGHTEN_STEP_RAD`, up to :data:`TIGHTEN_MAX_STEPS` steps), which
-  raises the grip force since the fingers are already blocked by the object; commanding the
-  same grip again afterwards keeps that extra closure (a new grip or ``release`` drops it);
-* ``release``: open the fingers from the current grip (flexion targets back to the open-hand
-  values, abduction and wrist unchanged);
-* ``relax``: the neutral resting posture of every actuator, wrist and forearm included.
+The actuations themselves are defined once, in :mod:`shared_control.data` (``HandPosture``,
+``PostureTable``, ``resolve_postures``): five digit flexions, thumb opposition, finger spread,
+wrist flexion and deviation, forearm rotation, and the meaning of ``hold``, ``tighten_grip`` and
+``release``. This module only maps a posture to the joints of the simulated hand
+(:func:`shadow_targets`); fields a posture leaves unset map to no joint, so finger grips keep the
+wrist and wrist motions keep the fingers.
 
 Joint names follow the Shadow hand: ``J3`` abduction, ``J2`` knuckle (MCP) flexion, ``J1``
 middle+distal flexion (the distal joint is coupled by a tendon), ``LFJ4`` little-finger
 metacarpal cupping, ``THJ4`` thumb base rotation (opposition), ``THJ3`` thumb flexion toward
 the palm, ``THJ2``/``THJ1`` thumb middle joints, ``THJ0`` thumb tip flexion, ``WRJ1``
-radial/ulnar deviation, ``WRJ0`` wrist flexion/extension.
+radial/ulnar deviation, ``WRJ0`` wrist flexion/extension, plus the forearm roll ``ROLL``.
+
+The mapping (its constants reproduce, to within 0.2 rad, the joint targets the grasps were tuned
+with and from which the default posture table was derived; checked by the grasps of every
+object in ``tests/sim``):
+
+* a finger of flexion ``x``: ``J2 + J1 = 2 x (pi / 2)``, the knuckle leading
+  (``J2 = min(1.5, 1.1 x pi / 2)``); the little finger also cups toward an opposed thumb
+  (``LFJ4 = 2.2 o x (1 - x)`` rad for opposition ``o > 0``, none once folded, ``x >= 0.9``);
+* the thumb of flexion ``t``: ``THJ3`` takes ``min(1, 1.1 sqrt(t))`` of its range (the base
+  leads), the tip ``THJ0`` the rest of ``2 t``; ``THJ2`` follows with ``0.2 t`` rad and
+  ``THJ1`` stays straight; opposition ``o`` turns ``THJ4`` by ``o`` of its range on that side;
+* spread ``s`` abducts the index (``FFJ3 = -0.4 s``), ring (``0.2 s``) and little finger
+  (``0.4 s``) away from the middle finger;
+* wrist flexion, deviation and forearm rotation are fractions of ``WRJ0``, ``WRJ1`` and
+  ``ROLL``'s range on that side of neutral (flexion is negative ``WRJ0``).
 """
 
 from __future__ import annotations
 
+import math
+from collections.abc import Mapping
 from types import MappingProxyType
+
+from shared_control.data import DEFAULT_POSTURES, HandPosture, PostureTable, resolve_postures
 
 __all__ = [
     "ACTUATOR_NAMES",
     "FINGER_ACTUATORS",
-    "GRIP_FLEXION",
+    "JOINT_RANGES",
     "POSTURES",
     "POSTURE_DOCS",
     "RAMP_S",
-    "RELATIVE_ACTUATIONS",
     "ROLL",
-    "TIGHTEN_MAX_STEPS",
-    "TIGHTEN_STEP_RAD",
     "WRIST_ACTUATORS",
+    "posture_table",
+    "shadow_targets",
 ]
 
-#: Name of the forearm roll actuator added to the hand (pronation < 0 < supination... see docs).
+#: Name of the forearm roll actuator added to the hand (pronation < 0 < supination).
 ROLL = "ROLL"
 
 #: The 21 prosthesis actuators in action order: the Shadow hand's 20, then the forearm roll.
@@ -61,150 +67,97 @@ ACTUATOR_NAMES: tuple[str, ...] = (
 WRIST_ACTUATORS: tuple[str, ...] = ("WRJ1", "WRJ0", ROLL)
 FINGER_ACTUATORS: tuple[str, ...] = tuple(a for a in ACTUATOR_NAMES if a not in WRIST_ACTUATORS)
 
-#: Flexion actuators and the sign that closes them (tighten_grip moves these, release opens them).
-GRIP_FLEXION: MappingProxyType = MappingProxyType({
-    "FFJ2": 1.0, "FFJ1": 1.0, "MFJ2": 1.0, "MFJ1": 1.0, "RFJ2": 1.0, "RFJ1": 1.0,
-    "LFJ2": 1.0, "LFJ1": 1.0, "THJ3": 1.0, "THJ0": -1.0,
+#: Control range (rad) of each actuator, as in the hand model (and the roll hinge we add).
+JOINT_RANGES: Mapping[str, tuple[float, float]] = MappingProxyType({
+    "WRJ1": (-0.489, 0.14), "WRJ0": (-0.698, 0.489),
+    **{f"{f}J3": (-0.349, 0.349) for f in ("FF", "MF", "RF", "LF")},
+    **{f"{f}J{j}": (0.0, 1.571) for f in ("FF", "MF", "RF", "LF") for j in (2, 1)},
+    "LFJ4": (0.0, 0.785), "THJ4": (-1.047, 1.047), "THJ3": (0.0, 1.222),
+    "THJ2": (-0.209, 0.209), "THJ1": (-0.524, 0.524), "THJ0": (-1.571, 0.0),
+    ROLL: (-1.6, 1.6),
 })  # fmt: skip
 
 #: Seconds of simulated time over which targets move to a new posture.
 RAMP_S = 0.3
-#: Extra flexion added per tighten_grip step (rad), and the number of steps allowed.
-TIGHTEN_STEP_RAD = 0.2
-TIGHTEN_MAX_STEPS = 4
 
-#: Actuations that are relative to the current targets (not a table entry).
-RELATIVE_ACTUATIONS: tuple[str, ...] = ("hold", "tighten_grip", "release")
-
-_OPEN_FINGERS = {
-    "FFJ3": -0.2, "FFJ2": 0.0, "FFJ1": 0.0,
-    "MFJ3": 0.0, "MFJ2": 0.0, "MFJ1": 0.0,
-    "RFJ3": 0.1, "RFJ2": 0.0, "RFJ1": 0.0,
-    "LFJ4": 0.0, "LFJ3": 0.2, "LFJ2": 0.0, "LFJ1": 0.0,
-    "THJ4": 0.0, "THJ3": 0.0, "THJ2": 0.0, "THJ1": 0.0, "THJ0": 0.0,
-}  # fmt: skip
+_HALF_PI = math.pi / 2
+#: Knuckle flexion of a fully folded finger (rad): a little short of the joint's 90 degrees,
+#: so that the folded fingers of a pinch leave the thumb's path free.
+_KNUCKLE_MAX = 1.5
+_DIGITS = {"index": "FF", "middle": "MF", "ring": "RF", "little": "LF"}
+_SPREAD = {"FFJ3": -0.4, "RFJ3": 0.2, "LFJ3": 0.4, "MFJ3": 0.0}
 
 
-def _fingers(**over: float) -> dict[str, float]:
-    """Open-hand finger targets with some joints overridden."""
-    base = dict(_OPEN_FINGERS)
-    base.update(over)
-    return base
+def _signed(value: float, joint: str, sign: float = 1.0) -> float:
+    """A signed fraction of ``joint``'s range on that side of neutral (``sign`` flips it)."""
+    lo, hi = JOINT_RANGES[joint]
+    v = sign * value
+    return v * hi if v >= 0 else -v * lo
 
 
-def _curl(f: str, mcp: float, pip: float) -> dict[str, float]:
-    return {f"{f}J2": mcp, f"{f}J1": pip}
+def shadow_targets(posture: HandPosture) -> dict[str, float]:
+    """Joint targets (rad) of the Shadow hand for the fields ``posture`` sets.
+
+    Parameters
+    ----------
+    posture : HandPosture
+        Normalised posture (see :mod:`shared_control.data`); unset fields map to no joint.
+
+    Returns
+    -------
+    dict
+        Actuator name -> target (rad), within :data:`JOINT_RANGES`.
+    """
+    out: dict[str, float] = {}
+    for digit, prefix in _DIGITS.items():
+        x = getattr(posture, digit)
+        if x is None:
+            continue
+        j2 = min(_KNUCKLE_MAX, 1.1 * x * _HALF_PI)
+        out[f"{prefix}J2"] = j2
+        out[f"{prefix}J1"] = min(_HALF_PI, 2 * x * _HALF_PI - j2)
+    opp = posture.thumb_opposition
+    if posture.little is not None and opp is not None:
+        # The little finger cups toward an opposed thumb, most when half flexed (around an
+        # object); not when straight or folded into the palm.
+        x = posture.little
+        out["LFJ4"] = 2.2 * max(0.0, opp) * x * (1.0 - x) if x < 0.9 else 0.0
+    t = posture.thumb
+    if t is not None:
+        base = min(1.0, 1.1 * math.sqrt(t))
+        out["THJ3"] = base * JOINT_RANGES["THJ3"][1]
+        out["THJ0"] = -min(1.0, max(0.0, 2 * t - base)) * -JOINT_RANGES["THJ0"][0]
+        out["THJ2"] = min(0.2 * t, JOINT_RANGES["THJ2"][1])
+        out["THJ1"] = 0.0
+    if opp is not None:
+        out["THJ4"] = _signed(opp, "THJ4")
+    if posture.spread is not None:
+        for joint, k in _SPREAD.items():
+            out[joint] = k * posture.spread
+    if posture.wrist_flexion is not None:
+        out["WRJ0"] = _signed(posture.wrist_flexion, "WRJ0", -1.0)
+    if posture.wrist_deviation is not None:
+        out["WRJ1"] = _signed(posture.wrist_deviation, "WRJ1")
+    if posture.forearm_rotation is not None:
+        out[ROLL] = _signed(posture.forearm_rotation, ROLL)
+    return {j: max(JOINT_RANGES[j][0], min(JOINT_RANGES[j][1], v)) for j, v in out.items()}
 
 
-_THUMB_OPPOSE = {"THJ4": 1.0, "THJ3": 0.9, "THJ2": 0.1, "THJ1": 0.0, "THJ0": -0.3}
+def posture_table(postures: PostureTable | Mapping | None = None) -> PostureTable:
+    """The posture table of an environment: the defaults, or ``postures`` (a table, or user
+    overrides for :func:`shared_control.data.resolve_postures`)."""
+    if isinstance(postures, PostureTable):
+        return postures
+    return resolve_postures(overrides=postures)
 
-# (targets, docstring) per posture; the docstrings become POSTURE_DOCS and docs/simulation.md.
-_TABLE: dict[str, tuple[dict[str, float], str]] = {
-    "open_hand": (
-        _fingers(),
-        "All fingers extended and slightly spread, thumb extended away from the palm; wrist and "
-        "forearm unchanged. The pre-shape before any grasp.",
-    ),
-    "relax": (
-        {**_fingers(FFJ3=0.0, RFJ3=0.0, LFJ3=0.0, **_curl("FF", 0.3, 0.3),
-                    **_curl("MF", 0.35, 0.35), **_curl("RF", 0.4, 0.4), **_curl("LF", 0.45, 0.4),
-                    THJ4=0.3, THJ3=0.2), "WRJ1": 0.0, "WRJ0": 0.0, ROLL: 0.0},
-        "Neutral rest: fingers lightly curled (0.3-0.45 rad), thumb relaxed, wrist and forearm "
-        "back to zero.",
-    ),
-    "power_grasp": (
-        _fingers(FFJ3=0.0, RFJ3=0.0, LFJ3=0.0, **_curl("FF", 1.2, 1.0), **_curl("MF", 1.25, 1.0),
-                 **_curl("RF", 1.3, 1.0), **_curl("LF", 1.35, 1.0), LFJ4=0.4,
-                 THJ4=1.0, THJ3=1.1, THJ2=0.2, THJ1=0.3, THJ0=-0.6),
-        "All five digits flex around the object: knuckles 1.2-1.35 rad, middle joints 1.0 rad, "
-        "thumb opposed and wrapped over the fingers.",
-    ),
-    "closed_pinch": (
-        _fingers(**_curl("FF", 0.85, 0.75), **_curl("MF", 1.5, 1.5), **_curl("RF", 1.5, 1.5),
-                 **_curl("LF", 1.5, 1.5), **_THUMB_OPPOSE),
-        "Index tip meets the opposed thumb tip (precision pinch); middle, ring and little "
-        "fingers folded into the palm.",
-    ),
-    "open_pinch": (
-        _fingers(**_curl("FF", 0.5, 0.4), **_curl("MF", 1.5, 1.5), **_curl("RF", 1.5, 1.5),
-                 **_curl("LF", 1.5, 1.5), THJ4=1.0, THJ3=0.6, THJ2=0.0, THJ0=-0.1),
-        "Pre-shape of the pinch: index and thumb apart (about 5 cm), other fingers folded.",
-    ),
-    "key_grip": (
-        _fingers(FFJ3=0.0, **_curl("FF", 1.3, 1.4), **_curl("MF", 1.5, 1.5),
-                 **_curl("RF", 1.5, 1.5), **_curl("LF", 1.5, 1.5),
-                 THJ4=0.2, THJ3=0.9, THJ2=0.2, THJ1=0.4, THJ0=-0.4),
-        "Lateral (key) grip: all fingers curled, the thumb pad presses onto the side of the "
-        "curled index finger.",
-    ),
-    "finger_point": (
-        _fingers(FFJ3=0.0, **_curl("MF", 1.5, 1.5), **_curl("RF", 1.5, 1.5),
-                 **_curl("LF", 1.5, 1.5), THJ4=0.6, THJ3=1.1, THJ0=-0.5),
-        "Index finger straight, the other fingers and the thumb folded (pressing buttons, "
-        "switches).",
-    ),
-    "l_grip": (
-        _fingers(FFJ3=0.0, **_curl("MF", 1.5, 1.5), **_curl("RF", 1.5, 1.5),
-                 **_curl("LF", 1.5, 1.5), THJ4=-0.5, THJ3=0.0, THJ2=0.0, THJ1=0.0, THJ0=0.0),
-        "L shape: index straight, thumb straight and abducted at a right angle, other fingers "
-        "folded. A force-independent final position.",
-    ),
-    "two_finger_closed_pinch": (
-        _fingers(MFJ3=0.0, **_curl("FF", 0.85, 0.75), **_curl("MF", 0.9, 0.75),
-                 **_curl("RF", 1.5, 1.5), **_curl("LF", 1.5, 1.5), **_THUMB_OPPOSE),
-        "Index and middle tips together against the opposed thumb; ring and little folded.",
-    ),
-    "tripod_grip": (
-        _fingers(FFJ3=0.1, MFJ3=0.0, **_curl("FF", 0.8, 0.6), **_curl("MF", 0.85, 0.6),
-                 **_curl("RF", 1.5, 1.5), **_curl("LF", 1.5, 1.5),
-                 THJ4=1.0, THJ3=1.0, THJ2=0.2, THJ1=0.1, THJ0=-0.3),
-        "Tripod (three-jaw chuck): thumb, index and middle tips meet around a small round "
-        "object; ring and little folded.",
-    ),
-    "hook_grip": (
-        _fingers(FFJ3=0.0, RFJ3=0.0, LFJ3=0.0, **_curl("FF", 1.2, 1.1), **_curl("MF", 1.25, 1.1),
-                 **_curl("RF", 1.3, 1.1), **_curl("LF", 1.35, 1.1), THJ4=0.0, THJ3=0.0),
-        "Hook: the four fingers wrapped (knuckles 1.2-1.35 rad, middle joints 1.1 rad), "
-        "thumb extended (carrying a handle or bag).",
-    ),
-    "spherical_grip": (
-        _fingers(FFJ3=-0.25, MFJ3=0.0, RFJ3=0.15, LFJ3=0.3, **_curl("FF", 0.8, 0.8),
-                 **_curl("MF", 0.8, 0.8), **_curl("RF", 0.85, 0.8), **_curl("LF", 0.9, 0.8),
-                 LFJ4=0.5, THJ4=1.0, THJ3=1.0, THJ2=0.15, THJ1=0.2, THJ0=-0.4),
-        "Spread fingers curved around a ball (cap, bulb): knuckles and middle joints about "
-        "0.8 rad, fingers spread, thumb opposed.",
-    ),
-    "wrist_flex": (
-        {"WRJ0": -0.6},
-        "Wrist flexion to -0.6 rad (palm toward the forearm); fingers unchanged.",
-    ),
-    "wrist_extend": (
-        {"WRJ0": 0.45},
-        "Wrist extension to +0.45 rad (back of the hand toward the forearm); fingers unchanged.",
-    ),
-    "wrist_pronate": (
-        {ROLL: -1.2},
-        "Forearm pronation: roll to -1.2 rad (palm turns down); fingers unchanged.",
-    ),
-    "wrist_supinate": (
-        {ROLL: 1.2},
-        "Forearm supination: roll to +1.2 rad (palm turns up); fingers unchanged.",
-    ),
-}
 
-#: Posture targets (radians) per actuation name; actuators not listed keep their current target.
-POSTURES: MappingProxyType = MappingProxyType(
-    {k: MappingProxyType(dict(v[0])) for k, v in _TABLE.items()}
-)
+_DEFAULT_TABLE = posture_table()
 
-#: One sentence per actuation (postures and the relative ones).
-POSTURE_DOCS: MappingProxyType = MappingProxyType({
-    **{k: v[1] for k, v in _TABLE.items()},
-    "hold": "Keep the commanded targets (a motion under way completes); the profile's safe "
-            "actuation.",
-    "tighten_grip": f"Close the current grip further: flexion targets +{TIGHTEN_STEP_RAD} rad "
-                    f"per step (a step on entry, then one every {2 * RAMP_S:.1f} s while it "
-                    f"lasts, at most {TIGHTEN_MAX_STEPS}).",
-    "release": "Open from the current grip: flexion targets back to open_hand, abduction, "
-               "wrist and forearm unchanged.",
-})  # fmt: skip
+#: Joint targets (rad) of each default posture (relative actuations are not postures).
+POSTURES: Mapping[str, Mapping[str, float]] = MappingProxyType({
+    name: MappingProxyType(shadow_targets(p))
+    for name, p in DEFAULT_POSTURES.items() if isinstance(p, HandPosture)
+})
+#: One sentence per actuation of the default table.
+POSTURE_DOCS: Mapping[str, str] = MappingProxyType(
+    {name: _DEFAULT_TABLE.description(name) for name in _DEFAULT_TABLE})

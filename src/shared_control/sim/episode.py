@@ -44,7 +44,7 @@ import numpy as np
 
 from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
-from shared_control.sim._env import ACTUATIONS, ShadowHandADLEnv
+from shared_control.sim._env import ShadowHandADLEnv
 from shared_control.sim._script import UserArm, carry_plan
 
 __all__ = [
@@ -121,6 +121,11 @@ class ClosedLoopEnv(gymnasium.Wrapper):
     def time_s(self) -> float:
         """Simulated time since reset (s)."""
         return self._sim.time_s
+
+    @property
+    def actuations(self) -> tuple[str, ...]:
+        """The actuation names the hand knows."""
+        return self._sim.actuations
 
     @property
     def force_state(self) -> str:
@@ -431,7 +436,8 @@ class EpisodeResult:
         return d
 
 
-def _decide(controller, emg, acc, force_state: str, safe_actuation: str) -> FrameDecision:
+def _decide(controller, emg, acc, force_state: str, safe_actuation: str,
+            known: tuple[str, ...]) -> FrameDecision:
     try:
         raw = controller.step(emg, acc, force_state)
     except Exception as exc:  # a crashing controller is a fault like any other
@@ -439,7 +445,7 @@ def _decide(controller, emg, acc, force_state: str, safe_actuation: str) -> Fram
                              f"controller_error: {type(exc).__name__}: {exc}")
     act = getattr(raw, "actuation", None)
     adl, sub = getattr(raw, "adl", None), getattr(raw, "subtask", None)
-    if act not in ACTUATIONS:
+    if act not in known:
         return FrameDecision(safe_actuation, adl, sub, False, (),
                              f"unknown_actuation: {act!r}", raw)
     safe = bool(getattr(raw, "safe", False))
@@ -515,7 +521,8 @@ def run_episode(
         raise ValueError(f"frame_s ({frame_s}) must be a multiple of the environment's step "
                          f"({loop.control_dt_s})")
     safe_actuation = safe_actuation or getattr(profile, "safe_actuation", None) or "hold"
-    if safe_actuation not in ACTUATIONS:
+    hand_actuations = loop.actuations
+    if safe_actuation not in hand_actuations:
         raise UnknownLabelError(f"safe actuation {safe_actuation!r} is not a hand actuation")
     adl, labels, n = plan.adl, plan.subtasks, plan.n_frames
     carry = carry_plan(profile, adl, labels)
@@ -549,7 +556,7 @@ def run_episode(
         force_state = loop.force_state
         e = plan.emg[i] if plan.emg is not None else zeros_emg
         a = plan.acc[i] if plan.acc is not None else zeros_acc
-        decision = _decide(controller, e, a, force_state, safe_actuation)
+        decision = _decide(controller, e, a, force_state, safe_actuation, hand_actuations)
         _, _, terminated, truncated, info = loop.actuate(decision.actuation, steps)
         sub = labels[i]
         truth = FrameTruth(adl, sub, force_state, truth_of[(sub, force_state)],
