@@ -400,8 +400,13 @@ def cmd_sim(args: argparse.Namespace) -> int:
         tmp = args.video.parent / (f".{args.video.stem}.{os.getpid()}."
                                    f"{secrets.token_hex(4)}.tmp{args.video.suffix}")
         try:
-            result = simulate_trial(ctl, trial, ctl.profile, video=tmp, on_frame=on_frame,
-                                    max_frames=args.max_frames)
+            try:
+                result = simulate_trial(ctl, trial, ctl.profile, video=tmp, on_frame=on_frame,
+                                        max_frames=args.max_frames)
+            except RuntimeError as exc:
+                if "GL" not in str(exc) and "imageio" not in str(exc):
+                    raise
+                raise UsageError(f"{args.video}: {exc}") from None  # the machine, not a bug
             if args.video.is_symlink():
                 raise UsageError(f"{args.video}: is a symbolic link; refusing to write through it")
             os.replace(tmp, args.video)

@@ -133,7 +133,8 @@ def _parser(sub, name: str, help: str, example: str, common) -> argparse.Argumen
 def _add_model_options(p: argparse.ArgumentParser) -> None:
     lo, hi = LIMITS["dim"]
     p.add_argument("--dim", type=_int_in("dim"), default=10_000,
-                   help=f"hypervector dimension D in bits, {lo} to {hi:,} (the paper: 10000)")
+                   help=f"hypervector dimension D in bits, {lo} to {hi:,} (the paper's by "
+                   "default)")
     lo, hi = LIMITS["n_kernels"]
     p.add_argument("--n-kernels", type=_int_in("n_kernels"), default=10_000,
                    help=f"ROCKET kernels of every sub-task classifier, {lo} to {hi:,}")

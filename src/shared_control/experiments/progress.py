@@ -30,7 +30,9 @@ def make_console():
     """A rich console on standard output for the results (plain text when not a terminal)."""
     from rich.console import Console
 
-    return Console(highlight=False)
+    console = Console(highlight=False)
+    # a log or a pipe gets rich's 80 columns by default: too narrow for the summary table
+    return console if console.is_terminal else Console(highlight=False, width=120)
 
 
 def progress_console():

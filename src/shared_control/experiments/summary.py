@@ -180,14 +180,19 @@ def _capacity_beyond_rows(m: dict) -> list[list[str]]:
 
 
 def _closed_loop_rows(m: dict) -> list[list[str]]:
+    rate = m.get("success_rate") or {}
     per = m.get("per_adl") or {}
+    n = sum(int(v.get("n_episodes") or 0) for v in per.values())  # per driver
     rows = []
-    for who, label in (("oracle_success", "true actuations (oracle)"),
-                       ("controller_success", "fitted controller, recorded EMG/acc")):
-        vals = [bool(v[who]) for v in per.values() if v.get(who) is not None]
-        if vals:
-            rows.append(["sim", f"closed loop, object lifted and held: {label}", "-", "-",
-                         f"{sum(vals)}/{len(vals)} ADLs"])
+    for who, label in (("oracle", "true actuations (oracle)"),
+                       ("controller", "fitted controller, recorded EMG/acc")):
+        value = rate.get(who)
+        if value is None:
+            continue
+        adls = [a for a, v in per.items() if (v.get(f"{who}_success") or 0) > 0]
+        rows.append(["sim", f"closed loop, object carried: {label}"
+                     + (f", {n} episodes" if n else ""), "-", "-",
+                     f"{_pct(value)} ({len(adls)}/{len(per)} ADLs at least once)"])
     return rows
 
 
@@ -275,10 +280,11 @@ def _captions(metrics: dict) -> dict[str, str]:
             "markers: the paper's values at D = 10,000; dotted grey line: the 98.4% target."
             + chance("fig5_capacity", "uniform guess over the actuations")),
         "closed_loop": (
-            "Left: per ADL, whether the object was lifted and held (1) or not (0) with the true "
-            "actuations (oracle) and with the fitted controller, and the share of frames where "
-            "the controller's actuation agreed with the oracle's. Right: one episode's object "
-            "height with strips of the force state (lower) and the actuation (upper)."),
+            "Left: per ADL, the share of episodes in which the object was carried without a "
+            "drop, with the true actuations (oracle) and with the fitted controller; one "
+            "episode per ADL and placement seed, so no error bars. Right: one trial's episodes, "
+            "the object height under strips of the actuation the hand drove, the true "
+            "actuation, the force state and the stretches the profile has the object carried."),
     }
 
 
