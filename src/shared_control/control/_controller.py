@@ -113,6 +113,8 @@ class SharedController(BaseEstimator):
         Nominal frame rate, Hz; timestamps further apart than 2 periods are a fault.
     n_kernels : int
         ROCKET kernels of the sub-task classifier.
+    subtask_window_frames : int or None
+        Accelerometer window of the sub-task classifier, frames (None: ``window_frames``).
     acc_adl_kernels : int
         MiniRocket kernels of the accelerometer ADL classifier that ``ADLFilter(acc_weight=)``
         fuses with the EMG recognizer (0: not trained).
@@ -126,8 +128,8 @@ class SharedController(BaseEstimator):
                  warmup_frames: int | None = 20, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
-                 n_kernels: int = 10_000, acc_adl_kernels: int = 2_000,
-                 random_state=None) -> None:
+                 n_kernels: int = 10_000, subtask_window_frames: int | None = None,
+                 acc_adl_kernels: int = 2_000, random_state=None) -> None:
         self.profile = profile
         self.dim = dim
         self.recall_variant = recall_variant
@@ -144,6 +146,7 @@ class SharedController(BaseEstimator):
         self.max_held_frames = max_held_frames
         self.frame_rate_hz = frame_rate_hz
         self.n_kernels = n_kernels
+        self.subtask_window_frames = subtask_window_frames
         self.acc_adl_kernels = acc_adl_kernels
         self.random_state = random_state
 
@@ -166,6 +169,7 @@ class SharedController(BaseEstimator):
             adl_every_frames=int(self.adl_every_frames), n_kernels=int(self.n_kernels),
             recall_variant=self.recall_variant, subtask_windows=self.subtask_tracker_.windows,
             acc_adl_kernels=int(self.acc_adl_kernels),
+            subtask_window_frames=self.subtask_window_frames,
             random_state=self.random_state, progress=progress)
         self._setup()
         return self
@@ -202,6 +206,9 @@ class SharedController(BaseEstimator):
             _positive_int(getattr(self, name), name, high=100_000)
         _positive_int(self.dim, "dim", high=1 << 20)
         _positive_int(self.n_kernels, "n_kernels", high=100_000)
+        if self.subtask_window_frames is not None:
+            _positive_int(self.subtask_window_frames, "subtask_window_frames",
+                          high=int(self.window_frames))
         if self.acc_adl_kernels != 0:
             _positive_int(self.acc_adl_kernels, "acc_adl_kernels", high=100_000)
         if self.warmup_frames is not None:
@@ -521,8 +528,9 @@ class SharedController(BaseEstimator):
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
         acc = None
-        if self._n_pushed >= self._sub_window:
-            acc = self.layers_.acc_adl_proba(self._acc.window()[-self._sub_window:])
+        if self._n_pushed >= self.window_frames:
+            # The accelerometer ADL classifier was trained on full windows.
+            acc = self.layers_.acc_adl_proba(self._acc.window())
         i, conf = self._adl_run.update(proba, acc)
         label = self.adls_[i]
         if label != self._adl:

@@ -104,7 +104,8 @@ class Layers(Protocol):
         """``P(force state | sub-task)``, ``(n_subtasks, len(FORCE_STATES))``, or None."""
 
     def acc_adl_proba(self, acc_window: np.ndarray) -> np.ndarray | None:
-        """ADL posterior ``(n_adls,)`` of an accelerometer window ``(n_frames, 3)``, or None."""
+        """ADL posterior ``(n_adls,)`` of a full accelerometer window ``(window_frames, 3)``, or
+        None."""
 
 
 def _float_list(meta, key: str, n: int, *, low: float = 0.0) -> np.ndarray:
@@ -243,9 +244,10 @@ class FittedLayers:
             s.push(np.full(self.n_emg_channels, 1e-3))
         s.adl_proba()
         first = next(iter(self.subtask_models.values()), None)
-        for m in (first, self.acc_adl_model):
-            if m is not None:
-                m.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
+        if first is not None:
+            first.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
+        if self.acc_adl_model is not None:
+            self.acc_adl_model.predict_proba(np.zeros((1, 3, self.adl_recognizer.window_frames)))
 
     def adapt(self, dataset, *, weight: float = 1.0) -> None:
         """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
@@ -378,7 +380,8 @@ def _check_trials(trials: list, profile, window_frames: int) -> None:
 def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                adl_every_frames: int = 40, n_kernels: int = 10_000,
                recall_variant: str = "two_pv", subtask_windows: str = "current",
-               acc_adl_kernels: int = 2_000, random_state=None, adl_recognizer=None,
+               acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
+               random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
                ) -> FittedLayers:
@@ -399,6 +402,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         ``ReactiveRecall`` variant.
     subtask_windows : {"current", "segments"}
         Training windows of the sub-task classifiers (``tracker.windows``).
+    subtask_window_frames : int or None
+        Accelerometer window of the sub-task classifiers, frames (None: ``window_frames``);
+        at most ``window_frames``.
     acc_adl_kernels : int
         MiniRocket kernels of the accelerometer ADL classifier (trained on the windows ending
         every ``CURRENT_STEP_FRAMES`` frames of every trial, labelled with the trial's ADL);
@@ -430,6 +436,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                          f"{subtask_windows!r}")
     trials = list(dataset.trials)
     w = int(window_frames)
+    ws = w if subtask_window_frames is None else int(subtask_window_frames)
+    if not 9 <= ws <= w:
+        raise ValueError(f"subtask_window_frames must be in [9, window_frames={w}], got {ws}")
     _check_trials(trials, profile, w)
     by_adl: dict[str, list] = {}
     for t in trials:
@@ -465,9 +474,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         acc, y = [], []
         length = {s: [] for s in labels}
         for t in ts:
-            a, _, segs = segment_windows(t, w)
+            a, _, segs = segment_windows(t, ws)
             if subtask_windows == "current":
-                a, lab = current_windows(t, w, CURRENT_STEP_FRAMES)
+                a, lab = current_windows(t, ws, CURRENT_STEP_FRAMES)
                 y += lab
             else:
                 y += [s.label for s in segs]
@@ -510,4 +519,4 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                                       random_state=seeds[2]).fit(profile)
     step("recall")
     return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
-                        priors, w, loop_counts, SensorRanges.of(trials), force_counts, acc_adl)
+                        priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl)
