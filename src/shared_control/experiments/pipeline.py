@@ -2,8 +2,9 @@
 
 ``run_all(dataset, profile, out_dir, config)`` runs, in the paper's order, Figs. 3a (ADL from
 EMG), 3b (sub-task from accelerometer), 4a (next sub-task, ideal input), 4b (integration, with
-and without error correction), 5 (recall capacity) and a closed-loop simulation episode, writing
-one PNG per figure, ``metrics.json`` and ``report.md`` / ``report.html`` into ``out_dir``.
+and without error correction), 5 (recall capacity), closed-loop simulation episodes and a
+filmstrip of one of them, writing one PNG per figure, ``metrics.json`` and ``report.md`` /
+``report.html`` into ``out_dir``.
 
 Before the work, :func:`check_dataset` refuses data the models cannot use (naming the trial and
 the problem) and :func:`data_warnings` lists what the data cannot support (one ADL, a constant
@@ -45,7 +46,7 @@ MIN_TRIAL_FRAMES = 100
 
 #: Every figure file the pipeline can write (stale ones from an earlier run are removed).
 FIGURES = ("fig3a_adl.png", "fig3b_subtask.png", "fig4a_intent.png", "fig4b_integration.png",
-           "fig5_capacity.png", "closed_loop.png")
+           "fig5_capacity.png", "closed_loop.png", "filmstrip.png")
 
 
 @dataclass
@@ -307,7 +308,46 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
             closed_loop.plot(result, path)
 
         stages.append(("closed_loop", "Closed loop: MuJoCo Shadow hand", closed, closed_plot))
+        film: dict[str, Any] = {}
+        stages.append(("filmstrip", "Closed loop: one episode of the fitted controller",
+                       lambda: _film(dataset, profile, cfg, film),
+                       lambda result, path: _film_plot(film, path)))
     return stages
+
+
+#: The filmstrip: frames played, one tile every this many frames, tiles shown.
+FILM_FRAMES, FILM_EVERY, FILM_TILES = 720, 40, 6
+
+
+def _film(dataset, profile, cfg: Config, out: dict) -> dict:
+    """Play the first :data:`FILM_FRAMES` frames of one held-out trial (the first subject's last
+    trial of its first ADL) with a controller fitted on the subject's other trials, keeping a
+    rendered frame every :data:`FILM_EVERY` frames for :func:`_film_plot`."""
+    from shared_control.control import SharedController
+    from shared_control.sim import FrameRecorder, simulate_trial
+
+    subject = sorted(dataset.subjects)[0]
+    mine = dataset.select(subject=subject)
+    adl = mine.adls[0]
+    last = max(t.trial for t in mine.trials if t.adl == adl)
+    trial = next(t for t in mine.trials if t.adl == adl and t.trial == last)
+    train = mine.exclude(adl=adl, trials=last)
+    ctl = SharedController(profile, dim=cfg.dim, n_kernels=cfg.n_kernels,
+                           random_state=cfg.seed).fit(train)
+    rec = out["recording"] = FrameRecorder(every=FILM_EVERY,
+                                           max_frames=FILM_FRAMES // FILM_EVERY)
+    # wrapped: an empty FrameRecorder is falsy (len 0), which simulate_trial reads as "none"
+    res = simulate_trial(ctl, trial, profile, on_frame=lambda *a: rec(*a),
+                         max_frames=FILM_FRAMES)
+    return {"trial": trial.id, "n_training_trials": len(train), "frames_played": res.n_frames,
+            "every_frames": FILM_EVERY, "tiles": FILM_TILES,
+            "actuation_agreement": res.actuation_agreement}
+
+
+def _film_plot(film: dict, path: Path) -> None:
+    from shared_control.sim import render_filmstrip
+
+    render_filmstrip(path, film["recording"], n=FILM_TILES, columns=3)
 
 
 def _write(path: Path, data: bytes) -> None:
@@ -411,9 +451,10 @@ def run_all(dataset, profile, out_dir: Path, cfg: Config, console=None, *,
 def _run_stage(key: str, run, plot, metrics: dict, out_dir: Path, tmp: Path) -> None:
     try:
         result = _jsonable(run())
-    except ImportError as exc:
-        # only optional extras (the simulator's renderer) may be missing
-        if key != "closed_loop":
+    except (ImportError, RuntimeError) as exc:
+        # only the simulator's optional pieces (an OpenGL context for pictures) may be missing
+        if key not in ("closed_loop", "filmstrip") or (
+                isinstance(exc, RuntimeError) and "GL" not in str(exc)):
             raise
         result = {"skipped": f"{type(exc).__name__}: {exc}"}
     metrics[key] = result

@@ -21,7 +21,7 @@ HEADER = ["figure", "quantity", "paper", "chance", "measured"]
 #: Report sections in the paper's order, then what goes beyond it. ``correction`` is a view of
 #: the ``fig4b_integration`` result (the same folds, with error correction).
 REPORT_ORDER = ("fig3a_adl", "fig3b_subtask", "fig4a_intent", "fig4b_integration",
-                "fig5_capacity", "correction", "closed_loop")
+                "fig5_capacity", "correction", "closed_loop", "filmstrip")
 
 
 def _pct(x: float | None, digits: int = 1) -> str:
@@ -241,6 +241,7 @@ _TITLES = {
     "fig5_capacity": "Fig. 5: recall capacity (HDC program vectors)",
     "correction": "Beyond the paper: error correction of the integrated layers",
     "closed_loop": "Closed loop: MuJoCo Shadow hand",
+    "filmstrip": "Closed loop: one episode of the fitted controller",
 }
 
 
@@ -279,6 +280,10 @@ def _captions(metrics: dict) -> dict[str, str]:
             "over the seeds; dashed: the analytical model with independent random vectors; "
             "markers: the paper's values at D = 10,000; dotted grey line: the 98.4% target."
             + chance("fig5_capacity", "uniform guess over the actuations")),
+        "filmstrip": (
+            "Frames of the episode in time order, each with its side strip: the true sub-task "
+            "and actuation beside the ones the controller decided (green when they agree, red "
+            "when not), the force state and whether the object is held up."),
         "closed_loop": (
             "Left: per ADL, the share of episodes in which the object was carried without a "
             "drop, with the true actuations (oracle) and with the fitted controller; one "
@@ -408,6 +413,14 @@ def _notes(key: str, m: dict) -> list[str]:
                            for a, v in loss["per_adl"].items()) + ".")
         elif key == "closed_loop":
             out += [str(n) for n in m.get("notes", [])]
+        elif key == "filmstrip":
+            out.append(f"Trial {m['trial']} (held out) played in the simulated hand by a "
+                       f"controller fitted on the user's {m['n_training_trials']} other trials: "
+                       f"its first {m['frames_played']} frames, one tile every "
+                       f"{m['every_frames']} frames. Actuation "
+                       f"agreement with the profile on these frames: "
+                       f"{_pct(m.get('actuation_agreement'))}. `shared-control sim` writes "
+                       "the same view as a video.")
     except (KeyError, TypeError, ValueError):  # a result without the usual keys: no prose
         pass
     notes = m.get("notes") if key not in ("closed_loop", "correction") else None
