@@ -347,7 +347,8 @@ def _film(dataset, profile, cfg: Config, out: dict) -> dict:
 def _film_plot(film: dict, path: Path) -> None:
     from shared_control.sim import render_filmstrip
 
-    render_filmstrip(path, film["recording"], n=FILM_TILES, columns=3)
+    # two columns at 0.85 of the rendered size: the side strips stay readable at page width
+    render_filmstrip(path, film["recording"], n=FILM_TILES, columns=2, scale=0.85)
 
 
 def _write(path: Path, data: bytes) -> None:
