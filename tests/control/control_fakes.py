@@ -90,6 +90,9 @@ class FakeLayers:
     def duration(self, adl):
         return np.full(len(SUBTASKS[adl]), float(self.seg_frames))
 
+    def duration_std(self, adl):
+        return None
+
     def initial(self, adl):
         p = np.full(len(SUBTASKS[adl]), 0.05)
         p[0] = 1.0

@@ -268,3 +268,25 @@ def test_current_windows_are_labelled_by_their_last_frame(dataset):
     assert acc.shape == (len(stops), 3, 100)
     assert labels == [str(trial.subtask[f - 1]) for f in stops]
     np.testing.assert_array_equal(acc[1], trial.acc[20:120].T)
+
+
+def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decisions):
+    from shared_control.control import ActuationPolicy, ADLFilter, FrameTracker
+
+    trial, base = decisions
+    layers = fitted.layers_
+    assert layers.acc_adl_model is not None and layers.duration_std("open_jar") is not None
+    ctrl = SharedController.from_layers(
+        profile, layers, dim=DIM,
+        subtask_tracker=FrameTracker(force_weight=1.0, durations="gamma", indicator_weight=0.5),
+        adl_tracker=ADLFilter(acc_weight=1.0),
+        actuation_policy=ActuationPolicy(dwell_frames=2, protect_grip=True,
+                                         release_confidence=0.9))
+    out = list(replay(ctrl, trial))
+    assert len(out) == trial.n_frames
+    live = [d for d in out if not d.safe]
+    assert live and all(d.subtask in profile.subtasks(d.adl) for d in live)
+    assert [d.actuation for d in out] != [d.actuation for d in base]
+    # the accelerometer's ADL evidence is a posterior over the recognizer's ADLs
+    p = layers.acc_adl_proba(trial.acc[:100])
+    assert p.shape == (len(layers.adls),) and abs(p.sum() - 1.0) < 1e-9

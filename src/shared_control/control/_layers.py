@@ -79,6 +79,9 @@ class Layers(Protocol):
     def duration(self, adl: str) -> np.ndarray:
         """Mean duration of each sub-task of the ADL in the training data, frames."""
 
+    def duration_std(self, adl: str) -> np.ndarray | None:
+        """Standard deviation of each sub-task's duration in the training data, frames."""
+
     def class_prior(self, adl: str) -> np.ndarray:
         """Training class prior of the sub-task classifier (for scaled likelihoods)."""
 
@@ -141,6 +144,8 @@ class FittedLayers:
         What the training recordings spanned.
     force_counts : dict of str to array_like, optional
         Per ADL, training frames per (sub-task, force state), ``(n_subtasks, 4)``.
+    duration_stds : dict of str to array_like, optional
+        Per ADL, the standard deviation of each sub-task's duration, frames.
     acc_adl_model : CompiledSubtask, optional
         A MiniRocket classifier of the ADL from accelerometer windows (columns ordered like
         ``adls``): evidence the ADL tracker may fuse with the EMG recognizer's.
@@ -149,7 +154,8 @@ class FittedLayers:
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
                  durations: dict, class_priors: dict, subtask_window_frames: int,
                  loop_counts: dict, ranges: SensorRanges | None = None,
-                 force_counts: dict | None = None, acc_adl_model=None) -> None:
+                 force_counts: dict | None = None, acc_adl_model=None,
+                 duration_stds: dict | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -167,6 +173,8 @@ class FittedLayers:
                              for a, v in (force_counts or {}).items()}
         self.min_emg_frames = int(adl_recognizer.stream().min_frames)
         self.acc_adl_model = acc_adl_model
+        self.duration_stds = {a: np.asarray(v, dtype=np.float64)
+                              for a, v in (duration_stds or {}).items()}
         if acc_adl_model is not None and tuple(acc_adl_model.labels) != self.adls:
             raise UnknownLabelError(f"the accelerometer ADL classifier has classes "
                                     f"{list(acc_adl_model.labels)}, the recognizer "
@@ -185,6 +193,11 @@ class FittedLayers:
                     len(want),):
                 raise ValueError(f"durations / class priors of ADL {adl!r} need {len(want)} "
                                  "values")
+            ds = self.duration_stds.get(adl)
+            if ds is not None and (ds.shape != (len(want),) or not np.all(np.isfinite(ds))
+                                   or (ds < 0).any()):
+                raise ValueError(f"duration spreads of ADL {adl!r} need {len(want)} finite "
+                                 "values >= 0")
             fc = self.force_counts.get(adl)
             if fc is not None and (fc.shape != (len(want), len(FORCE_STATES)) or not np.all(
                     np.isfinite(fc)) or (fc < 0).any()):
@@ -206,6 +219,9 @@ class FittedLayers:
 
     def duration(self, adl: str) -> np.ndarray:
         return self.durations[adl]
+
+    def duration_std(self, adl: str) -> np.ndarray | None:
+        return self.duration_stds.get(adl)
 
     def initial(self, adl: str) -> np.ndarray:
         return np.asarray(self.intent.initial_[adl], dtype=np.float64)
@@ -265,6 +281,7 @@ class FittedLayers:
             "type": "FittedLayers", "version": 1,
             "adls": list(self.adls),
             "durations": {a: v.tolist() for a, v in self.durations.items()},
+            "duration_stds": {a: v.tolist() for a, v in self.duration_stds.items()},
             "class_priors": {a: v.tolist() for a, v in self.class_priors.items()},
             "subtask_window_frames": self.subtask_window_frames,
             "loop_counts": self.loop_counts,
@@ -304,7 +321,7 @@ class FittedLayers:
         intent = IntentModel.from_state(*state.unnest("intent", meta, arrays))
         recall = ReactiveRecall.from_state(*state.unnest("recall", meta, arrays))
         keys = state.check_field(meta, "subtask", dict)
-        durations, priors, subtask = {}, {}, {}
+        durations, priors, subtask, stds = {}, {}, {}, {}
         for adl in adls:
             n = len(profile.subtasks(adl))
             key = keys.get(adl)
@@ -314,6 +331,9 @@ class FittedLayers:
             durations[adl] = _float_list(state.check_field(meta, "durations", dict), adl, n,
                                          low=1e-9)
             priors[adl] = _float_list(state.check_field(meta, "class_priors", dict), adl, n)
+            spread = state.check_field(meta, "duration_stds", dict, optional=True, default={})
+            if adl in spread:
+                stds[adl] = _float_list(spread, adl, n)
         window = state.check_field(meta, "subtask_window_frames", int, low=1, high=100_000)
         counts = state.check_field(meta, "loop_counts", dict)
         loop_counts = {}
@@ -351,7 +371,7 @@ class FittedLayers:
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts, acc_adl)
+                       loop_counts, ranges, fcounts, acc_adl, stds)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
 
@@ -460,6 +480,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     step("ADL recognizer")
     subtask = dict(subtask_models or {})
     durations: dict[str, list[float]] = {}
+    stds: dict[str, list[float]] = {}
     priors: dict[str, list[float]] = {}
     force_counts: dict[str, np.ndarray] = {}
     fs_index = {f: i for i, f in enumerate(FORCE_STATES)}
@@ -489,8 +510,11 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                                       "sub-tasks; the sub-task classifier needs two or more")
             clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seeds[1])
             subtask[adl] = clf.fit(np.concatenate(acc), np.array(y)).compile(labels)
-        overall = float(np.mean([v for vs in length.values() for v in vs]))
+        every = [v for vs in length.values() for v in vs]
+        overall, overall_std = float(np.mean(every)), float(np.std(every))
         durations[adl] = [float(np.mean(length[s])) if length[s] else overall for s in labels]
+        stds[adl] = [float(np.std(length[s])) if len(length[s]) > 1 else overall_std
+                     for s in labels]
         counts = np.array([y.count(s) for s in labels], dtype=np.float64)
         priors[adl] = (counts / counts.sum()).tolist()
         step(f"sub-task classifier {adl}")
@@ -519,4 +543,5 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                                       random_state=seeds[2]).fit(profile)
     step("recall")
     return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
-                        priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl)
+                        priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
+                        stds)

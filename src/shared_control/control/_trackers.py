@@ -89,6 +89,8 @@ class AdlView:
     force : (n, n_force_states) float or None
         ``P(force state | sub-task)`` of the training frames (columns ordered like
         ``data.FORCE_STATES``), None when the layers do not provide it.
+    duration_std : (n,) float or None
+        Standard deviation of each sub-task's duration in the training data, frames.
     """
 
     labels: tuple[str, ...]
@@ -100,6 +102,7 @@ class AdlView:
     class_prior: np.ndarray
     hazard: LoopHazard | None
     force: np.ndarray | None = None
+    duration_std: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -112,7 +115,8 @@ class AdlView:
                    np.asarray(layers.indicator_prior(adl), dtype=f),
                    np.asarray(layers.duration(adl), dtype=f),
                    np.asarray(layers.class_prior(adl), dtype=f),
-                   layers.loop_hazard(adl), layers.force_likelihood(adl))
+                   layers.loop_hazard(adl), layers.force_likelihood(adl),
+                   layers.duration_std(adl))
 
     def hmm(self, period_frames: int, floor: float) -> np.ndarray:
         """Transition of the current sub-task over one classifier period (cached).
@@ -204,14 +208,25 @@ class FrameTracker(BaseEstimator):
         With a number, the EMG last-repetition indicator (likelihood ratio tempered by this
         exponent) and the loop hazard choose, per state, between the DBN's "loop again" and
         "loop ends" transitions; None: their average.
+    durations : {"geometric", "gamma"}
+        How long a sub-task lasts: ``"geometric"`` (the HMM's memoryless stay probability with
+        the learned mean) or ``"gamma"`` (an explicit-duration model: a discretised gamma
+        distribution with the learned mean and spread, so the tracker expects a boundary near
+        the usual duration instead of at a constant rate).
+    min_spread : float
+        With ``"gamma"``: the smallest coefficient of variation of a duration (a sub-task seen
+        with nearly constant durations in training is not held to them).
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
-                 force_weight: float = 0.0, indicator_weight: float | None = None) -> None:
+                 force_weight: float = 0.0, indicator_weight: float | None = None,
+                 durations: str = "geometric", min_spread: float = 0.3) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
         self.indicator_weight = indicator_weight
+        self.durations = durations
+        self.min_spread = min_spread
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -225,9 +240,14 @@ class FrameTracker(BaseEstimator):
             raise ValueError(f"force_weight must be in [0, 100], got {w!r}")
         if self.indicator_weight is not None:
             _positive(self.indicator_weight, "indicator_weight")
+        if self.durations not in ("geometric", "gamma"):
+            raise ValueError(f"durations must be 'geometric' or 'gamma', got {self.durations!r}")
+        _positive(self.min_spread, "min_spread", high=10.0)
 
     def start(self, view: AdlView, timing: Timing) -> _FrameRun:
         """The stream state of one ADL."""
+        if self.durations == "gamma" and view.duration_std is not None:
+            return _DurationRun(self, view, timing)
         return _FrameRun(self, view, timing)
 
 
@@ -258,23 +278,37 @@ class _FrameRun(_Run):
         return v.period_transition(mixed_transition(v.t0, v.t1, q), self.timing.period,
                                    self.floor)
 
+    def _prior(self, n_pushed: int) -> np.ndarray:
+        """Predict: the belief over the current sub-task before this tick's evidence."""
+        if self.belief is None:
+            return self._first(n_pushed)
+        return self.belief @ self._transition()
+
+    def _first(self, n_pushed: int) -> np.ndarray:
+        prior = self.view.initial
+        if n_pushed - self.timing.window >= self.timing.adl_period:
+            # The ADL changed mid-stream: where the user is in its sequence is unknown.
+            prior = 0.5 * prior + 0.5 / prior.size
+        return prior
+
+    def _evidence(self, post: np.ndarray, force: int | None) -> np.ndarray:
+        v = self.view
+        lik = scaled_likelihood(post, v.class_prior, self.weight)
+        if self.force_weight and force is not None:
+            lik = lik * v.force[:, force] ** self.force_weight
+        return lik
+
+    def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
+        b = prior * lik
+        s = b.sum()
+        self.belief = b / s if s > 0 and np.isfinite(s) else prior
+        return self.belief
+
     def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None) -> None:
         """Predict with the HMM, update with the classifier posterior of the newest window
         (and the force state ``force``, an index into ``FORCE_STATES``, when weighted)."""
-        v = self.view
-        if self.belief is None:
-            prior = v.initial
-            if n_pushed - self.timing.window >= self.timing.adl_period:
-                # The ADL changed mid-stream: where the user is in its sequence is unknown.
-                prior = 0.5 * prior + 0.5 / prior.size
-        else:
-            prior = self.belief @ self._transition()
-        b = prior * scaled_likelihood(post, v.class_prior, self.weight)
-        if self.force_weight and force is not None:
-            b = b * v.force[:, force] ** self.force_weight
-        s = b.sum()
-        b = b / s if s > 0 and np.isfinite(s) else prior
-        self.belief = b
+        prior = self._prior(n_pushed)
+        b = self._update(self._evidence(post, force), prior)
         cur = int(np.argmax(b))
         if self.current is not None and cur != self.current and self.started:
             # The tracked sub-task changed: the one before is the recognised previous one.
@@ -285,6 +319,64 @@ class _FrameRun(_Run):
         self.current = cur
         self.sub_conf = float(b[cur])
         self.int_conf = float(prior[cur])
+
+
+class _DurationRun(_FrameRun):
+    """The frame tracker with explicit durations: a belief over (sub-task, ticks spent in it)."""
+
+    def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
+        super().__init__(tracker, view, timing)
+        from scipy.stats import gamma
+
+        k = float(timing.period)
+        mu = np.maximum(view.duration / k, 1.0)
+        sd = np.maximum(view.duration_std / k, float(tracker.min_spread) * mu)
+        n_ticks = int(min(400, np.ceil(np.max(mu + 4.0 * sd))))
+        d = np.arange(n_ticks + 1, dtype=np.float64)
+        cdf = gamma.cdf(d[None, :], (mu / sd)[:, None] ** 2, scale=(sd ** 2 / mu)[:, None])
+        surv = np.clip(1.0 - cdf[:, :-1], 1e-12, None)  # P(duration >= d), d = 1..n_ticks
+        # Hazard of ending after the d-th tick; the last column is an absorbing tail.
+        self.hazard = np.clip((cdf[:, 1:] - cdf[:, :-1]) / surv, 0.0, 1.0)
+        self.hazard[:, -1] = np.maximum(self.hazard[:, -1], 0.5)
+        self.joint: np.ndarray | None = None  # (n, n_ticks)
+
+    def _move(self) -> np.ndarray:
+        v = self.view
+        if self.indicator is None:
+            m = 0.5 * (v.t0 + v.t1)
+        else:
+            pi = v.indicator_prior if v.hazard is None else v.hazard.prior(v.indicator_prior,
+                                                                            self.history)
+            q = indicator_posterior(self.indicator, pi, float(self.indicator_weight))
+            m = mixed_transition(v.t0, v.t1, q)
+        # Segments of the same sub-task follow each other in loops: keep the diagonal.
+        return m / np.where(m.sum(axis=1, keepdims=True) > 0, m.sum(axis=1, keepdims=True), 1.0)
+
+    def _prior(self, n_pushed: int) -> np.ndarray:
+        n, n_ticks = self.hazard.shape
+        if self.joint is None:
+            j = np.zeros((n, n_ticks))
+            # The stream has been in its first sub-task since it started, as far as it knows.
+            j[:, max(1, min(n_pushed // self.timing.period, n_ticks)) - 1] = self._first(n_pushed)
+        else:
+            stay = self.joint * (1.0 - self.hazard)
+            leave = (self.joint * self.hazard).sum(axis=1)
+            j = np.zeros_like(self.joint)
+            j[:, 1:] = stay[:, :-1]
+            j[:, -1] += stay[:, -1]
+            j[:, 0] += leave @ self._move()
+            j = (1.0 - self.floor) * j
+            j[:, 0] += self.floor / n
+        self.joint = j
+        return j.sum(axis=1)
+
+    def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
+        j = self.joint * lik[:, None]
+        s = j.sum()
+        if s > 0 and np.isfinite(s):
+            self.joint = j / s
+        self.belief = self.joint.sum(axis=1)
+        return self.belief
 
 
 class SegmentTracker(BaseEstimator):
