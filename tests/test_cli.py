@@ -296,6 +296,15 @@ def test_emg_only_data_is_warned_about(twin, tmp_path, monkeypatch, capsys):
 
 
 # --------------------------------------------------------------------------- fit, info, run
+def test_info_refuses_what_is_neither_a_dataset_nor_a_model(tmp_path, capsys):
+    (tmp_path / "folder").mkdir()
+    (tmp_path / "notes.txt").write_text("hello")
+    assert main(["info", str(tmp_path / "folder")]) == 2
+    assert "not a saved shared-control state" in _err_line(capsys)
+    assert main(["info", str(tmp_path / "notes.txt")]) == 2
+    assert "notes.txt" in _err_line(capsys)
+
+
 def test_info_lists_a_dataset(twin, capsys):
     assert main(["info", str(twin)]) == 0
     out = capsys.readouterr().out
