@@ -434,6 +434,7 @@ def test_demo_writes_a_self_contained_report_in_the_papers_order(tmp_path):
     assert "class='warning'" in page and "Too few trials" in page  # 2 trials per ADL
     assert "One subject" in page
     assert "<td class='sub1'>" in page  # indented sub-rows keep their indent
+    assert "<nav><strong>Contents:</strong> <a href='#summary'>" in page
     assert "error bars" in page.lower() and "Chance" in page
     md = (out / "report.md").read_text()
     assert "92.5%" in md and "98.4% / 97.9% / 100%" in md and "synthetic twin" in md

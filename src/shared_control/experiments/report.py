@@ -105,6 +105,12 @@ def _inline(text: str) -> str:
     return t
 
 
+def _nav_labels(sections: list[Section]) -> list[str]:
+    """Short names for the contents line: the part before the colon, unless two share it."""
+    short = [s.title.split(":")[0] for s in sections]
+    return [a if short.count(a) == 1 else s.title for a, s in zip(short, sections, strict=True)]
+
+
 def _slug(title: str) -> str:
     return re.sub(r"[^a-z0-9]+", "-", title.lower()).strip("-") or "section"
 
@@ -137,6 +143,7 @@ figure.wide{width:min(calc(100vw - 2rem),var(--w));position:relative;left:50%;
 transform:translateX(-50%)}
 figure img{width:100%;height:auto;display:block;border:1px solid #eee}
 figcaption{max-width:62rem;margin:.4rem auto 0;font-size:.9rem;color:#444}
+nav{font-size:.92rem;margin-bottom:1rem}a{color:#0b5cad}
 """
 
 
@@ -178,7 +185,10 @@ def render_html(title: str, sections: list[Section], out_dir: Path | None = None
     out = ["<!DOCTYPE html>", "<html lang='en'><head><meta charset='utf-8'>",
            "<meta name='viewport' content='width=device-width, initial-scale=1'>",
            f"<title>{html.escape(title)}</title><style>{_CSS}</style></head><body>",
-           f"<h1>{html.escape(title)}</h1>"]
+           f"<h1>{html.escape(title)}</h1>",
+           "<nav><strong>Contents:</strong> " + " · ".join(
+               f"<a href='#{_slug(s.title)}'>{html.escape(label)}</a>"
+               for s, label in zip(sections, _nav_labels(sections), strict=True)) + "</nav>"]
     for s in sections:
         out.append(f"<h2 id='{_slug(s.title)}'>{html.escape(s.title)}</h2>")
         out += [f"<div class='warning' role='note'><strong>Warning.</strong> {_inline(w)}</div>"
