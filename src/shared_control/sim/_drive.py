@@ -6,7 +6,9 @@ state by :meth:`PostureTable.step <shared_control.data.PostureTable.step>` (the 
 of what ``hold``, ``tighten_grip`` and ``release`` do, shared with the hardware driver); the
 joints it changes are mapped by :func:`~shared_control.sim._postures.shadow_targets` and reached
 by linear interpolation over ``ramp_s`` seconds of simulated time, as a prosthesis motor
-controller would. ``tighten_grip`` repeated closes one more step every ``2 * ramp_s``.
+controller would. ``tighten_grip`` repeated closes one more step every ``2 * ramp_s``; a step
+closes each flexion joint of the digits the truth engages by :data:`TIGHTEN_RAD` (the truth's
+``TIGHTEN_STEP`` is "about 0.2 rad per Shadow finger joint").
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from shared_control.data import (
+    ENGAGED_MIN,
     FINGERS,
     TIGHTEN_MAX_STEPS,
     HandPosture,
@@ -27,6 +30,17 @@ __all__ = ["PostureDriver"]
 #: The fields a change of grip closure moves (the thumb's opposition keeps the little finger's
 #: cupping where it is).
 _FLEXION_FIELDS = (*FINGERS, "thumb_opposition")
+#: One ``tighten_grip`` step on the Shadow hand: each flexion joint of an engaged digit closes
+#: by this much (rad), the truth's ``TIGHTEN_STEP`` of 0.125 of a digit's range.
+TIGHTEN_RAD = 0.2
+#: The flexion joints of each digit, with the sign that closes them.
+_DIGIT_JOINTS = {
+    "thumb": (("THJ3", 1.0), ("THJ0", -1.0)),
+    "index": (("FFJ2", 1.0), ("FFJ1", 1.0)),
+    "middle": (("MFJ2", 1.0), ("MFJ1", 1.0)),
+    "ring": (("RFJ2", 1.0), ("RFJ1", 1.0)),
+    "little": (("LFJ2", 1.0), ("LFJ1", 1.0)),
+}
 
 
 class PostureDriver:
@@ -143,4 +157,17 @@ class PostureDriver:
 
     def _apply(self, state: HandState, fields, now: float) -> None:
         self.state = state
-        self._ramp(self.posture_vector(self.goal(), state.posture, fields), self.ramp_s, now)
+        goal = self.posture_vector(self.goal(), state.posture, fields)
+        if state.tightened and state.grip is not None:
+            # A tightened grip: the grip's own joints, each flexion joint of an engaged digit
+            # closed by TIGHTEN_RAD per step (the same closure on every joint, as a position-
+            # controlled hand closes on an object it already touches).
+            grip = self.posture_vector(goal, state.grip, _FLEXION_FIELDS)
+            for digit, joints in _DIGIT_JOINTS.items():
+                flexion = getattr(state.grip, digit)
+                if flexion is None or flexion < ENGAGED_MIN:
+                    continue
+                for joint, sign in joints:
+                    k = self.index[joint]
+                    goal[k] = grip[k] + sign * TIGHTEN_RAD * state.tightened
+        self._ramp(np.clip(goal, self.low, self.high), self.ramp_s, now)
