@@ -155,6 +155,10 @@ def test_outputs_are_refused_before_any_work(twin, tmp_path, capsys):
     (report / "notes.txt").write_text("mine")
     assert main(["evaluate", "--data", str(twin), "--out", str(report), *TINY]) == 2
     assert "is not empty; pass --force" in _err_line(capsys)
+    (report / "report.html").symlink_to(tmp_path / "elsewhere.html")
+    assert main(["evaluate", "--data", str(twin), "--out", str(report), "--force", *TINY]) == 2
+    assert "report.html: is a symbolic link" in _err_line(capsys)
+    assert not (tmp_path / "elsewhere.html").exists()
 
     assert main(["generate", "--out", str(twin), "--n-subjects", "1", "--n-trials", "1"]) == 2
     assert f"{twin}: exists; pass --force" in _err_line(capsys)

@@ -92,6 +92,13 @@ def check_output_dir(path: Path, *, force: bool, what: str, model: bool = False)
         if path.is_dir() and next(os.scandir(path), None) is not None and not force:
             raise UsageError(f"{path}: is not empty; pass --force to write the {what} there "
                              "(files of an earlier report are replaced)")
+        if path.is_dir():
+            from shared_control.experiments.pipeline import REPORT_FILES
+
+            for name in REPORT_FILES:
+                if (path / name).is_symlink():
+                    raise UsageError(f"{path / name}: is a symbolic link; refusing to write "
+                                     "through it")
     _probe(path, what, path if path.is_dir() else path.parent)
 
 

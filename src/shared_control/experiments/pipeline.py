@@ -36,9 +36,9 @@ from shared_control.experiments.progress import (
     step_progress,
 )
 
-__all__ = ["MIN_TRIAL_FRAMES", "Config", "StageProgress", "activity", "chance_levels",
-           "check_dataset", "check_protocol", "data_warnings", "make_console",
-           "progress_console", "run_all", "step_progress"]
+__all__ = ["FIGURES", "MIN_TRIAL_FRAMES", "REPORT_FILES", "Config", "StageProgress",
+           "activity", "chance_levels", "check_dataset", "check_protocol", "data_warnings",
+           "make_console", "progress_console", "run_all", "step_progress"]
 
 #: Shortest trial the models accept, frames: the 5 s EMG window at 20 Hz (ADL recognition and
 #: the controller's windows). Shorter trials give no training window.
@@ -47,6 +47,9 @@ MIN_TRIAL_FRAMES = 100
 #: Every figure file the pipeline can write (stale ones from an earlier run are removed).
 FIGURES = ("fig3a_adl.png", "fig3b_subtask.png", "fig4a_intent.png", "fig4b_integration.png",
            "fig5_capacity.png", "closed_loop.png", "filmstrip.png")
+
+#: Every file a report folder gets.
+REPORT_FILES = (*FIGURES, "metrics.json", "report.md", "report.html")
 
 
 @dataclass
