@@ -81,8 +81,8 @@ class ActuationPolicy(BaseEstimator):
         truth).
     """
 
-    def __init__(self, dwell_frames: int = 1, protect_grip: bool = False,
-                 release_confidence: float = 0.0, opening=None) -> None:
+    def __init__(self, dwell_frames: int = 1, protect_grip: bool = True,
+                 release_confidence: float = 0.9, opening=None) -> None:
         self.dwell_frames = dwell_frames
         self.protect_grip = protect_grip
         self.release_confidence = release_confidence

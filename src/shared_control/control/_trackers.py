@@ -219,8 +219,8 @@ class FrameTracker(BaseEstimator):
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
-                 force_weight: float = 0.0, indicator_weight: float | None = None,
-                 durations: str = "geometric", min_spread: float = 0.3) -> None:
+                 force_weight: float = 1.0, indicator_weight: float | None = None,
+                 durations: str = "gamma", min_spread: float = 0.3) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
@@ -568,8 +568,8 @@ class ADLFilter(BaseEstimator):
         (0: EMG only); used when the layers provide that classifier and a full window.
     """
 
-    def __init__(self, switch_prob: float = 0.05, exponent: float = 0.3,
-                 acc_weight: float = 0.0) -> None:
+    def __init__(self, switch_prob: float = 0.02, exponent: float = 1.0,
+                 acc_weight: float = 1.0) -> None:
         self.switch_prob = switch_prob
         self.exponent = exponent
         self.acc_weight = acc_weight
