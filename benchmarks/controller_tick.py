@@ -11,15 +11,18 @@ instrumented pass times each layer's calls so that the slowest frames can be att
 Comparing settings or code in one run (the old figure printed beside the new one):
 
 - ``--compare``: two controllers of this tree, ``--baseline`` and ``--candidate`` settings
-  (JSON ``SharedController`` keyword arguments; default ``{}`` = the defaults), streamed in
+  (JSON ``SharedController`` keyword arguments, ``{"ClassName": {...}}`` for the parameter
+  objects of ``shared_control.control``; default ``{}`` = the defaults), streamed in
   alternation trial by trial so that both see the same machine load;
 - ``--against-rev REV``: the same measurement of the code at git revision ``REV`` (extracted
   with ``git archive`` from the repository of the working directory into a temporary directory
   and run in a subprocess before this tree's), e.g. ``--against-rev 7277490`` for the
   controller of 13 Dec 2026.
 
-The last line is ``p50_ms=... p99_ms=... max_ms=...`` (target: p99 under 1 ms), followed on the
-same line by ``old_p50_ms=... old_p99_ms=... old_max_ms=...`` when something is compared.
+The last line is ``p50_ms=... p99_ms=... max_ms=...`` (wall time; target: p99 under 1 ms),
+followed on the same line by ``old_p50_ms=... old_p99_ms=... old_max_ms=...`` when something is
+compared. The line before gives the same figures in CPU time of the thread, which a loaded
+machine does not inflate (compare those when other jobs share the cores).
 """
 
 from __future__ import annotations
@@ -83,6 +86,28 @@ class _Timed:
         return timed
 
 
+def settings(text: str) -> dict:
+    """``SharedController`` keyword arguments from JSON; ``{"ClassName": {...}}`` values build
+    the public parameter objects of ``shared_control.control`` (trackers, policies)::
+
+        {"actuation_policy": {"ActuationPolicy": {"dwell_frames": 3}}, "subtask_every_frames": 5}
+    """
+    import shared_control.control as control
+
+    def build(v):
+        if isinstance(v, dict) and len(v) == 1:
+            (name, kw), = v.items()
+            cls = getattr(control, name, None) if name in control.__all__ else None
+            if isinstance(cls, type) and isinstance(kw, dict):
+                return cls(**{k: build(x) for k, x in kw.items()})
+        return v
+
+    raw = json.loads(text)
+    if not isinstance(raw, dict):
+        raise SystemExit(f"settings must be a JSON object, got {text!r}")
+    return {k: build(v) for k, v in raw.items()}
+
+
 def _stats(ms: np.ndarray) -> dict[str, float]:
     return {"p50_ms": float(np.percentile(ms, 50)), "p99_ms": float(np.percentile(ms, 99)),
             "max_ms": float(ms.max()), "mean_ms": float(ms.mean())}
@@ -112,15 +137,17 @@ def _warm(ctrl, emg, acc, force) -> None:
     ctrl.reset()
 
 
-def _clean_pass(ctrls, emg, acc, force, bounds) -> list[np.ndarray]:
-    """Per-frame step time (s) of each controller, streamed in alternation trial by trial."""
-    times = [np.empty(emg.shape[0]) for _ in ctrls]
+def _clean_pass(ctrls, emg, acc, force, bounds) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per-frame wall and CPU (this thread) time of ``step`` (s) of each controller, streamed
+    in alternation trial by trial."""
+    times = [(np.empty(emg.shape[0]), np.empty(emg.shape[0])) for _ in ctrls]
+    cpu = time.thread_time
     for a, b in itertools.pairwise(bounds):
-        for ctrl, out in zip(ctrls, times, strict=True):
+        for ctrl, (wall, own) in zip(ctrls, times, strict=True):
             for i in range(a, b):
-                t = _CLOCK()
+                c, t = cpu(), _CLOCK()
                 ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
-                out[i] = _CLOCK() - t
+                wall[i], own[i] = _CLOCK() - t, cpu() - c
     return times
 
 
@@ -224,9 +251,9 @@ def _measure(args, label: str) -> dict[str, float]:
     train, test = data.select(trials=[0, 1, 2, 3]), data.select(trials=[4])
     emg, acc, force, bounds = _frames(test, args.repeat)
     n = emg.shape[0]
-    sets = [("candidate", json.loads(args.candidate))]
+    sets = [("candidate", settings(args.candidate))]
     if args.compare:
-        sets.insert(0, ("baseline", json.loads(args.baseline)))
+        sets.insert(0, ("baseline", settings(args.baseline)))
     ctrls = []
     for name, params in sets:
         ctrl, fit_s = _fit(profile, train, params, args.dim, args.kernels)
@@ -236,11 +263,13 @@ def _measure(args, label: str) -> dict[str, float]:
         ctrls.append(ctrl)
     times = _clean_pass(ctrls, emg, acc, force, bounds)
     results = {}
-    for (name, _), t in zip(sets, times, strict=True):
-        results[name] = _stats(t * 1e3)
-        s = results[name]
-        print(f"[{label}] {name}: {n} frames ({n / 20:.0f} s of data): p50 {s['p50_ms']:.3f} "
-              f"p99 {s['p99_ms']:.3f} max {s['max_ms']:.3f} mean {s['mean_ms']:.3f} ms")
+    for (name, _), (wall, own) in zip(sets, times, strict=True):
+        results[name] = s = _stats(wall * 1e3)
+        c = _stats(own * 1e3)
+        results[name] |= {f"cpu_{k}": v for k, v in c.items()}
+        print(f"[{label}] {name}: {n} frames ({n / 20:.0f} s of data): wall p50 {s['p50_ms']:.3f} "
+              f"p99 {s['p99_ms']:.3f} max {s['max_ms']:.3f} mean {s['mean_ms']:.3f} ms; "
+              f"CPU time p50 {c['p50_ms']:.3f} p99 {c['p99_ms']:.3f} max {c['max_ms']:.3f} ms")
     calls: list = []
     for (name, _), ctrl in zip(sets, ctrls, strict=True):
         print(f"[{label}] breakdown of {name} (instrumented pass):")
@@ -307,6 +336,11 @@ def main() -> None:
     if old is not None:
         line += (f" old_p50_ms={old['p50_ms']:.3f} old_p99_ms={old['p99_ms']:.3f} "
                  f"old_max_ms={old['max_ms']:.3f}")
+    print(f"CPU time of the thread (what the machine's load does not inflate): "
+          f"p50_ms={new['cpu_p50_ms']:.3f} p99_ms={new['cpu_p99_ms']:.3f} "
+          f"max_ms={new['cpu_max_ms']:.3f}" + ("" if old is None else
+          f" old_p50_ms={old['cpu_p50_ms']:.3f} old_p99_ms={old['cpu_p99_ms']:.3f} "
+          f"old_max_ms={old['cpu_max_ms']:.3f}"))
     print(line)
 
 

@@ -209,7 +209,9 @@ def main() -> None:
     ap.add_argument("--held-out", default="S3,S4",
                     help="comma-separated subjects pooled in the last line")
     ap.add_argument("--params", default="{}",
-                    help="extra SharedController parameters as JSON (candidate settings)")
+                    help="extra SharedController parameters as JSON (candidate settings); "
+                         '{"ClassName": {...}} builds a shared_control.control object, e.g. '
+                         '{"actuation_policy": {"ActuationPolicy": {"dwell_frames": 3}}}')
     ap.add_argument("--paper", action="store_true",
                     help="the paper's uncorrected segment pipeline (metrics.paper_params())")
     ap.add_argument("--n-jobs", type=int, default=2)
@@ -231,7 +233,9 @@ def main() -> None:
     params: dict[str, Any] = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": 0}
     if args.paper:
         params |= metrics.paper_params()
-    params |= json.loads(args.params)
+    from controller_tick import settings  # this directory: JSON -> parameter objects
+
+    params |= settings(args.params)
     t_start = time.perf_counter()
     profile = default_profile()
     if args.sweep:
