@@ -1,0 +1,124 @@
+"""Compare streaming settings of the controller on the same fitted layers (how defaults are chosen).
+
+Fits the layers once per subject (trials 0-3 of the synthetic twin, D = 10,000, 10,000 MiniRocket
+kernels, ``control.fit_layers``), then replays trial 4 of every ADL through
+``SharedController.from_layers(profile, layers, **settings)`` for each candidate and prints the
+user-level figures of ``experiments.metrics`` pooled over the subjects: per-frame actuation
+accuracy, changes ratio, transition latency (p50 / p90 ms), harmful frames and events, and the
+share of all frames lost to each cause. Settings that change the fitted layers go in the first
+element of a candidate (``fit_layers`` keyword arguments), streaming ones in the second.
+
+Defaults are chosen on the tuning subjects (S1, S2) and then reported once on the held-out
+ones (S3, S4)::
+
+    NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/tune_controller.py --subjects S1,S2
+    NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/tune_controller.py --subjects S3,S4
+    .venv/bin/python benchmarks/tune_controller.py --subjects S3,S4 --difficulty 1.5
+
+``--candidates FILE`` reads a JSON list of ``[fit_kwargs, stream_kwargs]`` pairs, a
+``{"ClassName": {...}}`` value building that control class, e.g.
+``[[{}, {"subtask_tracker": {"FrameTracker": {"durations": "geometric"}}}]]``; the default list
+is the ablation of the defaults (each lever switched off in turn, the controller before these
+levers, and the paper's uncorrected pipeline).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+
+from shared_control.control import (
+    ActuationPolicy,
+    ADLFilter,
+    ADLHysteresis,
+    FrameTracker,
+    SegmentTracker,
+    SharedController,
+    fit_layers,
+    replay,
+)
+from shared_control.data import default_profile
+from shared_control.data.synthetic import generate
+from shared_control.experiments import metrics
+
+_NAMES = {"ActuationPolicy": ActuationPolicy, "ADLFilter": ADLFilter,
+          "ADLHysteresis": ADLHysteresis, "FrameTracker": FrameTracker,
+          "SegmentTracker": SegmentTracker}
+
+#: The ablation of the defaults (the controller's defaults first): ``[fit, stream]`` pairs of
+#: keyword arguments, a ``{"ClassName": {params}}`` value building that control class.
+ABLATION = [
+    [{}, {}],
+    [{}, {"adl_tracker": {"ADLFilter": {"acc_weight": 0.0}}}],
+    [{}, {"subtask_tracker": {"FrameTracker": {"force_weight": 0.0}}}],
+    [{}, {"subtask_tracker": {"FrameTracker": {"durations": "geometric"}}}],
+    [{}, {"actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
+    [{}, {"subtask_tracker": {"FrameTracker": {"force_weight": 0.0, "durations": "geometric"}},
+          "adl_tracker": {"ADLFilter": {"switch_prob": 0.05, "exponent": 0.3,
+                                        "acc_weight": 0.0}},
+          "actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
+    [{}, {"adl_tracker": {"ADLHysteresis": {}},
+          "subtask_tracker": {"SegmentTracker": {"correction": False}},
+          "actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
+]
+
+
+def _build(spec: dict) -> dict:
+    """Keyword arguments from JSON: ``{"ClassName": {...}}`` values become control objects."""
+    out = {}
+    for k, v in spec.items():
+        if isinstance(v, dict) and len(v) == 1 and next(iter(v)) in _NAMES:
+            name, params = next(iter(v.items()))
+            v = _NAMES[name](**params)
+        out[k] = v
+    return out
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--subjects", default="S1,S2")
+    ap.add_argument("--difficulty", type=float, default=1.0)
+    ap.add_argument("--seed", type=int, default=0, help="twin seed")
+    ap.add_argument("--dim", type=int, default=10_000)
+    ap.add_argument("--n-kernels", type=int, default=10_000)
+    ap.add_argument("--candidates", help="JSON file of [fit, stream] expression pairs")
+    args = ap.parse_args(argv)
+    cands = ABLATION if args.candidates is None else json.loads(open(args.candidates).read())
+    profile = default_profile()
+    data = generate(profile, n_subjects=4, n_trials=5, seed=args.seed,
+                    difficulty=args.difficulty)
+    subjects = args.subjects.split(",")
+    fitted: dict[tuple[str, str], object] = {}
+    print(f"twin seed {args.seed}, difficulty {args.difficulty}, subjects {subjects}, "
+          "train trials 0-3, test trial 4")
+    print(f"{'acc':>7} {'chg':>5} {'p50ms':>6} {'p90ms':>6} {'harm':>5} {'ev':>4} | "
+          + " ".join(f"{c:>7}" for c in metrics.CAUSES) + " | settings")
+    for fit_expr, stream_expr in cands:
+        rows = []
+        for s in subjects:
+            key = (s, json.dumps(fit_expr, sort_keys=True))
+            if key not in fitted:
+                t0 = time.perf_counter()
+                kw = dict(dim=args.dim, n_kernels=args.n_kernels, random_state=0)
+                kw.update(_build(fit_expr))
+                fitted[key] = fit_layers(profile, data.select(subject=s, trials=[0, 1, 2, 3]),
+                                         **kw)
+                print(f"(fitted {s} {fit_expr} in {time.perf_counter() - t0:.0f} s)",
+                      flush=True)
+            ctrl = SharedController.from_layers(profile, fitted[key], dim=args.dim,
+                                                random_state=0, **_build(stream_expr))
+            ctrl.precompute_recall()
+            for t in data.select(subject=s, trials=[4]).trials:
+                rows.append(metrics.evaluate(list(replay(ctrl, t)),
+                                             metrics.TrialTruth.from_trial(t), profile))
+        m = metrics.summarize(rows)
+        causes = " ".join(f"{100 * m['cause_share'][c]:6.1f}%" for c in metrics.CAUSES)
+        print(f"{m['accuracy']:7.2%} {m['changes_ratio']:5.2f} {m['latency_ms_p50']:6.0f} "
+              f"{m['latency_ms_p90']:6.0f} {m['harmful_frames']:5d} {m['harmful_events']:4d} | "
+              f"{causes} | {fit_expr} {stream_expr}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
