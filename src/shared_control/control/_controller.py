@@ -174,12 +174,21 @@ class SharedController(BaseEstimator):
         self._setup()
         return self
 
-    def adapt(self, dataset, *, weight: float = 1.0) -> SharedController:
-        """Recalibrate layer 1 in place from a few trials of a new session (no old data).
+    def adapt(self, dataset, *, weight: float | None = 0.5) -> SharedController:
+        """Recalibrate the EMG layer in place from a few trials of a new session (no old data).
 
-        The EMG recognizer (channel normalisation, prototypes, electrode shift) is updated
-        with the trials of ``dataset``; see ``ADLRecognizer.adapt``. ``weight`` is the weight
-        of the new session's examples in the prototypes.
+        The EMG recognizer and its last-repetition indicator (channel normalisation, electrode
+        shift over the array's grid, prototypes) are updated with the labelled trials of
+        ``dataset`` (``ADLRecognizer.adapt``; ``weight`` is the new session's weight in the
+        prototypes). The accelerometer classifiers, the DBN and the recall are kept: the
+        electrodes move between sessions, the user's habits and the profile do not.
+
+        Raises
+        ------
+        UnknownLabelError
+            For an ADL or sub-task the model was not fitted on.
+        DataFormatError
+            For an empty dataset, too-short trials or another EMG channel count.
         """
         self._check_fitted()
         self.layers_.adapt(dataset, weight=weight)

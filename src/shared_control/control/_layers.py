@@ -265,10 +265,14 @@ class FittedLayers:
         if self.acc_adl_model is not None:
             self.acc_adl_model.predict_proba(np.zeros((1, 3, self.adl_recognizer.window_frames)))
 
-    def adapt(self, dataset, *, weight: float = 1.0) -> None:
+    def adapt(self, dataset, *, weight: float | None = 0.5) -> None:
         """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
         trials = list(getattr(dataset, "trials", dataset))
         _check_trials(trials, self.profile, 1)
+        n_ch = int(trials[0].emg.shape[1])
+        if n_ch != self.n_emg_channels:
+            raise DataFormatError(f"the new session has {n_ch} EMG channels, the model "
+                                  f"{self.n_emg_channels}")
         unknown = sorted({t.adl for t in trials} - set(self.adls))
         if unknown:
             raise UnknownLabelError(f"ADLs {unknown} were not in the training data of this "
