@@ -230,8 +230,8 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     from shared_control.control import SharedController
     from shared_control.experiments import pipeline
 
-    if not (0 < args.weight <= 100):
-        raise UsageError(f"--weight must be > 0 and <= 100, got {args.weight:g}")
+    if not (0 < args.weight <= 1):
+        raise UsageError(f"--weight must be > 0 and <= 1, got {args.weight:g}")
     check_output_dir(args.out, force=args.force, what="model folder", model=True)
     from shared_control.data import Dataset
 

@@ -240,8 +240,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="dataset file of the new session (.h5)")
     p.add_argument("--out", type=Path, required=True, help="output model folder")
     _add_force(p, "saved model")
-    p.add_argument("--weight", type=float, default=1.0,
-                   help="weight of the new session's examples, > 0 and <= 100")
+    p.add_argument("--weight", type=float, default=0.5,
+                   help="weight of the new session in the EMG prototypes, > 0 and <= 1")
 
     p = _parser(sub, "run", "stream a stored trial through a saved controller",
                 "shared-control run --model model --replay twin.h5 --trial 2 --every 20", common)
