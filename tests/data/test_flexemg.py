@@ -117,3 +117,27 @@ def test_synthetic_folder_and_bad_files(tmp_path):
         load_flexemg(empty)
     with pytest.raises(ValueError, match="normalization"):
         load_flexemg(good, normalization="zscore")
+
+
+def test_arraymap(tmp_path):
+    from shared_control.data import load_flexemg_arraymap
+
+    if (FLEX / "arraymap.mat").is_file():
+        grid = load_flexemg_arraymap(FLEX / "arraymap.mat")
+        assert grid.shape == (16, 4)
+        assert sorted(grid.ravel().tolist()) == list(range(64))
+        assert grid[7].tolist() == [0, 1, 2, 3]  # row 8 of the map holds electrodes 1..4
+    good = tmp_path / "map.mat"
+    sio.savemat(good, {"arraymap": np.arange(1, 65).reshape(16, 4)})
+    assert load_flexemg_arraymap(good)[0, 0] == 0
+    for name, value in (("dup.mat", np.ones((16, 4))), ("zero.mat", np.zeros((2, 2))),
+                        ("frac.mat", np.full((1, 2), 1.5))):
+        sio.savemat(tmp_path / name, {"arraymap": value})
+        with pytest.raises(DataFormatError, match=name):
+            load_flexemg_arraymap(tmp_path / name)
+    sio.savemat(tmp_path / "other.mat", {"x": np.ones(2)})
+    with pytest.raises(DataFormatError, match="arraymap"):
+        load_flexemg_arraymap(tmp_path / "other.mat")
+    (tmp_path / "junk.mat").write_bytes(b"not a mat file")
+    with pytest.raises(DataFormatError, match="junk"):
+        load_flexemg_arraymap(tmp_path / "junk.mat")

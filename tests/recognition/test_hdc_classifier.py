@@ -194,23 +194,34 @@ def test_flat_channels_do_not_crash():
     assert np.isfinite(clf.predict_proba(Xt)).all()
 
 
-def test_missing_value_channels_leave_the_majority():
+@pytest.mark.parametrize("encoder", ["level", "weighted"])
+def test_spatial_encoders_match_a_numpy_reference(encoder):
+    """Both encoders, with dead channels left out, against plain numpy arithmetic."""
     X, y = _blobs(c=9)
-    clf = HDCClassifier(dim=DIM, missing_value=0.0, random_state=0).fit(X, y)
+    clf = HDCClassifier(dim=DIM, missing_value=0.0, encoder=encoder, n_levels=21,
+                        random_state=0).fit(X, y)
     frame = X[0, :, :1].T.copy()  # (1, 9)
     frame[0, [2, 5]] = 0.0
     got = clf.encode_frames(frame)[0]
     lv = np.empty(frame.shape, dtype=np.intp)
-    K.quantize_frames(frame, clf.channel_low_, clf._inv_span, clf.n_levels, False, 0.0, lv)
+    K.quantize_frames(frame, clf.channel_low_, clf._inv_span, clf.n_levels_, False, 0.0, lv)
     keep = [j for j in range(9) if j not in (2, 5)]
-    bound = clf._table[keep, lv[0, keep]]
-    counts = hdc.unpack(bound, DIM).sum(axis=0)
     tie = hdc.unpack(clf._spatial_tie, DIM).astype(bool)
-    want = (2 * counts > 7) | ((2 * counts == 7) & tie)
+    if encoder == "level":
+        bound = clf.channel_vectors_[keep] ^ clf.level_vectors_[lv[0, keep]]
+        counts = hdc.unpack(bound, DIM).sum(axis=0)
+        want = (2 * counts > 7) | ((2 * counts == 7) & tie)
+    else:
+        bipolar = 2 * hdc.unpack(clf.channel_vectors_[keep], DIM).astype(np.int64) - 1
+        total = (lv[0, keep][:, None] * bipolar).sum(axis=0)
+        assert clf.anchor_weight_ > 0
+        anchor = 2 * hdc.unpack(clf.anchor_vector_, DIM).astype(np.int64) - 1
+        total = total + clf.anchor_weight_ * anchor
+        want = (total > 0) | ((total == 0) & tie)
     np.testing.assert_array_equal(got, hdc.pack(want))
     # the streaming path agrees
     se = clf.streaming_encoder(clf.ngram)
     np.testing.assert_array_equal(se.push(frame[0]), got)
     # without missing_value the zero is data (lowest level) and the vector differs
-    plain = HDCClassifier(dim=DIM, random_state=0).fit(X, y)
+    plain = HDCClassifier(dim=DIM, encoder=encoder, n_levels=21, random_state=0).fit(X, y)
     assert not np.array_equal(plain.encode_frames(frame)[0], got)

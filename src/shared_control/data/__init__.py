@@ -5,7 +5,8 @@
 - :class:`Trial`, :class:`Dataset`, :func:`mav` — recordings as 20 Hz frames.
 - :meth:`Dataset.save` / :meth:`Dataset.load` — the HDF5 format (``docs/data-format.md``).
 - :func:`load_sequences` — sequence corpora in JSON Lines.
-- :func:`load_flexemg` — the flexemg real recordings (``shared_control.data._flexemg``).
+- :func:`load_flexemg`, :func:`flexemg_windows`, :func:`load_flexemg_arraymap` — the flexemg
+  real recordings (``shared_control.data._flexemg``).
 
 The synthetic twin lives in :mod:`shared_control.data.synthetic` (import it explicitly).
 """
@@ -72,7 +73,9 @@ __all__ = [
     "SubtaskSpec",
     "Trial",
     "default_profile",
+    "flexemg_windows",
     "load_flexemg",
+    "load_flexemg_arraymap",
     "load_postures",
     "load_sequences",
     "mav",
@@ -84,8 +87,8 @@ __all__ = [
 def __getattr__(name: str):
     # load_flexemg is imported on first use, so that importing the data layer never depends on
     # the real-data loader (or its optional files) being importable.
-    if name == "load_flexemg":
-        from shared_control.data._flexemg import load_flexemg
+    if name in ("load_flexemg", "flexemg_windows", "load_flexemg_arraymap"):
+        from shared_control.data import _flexemg
 
-        return load_flexemg
+        return getattr(_flexemg, name)
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -48,6 +48,7 @@ __all__ = [
     "envelope",
     "flexemg_windows",
     "load_flexemg",
+    "load_flexemg_arraymap",
     "load_prefilter",
 ]
 
@@ -319,6 +320,36 @@ def load_flexemg(folder: str | Path, *, prefilter: str | Path | None = "auto",
                                sequence=t.sequence, frame_rate_hz=t.frame_rate_hz)
                   for t in trials]
     return FlexEMGSession(folder=str(folder), trials=trials, channel_min=lo, channel_max=hi)
+
+
+def load_flexemg_arraymap(path: str | Path) -> np.ndarray:
+    """The electrode grid of ``arraymap.mat``: ``grid[r, c]`` is the channel (0-based column of
+    ``FlexEMGTrial.emg``) at row ``r``, column ``c`` of the 16 x 4 array.
+
+    Raises
+    ------
+    DataFormatError
+        Naming the file, when it cannot be read or does not hold a 2-D map of distinct
+        channel numbers 1..64.
+    """
+    from scipy.io import loadmat
+
+    path = Path(path)
+    try:
+        m = loadmat(path)
+    except Exception as exc:
+        raise DataFormatError(f"{path}: cannot read as a MATLAB file: {exc}") from None
+    if "arraymap" not in m:
+        raise DataFormatError(f"{path}: no variable 'arraymap'")
+    a = np.asarray(m["arraymap"])
+    if a.ndim != 2 or a.size == 0 or not np.issubdtype(a.dtype, np.number) or np.any(
+            a != np.round(a)) or np.any(a < 1) or np.any(a > _N_EMG):
+        raise DataFormatError(f"{path}: 'arraymap' must be a 2-D matrix of channel numbers "
+                              f"1..{_N_EMG}")
+    grid = a.astype(np.intp) - 1
+    if np.unique(grid).size != grid.size:
+        raise DataFormatError(f"{path}: 'arraymap' names a channel more than once")
+    return grid
 
 
 def flexemg_windows(session: FlexEMGSession, n_frames: int, step: int = 1,

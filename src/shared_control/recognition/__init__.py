@@ -17,14 +17,10 @@ Every estimator saves itself as ``to_state() -> (meta, arrays)`` and
 See ``docs/recognition.md`` for windowing, parameters and measured accuracy.
 """
 
-from shared_control.recognition._adl import (
-    ADLRecognizer,
-    ADLStream,
-    indicator_segments,
-    window_starts,
-)
+from shared_control.recognition._adl import ADLRecognizer, indicator_segments, window_starts
 from shared_control.recognition._compiled import CompiledSubtask
-from shared_control.recognition._hdc_classifier import HDCClassifier, StreamingEncoder
+from shared_control.recognition._hdc_classifier import ENCODERS, HDCClassifier
+from shared_control.recognition._streaming import ADLStream, StreamingEncoder
 from shared_control.recognition._subtask import (
     FEATURES,
     SubtaskClassifier,
@@ -33,6 +29,7 @@ from shared_control.recognition._subtask import (
 )
 
 __all__ = [
+    "ENCODERS",
     "FEATURES",
     "ADLRecognizer",
     "ADLStream",

@@ -18,58 +18,36 @@ majority of already computed n-grams.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from typing import TYPE_CHECKING
 
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
 
 from shared_control.data import LABEL_SEP
-from shared_control.errors import ModelFormatError, UnknownLabelError
-from shared_control.recognition import _kernels
-from shared_control.recognition._hdc_classifier import HDCClassifier, StreamingEncoder
-from shared_control.recognition._persist import check_params
+from shared_control.errors import UnknownLabelError
+from shared_control.recognition._hdc_classifier import (
+    ENCODERS,
+    HDCClassifier,
+)
 from shared_control.recognition._validation import check_int, check_panel
-from shared_control.state import check_field, check_keys, check_type, nest, unnest
+from shared_control.recognition._windows import _ngrams, _trials, indicator_segments, window_starts
 
-__all__ = ["ADLRecognizer", "ADLStream", "indicator_segments", "window_starts"]
+if TYPE_CHECKING:
+    from shared_control.recognition._streaming import ADLStream, StreamingEncoder
+
+__all__ = ["ADLRecognizer", "indicator_segments", "window_starts"]
 
 #: Separator of the prototype names (``"adl::subtask"``, ``"subtask::0"``).
 _SEP = LABEL_SEP
 _STATE_VERSION = 1
 #: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
-_PARAM_KINDS = {"dim": int, "window_frames": int, "step_frames": int, "n_levels": int,
+_PARAM_KINDS = {"dim": int, "window_frames": int, "step_frames": int,
+                "n_levels": (int, type(None)),
                 "ngram": int, "clip_quantile": float, "temperature": float, "prototypes": str,
                 "indicator": bool, "indicator_frames": int, "indicator_ngram": int,
-                "missing_value": (float, type(None))}
-
-
-def _ngrams(spatial: np.ndarray, n: int, dim: int) -> np.ndarray:
-    out = np.empty((spatial.shape[0] - n + 1, spatial.shape[1]), dtype=np.uint64)
-    _kernels.ngrams(spatial, n, dim, out)
-    return out
-
-
-def window_starts(n_frames: int, window_frames: int, step_frames: int) -> np.ndarray:
-    """First frame of every ADL window of a trial of ``n_frames`` frames."""
-    return np.arange(0, n_frames - window_frames + 1, step_frames, dtype=np.intp)
-
-
-def _trials(data) -> list:
-    trials = list(getattr(data, "trials", data))
-    if not trials:
-        raise ValueError("no trials given")
-    for t in trials:
-        for attr in ("emg", "adl", "segments"):
-            if not hasattr(t, attr):
-                raise ValueError(f"expected Trial objects, got {type(t).__name__}")
-    return trials
-
-
-def indicator_segments(trial, recurrent: Iterable[str]) -> list[tuple[int, int, bool]]:
-    """``(start, stop, last_rep)`` of the trial's segments whose label is in ``recurrent``."""
-    rec = set(recurrent)
-    return [(s.start, s.stop, bool(s.last_rep)) for s in trial.segments() if s.label in rec]
+                "missing_value": (float, type(None)), "encoder": str, "anchor": float,
+                "electrode_grid": (list, type(None))}
 
 
 class ADLRecognizer(BaseEstimator):
@@ -102,6 +80,16 @@ class ADLRecognizer(BaseEstimator):
         EMG readings exactly equal to this mark a dead electrode (a live electrode's MAV is
         never exactly 0): that channel is left out of the frame's spatial majority (see
         :class:`HDCClassifier`). None treats every value as data.
+    encoder : {"weighted", "level"}, default="weighted"
+        Spatial encoder of the ADL classifier and the indicators (see :class:`HDCClassifier`;
+        the default was chosen on the flexemg recordings and the twin).
+    anchor : float, default=0.04
+        The weighted encoder's anchor (see :class:`HDCClassifier`).
+    electrode_grid : 2-D int array-like or None, default=None
+        Where each EMG channel sits on the electrode array, for the shift search of
+        :meth:`adapt`: ``electrode_grid[r][c]`` is the channel at row ``r``, column ``c``
+        (-1: no electrode). None: the paper's and the twin's array, channel ``k`` at row
+        ``k % 4``, column ``k // 4`` (16 columns around the forearm, 4 rows along it).
     random_state : None, int, Generator or RandomState
 
     Attributes
@@ -121,11 +109,15 @@ class ADLRecognizer(BaseEstimator):
     """
 
     def __init__(self, dim: int = 10_000, window_frames: int = 100, step_frames: int = 40,
-                 n_levels: int = 21, ngram: int = 5, clip_quantile: float = 0.01,
+                 n_levels: int | None = None, ngram: int = 5, clip_quantile: float = 0.0,
                  temperature: float = 0.01, prototypes: str = "subtask", indicator: bool = True,
                  indicator_frames: int = 15, indicator_ngram: int = 3,
-                 missing_value: float | None = 0.0, random_state=None) -> None:
+                 missing_value: float | None = 0.0, encoder: str = "weighted",
+                 anchor: float = 0.04, electrode_grid=None, random_state=None) -> None:
         self.dim = dim
+        self.electrode_grid = electrode_grid
+        self.encoder = encoder
+        self.anchor = anchor
         self.window_frames = window_frames
         self.step_frames = step_frames
         self.n_levels = n_levels
@@ -142,7 +134,8 @@ class ADLRecognizer(BaseEstimator):
     def _hdc(self) -> HDCClassifier:
         return HDCClassifier(dim=self.dim, n_levels=self.n_levels, ngram=self.ngram,
                              clip_quantile=self.clip_quantile, temperature=self.temperature,
-                             missing_value=self.missing_value, random_state=self.random_state)
+                             missing_value=self.missing_value, encoder=self.encoder,
+                             anchor=self.anchor, random_state=self.random_state)
 
     def _check_params(self) -> None:
         w = check_int(self.window_frames, "window_frames", 1)
@@ -156,6 +149,12 @@ class ADLRecognizer(BaseEstimator):
             raise ValueError(f"indicator_frames={wi} is shorter than indicator_ngram={ni}")
         if self.prototypes not in ("subtask", "adl"):
             raise ValueError(f"prototypes must be 'subtask' or 'adl', got {self.prototypes!r}")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        if self.electrode_grid is not None:
+            from shared_control.recognition._adapt import check_grid
+
+            check_grid(self.electrode_grid, 1 << 20, "electrode_grid")
 
     # ------------------------------------------------------------------------------ fitting
     def fit(self, data, y=None) -> ADLRecognizer:
@@ -173,8 +172,7 @@ class ADLRecognizer(BaseEstimator):
                                  f"has {n_ch}")
         clf = self._hdc()
         clf.init_encoder(np.concatenate([t.emg for t in trials]))
-        W, n, step = int(self.window_frames), int(self.ngram), int(self.step_frames)
-        wi, ni = int(self.indicator_frames), int(self.indicator_ngram)
+        W = int(self.window_frames)
         recurrent: dict[str, set[str]] = {}
         for t in trials:
             recurrent.setdefault(t.adl, set()).update(s.label for s in t.segments() if s.last_rep)
@@ -183,28 +181,13 @@ class ADLRecognizer(BaseEstimator):
         ind_vecs: dict[str, list[np.ndarray]] = {}
         ind_lab: dict[str, list[str]] = {}
         for t in trials:
-            if t.n_frames < n:
-                continue
-            spatial = clf.encode_frames(t.emg)
-            g = clf.ngrams(spatial)
-            starts = window_starts(t.n_frames, W, step)
-            if starts.size:
-                adl_vecs.append(clf.bundle_windows(g, starts, W - n + 1))
-                if self.prototypes == "subtask":
-                    centre = np.asarray(t.subtask)[starts + W // 2]
-                    adl_lab.extend(f"{t.adl}{_SEP}{c}" for c in centre)
-                else:
-                    adl_lab.extend([t.adl] * starts.size)
-            if self.indicator and t.n_frames >= ni:
-                gi = _ngrams(spatial, ni, int(self.dim))
-                for seg in t.segments():
-                    if seg.label not in recurrent[t.adl]:
-                        continue
-                    v = self._end_window(clf, gi, seg.stop, wi, ni)
-                    if v is not None:
-                        ind_vecs.setdefault(t.adl, []).append(v)
-                        ind_lab.setdefault(t.adl, []).append(
-                            f"{seg.label}{_SEP}{int(seg.last_rep)}")
+            v, lab, iv, il = self._encode_trial(clf, t, recurrent.get(t.adl, ()))
+            if lab:
+                adl_vecs.append(v)
+                adl_lab.extend(lab)
+            if il:
+                ind_vecs.setdefault(t.adl, []).extend(iv)
+                ind_lab.setdefault(t.adl, []).extend(il)
         if not adl_vecs:
             raise ValueError(f"no trial has window_frames={W} frames: nothing to fit")
         labels = np.array(adl_lab)
@@ -222,6 +205,48 @@ class ADLRecognizer(BaseEstimator):
             self.indicators_[adl] = ind
         self.n_channels_ = n_ch
         return self
+
+    def _encode_trial(self, clf: HDCClassifier, t, recurrent) -> tuple:
+        """ADL window vectors and labels of a trial, and its indicator vectors and labels.
+
+        Returns ``(adl_vectors (n, n_words), adl_labels, indicator_vectors, indicator_labels)``
+        (lists empty when the trial is too short or has no recurrent segment).
+        """
+        W, n, step = int(self.window_frames), int(self.ngram), int(self.step_frames)
+        wi, ni = int(self.indicator_frames), int(self.indicator_ngram)
+        if t.n_frames < min(n, ni):
+            return None, [], [], []
+        spatial = clf.encode_frames(clf._check_frames(t.emg))
+        vecs, labels = None, []
+        starts = window_starts(t.n_frames, W, step)
+        if starts.size and t.n_frames >= n:
+            vecs = clf.bundle_windows(clf.ngrams(spatial), starts, W - n + 1)
+            if self.prototypes == "subtask":
+                centre = np.asarray(t.subtask)[starts + W // 2]
+                labels = [f"{t.adl}{_SEP}{c}" for c in centre]
+            else:
+                labels = [t.adl] * starts.size
+        ind_vecs, ind_labels = [], []
+        if self.indicator and t.n_frames >= ni:
+            gi = _ngrams(spatial, ni, int(self.dim))
+            for seg in t.segments():
+                if seg.label not in recurrent:
+                    continue
+                v = self._end_window(clf, gi, seg.stop, wi, ni)
+                if v is not None:
+                    ind_vecs.append(v)
+                    ind_labels.append(f"{seg.label}{_SEP}{int(seg.last_rep)}")
+        return vecs, labels, ind_vecs, ind_labels
+
+    @property
+    def electrode_grid_(self) -> np.ndarray:
+        """The electrode grid in use: ``electrode_grid`` or the default 4-row layout."""
+        from shared_control.recognition._adapt import default_grid
+
+        check_is_fitted(self, "classifier_")
+        if self.electrode_grid is None:
+            return default_grid(self.n_channels_)
+        return np.asarray(self.electrode_grid)
 
     def _set_prototypes(self, names) -> None:
         # The ADL of each prototype, the ADL names and each prototype's column among them.
@@ -458,6 +483,8 @@ class ADLRecognizer(BaseEstimator):
         window_frames : int, optional
             ADL window length (frames); default ``window_frames``.
         """
+        from shared_control.recognition._streaming import ADLStream
+
         check_is_fitted(self, "classifier_")
         return ADLStream(self, int(self.window_frames) if window_frames is None
                          else window_frames)
@@ -475,33 +502,72 @@ class ADLRecognizer(BaseEstimator):
         """
         check_is_fitted(self, "classifier_")
         clf = self.classifier_
-        W = int(self.window_frames)
+        for t in self._check_trials(data):
+            vecs, lab, _, _ = self._encode_trial(clf, t, ())
+            if not lab:
+                continue
+            self._add_prototypes(lab)
+            clf.add_encoded(vecs, np.array(lab))
+        return self
+
+    def _check_trials(self, data) -> list:
+        # Trials of known ADLs with the fitted channel count (else UnknownLabelError / ValueError).
+        trials = _trials(data)
         known = set(self.classes_.tolist())
-        for t in _trials(data):
+        for t in trials:
             if t.adl not in known:
                 raise UnknownLabelError(f"trial {t.id}: unknown ADL {t.adl!r}; known: "
                                         f"{sorted(known)}")
-            vecs, starts = clf.encode_sequence(t.emg, W, int(self.step_frames))
-            if not starts.size:
-                continue
-            if self.prototypes == "subtask":
-                centre = np.asarray(t.subtask)[starts + W // 2]
-                lab = np.array([f"{t.adl}{_SEP}{c}" for c in centre])
-            else:
-                lab = np.full(starts.size, t.adl)
-            new = sorted(set(lab.tolist()) - set(clf.classes_.tolist()))
-            if new:
-                # AssociativeMemory keys are class indices: re-key after inserting classes.
-                old = clf.classes_
-                merged = np.unique(np.concatenate([old, np.array(new)]))
-                remap = {int(i): int(np.searchsorted(merged, c)) for i, c in enumerate(old)}
-                clf.memory_.relabel({c: remap[int(c)] for c in clf.memory_.classes})
-                counts = np.zeros(len(merged), dtype=np.int64)
-                counts[[remap[i] for i in range(len(old))]] = clf.n_examples_
-                clf.classes_, clf.n_examples_ = merged, counts
-                self._set_prototypes(merged)
-            clf.add_encoded(vecs, lab)
-        return self
+            if np.ndim(t.emg) != 2 or t.emg.shape[1] != self.n_channels_:
+                raise ValueError(f"trial {t.id}: {np.shape(t.emg)[-1]} EMG channels, the model "
+                                 f"was fitted with {self.n_channels_}")
+        return trials
+
+    def _add_prototypes(self, labels) -> None:
+        # New (ADL, sub-task) prototypes of known ADLs start empty.
+        new = sorted(set(labels) - set(self.classifier_.classes_.tolist()))
+        if new:
+            self.classifier_._add_classes(new)
+            self._set_prototypes(self.classifier_.classes_)
+
+    def adapt(self, data, *, weight: float | None = 0.5, renormalize: bool = True,
+              shift: bool = True, max_shift=(1, 1)) -> ADLRecognizer:
+        """Recalibrate on a few trials of a new session, in place, without the old data.
+
+        The rules of :meth:`HDCClassifier.adapt`, on the shared encoder: the channel value
+        range is learned again on the new trials' frames, the channel item memory is shifted
+        over :attr:`electrode_grid` to the shift that best explains the new ADL windows, and
+        the ADL prototypes and the last-repetition indicators are bundled with the new
+        windows (weight ``weight`` on the new session).
+
+        Parameters
+        ----------
+        data : Dataset or sequence of Trial
+            Labelled trials of the new session (ADLs from ``classes_``).
+        weight : float in (0, 1] or None, default=0.5
+        renormalize : bool, default=True
+        shift : bool, default=True
+            Search the electrode shift.
+        max_shift : (int, int), default=(1, 1)
+            Largest shift tried (grid rows, columns).
+
+        Returns
+        -------
+        self
+            ``shift_`` holds the chosen shift.
+
+        Raises
+        ------
+        ValueError
+            For no trials, another EMG channel count, non-finite EMG or bad options.
+        UnknownLabelError
+            For an ADL the recogniser does not know.
+        """
+        from shared_control.recognition._adapt import adapt_recognizer
+
+        check_is_fitted(self, "classifier_")
+        return adapt_recognizer(self, self._check_trials(data), weight=weight,
+                                renormalize=renormalize, shift=shift, max_shift=max_shift)
 
     # --------------------------------------------------------------------------- persistence
     def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
@@ -511,19 +577,9 @@ class ADLRecognizer(BaseEstimator):
         the ``i``-th ADL of ``indicator_adls`` under ``indicator<i>`` (prototypes only: the
         indicators share the ADL classifier's encoder).
         """
-        check_is_fitted(self, "classifier_")
-        meta: dict = {"type": "ADLRecognizer", "version": _STATE_VERSION,
-                      "params": {k: getattr(self, k) for k in _PARAM_KINDS},
-                      "n_channels": int(self.n_channels_),
-                      "recurrent": {a: list(v) for a, v in self.recurrent_.items()},
-                      "indicator_adls": list(self.indicators_)}
-        m, arrays = nest("classifier", *self.classifier_.to_state())
-        meta.update(m)
-        for i, ind in enumerate(self.indicators_.values()):
-            m, a = nest(f"indicator{i}", *ind.to_state(include_encoder=False))
-            meta.update(m)
-            arrays.update(a)
-        return meta, arrays
+        from shared_control.recognition._persist import adl_to_state
+
+        return adl_to_state(self)
 
     @classmethod
     def from_state(cls, meta: dict, arrays: dict[str, np.ndarray]) -> ADLRecognizer:
@@ -535,159 +591,6 @@ class ADLRecognizer(BaseEstimator):
             Naming the field or array that is missing, mistyped, out of range or inconsistent
             (for example a classifier whose parameters differ from the recogniser's).
         """
-        check_type(meta, "ADLRecognizer", (_STATE_VERSION,))
-        adls = check_field(meta, "indicator_adls", list)
-        check_keys(meta, ("params", "n_channels", "recurrent", "indicator_adls", "classifier"),
-                   [f"indicator{i}" for i in range(len(adls))])
-        rec = check_params(meta, cls, _PARAM_KINDS)
-        clf = HDCClassifier.from_state(*unnest("classifier", meta, arrays))
-        for k, v in (("dim", rec.dim), ("n_levels", rec.n_levels), ("ngram", rec.ngram),
-                     ("clip_quantile", rec.clip_quantile), ("temperature", rec.temperature),
-                     ("missing_value", rec.missing_value)):
-            if getattr(clf, k) != v:
-                raise ModelFormatError(f"state field 'classifier/params': {k}="
-                                       f"{getattr(clf, k)!r} differs from the recogniser's {v!r}")
-        n_ch = check_field(meta, "n_channels", int, low=1)
-        if n_ch != clf.n_channels_:
-            raise ModelFormatError(f"state field 'n_channels': {n_ch}, the classifier has "
-                                   f"{clf.n_channels_}")
-        if clf.classes_.dtype.kind != "U":
-            raise ModelFormatError("state field 'classifier/classes': ADL prototypes are named "
-                                   "by strings")
-        names = [str(c) for c in clf.classes_]
-        if rec.prototypes == "subtask" and any(_SEP not in c for c in names):
-            raise ModelFormatError(f"state field 'classifier/classes': prototypes must be "
-                                   f"named 'adl{_SEP}subtask'")
-        rec.classifier_ = clf
-        rec._set_prototypes(clf.classes_)
-        known = set(rec.classes_.tolist())
-        recurrent = check_field(meta, "recurrent", dict)
-        rec.recurrent_ = {}
-        for a, subs in recurrent.items():
-            subs = check_field(recurrent, a, list)
-            if a not in known or any(not isinstance(x, str) for x in subs):
-                raise ModelFormatError(f"state field 'recurrent': ADL {a!r} unknown or its "
-                                       "sub-tasks are not strings")
-            rec.recurrent_[a] = tuple(subs)
-        rec.indicators_ = {}
-        if len(set(adls)) != len(adls):
-            raise ModelFormatError("state field 'indicator_adls': repeated ADLs")
-        for i, a in enumerate(adls):
-            if not isinstance(a, str) or a not in known:
-                raise ModelFormatError(f"state field 'indicator_adls': unknown ADL {a!r}")
-            ind = HDCClassifier.from_state(*unnest(f"indicator{i}", meta, arrays),
-                                           encoder_from=clf)
-            if ind.ngram != rec.indicator_ngram or ind.temperature != rec.temperature:
-                raise ModelFormatError(f"state field 'indicator{i}/params': ngram or "
-                                       "temperature differs from the recogniser's")
-            for c in ind.classes_:
-                parts = str(c).rsplit(_SEP, 1)
-                if ind.classes_.dtype.kind != "U" or len(parts) != 2 or parts[1] not in ("0", "1"):
-                    raise ModelFormatError(f"state field 'indicator{i}/classes': expected "
-                                           f"'subtask{_SEP}0' / 'subtask{_SEP}1', got {c!r}")
-            rec.indicators_[a] = ind
-        rec.n_channels_ = n_ch
-        return rec
+        from shared_control.recognition._persist import adl_from_state
 
-
-class ADLStream:
-    """A fitted :class:`ADLRecognizer` fed one EMG frame at a time.
-
-    Each :meth:`push` encodes the frame once (one spatial vector and one n-gram update, see
-    :class:`StreamingEncoder`) and keeps the last ``window_frames`` frames for the indicator.
-
-    Parameters
-    ----------
-    recognizer : ADLRecognizer
-        A fitted recogniser.
-    window_frames : int
-        ADL window length (frames), at least the recogniser's ``ngram``.
-
-    Attributes
-    ----------
-    window_frames : int
-    n_channels : int
-    """
-
-    def __init__(self, recognizer: ADLRecognizer, window_frames: int) -> None:
-        check_is_fitted(recognizer, "classifier_")
-        self.recognizer = recognizer
-        self._encoder = recognizer.classifier_.streaming_encoder(window_frames)
-        self.window_frames = self._encoder.window_frames
-        self.n_channels = int(recognizer.n_channels_)
-        self._frames = np.zeros((self.window_frames, self.n_channels), dtype=np.float64)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget every frame pushed so far."""
-        self._encoder.reset()
-        self._pos = 0
-        self._n = 0
-
-    @property
-    def n_frames(self) -> int:
-        """Frames pushed since the last :meth:`reset` (not capped at ``window_frames``)."""
-        return self._n
-
-    @property
-    def min_frames(self) -> int:
-        """Frames needed before :meth:`adl_proba` and :meth:`indicator_states` answer.
-
-        The larger of the ADL ``ngram`` and, when the recogniser has indicators, the
-        ``indicator_ngram``.
-        """
-        rec = self.recognizer
-        n = int(rec.ngram)
-        return max(n, int(rec.indicator_ngram)) if rec.indicators_ else n
-
-    def push(self, frame) -> None:
-        """Add one EMG frame ``(n_channels,)``.
-
-        Raises
-        ------
-        ValueError
-            For a frame of the wrong shape or with NaN / infinite values (nothing is added).
-        """
-        self._encoder.push(frame)  # checks shape and finiteness before changing anything
-        self._frames[self._pos] = frame
-        self._pos = (self._pos + 1) % self.window_frames
-        self._n += 1
-
-    def window(self) -> np.ndarray:
-        """The buffered frames ``(n_channels, min(n_frames, window_frames))``, oldest first."""
-        k = min(self._n, self.window_frames)
-        if self._n <= self.window_frames:
-            return np.ascontiguousarray(self._frames[:k].T)
-        p = self._pos
-        return np.ascontiguousarray(np.concatenate((self._frames[p:], self._frames[:p])).T)
-
-    def _check_ready(self) -> None:
-        if self._n < self.min_frames:
-            raise ValueError(f"only {self._n} EMG frames pushed, need {self.min_frames}")
-
-    def adl_proba(self) -> np.ndarray:
-        """ADL probabilities ``(n_adls,)`` ordered like ``recognizer.classes_``.
-
-        Before a full window, the bundle of the n-grams seen so far
-        (:meth:`StreamingEncoder.partial_vector`).
-
-        Raises
-        ------
-        ValueError
-            Before :attr:`min_frames` frames.
-        """
-        self._check_ready()
-        return self.recognizer.proba_encoded(self._encoder.partial_vector()[None, :])[0]
-
-    def indicator_states(self, adl: str, labels) -> np.ndarray:
-        """:meth:`ADLRecognizer.indicator_states` of the buffered window.
-
-        Raises
-        ------
-        ValueError
-            Before :attr:`min_frames` frames.
-        UnknownLabelError
-            For an ADL the recogniser does not know.
-        """
-        self._check_ready()
-        return self.recognizer.indicator_states(self.window(), adl, labels)
+        return adl_from_state(cls, meta, arrays)

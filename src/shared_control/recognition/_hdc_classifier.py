@@ -7,8 +7,16 @@ Encoding of one window ``x`` of shape ``(n_channels, n_frames)``:
    ``low_c`` / ``high_c`` are the ``clip_quantile`` / ``1 - clip_quantile`` quantiles of channel
    ``c`` over every training frame (``clip_quantile=0`` gives min / max). A channel that was flat
    in training maps every value to level 0.
-2. Spatial vector of frame ``t``: majority over channels of ``channel_c XOR level(v_tc)``
-   (ties, possible with an even channel count, take the bits of a fixed random vector).
+2. Spatial vector of frame ``t``, by ``encoder``:
+
+   - ``"level"`` (the paper's channel x level binding): majority over channels of
+     ``channel_c XOR level(v_tc)``;
+   - ``"weighted"`` (the flexemg encoder of Moin et al.): ``sign(sum_c l_tc * B_c)`` with
+     ``B_c`` the bipolar form of ``channel_c`` and ``l_tc`` the level as an integer weight,
+     i.e. the channel's normalised value in steps of ``1 / (n_levels - 1)``; in bits, a
+     weighted majority computed exactly with the same bit-sliced counters.
+
+   Ties (an even count, or all weights zero) take the bits of a fixed random vector.
 3. N-gram ``g_t = rho^(N-1)(s_t) XOR rho^(N-2)(s_(t+1)) XOR ... XOR s_(t+N-1)`` with ``rho`` the
    cyclic rotation by one bit over D bits (:func:`shared_control.hdc.permute` with shift 1).
 4. Window vector: majority of its ``n_frames - N + 1`` n-grams (ties from a fixed random vector).
@@ -20,45 +28,36 @@ re-encoding old ones). Prediction is the prototype of highest Hamming similarity
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.utils.multiclass import check_classification_targets
-from sklearn.utils.validation import check_is_fitted, column_or_1d
+from sklearn.utils.validation import check_is_fitted
 
 from shared_control import hdc
 from shared_control._rng import as_generator
-from shared_control.errors import ModelFormatError, UnknownLabelError
+from shared_control.errors import UnknownLabelError
 from shared_control.recognition import _kernels
-from shared_control.recognition._persist import (
-    check_hv_array,
-    check_params,
-    labels_from_meta,
-    labels_to_meta,
+from shared_control.recognition._adapt import blend_memory, check_grid, choose_shift, value_range
+from shared_control.recognition._validation import (
+    check_int,
+    check_labels,
+    check_panel,
+    check_real,
+    softmax,
 )
-from shared_control.recognition._validation import check_int, check_panel, check_real
-from shared_control.state import check_array, check_field, check_keys, check_type, nest, unnest
 
-__all__ = ["HDCClassifier", "StreamingEncoder"]
+if TYPE_CHECKING:
+    from shared_control.recognition._streaming import StreamingEncoder
 
+__all__ = ["ENCODERS", "HDCClassifier"]
 
-def _softmax(z: np.ndarray) -> np.ndarray:
-    z = z - z.max(axis=-1, keepdims=True)
-    e = np.exp(z)
-    return e / e.sum(axis=-1, keepdims=True)
-
-
-def _check_labels(y, n: int) -> np.ndarray:
-    if y is None:
-        raise ValueError("HDCClassifier requires y to be passed, but the target y is None")
-    y = column_or_1d(y, warn=True)
-    if y.shape[0] != n:
-        raise ValueError(f"X has {n} cases but y has {y.shape[0]} labels")
-    if y.dtype == object:
-        for v in y:
-            if v is None or (isinstance(v, float) and not np.isfinite(v)):
-                raise ValueError(f"y contains an invalid label {v!r}")
-    check_classification_targets(y)
-    return y
+#: The spatial encoders of :class:`HDCClassifier`.
+ENCODERS = ("level", "weighted")
+#: Quantisation levels used when ``n_levels=None``, per encoder (measured, docs/recognition.md).
+DEFAULT_LEVELS = {"level": 21, "weighted": 256}
+#: Largest ``n_levels`` per encoder (the level table holds n_channels x n_levels vectors).
+MAX_LEVELS = {"level": 1024, "weighted": 1 << 16}
 
 
 class HDCClassifier(ClassifierMixin, BaseEstimator):
@@ -68,21 +67,40 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
     ----------
     dim : int, default=10_000
         Hypervector dimension D (bits).
-    n_levels : int, default=21
-        Quantisation levels of a channel value.
+    n_levels : int or None, default=None
+        Quantisation levels of a channel value (for ``encoder="weighted"``: the integer
+        weights ``0 .. n_levels - 1``). None: 21 for ``"level"`` (the paper's) and 256 for
+        ``"weighted"``, both chosen by measurement (docs/recognition.md); the fitted value is
+        :attr:`n_levels_`.
     ngram : int, default=3
         N-gram length N in frames; windows must have at least N frames.
-    clip_quantile : float, default=0.01
+    clip_quantile : float, default=0.0
         Per-channel value range learned in ``fit``: the ``q`` and ``1 - q`` quantiles of the
-        training frames (0 means min and max). Values outside clip to the end levels.
+        training frames (0 means min and max). Values outside clip to the end levels. With
+        the weighted encoder, clipping the top 1 % costs 14 points on the flexemg recordings
+        (the strongest contractions saturate); the level encoder is 2.5 points better on the
+        twin with 0.01 (docs/recognition.md).
     temperature : float, default=0.01
         Softmax temperature on the similarities for :meth:`predict_proba`.
     missing_value : float or None, default=None
         A value that marks a dead channel (e.g. ``0.0`` for EMG MAV, which is never exactly
         zero on a live electrode): such channels are left out of that frame's spatial majority
         instead of voting for the lowest level. None: every value is data.
+    encoder : {"weighted", "level"}, default="weighted"
+        Spatial encoder (see the module docstring): the channel vectors weighted by the
+        channel values (flexemg's), or the paper's channel x level binding. The default was
+        chosen by measurement: more accurate on the real flexemg recordings (98.8 % vs 96.7 %
+        within session) and on the twin (Fig. 3a 95.3 % vs 93.5 %), docs/recognition.md.
+    anchor : float, default=0.04
+        Weighted encoder only: weight of a constant anchor vector added to every frame's
+        sum, as a fraction of the mean total weight of the training frames (0 gives the
+        published encoder). The sign of a weighted sum is blind to a gain common to all
+        channels, so rest and a weak contraction of the same shape encode alike; the anchor
+        pulls low-activity frames towards one vector and leaves strong ones unchanged.
+        0.04 lies between the values cross-validated on the flexemg training sessions (0.06)
+        and on the twin (0.02), docs/recognition.md.
     random_state : None, int, Generator or RandomState
-        Seeds the channel, level and tie-break vectors.
+        Seeds the channel, level, tie-break and anchor vectors.
 
     Attributes
     ----------
@@ -92,17 +110,24 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
     channel_low_, channel_high_ : (n_channels,) float64
         The learned value range of each channel.
     channel_vectors_ : (n_channels, n_words) uint64
-    level_vectors_ : (n_levels, n_words) uint64
+    level_vectors_ : (n_levels_, n_words) uint64
+        The level item memory (no rows for the weighted encoder).
+    anchor_vector_ : (n_words,) uint64
+    anchor_weight_ : int
+        The anchor's integer weight (0 for the level encoder or ``anchor=0``).
     memory_ : shared_control.hdc.AssociativeMemory
         Keyed by class index into ``classes_``.
     n_examples_ : (n_classes,) int64
         Training windows seen per class.
     """
 
-    def __init__(self, dim: int = 10_000, n_levels: int = 21, ngram: int = 3,
-                 clip_quantile: float = 0.01, temperature: float = 0.01,
-                 missing_value: float | None = None, random_state=None) -> None:
+    def __init__(self, dim: int = 10_000, n_levels: int | None = None, ngram: int = 3,
+                 clip_quantile: float = 0.0, temperature: float = 0.01,
+                 missing_value: float | None = None, encoder: str = "weighted",
+                 anchor: float = 0.04, random_state=None) -> None:
         self.dim = dim
+        self.encoder = encoder
+        self.anchor = anchor
         self.missing_value = missing_value
         self.n_levels = n_levels
         self.ngram = ngram
@@ -113,12 +138,19 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
     # ----------------------------------------------------------------- parameters and encoder
     def _check_params(self) -> None:
         check_int(self.dim, "dim", 1)
-        check_int(self.n_levels, "n_levels", 2)
+        if self.n_levels is not None:
+            check_int(self.n_levels, "n_levels", 2)
         check_int(self.ngram, "ngram", 1)
         check_real(self.clip_quantile, "clip_quantile", 0.0, 0.49)
+        if self.encoder in MAX_LEVELS and self.n_levels_ > MAX_LEVELS[self.encoder]:
+            raise ValueError(f"n_levels must be <= {MAX_LEVELS[self.encoder]} for the "
+                             f"{self.encoder} encoder, got {self.n_levels!r}")
         check_real(self.temperature, "temperature", 0.0, low_open=True)
         if self.missing_value is not None:
             check_real(self.missing_value, "missing_value")
+        if self.encoder not in ENCODERS:
+            raise ValueError(f"encoder must be one of {ENCODERS}, got {self.encoder!r}")
+        check_real(self.anchor, "anchor", 0.0, 10.0)
 
     def init_encoder(self, frames: np.ndarray) -> HDCClassifier:
         """Draw the item memories and learn the per-channel value range from training frames.
@@ -137,39 +169,67 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
         dim = int(self.dim)
         n_ch = frames.shape[1]
         gen = as_generator(self.random_state)
-        q = float(self.clip_quantile)
-        if self.missing_value is not None:
-            # dead-channel readings do not count towards the value range
-            data = np.where(frames == float(self.missing_value), np.nan, frames)
-            empty = np.isnan(data).all(axis=0)
-            data[:, empty] = 0.0
-        else:
-            data = frames
-        if q > 0:
-            low, high = np.nanquantile(data, [q, 1.0 - q], axis=0)
-        else:
-            low, high = np.nanmin(data, axis=0), np.nanmax(data, axis=0)
+        self._set_range(*value_range(frames, self.clip_quantile, self.missing_value))
+        self.level_vectors_ = None
+        self._set_channel_vectors(hdc.random(n_ch, dim, gen))
+        if self.encoder == "level":
+            self.level_vectors_ = hdc.LevelMemory(self.n_levels_, dim,
+                                                  random_state=gen).vectors
+        else:  # the weighted encoder uses the levels as integer weights, not as vectors
+            self.level_vectors_ = np.zeros((0, self.n_words_), dtype=np.uint64)
+        self._table = None
+        self._ensure_table()
+        ties = hdc.random(2, dim, gen)
+        self._spatial_tie, self._window_tie = ties[0].copy(), ties[1].copy()
+        self.anchor_vector_ = hdc.random(1, dim, gen)[0]
+        self.n_channels_ = n_ch
+        self.n_features_in_ = n_ch
+        self._set_anchor(frames)
+        return self
+
+    def _set_anchor(self, frames: np.ndarray) -> None:
+        # Weight of the anchor vector: ``anchor`` x the mean total weight of the frames.
+        if self.encoder != "weighted":
+            self.anchor_weight_ = 0
+            return
+        levels = np.empty(frames.shape, dtype=np.intp)
+        use, miss = self._missing()
+        _kernels.quantize_frames(np.ascontiguousarray(frames, dtype=np.float64),
+                                 self.channel_low_, self._inv_span, self.n_levels_, use, miss,
+                                 levels)
+        total = np.where(levels > 0, levels, 0).sum(axis=1).mean()
+        self.anchor_weight_ = round(float(self.anchor) * float(total))
+
+    def _set_range(self, low: np.ndarray, high: np.ndarray) -> None:
+        # Per-channel value range and its inverse span (0 for a channel flat in training).
         span = high - low
         self.channel_low_ = np.ascontiguousarray(low, dtype=np.float64)
         self.channel_high_ = np.ascontiguousarray(high, dtype=np.float64)
         self._inv_span = np.where(span > 0, 1.0 / np.where(span > 0, span, 1.0), 0.0)
-        self.channel_vectors_ = hdc.random(n_ch, dim, gen)
-        self.level_vectors_ = hdc.LevelMemory(int(self.n_levels), dim, random_state=gen).vectors
-        self._table = np.ascontiguousarray(
-            self.channel_vectors_[:, None, :] ^ self.level_vectors_[None, :, :]
-        )
-        ties = hdc.random(2, dim, gen)
-        self._spatial_tie, self._window_tie = ties[0].copy(), ties[1].copy()
-        self.n_channels_ = n_ch
-        self.n_features_in_ = n_ch
-        return self
+
+    def _set_channel_vectors(self, vectors: np.ndarray) -> None:
+        # The channel item memory and the level encoder's channel x level table built on it.
+        self.channel_vectors_ = np.ascontiguousarray(vectors, dtype=np.uint64)
+        self._table = None
+        if getattr(self, "level_vectors_", None) is not None:
+            self._ensure_table()
 
     def _ensure_table(self) -> None:
-        # Rebuilt after unpickling / loading without the derived table.
+        # The level encoder's ``channel XOR level`` table (the weighted encoder needs none).
         if getattr(self, "_table", None) is None:
+            if self.encoder == "weighted":
+                self._table = np.zeros((0, 0, self.n_words_), dtype=np.uint64)
+                return
             self._table = np.ascontiguousarray(
                 self.channel_vectors_[:, None, :] ^ self.level_vectors_[None, :, :]
             )
+
+    @property
+    def n_levels_(self) -> int:
+        """Quantisation levels in use: ``n_levels``, or the encoder's default for None."""
+        if self.n_levels is None:
+            return DEFAULT_LEVELS.get(self.encoder, 2)
+        return int(self.n_levels)
 
     def _missing(self) -> tuple[bool, float]:
         mv = self.missing_value
@@ -195,10 +255,14 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
         frames = np.ascontiguousarray(frames, dtype=np.float64)
         levels = np.empty(frames.shape, dtype=np.intp)
         use, miss = self._missing()
-        _kernels.quantize_frames(frames, self.channel_low_, self._inv_span, int(self.n_levels),
+        _kernels.quantize_frames(frames, self.channel_low_, self._inv_span, self.n_levels_,
                                  use, miss, levels)
         out = np.empty((frames.shape[0], self.n_words_), dtype=np.uint64)
-        _kernels.spatial_encode(levels, self._table, self._spatial_tie, out)
+        if self.encoder == "weighted":
+            _kernels.weighted_encode(levels, self.channel_vectors_, self.anchor_vector_,
+                                     self.anchor_weight_, self._spatial_tie, out)
+        else:
+            _kernels.spatial_encode(levels, self._table, self._spatial_tie, out)
         return out
 
     def ngrams(self, spatial: np.ndarray) -> np.ndarray:
@@ -289,7 +353,7 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
         """
         self._check_params()
         X = check_panel(X, "X", None, int(self.ngram))
-        y = _check_labels(y, X.shape[0])
+        y = check_labels(y, X.shape[0])
         for attr in ("classes_", "memory_"):
             if hasattr(self, attr):
                 delattr(self, attr)
@@ -313,13 +377,13 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
         if not hasattr(self, "memory_"):
             self._check_params()
             X = check_panel(X, "X", None, int(self.ngram))
-            y = _check_labels(y, X.shape[0])
+            y = check_labels(y, X.shape[0])
             self.init_encoder(X.transpose(0, 2, 1).reshape(-1, X.shape[1]))
             self.classes_ = np.unique(y if classes is None else np.asarray(classes))
             self._start_memory()
         else:
             X = check_panel(X, "X", self.n_channels_, int(self.ngram))
-            y = _check_labels(y, X.shape[0])
+            y = check_labels(y, X.shape[0])
             if classes is not None and not np.array_equal(np.unique(classes), self.classes_):
                 raise ValueError(
                     f"classes={list(np.unique(classes))} differs from classes_ of the first "
@@ -330,15 +394,7 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
 
     def add_encoded(self, vectors: np.ndarray, y) -> None:
         """Add already encoded window vectors ``(n, n_words)`` with labels ``y`` to the memory."""
-        y = _check_labels(y, vectors.shape[0])
-        idx = np.searchsorted(self.classes_, y)
-        idx = np.clip(idx, 0, len(self.classes_) - 1)
-        bad = self.classes_[idx] != y
-        if bad.any():
-            raise UnknownLabelError(
-                f"unknown label(s) {sorted({str(v) for v in y[bad]})}; "
-                f"known: {[str(c) for c in self.classes_]}"
-            )
+        idx = self._label_index(check_labels(y, vectors.shape[0]))
         for k in np.unique(idx):
             self.memory_.add(int(k), vectors[idx == k])
             self.n_examples_[k] += int(np.sum(idx == k))
@@ -371,7 +427,7 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
 
     def proba_encoded(self, vectors: np.ndarray) -> np.ndarray:
         """:meth:`predict_proba` of encoded window vectors."""
-        return _softmax(self.similarity_encoded(vectors) / float(self.temperature))
+        return softmax(self.similarity_encoded(vectors) / float(self.temperature))
 
     def predict(self, X) -> np.ndarray:
         """Label of the nearest prototype for each window."""
@@ -385,6 +441,8 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
 
     def streaming_encoder(self, window_frames: int) -> StreamingEncoder:
         """A frame-by-frame encoder that keeps the bundle of the last ``window_frames`` frames."""
+        from shared_control.recognition._streaming import StreamingEncoder
+
         check_is_fitted(self, "memory_")
         return StreamingEncoder(self, window_frames)
 
@@ -393,6 +451,90 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
         tags.input_tags.three_d_array = True
         tags.input_tags.two_d_array = False
         return tags
+
+    # ---------------------------------------------------------------------------- adaptation
+    def adapt(self, X, y, *, weight: float | None = 0.5, renormalize: bool = True,
+              grid=None, max_shift=(1, 1)) -> HDCClassifier:
+        """Recalibrate the fitted model on a few labelled windows of a new session, in place.
+
+        Without the old data: the channel value range is learned again on ``X``, the channel
+        item memory is shifted over the electrode ``grid`` to the shift that best explains
+        ``(X, y)``, and the prototypes of the classes in ``y`` are bundled with the new
+        windows (see :mod:`shared_control.recognition._adapt` for the three rules).
+
+        Parameters
+        ----------
+        X : (n_cases, n_channels, n_frames) float
+            New windows, as many channels as in ``fit``.
+        y : (n_cases,) labels
+            Labels from ``classes_``.
+        weight : float in (0, 1] or None, default=0.5
+            Weight of the new session in the bundled prototypes (1 replaces the prototypes of
+            the classes in ``y``); None adds the windows as plain examples (``partial_fit``).
+        renormalize : bool, default=True
+            Learn the channel value range again on ``X`` (its frames should span the
+            session's range: include rest and the strongest contractions).
+        grid : (n_rows, n_cols) int array or None
+            Electrode positions: ``grid[r, c]`` is the channel at row ``r``, column ``c``
+            (-1 where there is none). None: no shift compensation.
+        max_shift : (int, int), default=(1, 1)
+            Largest shift tried, in grid rows and columns.
+
+        Returns
+        -------
+        self
+            With ``shift_`` = the ``(rows, cols)`` shift chosen ((0, 0) without a grid).
+
+        Raises
+        ------
+        ValueError
+            For empty input, another channel count, non-finite values or bad options.
+        UnknownLabelError
+            For labels outside ``classes_``.
+        """
+        check_is_fitted(self, "memory_")
+        X = check_panel(X, "X", self.n_channels_, int(self.ngram))
+        idx = self._label_index(check_labels(y, X.shape[0]))
+        if weight is not None:
+            weight = check_real(weight, "weight", 0.0, 1.0, low_open=True)
+        shifts = None
+        if grid is not None:
+            g = check_grid(grid, self.n_channels_)
+            ms = tuple(check_int(m, "max_shift", 0) for m in np.atleast_1d(max_shift))
+            if len(ms) != 2:
+                raise ValueError(f"max_shift must be (rows, cols), got {max_shift!r}")
+            shifts = (g, ms)
+        if renormalize:
+            frames = X.transpose(0, 2, 1).reshape(-1, X.shape[1])
+            self._set_range(*value_range(frames, self.clip_quantile, self.missing_value))
+            self._set_anchor(frames)
+        self.shift_ = (0, 0)
+        if shifts is not None:
+            self.shift_ = choose_shift(self, lambda: self._transform(X), idx, *shifts)
+        self.memory_ = blend_memory(self.memory_, idx, self._transform(X), weight)
+        np.add.at(self.n_examples_, idx, 1)
+        return self
+
+    def _add_classes(self, new) -> None:
+        # Insert empty classes into the sorted classes_; memory keys follow their class.
+        old = self.classes_
+        merged = np.unique(np.concatenate([old, np.asarray(list(new), dtype=old.dtype)]))
+        remap = {i: int(np.searchsorted(merged, c)) for i, c in enumerate(old)}
+        self.memory_.relabel({c: remap[int(c)] for c in self.memory_.classes})
+        counts = np.zeros(len(merged), dtype=np.int64)
+        counts[[remap[i] for i in range(len(old))]] = self.n_examples_
+        self.classes_, self.n_examples_ = merged, counts
+
+    def _label_index(self, y: np.ndarray) -> np.ndarray:
+        # Index into classes_ of every label; UnknownLabelError naming the unknown ones.
+        idx = np.clip(np.searchsorted(self.classes_, y), 0, len(self.classes_) - 1)
+        bad = self.classes_[idx] != y
+        if bad.any():
+            raise UnknownLabelError(
+                f"unknown label(s) {sorted({str(v) for v in y[bad]})}; "
+                f"known: {[str(c) for c in self.classes_]}"
+            )
+        return idx
 
     # --------------------------------------------------------------------------- persistence
     def _adopt_encoder(self, other: HDCClassifier) -> None:
@@ -420,26 +562,12 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
             ``n_examples`` int64 and ``memory/*``; with the encoder also ``channel_low``,
             ``channel_high`` float64 ``(n_channels,)``, ``channel_vectors`` uint64
             ``(n_channels, n_words)``, ``level_vectors`` uint64 ``(n_levels, n_words)``,
-            ``spatial_tie``, ``window_tie`` uint64 ``(n_words,)``.
+            ``spatial_tie``, ``window_tie``, ``anchor_vector`` uint64 ``(n_words,)`` and
+            ``anchor_weight`` int64 ``()``.
         """
-        check_is_fitted(self, "memory_")
-        meta: dict = {"type": "HDCClassifier", "version": _STATE_VERSION,
-                      "params": {k: getattr(self, k) for k in _PARAM_KINDS},
-                      "classes": labels_to_meta(self.classes_),
-                      "n_channels": int(self.n_channels_),
-                      "encoder": "own" if include_encoder else "shared"}
-        arrays = {"n_examples": np.asarray(self.n_examples_, dtype=np.int64).copy()}
-        if include_encoder:
-            arrays.update(channel_low=self.channel_low_.copy(),
-                          channel_high=self.channel_high_.copy(),
-                          channel_vectors=self.channel_vectors_.copy(),
-                          level_vectors=self.level_vectors_.copy(),
-                          spatial_tie=self._spatial_tie.copy(),
-                          window_tie=self._window_tie.copy())
-        m, a = nest("memory", *self.memory_.to_state())
-        meta.update(m)
-        arrays.update(a)
-        return meta, arrays
+        from shared_control.recognition._persist import hdc_to_state
+
+        return hdc_to_state(self, include_encoder)
 
     @classmethod
     def from_state(cls, meta: dict, arrays: dict[str, np.ndarray], *,
@@ -460,185 +588,16 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
             Naming the field or array that is missing, mistyped, out of range, of the wrong
             shape, non-finite or inconsistent with the others.
         """
-        check_type(meta, "HDCClassifier", (_STATE_VERSION,))
-        check_keys(meta, ("params", "classes", "n_channels", "encoder", "memory"))
-        clf = check_params(meta, cls, _PARAM_KINDS)
-        dim, n_levels = int(clf.dim), int(clf.n_levels)
-        classes = labels_from_meta(meta, "classes")
-        n_ch = check_field(meta, "n_channels", int, low=1)
-        kind = check_field(meta, "encoder", str, choices=("own", "shared"))
-        if kind == "shared":
-            if encoder_from is None:
-                raise ModelFormatError("state field 'encoder': this classifier shares another "
-                                       "one's encoder; pass encoder_from")
-            check_is_fitted(encoder_from, "channel_vectors_")
-            for k in ("dim", "n_levels", "clip_quantile", "missing_value"):
-                if getattr(encoder_from, k) != getattr(clf, k):
-                    raise ModelFormatError(f"state field 'params': {k}={getattr(clf, k)!r} "
-                                           "differs from the shared encoder's "
-                                           f"{getattr(encoder_from, k)!r}")
-            if int(encoder_from.n_channels_) != n_ch:
-                raise ModelFormatError(f"state field 'n_channels': {n_ch}, the shared encoder "
-                                       f"has {encoder_from.n_channels_}")
-            clf._adopt_encoder(encoder_from)
-        else:
-            if encoder_from is not None:
-                raise ModelFormatError("state field 'encoder': the state has its own encoder")
-            low = check_array(arrays, "channel_low", dtype=np.float64, shape=(n_ch,),
-                              finite=True)
-            high = check_array(arrays, "channel_high", dtype=np.float64, shape=(n_ch,),
-                               finite=True)
-            if np.any(high < low):
-                raise ModelFormatError("array 'channel_high': below channel_low")
-            clf.channel_low_ = np.ascontiguousarray(low, dtype=np.float64).copy()
-            clf.channel_high_ = np.ascontiguousarray(high, dtype=np.float64).copy()
-            span = clf.channel_high_ - clf.channel_low_
-            clf._inv_span = np.where(span > 0, 1.0 / np.where(span > 0, span, 1.0), 0.0)
-            if not np.isfinite(clf._inv_span).all():
-                raise ModelFormatError("array 'channel_high': value range too small")
-            clf.channel_vectors_ = check_hv_array(arrays, "channel_vectors", dim, n_ch).copy()
-            clf.level_vectors_ = check_hv_array(arrays, "level_vectors", dim, n_levels).copy()
-            clf._spatial_tie = check_hv_array(arrays, "spatial_tie", dim).copy()
-            clf._window_tie = check_hv_array(arrays, "window_tie", dim).copy()
-            clf._table = None
-            clf._ensure_table()
-            clf.n_channels_ = clf.n_features_in_ = n_ch
-        if classes.size > 1 and not np.all(classes[:-1] < classes[1:]):
-            raise ModelFormatError("state field 'classes': labels must be sorted")
-        k = len(classes)
-        n_ex = check_array(arrays, "n_examples", dtype=np.int64, shape=(k,), low=0)
-        memory = hdc.AssociativeMemory.from_state(*unnest("memory", meta, arrays))
-        if memory.dim != dim:
-            raise ModelFormatError(f"state field 'memory/dim': {memory.dim}, expected {dim}")
-        keys = list(memory.classes)
-        if not keys or any(not isinstance(c, int) or not 0 <= c < k for c in keys):
-            raise ModelFormatError(f"state field 'memory/classes': expected class indices in "
-                                   f"[0, {k}), at least one, got {keys}")
-        if not np.array_equal(memory.n_examples, n_ex[keys]) or np.any(
-                np.delete(n_ex, keys) != 0):
-            raise ModelFormatError("array 'n_examples': does not match the memory's counts")
-        clf.classes_ = classes
-        clf.memory_ = memory
-        clf.n_examples_ = n_ex.astype(np.int64).copy()
-        return clf
+        from shared_control.recognition._persist import hdc_from_state
+
+        return hdc_from_state(cls, meta, arrays, encoder_from)
 
 
 _STATE_VERSION = 1
 #: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
-_PARAM_KINDS = {"dim": int, "n_levels": int, "ngram": int, "clip_quantile": float,
-                "temperature": float, "missing_value": (float, type(None))}
+_PARAM_KINDS = {"dim": int, "n_levels": (int, type(None)), "ngram": int, "clip_quantile": float,
+                "temperature": float, "missing_value": (float, type(None)), "encoder": str,
+                "anchor": float}
 _ENCODER_ATTRS = ("channel_low_", "channel_high_", "_inv_span", "channel_vectors_",
-                  "level_vectors_", "_table", "_spatial_tie", "_window_tie", "n_channels_",
-                  "n_features_in_")
-
-
-class StreamingEncoder:
-    """Incremental window encoding for the controller: one frame in, O(D) work.
-
-    Keeps a ring of the last ``ngram`` spatial vectors, a ring of the n-grams of the current
-    window and the integer bit counts of those n-grams: each new frame adds its n-gram and
-    subtracts the one leaving the window, so the window vector (the majority of the counts)
-    equals :meth:`HDCClassifier.encode` of the last ``window_frames`` frames.
-
-    Parameters
-    ----------
-    classifier : HDCClassifier
-        A fitted classifier.
-    window_frames : int
-        Window length (frames), at least the classifier's ``ngram``.
-    """
-
-    def __init__(self, classifier: HDCClassifier, window_frames: int) -> None:
-        check_is_fitted(classifier, "channel_vectors_")
-        classifier._ensure_table()
-        self.classifier = classifier
-        self.window_frames = check_int(window_frames, "window_frames", int(classifier.ngram))
-        self.n = int(classifier.ngram)
-        self.dim = int(classifier.dim)
-        nw = classifier.n_words_
-        self.n_ngrams = self.window_frames - self.n + 1
-        self._spatial = np.zeros((self.n, nw), dtype=np.uint64)
-        self._grams = np.zeros((self.n_ngrams, nw), dtype=np.uint64)
-        self._counts = np.zeros(self.dim, dtype=np.int32)
-        self._tmp = np.empty((2, nw), dtype=np.uint64)
-        self.reset()
-
-    def reset(self) -> None:
-        """Forget every frame pushed so far."""
-        self.n_frames = 0
-        self._counts[:] = 0
-
-    @property
-    def ready(self) -> bool:
-        """Whether a full window of frames has been pushed."""
-        return self.n_frames >= self.window_frames
-
-    def push(self, frame) -> np.ndarray:
-        """Encode one frame ``(n_channels,)`` and update the window; returns its spatial vector.
-
-        Raises
-        ------
-        ValueError
-            For a frame of the wrong shape or with NaN / infinite values.
-        """
-        clf = self.classifier
-        f = np.asarray(frame, dtype=np.float64)
-        if f.shape != (clf.n_channels_,):
-            raise ValueError(f"frame must have shape ({clf.n_channels_},), got {f.shape}")
-        if not np.isfinite(f).all():
-            raise ValueError(f"frame {self.n_frames} contains NaN or infinite values")
-        slot = self.n_frames % self.n
-        use, miss = clf._missing()
-        _kernels.encode_frame(f, clf.channel_low_, clf._inv_span, int(clf.n_levels), use, miss,
-                              clf._table, clf._spatial_tie, self._spatial[slot])
-        self.n_frames += 1
-        if self.n_frames >= self.n:
-            k = self.n_frames - self.n  # index of this n-gram since the start
-            gslot = k % self.n_ngrams
-            new = self._tmp[0]
-            _kernels.ngram_ring(self._spatial, self.n_frames % self.n, self.dim, new)
-            if k >= self.n_ngrams:
-                _kernels.swap_bits(self._counts, self._grams[gslot], new)
-            else:
-                _kernels.add_bits(self._counts, new, 1)
-            self._grams[gslot] = new
-        return self._spatial[slot]
-
-    def window_vector(self) -> np.ndarray:
-        """The current window's hypervector ``(n_words,)`` (needs :attr:`ready`)."""
-        if not self.ready:
-            raise ValueError(
-                f"only {self.n_frames} frames pushed, a window needs {self.window_frames}"
-            )
-        out = np.empty(self.classifier.n_words_, dtype=np.uint64)
-        _kernels.counts_majority(self._counts, self.n_ngrams, self.classifier._window_tie, out)
-        return out
-
-    def partial_vector(self) -> np.ndarray:
-        """The window vector so far ``(n_words,)``: the majority of the n-grams pushed.
-
-        Equals :meth:`window_vector` once the window is full; before that it bundles the
-        ``n_frames - ngram + 1`` n-grams seen since :meth:`reset` (the same majority over
-        fewer n-grams, ties from the same vector).
-
-        Raises
-        ------
-        ValueError
-            Before the first n-gram (fewer than ``ngram`` frames pushed).
-        """
-        if self.ready:
-            return self.window_vector()
-        m = self.n_frames - self.n + 1
-        if m < 1:
-            raise ValueError(f"only {self.n_frames} frames pushed, an n-gram needs {self.n}")
-        out = np.empty(self.classifier.n_words_, dtype=np.uint64)
-        _kernels.counts_majority(self._counts, m, self.classifier._window_tie, out)
-        return out
-
-    def predict_proba(self) -> np.ndarray:
-        """Class probabilities of the current window, ordered by ``classes_``."""
-        return self.classifier.proba_encoded(self.window_vector()[None, :])[0]
-
-    def predict(self):
-        """Label of the current window."""
-        return self.classifier.predict_encoded(self.window_vector()[None, :])[0]
+                  "level_vectors_", "_table", "_spatial_tie", "_window_tie", "anchor_vector_",
+                  "anchor_weight_", "n_channels_", "n_features_in_")

@@ -198,12 +198,12 @@ def encode_frame(frame, low, inv_span, n_levels, use_missing, missing, table, ti
 
 
 @njit(cache=True)
-def weighted_encode(levels, vectors, tie, out):
-    """Value-weighted spatial vector of every frame: ``sign(sum_c q_c * bipolar(vectors[c]))``.
+def weighted_encode(levels, vectors, anchor, anchor_q, tie, out):
+    """Value-weighted spatial vector of every frame.
 
-    In bits: bit i is set when the weights of the channels whose vector has bit i set add up
-    to more than half of all the weights (``tie`` where exactly half, and for a frame whose
-    weights are all zero).
+    ``sign(anchor_q * bipolar(anchor) + sum_c q_c * bipolar(vectors[c]))``: in bits, bit i is
+    set when the weights of the vectors with bit i set add up to more than half of all the
+    weights (``tie`` where exactly half, and for a frame whose weights are all zero).
 
     Parameters
     ----------
@@ -212,6 +212,9 @@ def weighted_encode(levels, vectors, tie, out):
         channel out.
     vectors : (n_channels, n_words) uint64
         The channel item memory.
+    anchor : (n_words,) uint64
+        A constant vector added to every frame with integer weight ``anchor_q >= 0``.
+    anchor_q : int
     tie : (n_words,) uint64
     out : (n_frames, n_words) uint64
     """
@@ -224,7 +227,7 @@ def weighted_encode(levels, vectors, tie, out):
             if levels[t, j] > 0:
                 tot += levels[t, j]
         top = max(top, tot)
-    npl = _planes_needed(top) + 1
+    npl = _planes_needed(top + anchor_q) + 1
     acc = np.zeros((npl, nw), dtype=np.uint64)
     buf = np.zeros((npl, nw), dtype=np.uint64)
     full = np.zeros(npl, dtype=np.bool_)
@@ -237,12 +240,15 @@ def weighted_encode(levels, vectors, tie, out):
             if q > 0:
                 _push_weighted(vectors[j], q, acc, buf, full, cy)
                 tot += q
+        if anchor_q > 0:
+            _push_weighted(anchor, anchor_q, acc, buf, full, cy)
+            tot += anchor_q
         _finish(acc, buf, full, cy, tot, tie, tot % 2 == 0, out[t])
 
 
 @njit(cache=True)
-def encode_frame_weighted(frame, low, inv_span, n_levels, use_missing, missing, vectors, tie,
-                          out):
+def encode_frame_weighted(frame, low, inv_span, n_levels, use_missing, missing, vectors, anchor,
+                          anchor_q, tie, out):
     """Quantise one frame ``(n_channels,)`` and write its value-weighted spatial vector.
 
     Same as :func:`quantize_frames` followed by :func:`weighted_encode`, without temporaries.
@@ -250,7 +256,7 @@ def encode_frame_weighted(frame, low, inv_span, n_levels, use_missing, missing, 
     c = frame.shape[0]
     nw = vectors.shape[1]
     top = n_levels - 1
-    npl = _planes_needed(c * top) + 1
+    npl = _planes_needed(c * top + anchor_q) + 1
     acc = np.zeros((npl, nw), dtype=np.uint64)
     buf = np.empty((npl, nw), dtype=np.uint64)
     full = np.zeros(npl, dtype=np.bool_)
@@ -269,6 +275,9 @@ def encode_frame_weighted(frame, low, inv_span, n_levels, use_missing, missing, 
         if q > 0:
             _push_weighted(vectors[j], q, acc, buf, full, cy)
             tot += q
+    if anchor_q > 0:
+        _push_weighted(anchor, anchor_q, acc, buf, full, cy)
+        tot += anchor_q
     _finish(acc, buf, full, cy, tot, tie, tot % 2 == 0, out)
 
 

@@ -11,10 +11,18 @@ from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
+from sklearn.utils.validation import check_is_fitted
 
 from shared_control import hdc
 from shared_control.errors import ModelFormatError
-from shared_control.state import check_array, check_field
+from shared_control.state import (
+    check_array,
+    check_field,
+    check_keys,
+    check_type,
+    nest,
+    unnest,
+)
 
 __all__ = ["check_hv_array", "check_params", "labels_from_meta", "labels_to_meta"]
 
@@ -112,3 +120,183 @@ def check_params(meta: Mapping[str, Any], make: Callable[..., Any], fields: dict
     except ValueError as exc:
         raise ModelFormatError(f"state field 'params': {exc}") from None
     return est
+
+
+def hdc_from_state(cls, meta, arrays, encoder_from=None):
+    """The body of :meth:`HDCClassifier.from_state` (see there)."""
+    from shared_control.recognition._hdc_classifier import _PARAM_KINDS, _STATE_VERSION
+
+    check_type(meta, "HDCClassifier", (_STATE_VERSION,))
+    check_keys(meta, ("params", "classes", "n_channels", "encoder", "memory"))
+    clf = check_params(meta, cls, _PARAM_KINDS)
+    dim, n_levels = int(clf.dim), clf.n_levels_
+    classes = labels_from_meta(meta, "classes")
+    n_ch = check_field(meta, "n_channels", int, low=1)
+    kind = check_field(meta, "encoder", str, choices=("own", "shared"))
+    if kind == "shared":
+        if encoder_from is None:
+            raise ModelFormatError("state field 'encoder': this classifier shares another "
+                                   "one's encoder; pass encoder_from")
+        check_is_fitted(encoder_from, "channel_vectors_")
+        for k in ("dim", "n_levels", "clip_quantile", "missing_value", "encoder", "anchor"):
+            if getattr(encoder_from, k) != getattr(clf, k):
+                raise ModelFormatError(f"state field 'params': {k}={getattr(clf, k)!r} "
+                                       "differs from the shared encoder's "
+                                       f"{getattr(encoder_from, k)!r}")
+        if int(encoder_from.n_channels_) != n_ch:
+            raise ModelFormatError(f"state field 'n_channels': {n_ch}, the shared encoder "
+                                   f"has {encoder_from.n_channels_}")
+        clf._adopt_encoder(encoder_from)
+    else:
+        if encoder_from is not None:
+            raise ModelFormatError("state field 'encoder': the state has its own encoder")
+        low = check_array(arrays, "channel_low", dtype=np.float64, shape=(n_ch,),
+                          finite=True)
+        high = check_array(arrays, "channel_high", dtype=np.float64, shape=(n_ch,),
+                           finite=True)
+        if np.any(high < low):
+            raise ModelFormatError("array 'channel_high': below channel_low")
+        clf.channel_low_ = np.ascontiguousarray(low, dtype=np.float64).copy()
+        clf.channel_high_ = np.ascontiguousarray(high, dtype=np.float64).copy()
+        span = clf.channel_high_ - clf.channel_low_
+        clf._inv_span = np.where(span > 0, 1.0 / np.where(span > 0, span, 1.0), 0.0)
+        if not np.isfinite(clf._inv_span).all():
+            raise ModelFormatError("array 'channel_high': value range too small")
+        clf.channel_vectors_ = check_hv_array(arrays, "channel_vectors", dim, n_ch).copy()
+        rows = n_levels if clf.encoder == "level" else 0
+        clf.level_vectors_ = check_hv_array(arrays, "level_vectors", dim, rows).copy()
+        clf._spatial_tie = check_hv_array(arrays, "spatial_tie", dim).copy()
+        clf._window_tie = check_hv_array(arrays, "window_tie", dim).copy()
+        clf.anchor_vector_ = check_hv_array(arrays, "anchor_vector", dim).copy()
+        aw = check_array(arrays, "anchor_weight", dtype=np.int64, shape=(), low=0,
+                         high=0 if clf.encoder == "level" else 1 << 40)
+        clf.anchor_weight_ = int(aw)
+        clf._table = None
+        clf._ensure_table()
+        clf.n_channels_ = clf.n_features_in_ = n_ch
+    if classes.size > 1 and not np.all(classes[:-1] < classes[1:]):
+        raise ModelFormatError("state field 'classes': labels must be sorted")
+    k = len(classes)
+    n_ex = check_array(arrays, "n_examples", dtype=np.int64, shape=(k,), low=0)
+    memory = hdc.AssociativeMemory.from_state(*unnest("memory", meta, arrays))
+    if memory.dim != dim:
+        raise ModelFormatError(f"state field 'memory/dim': {memory.dim}, expected {dim}")
+    keys = list(memory.classes)
+    if not keys or any(not isinstance(c, int) or not 0 <= c < k for c in keys):
+        raise ModelFormatError(f"state field 'memory/classes': expected class indices in "
+                               f"[0, {k}), at least one, got {keys}")
+    if not np.array_equal(memory.n_examples, n_ex[keys]) or np.any(
+            np.delete(n_ex, keys) != 0):
+        raise ModelFormatError("array 'n_examples': does not match the memory's counts")
+    clf.classes_ = classes
+    clf.memory_ = memory
+    clf.n_examples_ = n_ex.astype(np.int64).copy()
+    return clf
+
+
+def adl_from_state(cls, meta, arrays):
+    """The body of :meth:`ADLRecognizer.from_state` (see there)."""
+    from shared_control.recognition._adl import _PARAM_KINDS, _SEP, _STATE_VERSION
+    from shared_control.recognition._hdc_classifier import HDCClassifier
+
+    check_type(meta, "ADLRecognizer", (_STATE_VERSION,))
+    adls = check_field(meta, "indicator_adls", list)
+    check_keys(meta, ("params", "n_channels", "recurrent", "indicator_adls", "classifier"),
+               [f"indicator{i}" for i in range(len(adls))])
+    rec = check_params(meta, cls, _PARAM_KINDS)
+    clf = HDCClassifier.from_state(*unnest("classifier", meta, arrays))
+    for k, v in (("dim", rec.dim), ("n_levels", rec.n_levels), ("ngram", rec.ngram),
+                 ("clip_quantile", rec.clip_quantile), ("temperature", rec.temperature),
+                 ("missing_value", rec.missing_value), ("encoder", rec.encoder),
+                 ("anchor", rec.anchor)):
+        if getattr(clf, k) != v:
+            raise ModelFormatError(f"state field 'classifier/params': {k}="
+                                   f"{getattr(clf, k)!r} differs from the recogniser's {v!r}")
+    n_ch = check_field(meta, "n_channels", int, low=1)
+    if n_ch != clf.n_channels_:
+        raise ModelFormatError(f"state field 'n_channels': {n_ch}, the classifier has "
+                               f"{clf.n_channels_}")
+    if clf.classes_.dtype.kind != "U":
+        raise ModelFormatError("state field 'classifier/classes': ADL prototypes are named "
+                               "by strings")
+    names = [str(c) for c in clf.classes_]
+    if rec.prototypes == "subtask" and any(_SEP not in c for c in names):
+        raise ModelFormatError(f"state field 'classifier/classes': prototypes must be "
+                               f"named 'adl{_SEP}subtask'")
+    rec.classifier_ = clf
+    rec._set_prototypes(clf.classes_)
+    known = set(rec.classes_.tolist())
+    recurrent = check_field(meta, "recurrent", dict)
+    rec.recurrent_ = {}
+    for a, subs in recurrent.items():
+        subs = check_field(recurrent, a, list)
+        if a not in known or any(not isinstance(x, str) for x in subs):
+            raise ModelFormatError(f"state field 'recurrent': ADL {a!r} unknown or its "
+                                   "sub-tasks are not strings")
+        rec.recurrent_[a] = tuple(subs)
+    rec.indicators_ = {}
+    if len(set(adls)) != len(adls):
+        raise ModelFormatError("state field 'indicator_adls': repeated ADLs")
+    for i, a in enumerate(adls):
+        if not isinstance(a, str) or a not in known:
+            raise ModelFormatError(f"state field 'indicator_adls': unknown ADL {a!r}")
+        ind = HDCClassifier.from_state(*unnest(f"indicator{i}", meta, arrays),
+                                       encoder_from=clf)
+        if ind.ngram != rec.indicator_ngram or ind.temperature != rec.temperature:
+            raise ModelFormatError(f"state field 'indicator{i}/params': ngram or "
+                                   "temperature differs from the recogniser's")
+        for c in ind.classes_:
+            parts = str(c).rsplit(_SEP, 1)
+            if ind.classes_.dtype.kind != "U" or len(parts) != 2 or parts[1] not in ("0", "1"):
+                raise ModelFormatError(f"state field 'indicator{i}/classes': expected "
+                                       f"'subtask{_SEP}0' / 'subtask{_SEP}1', got {c!r}")
+        rec.indicators_[a] = ind
+    rec.n_channels_ = n_ch
+    return rec
+
+
+def hdc_to_state(clf, include_encoder: bool) -> tuple[dict, dict[str, np.ndarray]]:
+    """The body of :meth:`HDCClassifier.to_state` (see there)."""
+    from shared_control.recognition._hdc_classifier import _PARAM_KINDS, _STATE_VERSION
+
+    check_is_fitted(clf, "memory_")
+    meta: dict = {"type": "HDCClassifier", "version": _STATE_VERSION,
+                  "params": {k: getattr(clf, k) for k in _PARAM_KINDS},
+                  "classes": labels_to_meta(clf.classes_),
+                  "n_channels": int(clf.n_channels_),
+                  "encoder": "own" if include_encoder else "shared"}
+    arrays = {"n_examples": np.asarray(clf.n_examples_, dtype=np.int64).copy()}
+    if include_encoder:
+        arrays.update(channel_low=clf.channel_low_.copy(),
+                      channel_high=clf.channel_high_.copy(),
+                      channel_vectors=clf.channel_vectors_.copy(),
+                      level_vectors=clf.level_vectors_.copy(),
+                      spatial_tie=clf._spatial_tie.copy(),
+                      window_tie=clf._window_tie.copy(),
+                      anchor_vector=clf.anchor_vector_.copy(),
+                      anchor_weight=np.array(clf.anchor_weight_, dtype=np.int64))
+    m, a = nest("memory", *clf.memory_.to_state())
+    meta.update(m)
+    arrays.update(a)
+    return meta, arrays
+
+
+def adl_to_state(rec) -> tuple[dict, dict[str, np.ndarray]]:
+    """The body of :meth:`ADLRecognizer.to_state` (see there)."""
+    from shared_control.recognition._adl import _PARAM_KINDS, _STATE_VERSION
+
+    check_is_fitted(rec, "classifier_")
+    meta: dict = {"type": "ADLRecognizer", "version": _STATE_VERSION,
+                  "params": {k: (np.asarray(v).tolist() if k == "electrode_grid"
+                                 and v is not None else v)
+                             for k in _PARAM_KINDS for v in [getattr(rec, k)]},
+                  "n_channels": int(rec.n_channels_),
+                  "recurrent": {a: list(v) for a, v in rec.recurrent_.items()},
+                  "indicator_adls": list(rec.indicators_)}
+    m, arrays = nest("classifier", *rec.classifier_.to_state())
+    meta.update(m)
+    for i, ind in enumerate(rec.indicators_.values()):
+        m, a = nest(f"indicator{i}", *ind.to_state(include_encoder=False))
+        meta.update(m)
+        arrays.update(a)
+    return meta, arrays

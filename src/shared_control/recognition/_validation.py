@@ -5,8 +5,10 @@ from __future__ import annotations
 from numbers import Integral, Real
 
 import numpy as np
+from sklearn.utils.multiclass import check_classification_targets
+from sklearn.utils.validation import column_or_1d
 
-__all__ = ["check_int", "check_panel", "check_real"]
+__all__ = ["check_int", "check_labels", "check_panel", "check_real", "softmax"]
 
 
 def check_int(value, name: str, low: int | None = None) -> int:
@@ -79,3 +81,23 @@ def check_panel(X, name: str = "X", n_channels: int | None = None, min_frames: i
             f"{what[:-1] if what.endswith('s') else what} {bad[2]})"
         )
     return arr
+
+
+def softmax(z: np.ndarray) -> np.ndarray:
+    z = z - z.max(axis=-1, keepdims=True)
+    e = np.exp(z)
+    return e / e.sum(axis=-1, keepdims=True)
+
+
+def check_labels(y, n: int) -> np.ndarray:
+    if y is None:
+        raise ValueError("HDCClassifier requires y to be passed, but the target y is None")
+    y = column_or_1d(y, warn=True)
+    if y.shape[0] != n:
+        raise ValueError(f"X has {n} cases but y has {y.shape[0]} labels")
+    if y.dtype == object:
+        for v in y:
+            if v is None or (isinstance(v, float) and not np.isfinite(v)):
+                raise ValueError(f"y contains an invalid label {v!r}")
+    check_classification_targets(y)
+    return y
