@@ -290,3 +290,26 @@ def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decis
     # the accelerometer's ADL evidence is a posterior over the recognizer's ADLs
     p = layers.acc_adl_proba(trial.acc[:100])
     assert p.shape == (len(layers.adls),) and abs(p.sum() - 1.0) < 1e-9
+
+
+def test_adapt_recalibrates_in_place_and_refuses_bad_sessions(profile, dataset):
+    import copy
+
+    from shared_control.data import Dataset, Trial
+
+    ctrl = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0).fit(
+        dataset.select(trials=[0, 1]))
+    new = dataset.select(trials=[2], adl="open_jar")
+    with pytest.raises(DataFormatError):
+        ctrl.adapt(Dataset([]))
+    t = new.trials[0]
+    fewer = Trial(t.subject, t.adl, t.trial, t.emg[:, :-5], t.acc, t.subtask, t.segment,
+                  t.force_state, t.last_rep, frame_rate_hz=t.frame_rate_hz)
+    with pytest.raises(DataFormatError, match="channels"):
+        ctrl.adapt(Dataset([fewer]))
+    before = copy.deepcopy(ctrl)
+    ctrl.adapt(new)
+    out = list(replay(ctrl, t))
+    assert len(out) == t.n_frames and any(not d.safe for d in out)
+    ref = list(replay(before, t))
+    assert [d.adl_confidence for d in out] != [d.adl_confidence for d in ref]

@@ -111,14 +111,14 @@ class Layers(Protocol):
         None."""
 
 
-def _float_list(meta, key: str, n: int, *, low: float = 0.0) -> np.ndarray:
+def _float_list(meta, key: str, n: int, *, low: float = 0.0, high: float = 1e7) -> np.ndarray:
     v = state.check_field(meta, key, list)
     try:
         a = np.asarray(v, dtype=np.float64)
     except (TypeError, ValueError):
         raise ModelFormatError(f"state field {key!r}: expected {n} numbers") from None
-    if a.shape != (n,) or not np.isfinite(a).all() or (a < low).any():
-        raise ModelFormatError(f"state field {key!r}: expected {n} finite numbers >= {low}")
+    if a.shape != (n,) or not np.isfinite(a).all() or (a < low).any() or (a > high).any():
+        raise ModelFormatError(f"state field {key!r}: expected {n} numbers in [{low}, {high:g}]")
     return a
 
 
