@@ -6,25 +6,9 @@ sub-task), ``recall`` (reactive actuation), ``control`` (the streaming controlle
 ``hardware`` (actuation).
 """
 
-from shared_control.errors import (
-    DataFormatError,
-    HardwareError,
-    ModelFormatError,
-    OutputExistsError,
-    ProfileError,
-    SharedControlError,
-    UnknownLabelError,
-)
+from shared_control import errors
+from shared_control.errors import *  # noqa: F403  (the exception types are the package's API)
 
 __version__ = "0.1.0"
 
-__all__ = [
-    "DataFormatError",
-    "HardwareError",
-    "ModelFormatError",
-    "OutputExistsError",
-    "ProfileError",
-    "SharedControlError",
-    "UnknownLabelError",
-    "__version__",
-]
+__all__ = [*errors.__all__, "__version__"]

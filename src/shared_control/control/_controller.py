@@ -130,25 +130,16 @@ class SharedController(BaseEstimator):
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,
                  acc_adl_kernels: int = 2_000, random_state=None) -> None:
-        self.profile = profile
-        self.dim = dim
-        self.recall_variant = recall_variant
+        self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
         self.confidence_threshold = confidence_threshold
-        self.subtask_every_frames = subtask_every_frames
-        self.adl_every_frames = adl_every_frames
-        self.window_frames = window_frames
-        self.warmup_frames = warmup_frames
+        self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
+        self.window_frames, self.warmup_frames = window_frames, warmup_frames
         self.first_subtask = first_subtask
-        self.adl_tracker = adl_tracker
-        self.subtask_tracker = subtask_tracker
-        self.sensor_check = sensor_check
-        self.actuation_policy = actuation_policy
-        self.max_held_frames = max_held_frames
-        self.frame_rate_hz = frame_rate_hz
-        self.n_kernels = n_kernels
-        self.subtask_window_frames = subtask_window_frames
-        self.acc_adl_kernels = acc_adl_kernels
-        self.random_state = random_state
+        self.adl_tracker, self.subtask_tracker = adl_tracker, subtask_tracker
+        self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
+        self.max_held_frames, self.frame_rate_hz = max_held_frames, frame_rate_hz
+        self.n_kernels, self.subtask_window_frames = n_kernels, subtask_window_frames
+        self.acc_adl_kernels, self.random_state = acc_adl_kernels, random_state
 
     # ------------------------------------------------------------------ fitting
     def fit(self, dataset, *, progress=None) -> SharedController:
