@@ -128,3 +128,35 @@ def test_subtask_windows_modes():
     np.testing.assert_allclose(X[0, 0, [0, -1]], tr.acc[[0, 19], 0])
     with pytest.raises(ValueError, match="mode"):
         subtask_windows(tr, mode="middle")
+
+
+def test_auto_features_pick_the_better_held_out_set():
+    from shared_control.recognition import AUTO_FEATURES, SubtaskClassifier
+
+    X, y = _motions(seed=4)
+    auto = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, y)
+    assert auto.features == "auto"
+    assert set(auto.feature_scores_) == {"+".join(f) for f in AUTO_FEATURES}
+    best = max(auto.feature_scores_.values())
+    assert auto.feature_scores_["+".join(auto.features_)] == best
+    fixed = SubtaskClassifier(n_kernels=NK, features=auto.features_, random_state=0).fit(X, y)
+    np.testing.assert_array_equal(auto.predict_proba(X), fixed.predict_proba(X))
+    assert auto.compile().features == auto.features_
+    back = SubtaskClassifier.from_state(*auto.to_state())
+    assert back.features_ == auto.features_
+    np.testing.assert_array_equal(back.predict_proba(X), auto.predict_proba(X))
+
+
+def test_auto_features_can_choose_derived_channels():
+    from shared_control.recognition import SubtaskClassifier
+
+    # Two classes with the same slow posture; one shakes with a tiny, fast tremor that the
+    # moving std and the jerk make obvious.
+    rng = np.random.default_rng(0)
+    n, t = 60, 40
+    y = np.arange(n) % 2
+    X = np.cumsum(0.05 * rng.standard_normal((n, 3, t)), axis=-1)
+    X[y == 1] += 0.03 * np.sign(np.sin(np.arange(t) * 2.9))[None, None, :] * rng.choice(
+        [-1, 1], (int(np.sum(y == 1)), 3, 1))
+    clf = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, np.array(["a", "b"])[y])
+    assert clf.feature_scores_["raw+mstd+jerk"] >= clf.feature_scores_["raw"]

@@ -22,6 +22,7 @@ from shared_control.recognition._compiled import CompiledSubtask
 from shared_control.recognition._hdc_classifier import ENCODERS, HDCClassifier
 from shared_control.recognition._streaming import ADLStream, StreamingEncoder
 from shared_control.recognition._subtask import (
+    AUTO_FEATURES,
     FEATURES,
     SubtaskClassifier,
     derived_channels,
@@ -29,6 +30,7 @@ from shared_control.recognition._subtask import (
 )
 
 __all__ = [
+    "AUTO_FEATURES",
     "ENCODERS",
     "FEATURES",
     "ADLRecognizer",

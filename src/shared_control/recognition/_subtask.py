@@ -19,10 +19,13 @@ from shared_control.recognition._persist import check_params
 from shared_control.recognition._validation import check_int, check_panel
 from shared_control.state import check_field, check_keys, check_type, nest, unnest
 
-__all__ = ["FEATURES", "SubtaskClassifier", "derived_channels", "subtask_windows"]
+__all__ = ["AUTO_FEATURES", "FEATURES", "SubtaskClassifier", "derived_channels", "subtask_windows"]
 
 #: Names of the channel groups :func:`derived_channels` can produce.
 FEATURES = ("raw", "mstd", "jerk")
+
+#: The feature sets ``features="auto"`` chooses between (by held-out accuracy on the fit data).
+AUTO_FEATURES = (("raw",), ("raw", "mstd", "jerk"))
 
 #: MiniRocket's kernels have length 9: shorter windows cannot be transformed.
 MIN_FRAMES = 9
@@ -143,12 +146,13 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         The random-kernel transform (aeon). The paper used Rocket.
     n_kernels : int, default=10_000
         Number of kernels (MiniRocket rounds it down to a multiple of 84).
-    features : tuple of {"raw", "mstd", "jerk"}, default=("raw", "mstd", "jerk")
-        Channel groups fed to the transform (see :func:`derived_channels`). The default (the
-        paper's) was chosen by measurement (docs/recognition.md): it is the only choice at
-        least as accurate as raw MiniRocket on every dataset tried (synthetic twin,
-        BasicMotions, PickupGestureWiimoteZ); raw + jerk and raw + mstd each lost to raw on
-        one of them.
+    features : "auto" or tuple of {"raw", "mstd", "jerk"}, default="auto"
+        Channel groups fed to the transform (see :func:`derived_channels`). ``"auto"``
+        chooses between raw channels and raw + moving std + jerk (:data:`AUTO_FEATURES`) on
+        the fitting data alone: each set gets its own kernels and ridge, scored by the exact
+        leave-one-out accuracy of the ridge (log-loss breaks ties; raw wins exact ties). No
+        default is tuned on any one data set: raw + mstd + jerk was best on the twin, raw on a
+        real wrist-worn accelerometer ADL set (docs/recognition.md). Costs one extra fit.
     std_frames : int, default=10
         Width of the moving standard deviation (frames).
     classifier : {"ridge", "logistic"}, default="ridge"
@@ -174,10 +178,14 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
     estimator_ : the linear classifier
     temperature_ : float
         Softmax temperature of the ridge probabilities (1.0 for logistic).
+    features_ : tuple of str
+        The feature set in use (the chosen one for ``features="auto"``).
+    feature_scores_ : dict
+        Leave-one-out accuracy of each candidate feature set (``"raw+mstd+jerk"``...).
     """
 
     def __init__(self, kernel: str = "minirocket", n_kernels: int = 10_000,
-                 features: tuple[str, ...] = ("raw", "mstd", "jerk"), std_frames: int = 10,
+                 features: str | tuple[str, ...] = "auto", std_frames: int = 10,
                  classifier: str = "ridge", C: float = 1.0, random_state=None,
                  n_jobs: int = 1) -> None:
         self.kernel = kernel
@@ -189,7 +197,8 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         self.random_state = random_state
         self.n_jobs = n_jobs
 
-    def _check_params(self) -> tuple[str, ...]:
+    def _check_params(self) -> tuple[tuple[str, ...], ...]:
+        # The candidate feature sets (one unless features="auto").
         if self.kernel not in ("minirocket", "rocket"):
             raise ValueError(f"kernel must be 'minirocket' or 'rocket', got {self.kernel!r}")
         if self.classifier not in ("logistic", "ridge"):
@@ -197,17 +206,19 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         check_int(self.n_kernels, "n_kernels", 84 if self.kernel == "minirocket" else 1)
         check_int(self.std_frames, "std_frames", 2)
         check_int(self.n_jobs, "n_jobs", 1)
+        if isinstance(self.features, str) and self.features == "auto":
+            return AUTO_FEATURES
         feats = (self.features,) if isinstance(self.features, str) else tuple(self.features)
         if not feats:
             raise ValueError("features must name at least one channel group")
         for f in feats:
             if f not in FEATURES:
-                raise ValueError(f"unknown feature {f!r}; choose from {FEATURES}")
+                raise ValueError(f"unknown feature {f!r}; choose from {FEATURES} or 'auto'")
         if len(set(feats)) != len(feats):
             raise ValueError(f"features has repeats: {feats}")
         if not (isinstance(self.C, float | int) and self.C > 0):
             raise ValueError(f"C must be a positive number, got {self.C!r}")
-        return feats
+        return (feats,)
 
     def _make_transformer(self):
         seed = self.random_state
@@ -222,9 +233,29 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
 
         return Rocket(n_kernels=int(self.n_kernels), n_jobs=int(self.n_jobs), random_state=seed)
 
-    def _features(self, X: np.ndarray) -> np.ndarray:
-        feats = self._check_params()
+    def _fit_features(self, X: np.ndarray, y: np.ndarray, feats: tuple[str, ...]):
+        """Kernels, scaler and ridge on one feature set, and its exact leave-one-out score.
+
+        Returns ``(feats, transformer, scaler, ridge, temperature, (accuracy, log_loss))``,
+        the score from the held-out (LOO) decision values at the fitted temperature.
+        """
         Z = derived_channels(X, feats, int(self.std_frames))
+        transformer = self._make_transformer()
+        F = np.asarray(transformer.fit_transform(Z), dtype=np.float64)
+        scaler = StandardScaler().fit(F)
+        Fs = scaler.transform(F)
+        ridge = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10)).fit(Fs, y)
+        y_idx = np.searchsorted(ridge.classes_, y)
+        logits = _logits(_loo_ridge_decisions(Fs, y_idx, len(ridge.classes_),
+                                              float(ridge.alpha_)))
+        temp = _fit_temperature(logits, y_idx)
+        p = _softmax(logits / temp)
+        acc = float(np.mean(np.argmax(logits, axis=1) == y_idx))
+        nll = float(-np.mean(np.log(np.clip(p[np.arange(len(y_idx)), y_idx], 1e-300, None))))
+        return feats, transformer, scaler, ridge, temp, (acc, nll)
+
+    def _features(self, X: np.ndarray) -> np.ndarray:
+        Z = derived_channels(X, self.features_, int(self.std_frames))
         return np.asarray(self.transformer_.transform(Z), dtype=np.float64)
 
     def fit(self, X, y) -> SubtaskClassifier:
@@ -235,7 +266,7 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         X : (n_cases, n_axes, n_frames) float, n_frames >= 9
         y : (n_cases,) sub-task labels (at least two distinct)
         """
-        feats = self._check_params()
+        candidates = self._check_params()
         X = check_panel(X, "X", None, MIN_FRAMES)
         y = np.asarray(y)
         if y.ndim != 1 or y.shape[0] != X.shape[0]:
@@ -245,22 +276,22 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
             raise ValueError(f"need at least two sub-task labels to fit, got {list(classes)}")
         self.n_channels_ = X.shape[1]
         self.n_frames_ = X.shape[2]
-        Z = derived_channels(X, feats, int(self.std_frames))
-        self.transformer_ = self._make_transformer()
-        F = np.asarray(self.transformer_.fit_transform(Z), dtype=np.float64)
-        self.scaler_ = StandardScaler().fit(F)
-        Fs = self.scaler_.transform(F)
+        self.feature_scores_ = {}
+        best = None
+        for feats in candidates:
+            fitted = self._fit_features(X, y, feats)
+            score = fitted[-1]
+            self.feature_scores_["+".join(feats)] = score[0]
+            # higher held-out accuracy, then lower held-out log-loss; the first (fewer
+            # channels) wins exact ties
+            if best is None or (score[0], -score[1]) > (best[-1][0], -best[-1][1]):
+                best = fitted
+        self.features_, self.transformer_, self.scaler_, self.estimator_, self.temperature_, _ = \
+            best
         if self.classifier == "logistic":
-            self.estimator_ = LogisticRegression(C=float(self.C), max_iter=2000)
-            self.estimator_.fit(Fs, y)
+            Fs = self.scaler_.transform(self._features(X))
+            self.estimator_ = LogisticRegression(C=float(self.C), max_iter=2000).fit(Fs, y)
             self.temperature_ = 1.0
-        else:
-            self.estimator_ = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10))
-            self.estimator_.fit(Fs, y)
-            y_idx = np.searchsorted(self.estimator_.classes_, y)
-            d = _loo_ridge_decisions(Fs, y_idx, len(self.estimator_.classes_),
-                                     float(self.estimator_.alpha_))
-            self.temperature_ = _fit_temperature(_logits(d), y_idx)
         self.classes_ = self.estimator_.classes_
         self.compiled_ = self._compile(self.classes_) if self.kernel == "minirocket" else None
         return self
@@ -289,7 +320,7 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
 
     # ---------------------------------------------------------------- run-time form and state
     def _compile(self, labels) -> CompiledSubtask:
-        feats = self._check_params()
+        feats = self.features_
         est = self.estimator_
         return CompiledSubtask(
             labels, self.classes_.tolist(), self.transformer_.parameters, self.scaler_.mean_,
@@ -371,8 +402,8 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         if compiled.kind != clf.classifier or list(compiled.labels) != list(compiled.classes):
             raise ModelFormatError("state field 'compiled': linear model kind or labels differ "
                                    "from the classifier's")
-        feats = (clf.features,) if isinstance(clf.features, str) else tuple(clf.features)
-        if tuple(compiled.features) != feats or compiled.std_frames != clf.std_frames:
+        if tuple(compiled.features) not in clf._check_params() or \
+                compiled.std_frames != clf.std_frames:
             raise ModelFormatError("state field 'compiled/features': differs from the "
                                    "classifier's parameters")
         classes = np.asarray(compiled.classes)
@@ -383,6 +414,7 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         clf.n_frames_ = n_frames
         clf.temperature_ = compiled.temperature
         clf.compiled_ = compiled
+        clf.features_ = tuple(compiled.features)
         return clf
 
     def predict(self, X) -> np.ndarray:
