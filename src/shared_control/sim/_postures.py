@@ -17,12 +17,16 @@ The mapping (its constants reproduce, to within 0.2 rad, the joint targets the g
 with and from which the default posture table was derived; checked by the grasps of every
 object in ``tests/sim``):
 
-* a finger of flexion ``x``: ``J2 + J1 = 2 x (pi / 2)``, the knuckle leading
-  (``J2 = min(1.5, 1.1 x pi / 2)``); the little finger also cups toward an opposed thumb
+* a finger of flexion ``x``: ``J2 + J1 = 2 x (pi / 2)``, shared equally up to 1 rad each
+  (``1 + 0.1 (1 - o)`` rad for a thumb of opposition ``o`` below 1: a hook curls more at the
+  middle joints), then the knuckle ``J2`` up to 1.5 rad, then the middle joint ``J1`` again;
+  the little finger also cups toward an opposed thumb
   (``LFJ4 = 2.2 o x (1 - x)`` rad for opposition ``o > 0``, none once folded, ``x >= 0.9``);
 * the thumb of flexion ``t``: ``THJ3`` takes ``min(1, 1.1 sqrt(t))`` of its range (the base
-  leads), the tip ``THJ0`` the rest of ``2 t``; ``THJ2`` follows with ``0.2 t`` rad and
-  ``THJ1`` stays straight; opposition ``o`` turns ``THJ4`` by ``o`` of its range on that side;
+  leads), the tip ``THJ0`` the rest of ``2 t``; ``THJ2`` follows with ``0.3 t`` rad; ``THJ1``
+  wraps over an index of flexion ``i`` past half (``1.2 (i - 0.45) min(1, 2 t)`` rad, power
+  and key grips) and stays straight for tip-to-tip grips; opposition ``o`` turns ``THJ4`` by
+  ``o`` of its range on that side;
 * spread ``s`` abducts the index (``FFJ3 = -0.4 s``), ring (``0.2 s``) and little finger
   (``0.4 s``) away from the middle finger;
 * wrist flexion, deviation and forearm rotation are fractions of ``WRJ0``, ``WRJ1`` and
@@ -84,6 +88,9 @@ _HALF_PI = math.pi / 2
 #: Knuckle flexion of a fully folded finger (rad): a little short of the joint's 90 degrees,
 #: so that the folded fingers of a pinch leave the thumb's path free.
 _KNUCKLE_MAX = 1.5
+#: Middle-joint flexion (rad) up to which knuckle and middle joint flex together; past it the
+#: knuckle closes on (a power or hook grip wraps with the knuckles).
+_MIDDLE_LEAD = 1.0
 _DIGITS = {"index": "FF", "middle": "MF", "ring": "RF", "little": "LF"}
 _SPREAD = {"FFJ3": -0.4, "RFJ3": 0.2, "LFJ3": 0.4, "MFJ3": 0.0}
 
@@ -109,14 +116,20 @@ def shadow_targets(posture: HandPosture) -> dict[str, float]:
         Actuator name -> target (rad), within :data:`JOINT_RANGES`.
     """
     out: dict[str, float] = {}
+    opp = posture.thumb_opposition
+    # Without an opposed thumb the fingers hook, curling more at the middle joints.
+    lead = _MIDDLE_LEAD + 0.1 * (1.0 - max(0.0, opp if opp is not None else 1.0))
     for digit, prefix in _DIGITS.items():
         x = getattr(posture, digit)
         if x is None:
             continue
-        j2 = min(_KNUCKLE_MAX, 1.1 * x * _HALF_PI)
+        # The middle joint leads up to MIDDLE_LEAD, the knuckle takes the rest up to
+        # KNUCKLE_MAX, then the middle joint again.
+        total = 2 * x * _HALF_PI
+        j1 = min(lead, total / 2)
+        j2 = min(_KNUCKLE_MAX, total - j1)
         out[f"{prefix}J2"] = j2
-        out[f"{prefix}J1"] = min(_HALF_PI, 2 * x * _HALF_PI - j2)
-    opp = posture.thumb_opposition
+        out[f"{prefix}J1"] = min(_HALF_PI, total - j2)
     if posture.little is not None and opp is not None:
         # The little finger cups toward an opposed thumb, most when half flexed (around an
         # object); not when straight or folded into the palm.
@@ -127,8 +140,11 @@ def shadow_targets(posture: HandPosture) -> dict[str, float]:
         base = min(1.0, 1.1 * math.sqrt(t))
         out["THJ3"] = base * JOINT_RANGES["THJ3"][1]
         out["THJ0"] = -min(1.0, max(0.0, 2 * t - base)) * -JOINT_RANGES["THJ0"][0]
-        out["THJ2"] = min(0.2 * t, JOINT_RANGES["THJ2"][1])
-        out["THJ1"] = 0.0
+        out["THJ2"] = min(0.3 * t, JOINT_RANGES["THJ2"][1])
+        if posture.index is not None:
+            # A flexed thumb wraps over an index that curls past half (power, key grip); it
+            # stays straight for tip-to-tip grips and when the thumb itself is straight.
+            out["THJ1"] = 1.2 * max(0.0, posture.index - 0.45) * min(1.0, 2 * t)
     if opp is not None:
         out["THJ4"] = _signed(opp, "THJ4")
     if posture.spread is not None:
