@@ -97,11 +97,18 @@ class ObjectSpec:
     description: str = ""
 
 
-def _cyl(r, hh, z, mass, rgba, **kw):
-    return dict(type="cylinder", size=(r, hh, 0), pos=(0, 0, z), mass=mass, rgba=rgba, **kw)
+def _geom(kind: str, size, pos, mass: float, rgba) -> dict:
+    """One primitive of an object: MuJoCo sizes (m), position in the object frame, mass (kg)."""
+    return dict(type=kind, size=tuple(size), pos=tuple(pos), mass=mass, rgba=tuple(rgba))
+
+
+def _cyl(r, hh, z, mass, rgba):
+    return _geom("cylinder", (r, hh, 0), (0, 0, z), mass, rgba)
 
 
 _GLASS = (0.95, 0.95, 0.7, 0.9)
+_BLUE = (0.2, 0.45, 0.9, 1.0)
+_GREY, _BLACK = (0.3, 0.3, 0.3, 1.0), (0.1, 0.1, 0.1, 1.0)
 
 #: The objects, one per ADL of the paper's profile (stand-ins built from primitives).
 OBJECTS: dict[str, ObjectSpec] = {
@@ -132,16 +139,14 @@ OBJECTS: dict[str, ObjectSpec] = {
         ObjectSpec(
             "cup",
             (
-                _cyl(0.034, 0.055, 0.055, 0.12, (0.2, 0.45, 0.9, 1.0)),
+                _cyl(0.034, 0.055, 0.055, 0.12, _BLUE),
                 # A large jug-style handle facing the palm (-y): a vertical bar hanging from a
                 # broad top strut, 64 mm out from the wall. The curled fingers of the hook grip
                 # pass between the bar and the wall, the strut rests on them (the load path of
                 # a real hook grip) and the palm stops the bar from swinging in. The loop is
                 # open at the bottom so that all four fingers fit under the strut.
-                dict(type="capsule", size=(0.006, 0.032, 0), pos=(0, -0.098, 0.068),
-                     mass=0.01, rgba=(0.2, 0.45, 0.9, 1.0)),
-                dict(type="box", size=(0.021, 0.034, 0.004), pos=(0.015, -0.066, 0.104),
-                     mass=0.01, rgba=(0.2, 0.45, 0.9, 1.0)),
+                _geom("capsule", (0.006, 0.032, 0), (0, -0.098, 0.068), 0.01, _BLUE),
+                _geom("box", (0.021, 0.034, 0.004), (0.015, -0.066, 0.104), 0.01, _BLUE),
             ),
             grasp_height_m=0.066,
             grasp_x_m=0.045,
@@ -149,31 +154,16 @@ OBJECTS: dict[str, ObjectSpec] = {
             description="mug (cylinder r 34 mm, 11 cm tall, 140 g) with a large handle facing "
             "the palm (bar 64 mm out from the wall, broad top strut)",
         ),
-        ObjectSpec(
-            "bulb",
-            (
-                _cyl(0.014, 0.016, 0.016, 0.04, (0.7, 0.7, 0.7, 1.0)),
-                dict(type="sphere", size=(0.03, 0, 0), pos=(0, 0, 0.058), mass=0.02, rgba=_GLASS),
-            ),
-            grasp_height_m=0.058,
-            grasp_x_m=0.035,
-            near_face_m=0.03,
-            description="light bulb (glass sphere r 30 mm on a metal base)",
-        ),
-        ObjectSpec(
-            "comb",
-            (
-                _cyl(0.03, 0.004, 0.004, 0.03, (0.3, 0.3, 0.3, 1.0)),
-                dict(type="box", size=(0.012, 0.004, 0.06), pos=(0, 0, 0.068), mass=0.02,
-                     rgba=(0.1, 0.1, 0.1, 1.0)),
-                dict(type="box", size=(0.03, 0.003, 0.015), pos=(0, 0, 0.143), mass=0.01,
-                     rgba=(0.1, 0.1, 0.1, 1.0)),
-            ),
-            grasp_height_m=0.07,
-            grasp_x_m=0.045,
-            near_face_m=0.004,
-            description="comb stand-in (flat handle 24x8 mm upright on a small foot)",
-        ),
+        # Positional: name, geoms, grasp height, grasp x, near face (m).
+        ObjectSpec("bulb", (_cyl(0.014, 0.016, 0.016, 0.04, (0.7, 0.7, 0.7, 1.0)),
+                            _geom("sphere", (0.03, 0, 0), (0, 0, 0.058), 0.02, _GLASS)),
+                   0.058, 0.035, 0.03,
+                   description="light bulb (glass sphere r 30 mm on a metal base)"),
+        ObjectSpec("comb", (_cyl(0.03, 0.004, 0.004, 0.03, _GREY),
+                            _geom("box", (0.012, 0.004, 0.06), (0, 0, 0.068), 0.02, _BLACK),
+                            _geom("box", (0.03, 0.003, 0.015), (0, 0, 0.143), 0.01, _BLACK)),
+                   0.07, 0.045, 0.004,
+                   description="comb stand-in (flat handle 24x8 mm upright on a small foot)"),
         ObjectSpec(
             "lace",
             (
@@ -182,8 +172,7 @@ OBJECTS: dict[str, ObjectSpec] = {
                 # by the lift height stands for pulling the lace tight. (A 150 g shoe box
                 # lifted by its lace tilted about its far edge and slid out of the pinch.)
                 _cyl(0.02, 0.004, 0.004, 0.02, (0.5, 0.3, 0.2, 1.0)),
-                dict(type="capsule", size=(0.005, 0.035, 0), pos=(0, 0, 0.05), mass=0.005,
-                     rgba=(0.9, 0.9, 0.9, 1.0)),
+                _geom("capsule", (0.005, 0.035, 0), (0, 0, 0.05), 0.005, (0.9, 0.9, 0.9, 1.0)),
             ),
             grasp_height_m=0.075,
             grasp_x_m=0.06,
@@ -193,9 +182,8 @@ OBJECTS: dict[str, ObjectSpec] = {
         ObjectSpec(
             "toothbrush",
             (
-                _cyl(0.022, 0.004, 0.004, 0.03, (0.3, 0.3, 0.3, 1.0)),
-                dict(type="capsule", size=(0.014, 0.07, 0), pos=(0, 0, 0.08), mass=0.02,
-                     rgba=(0.2, 0.8, 0.8, 1.0)),
+                _cyl(0.022, 0.004, 0.004, 0.03, _GREY),
+                _geom("capsule", (0.014, 0.07, 0), (0, 0, 0.08), 0.02, (0.2, 0.8, 0.8, 1.0)),
             ),
             grasp_height_m=0.07,
             # 20 mm toward the fingertips (was 15): the fingers close around the handle rather

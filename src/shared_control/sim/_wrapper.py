@@ -1,0 +1,110 @@
+"""The gymnasium wrapper the closed loop runs on (:class:`ClosedLoopEnv`)."""
+
+from __future__ import annotations
+
+import gymnasium
+import numpy as np
+
+from shared_control.sim._env import ShadowHandADLEnv
+
+__all__ = ["ClosedLoopEnv"]
+
+
+class ClosedLoopEnv(gymnasium.Wrapper):
+    """The wrapper the closed loop runs on: named actuations, the user's arm and the readings.
+
+    Wraps an environment made by ``gymnasium.make("shared_control/ShadowHandADL-v0")`` (or a
+    bare :class:`ShadowHandADLEnv`). Named actuations go through ``step`` of the wrapped stack,
+    so its time limit counts them.
+
+    Raises
+    ------
+    TypeError
+        If the wrapped environment is not the Shadow-hand ADL environment.
+    """
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        if not isinstance(env.unwrapped, ShadowHandADLEnv):
+            raise TypeError(f"ClosedLoopEnv wraps the ShadowHandADL environment, got "
+                            f"{type(env.unwrapped).__name__}")
+        self._sim: ShadowHandADLEnv = env.unwrapped
+
+    def actuate(self, name: str, n_steps: int = 1):
+        """Drive actuation ``name`` for up to ``n_steps`` steps through the wrapped stack.
+
+        Stops early when a step terminates or truncates. Returns the last step's
+        ``(observation, reward, terminated, truncated, info)``.
+        """
+        if n_steps < 1:
+            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        out = None
+        for _ in range(int(n_steps)):
+            out = self.env.step(name)
+            if out[2] or out[3]:
+                break
+        return out
+
+    def move_arm(self, reach_m: float | None = None, lift_m: float | None = None,
+                 duration_s: float = 0.5) -> None:
+        """Move the user's arm (see :meth:`ShadowHandADLEnv.move_arm`)."""
+        self._sim.move_arm(reach_m=reach_m, lift_m=lift_m, duration_s=duration_s)
+
+    def render_image(self, camera=None) -> np.ndarray:
+        """An RGB image (H, W, 3) of the scene from ``camera`` (default: the env's camera)."""
+        return self._sim.render_image(camera)
+
+    @property
+    def control_dt_s(self) -> float:
+        """Simulated seconds per step."""
+        return self._sim.control_dt_s
+
+    @property
+    def time_s(self) -> float:
+        """Simulated time since reset (s)."""
+        return self._sim.time_s
+
+    @property
+    def actuations(self) -> tuple[str, ...]:
+        """The actuation names the hand knows."""
+        return self._sim.actuations
+
+    @property
+    def force_state(self) -> str:
+        """The force state reported at the last step."""
+        return self._sim.force_state
+
+    @property
+    def grip(self) -> str | None:
+        """The finger posture in force."""
+        return self._sim.grip
+
+    @property
+    def arm_target(self) -> tuple[float, float]:
+        """Current (reach_m, lift_m) target of the user's arm."""
+        return self._sim.arm_target
+
+    @property
+    def arm_position(self) -> tuple[float, float]:
+        """Actual (reach_m, lift_m) of the user's arm."""
+        return self._sim.arm_position
+
+    @property
+    def object_name(self) -> str:
+        """The object of the episode."""
+        return self._sim.object_name
+
+    @property
+    def object_in_hand(self) -> bool:
+        """Whether the object touches the hand."""
+        return self._sim.object_in_hand
+
+    @property
+    def object_supported(self) -> bool:
+        """Whether the object touches anything but the hand."""
+        return self._sim.object_supported
+
+    @property
+    def object_height_m(self) -> float:
+        """Height of the object's base above the table top (m)."""
+        return self._sim.object_height_m
