@@ -41,6 +41,7 @@ from shared_control.sim._postures import (  # noqa: E402
     POSTURE_DOCS,
     POSTURES,
     RAMP_S,
+    shadow_targets,
 )
 from shared_control.sim._scene import OBJECTS, TABLE_TOP_Z, object_for_adl  # noqa: E402
 from shared_control.sim.episode import (  # noqa: E402
@@ -95,6 +96,7 @@ __all__ = [
     "render_filmstrip",
     "run_episode",
     "select_backend",
+    "shadow_targets",
     "simulate_trial",
 ]
 

@@ -6,7 +6,7 @@ time limit applies, through :class:`ClosedLoopEnv`, the wrapper that drives name
 the user's arm. Every controller frame (50 ms at 20 Hz) it
 
 1. moves the user's arm as the user would in the frame's true sub-task
-   (:class:`~shared_control.sim._script.UserArm`: reach, lift once the hand holds, put down,
+   (:class:`UserArm`: reach, lift once the hand holds, put down,
    retract);
 2. asks the controller ``controller.step(emg_frame, acc_frame, force_state)`` for a decision
    (anything whose ``step`` returns an object with an ``actuation`` attribute: the fitted
@@ -22,7 +22,7 @@ The episode ends with the plan, or earlier when the environment terminates (the 
 the table) or truncates (its time limit).
 
 **Success.** The profile carries the object in *carry stretches*
-(:func:`~shared_control.sim._script.carry_plan`): from a sub-task whose motion lifts until a
+(:func:`carry_plan`): from a sub-task whose motion lifts until a
 sub-task whose actuation for a gripped object opens the hand. An episode succeeds when the
 object is held up (base > 3 cm above the table, touching the hand and nothing else) during the
 first stretch and never dropped: once held up in a stretch, it must stay in the hand until the
@@ -44,12 +44,21 @@ import numpy as np
 
 from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
-from shared_control.sim._script import UserArm, carry_plan
+from shared_control.sim._script import (
+    LIFT_M,
+    CarryPlan,
+    UserArm,
+    carry_plan,
+    grasp_and_lift,
+    hand_holds,
+)
 from shared_control.sim._wrapper import ClosedLoopEnv
 
 __all__ = [
     "DROP_S",
     "FALL_S",
+    "LIFT_M",
+    "CarryPlan",
     "ClosedLoopEnv",
     "EpisodePlan",
     "EpisodeResult",
@@ -57,7 +66,11 @@ __all__ = [
     "FrameTruth",
     "OracleController",
     "OracleDecision",
+    "UserArm",
+    "carry_plan",
+    "grasp_and_lift",
     "habitual_plan",
+    "hand_holds",
     "run_episode",
     "scripted_episode",
 ]
