@@ -40,8 +40,11 @@ def data():
 
 @pytest.fixture(scope="module")
 def result(data):
+    import tempfile
+
+    strip = tempfile.mkdtemp() + "/strip.png"
     return closed_loop.run(data, default_profile(), controller=_AlwaysHook(), max_frames=160,
-                           subjects=None, seeds=[0, 1])
+                           subjects=None, seeds=[0, 1], filmstrip=strip)
 
 
 def test_run_returns_plain_data(result):
@@ -66,6 +69,12 @@ def test_run_returns_plain_data(result):
     assert trace[0]["frame"] == 0 and 10 < len(trace) < 160
     assert {"subtask", "actuation", "truth", "force_state", "safe"} <= set(trace[0])
     assert result["sim_speed"]["sim_s"] == pytest.approx(8 * 160 * 0.05)
+    # Six frames of the first controller episode (or why not: no OpenGL context).
+    if result["filmstrip_error"] is None:
+        from PIL import Image
+
+        with Image.open(result["filmstrip"]) as im:
+            assert im.size[0] > 3 * 200 and im.size[1] > 2 * 150
 
 
 def test_n_kernels_and_dim_reach_the_fitted_controller(data, monkeypatch):

@@ -117,6 +117,7 @@ def run(
     max_frames: int | None = None,
     trace_every: int = 10,
     keep_traces: bool = True,
+    filmstrip: str | Path | None = None,
 ) -> dict[str, Any]:
     """Closed-loop episodes of whole trials, with the oracle and with the fitted controller.
 
@@ -147,6 +148,10 @@ def run(
         Subsampling of the compact decision trace kept per ADL (frames).
     keep_traces : bool
         Keep the full per-frame traces of one ADL's first pair of episodes (for :func:`plot`).
+    filmstrip : str or Path, optional
+        Write six frames of the first controller episode, each with its side strip, to this
+        PNG (:func:`shared_control.sim.render_filmstrip`; needs an OpenGL context, and the
+        result's ``filmstrip_error`` says why when there is none).
 
     Returns
     -------
@@ -158,7 +163,13 @@ def run(
     """
     import gymnasium
 
-    from shared_control.sim import ENV_ID, OracleController, run_episode
+    from shared_control.sim import (
+        ENV_ID,
+        FrameRecorder,
+        OracleController,
+        render_filmstrip,
+        run_episode,
+    )
 
     t_start = time.perf_counter()
     if profile is None:
@@ -182,6 +193,7 @@ def run(
     faults_total: Counter = Counter()
     compact: dict[str, list] = {}
     n_train = 0
+    strip: dict[str, Any] = {"path": None, "error": None}
     try:
         for user in users:
             train, test = _split(dataset, user)
@@ -210,8 +222,22 @@ def run(
                     if ctrl is not None:
                         drivers.append(("controller", ctrl))
                     for who, driver in drivers:
-                        res = run_episode(env, driver, trial, profile=profile, seed=seed,
-                                          max_frames=max_frames)
+                        film = None
+                        if filmstrip and who == "controller" and strip["path"] is None \
+                                and strip["error"] is None:
+                            n = len(trial.subtask) if max_frames is None else max_frames
+                            film = FrameRecorder(every=max(1, -(-n // 6)))
+                        try:
+                            res = run_episode(env, driver, trial, profile=profile, seed=seed,
+                                              max_frames=max_frames, on_frame=film)
+                        except RuntimeError as exc:  # no OpenGL context for the filmstrip
+                            if film is None:
+                                raise
+                            strip["error"] = str(exc)
+                            res = run_episode(env, driver, trial, profile=profile, seed=seed,
+                                              max_frames=max_frames)
+                        if film is not None and strip["error"] is None:
+                            strip["path"] = str(render_filmstrip(filmstrip, film, n=6))
                         sim_s += res.sim_time_s
                         wall_s += res.wall_time_s
                         ep = res.to_dict(with_trace=False)
@@ -302,6 +328,8 @@ def run(
         "fault_kinds": dict(faults_total.most_common()),
         "episodes": episodes,
         "traces": list(kept.values()),
+        "filmstrip": strip["path"],
+        "filmstrip_error": strip["error"],
         "plotted_adl": plotted,
         "notes": notes,
         "fit_s": round(fit_s, 3),
