@@ -211,20 +211,44 @@ _STYLE = {"naive": "tab:red", "pruned": "tab:orange", "two_pv": "tab:blue",
           "per_adl": "tab:green", "corrected": "tab:purple"}
 
 
+def _percent_axis(ax, n_candidates: int | None) -> None:
+    """0-100% accuracy axis, the chance line, legend and grid of one Fig. 5 panel."""
+    from matplotlib.ticker import PercentFormatter
+
+    if n_candidates:  # a uniform guess over the actuations
+        ax.axhline(100 / n_candidates, color="0.2", ls="-.", lw=1.2,
+                   label=f"chance (1/{n_candidates} actuations) {100 / n_candidates:.1f}%")
+    ax.set_ylim(0, 102)
+    ax.set_yticks(range(0, 101, 20))
+    ax.yaxis.set_major_formatter(PercentFormatter(xmax=100, decimals=0))
+    ax.set(xlabel="dimension D (bits)", ylabel="recall accuracy (%)")
+    ax.tick_params(labelsize=10)
+    # beside the panel, where it covers no curve
+    ax.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+    ax.grid(alpha=0.3)
+
+
 def plot(result: dict[str, Any], path: str | Path) -> None:
-    """Write the Fig. 5 plot of ``run``'s result to ``path`` (PNG)."""
+    """Write the Fig. 5 plot of ``run``'s result to ``path`` (PNG).
+
+    Lines: mean over the seeds; bands: ± std over the seeds; dashed: the analytical model;
+    dash-dotted: chance, a uniform guess over the ``n_candidates`` actuations.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
     dims = np.asarray(result["dims"], dtype=float)
-    fig, axes = plt.subplots(1, 2, figsize=(12, 4.6), constrained_layout=True)
+    n_cand = result.get("n_candidates")
+    fig, axes = plt.subplots(2, 1, figsize=(10, 8.8), layout="constrained")
     ax = axes[0]
     for v, r in result["variants"].items():
         c = _STYLE.get(v)
         mean, std = np.asarray(r["mean"]), np.asarray(r["std"])
-        label = f"{v} ({'+'.join(str(n) for n in r['n_items'])} items)"
+        items = r["n_items"]
+        label = (f"{v} ({'+'.join(str(n) for n in items)} items)" if len(items) <= 2 else
+                 f"{v} ({len(items)} PVs, {sum(items)} items)")
         ax.plot(dims, 100 * mean, "o-", color=c, label=label, ms=3)
         ax.fill_between(dims, 100 * np.clip(mean - std, 0, 1), 100 * np.clip(mean + std, 0, 1),
                         color=c, alpha=0.2)
@@ -233,11 +257,12 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
     p = result["paper"]
     ax.plot([p["dim"]], [100 * p["two_pv"]], "k*", ms=10, label="paper two_pv (98.4%)")
     ax.axhline(100 * result["summary"]["target"], color="grey", lw=0.6, ls=":")
-    ax.set(xscale="log", xlabel="dimension D (bits)", ylabel="recall accuracy (%)",
-           title=f"All queries, mean ± std over {result['n_seeds']} seeds (dashed: analytical)")
+    ax.set_title(f"(a) All queries: mean, band ± std over {result['n_seeds']} seeds "
+                 "(dashed: analytical; dotted: 98.4% target)", fontsize=11)
+    ax.set_xscale("log")
     ax.set_xticks(dims, [str(int(d)) for d in dims], rotation=45)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.grid(alpha=0.3)
+    ax.minorticks_off()
+    _percent_axis(ax, n_cand)
 
     ax = axes[1]
     r = result["variants"].get("two_pv")
@@ -256,10 +281,11 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
                         else None)
         ax.plot([p["dim"]], [100 * p["two_pv_pv1"]], "k*", ms=10, label="paper PV1 (97.9%)")
         ax.plot([p["dim"]], [100 * p["two_pv_pv2"]], "kx", ms=8, label="paper PV2 (100%)")
-    ax.set(xscale="log", xlabel="dimension D (bits)", ylabel="recall accuracy (%)",
-           title="two_pv per PV (dashed: analytical; dotted: measured-signal race)")
+    ax.set_title(f"(b) two_pv per program vector (PV): band ± std over {result['n_seeds']} "
+                 "seeds (dashed: analytical)", fontsize=11)
+    ax.set_xscale("log")
     ax.set_xticks(dims, [str(int(d)) for d in dims], rotation=45)
-    ax.legend(fontsize=8, loc="lower right")
-    ax.grid(alpha=0.3)
+    ax.minorticks_off()
+    _percent_axis(ax, n_cand)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -460,8 +460,40 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     return out
 
 
-def plot(result: dict[str, Any], path: str | Path) -> None:
-    """Per-ADL accuracy (ideal / integrated / corrected) and actuation accuracy, as a PNG."""
+def _pts(loss: float) -> str:
+    """A loss (ideal minus measured, a fraction) in points, as the report's table."""
+    return f"loss {100 * loss:.1f} pts" + (" (above ideal)" if loss < -0.0005 else "")
+
+
+def _percent_axis(ax, label: str | None = None) -> None:
+    from matplotlib.ticker import PercentFormatter
+
+    ax.set_ylim(0, 1.04)
+    ax.set_yticks(np.linspace(0, 1, 6))
+    ax.yaxis.set_major_formatter(PercentFormatter(xmax=1, decimals=0))
+    ax.tick_params(labelsize=10)
+    if label:
+        ax.set_ylabel(label, fontsize=10)
+
+
+def plot(result: dict[str, Any], path: str | Path, *, chance=None,
+         chance_label: str = "chance") -> None:
+    """Per-ADL accuracy (ideal / integrated / corrected) and actuation accuracy, as a PNG.
+
+    Parameters
+    ----------
+    result : dict
+        :func:`run`'s output.
+    path : str or Path
+        PNG file to write.
+    chance : float or mapping of str to float, optional
+        Chance level of the next sub-task as a fraction: one for all, or one per ADL (key
+        ``"mean"`` for the *mean* group, else their mean), for instance the ``most_frequent``
+        model of :func:`shared_control.experiments.intent.run` on the same data (same folds).
+        The result holds no baseline of its own, so without it no chance line is drawn.
+    chance_label : str
+        Legend label of the chance line (say which baseline it is).
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -470,37 +502,64 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
     adls = [a for a in result["adls"] if a in result["ideal"]["per_adl"]]
     names = ("ideal", "integrated", "corrected")
     colours = ("#4c72b0", "#dd8452", "#55a868")
-    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13, 4.8), width_ratios=(3, 1.3))
+    fig, (ax, ax2) = plt.subplots(1, 2, figsize=(11.5, 5.0), width_ratios=(3, 1.1),
+                                  layout="constrained")
     x = np.arange(len(adls) + 1)
     w = 0.27
     for i, (n, c) in enumerate(zip(names, colours, strict=True)):
-        means = [result[n]["per_adl"][a]["mean"] for a in adls] + [result[n]["mean"]]
-        stds = [result[n]["per_adl"][a]["std"] for a in adls] + [0.0]
-        ax.bar(x + (i - 1) * w, means, w, yerr=stds, color=c, capsize=2,
-               label=f"{n} ({result[n]['mean']:.1%})")
-    ax.set_xticks(x, [a.replace("_", "\n") for a in adls] + ["mean"], fontsize=8)
-    ax.set_ylim(0, 1.05)
-    ax.set_ylabel("next sub-task accuracy (t >= 1)")
+        means = np.array([result[n]["per_adl"][a]["mean"] for a in adls] + [result[n]["mean"]])
+        ax.bar(x + (i - 1) * w, means, w, color=c, label=f"{n} (mean {result[n]['mean']:.1%})")
+        # error bars on the ADLs only (the mean is over (subject, ADL) cells), within 0-100%
+        m = means[:-1]
+        sd = np.array([result[n]["per_adl"][a]["std"] for a in adls])
+        ax.errorbar(x[:-1] + (i - 1) * w, m, yerr=np.stack([np.minimum(sd, m),
+                                                             np.minimum(sd, 1 - m)]),
+                    fmt="none", ecolor="k", capsize=2, lw=1)
+    if chance is not None:
+        if isinstance(chance, int | float):
+            levels = [float(chance)] * len(x)
+        else:
+            per = [chance.get(a) for a in adls]
+            known = [v for v in per if v is not None]
+            levels = [*per, chance.get("mean", float(np.mean(known)) if known else None)]
+        k = np.array([i for i, v in enumerate(levels) if v is not None])
+        if k.size:  # a dotted segment over each bar group
+            ax.hlines([levels[i] for i in k], k - 0.45, k + 0.45, color="0.2", ls=":", lw=2,
+                      zorder=3, label=chance_label)
+    ax.set_xticks(x, [a.replace("_", " ") for a in adls] + ["mean"], rotation=25, ha="right")
+    _percent_axis(ax, "next sub-task accuracy, t >= 1 (%)")
     loss = result["loss"]
-    ax.set_title(f"Integration loss {loss['integrated']:.1%} -> {loss['corrected']:.1%} with "
-                 f"correction (paper: ~{result['paper']['integration_loss']:.0%} uncorrected)",
-                 fontsize=10)
-    ax.legend(loc="lower left", fontsize=8)
+    ax.set_title(f"Integrated: {_pts(loss['integrated'])}; with correction: "
+                 f"{_pts(loss['corrected'])}\n(loss = ideal minus measured; paper: about "
+                 f"{100 * result['paper']['integration_loss']:.0f} pts uncorrected); "
+                 "error bars: ± std over subjects", fontsize=11)
+    handles, labels = ax.get_legend_handles_labels()
+    order = sorted(range(len(labels)), key=lambda k: labels[k] == chance_label)  # bars first
+    fig.legend([handles[k] for k in order], [labels[k] for k in order],
+               loc="outside lower center", ncol=4, fontsize=10, frameon=False)
     act = result["actuation"]
     labels, vals = [], []
     for n in names:
-        labels.append(f"oracle seg.\n{n}")
+        labels.append(f"segment ends known, {n}")
         vals.append(act["oracle_segmentation"][n]["mean"])
     for mode in ("uncorrected", "corrected"):
         if mode in act.get("streaming", {}):
-            labels.append(f"streaming\n{mode}")
+            labels.append(f"streaming, {mode}")
             vals.append(act["streaming"][mode]["accuracy"])
-    ax2.bar(range(len(vals)), vals, color="#8172b3")
-    for i, v in enumerate(vals):
-        ax2.text(i, v + 0.01, f"{v:.0%}", ha="center", fontsize=8)
-    ax2.set_xticks(range(len(vals)), labels, fontsize=7)
-    ax2.set_ylim(0, 1.05)
-    ax2.set_title("End-to-end actuation accuracy (frames)", fontsize=10)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    y = np.arange(len(vals))[::-1]  # top to bottom in the order above
+    ax2.barh(y, vals, color="#8172b3")
+    for k, v in zip(y, vals, strict=True):  # inside the bar, or after a short one
+        inside = v >= 0.15
+        ax2.text(v - 0.02 if inside else v + 0.02, k, f"{v:.0%}", va="center", fontsize=10,
+                 ha="right" if inside else "left", color="w" if inside else "k")
+    ax2.set_yticks(y, labels)
+    from matplotlib.ticker import PercentFormatter
+
+    ax2.set_xlim(0, 1.0)
+    ax2.set_xticks(np.linspace(0, 1, 3))
+    ax2.xaxis.set_major_formatter(PercentFormatter(xmax=1, decimals=0))
+    ax2.tick_params(labelsize=10)
+    ax2.set_xlabel("frames with the right actuation (%)", fontsize=10)
+    ax2.set_title("End-to-end actuation accuracy\n(per frame, no error bars)", fontsize=11)
+    fig.savefig(path, dpi=120)
     plt.close(fig)

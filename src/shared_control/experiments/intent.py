@@ -365,7 +365,8 @@ def run(
     }
 
 
-#: Models drawn by :func:`plot`, with their legend labels.
+#: Models drawn as bars by :func:`plot`, with their legend labels (``most_frequent`` is drawn as
+#: the chance level).
 _PLOTTED = (
     ("dbn", "DBN (indicator)"),
     ("dbn_duration", "DBN + duration"),
@@ -373,12 +374,34 @@ _PLOTTED = (
     ("markov_duration", "Markov + duration"),
     ("dbn_noisy", "DBN, noisy indicator"),
     ("dbn_noisy_duration", "DBN noise-aware + duration, noisy ind."),
-    ("most_frequent", "most frequent sub-task"),
 )
+_CHANCE = "chance: most frequent sub-task (per group)"
+
+
+def _chance_segments(ax, levels: Sequence[float | None], half: float) -> None:
+    """A dotted segment at each group's chance level (one legend entry)."""
+    k = np.array([i for i, v in enumerate(levels) if v is not None])
+    if k.size:
+        ax.hlines([levels[i] for i in k], k - half, k + half, color="0.2", ls=":", lw=2,
+                  label=_CHANCE, zorder=3)
+
+
+def _percent_axis(ax, label: str | None) -> None:
+    from matplotlib.ticker import PercentFormatter
+
+    ax.set_ylim(0, 1.04)
+    ax.set_yticks(np.linspace(0, 1, 6))
+    ax.yaxis.set_major_formatter(PercentFormatter(xmax=1, decimals=0))
+    ax.tick_params(labelsize=10)
+    if label:
+        ax.set_ylabel(label, fontsize=10)
 
 
 def plot(result: dict[str, Any], path: str | Path) -> None:
     """Grouped bars per ADL and per subject (mean ± std over subjects), like the paper's Fig. 4a.
+
+    The chance level is the ``most_frequent`` model of the result (the ADL's most frequent
+    sub-task, same folds), a dotted segment over each bar group.
 
     Parameters
     ----------
@@ -396,27 +419,35 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
     models = [(m, lab) for m, lab in _PLOTTED if m in per_model]
     adls = [a for a in result["adls"] if a in per_model["dbn"]["per_adl"]]
     subjects = list(result["subjects"])
+    base = per_model.get("most_frequent")
     width = 0.8 / max(len(models), 1)
     fig, (ax1, ax2) = plt.subplots(
         1,
         2,
-        figsize=(14, 4.8),
+        figsize=(11.5, 5.2),
+        layout="constrained",
         gridspec_kw={"width_ratios": [max(len(adls), 1) + 1.5, max(len(subjects), 1) + 1]},
     )
     x = np.arange(len(adls) + 1)
     for n, (m, label) in enumerate(models):
         pa = per_model[m]["per_adl"]
-        means = [pa[a]["mean"] for a in adls] + [per_model[m]["mean"]]
-        stds = [pa[a]["std"] for a in adls] + [per_model[m]["std"] or 0.0]
+        means = np.array([pa[a]["mean"] for a in adls] + [per_model[m]["mean"]])
+        stds = np.array([pa[a]["std"] for a in adls] + [per_model[m]["std"] or 0.0])
+        err = np.stack([np.minimum(stds, means), np.minimum(stds, 1 - means)])  # within 0-100%
         ax1.bar(
-            x + (n - (len(models) - 1) / 2) * width, means, width, yerr=stds, capsize=2, label=label
+            x + (n - (len(models) - 1) / 2) * width, means, width, yerr=err, capsize=2,
+            label=label,
         )
-    ax1.axhline(result["paper"]["mean"], color="k", ls="--", lw=0.8, label="paper mean (92%)")
+    ax1.axhline(result["paper"]["mean"], color="k", ls="--", lw=0.8,
+                label=f"paper mean ({result['paper']['mean']:.0%})")
+    if base is not None:
+        _chance_segments(ax1, [base["per_adl"].get(a, {}).get("mean") for a in adls]
+                         + [base["mean"]], 0.45)
     names = [a.replace("_", " ") + ("*" if a in result["recurrent_adls"] else "") for a in adls]
     ax1.set_xticks(x, [*names, "mean"], rotation=25, ha="right")
-    ax1.set_ylim(0, 1.05)
-    ax1.set_ylabel("next sub-task accuracy")
-    ax1.set_title("per ADL (* recurrent), leave-one-trial-out per subject")
+    _percent_axis(ax1, "next sub-task accuracy (%)")
+    ax1.set_title("per ADL (* recurrent), leave-one-trial-out per subject\n"
+                  "error bars: ± std over subjects (mean: over subject means)", fontsize=11)
     handles, labels = ax1.get_legend_handles_labels()
     xs = np.arange(len(subjects))
     for n, (m, label) in enumerate(models):
@@ -427,10 +458,12 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
             width,
             label=label,
         )
+    if base is not None:
+        _chance_segments(ax2, [base["per_subject"].get(s) for s in subjects], 0.45)
     ax2.set_xticks(xs, subjects)
-    ax2.set_ylim(0, 1.05)
-    ax2.set_title("per subject")
-    fig.legend(handles, labels, loc="lower center", ncol=4, fontsize=8, frameon=False)
-    fig.tight_layout(rect=(0, 0.1, 1, 1))
+    _percent_axis(ax2, None)
+    ax2.set_title("per subject, pooled over ADLs\n(no error bars)", fontsize=11)
+    # below both panels, where it covers no bar
+    fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=10, frameon=False)
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -273,7 +273,40 @@ def run(dataset, dim: int = 10_000, n_jobs: int = 1, random_state=0) -> dict:
             "subtask": run_subtask(dataset, n_jobs=n_jobs, random_state=random_state)}
 
 
-def _bars(ax, result: dict, title: str, paper: float | None) -> None:
+#: What the error bars of each panel are (see :func:`run_adl` / :func:`run_subtask`).
+_ERRBARS = {
+    "adl": "error bars: ± std over held-out trials (overall: over folds)",
+    "subtask": "error bars: ± std over held-out trials (overall: over ADLs)",
+}
+
+
+def _chance(result: dict, chance, label: str) -> tuple[dict[str, float], str] | None:
+    """Chance level per bar group (fractions) and the legend label, or None.
+
+    ``chance``: one fraction for every group, or one per ADL (the *overall* group gets their
+    mean).
+    """
+    adls = list(result["per_adl"])
+    if chance is None or not adls:
+        return None
+    if isinstance(chance, int | float):
+        return ({g: float(chance) for g in [*adls, "overall"]},
+                f"{label} {100 * chance:.1f}%")
+    levels = {a: float(chance[a]) for a in adls if chance.get(a) is not None}
+    if not levels:
+        return None
+    levels["overall"] = float(np.mean(list(levels.values())))
+    return levels, f"{label}, mean {100 * levels['overall']:.1f}%"
+
+
+def _adl_chance(result: dict):
+    n = len(result["per_adl"])
+    return _chance(result, 1.0 / n if n else None, f"chance (1/{n} ADLs)")
+
+
+def _bars(ax, result: dict, title: str, paper: float | None, errbars: str, chance) -> None:
+    from matplotlib.ticker import PercentFormatter
+
     subjects = list(result["per_subject"])
     adls = list(result["per_adl"])
     groups = [*adls, "overall"]
@@ -289,19 +322,38 @@ def _bars(ax, result: dict, title: str, paper: float | None) -> None:
         err = np.stack([np.minimum(sd, m), np.minimum(sd, 100 - m)])
         ax.bar(x - 0.4 + width * (i + 0.5), m, width, yerr=err, capsize=2, label=s)
     if paper is not None:
-        ax.axhline(100 * paper, color="k", ls="--", lw=1, label=f"paper {100 * paper:.1f}%")
+        ax.axhline(100 * paper, color="k", ls="--", lw=1, label=f"paper mean {100 * paper:.1f}%")
+    if chance is not None:
+        levels, label = chance
+        if len(set(levels.values())) == 1:
+            ax.axhline(100 * levels["overall"], color="0.25", ls=":", lw=1.8, label=label)
+        else:  # a short segment over each bar group
+            ax.hlines([100 * levels[g] for g in groups], x - 0.45, x + 0.45, color="0.25",
+                      ls=":", lw=1.8, label=label)
     ax.set_xticks(x, [g.replace("_", " ") for g in groups], rotation=30, ha="right")
     ax.set_ylabel("accuracy (%)")
-    ax.set_ylim(0, 118)
+    ax.set_ylim(0, 103)
     ax.set_yticks(range(0, 101, 20))
-    ax.set_title(f"{title}: mean {100 * result['mean_accuracy']:.1f}%")
-    ax.legend(fontsize=7, ncol=len(subjects) + 1, loc="upper center")
+    ax.yaxis.set_major_formatter(PercentFormatter(xmax=100, decimals=0))
+    ax.tick_params(labelsize=10)
+    ax.set_title(f"{title}: mean {100 * result['mean_accuracy']:.1f}%\n{errbars}", fontsize=11)
+    ax.legend(fontsize=10, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
+
+
+def _figure(rows: int):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(rows, 1, figsize=(10, 4.4 * rows), layout="constrained",
+                             squeeze=False)
+    return fig, list(axes[:, 0])
 
 
 def _save(fig, path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.tight_layout()
     fig.savefig(path, dpi=120)
     import matplotlib.pyplot as plt
 
@@ -309,41 +361,49 @@ def _save(fig, path) -> None:
 
 
 def plot_adl(result: dict, path) -> None:
-    """Bar chart of :func:`run_adl`'s result (Fig. 3a) written to ``path`` (PNG)."""
-    import matplotlib
+    """Bar chart of :func:`run_adl`'s result (Fig. 3a) written to ``path`` (PNG).
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(8, 4))
-    _bars(ax, result, "ADL from EMG (HDC)", result.get("paper", {}).get("mean_accuracy"))
+    The dotted chance line is a uniform guess over the result's ADLs (1 / their number).
+    """
+    fig, (ax,) = _figure(1)
+    _bars(ax, result, "ADL from EMG (HDC)", result.get("paper", {}).get("mean_accuracy"),
+          _ERRBARS["adl"], _adl_chance(result))
     _save(fig, path)
 
 
-def plot_subtask(result: dict, path) -> None:
-    """Bar chart of :func:`run_subtask`'s result (Fig. 3b) written to ``path`` (PNG)."""
-    import matplotlib
+_SUBTASK_CHANCE = "chance: 1/(sub-tasks of the ADL)"
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4))
-    _bars(ax, result, "sub-task from accelerometer", result.get("paper", {}).get("mean_accuracy"))
+def plot_subtask(result: dict, path, *, chance=None) -> None:
+    """Bar chart of :func:`run_subtask`'s result (Fig. 3b) written to ``path`` (PNG).
+
+    Parameters
+    ----------
+    result : dict
+        :func:`run_subtask`'s output.
+    path : str or Path
+        PNG file to write.
+    chance : float or mapping of str to float, optional
+        The chance level as a fraction, one for all or one per ADL (1 / the number of the ADL's
+        sub-tasks), drawn dotted over each ADL's bars (the *overall* group: their mean). The
+        result holds no sub-task counts, so without ``chance`` no chance line is drawn.
+    """
+    fig, (ax,) = _figure(1)
+    _bars(ax, result, "sub-task from accelerometer",
+          result.get("paper", {}).get("mean_accuracy"), _ERRBARS["subtask"],
+          _chance(result, chance, _SUBTASK_CHANCE))
     _save(fig, path)
 
 
-def plot(result: dict, path) -> None:
-    """Both panels of :func:`run`'s result in one PNG."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(14, 4.5))
-    _bars(axes[0], result["adl"], "(a) ADL from EMG (HDC)",
-          result["adl"].get("paper", {}).get("mean_accuracy"))
-    _bars(axes[1], result["subtask"], "(b) sub-task from accelerometer",
-          result["subtask"].get("paper", {}).get("mean_accuracy"))
+def plot(result: dict, path, *, subtask_chance=None) -> None:
+    """Both panels of :func:`run`'s result in one PNG (``subtask_chance``: see
+    :func:`plot_subtask`'s ``chance``)."""
+    fig, (ax0, ax1) = _figure(2)
+    adl, sub = result["adl"], result["subtask"]
+    _bars(ax0, adl, "(a) ADL from EMG (HDC)", adl.get("paper", {}).get("mean_accuracy"),
+          _ERRBARS["adl"], _adl_chance(adl))
+    _bars(ax1, sub, "(b) sub-task from accelerometer", sub.get("paper", {}).get("mean_accuracy"),
+          _ERRBARS["subtask"], _chance(sub, subtask_chance, _SUBTASK_CHANCE))
     _save(fig, path)
 
 
