@@ -15,6 +15,7 @@
 See ``docs/control.md``.
 """
 
+from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
 from shared_control.control._controller import DEFAULT_THRESHOLDS, SharedController
 from shared_control.control._decision import LAYERS, REASONS, Decision
 from shared_control.control._filter import (
@@ -32,8 +33,6 @@ from shared_control.control._policy import ActuationPolicy, opening_actuations, 
 from shared_control.control._replay import replay
 from shared_control.control._sensors import SensorCheck, SensorRanges
 from shared_control.control._trackers import (
-    ADLFilter,
-    ADLHysteresis,
     AdlView,
     FrameTracker,
     SegmentTracker,

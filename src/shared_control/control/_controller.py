@@ -3,63 +3,29 @@
 from __future__ import annotations
 
 import math
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 
+from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
 from shared_control.control._buffer import RingBuffer
 from shared_control.control._decision import LAYERS, Decision
+from shared_control.control._params import DEFAULT_THRESHOLDS
+from shared_control.control._params import positive_int as _positive_int
+from shared_control.control._params import thresholds as _thresholds
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._sensors import SensorCheck, as_frame
-from shared_control.control._trackers import (
-    ADLFilter,
-    AdlView,
-    FrameTracker,
-    Timing,
-)
+from shared_control.control._trackers import AdlView, FrameTracker, SegmentTracker, Timing
 from shared_control.data import FORCE_STATES
 
 __all__ = ["DEFAULT_THRESHOLDS", "SharedController"]
 
-#: Default per-layer confidence thresholds (see docs/control.md for how they were chosen).
-DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.0, "recall": 0.0}
 
 _N_ACC = 3
 #: The parameter objects of the controller (saved by type name and parameters).
 _PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
-
-
-def _thresholds(value) -> dict[str, float]:
-    if value is None:
-        return dict(DEFAULT_THRESHOLDS)
-    if isinstance(value, Real) and not isinstance(value, bool):
-        v = float(value)
-        if not 0.0 <= v <= 1.0:
-            raise ValueError(f"confidence_threshold must be in [0, 1], got {value!r}")
-        return dict.fromkeys(LAYERS, v)
-    if isinstance(value, dict):
-        unknown = sorted(set(value) - set(LAYERS))
-        if unknown:
-            raise ValueError(f"confidence_threshold has unknown layers {unknown}; use {LAYERS}")
-        out = dict(DEFAULT_THRESHOLDS)
-        for k, v in value.items():
-            if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 <= float(v) <= 1.0:
-                raise ValueError(f"confidence_threshold[{k!r}] must be in [0, 1], got {v!r}")
-            out[k] = float(v)
-        return out
-    raise ValueError(
-        f"confidence_threshold must be None, a number or a dict by layer, got {value!r}"
-    )
-
-
-def _positive_int(value, name: str, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1 or (
-            high is not None and value > high):
-        rng = "a positive integer" if high is None else f"an integer in [1, {high}]"
-        raise ValueError(f"{name} must be {rng}, got {value!r}")
-    return int(value)
 
 
 class SharedController(BaseEstimator):
@@ -294,7 +260,6 @@ class SharedController(BaseEstimator):
             or holds malformed content; the message names the file and field.
         """
         from shared_control import state
-        from shared_control.control import _trackers
         from shared_control.control._layers import FittedLayers
         from shared_control.data import Profile
         from shared_control.errors import ModelFormatError, ProfileError
@@ -309,10 +274,8 @@ class SharedController(BaseEstimator):
         except (KeyError, TypeError) as exc:
             raise ModelFormatError(f"{where}: missing {exc}") from None
         params = state.check_field(meta, "params", dict)
-        parts = {"ADLFilter": _trackers.ADLFilter, "ADLHysteresis": _trackers.ADLHysteresis,
-                 "FrameTracker": _trackers.FrameTracker,
-                 "SegmentTracker": _trackers.SegmentTracker, "SensorCheck": SensorCheck,
-                 "ActuationPolicy": ActuationPolicy}
+        parts = {c.__name__: c for c in (ADLFilter, ADLHysteresis, FrameTracker, SegmentTracker,
+                                          SensorCheck, ActuationPolicy)}
         params = dict(params)
         try:
             for name in _PARTS:

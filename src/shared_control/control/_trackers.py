@@ -17,8 +17,7 @@ Sub-task trackers (every probability vector is ordered like ``profile.subtasks(a
   forward-filtered (docs/control.md), else the DBN is queried with the recognised label and
   the hard EMG indicator as in the paper.
 
-ADL trackers: :class:`ADLFilter` (a sticky forward filter over ADLs, default) and
-:class:`ADLHysteresis` (switch after ``n`` consecutive recognitions of a new ADL).
+The ADL trackers are in :mod:`shared_control.control._adl_trackers`.
 """
 
 from __future__ import annotations
@@ -38,8 +37,6 @@ from shared_control.control._filter import (
 )
 
 __all__ = [
-    "ADLFilter",
-    "ADLHysteresis",
     "AdlView",
     "FrameTracker",
     "SegmentTracker",
@@ -548,104 +545,3 @@ class _SegmentRun(_Run):
         self.sub_conf = self.last_conf
         self.current = ahead
         self.int_conf = float(nxt[ahead])
-
-
-# -------------------------------------------------------------------------------- ADL runs
-class ADLFilter(BaseEstimator):
-    """A sticky forward filter over ADLs.
-
-    The ADL changes rarely (``switch_prob`` per recognition), and the HDC softmax is tempered
-    (``exponent``), so one odd window does not flip the ADL and reset the sub-task tracking.
-
-    Parameters
-    ----------
-    switch_prob : float
-        Prior probability that the ADL changes between two recognitions, in [0, 1).
-    exponent : float
-        Exponent of the recognizer's posterior (its over-confidence tempered).
-    acc_weight : float
-        Exponent of the accelerometer ADL classifier's posterior fused with the EMG one
-        (0: EMG only); used when the layers provide that classifier and a full window.
-    """
-
-    def __init__(self, switch_prob: float = 0.02, exponent: float = 1.0,
-                 acc_weight: float = 1.0) -> None:
-        self.switch_prob = switch_prob
-        self.exponent = exponent
-        self.acc_weight = acc_weight
-
-    def check(self) -> None:
-        """Validate the parameters (ValueError naming the bad one)."""
-        _fraction(self.switch_prob, "switch_prob")
-        _positive(self.exponent, "exponent")
-        w = self.acc_weight
-        if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
-            raise ValueError(f"acc_weight must be in [0, 100], got {w!r}")
-
-    def start(self, n_adls: int) -> _ADLFilterRun:
-        """A fresh stream state over ``n_adls`` ADLs."""
-        return _ADLFilterRun(float(self.switch_prob), float(self.exponent),
-                             float(self.acc_weight), n_adls)
-
-
-class _ADLFilterRun:
-    def __init__(self, switch: float, exponent: float, acc_weight: float, n: int) -> None:
-        self.switch, self.exponent, self.acc_weight = switch, exponent, acc_weight
-        self.belief = np.full(n, 1.0 / n)
-        self.adl: int | None = None
-
-    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None) -> tuple[int, float]:
-        """Fold in one recognition (and the accelerometer's ADL posterior, when weighted);
-        return the tracked ADL index and its probability."""
-        n = proba.size
-        lik = np.clip(proba, 1e-6, None) ** self.exponent
-        if self.acc_weight and acc_proba is not None:
-            lik = lik * np.clip(acc_proba, 1e-6, None) ** self.acc_weight
-        b = ((1.0 - self.switch) * self.belief + self.switch / n) * lik
-        self.belief = b = b / b.sum()
-        self.adl = int(np.argmax(b))
-        return self.adl, float(b[self.adl])
-
-
-class ADLHysteresis(BaseEstimator):
-    """Switch to a new ADL after ``n`` consecutive recognitions of it.
-
-    Parameters
-    ----------
-    n : int
-        Recognitions a new ADL needs (1 = follow the recognizer).
-    """
-
-    def __init__(self, n: int = 2) -> None:
-        self.n = n
-
-    def check(self) -> None:
-        """Validate the parameters (ValueError naming the bad one)."""
-        _count(self.n, "n")
-
-    def start(self, n_adls: int) -> _ADLHysteresisRun:
-        """A fresh stream state (``n_adls`` is not needed)."""
-        return _ADLHysteresisRun(int(self.n))
-
-
-class _ADLHysteresisRun:
-    def __init__(self, n: int) -> None:
-        self.n = n
-        self.adl: int | None = None
-        self.cand: int | None = None
-        self.count = 0
-
-    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None) -> tuple[int, float]:
-        """Fold in one recognition (``acc_proba`` is not used); return the tracked ADL index and
-        its probability."""
-        i = int(np.argmax(proba))
-        if self.adl is None or i == self.adl:
-            self.adl, self.cand, self.count = i, None, 0
-        else:
-            if i == self.cand:
-                self.count += 1
-            else:
-                self.cand, self.count = i, 1
-            if self.count >= self.n:
-                self.adl, self.cand, self.count = i, None, 0
-        return self.adl, float(proba[self.adl])

@@ -1,0 +1,43 @@
+"""Checks of the controller's scalar parameters (ValueError naming the bad one)."""
+
+from __future__ import annotations
+
+from numbers import Integral, Real
+
+from shared_control.control._decision import LAYERS
+
+__all__ = ["DEFAULT_THRESHOLDS", "positive_int", "thresholds"]
+
+#: Default per-layer confidence thresholds (see docs/control.md for how they were chosen).
+DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.0, "recall": 0.0}
+
+
+def thresholds(value) -> dict[str, float]:
+    if value is None:
+        return dict(DEFAULT_THRESHOLDS)
+    if isinstance(value, Real) and not isinstance(value, bool):
+        v = float(value)
+        if not 0.0 <= v <= 1.0:
+            raise ValueError(f"confidence_threshold must be in [0, 1], got {value!r}")
+        return dict.fromkeys(LAYERS, v)
+    if isinstance(value, dict):
+        unknown = sorted(set(value) - set(LAYERS))
+        if unknown:
+            raise ValueError(f"confidence_threshold has unknown layers {unknown}; use {LAYERS}")
+        out = dict(DEFAULT_THRESHOLDS)
+        for k, v in value.items():
+            if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 <= float(v) <= 1.0:
+                raise ValueError(f"confidence_threshold[{k!r}] must be in [0, 1], got {v!r}")
+            out[k] = float(v)
+        return out
+    raise ValueError(
+        f"confidence_threshold must be None, a number or a dict by layer, got {value!r}"
+    )
+
+
+def positive_int(value, name: str, high: int | None = None) -> int:
+    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1 or (
+            high is not None and value > high):
+        rng = "a positive integer" if high is None else f"an integer in [1, {high}]"
+        raise ValueError(f"{name} must be {rng}, got {value!r}")
+    return int(value)
