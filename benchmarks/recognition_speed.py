@@ -2,15 +2,16 @@
 
 Prints:
 
-- per-frame streaming encode latency of the ADL encoder (D=10,000, 59 channels): the fused
-  numba spatial kernel alone, and :meth:`StreamingEncoder.push` (quantise + spatial + n-gram +
-  window counts); side by side with torchhd's equivalent spatial encoder (``bind`` of channel
-  and level vectors, ``multiset``) when ``import torchhd`` works;
-- window encoding throughput of the batch path;
+- per-frame streaming encode latency of both spatial encoders (``weighted``, ``level``;
+  D=10,000, 59 channels): :meth:`StreamingEncoder.push` (quantise + spatial + n-gram + window
+  counts) and the window read-out, and the batch path's throughput; side by side with
+  torchhd's level-style spatial encoder (``bind`` of channel and level vectors, ``multiset``)
+  when ``import torchhd`` works;
 - :class:`SubtaskClassifier` single-window ``predict_proba`` latency (MiniRocket, 10,000
   kernels, default features; target <= 5 ms);
 - fit time of one leave-one-trial-out fold on the synthetic twin (ADLRecognizer on one
-  subject's 24 training trials; SubtaskClassifier on one (subject, ADL)).
+  subject's 24 training trials; SubtaskClassifier on one (subject, ADL), ``features="auto"``
+  and fixed).
 
 Usage::
 
@@ -28,12 +29,12 @@ import numpy as np
 from shared_control.data import default_profile
 from shared_control.data.synthetic import generate
 from shared_control.recognition import (
+    ENCODERS,
     ADLRecognizer,
     HDCClassifier,
     SubtaskClassifier,
     subtask_windows,
 )
-from shared_control.recognition import _kernels as K
 
 
 def _stats(ts) -> str:
@@ -81,47 +82,41 @@ def main(argv=None) -> None:
     emg = np.concatenate([t.emg for t in ds])
     n_ch = emg.shape[1]
 
-    # --- streaming HDC encode
-    clf = HDCClassifier(dim=args.dim, ngram=5, random_state=0)
-    clf.init_encoder(emg)
-    clf.classes_ = np.array(["x"])
-    clf._start_memory()
-    clf.add_encoded(clf.encode_frames(emg[:200])[:1], ["x"])
+    # --- streaming HDC encode, both spatial encoders (public API only)
     frames = emg[: args.repeats]
-    out = np.empty(clf.n_words_, dtype=np.uint64)
-    tie = clf._spatial_tie
-    K.encode_frame(frames[0], clf.channel_low_, clf._inv_span, clf.n_levels, False, 0.0,
-                   clf._table, tie, out)
-    ts = []
-    for f in frames:
-        a = time.perf_counter()
-        K.encode_frame(f, clf.channel_low_, clf._inv_span, clf.n_levels, False, 0.0,
-                       clf._table, tie, out)
-        ts.append(time.perf_counter() - a)
-    print(f"D={args.dim}, {n_ch} channels, 21 levels")
-    print(f"spatial encode, fused numba kernel:                 {_stats(ts)}")
-    se = clf.streaming_encoder(100)
-    ts = []
-    for f in frames:
-        a = time.perf_counter()
-        se.push(f)
-        ts.append(time.perf_counter() - a)
-    print(f"StreamingEncoder.push (+ n-gram + window counts):    {_stats(ts)}")
-    ts = []
-    for _ in range(200):
-        a = time.perf_counter()
-        se.predict_proba()
-        ts.append(time.perf_counter() - a)
-    print(f"StreamingEncoder.predict_proba (window majority):    {_stats(ts)}")
-    norm = (frames - clf.channel_low_) * clf._inv_span
+    windows = np.ascontiguousarray(emg[: 100 * 20].reshape(20, 100, n_ch).transpose(0, 2, 1))
+    for enc in ENCODERS:
+        clf = HDCClassifier(dim=args.dim, ngram=5, encoder=enc, random_state=0)
+        clf.fit(windows, np.arange(20) % 2)
+        print(f"D={args.dim}, {n_ch} channels, encoder={enc}, {clf.n_levels_} levels")
+        se = clf.streaming_encoder(100)
+        for f in frames[:10]:
+            se.push(f)  # warm-up (loads the cached kernels)
+        se.reset()
+        ts = []
+        for f in frames:
+            t1 = time.perf_counter()
+            se.push(f)
+            ts.append(time.perf_counter() - t1)
+        print(f"  StreamingEncoder.push (spatial + n-gram + counts): {_stats(ts)}")
+        ts = []
+        for _ in range(200):
+            t1 = time.perf_counter()
+            se.predict_proba()
+            ts.append(time.perf_counter() - t1)
+        print(f"  StreamingEncoder.predict_proba (window majority):  {_stats(ts)}")
+        clf.encode_sequence(emg[:300], 100, 40)
+        t1 = time.perf_counter()
+        _, starts = clf.encode_sequence(emg, 100, 40)
+        dt = time.perf_counter() - t1
+        print(f"  batch encode of a recording: {emg.shape[0]} frames -> {len(starts)} windows "
+              f"in {dt:.2f} s ({1e6 * dt / emg.shape[0]:.1f} us per frame)")
+    level = HDCClassifier(dim=args.dim, ngram=5, encoder="level", random_state=0)
+    level.fit(windows, np.arange(20) % 2)
+    norm = np.clip((frames - level.channel_low_) / np.where(
+        level.channel_high_ > level.channel_low_, level.channel_high_ - level.channel_low_, 1.0),
+        0.0, 1.0)
     _torchhd(norm, args.dim, 21, min(args.repeats, 500))
-
-    clf.encode_sequence(emg[:300], 100, 40)  # warm-up (loads the cached kernels)
-    a = time.perf_counter()
-    _, starts = clf.encode_sequence(emg, 100, 40)
-    dt = time.perf_counter() - a
-    print(f"batch encode of a recording: {emg.shape[0]} frames -> {len(starts)} windows in "
-          f"{dt:.2f} s ({1e6 * dt / emg.shape[0]:.1f} us per frame)")
 
     # --- sub-task classifier
     xs, ys = zip(*(subtask_windows(t) for t in ds.select(adl="open_jar")), strict=True)
@@ -134,7 +129,7 @@ def main(argv=None) -> None:
         st.predict_proba(X[i % len(X) : i % len(X) + 1])
         ts.append(time.perf_counter() - a)
     print(f"SubtaskClassifier.predict_proba, one window (MiniRocket 10k, features "
-          f"{'+'.join(st.features)}): median {1e3 * np.median(ts):.2f} ms   "
+          f"{'+'.join(st.features_)}): median {1e3 * np.median(ts):.2f} ms   "
           f"p99 {1e3 * np.percentile(ts, 99):.2f} ms  (target <= 5 ms)")
 
     # --- one fold's fit
@@ -151,13 +146,15 @@ def main(argv=None) -> None:
           f"indicator): {fit_s:.2f} s; predict the 6 held-out trials: {pred_s:.2f} s")
     xtr = [subtask_windows(t) for t in ds.select(adl="open_jar").exclude(trials=0)]
     Xtr, ytr = np.concatenate([x for x, _ in xtr]), np.concatenate([v for _, v in xtr])
-    ts = []
-    for _ in range(3):
-        a = time.perf_counter()
-        SubtaskClassifier(random_state=0).fit(Xtr, ytr)
-        ts.append(time.perf_counter() - a)
-    print(f"SubtaskClassifier fit, one (subject, ADL) LOTO fold ({len(ytr)} windows): "
-          f"median of 3 {np.median(ts):.2f} s")
+    for feats in ("auto", ("raw", "mstd", "jerk")):
+        ts = []
+        for _ in range(3):
+            a = time.perf_counter()
+            SubtaskClassifier(features=feats, random_state=0).fit(Xtr, ytr)
+            ts.append(time.perf_counter() - a)
+        name = feats if isinstance(feats, str) else "+".join(feats)
+        print(f"SubtaskClassifier fit, one (subject, ADL) LOTO fold ({len(ytr)} windows), "
+              f"features={name}: median of 3 {np.median(ts):.2f} s")
 
 
 if __name__ == "__main__":

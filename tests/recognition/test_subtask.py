@@ -130,15 +130,16 @@ def test_subtask_windows_modes():
         subtask_windows(tr, mode="middle")
 
 
-def test_auto_features_pick_the_better_held_out_set():
+def test_auto_features_choice_is_reproducible_and_saved():
     from shared_control.recognition import AUTO_FEATURES, SubtaskClassifier
 
     X, y = _motions(seed=4)
     auto = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, y)
     assert auto.features == "auto"
     assert set(auto.feature_scores_) == {"+".join(f) for f in AUTO_FEATURES}
-    best = max(auto.feature_scores_.values())
-    assert auto.feature_scores_["+".join(auto.features_)] == best
+    # raw + mstd + jerk unless raw is right on clearly more held-out windows
+    if auto.features_ == ("raw",):
+        assert auto.feature_scores_["raw"] > auto.feature_scores_["raw+mstd+jerk"]
     fixed = SubtaskClassifier(n_kernels=NK, features=auto.features_, random_state=0).fit(X, y)
     np.testing.assert_array_equal(auto.predict_proba(X), fixed.predict_proba(X))
     assert auto.compile().features == auto.features_
@@ -160,3 +161,21 @@ def test_auto_features_can_choose_derived_channels():
         [-1, 1], (int(np.sum(y == 1)), 3, 1))
     clf = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, np.array(["a", "b"])[y])
     assert clf.feature_scores_["raw+mstd+jerk"] >= clf.feature_scores_["raw"]
+
+
+def test_auto_features_keep_raw_when_it_is_clearly_better():
+    from shared_control.recognition import SubtaskClassifier
+
+    # The class is the sign of a slow offset; the derived channels add only noise channels
+    # that halve the kernels spent on the raw ones: raw must win by a clear margin, or at
+    # least the rule must agree with the held-out counts it reports.
+    rng = np.random.default_rng(1)
+    n, t = 80, 30
+    y = np.arange(n) % 2
+    X = 0.3 * rng.standard_normal((n, 3, t)) + (2 * y - 1)[:, None, None] * 0.05
+    clf = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, np.array(["a", "b"])[y])
+    raw, rich = clf.feature_scores_["raw"], clf.feature_scores_["raw+mstd+jerk"]
+    if clf.features_ == ("raw",):
+        assert raw > rich
+    else:
+        assert raw - rich <= 2 * np.sqrt(n) / n + 1e-9

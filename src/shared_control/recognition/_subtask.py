@@ -149,10 +149,12 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
     features : "auto" or tuple of {"raw", "mstd", "jerk"}, default="auto"
         Channel groups fed to the transform (see :func:`derived_channels`). ``"auto"``
         chooses between raw channels and raw + moving std + jerk (:data:`AUTO_FEATURES`) on
-        the fitting data alone: each set gets its own kernels and ridge, scored by the exact
-        leave-one-out accuracy of the ridge (log-loss breaks ties; raw wins exact ties). No
-        default is tuned on any one data set: raw + mstd + jerk was best on the twin, raw on a
-        real wrist-worn accelerometer ADL set (docs/recognition.md). Costs one extra fit.
+        the fitting data alone: each set gets its own kernels and ridge, scored window by
+        window by the exact leave-one-out ridge; raw is kept only when it classifies more
+        held-out windows right than raw + mstd + jerk by more than one standard error of
+        the paired difference (the derived set contains the raw channels). No default is
+        tuned on any one data set: raw + mstd + jerk was best on the twin, raw on a real
+        wrist-worn accelerometer ADL set (docs/recognition.md). Costs one extra fit.
     std_frames : int, default=10
         Width of the moving standard deviation (frames).
     classifier : {"ridge", "logistic"}, default="ridge"
@@ -236,8 +238,8 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
     def _fit_features(self, X: np.ndarray, y: np.ndarray, feats: tuple[str, ...]):
         """Kernels, scaler and ridge on one feature set, and its exact leave-one-out score.
 
-        Returns ``(feats, transformer, scaler, ridge, temperature, (accuracy, log_loss))``,
-        the score from the held-out (LOO) decision values at the fitted temperature.
+        Returns ``(feats, transformer, scaler, ridge, temperature, correct)``, ``correct``
+        telling which training windows the leave-one-out ridge classifies right.
         """
         Z = derived_channels(X, feats, int(self.std_frames))
         transformer = self._make_transformer()
@@ -249,10 +251,7 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         logits = _logits(_loo_ridge_decisions(Fs, y_idx, len(ridge.classes_),
                                               float(ridge.alpha_)))
         temp = _fit_temperature(logits, y_idx)
-        p = _softmax(logits / temp)
-        acc = float(np.mean(np.argmax(logits, axis=1) == y_idx))
-        nll = float(-np.mean(np.log(np.clip(p[np.arange(len(y_idx)), y_idx], 1e-300, None))))
-        return feats, transformer, scaler, ridge, temp, (acc, nll)
+        return feats, transformer, scaler, ridge, temp, np.argmax(logits, axis=1) == y_idx
 
     def _features(self, X: np.ndarray) -> np.ndarray:
         Z = derived_channels(X, self.features_, int(self.std_frames))
@@ -277,15 +276,17 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         self.n_channels_ = X.shape[1]
         self.n_frames_ = X.shape[2]
         self.feature_scores_ = {}
-        best = None
-        for feats in candidates:
-            fitted = self._fit_features(X, y, feats)
-            score = fitted[-1]
-            self.feature_scores_["+".join(feats)] = score[0]
-            # higher held-out accuracy, then lower held-out log-loss; the first (fewer
-            # channels) wins exact ties
-            if best is None or (score[0], -score[1]) > (best[-1][0], -best[-1][1]):
-                best = fitted
+        fits = [self._fit_features(X, y, feats) for feats in candidates]
+        for f in fits:
+            self.feature_scores_["+".join(f[0])] = float(np.mean(f[-1]))
+        # The richest set (last) unless a simpler one is right on more held-out windows by
+        # more than one standard error of the paired difference (sign-test scale).
+        best = fits[-1]
+        for f in fits[:-1]:
+            a, b = f[-1], best[-1]
+            gain = int(np.sum(a & ~b)) - int(np.sum(b & ~a))
+            if gain > np.sqrt(max(int(np.sum(a != b)), 1)):
+                best = f
         self.features_, self.transformer_, self.scaler_, self.estimator_, self.temperature_, _ = \
             best
         if self.classifier == "logistic":
