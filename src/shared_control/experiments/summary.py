@@ -261,19 +261,20 @@ def _captions(metrics: dict) -> dict[str, str]:
         "fig3b_subtask": (
             "Bars: accuracy per subject and ADL over the segments of the held-out trials, the "
             "ADL given. Error bars: ± one standard deviation over the held-out trials (overall: "
-            "over the folds), clipped to 0–100%. Dashed line: the paper's mean."
+            "over the ADLs), clipped to 0–100%. Dashed line: the paper's mean; dotted: chance."
             + chance("fig3b_subtask", "uniform guess over the ADL's sub-tasks")),
         "fig4a_intent": (
             "Left: accuracy per ADL, mean over subjects; error bars: ± one standard deviation "
             "over subjects (*mean*: over the subject means). Right: each subject's pooled "
-            "accuracy (no error bars). Dashed line: the paper's mean. The *most frequent "
-            "sub-task* bars are the chance level."),
+            "accuracy (no error bars). Dashed line: the paper's mean. Dotted segments: chance, "
+            "the most frequent sub-task of each ADL."),
         "fig4b_integration": (
             "Left: next sub-task accuracy per ADL with ideal input, the integrated layers and "
             "the corrected ones, mean over subjects; error bars: ± one standard deviation over "
             "subjects (*mean*: none). The title's loss is ideal minus measured (positive = below "
             "ideal). Right: per-frame actuation accuracy (no error bars)."
-            + (f" Chance (most frequent sub-task, from Fig. 4a): {_majority(metrics)}."
+            + " Dotted segments: chance, a uniform guess over the ADL's sub-tasks."
+            + (f" The most frequent sub-task (Fig. 4a) scores {_majority(metrics)}."
                if _majority(metrics) != "-" else "")),
         "fig5_capacity": (
             "Lines: mean recall accuracy over the seeds; shaded band: ± one standard deviation "
