@@ -2,23 +2,14 @@
 
 Encoding of one window ``x`` of shape ``(n_channels, n_frames)``:
 
-1. Quantise: channel ``c``'s value ``v`` goes to level
-   ``floor(clip((v - low_c) / (high_c - low_c), 0, 1) * (n_levels - 1) + 0.5)``, where
-   ``low_c`` / ``high_c`` are the ``clip_quantile`` / ``1 - clip_quantile`` quantiles of channel
-   ``c`` over every training frame (``clip_quantile=0`` gives min / max). A channel that was flat
-   in training maps every value to level 0.
-2. Spatial vector of frame ``t``, by ``encoder``:
-
-   - ``"level"`` (the paper's channel x level binding): majority over channels of
-     ``channel_c XOR level(v_tc)``;
-   - ``"weighted"`` (the flexemg encoder of Moin et al.): ``sign(sum_c l_tc * B_c)`` with
-     ``B_c`` the bipolar form of ``channel_c`` and ``l_tc`` the level as an integer weight,
-     i.e. the channel's normalised value in steps of ``1 / (n_levels - 1)``; in bits, a
-     weighted majority computed exactly with the same bit-sliced counters.
-
-   Ties (an even count, or all weights zero) take the bits of a fixed random vector.
-3. N-gram ``g_t = rho^(N-1)(s_t) XOR rho^(N-2)(s_(t+1)) XOR ... XOR s_(t+N-1)`` with ``rho`` the
-   cyclic rotation by one bit over D bits (:func:`shared_control.hdc.permute` with shift 1).
+1. Quantise: channel ``c``'s value ``v`` goes to level ``floor(clip((v - low_c) / (high_c -
+   low_c), 0, 1) * (n_levels - 1) + 0.5)`` (``low_c`` / ``high_c``: the ``clip_quantile`` /
+   ``1 - clip_quantile`` quantiles of the training frames; flat channels map to level 0).
+2. Spatial vector of frame ``t``: ``"level"`` (the paper's): majority over channels of
+   ``channel_c XOR level(v_tc)``; ``"weighted"`` (flexemg's, plus an anchor):
+   ``sign(a * A + sum_c l_tc * B_c)``, ``B_c`` the bipolar ``channel_c``, ``l_tc`` the level as
+   an integer weight, computed exactly with bit-sliced counters. Ties use a fixed vector.
+3. N-gram ``g_t = rho^(N-1)(s_t) XOR ... XOR s_(t+N-1)``, ``rho`` the one-bit cyclic rotation.
 4. Window vector: majority of its ``n_frames - N + 1`` n-grams (ties from a fixed random vector).
 
 Class prototypes are the majority of their windows' vectors (:class:`hdc.AssociativeMemory`,
