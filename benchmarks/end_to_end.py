@@ -21,7 +21,9 @@ every held-out trial (one per ADL) is played whole in MuJoCo for ``--seeds`` pla
 metrics of the controller's closed-loop stream use the simulated force state as the truth.
 The summary line's closed-loop figures are those of the held-out subjects.
 
-Run (about 8-10 min on 2 busy cores at the defaults; ``--quick`` in about 1-2 min)::
+Run (measured on the 2-core machine shared with 6 other jobs, load 6-11: the defaults took 26 min
+wall; ``--difficulty 1.5 --closed-loop-subjects held-out`` 16 min wall for 7.5 CPU-minutes,
+so a free 2-core machine needs well under 20 min; ``--quick`` a few minutes)::
 
     NUMBA_CACHE_DIR=.numba-cache nice -n 10 .venv/bin/python benchmarks/end_to_end.py
     .venv/bin/python benchmarks/end_to_end.py --quick
