@@ -116,19 +116,12 @@ class ADLRecognizer(BaseEstimator):
                  anchor: float = 0.04, electrode_grid=None, random_state=None) -> None:
         self.dim = dim
         self.electrode_grid = electrode_grid
-        self.encoder = encoder
-        self.anchor = anchor
-        self.window_frames = window_frames
-        self.step_frames = step_frames
-        self.n_levels = n_levels
-        self.ngram = ngram
-        self.clip_quantile = clip_quantile
-        self.temperature = temperature
-        self.prototypes = prototypes
-        self.indicator = indicator
-        self.indicator_frames = indicator_frames
-        self.indicator_ngram = indicator_ngram
-        self.missing_value = missing_value
+        self.encoder, self.anchor = encoder, anchor
+        self.window_frames, self.step_frames = window_frames, step_frames
+        self.n_levels, self.ngram, self.clip_quantile = n_levels, ngram, clip_quantile
+        self.temperature, self.prototypes = temperature, prototypes
+        self.indicator, self.indicator_frames = indicator, indicator_frames
+        self.indicator_ngram, self.missing_value = indicator_ngram, missing_value
         self.random_state = random_state
 
     def _hdc(self) -> HDCClassifier:

@@ -116,14 +116,9 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
                  clip_quantile: float = 0.0, temperature: float = 0.01,
                  missing_value: float | None = None, encoder: str = "weighted",
                  anchor: float = 0.04, random_state=None) -> None:
-        self.dim = dim
-        self.encoder = encoder
-        self.anchor = anchor
-        self.missing_value = missing_value
-        self.n_levels = n_levels
-        self.ngram = ngram
-        self.clip_quantile = clip_quantile
-        self.temperature = temperature
+        self.dim, self.encoder, self.anchor = dim, encoder, anchor
+        self.missing_value, self.n_levels, self.ngram = missing_value, n_levels, ngram
+        self.clip_quantile, self.temperature = clip_quantile, temperature
         self.random_state = random_state
 
     # ----------------------------------------------------------------- parameters and encoder

@@ -30,6 +30,24 @@ def _full_add(acc, buf, k, cin, cout):
 
 
 @njit(cache=True, inline="always")
+def _counters(npl, nw):
+    # Bit-sliced counters of ``npl`` planes over ``nw`` words, and their scratch words.
+    return (np.zeros((npl, nw), dtype=np.uint64), np.zeros((npl, nw), dtype=np.uint64),
+            np.zeros(npl, dtype=np.bool_), np.zeros(nw, dtype=np.uint64))
+
+
+@njit(cache=True, inline="always")
+def _level(v, low, inv_span, top):
+    # The value's level in 0..top after min-max scaling, clipped.
+    f = (v - low) * inv_span
+    if f < 0.0:
+        f = 0.0
+    elif f > 1.0:
+        f = 1.0
+    return np.intp(np.floor(f * top + 0.5))
+
+
+@njit(cache=True, inline="always")
 def _planes_needed(n):
     p = 1
     while (1 << p) <= n:
@@ -60,12 +78,7 @@ def quantize_frames(frames, low, inv_span, n_levels, use_missing, missing, out):
             if use_missing and v == missing:
                 out[t, j] = -1
                 continue
-            f = (v - low[j]) * inv_span[j]
-            if f < 0.0:
-                f = 0.0
-            elif f > 1.0:
-                f = 1.0
-            out[t, j] = np.intp(np.floor(f * top + 0.5))
+            out[t, j] = _level(v, low[j], inv_span[j], top)
 
 
 @njit(cache=True, inline="always")
@@ -153,10 +166,7 @@ def spatial_encode(levels, table, tie, out):
     n, c = levels.shape
     nw = table.shape[2]
     npl = _planes_needed(c) + 1
-    acc = np.zeros((npl, nw), dtype=np.uint64)
-    buf = np.zeros((npl, nw), dtype=np.uint64)
-    full = np.zeros(npl, dtype=np.bool_)
-    cy = np.zeros(nw, dtype=np.uint64)
+    acc, buf, full, cy = _counters(npl, nw)
     for t in range(n):
         _reset(acc, full)
         m = 0
@@ -178,21 +188,13 @@ def encode_frame(frame, low, inv_span, n_levels, use_missing, missing, table, ti
     nw = table.shape[2]
     npl = _planes_needed(c) + 1
     top = n_levels - 1
-    acc = np.zeros((npl, nw), dtype=np.uint64)
-    buf = np.empty((npl, nw), dtype=np.uint64)
-    full = np.zeros(npl, dtype=np.bool_)
-    cy = np.empty(nw, dtype=np.uint64)
+    acc, buf, full, cy = _counters(npl, nw)
     m = 0
     for j in range(c):
         v = frame[j]
         if use_missing and v == missing:
             continue
-        f = (v - low[j]) * inv_span[j]
-        if f < 0.0:
-            f = 0.0
-        elif f > 1.0:
-            f = 1.0
-        _push(table[j, np.intp(np.floor(f * top + 0.5))], acc, buf, full, cy)
+        _push(table[j, _level(v, low[j], inv_span[j], top)], acc, buf, full, cy)
         m += 1
     _finish(acc, buf, full, cy, m, tie, m % 2 == 0, out)
 
@@ -228,10 +230,7 @@ def weighted_encode(levels, vectors, anchor, anchor_q, tie, out):
                 tot += levels[t, j]
         top = max(top, tot)
     npl = _planes_needed(top + anchor_q) + 1
-    acc = np.zeros((npl, nw), dtype=np.uint64)
-    buf = np.zeros((npl, nw), dtype=np.uint64)
-    full = np.zeros(npl, dtype=np.bool_)
-    cy = np.zeros(nw, dtype=np.uint64)
+    acc, buf, full, cy = _counters(npl, nw)
     for t in range(n):
         _reset(acc, full)
         tot = 0
@@ -257,21 +256,13 @@ def encode_frame_weighted(frame, low, inv_span, n_levels, use_missing, missing, 
     nw = vectors.shape[1]
     top = n_levels - 1
     npl = _planes_needed(c * top + anchor_q) + 1
-    acc = np.zeros((npl, nw), dtype=np.uint64)
-    buf = np.empty((npl, nw), dtype=np.uint64)
-    full = np.zeros(npl, dtype=np.bool_)
-    cy = np.empty(nw, dtype=np.uint64)
+    acc, buf, full, cy = _counters(npl, nw)
     tot = 0
     for j in range(c):
         v = frame[j]
         if use_missing and v == missing:
             continue
-        f = (v - low[j]) * inv_span[j]
-        if f < 0.0:
-            f = 0.0
-        elif f > 1.0:
-            f = 1.0
-        q = np.intp(np.floor(f * top + 0.5))
+        q = _level(v, low[j], inv_span[j], top)
         if q > 0:
             _push_weighted(vectors[j], q, acc, buf, full, cy)
             tot += q
@@ -345,10 +336,7 @@ def window_majority(x, starts, length, tie, out):
     """
     nw = x.shape[1]
     npl = _planes_needed(length) + 1
-    acc = np.zeros((npl, nw), dtype=np.uint64)
-    buf = np.zeros((npl, nw), dtype=np.uint64)
-    full = np.zeros(npl, dtype=np.bool_)
-    cy = np.zeros(nw, dtype=np.uint64)
+    acc, buf, full, cy = _counters(npl, nw)
     even = length % 2 == 0
     for i in range(starts.shape[0]):
         _reset(acc, full)
