@@ -227,6 +227,19 @@ def stream_of(actuations: list[str]) -> DecisionStream:
     return DecisionStream(actuation=tuple(actuations))
 
 
+class TwoTrials:
+    """A stand-in dataset of one subject with trial numbers 0 and 1."""
+
+    subjects = ("S1",)
+    trials = tuple(type("T", (), {"trial": k, "subject": "S1"}) for k in (0, 1))
+
+    def select(self, subject=None):
+        return self
+
+    def __len__(self):
+        return 2
+
+
 def test_bad_inputs_name_the_problem():
     with pytest.raises(ValueError, match="decision stream has 39 frames"):
         metrics.evaluate(stream_of(WANT[:-1]), TRUTH, PROFILE)
@@ -241,8 +254,7 @@ def test_bad_inputs_name_the_problem():
     with pytest.raises(ValueError, match="latency_cap_ms"):
         metrics.evaluate(stream(), TRUTH, PROFILE, latency_cap_ms=-1)
     with pytest.raises(ValueError, match="folds"):
-        metrics._folds(type("D", (), {"trials": [type("T", (), {"trial": k}) for k in (0, 1)]}),
-                       "kfold")
+        metrics.stream_folds(TwoTrials(), None, folds="kfold")
 
 
 def test_release_subtasks_of_the_paper_profile():
