@@ -110,6 +110,11 @@ def closed_loop(args, profile) -> None:
     print(f"episodes: {r['n_episodes']}, timings: {r['timings_s']}, "
           f"real-time factor {r['sim_speed']['realtime_factor']}")
     print(f"safe reasons: {r['safe_reasons']}; faults: {r['fault_kinds']}")
+    if args.json:
+        import json
+
+        with open(args.json, "w") as f:
+            json.dump(r, f, indent=1)
     sr, dr = r["success_rate"], r["drops"]
     print(f"closed_loop_success={sr.get('controller', float('nan')):.2f} "
           f"oracle_success={sr['oracle']:.2f} drops_controller={dr.get('controller', 0)} "
@@ -128,6 +133,7 @@ def main() -> None:
     parser.add_argument("--n-kernels", type=int, default=1000, help="ROCKET kernels (1000)")
     parser.add_argument("--data-seed", type=int, default=0, help="synthetic twin seed (0)")
     parser.add_argument("--no-speed", action="store_true", help="skip the speed figures")
+    parser.add_argument("--json", default=None, help="write the closed-loop result here")
     args = parser.parse_args()
 
     from shared_control.data import default_profile

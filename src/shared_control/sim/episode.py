@@ -27,9 +27,9 @@ sub-task whose actuation for a gripped object opens the hand. An episode succeed
 object is held up (base > 3 cm above the table, touching the hand and nothing else) during the
 first stretch and never dropped: once held up in a stretch, it must stay in the hand until the
 stretch ends. Out of the hand for :data:`DROP_S` (or, during the put-down, its ``lower``
-sub-tasks, neither in the hand nor on the table for :data:`FALL_S`) is a drop. Releases the
-profile makes (the end of a stretch) are never drops. A plan without a carry stretch (nothing
-to hold) does not succeed.
+sub-tasks, out of the hand and off the table more than :data:`PUT_DOWN_M` above it) is a drop.
+Releases the profile makes (the end of a stretch) are never drops. A plan without a carry
+stretch (nothing to hold) does not succeed.
 """
 
 from __future__ import annotations
@@ -58,6 +58,7 @@ __all__ = [
     "DROP_S",
     "FALL_S",
     "LIFT_M",
+    "PUT_DOWN_M",
     "CarryPlan",
     "ClosedLoopEnv",
     "EpisodePlan",
@@ -77,8 +78,11 @@ __all__ = [
 
 #: A carried object out of the hand for this long is dropped (s).
 DROP_S = 0.25
-#: During a put-down, an object neither in the hand nor on the table for this long fell (s).
-FALL_S = 0.1
+#: During a put-down, an object that leaves the hand higher than PUT_DOWN_M above the table and
+#: stays out of the hand and off the table for this long fell (s); lower, it was set down.
+FALL_S = 0.05
+#: See :data:`FALL_S` (m).
+PUT_DOWN_M = 0.02
 
 
 @dataclass(frozen=True)
@@ -498,7 +502,8 @@ def run_episode(
         if k >= 0:
             stretches[k]["end"] = i + 1
             if carry.lowering[i]:
-                bad, limit = not (held[i] or loop.object_supported), drop_frames_fall
+                bad = not (held[i] or loop.object_supported) and height > PUT_DOWN_M
+                limit = drop_frames_fall
             else:
                 if i and carry.lowering[i - 1]:
                     up = False  # lifting again after a put-down: held up once more first
