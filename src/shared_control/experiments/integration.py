@@ -141,6 +141,8 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
     layers = fit_layers(profile, train, dim=dim, window_frames=probe.window_frames,
                         adl_every_frames=probe.adl_every_frames, n_kernels=n_kernels,
                         recall_variant=probe.recall_variant, subtask_windows=tracker.windows,
+                        # the accelerometer ADL classifier only serves the streamed controller
+                        acc_adl_kernels=probe.acc_adl_kernels if stream else 0,
                         random_state=seed, recall_model=recall,
                         subtask_models=None if stream else seg_models)
     # The user's second-order habits, from the same training trials as the DBN.
