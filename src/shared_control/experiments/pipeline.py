@@ -278,7 +278,8 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
     from shared_control.experiments import capacity, integration, intent, recognition
 
     # Chance of guessing the sub-task uniformly among the ADL's sub-tasks (Figs. 3b and 4b).
-    uniform = {adl: 1.0 / len(profile.subtasks(adl)) for adl in profile.adls}
+    uniform = ({} if profile is None else
+               {adl: 1.0 / len(profile.subtasks(adl)) for adl in profile.adls})
 
     stages = [
         ("fig3a_adl", "Fig. 3a: ADL from EMG (HDC)",
@@ -288,7 +289,7 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
         ("fig3b_subtask", "Fig. 3b: sub-task from accelerometer (ROCKET)",
          lambda: recognition.run_subtask(dataset, n_kernels=cfg.n_kernels, n_jobs=cfg.n_jobs,
                                          random_state=cfg.seed),
-         lambda r, p: recognition.plot_subtask(r, p, chance=uniform)),
+         lambda r, p: recognition.plot_subtask(r, p, chance=uniform or None)),
         ("fig4a_intent", "Fig. 4a: next sub-task, ideal input (DBN)",
          lambda: intent.run(dataset, n_jobs=cfg.n_jobs),
          intent.plot),
@@ -296,7 +297,8 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
          lambda: integration.run(dataset, profile, dim=cfg.dim, n_jobs=cfg.n_jobs,
                                  n_kernels=cfg.n_kernels, random_state=cfg.seed),
          lambda r, p: integration.plot(
-             r, p, chance={**uniform, "mean": float(np.mean([uniform[a] for a in r["adls"]]))},
+             r, p, chance=None if not uniform else {
+                 **uniform, "mean": float(np.mean([uniform[a] for a in r["adls"]]))},
              chance_label="chance: uniform over the ADL's sub-tasks")),
         ("fig5_capacity", "Fig. 5: recall capacity (HDC program vectors)",
          lambda: capacity.run(profile, n_seeds=cfg.capacity_seeds, n_jobs=cfg.n_jobs,
