@@ -7,8 +7,8 @@ the arm as the user would during each (true) sub-task, from the profile's ``moti
 * ``lift``, ``carry``, ``pull``: up by :data:`LIFT_M`, once the hand holds the object
   (:func:`hand_holds`), over the rest of the segment;
 * ``lower``: the put-down. With the object in the hand and in the air, down until it stands on
-  the table (at most to :data:`LOWER_MIN_M` below the start height), else back to the start
-  height;
+  the table (at most to :data:`LOWER_MIN_M` below the start height, within
+  :data:`PUT_DOWN_S`), else back to the start height;
 * ``retract``: back away; any other motion leaves the arm still.
 
 :func:`carry_plan` reads from the profile where the object is carried: a *carry stretch* starts
@@ -31,6 +31,7 @@ __all__ = [
     "LIFT_M",
     "LOWER_MIN_M",
     "OPENING",
+    "PUT_DOWN_S",
     "REACH_M",
     "REACH_MAX_M",
     "REACH_PRESS_M",
@@ -55,6 +56,11 @@ REACH_PRESS_M = 0.005
 LOWER_MIN_M = -0.05
 #: Fraction of a segment the user takes to complete an arm motion.
 MOTION_FRACTION = 0.7
+#: Longest put-down of a held object (s): a user sets an object down in about a second rather
+#: than over most of a 5 s segment. (Lowered over 0.7 of the segment, the lifted jar was held in
+#: the air 2-3 s longer and slid out of the power grasp before it reached the table in 7 of 12
+#: whole-trial oracle episodes; with 1 s, 0 of 12.)
+PUT_DOWN_S = 1.0
 #: Arm motions that raise the hand (and wait for the grip).
 LIFTS = ("lift", "carry", "pull")
 #: Actuations that let go of an object: a sub-task whose actuation for a gripped object is one of
@@ -201,7 +207,8 @@ class UserArm:
                     # Lower by the object's height above the table, plus 5 mm of press, and
                     # stop when it stands on the table.
                     goal = env.arm_target[1] - env.object_height_m - 0.005
-                    env.move_arm(lift_m=max(LOWER_MIN_M, goal), duration_s=duration)
+                    env.move_arm(lift_m=max(LOWER_MIN_M, goal),
+                                 duration_s=min(duration, PUT_DOWN_S))
                     self._lowering = True
                 else:
                     env.move_arm(lift_m=0.0, duration_s=duration)
