@@ -255,6 +255,22 @@ def cmd_adapt(args: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------- run
+def _model_and_trial(args):
+    """The saved controller of ``--model`` and trial ``--trial`` of ``--replay``, checked
+    against each other (exit 2 naming any mismatch)."""
+    from shared_control.control import SharedController
+    from shared_control.data import Dataset
+
+    ctl = SharedController.load(args.model)
+    dataset = Dataset.load(args.replay)
+    if not 0 <= args.trial < len(dataset):
+        raise UsageError(f"--trial {args.trial} out of range: {args.replay} has "
+                         f"{len(dataset)} trials (indices 0 to {len(dataset) - 1})")
+    trial = dataset.trials[args.trial]
+    _check_against_model(ctl, trial, args.replay, args.model)
+    return ctl, trial
+
+
 def _check_against_model(ctl, trial, replay: Path, model: Path) -> None:
     """Refuse a trial the model cannot read: channel count, axes, frame rate, labels."""
     from shared_control.errors import UnknownLabelError
@@ -320,16 +336,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     """``shared-control run``: stream a stored trial through a saved controller."""
     from tqdm import tqdm
 
-    from shared_control.control import SharedController, replay
-    from shared_control.data import Dataset
+    from shared_control.control import replay
 
-    ctl = SharedController.load(args.model)
-    dataset = Dataset.load(args.replay)
-    if not 0 <= args.trial < len(dataset):
-        raise UsageError(f"--trial {args.trial} out of range: {args.replay} has "
-                         f"{len(dataset)} trials (indices 0 to {len(dataset) - 1})")
-    trial = dataset.trials[args.trial]
-    _check_against_model(ctl, trial, args.replay, args.model)
+    ctl, trial = _model_and_trial(args)
     if trial.adl not in getattr(ctl, "subtasks_", {trial.adl: ()}):
         _warn(f"the model was not fitted on ADL {trial.adl!r}; it cannot recognise it")
     seen = _seen_in_training(args.model, trial, args.replay)
@@ -372,20 +381,12 @@ def cmd_run(args: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------------- sim
 def cmd_sim(args: argparse.Namespace) -> int:
     """``shared-control sim``: play a trial in the simulated hand and write a video."""
-    from shared_control.control import SharedController
-    from shared_control.data import Dataset
 
     if args.video.suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"--video {args.video}: expected a .mp4 or .gif file name")
     check_output_file(args.video, force=args.force, what="video file")
     args.video.parent.mkdir(parents=True, exist_ok=True)
-    ctl = SharedController.load(args.model)
-    dataset = Dataset.load(args.replay)
-    if not 0 <= args.trial < len(dataset):
-        raise UsageError(f"--trial {args.trial} out of range: {args.replay} has "
-                         f"{len(dataset)} trials (indices 0 to {len(dataset) - 1})")
-    trial = dataset.trials[args.trial]
-    _check_against_model(ctl, trial, args.replay, args.model)
+    ctl, trial = _model_and_trial(args)
     seen = _seen_in_training(args.model, trial, args.replay)
     if seen:
         _warn(seen)
