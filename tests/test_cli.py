@@ -420,16 +420,17 @@ def test_sim_writes_a_video_of_the_fitted_controller(model, twin, tmp_path, caps
 def test_demo_writes_a_self_contained_report_in_the_papers_order(tmp_path):
     out = tmp_path / "demo"
     assert main(["demo", "--out", str(out), "--n-subjects", "1", "--n-trials", "2",
-                 "--adls", ADLS, *TINY]) == 0
+                 "--adls", ADLS, "--no-sweep", *TINY]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
+    assert "difficulty_sweep" not in metrics
     for key in ("fig3a_adl", "fig3b_subtask", "fig4a_intent", "fig4b_integration",
-                "fig5_capacity"):
+                "fig5_capacity", "streaming"):
         assert (out / f"{key}.png").stat().st_size > 1000
         assert f"{key}.png" in metrics["figures"]
     assert metrics["chance"]["fig3a_adl"] == 0.5
     page = (out / "report.html").read_text()
     assert page.startswith("<!DOCTYPE html>")
-    assert page.count("src='data:image/png;base64,") == 5 and "src='fig" not in page
+    assert page.count("src='data:image/png;base64,") == 6 and "src='fig" not in page
     heads = re.findall(r"<h2[^>]*>([^<]+)</h2>", page)
     order = [next(i for i, h in enumerate(heads) if h.startswith(p))
              for p in ("Summary", "Fig. 3a", "Fig. 3b", "Fig. 4a", "Fig. 4b", "Fig. 5",

@@ -199,6 +199,9 @@ def build_parser() -> argparse.ArgumentParser:
                 "shared-control demo --out demo-out --n-jobs 2", common)
     _add_eval_options(p, "demo-out")
     _add_synthetic_options(p, "--data-seed")
+    p.add_argument("--no-sweep", action="store_true",
+                   help="skip the difficulty sweep (the twin regenerated at difficulties 1, "
+                   "1.25, 1.5 and 2; 8 controller fits per held-out subject)")
 
     p = _parser(sub, "evaluate", "run every evaluation on your own recordings",
                 "shared-control evaluate --data my.h5 --profile my.toml --out my-report", common)
@@ -299,7 +302,8 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     cfg = pipeline.Config(dim=args.dim, n_jobs=args.n_jobs, seed=args.seed,
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
                           source="synthetic twin", data_seed=args.data_seed,
-                          n_kernels=args.n_kernels, capacity_dims=args.capacity_dims)
+                          n_kernels=args.n_kernels, capacity_dims=args.capacity_dims,
+                          difficulty_sweep=not args.no_sweep)
     progress = pipeline.progress_console()
     with pipeline.activity(progress, "generating the synthetic twin"):
         dataset = synthetic.generate(profile, n_subjects=args.n_subjects,

@@ -7,15 +7,8 @@ from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from shared_control.experiments.metrics import (
-    DEFAULT_LATENCY_CAP_MS,
-    DecisionStream,
-    TrialMetrics,
-    TrialTruth,
-    evaluate,
-    paper_params,
-    summarize,
-)
+#: ``metrics.DEFAULT_LATENCY_CAP_MS`` (metrics is imported at the end of this module).
+_CAP_MS = 5000.0
 
 
 # ----------------------------------------------------------------------------- streaming
@@ -54,7 +47,7 @@ def _folds(data, folds: str) -> list[list[int]]:
 
 def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = None, *,
                  folds: str = "last", controller_params: Mapping[str, Any] | None = None,
-                 latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS, n_jobs: int = 1,
+                 latency_cap_ms: float = _CAP_MS, n_jobs: int = 1,
                  on_fold: Any = None) -> list[dict[str, Any]]:
     """Fit a controller per fold of every subject and replay the fold's held-out trials.
 
@@ -116,7 +109,7 @@ def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = No
 
 def stream_subject(dataset: Any, profile: Any, subject: str, *, folds: str = "last",
                    controller_params: Mapping[str, Any] | None = None,
-                   latency_cap_ms: float = DEFAULT_LATENCY_CAP_MS,
+                   latency_cap_ms: float = _CAP_MS,
                    n_jobs: int = 1) -> list[TrialMetrics]:
     """The :class:`TrialMetrics` of one subject's held-out trials (:func:`stream_folds`)."""
     parts = stream_folds(dataset, profile, [subject], folds=folds,
@@ -215,7 +208,8 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
     return out
 
 
-def plot(result: Mapping[str, Any], path: str | Path) -> None:
+def plot(result: Mapping[str, Any], path: str | Path, *, chance: float | None = None,
+         targets: Mapping[float, float] | None = None) -> None:
     """The difficulty sweep as a PNG: accuracy per level, one line per pipeline.
 
     Parameters
@@ -224,30 +218,67 @@ def plot(result: Mapping[str, Any], path: str | Path) -> None:
         What :func:`difficulty_sweep` returned.
     path : str or Path
         Output file.
+    chance : float, optional
+        A chance level of the per-frame actuation (a fraction), drawn as a dotted line (e.g.
+        one over the profile's actuations).
+    targets : mapping of float to float, optional
+        Difficulty -> target accuracy, drawn as markers.
     """
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import PercentFormatter
 
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    styles = {"paper": ("#dd8452", "o"), "ours": ("#55a868", "s")}
+    fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
+    styles = {"paper": ("#dd8452", "o", "paper's uncorrected pipeline", -14),
+              "ours": ("#55a868", "s", "ours (controller defaults)", 7)}
     for name, rows in result["results"].items():
-        colour, marker = styles.get(name, (None, "^"))
+        colour, marker, label, dy = styles.get(name, (None, "^", name, 7))
         xs = [r["difficulty"] for r in rows]
         ys = [r["accuracy"] for r in rows]
-        ax.plot(xs, ys, marker=marker, color=colour, label=name)
+        ax.plot(xs, ys, marker=marker, color=colour, label=label)
         for x, y in zip(xs, ys, strict=True):
-            ax.annotate(f"{y:.1%}", (x, y), textcoords="offset points", xytext=(0, 6),
-                        ha="center", fontsize=7)
-    ax.set_xlabel("twin difficulty (1 = calibrated to the paper)")
-    ax.set_ylabel("per-frame actuation accuracy")
-    ax.set_ylim(0, 1.02)
+            ax.annotate(f"{y:.1%}", (x, y), textcoords="offset points", xytext=(0, dy),
+                        ha="center", fontsize=9, color=colour)
+    if targets:
+        tx = sorted(targets)
+        ax.plot(tx, [targets[x] for x in tx], ls="none", marker="_", ms=22, mew=2.5,
+                color="0.15", label="target (held-out subjects)")
+    if chance is not None:
+        ax.axhline(chance, color="0.3", ls=":", lw=1.5,
+                   label=f"chance: uniform over the actuations ({chance:.1%})")
+    ax.set_xlabel("twin difficulty (1 = calibrated to the paper)", fontsize=10)
+    ax.set_ylabel("per-frame actuation accuracy (%)", fontsize=10)
+    ax.set_ylim(0, 1.04)
+    ax.yaxis.set_major_formatter(PercentFormatter(xmax=1, decimals=0))
+    ax.tick_params(labelsize=10)
+    ax.set_xticks(list(result.get("levels") or sorted({r["difficulty"] for rows in
+                                                       result["results"].values()
+                                                       for r in rows})))
     ax.grid(alpha=0.3)
     subjects = ", ".join(result.get("report_subjects", []))
-    ax.set_title(f"Streaming actuation accuracy vs difficulty (held out: {subjects})",
+    held = result.get("report_is_held_out", True)
+    ax.set_title("Streaming actuation accuracy vs twin difficulty "
+                 f"({'held out' if held else 'not held out'}: {subjects}; "
+                 f"{'last trial replayed' if result.get('folds', 'last') == 'last' else 'loto'})",
                  fontsize=10)
-    ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
+    fig.legend(loc="outside lower center", ncol=2, fontsize=10, frameon=False)
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+# Imported last: metrics imports this module at its end, and a joblib worker that unpickles
+# ``_fit_and_replay`` imports this module first; either order then finds every name defined.
+from shared_control.experiments.metrics import (  # noqa: E402
+    DEFAULT_LATENCY_CAP_MS,
+    DecisionStream,
+    TrialMetrics,
+    TrialTruth,
+    evaluate,
+    paper_params,
+    summarize,
+)
+
+if _CAP_MS != DEFAULT_LATENCY_CAP_MS:  # pragma: no cover - the two must agree
+    raise ImportError("_metric_runs._CAP_MS differs from metrics.DEFAULT_LATENCY_CAP_MS")

@@ -415,15 +415,25 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
         vals = [result["per_adl"][a].get(f"{who}_success") for a in adls]
         if all(v is None for v in vals):
             continue
+        rate = (result.get("success_rate") or {}).get(who)
+        drop = (result.get("drops") or {}).get(who)
+        label = who if rate is None else f"{who}: {rate:.0%} success, {drop} drops"
         bars = ax0.bar(x + (k - 0.5) * width, [100 * (v or 0.0) for v in vals], width,
-                       label=f"{who}", color=("0.45", "#3182bd")[k])
+                       label=label, color=("0.45", "#3182bd")[k])
         drops = [result["per_adl"][a].get(f"{who}_drops", 0) for a in adls]
-        ax0.bar_label(bars, labels=[f"{d} drop" if d else "" for d in drops], fontsize=6)
+        # a failed episode without a drop has no bar: say 0% so it does not look missing
+        ax0.bar_label(bars, labels=[f"{d} drop" if d else "0%" if not v else ""
+                                    for d, v in zip(drops, vals, strict=True)], fontsize=7)
     ax0.set_xticks(x, [a.replace("_", " ") for a in adls], rotation=30, ha="right", fontsize=8)
-    ax0.set_ylim(0, 115)
+    ax0.set_ylim(0, 130)
+    ax0.set_yticks(range(0, 101, 20))
     ax0.set_ylabel("success (%)")
-    ax0.set_title("Whole trials held without a drop", fontsize=9)
-    ax0.legend(loc="upper right", fontsize=7)
+    ratio = result.get("controller_vs_oracle")
+    users = ", ".join(str(u) for u in result.get("subjects") or [])
+    ax0.set_title("Whole trials held without a drop" + (f" ({users})" if users else "")
+                  + ("" if ratio is None else f"\ncontroller / oracle = {ratio:.0%}"),
+                  fontsize=9)
+    ax0.legend(loc="upper center", fontsize=8, ncol=1)
     used: set[str] = set()
     for k, ep in enumerate(panels):
         ax = fig.add_subplot(grid[k, 1])

@@ -2,9 +2,11 @@
 
 ``run_all(dataset, profile, out_dir, config)`` runs, in the paper's order, Figs. 3a (ADL from
 EMG), 3b (sub-task from accelerometer), 4a (next sub-task, ideal input), 4b (integration, with
-and without error correction), 5 (recall capacity), closed-loop simulation episodes and a
-filmstrip of one of them, writing one PNG per figure, ``metrics.json`` and ``report.md`` /
-``report.html`` into ``out_dir``.
+and without error correction), 5 (recall capacity), then what the user of the hand gets (the
+streaming controller per subject and the cause of every wrong frame, and the difficulty sweep
+of the paper's pipeline and ours, :mod:`shared_control.experiments.streaming`), closed-loop
+simulation episodes and a filmstrip of one of them, writing one PNG per figure,
+``metrics.json`` and ``report.md`` / ``report.html`` into ``out_dir``.
 
 Before the work, :func:`check_dataset` refuses data the models cannot use (naming the trial and
 the problem) and :func:`data_warnings` lists what the data cannot support (one ADL, a constant
@@ -46,7 +48,8 @@ MIN_TRIAL_FRAMES = 100
 
 #: Every figure file the pipeline can write (stale ones from an earlier run are removed).
 FIGURES = ("fig3a_adl.png", "fig3b_subtask.png", "fig4a_intent.png", "fig4b_integration.png",
-           "fig5_capacity.png", "closed_loop.png", "filmstrip.png")
+           "fig5_capacity.png", "streaming.png", "difficulty_sweep.png", "closed_loop.png",
+           "filmstrip.png")
 
 #: Every file a report folder gets.
 REPORT_FILES = (*FIGURES, "metrics.json", "report.md", "report.html")
@@ -76,6 +79,11 @@ class Config:
         ROCKET kernels of every sub-task classifier (every stage, the closed loop included).
     capacity_dims : tuple of int or None
         Dimensions of the capacity sweep (None: the experiment's default, 256 to 16,384).
+    difficulty_sweep : bool
+        Run the difficulty sweep (synthetic twin only: it regenerates the twin at
+        ``sweep_levels``; ``len(sweep_levels) x 2`` controller fits per held-out subject).
+    sweep_levels : tuple of float
+        Twin difficulties of the sweep.
     """
 
     dim: int = 10_000
@@ -87,6 +95,8 @@ class Config:
     data_seed: int | None = None
     n_kernels: int = 10_000
     capacity_dims: tuple[int, ...] | None = None
+    difficulty_sweep: bool = True
+    sweep_levels: tuple[float, ...] = (1.0, 1.25, 1.5, 2.0)
 
 
 # ----------------------------------------------------------------------------- data checks
@@ -275,7 +285,7 @@ def _jsonable(x: Any) -> Any:
 
 def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], dict],
                                                         Callable[[dict, Path], None]]]:
-    from shared_control.experiments import capacity, integration, intent, recognition
+    from shared_control.experiments import capacity, integration, intent, recognition, streaming
 
     # Chance of guessing the sub-task uniformly among the ADL's sub-tasks (Figs. 3b and 4b).
     uniform = ({} if profile is None else
@@ -304,7 +314,18 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
          lambda: capacity.run(profile, n_seeds=cfg.capacity_seeds, n_jobs=cfg.n_jobs,
                               **({"dims": cfg.capacity_dims} if cfg.capacity_dims else {})),
          capacity.plot),
+        ("streaming", "What the user gets: streaming actuation",
+         lambda: streaming.run(dataset, profile, dim=cfg.dim, n_kernels=cfg.n_kernels,
+                               random_state=cfg.seed, n_jobs=cfg.n_jobs),
+         streaming.plot_causes),
     ]
+    if cfg.difficulty_sweep and cfg.data_seed is not None:
+        stages.append(("difficulty_sweep", "What the user gets: accuracy vs twin difficulty",
+                       lambda: streaming.run_sweep(
+                           dataset, profile, data_seed=cfg.data_seed, levels=cfg.sweep_levels,
+                           dim=cfg.dim, n_kernels=cfg.n_kernels, random_state=cfg.seed,
+                           n_jobs=cfg.n_jobs),
+                       streaming.plot_sweep))
     if cfg.closed_loop:
         def closed():
             from shared_control.experiments import closed_loop

@@ -11,6 +11,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from shared_control.experiments import user_report
 from shared_control.experiments.report import Figure, Section
 
 __all__ = ["HEADER", "REPORT_ORDER", "headline_rows", "print_table", "sections"]
@@ -21,7 +22,8 @@ HEADER = ["figure", "quantity", "paper", "chance", "measured"]
 #: Report sections in the paper's order, then what goes beyond it. ``correction`` is a view of
 #: the ``fig4b_integration`` result (the same folds, with error correction).
 REPORT_ORDER = ("fig3a_adl", "fig3b_subtask", "fig4a_intent", "fig4b_integration",
-                "fig5_capacity", "correction", "closed_loop", "filmstrip")
+                "fig5_capacity", "correction", "streaming", "difficulty_sweep", "closed_loop",
+                "filmstrip")
 
 
 def _pct(x: float | None, digits: int = 1) -> str:
@@ -98,9 +100,7 @@ def headline_rows(metrics: dict[str, Any]) -> list[list[str]]:
     m = metrics.get("fig5_capacity")
     if _ok(m):
         rows += _capacity_beyond_rows(m)
-    m = metrics.get("closed_loop")
-    if _ok(m):
-        rows += _closed_loop_rows(m)
+    rows += user_report.user_rows(metrics)
     return rows
 
 
@@ -179,23 +179,6 @@ def _capacity_beyond_rows(m: dict) -> list[list[str]]:
             for v in ("per_adl", "corrected") if v in reach]
 
 
-def _closed_loop_rows(m: dict) -> list[list[str]]:
-    rate = m.get("success_rate") or {}
-    per = m.get("per_adl") or {}
-    n = sum(int(v.get("n_episodes") or 0) for v in per.values())  # per driver
-    rows = []
-    for who, label in (("oracle", "true actuations (oracle)"),
-                       ("controller", "fitted controller, recorded EMG/acc")):
-        value = rate.get(who)
-        if value is None:
-            continue
-        adls = [a for a, v in per.items() if (v.get(f"{who}_success") or 0) > 0]
-        rows.append(["sim", f"closed loop, object carried: {label}"
-                     + (f", {n} episodes" if n else ""), "-", "-",
-                     f"{_pct(value)} ({len(adls)}/{len(per)} ADLs at least once)"])
-    return rows
-
-
 def print_table(metrics: dict[str, Any], console) -> None:
     """Print the summary table (and the data warnings) to a rich console."""
     from rich.table import Table
@@ -229,8 +212,12 @@ _CONVENTIONS = (
     "table and in the Fig. 4b title alike. The *chance* column is what a guess without the "
     "signal scores: a uniform guess over the ADLs (Fig. 3a) or over an ADL's sub-tasks (Fig. "
     "3b), 50% for the balanced last-repetition indicator, always predicting the most frequent "
-    "sub-task (Figs. 4a, 4b) and a uniform guess over the actuations (Fig. 5). Each figure's "
-    "caption says what its bars and error bars are."
+    "sub-task (Figs. 4a, 4b), a uniform guess over the actuations (Fig. 5) and always sending "
+    "the most frequent true actuation (the per-frame actuation of the *user* rows). The *user* "
+    "rows are what the user of the hand gets from the streaming controller, each naming the "
+    "subjects it is measured on: settings were tuned on S1-S2, so only S3-S4 make a held-out "
+    "claim; their *paper* column holds the target and the measured cell says whether it is met. "
+    "Each figure's caption says what its bars and error bars are."
 )
 
 _TITLES = {
@@ -240,6 +227,8 @@ _TITLES = {
     "fig4b_integration": "Fig. 4b: integrated layers (layer 1 -> layer 2)",
     "fig5_capacity": "Fig. 5: recall capacity (HDC program vectors)",
     "correction": "Beyond the paper: error correction of the integrated layers",
+    "streaming": "What the user gets: streaming actuation",
+    "difficulty_sweep": "What the user gets: accuracy vs twin difficulty",
     "closed_loop": "Closed loop: MuJoCo Shadow hand",
     "filmstrip": "Closed loop: one episode of the fitted controller",
 }
@@ -290,8 +279,16 @@ def _captions(metrics: dict) -> dict[str, str]:
             "drop, with the true actuations (oracle) and with the fitted controller; one "
             "episode per ADL and placement seed, so no error bars. Right: one trial's episodes, "
             "the object height under strips of the actuation the hand drove, the true "
-            "actuation, the force state and the stretches the profile has the object carried."),
+            "actuation, the force state and the stretches the profile has the object carried. "
+            "The legend gives each driver's overall success and drops; the bar labels the "
+            "drops per ADL."),
+        "streaming": user_report.streaming_caption(metrics.get("streaming") or {}),
+        "difficulty_sweep": (
+            "Lines: per-frame actuation accuracy pooled over the replayed frames of the subjects "
+            "in the title (one fit per subject and level, so no error bars); bars of the target "
+            "at the levels that have one; dotted: a uniform guess over the actuations."),
     }
+
 
 
 def _warnings_for(metrics: dict, key: str) -> list[str]:
@@ -340,6 +337,10 @@ def sections(metrics: dict[str, Any], stages: list[tuple[str, str]],
             s.paragraphs.append(f"Skipped: {m['skipped']}")
         else:
             s.paragraphs += _notes(key, m)
+            try:
+                s.header, s.rows = user_report.section_table(key, m)
+            except (KeyError, TypeError, IndexError):  # a result without the usual keys
+                s.header, s.rows = None, []
             png = f"{src}.png"
             if key != "correction" and png in figures and (Path(out_dir) / png).exists():
                 s.images.append(Figure(png, captions.get(key, "")))
@@ -412,6 +413,8 @@ def _notes(key: str, m: dict) -> list[str]:
                        "uncorrected -> corrected (pts, positive = below ideal): " + ", ".join(
                            f"{a} {100 * v['integrated']:.1f} -> {100 * v['corrected']:.1f}"
                            for a, v in loss["per_adl"].items()) + ".")
+        elif key in ("streaming", "difficulty_sweep"):
+            out += user_report.section_notes(key, m)
         elif key == "closed_loop":
             out += [str(n) for n in m.get("notes", [])]
         elif key == "filmstrip":
