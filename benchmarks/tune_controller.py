@@ -25,8 +25,10 @@ levers, and the paper's uncorrected pipeline).
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import time
+from pathlib import Path
 
 from shared_control.control import (
     ActuationPolicy,
@@ -75,6 +77,26 @@ def _build(spec: dict) -> dict:
     return out
 
 
+def _layers(args, profile, data, subject: str, fit_expr: dict):
+    """Fitted layers of one subject, from ``--cache`` when they were fitted before."""
+    tag = json.dumps([subject, args.seed, args.difficulty, args.dim, args.n_kernels, fit_expr],
+                     sort_keys=True)
+    where = None
+    if args.cache:
+        where = Path(args.cache) / hashlib.sha256(tag.encode()).hexdigest()[:16]
+        if where.exists():
+            return SharedController.load(where).layers_
+    t0 = time.perf_counter()
+    kw = dict(dim=args.dim, n_kernels=args.n_kernels, random_state=0)
+    kw.update(_build(fit_expr))
+    layers = fit_layers(profile, data.select(subject=subject, trials=[0, 1, 2, 3]), **kw)
+    print(f"(fitted {subject} {fit_expr} in {time.perf_counter() - t0:.0f} s)", flush=True)
+    if where is not None:
+        where.parent.mkdir(parents=True, exist_ok=True)
+        SharedController.from_layers(profile, layers, dim=args.dim, random_state=0).save(where)
+    return layers
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--subjects", default="S1,S2")
@@ -83,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--dim", type=int, default=10_000)
     ap.add_argument("--n-kernels", type=int, default=10_000)
     ap.add_argument("--candidates", help="JSON file of [fit, stream] expression pairs")
+    ap.add_argument("--cache", help="folder keeping fitted layers between runs (saved controllers)")
     args = ap.parse_args(argv)
     cands = ABLATION if args.candidates is None else json.loads(open(args.candidates).read())
     profile = default_profile()
@@ -99,13 +122,7 @@ def main(argv: list[str] | None = None) -> int:
         for s in subjects:
             key = (s, json.dumps(fit_expr, sort_keys=True))
             if key not in fitted:
-                t0 = time.perf_counter()
-                kw = dict(dim=args.dim, n_kernels=args.n_kernels, random_state=0)
-                kw.update(_build(fit_expr))
-                fitted[key] = fit_layers(profile, data.select(subject=s, trials=[0, 1, 2, 3]),
-                                         **kw)
-                print(f"(fitted {s} {fit_expr} in {time.perf_counter() - t0:.0f} s)",
-                      flush=True)
+                fitted[key] = _layers(args, profile, data, s, fit_expr)
             ctrl = SharedController.from_layers(profile, fitted[key], dim=args.dim,
                                                 random_state=0, **_build(stream_expr))
             ctrl.precompute_recall()
