@@ -7,7 +7,9 @@ sub-task from the accelerometer (MiniRocket / Rocket).
 - :class:`ADLRecognizer` — ADL from 5 s EMG windows shifted by 2 s, and
   :meth:`ADLRecognizer.predict_last_rep_proba`, the EMG last-repetition indicator.
 - :class:`SubtaskClassifier` — sub-task from accelerometer windows ``(n_cases, 3, n_frames)``,
-  and :class:`CompiledSubtask`, its run-time form (:meth:`SubtaskClassifier.compile`).
+  and :class:`CompiledSubtask`, its run-time form (:meth:`SubtaskClassifier.compile`), with
+  :class:`SubtaskStream`, its exact incremental form fed one frame at a time
+  (:meth:`CompiledSubtask.stream`).
 - :class:`ADLStream` — an :class:`ADLRecognizer` fed one EMG frame at a time
   (:meth:`ADLRecognizer.stream`).
 
@@ -20,6 +22,7 @@ See ``docs/recognition.md`` for windowing, parameters and measured accuracy.
 from shared_control.recognition._adl import ADLRecognizer, indicator_segments, window_starts
 from shared_control.recognition._compiled import CompiledSubtask
 from shared_control.recognition._hdc_classifier import ENCODERS, HDCClassifier
+from shared_control.recognition._sliding import SubtaskStream
 from shared_control.recognition._streaming import ADLStream, StreamingEncoder
 from shared_control.recognition._subtask import (
     AUTO_FEATURES,
@@ -39,6 +42,7 @@ __all__ = [
     "HDCClassifier",
     "StreamingEncoder",
     "SubtaskClassifier",
+    "SubtaskStream",
     "derived_channels",
     "indicator_segments",
     "subtask_windows",

@@ -12,13 +12,16 @@ that does the same, so an aeon upgrade that moves them fails loudly rather than 
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
 from shared_control.errors import ModelFormatError, UnknownLabelError
 from shared_control.recognition._persist import labels_from_meta, labels_to_meta
 from shared_control.state import check_array, check_field, check_keys, check_type
+
+if TYPE_CHECKING:
+    from shared_control.recognition._sliding import SubtaskStream
 
 __all__ = ["CompiledSubtask", "aeon_kernel"]
 
@@ -151,17 +154,30 @@ class CompiledSubtask:
             if prev != want:
                 numba.set_num_threads(prev)
 
-    def decision(self, windows, n_jobs: int = 1) -> np.ndarray:
-        """Linear scores ``(n, n_outputs)`` (one column for two classes)."""
-        f = self.transform(windows, n_jobs).astype(np.float64)
-        return f @ self._coef_t + self._offset
+    def _decision_of(self, features: np.ndarray) -> np.ndarray:
+        return features.astype(np.float64) @ self._coef_t + self._offset
 
-    def class_proba(self, windows, n_jobs: int = 1) -> np.ndarray:
-        """Probabilities ``(n, len(classes))`` in ``classes`` order."""
-        z = self.decision(windows, n_jobs)
+    def _class_proba_of(self, features: np.ndarray) -> np.ndarray:
+        z = self._decision_of(features)
         if z.shape[1] == 1:  # binary: one column for classes[1]
             z = np.concatenate([-z if self.kind == "ridge" else np.zeros_like(z), z], axis=1)
         return _softmax(z / self.temperature)
+
+    def _proba_of_features(self, features: np.ndarray) -> np.ndarray:
+        # Posteriors in ``labels`` order of float32 features (n, n_features); shared with
+        # SubtaskStream so that both give the same numbers from the same features.
+        p = self._class_proba_of(features)
+        out = np.zeros((p.shape[0], len(self.labels)))
+        out[:, self._cols] = p
+        return out
+
+    def decision(self, windows, n_jobs: int = 1) -> np.ndarray:
+        """Linear scores ``(n, n_outputs)`` (one column for two classes)."""
+        return self._decision_of(self.transform(windows, n_jobs))
+
+    def class_proba(self, windows, n_jobs: int = 1) -> np.ndarray:
+        """Probabilities ``(n, len(classes))`` in ``classes`` order."""
+        return self._class_proba_of(self.transform(windows, n_jobs))
 
     def predict_proba(self, windows, n_jobs: int = 1) -> np.ndarray:
         """Posteriors ``(n, len(labels))`` of windows ``(n, n_axes, n_frames)``.
@@ -171,10 +187,23 @@ class CompiledSubtask:
         ValueError
             For windows of the wrong shape, too short, or with NaN / infinite values.
         """
-        p = self.class_proba(windows, n_jobs)
-        out = np.zeros((p.shape[0], len(self.labels)))
-        out[:, self._cols] = p
-        return out
+        return self._proba_of_features(self.transform(windows, n_jobs))
+
+    def stream(self, window_frames: int) -> SubtaskStream:
+        """A :class:`SubtaskStream`: this classifier fed one accelerometer frame at a time.
+
+        Its ``predict_proba()`` equals ``predict_proba(window[None])[0]`` of the window of
+        the last ``window_frames`` pushed frames, at a fraction of the cost (exact and
+        incremental; see :mod:`shared_control.recognition._sliding`).
+
+        Raises
+        ------
+        ValueError
+            When ``window_frames`` is shorter than :attr:`min_frames`.
+        """
+        from shared_control.recognition._sliding import SubtaskStream
+
+        return SubtaskStream(self, window_frames)
 
     # --------------------------------------------------------------------------- persistence
     def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
