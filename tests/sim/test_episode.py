@@ -282,3 +282,20 @@ def test_scripted_episode_and_grasps(env, profile):
     assert grasp_and_lift(base, obj="toothbrush", seed=0)["success"]
     slippery = grasp_and_lift(base, obj="toothbrush", seed=0, reset_options={"friction": 0.1})
     assert not slippery["success"]
+
+
+def test_the_oracle_holds_the_brush_through_raise_to_mouth(env, profile):
+    # The profile's own actuations (l_grip to hold the brush out, hold during the paste, then
+    # wrist_flex) keep the brush through raise_to_mouth over placement seeds, also with the
+    # synthetic trials' long paste (3x the habitual segments). With the handle 20 mm from the
+    # palm centre the folded fingers pushed it out of their curl (seed 3 of the habitual plan).
+    subs = list(habitual_plan(profile, "brush_teeth").subtasks)
+    subs = subs[:subs.index("brush_front")]
+    for k in (1, 3):
+        frames = [s for s in subs for _ in range(k if s in ("hold_out_brush",
+                                                             "apply_toothpaste") else 1)]
+        plan = EpisodePlan("brush_teeth", tuple(frames + ["brush_front"] * 20))
+        for seed in range(6):
+            res = run_episode(env, OracleController(profile, plan), plan, profile=profile,
+                              seed=seed)
+            assert res.success and res.drops == 0, (k, seed, res.drop_frames)

@@ -186,9 +186,15 @@ OBJECTS: dict[str, ObjectSpec] = {
                 _geom("capsule", (0.014, 0.07, 0), (0, 0, 0.08), 0.02, (0.2, 0.8, 0.8, 1.0)),
             ),
             grasp_height_m=0.07,
-            # 20 mm toward the fingertips (was 15): the fingers close around the handle rather
-            # than on its near side (1 of 5 trials lost the grip before the lift at 15 mm).
-            grasp_x_m=0.02,
+            # 30 mm toward the fingertips: the handle lies in the crease of the fingers, where
+            # l_grip's folded ring and little fingers clamp it against the hypothenar (the
+            # little finger's metacarpal). Nearer the palm (at 15 mm the grip was lost before
+            # the lift; at 20 mm with -2.4 mm of jitter, 4 of 4 users), the folding fingertips
+            # push the handle along the palm out of the curl: the little fingertip's contact
+            # normal turned from the palm normal to the wrist, the clamp decayed from 8 to 2 N
+            # during the paste's `hold`, and the wrist flexion of raise_to_mouth threw the brush
+            # out (oracle: 5 drops in 12 whole trials at 20 mm; 0 in 12 at 30 mm).
+            grasp_x_m=0.03,
             near_face_m=0.014,
             description="toothbrush stand-in (built-up handle, capsule r 14 mm, on a small foot)",
         ),
