@@ -79,8 +79,15 @@ def _build(spec: dict) -> dict:
 
 def _layers(args, profile, data, subject: str, fit_expr: dict):
     """Fitted layers of one subject, from ``--cache`` when they were fitted before."""
-    tag = json.dumps([subject, args.seed, args.difficulty, args.dim, args.n_kernels, fit_expr],
-                     sort_keys=True)
+    # Keyed by the training code too, so an edit of it refits.
+    import shared_control
+
+    src = Path(shared_control.__file__).parent
+    code = hashlib.sha256(b"".join(
+        (src / f).read_bytes() for f in ("control/_fit.py", "recognition/_subtask.py",
+                                         "recognition/_emg_subtask.py"))).hexdigest()
+    tag = json.dumps([subject, args.seed, args.difficulty, args.dim, args.n_kernels, fit_expr,
+                      code], sort_keys=True)
     where = None
     if args.cache:
         where = Path(args.cache) / hashlib.sha256(tag.encode()).hexdigest()[:16]

@@ -125,11 +125,26 @@ class FakeLayers:
     def acc_adl_proba(self, acc_window):
         return None
 
+    #: Frames the fake EMG sub-task evidence reads (None: the layers have none).
+    emg_frames = None
+
+    def emg_subtask_frames(self):
+        return self.emg_frames
+
+    def emg_subtask_likelihood(self, adl, emg_frames):
+        # EMG channel 1 holds the true sub-task index (see ``stream(..., emg_subtask=True)``).
+        if self.emg_frames is None:
+            return None
+        i = round(float(np.median(emg_frames[:, 1])))
+        lik = np.full(len(SUBTASKS[adl]), 0.2)
+        lik[min(max(i, 0), lik.size - 1)] = 3.0
+        return lik
+
     #: What the fake trials span (EMG up to ADL index + noise, acc steps of one sub-task).
     ranges = SensorRanges(emg_max=2.1, acc_abs_max=2.0, acc_step_max=1.0)
 
 
-def stream(adl_index, seg_frames=30, n_cycles=3, warm=100):
+def stream(adl_index, seg_frames=30, n_cycles=3, warm=100, emg_subtask=False):
     """EMG/acc frames of one fake trial: ``warm`` frames of sub-task 0, then cycles of 0, 1, 2.
 
     Returns (emg, acc, subtask index per frame).
@@ -142,6 +157,8 @@ def stream(adl_index, seg_frames=30, n_cycles=3, warm=100):
     noise = np.random.default_rng(adl_index).uniform(0.01, 0.05, (labels.size, N_CH))
     emg = noise.copy()
     emg[:, 0] += adl_index
+    if emg_subtask:
+        emg[:, 1] += labels
     acc = np.zeros((labels.size, 3))
     acc[:, 0] = labels
     return emg, acc, labels

@@ -90,6 +90,29 @@ def test_frame_tracking_resists_one_wrong_classification():
     assert 0.0 < out[-1].confidence <= 1.0
 
 
+def test_emg_subtask_evidence_corrects_a_confused_classifier():
+    # The accelerometer classifier calls every "grasp" window "tilt"; the EMG evidence knows
+    # better. With emg_weight 0 the tracker believes the classifier, with 1 it follows the EMG.
+    def grasp_share(weight):
+        layers = FakeLayers(confusion={("pour", 1): 2}, sub_conf=0.6)
+        layers.emg_frames = 5
+        layers.ranges = type(layers.ranges)(emg_max=5.0, acc_abs_max=2.0, acc_step_max=1.0)
+        ctrl = make(layers, subtask_tracker=FrameTracker(emg_weight=weight))
+        emg, acc, labels = stream(0, emg_subtask=True)
+        out = run(ctrl, emg, acc)
+        grasp = [d.subtask == "grasp" for d, lab in zip(out, labels, strict=True)
+                 if lab == 1 and d.frame >= 110]
+        return float(np.mean(grasp))
+
+    assert grasp_share(0.0) < 0.3
+    assert grasp_share(1.0) > 0.6
+
+
+def test_emg_weight_is_checked():
+    with pytest.raises(ValueError, match="emg_weight"):
+        make(subtask_tracker=FrameTracker(emg_weight=-1.0)).check_params()
+
+
 def test_frame_tracking_without_first_subtask_waits_for_the_classifier():
     ctrl = make(first_subtask=False)
     emg, acc, _ = stream(0)

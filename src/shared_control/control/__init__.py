@@ -28,7 +28,8 @@ from shared_control.control._filter import (
     mixed_transition,
     scaled_likelihood,
 )
-from shared_control.control._layers import EmgStream, FittedLayers, Layers, fit_layers
+from shared_control.control._fit import fit_layers
+from shared_control.control._layers import EmgStream, FittedLayers, Layers
 from shared_control.control._policy import ActuationPolicy, opening_actuations, release_subtasks
 from shared_control.control._replay import replay
 from shared_control.control._sensors import SensorCheck, SensorRanges

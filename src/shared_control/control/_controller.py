@@ -118,7 +118,7 @@ class SharedController(BaseEstimator):
         progress : callable, optional
             Called as ``progress(stage: str, done: int, total: int)`` while fitting.
         """
-        from shared_control.control._layers import fit_layers
+        from shared_control.control._fit import fit_layers
 
         self._check_params()
         self.layers_ = fit_layers(
@@ -324,6 +324,9 @@ class SharedController(BaseEstimator):
         self._sensors = self.sensor_check_.start(self.layers_.sensor_ranges())
         self._policy = self.actuation_policy_.start(prof, self.adls_)
         self._acc = RingBuffer(self.window_frames, _N_ACC)
+        k = self.layers_.emg_subtask_frames() if hasattr(self.layers_, "emg_subtask_frames") \
+            else None
+        self._emg_recent = RingBuffer(int(k), self.n_emg_channels_) if k else None
         self.reset()
 
     def _check_fitted(self) -> None:
@@ -348,6 +351,8 @@ class SharedController(BaseEstimator):
         self._n_pushed = 0
         self._emg.reset()
         self._acc.clear()
+        if self._emg_recent is not None:
+            self._emg_recent.clear()
         self._good_emg: np.ndarray | None = None
         self._good_acc: np.ndarray | None = None
         self._adl: str | None = None
@@ -457,6 +462,8 @@ class SharedController(BaseEstimator):
     def _push(self, emg: np.ndarray, acc: np.ndarray, held: bool) -> None:
         self._emg.push(emg)
         self._acc.push(acc, held)
+        if self._emg_recent is not None:
+            self._emg_recent.push(emg, held)
         self._n_pushed += 1
         self._scheduled()
 
@@ -486,7 +493,12 @@ class SharedController(BaseEstimator):
             if phase == self.subtask_every_frames // 2:
                 post = np.asarray(self.layers_.subtask_proba(
                     self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
-                self._run.tick(post, n, self._force)
+                if self._run.needs_emg and self._emg_recent is not None:
+                    emg = self.layers_.emg_subtask_likelihood(self._adl,
+                                                              self._emg_recent.window())
+                    self._run.tick(post, n, self._force, emg)
+                else:
+                    self._run.tick(post, n, self._force)
 
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)

@@ -1,4 +1,4 @@
-"""Layers 1-3 as the controller sees them: the :class:`Layers` surface, its fitted form and fit.
+"""Layers 1-3 as the controller sees them: the :class:`Layers` surface and its fitted form.
 
 The controller never calls the estimators of ``recognition``, ``intent`` and ``recall``
 directly: it talks to a :class:`Layers` object, :class:`FittedLayers` (built by
@@ -6,7 +6,7 @@ directly: it talks to a :class:`Layers` object, :class:`FittedLayers` (built by
 sub-task vector is ordered like ``profile.subtasks(adl)``; every ADL vector like
 ``Layers.adls``.
 
-Training (:func:`fit_layers`):
+Training (:func:`~shared_control.control.fit_layers`, in ``_fit.py``):
 
 - ADL recognizer: :class:`~shared_control.recognition.ADLRecognizer` on EMG windows of
   ``window_frames`` (100) every ``adl_every_frames`` (40) frames of each trial (the paper's 5 s
@@ -23,7 +23,6 @@ Training (:func:`fit_layers`):
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from typing import Any, Protocol
 
 import numpy as np
@@ -31,11 +30,10 @@ import numpy as np
 from shared_control import state
 from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
-from shared_control.control._windows import CURRENT_STEP_FRAMES, current_windows, segment_windows
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
-__all__ = ["EmgStream", "FittedLayers", "Layers", "fit_layers"]
+__all__ = ["EmgStream", "FittedLayers", "Layers"]
 
 
 class EmgStream(Protocol):
@@ -110,6 +108,13 @@ class Layers(Protocol):
         """ADL posterior ``(n_adls,)`` of a full accelerometer window ``(window_frames, 3)``, or
         None."""
 
+    def emg_subtask_frames(self) -> int | None:
+        """Trailing EMG frames :meth:`emg_subtask_likelihood` reads, or None without it."""
+
+    def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
+        """Scaled likelihood ``P(sub-task | EMG) / P(sub-task)`` ``(n_subtasks,)`` of the last
+        EMG frames ``(n_frames, n_channels)``, or None."""
+
 
 def _float_list(meta, key: str, n: int, *, low: float = 0.0, high: float = 1e7) -> np.ndarray:
     v = state.check_field(meta, key, list)
@@ -149,13 +154,17 @@ class FittedLayers:
     acc_adl_model : CompiledSubtask, optional
         A MiniRocket classifier of the ADL from accelerometer windows (columns ordered like
         ``adls``): evidence the ADL tracker may fuse with the EMG recognizer's.
+    emg_subtask_models : dict of str to EMGSubtaskClassifier, optional
+        Per ADL, the current sub-task from the last EMG frames (classes among the ADL's
+        sub-tasks): evidence the sub-task tracker may fuse with the accelerometer's.
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
                  durations: dict, class_priors: dict, subtask_window_frames: int,
                  loop_counts: dict, ranges: SensorRanges | None = None,
                  force_counts: dict | None = None, acc_adl_model=None,
-                 duration_stds: dict | None = None) -> None:
+                 duration_stds: dict | None = None,
+                 emg_subtask_models: dict | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -175,6 +184,12 @@ class FittedLayers:
         self.acc_adl_model = acc_adl_model
         self.duration_stds = {a: np.asarray(v, dtype=np.float64)
                               for a, v in (duration_stds or {}).items()}
+        self.emg_subtask_models = dict(emg_subtask_models or {})
+        self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+        frames = {int(m.frames) for m in self.emg_subtask_models.values()}
+        if len(frames) > 1:
+            raise ValueError(f"the EMG sub-task models read different frame counts {frames}")
+        self._emg_frames = frames.pop() if frames else None
         if acc_adl_model is not None and tuple(acc_adl_model.labels) != self.adls:
             raise UnknownLabelError(f"the accelerometer ADL classifier has classes "
                                     f"{list(acc_adl_model.labels)}, the recognizer "
@@ -198,6 +213,17 @@ class FittedLayers:
                                    or (ds < 0).any()):
                 raise ValueError(f"duration spreads of ADL {adl!r} need {len(want)} finite "
                                  "values >= 0")
+            em = self.emg_subtask_models.get(adl)
+            if em is not None:
+                index = {c: i for i, c in enumerate(want)}
+                bad = [c for c in em.classes_ if str(c) not in index]
+                if bad or int(em.n_channels_) != self.n_emg_channels:
+                    raise UnknownLabelError(f"EMG sub-task model of ADL {adl!r}: classes {bad} "
+                                            f"not in the profile or {em.n_channels_} channels")
+                cols = np.array([index[str(c)] for c in em.classes_], dtype=np.intp)
+                # Sub-tasks the model never saw get likelihood 1 (no opinion).
+                self._emg_cols[adl] = (cols, np.asarray(em.priors_, dtype=np.float64),
+                                       np.ones(len(want)))
             fc = self.force_counts.get(adl)
             if fc is not None and (fc.shape != (len(want), len(FORCE_STATES)) or not np.all(
                     np.isfinite(fc)) or (fc < 0).any()):
@@ -245,6 +271,19 @@ class FittedLayers:
         if self.acc_adl_model is None:
             return None
         return self.acc_adl_model.predict_proba(np.ascontiguousarray(acc_window.T)[None])[0]
+
+    def emg_subtask_frames(self) -> int | None:
+        return self._emg_frames
+
+    def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
+        m = self.emg_subtask_models.get(adl)
+        if m is None:
+            return None
+        cols, prior, ones = self._emg_cols[adl]
+        f = np.log(np.maximum(emg_frames[-int(m.frames):], float(m.floor))).mean(axis=0)
+        out = ones.copy()
+        out[cols] = m.proba_of_features(f)[0] / prior
+        return out
 
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         c = self.force_counts.get(adl)
@@ -308,6 +347,11 @@ class FittedLayers:
             meta["subtask"][adl] = f"subtask{i}"
             meta.update(m)
             arrays.update(a)
+            if adl in self.emg_subtask_models:
+                m, a = state.nest(f"emg_subtask{i}", *self.emg_subtask_models[adl].to_state())
+                meta.setdefault("emg_subtask", {})[adl] = f"emg_subtask{i}"
+                meta.update(m)
+                arrays.update(a)
         return meta, arrays
 
     @classmethod
@@ -315,7 +359,11 @@ class FittedLayers:
         """Rebuild the layers of ``to_state``; ModelFormatError naming any bad field."""
         from shared_control.intent import IntentModel
         from shared_control.recall import ReactiveRecall
-        from shared_control.recognition import ADLRecognizer, CompiledSubtask
+        from shared_control.recognition import (
+            ADLRecognizer,
+            CompiledSubtask,
+            EMGSubtaskClassifier,
+        )
 
         state.check_type(meta, "FittedLayers")
         adls = state.check_field(meta, "adls", list)
@@ -373,9 +421,15 @@ class FittedLayers:
                                        "table of counts") from None
         if tuple(str(c) for c in rec.classes_) != tuple(adls):
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
+        emg_sub = {}
+        for adl, key in state.check_field(meta, "emg_subtask", dict, optional=True,
+                                          default={}).items():
+            if adl not in adls or not isinstance(key, str) or "/" in key or not key:
+                raise ModelFormatError(f"state field 'emg_subtask': bad entry {adl!r}")
+            emg_sub[adl] = EMGSubtaskClassifier.from_state(*state.unnest(key, meta, arrays))
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts, acc_adl, stds)
+                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
 
@@ -399,153 +453,3 @@ def _check_trials(trials: list, profile, window_frames: int) -> None:
     n_ch = {int(t.emg.shape[1]) for t in trials}
     if len(n_ch) > 1:
         raise DataFormatError(f"the trials have different EMG channel counts {sorted(n_ch)}")
-
-
-def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
-               adl_every_frames: int = 40, n_kernels: int = 10_000,
-               recall_variant: str = "two_pv", subtask_windows: str = "current",
-               acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
-               random_state=None, adl_recognizer=None,
-               subtask_models: dict | None = None,
-               recall_model=None, progress: Callable[[str, int, int], None] | None = None,
-               ) -> FittedLayers:
-    """Train every layer on ``dataset`` (see the module docstring).
-
-    Parameters
-    ----------
-    profile : Profile
-    dataset : Dataset
-        Labelled trials; every trial at least ``window_frames`` long.
-    dim : int
-        Hypervector dimension of the ADL recognizer, its indicator and recall, bits.
-    window_frames, adl_every_frames : int
-        EMG / accelerometer window and ADL window shift, frames.
-    n_kernels : int
-        ROCKET kernels of each sub-task classifier.
-    recall_variant : str
-        ``ReactiveRecall`` variant.
-    subtask_windows : {"current", "segments"}
-        Training windows of the sub-task classifiers (``tracker.windows``).
-    subtask_window_frames : int or None
-        Accelerometer window of the sub-task classifiers, frames (None: ``window_frames``);
-        at most ``window_frames``.
-    acc_adl_kernels : int
-        MiniRocket kernels of the accelerometer ADL classifier (trained on the windows ending
-        every ``CURRENT_STEP_FRAMES`` frames of every trial, labelled with the trial's ADL);
-        0: none. Fewer kernels than the sub-task classifiers: it runs on the ADL recognizer's
-        frames and must stay cheap.
-    random_state : None, int or Generator
-        Seeds every layer.
-    adl_recognizer, subtask_models, recall_model : optional
-        Already fitted parts to reuse (experiments share them within a fold);
-        ``subtask_models`` is a dict by ADL of ``CompiledSubtask``.
-    progress : callable, optional
-        ``progress(stage, done, total)`` after each stage.
-
-    Raises
-    ------
-    UnknownLabelError
-        A trial's ADL or sub-task is not in the profile.
-    DataFormatError
-        No trials, a trial shorter than the window, mixed channel counts, or an ADL with
-        fewer than two sub-tasks in training.
-    """
-    from shared_control._rng import as_generator
-    from shared_control.intent import IntentModel
-    from shared_control.recall import ReactiveRecall
-    from shared_control.recognition import ADLRecognizer, SubtaskClassifier
-
-    if subtask_windows not in ("current", "segments"):
-        raise ValueError(f"subtask_windows must be 'current' or 'segments', got "
-                         f"{subtask_windows!r}")
-    trials = list(dataset.trials)
-    w = int(window_frames)
-    ws = w if subtask_window_frames is None else int(subtask_window_frames)
-    if not 9 <= ws <= w:
-        raise ValueError(f"subtask_window_frames must be in [9, window_frames={w}], got {ws}")
-    _check_trials(trials, profile, w)
-    by_adl: dict[str, list] = {}
-    for t in trials:
-        by_adl.setdefault(t.adl, []).append(t)
-    total = len(by_adl) + 4
-    done = 0
-
-    def step(stage: str) -> None:
-        nonlocal done
-        done += 1
-        if progress is not None:
-            progress(stage, done, total)
-
-    seeds = [int(s) for s in as_generator(random_state).integers(0, 2**31 - 1, size=3)]
-    if adl_recognizer is None:
-        adl_recognizer = ADLRecognizer(dim=int(dim), window_frames=w,
-                                       step_frames=int(adl_every_frames),
-                                       random_state=seeds[0]).fit(trials)
-    step("ADL recognizer")
-    subtask = dict(subtask_models or {})
-    durations: dict[str, list[float]] = {}
-    stds: dict[str, list[float]] = {}
-    priors: dict[str, list[float]] = {}
-    force_counts: dict[str, np.ndarray] = {}
-    fs_index = {f: i for i, f in enumerate(FORCE_STATES)}
-    for adl, ts in by_adl.items():
-        labels = tuple(profile.subtasks(adl))
-        sub_index = {s: i for i, s in enumerate(labels)}
-        fc = np.zeros((len(labels), len(FORCE_STATES)))
-        for t in ts:
-            np.add.at(fc, ([sub_index[str(s)] for s in t.subtask],
-                           [fs_index[str(f)] for f in t.force_state]), 1.0)
-        force_counts[adl] = fc
-        acc, y = [], []
-        length = {s: [] for s in labels}
-        for t in ts:
-            a, _, segs = segment_windows(t, ws)
-            if subtask_windows == "current":
-                a, lab = current_windows(t, ws, CURRENT_STEP_FRAMES)
-                y += lab
-            else:
-                y += [s.label for s in segs]
-            acc.append(a)
-            for s in segs:
-                length[s.label].append(s.stop - s.start)
-        if adl not in subtask:
-            if len(set(y)) < 2:
-                raise DataFormatError(f"ADL {adl!r}: the training trials show fewer than two "
-                                      "sub-tasks; the sub-task classifier needs two or more")
-            clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seeds[1])
-            subtask[adl] = clf.fit(np.concatenate(acc), np.array(y)).compile(labels)
-        every = [v for vs in length.values() for v in vs]
-        overall, overall_std = float(np.mean(every)), float(np.std(every))
-        durations[adl] = [float(np.mean(length[s])) if length[s] else overall for s in labels]
-        stds[adl] = [float(np.std(length[s])) if len(length[s]) > 1 else overall_std
-                     for s in labels]
-        counts = np.array([y.count(s) for s in labels], dtype=np.float64)
-        priors[adl] = (counts / counts.sum()).tolist()
-        step(f"sub-task classifier {adl}")
-
-    acc_adl = None
-    if acc_adl_kernels and len(by_adl) > 1:
-        adls = tuple(str(c) for c in adl_recognizer.classes_)
-        xs, ys = [], []
-        for t in trials:
-            a, _ = current_windows(t, w, CURRENT_STEP_FRAMES)
-            xs.append(a)
-            ys += [t.adl] * len(a)
-        clf = SubtaskClassifier(n_kernels=int(acc_adl_kernels), random_state=seeds[1])
-        acc_adl = clf.fit(np.concatenate(xs), np.array(ys)).compile(adls)
-    step("accelerometer ADL classifier")
-    loop_counts = {adl: {loop.last: [seq.count(loop.last) for a, seq in dataset.sequences()
-                                     if a == adl] for loop in profile.loops(adl)}
-                   for adl in by_adl}
-    intent = IntentModel(alpha=0.1).fit(
-        dataset.sequences(), dataset.indicators(),
-        labels={a: profile.subtasks(a) for a in by_adl},
-    )
-    step("intent model")
-    if recall_model is None:
-        recall_model = ReactiveRecall(variant=recall_variant, dim=int(dim),
-                                      random_state=seeds[2]).fit(profile)
-    step("recall")
-    return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
-                        priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
-                        stds)

@@ -170,6 +170,7 @@ class _Run:
     """Outputs shared by the sub-task runs (indices into ``view.labels``)."""
 
     needs_indicator = False
+    needs_emg = False
 
     def __init__(self, view: AdlView) -> None:
         self.view = view
@@ -213,17 +214,23 @@ class FrameTracker(BaseEstimator):
     min_spread : float
         With ``"gamma"``: the smallest coefficient of variation of a duration (a sub-task seen
         with nearly constant durations in training is not held to them).
+    emg_weight : float
+        Exponent of the EMG sub-task model's scaled likelihood (``Layers.
+        emg_subtask_likelihood``: which muscles work in the last frames), folded in at every
+        tick beside the accelerometer's; 0: the EMG is not sub-task evidence.
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
                  force_weight: float = 1.0, indicator_weight: float | None = None,
-                 durations: str = "gamma", min_spread: float = 0.3) -> None:
+                 durations: str = "gamma", min_spread: float = 0.3,
+                 emg_weight: float = 0.0) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
         self.indicator_weight = indicator_weight
         self.durations = durations
         self.min_spread = min_spread
+        self.emg_weight = emg_weight
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -232,9 +239,10 @@ class FrameTracker(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         _positive(self.evidence_weight, "evidence_weight")
         _fraction(self.floor, "floor")
-        w = self.force_weight
-        if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
-            raise ValueError(f"force_weight must be in [0, 100], got {w!r}")
+        for name in ("force_weight", "emg_weight"):
+            w = getattr(self, name)
+            if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
+                raise ValueError(f"{name} must be in [0, 100], got {w!r}")
         if self.indicator_weight is not None:
             _positive(self.indicator_weight, "indicator_weight")
         if self.durations not in ("geometric", "gamma"):
@@ -256,6 +264,8 @@ class _FrameRun(_Run):
         self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
+        self.emg_weight = float(tracker.emg_weight)
+        self.needs_emg = self.emg_weight > 0.0
         self.indicator_weight = tracker.indicator_weight
         self.needs_indicator = tracker.indicator_weight is not None
         self.indicator: np.ndarray | None = None
@@ -288,11 +298,14 @@ class _FrameRun(_Run):
             prior = 0.5 * prior + 0.5 / prior.size
         return prior
 
-    def _evidence(self, post: np.ndarray, force: int | None) -> np.ndarray:
+    def _evidence(self, post: np.ndarray, force: int | None,
+                  emg: np.ndarray | None = None) -> np.ndarray:
         v = self.view
         lik = scaled_likelihood(post, v.class_prior, self.weight)
         if self.force_weight and force is not None:
             lik = lik * v.force[:, force] ** self.force_weight
+        if self.emg_weight and emg is not None:
+            lik = lik * emg ** self.emg_weight
         return lik
 
     def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -301,11 +314,13 @@ class _FrameRun(_Run):
         self.belief = b / s if s > 0 and np.isfinite(s) else prior
         return self.belief
 
-    def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None) -> None:
+    def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None,
+             emg: np.ndarray | None = None) -> None:
         """Predict with the HMM, update with the classifier posterior of the newest window
-        (and the force state ``force``, an index into ``FORCE_STATES``, when weighted)."""
+        (and the force state ``force``, an index into ``FORCE_STATES``, and the EMG sub-task
+        likelihood ``emg``, when weighted)."""
         prior = self._prior(n_pushed)
-        b = self._update(self._evidence(post, force), prior)
+        b = self._update(self._evidence(post, force, emg), prior)
         cur = int(np.argmax(b))
         if self.current is not None and cur != self.current and self.started:
             # The tracked sub-task changed: the one before is the recognised previous one.

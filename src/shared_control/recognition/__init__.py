@@ -10,6 +10,8 @@ sub-task from the accelerometer (MiniRocket / Rocket).
   and :class:`CompiledSubtask`, its run-time form (:meth:`SubtaskClassifier.compile`), with
   :class:`SubtaskStream`, its exact incremental form fed one frame at a time
   (:meth:`CompiledSubtask.stream`).
+- :class:`EMGSubtaskClassifier` — the current sub-task from the last EMG frames (a shrunk
+  linear discriminant of the mean log-MAV): extra evidence for the streaming controller.
 - :class:`ADLStream` — an :class:`ADLRecognizer` fed one EMG frame at a time
   (:meth:`ADLRecognizer.stream`).
 
@@ -21,6 +23,7 @@ See ``docs/recognition.md`` for windowing, parameters and measured accuracy.
 
 from shared_control.recognition._adl import ADLRecognizer, indicator_segments, window_starts
 from shared_control.recognition._compiled import CompiledSubtask
+from shared_control.recognition._emg_subtask import EMGSubtaskClassifier
 from shared_control.recognition._hdc_classifier import ENCODERS, HDCClassifier
 from shared_control.recognition._sliding import SubtaskStream
 from shared_control.recognition._streaming import ADLStream, StreamingEncoder
@@ -39,6 +42,7 @@ __all__ = [
     "ADLRecognizer",
     "ADLStream",
     "CompiledSubtask",
+    "EMGSubtaskClassifier",
     "HDCClassifier",
     "StreamingEncoder",
     "SubtaskClassifier",

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.linear_model import LogisticRegression, RidgeClassifierCV
+from sklearn.linear_model import LogisticRegression, RidgeClassifier, RidgeClassifierCV
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
@@ -113,6 +113,39 @@ def _loo_ridge_decisions(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
     h = np.clip(np.diag(H), None, 1.0 - 1e-9)
     d = (H @ Y - h[:, None] * Y) / (1.0 - h[:, None])
     return d[:, 0] if n_classes == 2 else d
+
+
+#: Ridge penalties tried with ``groups`` (the exact leave-one-out path keeps 1e-3..1e3): grouped
+#: folds chose up to 1e4 on the twin's overlapping windows.
+GROUPED_ALPHAS = np.logspace(-3, 5, 17)
+
+
+def _grouped_ridge_decisions(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
+                             groups: np.ndarray, alphas: np.ndarray) -> np.ndarray:
+    """Out-of-group decision values ``(n_alphas, n, n_outputs)`` of ridge one-vs-rest.
+
+    Each group is held out in turn; the ridge (``{-1, 1}`` targets, intercept, penalty
+    ``alpha``) is solved on the others in its dual form, one eigendecomposition of the
+    centred Gram matrix per fold for every penalty.
+    """
+    n = F.shape[0]
+    Y = -np.ones((n, n_classes))
+    Y[np.arange(n), y_idx] = 1.0
+    if n_classes == 2:
+        Y = Y[:, 1:]
+    out = np.zeros((alphas.size, n, Y.shape[1]))
+    for g in np.unique(groups):
+        test = groups == g
+        Ft, Yt = F[~test], Y[~test]
+        mu, ymu = Ft.mean(axis=0), Yt.mean(axis=0)
+        Fc = Ft - mu
+        w, V = np.linalg.eigh(Fc @ Fc.T)
+        w = np.clip(w, 0.0, None)
+        K = (F[test] - mu) @ Fc.T @ V  # test rows against the training basis
+        R = V.T @ (Yt - ymu)
+        for i, a in enumerate(alphas):
+            out[i, test] = K @ (R / (w + a)[:, None]) + ymu
+    return out
 
 
 def _fit_temperature(logits: np.ndarray, y_idx: np.ndarray) -> float:
@@ -235,21 +268,34 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
 
         return Rocket(n_kernels=int(self.n_kernels), n_jobs=int(self.n_jobs), random_state=seed)
 
-    def _fit_features(self, X: np.ndarray, y: np.ndarray, feats: tuple[str, ...]):
-        """Kernels, scaler and ridge on one feature set, and its exact leave-one-out score.
+    def _fit_features(self, X: np.ndarray, y: np.ndarray, feats: tuple[str, ...],
+                      groups: np.ndarray | None = None):
+        """Kernels, scaler and ridge on one feature set, and its held-out score.
 
+        Held out means exact leave-one-out, or leave-one-group-out with ``groups``.
         Returns ``(feats, transformer, scaler, ridge, temperature, correct)``, ``correct``
-        telling which training windows the leave-one-out ridge classifies right.
+        telling which training windows the held-out ridge classifies right.
         """
         Z = derived_channels(X, feats, int(self.std_frames))
         transformer = self._make_transformer()
         F = np.asarray(transformer.fit_transform(Z), dtype=np.float64)
         scaler = StandardScaler().fit(F)
         Fs = scaler.transform(F)
-        ridge = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10)).fit(Fs, y)
-        y_idx = np.searchsorted(ridge.classes_, y)
-        logits = _logits(_loo_ridge_decisions(Fs, y_idx, len(ridge.classes_),
-                                              float(ridge.alpha_)))
+        classes = np.unique(y)
+        y_idx = np.searchsorted(classes, y)
+        if groups is None:
+            ridge = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10)).fit(Fs, y)
+            logits = _logits(_loo_ridge_decisions(Fs, y_idx, len(classes),
+                                                  float(ridge.alpha_)))
+        else:
+            d = _grouped_ridge_decisions(Fs, y_idx, len(classes), groups, GROUPED_ALPHAS)
+            hits = [np.mean(np.argmax(_logits(di[:, 0] if di.shape[1] == 1 else di), axis=1)
+                            == y_idx) for di in d]
+            # The largest penalty among the most accurate: overlapping windows favour
+            # under-regularised fits, and the held-out groups are few.
+            best = int(np.flatnonzero(np.isclose(hits, np.max(hits)))[-1])
+            ridge = RidgeClassifier(alpha=float(GROUPED_ALPHAS[best])).fit(Fs, y)
+            logits = _logits(d[best][:, 0] if d.shape[2] == 1 else d[best])
         temp = _fit_temperature(logits, y_idx)
         return feats, transformer, scaler, ridge, temp, np.argmax(logits, axis=1) == y_idx
 
@@ -257,13 +303,19 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         Z = derived_channels(X, self.features_, int(self.std_frames))
         return np.asarray(self.transformer_.transform(Z), dtype=np.float64)
 
-    def fit(self, X, y) -> SubtaskClassifier:
+    def fit(self, X, y, groups=None) -> SubtaskClassifier:
         """Draw the kernels on ``X`` and fit the linear classifier.
 
         Parameters
         ----------
         X : (n_cases, n_axes, n_frames) float, n_frames >= 9
         y : (n_cases,) sub-task labels (at least two distinct)
+        groups : (n_cases,) array_like, optional
+            Which recording (trial) each window comes from. Windows cut from one recording
+            overlap and leave-one-out scores them on their own neighbours; with ``groups``
+            the ridge penalty (:data:`GROUPED_ALPHAS`), the temperature and the ``"auto"``
+            feature set are chosen on leave-one-group-out predictions instead (at least two
+            groups; one group falls back to leave-one-out).
         """
         candidates = self._check_params()
         X = check_panel(X, "X", None, MIN_FRAMES)
@@ -273,10 +325,17 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         classes = np.unique(y)
         if classes.size < 2:
             raise ValueError(f"need at least two sub-task labels to fit, got {list(classes)}")
+        if groups is not None:
+            groups = np.asarray(groups)
+            if groups.shape != y.shape:
+                raise ValueError(f"groups must be 1-D with {y.shape[0]} entries, got shape "
+                                 f"{groups.shape}")
+            if np.unique(groups).size < 2:
+                groups = None
         self.n_channels_ = X.shape[1]
         self.n_frames_ = X.shape[2]
         self.feature_scores_ = {}
-        fits = [self._fit_features(X, y, feats) for feats in candidates]
+        fits = [self._fit_features(X, y, feats, groups) for feats in candidates]
         for f in fits:
             self.feature_scores_["+".join(f[0])] = float(np.mean(f[-1]))
         # The richest set (last) unless a simpler one is right on more held-out windows by

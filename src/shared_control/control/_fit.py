@@ -1,0 +1,203 @@
+"""Training of every layer from a labelled dataset: :func:`fit_layers` (see ``_layers.py``)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from shared_control.control._layers import FittedLayers, _check_trials
+from shared_control.control._sensors import SensorRanges
+from shared_control.control._windows import CURRENT_STEP_FRAMES, current_windows, segment_windows
+from shared_control.data import FORCE_STATES
+from shared_control.errors import DataFormatError
+
+__all__ = ["EMG_SUBTASK_STEP_FRAMES", "fit_layers"]
+
+#: Spacing of the EMG sub-task training windows, frames (neighbours overlap by design).
+EMG_SUBTASK_STEP_FRAMES = 2
+
+
+def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
+               adl_every_frames: int = 40, n_kernels: int = 10_000,
+               recall_variant: str = "two_pv", subtask_windows: str = "current",
+               acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
+               subtask_cv: str = "windows", emg_subtask_frames: int | None = 10,
+               random_state=None, adl_recognizer=None,
+               subtask_models: dict | None = None,
+               recall_model=None, progress: Callable[[str, int, int], None] | None = None,
+               ) -> FittedLayers:
+    """Train every layer on ``dataset`` (see the module docstring).
+
+    Parameters
+    ----------
+    profile : Profile
+    dataset : Dataset
+        Labelled trials; every trial at least ``window_frames`` long.
+    dim : int
+        Hypervector dimension of the ADL recognizer, its indicator and recall, bits.
+    window_frames, adl_every_frames : int
+        EMG / accelerometer window and ADL window shift, frames.
+    n_kernels : int
+        ROCKET kernels of each sub-task classifier.
+    recall_variant : str
+        ``ReactiveRecall`` variant.
+    subtask_windows : {"current", "segments"}
+        Training windows of the sub-task classifiers (``tracker.windows``).
+    subtask_window_frames : int or None
+        Accelerometer window of the sub-task classifiers, frames (None: ``window_frames``);
+        at most ``window_frames``.
+    acc_adl_kernels : int
+        MiniRocket kernels of the accelerometer ADL classifier (trained on the windows ending
+        every ``CURRENT_STEP_FRAMES`` frames of every trial, labelled with the trial's ADL);
+        0: none. Fewer kernels than the sub-task classifiers: it runs on the ADL recognizer's
+        frames and must stay cheap.
+    subtask_cv : {"trials", "windows"}
+        How the sub-task and accelerometer ADL classifiers choose their ridge penalty,
+        temperature and feature set: on leave-one-trial-out predictions (``"trials"``:
+        windows of one trial overlap, so they are held out together) or exact leave-one-out
+        over windows (``"windows"``, as ``SubtaskClassifier.fit`` without groups). Trials
+        gave the sub-task classifier 0.8 points more per-window accuracy on the tuning
+        subjects of the twin but the streamed actuation 1.3 points less (docs/control.md).
+    emg_subtask_frames : int or None
+        Trailing EMG frames of the per-ADL :class:`~shared_control.recognition.
+        EMGSubtaskClassifier` (trained on the windows ending at every
+        :data:`EMG_SUBTASK_STEP_FRAMES`-th frame of each trial, labelled with that frame's
+        sub-task); None: no EMG sub-task evidence.
+    random_state : None, int or Generator
+        Seeds every layer.
+    adl_recognizer, subtask_models, recall_model : optional
+        Already fitted parts to reuse (experiments share them within a fold);
+        ``subtask_models`` is a dict by ADL of ``CompiledSubtask``.
+    progress : callable, optional
+        ``progress(stage, done, total)`` after each stage.
+
+    Raises
+    ------
+    UnknownLabelError
+        A trial's ADL or sub-task is not in the profile.
+    DataFormatError
+        No trials, a trial shorter than the window, mixed channel counts, or an ADL with
+        fewer than two sub-tasks in training.
+    """
+    from shared_control._rng import as_generator
+    from shared_control.intent import IntentModel
+    from shared_control.recall import ReactiveRecall
+    from shared_control.recognition import (
+        ADLRecognizer,
+        EMGSubtaskClassifier,
+        SubtaskClassifier,
+    )
+
+    if subtask_cv not in ("trials", "windows"):
+        raise ValueError(f"subtask_cv must be 'trials' or 'windows', got {subtask_cv!r}")
+    if subtask_windows not in ("current", "segments"):
+        raise ValueError(f"subtask_windows must be 'current' or 'segments', got "
+                         f"{subtask_windows!r}")
+    trials = list(dataset.trials)
+    w = int(window_frames)
+    ws = w if subtask_window_frames is None else int(subtask_window_frames)
+    if not 9 <= ws <= w:
+        raise ValueError(f"subtask_window_frames must be in [9, window_frames={w}], got {ws}")
+    _check_trials(trials, profile, w)
+    by_adl: dict[str, list] = {}
+    for t in trials:
+        by_adl.setdefault(t.adl, []).append(t)
+    total = len(by_adl) + 4
+    done = 0
+
+    def step(stage: str) -> None:
+        nonlocal done
+        done += 1
+        if progress is not None:
+            progress(stage, done, total)
+
+    seeds = [int(s) for s in as_generator(random_state).integers(0, 2**31 - 1, size=3)]
+    if adl_recognizer is None:
+        adl_recognizer = ADLRecognizer(dim=int(dim), window_frames=w,
+                                       step_frames=int(adl_every_frames),
+                                       random_state=seeds[0]).fit(trials)
+    step("ADL recognizer")
+    subtask = dict(subtask_models or {})
+    durations: dict[str, list[float]] = {}
+    stds: dict[str, list[float]] = {}
+    priors: dict[str, list[float]] = {}
+    force_counts: dict[str, np.ndarray] = {}
+    emg_subtask: dict[str, EMGSubtaskClassifier] = {}
+    fs_index = {f: i for i, f in enumerate(FORCE_STATES)}
+    for adl, ts in by_adl.items():
+        labels = tuple(profile.subtasks(adl))
+        sub_index = {s: i for i, s in enumerate(labels)}
+        fc = np.zeros((len(labels), len(FORCE_STATES)))
+        for t in ts:
+            np.add.at(fc, ([sub_index[str(s)] for s in t.subtask],
+                           [fs_index[str(f)] for f in t.force_state]), 1.0)
+        force_counts[adl] = fc
+        acc, y, groups = [], [], []
+        length = {s: [] for s in labels}
+        for i, t in enumerate(ts):
+            a, _, segs = segment_windows(t, ws)
+            if subtask_windows == "current":
+                a, lab = current_windows(t, ws, CURRENT_STEP_FRAMES)
+                y += lab
+            else:
+                y += [s.label for s in segs]
+            acc.append(a)
+            groups += [i] * len(a)
+            for s in segs:
+                length[s.label].append(s.stop - s.start)
+        if adl not in subtask:
+            if len(set(y)) < 2:
+                raise DataFormatError(f"ADL {adl!r}: the training trials show fewer than two "
+                                      "sub-tasks; the sub-task classifier needs two or more")
+            clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seeds[1])
+            g = np.array(groups) if subtask_cv == "trials" else None
+            subtask[adl] = clf.fit(np.concatenate(acc), np.array(y), g).compile(labels)
+        if emg_subtask_frames:
+            k = int(emg_subtask_frames)
+            xs, ys = [], []
+            for t in ts:
+                ends = np.arange(k, t.n_frames + 1, EMG_SUBTASK_STEP_FRAMES)
+                win = np.lib.stride_tricks.sliding_window_view(t.emg, k, axis=0)
+                xs.append(win[ends - k])
+                ys += [str(t.subtask[e - 1]) for e in ends]
+            if len(set(ys)) >= 2:
+                emg_subtask[adl] = EMGSubtaskClassifier(frames=k).fit(np.concatenate(xs), ys)
+        every = [v for vs in length.values() for v in vs]
+        overall, overall_std = float(np.mean(every)), float(np.std(every))
+        durations[adl] = [float(np.mean(length[s])) if length[s] else overall for s in labels]
+        stds[adl] = [float(np.std(length[s])) if len(length[s]) > 1 else overall_std
+                     for s in labels]
+        counts = np.array([y.count(s) for s in labels], dtype=np.float64)
+        priors[adl] = (counts / counts.sum()).tolist()
+        step(f"sub-task classifier {adl}")
+
+    acc_adl = None
+    if acc_adl_kernels and len(by_adl) > 1:
+        adls = tuple(str(c) for c in adl_recognizer.classes_)
+        xs, ys, gs = [], [], []
+        for t in trials:
+            a, _ = current_windows(t, w, CURRENT_STEP_FRAMES)
+            xs.append(a)
+            ys += [t.adl] * len(a)
+            # One trial holds one ADL: hold out the trial number across ADLs instead.
+            gs += [t.trial] * len(a)
+        clf = SubtaskClassifier(n_kernels=int(acc_adl_kernels), random_state=seeds[1])
+        acc_adl = clf.fit(np.concatenate(xs), np.array(ys),
+                          np.array(gs) if subtask_cv == "trials" else None).compile(adls)
+    step("accelerometer ADL classifier")
+    loop_counts = {adl: {loop.last: [seq.count(loop.last) for a, seq in dataset.sequences()
+                                     if a == adl] for loop in profile.loops(adl)}
+                   for adl in by_adl}
+    intent = IntentModel(alpha=0.1).fit(
+        dataset.sequences(), dataset.indicators(),
+        labels={a: profile.subtasks(a) for a in by_adl},
+    )
+    step("intent model")
+    if recall_model is None:
+        recall_model = ReactiveRecall(variant=recall_variant, dim=int(dim),
+                                      random_state=seeds[2]).fit(profile)
+    step("recall")
+    return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
+                        priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
+                        stds, emg_subtask)
