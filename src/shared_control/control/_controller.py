@@ -84,6 +84,9 @@ class SharedController(BaseEstimator):
     acc_adl_kernels : int
         MiniRocket kernels of the accelerometer ADL classifier that ``ADLFilter(acc_weight=)``
         fuses with the EMG recognizer (0: not trained).
+    emg_subtask_frames : int or None
+        Trailing EMG frames of the EMG sub-task model that ``FrameTracker(emg_weight=)`` fuses
+        with the accelerometer classifier (None: not trained).
     random_state : None, int or Generator
         Seeds every layer.
     """
@@ -95,7 +98,8 @@ class SharedController(BaseEstimator):
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,
-                 acc_adl_kernels: int = 2_000, random_state=None) -> None:
+                 acc_adl_kernels: int = 2_000, emg_subtask_frames: int | None = 5,
+                 random_state=None) -> None:
         self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -106,6 +110,7 @@ class SharedController(BaseEstimator):
         self.max_held_frames, self.frame_rate_hz = max_held_frames, frame_rate_hz
         self.n_kernels, self.subtask_window_frames = n_kernels, subtask_window_frames
         self.acc_adl_kernels, self.random_state = acc_adl_kernels, random_state
+        self.emg_subtask_frames = emg_subtask_frames
 
     # ------------------------------------------------------------------ fitting
     def fit(self, dataset, *, progress=None) -> SharedController:
@@ -127,6 +132,7 @@ class SharedController(BaseEstimator):
             recall_variant=self.recall_variant, subtask_windows=self.subtask_tracker_.windows,
             acc_adl_kernels=int(self.acc_adl_kernels),
             subtask_window_frames=self.subtask_window_frames,
+            emg_subtask_frames=self.emg_subtask_frames,
             random_state=self.random_state, progress=progress)
         self._setup()
         return self
@@ -177,6 +183,9 @@ class SharedController(BaseEstimator):
                           high=int(self.window_frames))
         if self.acc_adl_kernels != 0:
             _positive_int(self.acc_adl_kernels, "acc_adl_kernels", high=100_000)
+        if self.emg_subtask_frames is not None:
+            _positive_int(self.emg_subtask_frames, "emg_subtask_frames",
+                          high=int(self.window_frames))
         if self.warmup_frames is not None:
             _positive_int(self.warmup_frames, "warmup_frames")
             if self.warmup_frames > self.window_frames:

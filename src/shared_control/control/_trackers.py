@@ -223,7 +223,7 @@ class FrameTracker(BaseEstimator):
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
                  force_weight: float = 1.0, indicator_weight: float | None = None,
                  durations: str = "gamma", min_spread: float = 0.3,
-                 emg_weight: float = 0.0) -> None:
+                 emg_weight: float = 0.35) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
