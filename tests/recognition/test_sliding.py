@@ -28,18 +28,24 @@ def _walk(n, n_axes, seed=1, step=0.05):
     return np.cumsum(step * rng.standard_normal((n, n_axes)), axis=0) + np.eye(n_axes)[-1]
 
 
-def _check_stream(c: CompiledSubtask, acc: np.ndarray, window: int, every: int = 1) -> None:
-    s = c.stream(window)
+def _check_stream(c: CompiledSubtask, acc: np.ndarray, window: int, every: int = 1,
+                  query_every: int = 1, queries=None) -> SubtaskStream:
+    # Push acc frame by frame, querying every `every` frames from the first full window (or
+    # at the frame counts in `queries`), and compare each query with the full transform.
+    s = c.stream(window, query_every)
     for t in range(acc.shape[0]):
         s.push(acc[t])
         assert s.n_frames == t + 1
-        if t + 1 < window or (t + 1 - window) % every:
+        if t + 1 < window:
+            continue
+        if (t + 1 not in queries) if queries is not None else (t + 1 - window) % every:
             continue
         win = acc[t + 1 - window : t + 1].T
         np.testing.assert_array_equal(s.window(), win)
         np.testing.assert_array_equal(s.transform(), c.transform(win[None])[0])
         np.testing.assert_allclose(s.predict_proba(), c.predict_proba(win[None])[0],
                                    rtol=0, atol=1e-12)
+    return s
 
 
 @pytest.fixture(scope="module")
@@ -50,13 +56,94 @@ def derived():
 @pytest.mark.parametrize("features", [("raw",), ("raw", "mstd", "jerk"), ("mstd", "jerk")])
 def test_stream_equals_full_transform_at_every_frame(features):
     c = _fit(features)
-    _check_stream(c, _walk(260, 3), 40)
+    acc = _walk(260, 3)
+    _check_stream(c, acc, 40)
+    _check_stream(c, acc, 40, every=4, query_every=4)
 
 
-def test_stream_on_100_frame_windows_with_large_dilations():
+@pytest.fixture(scope="module")
+def long():
     c = _fit(("raw", "mstd", "jerk"), n_frames=100, n_kernels=2000)
     assert c.parameters[2].max() >= 8
-    _check_stream(c, _walk(330, 3, seed=3), 100)
+    return c
+
+
+def test_stream_on_100_frame_windows_with_large_dilations(long):
+    _check_stream(long, _walk(330, 3, seed=3), 100)
+
+
+@pytest.mark.parametrize("query_every", [2, 5, 7])
+def test_prepared_queries_on_schedule(long, query_every):
+    # The controller's use: a query every k frames, the pushes in between prepare it.
+    _check_stream(long, _walk(330, 3, seed=11), 100, every=query_every,
+                  query_every=query_every)
+
+
+def test_prepared_queries_off_schedule(long):
+    # Queries at random frame counts (skipped, early, late, repeated frames apart) with a
+    # stream expecting one every 5 frames: each is exact whatever was prepared.
+    rng = np.random.default_rng(12)
+    queries = set((100 + np.cumsum(rng.integers(1, 9, 60))).tolist()) | {100, 101, 102}
+    _check_stream(long, _walk(400, 3, seed=12), 100, query_every=5, queries=queries)
+    # every frame with a stream expecting every 5th (each query restarts the preparation)
+    _check_stream(long, _walk(160, 3, seed=13), 100, query_every=5)
+
+
+def test_pushes_prepare_the_expected_window_in_even_slices(long):
+    # White box: the k - 1 pushes before an expected query prepare its window through its
+    # next-to-last frame, in nondecreasing slices; the query's own push prepares nothing.
+    k, w = 5, 100
+    acc = _walk(200, 3, seed=14)
+    s = long.stream(w, k)
+    s.fill(acc[:w])
+    s.transform()
+    done = []
+    for t in range(w, w + k):
+        s.push(acc[t])
+        done.append((int(s._st[0]), int(s._st[1])))
+    t_last = w + k - 1
+    assert [d[0] for d in done] == [t_last] * k
+    steps = [d[1] for d in done]
+    assert steps[k - 2] == steps[k - 1] == w - 2
+    assert np.all(np.diff(steps[:k - 1]) > 0)
+    win = acc[w + k - w : w + k].T
+    np.testing.assert_array_equal(s.transform(), long.transform(win[None])[0])
+    assert int(s._st[1]) == w - 1
+
+
+def test_prepared_after_reset_and_fill(long):
+    # A half-prepared window must not survive reset or fill, even for the same frame count.
+    k, w = 5, 100
+    a, b = _walk(220, 3, seed=15), _walk(220, 3, seed=16)
+    s = long.stream(w, k)
+    for t in range(w - 2):
+        s.push(a[t])
+    assert int(s._st[0]) == w - 1 and int(s._st[1]) >= 0  # the first window, in preparation
+    s.reset()
+    for t in range(w):
+        s.push(b[t])
+    np.testing.assert_array_equal(s.transform(), long.transform(b[:w].T[None])[0])
+    for t in range(w, w + 3):
+        s.push(b[t])
+    s.fill(a[:w - 2])  # shorter than the window: the first full window is expected
+    for t in range(w - 2, w + 2 * k):
+        s.push(a[t])
+        if (t + 1 - w) % k == 0:
+            win = a[t + 1 - w : t + 1].T
+            np.testing.assert_array_equal(s.transform(), long.transform(win[None])[0])
+    s.fill(b[10:10 + w + 3])  # then a query right after the fill, and on schedule after it
+    np.testing.assert_array_equal(s.transform(), long.transform(b[13:13 + w].T[None])[0])
+    for t in range(10 + w + 3, 10 + w + 3 + 3 * k):
+        s.push(b[t])
+        if (t + 1 - (10 + w + 3)) % k == 0:
+            win = b[t + 1 - w : t + 1].T
+            np.testing.assert_array_equal(s.transform(), long.transform(win[None])[0])
+    s.fill(a[:w + 7])  # no query after this fill: the schedule goes on from its end
+    for t in range(w + 7, w + 7 + 2 * k):
+        s.push(a[t])
+    assert int(s._st[0]) == w + 7 + 2 * k - 1 and int(s._st[1]) == w - 2
+    win = a[7 + 2 * k : w + 7 + 2 * k].T
+    np.testing.assert_array_equal(s.transform(), long.transform(win[None])[0])
 
 
 @pytest.mark.parametrize("features", [("raw",), ("raw", "mstd", "jerk")])
@@ -64,6 +151,7 @@ def test_univariate(features):
     c = _fit(features, n_axes=1)
     assert c.n_axes == 1
     _check_stream(c, _walk(200, 1, seed=4), 40)
+    _check_stream(c, _walk(200, 1, seed=4), 40, every=5, query_every=5)
 
 
 @pytest.mark.parametrize("classifier", ["ridge", "logistic"])
@@ -76,7 +164,9 @@ def test_two_classes(classifier):
 def test_window_other_than_the_training_length_and_shortest(derived):
     acc = _walk(200, 3, seed=6)
     _check_stream(derived, acc, 64, every=3)
+    _check_stream(derived, acc, 64, every=3, query_every=3)
     _check_stream(derived, acc, derived.min_frames)
+    _check_stream(derived, acc, derived.min_frames, every=5, query_every=5)
     with pytest.raises(ValueError, match="window_frames"):
         derived.stream(derived.min_frames - 1)
 
@@ -93,6 +183,8 @@ def test_moving_std_rounding_between_windows_is_recounted(derived):
     b = derived_channels(acc[1:w + 1].T[None], ("mstd",), 10)[0].astype(np.float32)
     assert np.any(a[:, 10:] != b[:, 9:-1])
     _check_stream(derived, acc, w)
+    _check_stream(derived, acc, w, every=5, query_every=5)
+    _check_stream(derived, acc, w, query_every=5, queries={40, 43, 47, 52, 53, 61, 90, 99})
 
 
 def _reference_c(z: np.ndarray, d: int, combo, taps) -> np.ndarray:
@@ -143,6 +235,7 @@ def test_biases_at_kernel_outputs_still_agree(n_axes):
                         rng.standard_normal((c0.coef.shape[0], nf)), c0.intercept,
                         features=c0.features, std_frames=c0.std_frames, n_axes=n_axes)
     _check_stream(c, acc, w)
+    _check_stream(c, acc, w, every=5, query_every=5)
 
 
 def test_reset_and_fill(derived):
@@ -187,3 +280,6 @@ def test_bad_frames_are_rejected(derived):
     np.testing.assert_array_equal(s.transform(), before)
     with pytest.raises(ValueError, match="window_frames"):
         derived.stream(40.5)
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="query_every"):
+            derived.stream(40, bad)

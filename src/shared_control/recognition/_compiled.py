@@ -189,21 +189,23 @@ class CompiledSubtask:
         """
         return self._proba_of_features(self.transform(windows, n_jobs))
 
-    def stream(self, window_frames: int) -> SubtaskStream:
+    def stream(self, window_frames: int, query_every: int = 1) -> SubtaskStream:
         """A :class:`SubtaskStream`: this classifier fed one accelerometer frame at a time.
 
         Its ``predict_proba()`` equals ``predict_proba(window[None])[0]`` of the window of
         the last ``window_frames`` pushed frames, at a fraction of the cost (exact and
-        incremental; see :mod:`shared_control.recognition._sliding`).
+        incremental; see :mod:`shared_control.recognition._sliding`). With queries every
+        ``query_every`` frames, the pushes in between prepare the next query's window.
 
         Raises
         ------
         ValueError
-            When ``window_frames`` is shorter than :attr:`min_frames`.
+            When ``window_frames`` is shorter than :attr:`min_frames`, or ``query_every``
+            is not a positive integer.
         """
         from shared_control.recognition._sliding import SubtaskStream
 
-        return SubtaskStream(self, window_frames)
+        return SubtaskStream(self, window_frames, query_every)
 
     # --------------------------------------------------------------------------- persistence
     def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
