@@ -52,8 +52,11 @@ _CLOCK = time.perf_counter
 #: missing in a version of the controller are skipped (the breakdown says which were found).
 _PARTS = {
     "_emg": ("push", "adl_proba", "indicator_states"),
-    "layers_": ("subtask_proba", "recall", "indicator_states"),
+    "layers_": ("subtask_proba", "recall", "indicator_states", "acc_adl_proba",
+                "emg_subtask_likelihood", "subtask_stream"),
 }
+#: Methods timed on the sub-task streams that ``layers_.subtask_stream`` hands out.
+_STREAM_PARTS = ("push", "fill", "predict_proba")
 
 
 class _Timed:
@@ -79,9 +82,12 @@ class _Timed:
                               dict(kwargs)))
             t = _CLOCK()
             try:
-                return attr(*args, **kwargs)
+                out = attr(*args, **kwargs)
             finally:
                 sink[key] += _CLOCK() - t
+            if name == "subtask_stream":  # time what the stream does from now on
+                return _Timed(out, _STREAM_PARTS, sink, "stream.")
+            return out
 
         return timed
 
@@ -166,6 +172,10 @@ def _instrumented_pass(ctrl, emg, acc, force, calls: list):
         saved[attr] = target
         setattr(ctrl, attr, _Timed(target, found, sink, prefix, ("subtask_proba",), calls))
         names += [prefix + m for m in found]
+        if "subtask_stream" in found:
+            names += [f"stream.{m}" for m in _STREAM_PARTS]
+    if getattr(ctrl, "_sub_streams", None):
+        ctrl._sub_streams = {}  # streams made before the wrapping would not be timed
     ctrl.reset()
     n = emg.shape[0]
     total = np.empty(n)
@@ -201,7 +211,8 @@ def _breakdown(total: np.ndarray, per: dict[str, np.ndarray]) -> None:
           f"{rest.sum() / ms.sum():6.1%} {rest[tail].sum() / ms[tail].sum():14.1%}")
     print(f"(p99 tail: the {int(tail.sum())} frames at or above the p99, mean "
           f"{ms[tail].mean():.3f} ms)")
-    heavy = per.get("subtask_proba", np.zeros_like(total)) > 0
+    heavy = (per.get("subtask_proba", np.zeros_like(total))
+             + per.get("stream.predict_proba", np.zeros_like(total))) > 0
     adl = per.get("emg.adl_proba", np.zeros_like(total)) > 0
     if heavy.any():
         print(f"frames with the sub-task classifier: {heavy.sum()} "

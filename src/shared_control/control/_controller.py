@@ -9,7 +9,7 @@ import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 
-from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
+from shared_control.control._adl_trackers import ADLFilter
 from shared_control.control._buffer import RingBuffer
 from shared_control.control._decision import LAYERS, Decision
 from shared_control.control._params import DEFAULT_THRESHOLDS
@@ -17,15 +17,13 @@ from shared_control.control._params import positive_int as _positive_int
 from shared_control.control._params import thresholds as _thresholds
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._sensors import SensorCheck, as_frame
-from shared_control.control._trackers import AdlView, FrameTracker, SegmentTracker, Timing
+from shared_control.control._trackers import AdlView, FrameTracker, Timing
 from shared_control.data import FORCE_STATES
 
 __all__ = ["DEFAULT_THRESHOLDS", "SharedController"]
 
 
 _N_ACC = 3
-#: The parameter objects of the controller (saved by type name and parameters).
-_PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
 
 
 class SharedController(BaseEstimator):
@@ -240,23 +238,10 @@ class SharedController(BaseEstimator):
             JSON-able facts about the fit (package version, data hash, trial ids, date), kept
             beside the model and shown by ``shared-control info``.
         """
-        from shared_control import state
+        from shared_control.control._controller_state import save_controller
 
         self._check_fitted()
-        if not hasattr(self.layers_, "to_state"):
-            raise TypeError("these layers cannot be saved (not made by fit_layers)")
-        params = self.get_params(deep=False)
-        params.pop("profile")
-        if not (params["random_state"] is None or isinstance(params["random_state"], int)):
-            params["random_state"] = None  # a Generator cannot be stored; the fit is done
-        for name in _PARTS:
-            part = getattr(self, f"{name}_")
-            params[name] = {"type": type(part).__name__, "params": part.get_params()}
-        layer_meta, arrays = self.layers_.to_state()
-        meta = {"type": "SharedController", "version": 2, "params": params,
-                "profile": self.profile.to_dict(), "layers": layer_meta}
-        state.save_state(directory, meta, arrays, kind="SharedController", force=force,
-                         provenance=provenance)
+        save_controller(self, directory, force=force, provenance=provenance)
 
     @classmethod
     def load(cls, directory) -> SharedController:
@@ -268,40 +253,9 @@ class SharedController(BaseEstimator):
             When the directory is missing files, was truncated or modified (sha256 manifest),
             or holds malformed content; the message names the file and field.
         """
-        from shared_control import state
-        from shared_control.control._layers import FittedLayers
-        from shared_control.data import Profile
-        from shared_control.errors import ModelFormatError, ProfileError
+        from shared_control.control._controller_state import load_controller
 
-        meta, arrays = state.load_state(directory, kind="SharedController")
-        where = f"{directory}: controller"
-        state.check_type(meta, "SharedController", (2,))
-        try:
-            profile = Profile.from_dict(meta["profile"])
-        except ProfileError as exc:
-            raise ModelFormatError(f"{where}: bad profile: {exc}") from None
-        except (KeyError, TypeError) as exc:
-            raise ModelFormatError(f"{where}: missing {exc}") from None
-        params = state.check_field(meta, "params", dict)
-        parts = {c.__name__: c for c in (ADLFilter, ADLHysteresis, FrameTracker, SegmentTracker,
-                                          SensorCheck, ActuationPolicy)}
-        params = dict(params)
-        try:
-            for name in _PARTS:
-                spec = params.get(name)
-                if not isinstance(spec, dict) or spec.get("type") not in parts or not isinstance(
-                        spec.get("params"), dict):
-                    raise ModelFormatError(f"{where}: params.{name} is malformed")
-                params[name] = parts[spec["type"]](**spec["params"])
-            layers = FittedLayers.from_state(profile, state.check_field(meta, "layers", dict),
-                                             arrays)
-            ctrl = cls.from_layers(profile, layers, **params)
-        except ModelFormatError:
-            raise
-        except (TypeError, ValueError) as exc:
-            raise ModelFormatError(f"{where}: bad parameters: {exc}") from None
-        ctrl.warm_up()
-        return ctrl
+        return load_controller(cls, directory)
 
     def warm_up(self) -> None:
         """Run every kernel once (numba compilation, caches) so the first real step is fast."""
@@ -336,6 +290,10 @@ class SharedController(BaseEstimator):
         k = self.layers_.emg_subtask_frames() if hasattr(self.layers_, "emg_subtask_frames") \
             else None
         self._emg_recent = RingBuffer(int(k), self.n_emg_channels_) if k else None
+        # The sub-task classifier fed frame by frame (exact; the query then costs a fraction
+        # of a whole-window transform), one per ADL as each has its own kernels.
+        self._sub_streams: dict | None = {} if hasattr(self.layers_, "subtask_stream") else None
+        self._sub_stream = None
         self.reset()
 
     def _check_fitted(self) -> None:
@@ -368,6 +326,7 @@ class SharedController(BaseEstimator):
         self._adl_conf = 0.0
         self._adl_run = self.adl_tracker_.start(len(self.adls_))
         self._run = None  # the sub-task tracker's state in the current ADL
+        self._sub_stream = None
 
     def _view(self, adl: str) -> AdlView:
         v = self._views.get(adl)
@@ -378,6 +337,17 @@ class SharedController(BaseEstimator):
     def _start_adl(self, adl: str) -> None:
         self._adl = adl
         self._run = self.subtask_tracker_.start(self._view(adl), self._timing)
+        if self._sub_streams is not None:
+            st = self._sub_streams.get(adl)
+            if st is None:
+                st = self._sub_streams[adl] = self.layers_.subtask_stream(
+                    adl, int(self.subtask_every_frames))
+            n = min(self._acc.n_pushed, self._sub_window)
+            if n:
+                st.fill(self._acc.window()[-n:])
+            else:
+                st.reset()
+            self._sub_stream = st
 
     # ------------------------------------------------------------------ the step
     def step(self, emg_frame, acc_frame, force_state, timestamp_s=None) -> Decision:
@@ -473,6 +443,8 @@ class SharedController(BaseEstimator):
         self._acc.push(acc, held)
         if self._emg_recent is not None:
             self._emg_recent.push(emg, held)
+        if self._sub_stream is not None:
+            self._sub_stream.push(acc)
         self._n_pushed += 1
         self._scheduled()
 
@@ -500,8 +472,11 @@ class SharedController(BaseEstimator):
                 self._run.observe_indicator(
                     n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
             if phase == self.subtask_every_frames // 2:
-                post = np.asarray(self.layers_.subtask_proba(
-                    self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
+                if self._sub_stream is not None:
+                    post = self._sub_stream.predict_proba()
+                else:
+                    post = np.asarray(self.layers_.subtask_proba(
+                        self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
                 if self._run.needs_emg and self._emg_recent is not None:
                     emg = self.layers_.emg_subtask_likelihood(self._adl,
                                                               self._emg_recent.window())

@@ -111,6 +111,12 @@ class Layers(Protocol):
     def emg_subtask_frames(self) -> int | None:
         """Trailing EMG frames :meth:`emg_subtask_likelihood` reads, or None without it."""
 
+    def subtask_stream(self, adl: str, query_every: int):
+        """Optional: an incremental form of :meth:`subtask_proba` for ``adl``, fed one
+        accelerometer frame at a time (``reset``, ``fill(frames)``, ``push(frame)``,
+        ``predict_proba()`` on the last ``subtask_window_frames`` frames), queried every
+        ``query_every`` frames."""
+
     def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
         """Scaled likelihood ``P(sub-task | EMG) / P(sub-task)`` ``(n_subtasks,)`` of the last
         EMG frames ``(n_frames, n_channels)``, or None."""
@@ -275,6 +281,10 @@ class FittedLayers:
     def emg_subtask_frames(self) -> int | None:
         return self._emg_frames
 
+    def subtask_stream(self, adl: str, query_every: int):
+        return self.subtask_models[adl].stream(self.subtask_window_frames,
+                                               query_every=int(query_every))
+
     def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
         m = self.emg_subtask_models.get(adl)
         if m is None:
@@ -301,6 +311,13 @@ class FittedLayers:
         first = next(iter(self.subtask_models.values()), None)
         if first is not None:
             first.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
+            # The stream's kernels too, prepared pushes included (any schedule compiles them).
+            st = first.stream(self.subtask_window_frames, query_every=5)
+            rng = np.random.default_rng(0)
+            st.fill(rng.uniform(0.5, 1.5, (self.subtask_window_frames, 3)))
+            for _ in range(10):
+                st.push(rng.uniform(0.5, 1.5, 3))
+            st.predict_proba()
         if self.acc_adl_model is not None:
             self.acc_adl_model.predict_proba(np.zeros((1, 3, self.adl_recognizer.window_frames)))
 

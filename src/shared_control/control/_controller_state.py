@@ -1,0 +1,79 @@
+"""The file form of a :class:`~shared_control.control.SharedController` (its ``save`` / ``load``).
+
+A controller folder is one :func:`shared_control.state.save_state` container of kind
+``SharedController`` (version 2): the parameters (each parameter object by type name and
+parameters), the profile, and the nested state of the fitted layers.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
+from shared_control.control._policy import ActuationPolicy
+from shared_control.control._sensors import SensorCheck
+from shared_control.control._trackers import FrameTracker, SegmentTracker
+
+__all__ = ["PARTS", "load_controller", "save_controller"]
+
+#: The parameter objects of the controller (saved by type name and parameters).
+PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
+
+
+def save_controller(ctrl: Any, directory, *, force: bool = False,
+                    provenance: dict | None = None) -> None:
+    """Write a fitted controller (see ``SharedController.save``; it checks the fit)."""
+    from shared_control import state
+
+    if not hasattr(ctrl.layers_, "to_state"):
+        raise TypeError("these layers cannot be saved (not made by fit_layers)")
+    params = ctrl.get_params(deep=False)
+    params.pop("profile")
+    if not (params["random_state"] is None or isinstance(params["random_state"], int)):
+        params["random_state"] = None  # a Generator cannot be stored; the fit is done
+    for name in PARTS:
+        part = getattr(ctrl, f"{name}_")
+        params[name] = {"type": type(part).__name__, "params": part.get_params()}
+    layer_meta, arrays = ctrl.layers_.to_state()
+    meta = {"type": "SharedController", "version": 2, "params": params,
+            "profile": ctrl.profile.to_dict(), "layers": layer_meta}
+    state.save_state(directory, meta, arrays, kind="SharedController", force=force,
+                     provenance=provenance)
+
+
+def load_controller(cls: type, directory) -> Any:
+    """Read a controller folder into ``cls`` (see ``SharedController.load``)."""
+    from shared_control import state
+    from shared_control.control._layers import FittedLayers
+    from shared_control.data import Profile
+    from shared_control.errors import ModelFormatError, ProfileError
+
+    meta, arrays = state.load_state(directory, kind="SharedController")
+    where = f"{directory}: controller"
+    state.check_type(meta, "SharedController", (2,))
+    try:
+        profile = Profile.from_dict(meta["profile"])
+    except ProfileError as exc:
+        raise ModelFormatError(f"{where}: bad profile: {exc}") from None
+    except (KeyError, TypeError) as exc:
+        raise ModelFormatError(f"{where}: missing {exc}") from None
+    params = state.check_field(meta, "params", dict)
+    parts = {c.__name__: c for c in (ADLFilter, ADLHysteresis, FrameTracker, SegmentTracker,
+                                      SensorCheck, ActuationPolicy)}
+    params = dict(params)
+    try:
+        for name in PARTS:
+            spec = params.get(name)
+            if not isinstance(spec, dict) or spec.get("type") not in parts or not isinstance(
+                    spec.get("params"), dict):
+                raise ModelFormatError(f"{where}: params.{name} is malformed")
+            params[name] = parts[spec["type"]](**spec["params"])
+        layers = FittedLayers.from_state(profile, state.check_field(meta, "layers", dict),
+                                         arrays)
+        ctrl = cls.from_layers(profile, layers, **params)
+    except ModelFormatError:
+        raise
+    except (TypeError, ValueError) as exc:
+        raise ModelFormatError(f"{where}: bad parameters: {exc}") from None
+    ctrl.warm_up()
+    return ctrl
