@@ -108,9 +108,11 @@ def test_emg_subtask_evidence_corrects_a_confused_classifier():
     assert grasp_share(1.0) > 0.6
 
 
-def test_emg_weight_is_checked():
+def test_emg_weight_and_habit_kappa_are_checked():
     with pytest.raises(ValueError, match="emg_weight"):
         make(subtask_tracker=FrameTracker(emg_weight=-1.0)).check_params()
+    with pytest.raises(ValueError, match="habit_kappa"):
+        make(subtask_tracker=FrameTracker(habit_kappa=0.0)).check_params()
 
 
 def test_frame_tracking_without_first_subtask_waits_for_the_classifier():

@@ -139,3 +139,22 @@ def test_habit_context_resolves_a_personal_swap():
     assert first.tolist() == [1, 3, 2]  # the first-order DBN expects d after c
     with pytest.raises(ValueError, match="kappa"):
         HabitContext(labels, seqs, kappa=0.0)
+
+
+def test_habit_next_rows_condition_each_row_on_its_predecessor():
+    labels = ["a", "b", "c", "d"]
+    seqs = [list("abcd"), list("acbd"), list("abcd"), list("acbd")]
+    ctx = HabitContext(labels, seqs, kappa=1.0)
+    dbn = np.full((4, 4), 0.05)
+    dbn[0, 1] = dbn[1, 2] = dbn[2, 3] = dbn[3, 3] = 0.85
+    # row c after a (the swap) -> b; row c after b -> d; row b after a -> c; row d: no data
+    m = ctx.next_rows(np.array([4, 0, 0, 2]), dbn)
+    assert int(np.argmax(m[2])) == 1
+    assert int(np.argmax(ctx.next_rows(np.array([4, 0, 1, 2]), dbn)[2])) == 3
+    assert int(np.argmax(m[1])) == 2
+    np.testing.assert_allclose(m[3], dbn[3])  # (c, d) never followed by anything: the DBN
+    # each row equals predict() of a joint with all mass on (prev, row)
+    for b, a in enumerate([4, 0, 0, 2]):
+        joint = np.zeros((5, 4))
+        joint[a, b] = 1.0
+        np.testing.assert_allclose(m[b], ctx.predict(joint, dbn).sum(axis=0))

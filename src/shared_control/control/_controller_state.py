@@ -11,8 +11,9 @@ from typing import Any
 
 from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
 from shared_control.control._policy import ActuationPolicy
+from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck
-from shared_control.control._trackers import FrameTracker, SegmentTracker
+from shared_control.control._trackers import FrameTracker
 
 __all__ = ["PARTS", "load_controller", "save_controller"]
 

@@ -268,6 +268,17 @@ class HabitContext:
                          where=pair[:, :, None] > 0)
         self._data = lam[:, :, None] * freq
 
+    def next_rows(self, prev: np.ndarray, transition: np.ndarray) -> np.ndarray:
+        """``M[b, c] = P(c | prev[b], b)``: each row's next sub-task given its own predecessor.
+
+        ``prev`` holds, per current state ``b``, the index of the sub-task before it
+        (``n_states``: none, the start of a trial); ``transition`` is the first-order matrix
+        the counts are shrunk to.
+        """
+        b = np.arange(self.lam.shape[1])
+        lam = self.lam[prev, b]
+        return self._data[prev, b] + (1.0 - lam)[:, None] * np.asarray(transition)
+
     def predict(self, joint, transition) -> np.ndarray:
         """Next pair belief ``B'[b, c] = sum_a B[a, b] P(c | a, b)`` from ``B[a, b]``.
 

@@ -200,4 +200,6 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     step("recall")
     return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
                         priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
-                        stds, emg_subtask)
+                        stds, emg_subtask,
+                        {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
+                         for adl in by_adl})

@@ -111,6 +111,10 @@ class Layers(Protocol):
     def emg_subtask_frames(self) -> int | None:
         """Trailing EMG frames :meth:`emg_subtask_likelihood` reads, or None without it."""
 
+    def habit_sequences(self, adl: str) -> list[list[str]] | None:
+        """Optional: the segment labels of each training trial of ``adl`` (the user's habits,
+        for a second-order context), or None."""
+
     def subtask_stream(self, adl: str, query_every: int):
         """Optional: an incremental form of :meth:`subtask_proba` for ``adl``, fed one
         accelerometer frame at a time (``reset``, ``fill(frames)``, ``push(frame)``,
@@ -163,6 +167,8 @@ class FittedLayers:
     emg_subtask_models : dict of str to EMGSubtaskClassifier, optional
         Per ADL, the current sub-task from the last EMG frames (classes among the ADL's
         sub-tasks): evidence the sub-task tracker may fuse with the accelerometer's.
+    sequences : dict of str to list of list of str, optional
+        Per ADL, the segment labels of each training trial (for ``FrameTracker(habit_kappa=)``).
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
@@ -170,7 +176,8 @@ class FittedLayers:
                  loop_counts: dict, ranges: SensorRanges | None = None,
                  force_counts: dict | None = None, acc_adl_model=None,
                  duration_stds: dict | None = None,
-                 emg_subtask_models: dict | None = None) -> None:
+                 emg_subtask_models: dict | None = None,
+                 sequences: dict | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -191,6 +198,8 @@ class FittedLayers:
         self.duration_stds = {a: np.asarray(v, dtype=np.float64)
                               for a, v in (duration_stds or {}).items()}
         self.emg_subtask_models = dict(emg_subtask_models or {})
+        self.sequences = {a: [[str(x) for x in seq] for seq in v]
+                          for a, v in (sequences or {}).items()}
         self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         frames = {int(m.frames) for m in self.emg_subtask_models.values()}
         if len(frames) > 1:
@@ -219,6 +228,10 @@ class FittedLayers:
                                    or (ds < 0).any()):
                 raise ValueError(f"duration spreads of ADL {adl!r} need {len(want)} finite "
                                  "values >= 0")
+            unknown = {x for seq in self.sequences.get(adl, ()) for x in seq} - set(want)
+            if unknown:
+                raise UnknownLabelError(f"training sequences of ADL {adl!r} hold sub-tasks "
+                                        f"{sorted(unknown)} not in the profile")
             em = self.emg_subtask_models.get(adl)
             if em is not None:
                 index = {c: i for i, c in enumerate(want)}
@@ -280,6 +293,9 @@ class FittedLayers:
 
     def emg_subtask_frames(self) -> int | None:
         return self._emg_frames
+
+    def habit_sequences(self, adl: str) -> list[list[str]] | None:
+        return self.sequences.get(adl)
 
     def subtask_stream(self, adl: str, query_every: int):
         return self.subtask_models[adl].stream(self.subtask_window_frames,
@@ -347,6 +363,7 @@ class FittedLayers:
             "loop_counts": self.loop_counts,
             "ranges": None if self.ranges is None else self.ranges.to_list(),
             "force_counts": {a: v.tolist() for a, v in self.force_counts.items()},
+            "sequences": self.sequences,
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -438,6 +455,12 @@ class FittedLayers:
                                        "table of counts") from None
         if tuple(str(c) for c in rec.classes_) != tuple(adls):
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
+        seqs = state.check_field(meta, "sequences", dict, optional=True, default={})
+        for adl, v in seqs.items():
+            if adl not in adls or not isinstance(v, list) or len(v) > 100_000 or any(
+                    not isinstance(q, list) or len(q) > 100_000
+                    or any(not isinstance(x, str) for x in q) for q in v):
+                raise ModelFormatError(f"state field 'sequences': bad entry {adl!r}")
         emg_sub = {}
         for adl, key in state.check_field(meta, "emg_subtask", dict, optional=True,
                                           default={}).items():
@@ -446,7 +469,7 @@ class FittedLayers:
             emg_sub[adl] = EMGSubtaskClassifier.from_state(*state.unnest(key, meta, arrays))
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub)
+                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
 

@@ -17,12 +17,12 @@ Sub-task trackers (every probability vector is ordered like ``profile.subtasks(a
   forward-filtered (docs/control.md), else the DBN is queried with the recognised label and
   the hard EMG indicator as in the paper.
 
-The ADL trackers are in :mod:`shared_control.control._adl_trackers`.
+The ADL trackers are in :mod:`shared_control.control._adl_trackers`, the segment tracker in
+:mod:`shared_control.control._segment_tracker`.
 """
 
 from __future__ import annotations
 
-from collections import deque
 from dataclasses import dataclass, field
 from numbers import Integral, Real
 
@@ -30,6 +30,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from shared_control.control._filter import (
+    HabitContext,
     LoopHazard,
     indicator_posterior,
     mixed_transition,
@@ -39,7 +40,6 @@ from shared_control.control._filter import (
 __all__ = [
     "AdlView",
     "FrameTracker",
-    "SegmentTracker",
     "Timing",
 ]
 
@@ -88,6 +88,8 @@ class AdlView:
         ``data.FORCE_STATES``), None when the layers do not provide it.
     duration_std : (n,) float or None
         Standard deviation of each sub-task's duration in the training data, frames.
+    sequences : list of list of str or None
+        Segment labels of each training trial (the user's habits).
     """
 
     labels: tuple[str, ...]
@@ -100,6 +102,7 @@ class AdlView:
     hazard: LoopHazard | None
     force: np.ndarray | None = None
     duration_std: np.ndarray | None = None
+    sequences: list | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -113,7 +116,18 @@ class AdlView:
                    np.asarray(layers.duration(adl), dtype=f),
                    np.asarray(layers.class_prior(adl), dtype=f),
                    layers.loop_hazard(adl), layers.force_likelihood(adl),
-                   layers.duration_std(adl))
+                   layers.duration_std(adl),
+                   layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None)
+
+    def habit(self, kappa: float) -> HabitContext | None:
+        """The user's second-order habits with ``kappa`` pseudo-counts (cached; None without
+        training sequences). Loop exits stay first order (the indicator decides there)."""
+        key = ("habit", float(kappa))
+        if key not in self._hmm:
+            exits = () if self.hazard is None else [self.labels[i] for i in self.hazard.tables]
+            self._hmm[key] = None if not self.sequences else HabitContext(
+                self.labels, self.sequences, float(kappa), exits)
+        return self._hmm[key]
 
     def hmm(self, period_frames: int, floor: float) -> np.ndarray:
         """Transition of the current sub-task over one classifier period (cached).
@@ -218,12 +232,17 @@ class FrameTracker(BaseEstimator):
         Exponent of the EMG sub-task model's scaled likelihood (``Layers.
         emg_subtask_likelihood``: which muscles work in the last frames), folded in at every
         tick beside the accelerometer's; 0: the EMG is not sub-task evidence.
+    habit_kappa : float or None
+        With a number, moving on follows the user's second-order habits ``P(next | previous,
+        current)`` of the training trials, shrunk to the DBN with ``habit_kappa``
+        pseudo-counts (``HabitContext``; the previous sub-task is the tracked one); None:
+        the DBN alone.
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
                  force_weight: float = 1.0, indicator_weight: float | None = None,
                  durations: str = "gamma", min_spread: float = 0.3,
-                 emg_weight: float = 0.35) -> None:
+                 emg_weight: float = 0.35, habit_kappa: float | None = None) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
@@ -231,6 +250,7 @@ class FrameTracker(BaseEstimator):
         self.durations = durations
         self.min_spread = min_spread
         self.emg_weight = emg_weight
+        self.habit_kappa = habit_kappa
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -245,6 +265,8 @@ class FrameTracker(BaseEstimator):
                 raise ValueError(f"{name} must be in [0, 100], got {w!r}")
         if self.indicator_weight is not None:
             _positive(self.indicator_weight, "indicator_weight")
+        if self.habit_kappa is not None:
+            _positive(self.habit_kappa, "habit_kappa", high=1e6)
         if self.durations not in ("geometric", "gamma"):
             raise ValueError(f"durations must be 'geometric' or 'gamma', got {self.durations!r}")
         _positive(self.min_spread, "min_spread", high=10.0)
@@ -266,6 +288,7 @@ class _FrameRun(_Run):
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
         self.emg_weight = float(tracker.emg_weight)
         self.needs_emg = self.emg_weight > 0.0
+        self.habit = None if tracker.habit_kappa is None else view.habit(tracker.habit_kappa)
         self.indicator_weight = tracker.indicator_weight
         self.needs_indicator = tracker.indicator_weight is not None
         self.indicator: np.ndarray | None = None
@@ -275,7 +298,28 @@ class _FrameRun(_Run):
         """The per-state EMG indicator of the window ending now (used at the next tick)."""
         self.indicator = np.asarray(states, dtype=np.float64)
 
+    def _habit_move(self, move: np.ndarray) -> np.ndarray:
+        """``move`` with each row's next sub-task conditioned on its predecessor: the tracked
+        previous sub-task for the tracked current one, the current one for the others (mass
+        there has moved on from it)."""
+        n = move.shape[0]
+        prev = np.full(n, n if self.current is None else self.current, dtype=np.intp)
+        if self.current is not None:
+            prev[self.current] = self.history[-1] if self.history else n
+        m = self.habit.next_rows(prev, move)
+        rows = m.sum(axis=1, keepdims=True)
+        return m / np.where(rows > 0, rows, 1.0)
+
     def _transition(self) -> np.ndarray:
+        if self.habit is not None:
+            v = self.view
+            move = 0.5 * (v.t0 + v.t1)
+            if self.indicator is not None:
+                pi = v.indicator_prior if v.hazard is None else v.hazard.prior(
+                    v.indicator_prior, self.history)
+                move = mixed_transition(v.t0, v.t1, indicator_posterior(
+                    self.indicator, pi, float(self.indicator_weight)))
+            return v.period_transition(self._habit_move(move), self.timing.period, self.floor)
         if self.indicator is None:
             return self.trans
         v = self.view
@@ -362,7 +406,8 @@ class _DurationRun(_FrameRun):
             q = indicator_posterior(self.indicator, pi, float(self.indicator_weight))
             m = mixed_transition(v.t0, v.t1, q)
         # Segments of the same sub-task follow each other in loops: keep the diagonal.
-        return m / np.where(m.sum(axis=1, keepdims=True) > 0, m.sum(axis=1, keepdims=True), 1.0)
+        m = m / np.where(m.sum(axis=1, keepdims=True) > 0, m.sum(axis=1, keepdims=True), 1.0)
+        return m if self.habit is None else self._habit_move(m)
 
     def _prior(self, n_pushed: int) -> np.ndarray:
         n, n_ticks = self.hazard.shape
@@ -389,174 +434,3 @@ class _DurationRun(_FrameRun):
             self.joint = j / s
         self.belief = self.joint.sum(axis=1)
         return self.belief
-
-
-class SegmentTracker(BaseEstimator):
-    """Segment ends from label changes, the DBN at each end (the paper's pipeline).
-
-    Parameters
-    ----------
-    hysteresis : int
-        Consecutive classifications a new label needs before it counts as a segment end
-        (1 = at once).
-    correction : bool
-        Forward-filter the segments (the classifier posterior as a scaled likelihood, the DBN
-        as the prior, the EMG indicator as soft per-state evidence with the loop hazard as its
-        prior); False: the DBN queried with the recognised label and the hard indicator.
-    evidence_weight : float
-        Exponent of the classifier likelihood in the filter (with ``correction``).
-    """
-
-    def __init__(self, hysteresis: int = 2, correction: bool = True,
-                 evidence_weight: float = 0.5) -> None:
-        self.hysteresis = hysteresis
-        self.correction = correction
-        self.evidence_weight = evidence_weight
-
-    #: Which training windows the sub-task classifier needs: ending at each segment end.
-    windows = "segments"
-
-    def check(self) -> None:
-        """Validate the parameters (ValueError naming the bad one)."""
-        _count(self.hysteresis, "hysteresis")
-        if not isinstance(self.correction, bool | np.bool_):
-            raise ValueError(f"correction must be a bool, got {self.correction!r}")
-        _positive(self.evidence_weight, "evidence_weight")
-
-    def start(self, view: AdlView, timing: Timing) -> _SegmentRun:
-        """The stream state of one ADL."""
-        return _SegmentRun(self, view, timing)
-
-
-class _SegmentRun(_Run):
-    needs_indicator = True
-
-    def __init__(self, tracker: SegmentTracker, view: AdlView, timing: Timing) -> None:
-        super().__init__(view)
-        self.hysteresis = int(tracker.hysteresis)
-        self.correction = bool(tracker.correction)
-        self.weight = float(tracker.evidence_weight)
-        k = timing.period
-        # Frames between a segment's start and its detection: the label flips once the newest
-        # half of the classifier window is the new segment, on average half a period after
-        # that, plus the hysteresis ticks.
-        self.lag = timing.subtask_window // 2 + k // 2 + (self.hysteresis - 1) * k
-        # Per-state EMG indicator evidence of recent ticks: (pushed frame, (n,) vector).
-        self.indicators: deque[tuple[int, np.ndarray]] = deque(
-            maxlen=2 + (self.lag + timing.window) // k)
-        self.stable: int | None = None  # raw label of the observed segment
-        self.post_sum: np.ndarray | None = None
-        self.n_post = 0
-        self.prior: np.ndarray | None = None
-        self.seg_end = 0  # expected end of the observed segment, in pushed frames
-        self.cand: int | None = None  # a new label waiting for its hysteresis
-        self.cand_count = 0
-        self.cand_post: list[np.ndarray] = []
-
-    def observe_indicator(self, n_pushed: int, states: np.ndarray) -> None:
-        """Record the per-state EMG indicator evidence of the window ending now."""
-        self.indicators.append((n_pushed, np.asarray(states, dtype=np.float64)))
-
-    def _indicator_at(self, frame: int) -> np.ndarray | None:
-        """Indicator evidence of the tick nearest to ``frame`` (the estimated segment end)."""
-        if not self.indicators:
-            return None
-        return min(self.indicators, key=lambda e: abs(e[0] - frame))[1]
-
-    def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None) -> None:
-        """Fold in one classification of the window ending at ``n_pushed`` (``force`` is not
-        used by this tracker)."""
-        label = int(np.argmax(post))
-        if label == self.stable:
-            self.post_sum += post
-            self.n_post += 1
-            self.cand, self.cand_count, self.cand_post = None, 0, []
-        else:
-            if label == self.cand:
-                self.cand_count += 1
-            else:
-                self.cand, self.cand_count, self.cand_post = label, 1, []
-            self.cand_post.append(post)
-            if self.cand_count >= self.hysteresis:
-                # A segment end: the new label has been seen long enough.
-                if self.stable is None:
-                    self.prior = self.view.initial
-                else:
-                    self._close(n_pushed - self.lag)
-                self._open(self.cand, n_pushed - self.lag, np.sum(self.cand_post, axis=0),
-                           len(self.cand_post))
-                self.cand, self.cand_count, self.cand_post = None, 0, []
-        if self.stable is not None:
-            self.started = True
-            self._outputs(n_pushed)
-
-    def _open(self, label: int, start: int, post_sum: np.ndarray, n: int) -> None:
-        self.stable = label
-        self.post_sum = np.array(post_sum, dtype=np.float64)
-        self.n_post = n
-        self.seg_end = start + max(1, round(float(self.view.duration[label])))
-
-    def _estimate(self) -> np.ndarray:
-        """Belief over the observed segment's sub-task (one-hot raw label without correction)."""
-        if not self.correction:
-            b = np.zeros(len(self.view.labels))
-            b[self.stable] = 1.0
-            return b
-        b = self.prior * scaled_likelihood(self.post_sum / self.n_post, self.view.class_prior,
-                                           self.weight)
-        return b / b.sum()
-
-    def _next_prior(self, belief: np.ndarray, end: int) -> np.ndarray:
-        """Distribution of the segment after the observed one, which ends at frame ``end``."""
-        v = self.view
-        ev = self._indicator_at(end)
-        if ev is None:
-            ev = np.zeros(v.t0.shape[0])
-        if self.correction:
-            pi = v.indicator_prior if v.hazard is None else v.hazard.prior(v.indicator_prior,
-                                                                            self.history)
-            p = belief @ mixed_transition(v.t0, v.t1, indicator_posterior(ev, pi))
-        else:
-            # The paper's DBN query: the hard indicator of the recognised sub-task.
-            p = belief @ (v.t1 if ev[self.stable] >= 0.5 else v.t0)
-        return p / p.sum()
-
-    def _conf_of(self, belief: np.ndarray, i: int) -> float:
-        if self.correction:
-            return float(belief[i])
-        return float(self.post_sum[i] / self.n_post)
-
-    def _close(self, end: int) -> None:
-        """The observed segment ended at ``end``: fix its estimate, move the prior on."""
-        belief = self._estimate()
-        self.last = int(np.argmax(belief))
-        self.last_conf = self._conf_of(belief, self.last)
-        self.prior = self._next_prior(belief, end)
-        self.history.append(self.last)
-
-    def _outputs(self, n_pushed: int) -> None:
-        belief = self._estimate()
-        if n_pushed < self.seg_end:
-            # Layer 1 still sees the segment: the current sub-task is the observed one.
-            cur = int(np.argmax(belief))
-            self.current = cur
-            self.sub_conf = (self._conf_of(belief, cur) if self.last is None
-                             else self.last_conf)
-            self.int_conf = float(self.prior[cur])
-            return
-        # Past the segment's expected duration: layer 2 anticipates the next sub-task.
-        nxt = self._next_prior(belief, self.seg_end)
-        obs = int(np.argmax(belief))
-        ahead = int(np.argmax(nxt))
-        if ahead == self.stable:
-            # The DBN expects the same sub-task again (a loop on itself): the classifier cannot
-            # see that boundary, so the duration splits the segment.
-            self._close(self.seg_end)
-            self._open(self.stable, self.seg_end, self.post_sum / self.n_post, 1)
-            self._outputs(n_pushed)
-            return
-        self.last = obs
-        self.last_conf = self._conf_of(belief, obs)
-        self.sub_conf = self.last_conf
-        self.current = ahead
-        self.int_conf = float(nxt[ahead])
