@@ -292,8 +292,16 @@ class SharedController(BaseEstimator):
         self._emg_recent = RingBuffer(int(k), self.n_emg_channels_) if k else None
         # The sub-task classifier fed frame by frame (exact; the query then costs a fraction
         # of a whole-window transform), one per ADL as each has its own kernels.
-        self._sub_streams: dict | None = {} if hasattr(self.layers_, "subtask_stream") else None
+        self._sub_streams: dict | None = None
+        if hasattr(self.layers_, "subtask_stream"):
+            # Made up front: making one costs milliseconds, an ADL switch must not.
+            self._sub_streams = {adl: self.layers_.subtask_stream(
+                adl, int(self.subtask_every_frames)) for adl in self.adls_}
         self._sub_stream = None
+        # The accelerometer ADL classifier runs on every full window's ADL frame: fed every
+        # frame too, so that frame pays only for the newest positions.
+        self._acc_adl_stream = (self.layers_.acc_adl_stream(int(self.adl_every_frames))
+                                if hasattr(self.layers_, "acc_adl_stream") else None)
         self.reset()
 
     def _check_fitted(self) -> None:
@@ -327,6 +335,8 @@ class SharedController(BaseEstimator):
         self._adl_run = self.adl_tracker_.start(len(self.adls_))
         self._run = None  # the sub-task tracker's state in the current ADL
         self._sub_stream = None
+        if self._acc_adl_stream is not None:
+            self._acc_adl_stream.reset()
 
     def _view(self, adl: str) -> AdlView:
         v = self._views.get(adl)
@@ -445,6 +455,8 @@ class SharedController(BaseEstimator):
             self._emg_recent.push(emg, held)
         if self._sub_stream is not None:
             self._sub_stream.push(acc)
+        if self._acc_adl_stream is not None:
+            self._acc_adl_stream.push(acc)
         self._n_pushed += 1
         self._scheduled()
 
@@ -489,7 +501,8 @@ class SharedController(BaseEstimator):
         acc = None
         if self._n_pushed >= self.window_frames:
             # The accelerometer ADL classifier was trained on full windows.
-            acc = self.layers_.acc_adl_proba(self._acc.window())
+            acc = (self.layers_.acc_adl_proba(self._acc.window())
+                   if self._acc_adl_stream is None else self._acc_adl_stream.predict_proba())
         i, conf = self._adl_run.update(proba, acc)
         label = self.adls_[i]
         if label != self._adl:

@@ -115,6 +115,10 @@ class Layers(Protocol):
         """Optional: the segment labels of each training trial of ``adl`` (the user's habits,
         for a second-order context), or None."""
 
+    def acc_adl_stream(self, query_every: int):
+        """Optional: :meth:`acc_adl_proba` fed frame by frame (same interface as
+        :meth:`subtask_stream`), or None."""
+
     def subtask_stream(self, adl: str, query_every: int):
         """Optional: an incremental form of :meth:`subtask_proba` for ``adl``, fed one
         accelerometer frame at a time (``reset``, ``fill(frames)``, ``push(frame)``,
@@ -296,6 +300,13 @@ class FittedLayers:
 
     def habit_sequences(self, adl: str) -> list[list[str]] | None:
         return self.sequences.get(adl)
+
+    def acc_adl_stream(self, query_every: int):
+        """The accelerometer ADL classifier fed frame by frame (None without it)."""
+        if self.acc_adl_model is None:
+            return None
+        return self.acc_adl_model.stream(int(self.adl_recognizer.window_frames),
+                                         query_every=int(query_every))
 
     def subtask_stream(self, adl: str, query_every: int):
         return self.subtask_models[adl].stream(self.subtask_window_frames,
