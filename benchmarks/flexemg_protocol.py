@@ -13,6 +13,11 @@ range, electrode shift over ``arraymap.mat`` when it sits next to the session fo
 prototypes bundled with weight ``--weight``) before testing. Every session is normalised with
 the training session's channel range (as the published code does for test data).
 
+``--emg-lda`` classifies the same test windows (``--ngram`` frames) with
+:class:`~shared_control.recognition.EMGSubtaskClassifier` instead (the mean log-MAV of the
+window's frames, a shrunk linear discriminant): the streaming controller's EMG sub-task
+evidence, checked on real EMG (gestures here, not sub-tasks).
+
 The last printed line is ``accuracy=0.XXXX``.
 
 Usage::
@@ -32,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from shared_control.data import flexemg_windows, load_flexemg, load_flexemg_arraymap
-from shared_control.recognition import ENCODERS, HDCClassifier
+from shared_control.recognition import ENCODERS, EMGSubtaskClassifier, HDCClassifier
 
 
 def _first_trials(folder: str, k: int) -> list[int]:
@@ -58,6 +63,8 @@ def main(argv=None) -> float:
     ap.add_argument("--weight", type=float, default=0.5,
                     help="weight of the new session in the prototypes (adapt)")
     ap.add_argument("--no-shift", action="store_true", help="no electrode-shift search")
+    ap.add_argument("--emg-lda", action="store_true",
+                    help="EMGSubtaskClassifier(frames=--ngram) instead of the HDC classifier")
     ap.add_argument("--no-renormalize", action="store_true", help="keep the channel range")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
@@ -71,6 +78,13 @@ def main(argv=None) -> float:
     t_load = time.perf_counter() - t0
     Xtr, ytr = flexemg_windows(train, args.ngram)
     Xte, yte = flexemg_windows(test, args.ngram)
+    if args.emg_lda:
+        lda = EMGSubtaskClassifier(frames=args.ngram).fit(Xtr, ytr)
+        acc = float(np.mean(lda.predict(Xte) == yte))
+        print(f"train={args.train} ({len(ytr)} windows)  test={args.test} ({len(yte)} windows)")
+        print(f"EMGSubtaskClassifier(frames={args.ngram})")
+        print(f"accuracy={acc:.4f}")
+        return acc
     t0 = time.perf_counter()
     clf = HDCClassifier(dim=args.dim, ngram=args.ngram, n_levels=args.levels,
                         encoder=args.encoder, anchor=args.anchor,
