@@ -239,8 +239,11 @@ def plot(result: Mapping[str, Any], path: str | Path, *, chance: float | None = 
         ys = [r["accuracy"] for r in rows]
         ax.plot(xs, ys, marker=marker, color=colour, label=label)
         for x, y in zip(xs, ys, strict=True):
-            ax.annotate(f"{y:.1%}", (x, y), textcoords="offset points", xytext=(0, dy),
-                        ha="center", fontsize=9, color=colour)
+            # Beside the point where a target marker sits above it, so the two do not overlap.
+            side = bool(targets) and x in targets and dy > 0
+            ax.annotate(f"{y:.1%}", (x, y), textcoords="offset points",
+                        xytext=(14, -3) if side else (0, dy), ha="left" if side else "center",
+                        fontsize=9, color=colour)
     if targets:
         tx = sorted(targets)
         ax.plot(tx, [targets[x] for x in tx], ls="none", marker="_", ms=22, mew=2.5,
