@@ -313,3 +313,43 @@ def test_adapt_recalibrates_in_place_and_refuses_bad_sessions(profile, dataset):
     assert len(out) == t.n_frames and any(not d.safe for d in out)
     ref = list(replay(before, t))
     assert [d.adl_confidence for d in out] != [d.adl_confidence for d in ref]
+
+
+class _NoStreams:
+    """The fitted layers without their stream methods: the controller falls back to
+    whole-window transforms."""
+
+    def __init__(self, layers):
+        self._layers = layers
+
+    def __getattr__(self, name):
+        if name in ("subtask_stream", "acc_adl_stream"):
+            raise AttributeError(name)
+        return getattr(self._layers, name)
+
+
+def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, dataset):
+    # Two ADLs back to back in one stream (no reset between), so the ADL changes mid-stream
+    # and the new ADL's sub-task stream is refilled from the ring buffer.
+    trials = [dataset.select(trials=[2], adl=a).trials[0] for a in ADLS[:2]]
+    fields = ("actuation", "adl", "adl_confidence", "subtask", "subtask_confidence", "reason")
+
+    emg = np.concatenate([t.emg for t in trials])
+    acc = np.concatenate([t.acc for t in trials])
+    force = np.concatenate([t.force_state for t in trials]).astype(str)
+
+    def run(ctrl):
+        ctrl.reset()
+        steps = (ctrl.step(emg[i], acc[i], force[i], timestamp_s=0.05 * i)
+                 for i in range(len(emg)))
+        return [tuple(getattr(d, f) for f in fields) for d in steps]
+
+    from shared_control.control import ADLHysteresis
+
+    # Every recognition may switch the ADL, so the second trial's ADL is taken up.
+    kw = dict(dim=DIM, random_state=0, adl_tracker=ADLHysteresis(n=1))
+    slow = SharedController.from_layers(profile, _NoStreams(fitted.layers_), **kw)
+    fast = SharedController.from_layers(profile, fitted.layers_, **kw)
+    out = run(fast)
+    assert len({d[1] for d in out if d[1] is not None}) == 2  # both ADLs were followed
+    assert out == run(slow)
