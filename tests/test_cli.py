@@ -485,6 +485,20 @@ def test_n_kernels_reaches_the_closed_loop(monkeypatch):
     stages = pipeline._stages(None, None, cfg)
     dict((k, run) for k, _, run, _ in stages)["closed_loop"]()
     assert seen["n_kernels"] == 252 and seen["dim"] == 512
+    assert seen["subjects"] == 1  # no dataset with a held-out subject: the first user
+
+
+def test_the_report_plays_a_held_out_user_in_the_closed_loop(monkeypatch):
+    from types import SimpleNamespace
+
+    from shared_control.experiments import closed_loop, pipeline
+
+    seen = {}
+    monkeypatch.setattr(closed_loop, "run", lambda *a, **k: seen.update(k) or {})
+    stages = pipeline._stages(SimpleNamespace(subjects=["S1", "S2", "S3", "S4"]), None,
+                              pipeline.Config(n_kernels=252, dim=512))
+    dict((k, run) for k, _, run, _ in stages)["closed_loop"]()
+    assert seen["subjects"] == ["S3"]
 
 
 # -------------------------------------------------------------------------------- progress

@@ -332,7 +332,7 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
             from shared_control.experiments.streaming import HELD_OUT_SUBJECTS
 
             # A held-out user when the twin has one (the settings were tuned on S1-S2).
-            held = [s for s in HELD_OUT_SUBJECTS if s in dataset.subjects][:1]
+            held = [s for s in HELD_OUT_SUBJECTS if s in getattr(dataset, "subjects", ())][:1]
             return closed_loop.run(dataset, profile, dim=cfg.dim, random_state=cfg.seed,
                                    n_kernels=cfg.n_kernels, subjects=held or 1)
 
