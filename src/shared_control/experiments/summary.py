@@ -13,6 +13,7 @@ from typing import Any
 
 from shared_control.experiments import user_report
 from shared_control.experiments.report import Figure, Section
+from shared_control.experiments.user_report import _get, _ok
 
 __all__ = ["HEADER", "REPORT_ORDER", "headline_rows", "print_table", "sections"]
 
@@ -42,18 +43,6 @@ def _loss(x: float | None) -> str:
     if x is None:
         return "loss n/a"
     return f"loss {100 * x:.1f} pts" + (" (above ideal)" if x < -0.0005 else "")
-
-
-def _get(d: dict, *keys, default=None):
-    for k in keys:
-        if not isinstance(d, dict) or k not in d:
-            return default
-        d = d[k]
-    return d
-
-
-def _ok(m: Any) -> bool:
-    return isinstance(m, dict) and bool(m) and "skipped" not in m
 
 
 def _chance(metrics: dict, key: str) -> str:
