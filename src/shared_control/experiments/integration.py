@@ -78,6 +78,8 @@ from typing import Any
 
 import numpy as np
 
+from shared_control.experiments._plotting import percent_axis
+
 __all__ = ["PAPER", "plot", "run"]
 
 #: The paper's reported figures (Sec. IV-D, Fig. 4b) and the target of this project's issue 6.
@@ -467,17 +469,6 @@ def _pts(loss: float) -> str:
     return f"loss {100 * loss:.1f} pts" + (" (above ideal)" if loss < -0.0005 else "")
 
 
-def _percent_axis(ax, label: str | None = None) -> None:
-    from matplotlib.ticker import PercentFormatter
-
-    ax.set_ylim(0, 1.04)
-    ax.set_yticks(np.linspace(0, 1, 6))
-    ax.yaxis.set_major_formatter(PercentFormatter(xmax=1, decimals=0))
-    ax.tick_params(labelsize=10)
-    if label:
-        ax.set_ylabel(label, fontsize=10)
-
-
 def plot(result: dict[str, Any], path: str | Path, *, chance=None,
          chance_label: str = "chance") -> None:
     """Per-ADL accuracy (ideal / integrated / corrected) and actuation accuracy, as a PNG.
@@ -529,7 +520,7 @@ def plot(result: dict[str, Any], path: str | Path, *, chance=None,
             ax.hlines([levels[i] for i in k], k - 0.45, k + 0.45, color="0.2", ls=":", lw=2,
                       zorder=3, label=chance_label)
     ax.set_xticks(x, [a.replace("_", " ") for a in adls] + ["mean"], rotation=25, ha="right")
-    _percent_axis(ax, "next sub-task accuracy, t >= 1 (%)")
+    percent_axis(ax, "next sub-task accuracy, t >= 1 (%)")
     loss = result["loss"]
     ax.set_title(f"Integrated: {_pts(loss['integrated'])}; with correction: "
                  f"{_pts(loss['corrected'])}\n(loss = ideal minus measured; paper: about "

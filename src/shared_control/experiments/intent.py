@@ -62,6 +62,7 @@ from typing import Any
 import numpy as np
 
 from shared_control._rng import as_generator
+from shared_control.experiments._plotting import percent_axis
 from shared_control.intent import IntentModel
 
 __all__ = ["MODELS", "PAPER", "plot", "run"]
@@ -386,17 +387,6 @@ def _chance_segments(ax, levels: Sequence[float | None], half: float) -> None:
                   label=_CHANCE, zorder=3)
 
 
-def _percent_axis(ax, label: str | None) -> None:
-    from matplotlib.ticker import PercentFormatter
-
-    ax.set_ylim(0, 1.04)
-    ax.set_yticks(np.linspace(0, 1, 6))
-    ax.yaxis.set_major_formatter(PercentFormatter(xmax=1, decimals=0))
-    ax.tick_params(labelsize=10)
-    if label:
-        ax.set_ylabel(label, fontsize=10)
-
-
 def plot(result: dict[str, Any], path: str | Path) -> None:
     """Grouped bars per ADL and per subject (mean ± std over subjects), like the paper's Fig. 4a.
 
@@ -445,7 +435,7 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
                          + [base["mean"]], 0.45)
     names = [a.replace("_", " ") + ("*" if a in result["recurrent_adls"] else "") for a in adls]
     ax1.set_xticks(x, [*names, "mean"], rotation=25, ha="right")
-    _percent_axis(ax1, "next sub-task accuracy (%)")
+    percent_axis(ax1, "next sub-task accuracy (%)")
     ax1.set_title("per ADL (* recurrent), leave-one-trial-out per subject\n"
                   "error bars: ± std over subjects (mean: over subject means)", fontsize=11)
     handles, labels = ax1.get_legend_handles_labels()
@@ -461,7 +451,7 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
     if base is not None:
         _chance_segments(ax2, [base["per_subject"].get(s) for s in subjects], 0.45)
     ax2.set_xticks(xs, subjects)
-    _percent_axis(ax2, None)
+    percent_axis(ax2, None)
     ax2.set_title("per subject, pooled over ADLs\n(no error bars)", fontsize=11)
     # below both panels, where it covers no bar
     fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=10, frameon=False)
