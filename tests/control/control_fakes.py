@@ -125,6 +125,12 @@ class FakeLayers:
     def acc_adl_proba(self, acc_window):
         return None
 
+    #: Per ADL, ``P(hold so far | sub-task)`` ``(n, 2)`` (None: the layers have none).
+    held = None
+
+    def held_likelihood(self, adl):
+        return None if self.held is None else np.asarray(self.held[adl], dtype=np.float64)
+
     #: Frames the fake EMG sub-task evidence reads (None: the layers have none).
     emg_frames = None
 

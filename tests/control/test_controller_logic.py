@@ -11,6 +11,7 @@ from control_fakes import N_CH, SUBTASKS, FakeLayers, FakeProfile, stream
 from sklearn.exceptions import NotFittedError
 
 from shared_control.control import (
+    HOLD_CONFIRM_FRAMES,
     REASONS,
     ADLHysteresis,
     Decision,
@@ -108,11 +109,64 @@ def test_emg_subtask_evidence_corrects_a_confused_classifier():
     assert grasp_share(1.0) > 0.6
 
 
+def _held_layers(confusion):
+    layers = FakeLayers(confusion=confusion, sub_conf=0.6)
+    # reach only before the first hold, tilt only after it, grasp either side
+    table = [[0.99, 0.01], [0.5, 0.5], [0.01, 0.99]]
+    layers.held = {"pour": table, "wipe": table}
+    return layers
+
+
+def test_held_evidence_keeps_a_reach_from_jumping_to_a_carrying_subtask():
+    # Every reach window is called "tilt"; no hold has happened since the stream started, so
+    # tilt (seen only after a hold in training) is out of the question with held_weight > 0.
+    def reach_share(weight):
+        ctrl = make(_held_layers({("pour", 0): 2}),
+                    subtask_tracker=FrameTracker(held_weight=weight))
+        emg, acc, _ = stream(0)
+        out = run(ctrl, emg, acc)
+        return float(np.mean([d.subtask == "reach" for d in out[100:130]]))
+
+    assert reach_share(0.0) < 0.5
+    assert reach_share(1.0) > 0.9
+
+
+@pytest.mark.parametrize("n_held, left_reach", [(HOLD_CONFIRM_FRAMES - 1, False),
+                                                 (HOLD_CONFIRM_FRAMES, True)])
+def test_a_hold_counts_once_confirmed(n_held, left_reach):
+    # The classifier is right (reach); after a confirmed hold reach is implausible.
+    ctrl = make(_held_layers({}))
+    emg, acc, _ = stream(0)
+    force = ["touch"] * len(emg)
+    force[105:105 + n_held] = ["gripping"] * n_held
+    out = [ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05) for i in range(130)]
+    assert out[104].subtask == "reach"
+    assert (out[125].subtask != "reach") is left_reach
+
+
+def test_an_adl_begun_after_a_hold_does_not_know_whether_it_held():
+    # A hold during "pour", then "wipe" begins: its reach is not ruled out by the hold of the
+    # ADL before (the tracker has no hold information for it until its own first hold).
+    ctrl = make(_held_layers({}))
+    e0, a0, _ = stream(0, n_cycles=1)
+    e1, a1, _ = stream(1, n_cycles=1, warm=300)  # a long reach: the ADL filter is sticky
+    emg, acc = np.concatenate([e0, e1]), np.concatenate([a0, a1])
+    force = ["touch"] * len(emg)
+    force[140:150] = ["gripping"] * 10
+    out = [ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05) for i in range(len(emg))]
+    start = len(e0)
+    wipe = [d for d in out[start:start + 300] if d.adl == "wipe"]
+    assert wipe, "the ADL did not switch"
+    assert np.mean([d.subtask == "reach" for d in wipe]) > 0.8
+
+
 def test_emg_weight_and_habit_kappa_are_checked():
     with pytest.raises(ValueError, match="emg_weight"):
         make(subtask_tracker=FrameTracker(emg_weight=-1.0)).check_params()
     with pytest.raises(ValueError, match="habit_kappa"):
         make(subtask_tracker=FrameTracker(habit_kappa=0.0)).check_params()
+    with pytest.raises(ValueError, match="held_weight"):
+        make(subtask_tracker=FrameTracker(held_weight=-1.0)).check_params()
 
 
 def test_frame_tracking_without_first_subtask_waits_for_the_classifier():

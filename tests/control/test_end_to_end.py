@@ -12,9 +12,11 @@ import numpy as np
 import pytest
 
 from shared_control.control import (
+    HOLD_CONFIRM_FRAMES,
     SegmentTracker,
     SharedController,
     current_windows,
+    held_so_far,
     replay,
     segment_windows,
 )
@@ -268,6 +270,44 @@ def test_current_windows_are_labelled_by_their_last_frame(dataset):
     assert acc.shape == (len(stops), 3, 100)
     assert labels == [str(trial.subtask[f - 1]) for f in stops]
     np.testing.assert_array_equal(acc[1], trial.acc[20:120].T)
+
+
+def test_held_so_far_needs_a_confirmed_hold():
+    n = HOLD_CONFIRM_FRAMES
+    fs = ["no_contact", "touch"] + ["gripping"] * (n - 1) + ["touch"] + ["slipping"] * n + [
+        "no_contact"]
+    got = held_so_far(fs)
+    first = 2 * n + 1  # the n-th frame of the second run of held frames
+    assert got.tolist() == [False] * first + [True] * (len(fs) - first)
+    assert not held_so_far(["gripping"] * (n - 1)).any()
+
+
+def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fitted):
+    import copy
+
+    from shared_control import state
+
+    layers = fitted.layers_
+    # open_jar: the reach comes before any hold, the carrying steps after it
+    lik = layers.held_likelihood("open_jar")
+    names = list(profile.subtasks("open_jar"))
+    assert lik.shape == (len(names), 2)
+    np.testing.assert_allclose(lik.sum(axis=1), 1.0)
+    assert lik[names.index("reach_jar"), 0] > 0.9 and lik[names.index("lift_jar"), 1] > 0.9
+    train = dataset.select(trials=[0, 1], adl="open_jar")
+    assert layers.held_counts["open_jar"].sum() == sum(t.n_frames for t in train)
+    d = _saved(tmp_path, fitted, "held")
+    loaded = SharedController.load(d)
+    np.testing.assert_array_equal(loaded.layers_.held_likelihood("open_jar"), lik)
+    meta, arrays = state.load_state(d, kind="SharedController")
+    key = next(p for p, _ in _leaves(meta) if "held_counts" in p)[:-2]
+    for i, bad in enumerate(([[1.0, 2.0, 3.0]] * len(names), [[-1.0, 1.0]] * len(names),
+                             "x")):
+        m = copy.deepcopy(meta)
+        _set(m, key, bad)
+        state.save_state(tmp_path / f"bad{i}", m, arrays, kind="SharedController")
+        with pytest.raises(ModelFormatError, match=r"hold counts|held_counts"):
+            SharedController.load(tmp_path / f"bad{i}")
 
 
 def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decisions):

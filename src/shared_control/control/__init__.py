@@ -37,15 +37,20 @@ from shared_control.control._sensors import SensorCheck, SensorRanges
 from shared_control.control._trackers import AdlView, FrameTracker, Timing
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
+    HELD_STATES,
+    HOLD_CONFIRM_FRAMES,
     acc_window,
     current_windows,
     emg_window,
+    held_so_far,
     segment_windows,
 )
 
 __all__ = [
     "CURRENT_STEP_FRAMES",
     "DEFAULT_THRESHOLDS",
+    "HELD_STATES",
+    "HOLD_CONFIRM_FRAMES",
     "LAYERS",
     "REASONS",
     "ADLFilter",
@@ -71,6 +76,7 @@ __all__ = [
     "filter_predictions",
     "filter_sequence",
     "fit_layers",
+    "held_so_far",
     "indicator_posterior",
     "mixed_transition",
     "opening_actuations",

@@ -18,6 +18,7 @@ from shared_control.control._params import thresholds as _thresholds
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._sensors import SensorCheck, as_frame
 from shared_control.control._trackers import AdlView, FrameTracker, Timing
+from shared_control.control._windows import HELD_STATES, HOLD_CONFIRM_FRAMES
 from shared_control.data import FORCE_STATES
 
 __all__ = ["DEFAULT_THRESHOLDS", "SharedController"]
@@ -318,6 +319,9 @@ class SharedController(BaseEstimator):
         self._frame = 0
         self._force: int | None = None
         self._last_ts: float | None = None
+        # Holds since the stream started (kept through a restart of the windows).
+        self._hold_frames = 0
+        self._held_ever = False
         self._sensors.reset()
         self._policy.reset()
         self._restart_windows()
@@ -347,6 +351,10 @@ class SharedController(BaseEstimator):
     def _start_adl(self, adl: str) -> None:
         self._adl = adl
         self._run = self.subtask_tracker_.start(self._view(adl), self._timing)
+        # Since this ADL began: no hold yet if the stream has seen none; unknown if a hold of
+        # an earlier ADL (or of this one, recognised late) came before.
+        self._run.observe_hold(True if self._hold_frames >= HOLD_CONFIRM_FRAMES
+                               else None if self._held_ever else False)
         if self._sub_streams is not None:
             st = self._sub_streams.get(adl)
             if st is None:
@@ -409,6 +417,7 @@ class SharedController(BaseEstimator):
         self._force = None if fs is None else FORCE_STATES.index(fs)
 
         if not drop:
+            self._note_hold(fs)
             if ts is not None:
                 self._last_ts = ts
             if emg is not None and acc is not None:
@@ -419,6 +428,13 @@ class SharedController(BaseEstimator):
                 self._push(self._good_emg if emg is None else emg,
                            self._good_acc if acc is None else acc, True)
         return self._decide(frame, faults, fs, ts)
+
+    def _note_hold(self, fs: str | None) -> None:
+        self._hold_frames = self._hold_frames + 1 if fs in HELD_STATES else 0
+        if self._hold_frames >= HOLD_CONFIRM_FRAMES:
+            self._held_ever = True
+            if self._run is not None:
+                self._run.observe_hold(True)
 
     def _timestamp(self, timestamp_s, faults: list[str]) -> tuple[float | None, bool]:
         """The checked timestamp and whether the frame is to be dropped (stale)."""

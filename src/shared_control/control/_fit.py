@@ -8,7 +8,12 @@ import numpy as np
 
 from shared_control.control._layers import FittedLayers, _check_trials
 from shared_control.control._sensors import SensorRanges
-from shared_control.control._windows import CURRENT_STEP_FRAMES, current_windows, segment_windows
+from shared_control.control._windows import (
+    CURRENT_STEP_FRAMES,
+    current_windows,
+    held_so_far,
+    segment_windows,
+)
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError
 
@@ -123,6 +128,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     stds: dict[str, list[float]] = {}
     priors: dict[str, list[float]] = {}
     force_counts: dict[str, np.ndarray] = {}
+    held_counts: dict[str, np.ndarray] = {}
     emg_subtask: dict[str, EMGSubtaskClassifier] = {}
     fs_index = {f: i for i, f in enumerate(FORCE_STATES)}
     for adl, ts in by_adl.items():
@@ -133,6 +139,11 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
             np.add.at(fc, ([sub_index[str(s)] for s in t.subtask],
                            [fs_index[str(f)] for f in t.force_state]), 1.0)
         force_counts[adl] = fc
+        hc = np.zeros((len(labels), 2))
+        for t in ts:
+            np.add.at(hc, ([sub_index[str(s)] for s in t.subtask],
+                           held_so_far(t.force_state).astype(np.intp)), 1.0)
+        held_counts[adl] = hc
         acc, y, groups = [], [], []
         length = {s: [] for s in labels}
         for i, t in enumerate(ts):
@@ -202,4 +213,4 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                         priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
                         stds, emg_subtask,
                         {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
-                         for adl in by_adl})
+                         for adl in by_adl}, held_counts)

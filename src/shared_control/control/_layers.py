@@ -104,6 +104,10 @@ class Layers(Protocol):
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         """``P(force state | sub-task)``, ``(n_subtasks, len(FORCE_STATES))``, or None."""
 
+    def held_likelihood(self, adl: str) -> np.ndarray | None:
+        """Optional: ``P(hold so far | sub-task)``, ``(n_subtasks, 2)`` (column 0: no hold
+        confirmed yet in the trial, column 1: one was; ``control.held_so_far``), or None."""
+
     def acc_adl_proba(self, acc_window: np.ndarray) -> np.ndarray | None:
         """ADL posterior ``(n_adls,)`` of a full accelerometer window ``(window_frames, 3)``, or
         None."""
@@ -173,6 +177,9 @@ class FittedLayers:
         sub-tasks): evidence the sub-task tracker may fuse with the accelerometer's.
     sequences : dict of str to list of list of str, optional
         Per ADL, the segment labels of each training trial (for ``FrameTracker(habit_kappa=)``).
+    held_counts : dict of str to array_like, optional
+        Per ADL, ``(n_subtasks, 2)`` training frames of each sub-task before and after the
+        trial's first confirmed hold (``held_so_far``).
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
@@ -181,7 +188,7 @@ class FittedLayers:
                  force_counts: dict | None = None, acc_adl_model=None,
                  duration_stds: dict | None = None,
                  emg_subtask_models: dict | None = None,
-                 sequences: dict | None = None) -> None:
+                 sequences: dict | None = None, held_counts: dict | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -204,6 +211,8 @@ class FittedLayers:
         self.emg_subtask_models = dict(emg_subtask_models or {})
         self.sequences = {a: [[str(x) for x in seq] for seq in v]
                           for a, v in (sequences or {}).items()}
+        self.held_counts = {a: np.asarray(v, dtype=np.float64)
+                            for a, v in (held_counts or {}).items()}
         self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         frames = {int(m.frames) for m in self.emg_subtask_models.values()}
         if len(frames) > 1:
@@ -247,11 +256,13 @@ class FittedLayers:
                 # Sub-tasks the model never saw get likelihood 1 (no opinion).
                 self._emg_cols[adl] = (cols, np.asarray(em.priors_, dtype=np.float64),
                                        np.ones(len(want)))
-            fc = self.force_counts.get(adl)
-            if fc is not None and (fc.shape != (len(want), len(FORCE_STATES)) or not np.all(
-                    np.isfinite(fc)) or (fc < 0).any()):
-                raise ValueError(f"force counts of ADL {adl!r} must be {len(want)} x "
-                                 f"{len(FORCE_STATES)} finite counts >= 0")
+            for what, table, cols in (("force", self.force_counts, len(FORCE_STATES)),
+                                      ("hold", self.held_counts, 2)):
+                c = table.get(adl)
+                if c is not None and (c.shape != (len(want), cols) or not np.all(
+                        np.isfinite(c)) or (c < 0).any()):
+                    raise ValueError(f"{what} counts of ADL {adl!r} must be {len(want)} x "
+                                     f"{cols} finite counts >= 0")
         self._hazards = {a: LoopHazard(profile.subtasks(a), profile.loops(a),
                                        self.loop_counts.get(a, {}))
                          for a in self.adls if profile.loops(a)}
@@ -329,6 +340,13 @@ class FittedLayers:
         c = c + 1.0  # one pseudo-frame per cell: a state never seen is rare, not impossible
         return c / c.sum(axis=1, keepdims=True)
 
+    def held_likelihood(self, adl: str) -> np.ndarray | None:
+        c = self.held_counts.get(adl)
+        if c is None:
+            return None
+        c = c + 1.0  # as for the force: never seen is rare, not impossible
+        return c / c.sum(axis=1, keepdims=True)
+
     def warm_up(self) -> None:
         """Run the numba kernels once (compilation and caches) before the first real frame."""
         s = self.emg_stream(self.subtask_window_frames)
@@ -375,6 +393,7 @@ class FittedLayers:
             "ranges": None if self.ranges is None else self.ranges.to_list(),
             "force_counts": {a: v.tolist() for a, v in self.force_counts.items()},
             "sequences": self.sequences,
+            "held_counts": {a: v.tolist() for a, v in self.held_counts.items()},
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -454,16 +473,8 @@ class FittedLayers:
             ranges = SensorRanges(*map(float, r))
         acc_adl = (CompiledSubtask.from_state(*state.unnest("acc_adl", meta, arrays))
                    if meta.get("acc_adl") is not None else None)
-        fcounts = {}
-        for adl, v in state.check_field(meta, "force_counts", dict, optional=True,
-                                        default={}).items():
-            if adl not in adls or not isinstance(v, list):
-                raise ModelFormatError(f"state field 'force_counts': bad entry {adl!r}")
-            try:
-                fcounts[adl] = np.asarray(v, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ModelFormatError(f"state field 'force_counts.{adl}': expected a "
-                                       "table of counts") from None
+        fcounts = _count_tables(meta, "force_counts", adls)
+        hcounts = _count_tables(meta, "held_counts", adls)
         if tuple(str(c) for c in rec.classes_) != tuple(adls):
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
         seqs = state.check_field(meta, "sequences", dict, optional=True, default={})
@@ -480,9 +491,24 @@ class FittedLayers:
             emg_sub[adl] = EMGSubtaskClassifier.from_state(*state.unnest(key, meta, arrays))
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs)
+                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
+
+
+def _count_tables(meta: dict, name: str, adls) -> dict[str, np.ndarray]:
+    """Per-ADL tables of counts of an optional state field (shapes are checked by the
+    constructor)."""
+    out = {}
+    for adl, v in state.check_field(meta, name, dict, optional=True, default={}).items():
+        if adl not in adls or not isinstance(v, list):
+            raise ModelFormatError(f"state field '{name}': bad entry {adl!r}")
+        try:
+            out[adl] = np.asarray(v, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ModelFormatError(f"state field '{name}.{adl}': expected a table of "
+                                   "counts") from None
+    return out
 
 
 # ------------------------------------------------------------------------------------ fit

@@ -90,6 +90,9 @@ class AdlView:
         Standard deviation of each sub-task's duration in the training data, frames.
     sequences : list of list of str or None
         Segment labels of each training trial (the user's habits).
+    held : (n, 2) float or None
+        ``P(hold so far | sub-task)`` of the training frames (column 0: no hold confirmed yet
+        in the trial, column 1: one was), None when the layers do not provide it.
     """
 
     labels: tuple[str, ...]
@@ -103,6 +106,7 @@ class AdlView:
     force: np.ndarray | None = None
     duration_std: np.ndarray | None = None
     sequences: list | None = None
+    held: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -117,7 +121,8 @@ class AdlView:
                    np.asarray(layers.class_prior(adl), dtype=f),
                    layers.loop_hazard(adl), layers.force_likelihood(adl),
                    layers.duration_std(adl),
-                   layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None)
+                   layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None,
+                   layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None)
 
     def habit(self, kappa: float) -> HabitContext | None:
         """The user's second-order habits with ``kappa`` pseudo-counts (cached; None without
@@ -195,6 +200,12 @@ class _Run:
         self.sub_conf = 0.0
         self.int_conf = 0.0
         self.history: list[int] = []  # estimates of the closed segments
+        self.held: bool | None = None  # a hold confirmed in this ADL yet (None: unknown)
+
+    def observe_hold(self, held: bool | None) -> None:
+        """Whether the hand has held an object since this ADL began: False (not yet, known
+        because the stream started with it), True (a hold was confirmed), None (unknown)."""
+        self.held = held
 
     def assume_first(self) -> None:
         """Before any classification: the ADL is in its first sub-task (the DBN's initial)."""
@@ -237,12 +248,18 @@ class FrameTracker(BaseEstimator):
         current)`` of the training trials, shrunk to the DBN with ``habit_kappa``
         pseudo-counts (``HabitContext``; the previous sub-task is the tracked one); None:
         the DBN alone.
+    held_weight : float
+        Exponent of ``P(hold so far | sub-task)`` (``Layers.held_likelihood``), folded in at
+        every tick while the controller knows whether the hand has held an object since the
+        ADL began: a release or a carry cannot come before the first grasp, a reach for the
+        object not after it. 0: not used.
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
                  force_weight: float = 1.0, indicator_weight: float | None = None,
                  durations: str = "gamma", min_spread: float = 0.3,
-                 emg_weight: float = 0.35, habit_kappa: float | None = None) -> None:
+                 emg_weight: float = 0.35, habit_kappa: float | None = None,
+                 held_weight: float = 1.0) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
@@ -251,6 +268,7 @@ class FrameTracker(BaseEstimator):
         self.min_spread = min_spread
         self.emg_weight = emg_weight
         self.habit_kappa = habit_kappa
+        self.held_weight = held_weight
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -259,7 +277,7 @@ class FrameTracker(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         _positive(self.evidence_weight, "evidence_weight")
         _fraction(self.floor, "floor")
-        for name in ("force_weight", "emg_weight"):
+        for name in ("force_weight", "emg_weight", "held_weight"):
             w = getattr(self, name)
             if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
                 raise ValueError(f"{name} must be in [0, 100], got {w!r}")
@@ -287,6 +305,7 @@ class _FrameRun(_Run):
         self.timing = timing
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
         self.emg_weight = float(tracker.emg_weight)
+        self.held_weight = float(tracker.held_weight) if view.held is not None else 0.0
         self.needs_emg = self.emg_weight > 0.0
         self.habit = None if tracker.habit_kappa is None else view.habit(tracker.habit_kappa)
         self.indicator_weight = tracker.indicator_weight
@@ -350,6 +369,8 @@ class _FrameRun(_Run):
             lik = lik * v.force[:, force] ** self.force_weight
         if self.emg_weight and emg is not None:
             lik = lik * emg ** self.emg_weight
+        if self.held_weight and self.held is not None:
+            lik = lik * v.held[:, int(self.held)] ** self.held_weight
         return lik
 
     def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:

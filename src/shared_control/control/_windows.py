@@ -4,12 +4,18 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["CURRENT_STEP_FRAMES", "acc_window", "current_windows", "emg_window",
-           "segment_windows"]
+__all__ = ["CURRENT_STEP_FRAMES", "HELD_STATES", "HOLD_CONFIRM_FRAMES", "acc_window",
+           "current_windows", "emg_window", "held_so_far", "segment_windows"]
 
 #: Spacing of the "current sub-task" training windows, frames (20: 1 s; 10 gave no better
 #: accuracy on subjects 1-2 of the synthetic twin for twice the training time).
 CURRENT_STEP_FRAMES = 20
+
+#: Force states in which the hand holds an object.
+HELD_STATES = ("slipping", "gripping")
+
+#: Consecutive held frames that confirm a hold (one spurious reading is not a grasp).
+HOLD_CONFIRM_FRAMES = 3
 
 
 def _trailing(x: np.ndarray, stop: int, n_frames: int) -> np.ndarray:
@@ -57,3 +63,17 @@ def current_windows(trial, n_frames: int = 100, step: int = CURRENT_STEP_FRAMES
         stops = [trial.n_frames]
     acc = np.stack([acc_window(trial, f, n_frames) for f in stops])
     return acc, [str(trial.subtask[f - 1]) for f in stops]
+
+
+def held_so_far(force_states, confirm: int = HOLD_CONFIRM_FRAMES) -> np.ndarray:
+    """Per frame: has a hold been confirmed at or before it (``confirm`` consecutive frames
+    in :data:`HELD_STATES`)? ``(n_frames,)`` bool, what the controller knows at that frame."""
+    held = np.isin(np.asarray(force_states).astype(str), HELD_STATES)
+    run = 0
+    out = np.zeros(held.size, dtype=bool)
+    for i, h in enumerate(held):
+        run = run + 1 if h else 0
+        if run >= confirm:
+            out[i:] = True
+            break
+    return out
