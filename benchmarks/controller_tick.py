@@ -53,7 +53,7 @@ _CLOCK = time.perf_counter
 _PARTS = {
     "_emg": ("push", "adl_proba", "indicator_states"),
     "layers_": ("subtask_proba", "recall", "indicator_states", "acc_adl_proba",
-                "emg_subtask_likelihood", "subtask_stream"),
+                "emg_subtask_likelihood", "subtask_stream", "recent_subtask_stream"),
 }
 #: Methods timed on the sub-task streams that ``layers_.subtask_stream`` hands out.
 _STREAM_PARTS = ("push", "fill", "predict_proba")
@@ -87,6 +87,8 @@ class _Timed:
                 sink[key] += _CLOCK() - t
             if name == "subtask_stream":  # time what the stream does from now on
                 return _Timed(out, _STREAM_PARTS, sink, "stream.")
+            if name == "recent_subtask_stream" and out is not None:
+                return _Timed(out, _STREAM_PARTS, sink, "recent.")
             return out
 
         return timed
@@ -174,8 +176,14 @@ def _instrumented_pass(ctrl, emg, acc, force, calls: list):
         names += [prefix + m for m in found]
         if "subtask_stream" in found:
             names += [f"stream.{m}" for m in _STREAM_PARTS]
-    if getattr(ctrl, "_sub_streams", None):
-        ctrl._sub_streams = {}  # streams made before the wrapping would not be timed
+        if "recent_subtask_stream" in found:
+            names += [f"recent.{m}" for m in _STREAM_PARTS]
+    if getattr(ctrl, "_streams", None) is not None:
+        from shared_control.control._streams import AdlStreams
+
+        # Streams made before the wrapping would not be timed.
+        ctrl._streams = AdlStreams(ctrl.layers_, ctrl.adls_, ctrl.subtask_every_frames,
+                                   ctrl._sub_window)
     ctrl.reset()
     n = emg.shape[0]
     total = np.empty(n)

@@ -131,6 +131,23 @@ class FakeLayers:
     def held_likelihood(self, adl):
         return None if self.held is None else np.asarray(self.held[adl], dtype=np.float64)
 
+    #: Window of the fake recent-motion classifier, frames (None: the layers have none).
+    recent_window_frames = None
+
+    def recent_class_prior(self, adl):
+        if self.recent_window_frames is None:
+            return None
+        return np.full(len(SUBTASKS[adl]), 1.0 / len(SUBTASKS[adl]))
+
+    def recent_subtask_proba(self, adl, acc_window):
+        # The newest frame's sub-task, right and confident.
+        if self.recent_window_frames is None:
+            return None
+        n = len(SUBTASKS[adl])
+        p = np.full(n, 0.1 / (n - 1))
+        p[min(max(round(float(acc_window[-1, 0])), 0), n - 1)] = 0.9
+        return p
+
     #: Frames the fake EMG sub-task evidence reads (None: the layers have none).
     emg_frames = None
 

@@ -109,6 +109,24 @@ def test_emg_subtask_evidence_corrects_a_confused_classifier():
     assert grasp_share(1.0) > 0.6
 
 
+def test_recent_motion_evidence_corrects_a_confused_classifier():
+    # The long-window classifier calls every "grasp" window "tilt"; the recent-motion one
+    # (whole-window fallback: the fake layers have no streams) sees the newest frames right.
+    def grasp_share(weight):
+        layers = FakeLayers(confusion={("pour", 1): 2}, sub_conf=0.6)
+        layers.recent_window_frames = 10
+        ctrl = make(layers, subtask_tracker=FrameTracker(recent_weight=weight))
+        emg, acc, labels = stream(0)
+        out = run(ctrl, emg, acc)
+        return float(np.mean([d.subtask == "grasp" for d, lab in zip(out, labels, strict=True)
+                              if lab == 1 and d.frame >= 110]))
+
+    assert grasp_share(0.0) < 0.3
+    assert grasp_share(1.0) > 0.6
+    with pytest.raises(ValueError, match="recent_weight"):
+        make(subtask_tracker=FrameTracker(recent_weight=-0.5)).check_params()
+
+
 def _held_layers(confusion):
     layers = FakeLayers(confusion=confusion, sub_conf=0.6)
     # reach only before the first hold, tilt only after it, grasp either side

@@ -6,6 +6,7 @@ enough that the whole chain (HDC EMG encoder, MiniRocket, DBN, recall) runs for 
 
 from __future__ import annotations
 
+import copy
 import json
 
 import numpy as np
@@ -283,8 +284,6 @@ def test_held_so_far_needs_a_confirmed_hold():
 
 
 def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fitted):
-    import copy
-
     from shared_control import state
 
     layers = fitted.layers_
@@ -308,6 +307,43 @@ def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fi
         state.save_state(tmp_path / f"bad{i}", m, arrays, kind="SharedController")
         with pytest.raises(ModelFormatError, match=r"hold counts|held_counts"):
             SharedController.load(tmp_path / f"bad{i}")
+
+
+def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profile, fitted,
+                                                                dataset):
+    from shared_control import state
+
+    layers = fitted.layers_
+    assert layers.recent_window_frames == 30 and set(layers.recent_models) == set(ADLS)
+    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
+    window = trial.acc[200:300]
+    p = layers.recent_subtask_proba("open_jar", window)
+    assert p.shape == (len(profile.subtasks("open_jar")),)
+    np.testing.assert_allclose(p.sum(), 1.0)
+    # the stream gives what the whole-window transform gives
+    st = layers.recent_subtask_stream("open_jar", 5)
+    st.fill(window[:-5])
+    for f in window[-5:]:
+        st.push(f)
+    np.testing.assert_allclose(st.predict_proba(), p, rtol=1e-9, atol=1e-12)
+    d = _saved(tmp_path, fitted, "recent")
+    loaded = SharedController.load(d).layers_
+    np.testing.assert_array_equal(loaded.recent_subtask_proba("open_jar", window), p)
+    np.testing.assert_array_equal(loaded.recent_class_prior("open_jar"),
+                                  layers.recent_class_prior("open_jar"))
+    meta, arrays = state.load_state(d, kind="SharedController")
+    key = next(p for p, _ in _leaves(meta) if "recent_priors" in p)[:-1]
+    for i, bad in enumerate(([0.5, 0.5], "x")):
+        m = copy.deepcopy(meta)
+        _set(m, key, bad)
+        state.save_state(tmp_path / f"bad{i}", m, arrays, kind="SharedController")
+        with pytest.raises(ModelFormatError, match="recent_priors"):
+            SharedController.load(tmp_path / f"bad{i}")
+    m = copy.deepcopy(meta)
+    _set(m, next(p for p, _ in _leaves(meta) if p[-1] == "recent_window_frames"), 4)
+    state.save_state(tmp_path / "badw", m, arrays, kind="SharedController")
+    with pytest.raises(ModelFormatError, match="recent_window_frames"):
+        SharedController.load(tmp_path / "badw")
 
 
 def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decisions):
@@ -363,7 +399,7 @@ class _NoStreams:
         self._layers = layers
 
     def __getattr__(self, name):
-        if name in ("subtask_stream", "acc_adl_stream"):
+        if name in ("subtask_stream", "acc_adl_stream", "recent_subtask_stream"):
             raise AttributeError(name)
         return getattr(self._layers, name)
 

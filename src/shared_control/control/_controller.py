@@ -17,6 +17,7 @@ from shared_control.control._params import positive_int as _positive_int
 from shared_control.control._params import thresholds as _thresholds
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._sensors import SensorCheck, as_frame
+from shared_control.control._streams import AdlStreams
 from shared_control.control._trackers import AdlView, FrameTracker, Timing
 from shared_control.control._windows import HELD_STATES, HOLD_CONFIRM_FRAMES
 from shared_control.data import FORCE_STATES
@@ -291,14 +292,10 @@ class SharedController(BaseEstimator):
         k = self.layers_.emg_subtask_frames() if hasattr(self.layers_, "emg_subtask_frames") \
             else None
         self._emg_recent = RingBuffer(int(k), self.n_emg_channels_) if k else None
-        # The sub-task classifier fed frame by frame (exact; the query then costs a fraction
-        # of a whole-window transform), one per ADL as each has its own kernels.
-        self._sub_streams: dict | None = None
-        if hasattr(self.layers_, "subtask_stream"):
-            # Made up front: making one costs milliseconds, an ADL switch must not.
-            self._sub_streams = {adl: self.layers_.subtask_stream(
-                adl, int(self.subtask_every_frames)) for adl in self.adls_}
-        self._sub_stream = None
+        # The sub-task and recent-motion classifiers fed frame by frame (exact; a query
+        # then costs a fraction of a whole-window transform).
+        self._streams = AdlStreams(self.layers_, self.adls_, int(self.subtask_every_frames),
+                                   sub_window)
         # The accelerometer ADL classifier runs on every full window's ADL frame: fed every
         # frame too, so that frame pays only for the newest positions.
         self._acc_adl_stream = (self.layers_.acc_adl_stream(int(self.adl_every_frames))
@@ -338,7 +335,7 @@ class SharedController(BaseEstimator):
         self._adl_conf = 0.0
         self._adl_run = self.adl_tracker_.start(len(self.adls_))
         self._run = None  # the sub-task tracker's state in the current ADL
-        self._sub_stream = None
+        self._streams.clear()
         if self._acc_adl_stream is not None:
             self._acc_adl_stream.reset()
 
@@ -355,17 +352,7 @@ class SharedController(BaseEstimator):
         # an earlier ADL (or of this one, recognised late) came before.
         self._run.observe_hold(True if self._hold_frames >= HOLD_CONFIRM_FRAMES
                                else None if self._held_ever else False)
-        if self._sub_streams is not None:
-            st = self._sub_streams.get(adl)
-            if st is None:
-                st = self._sub_streams[adl] = self.layers_.subtask_stream(
-                    adl, int(self.subtask_every_frames))
-            n = min(self._acc.n_pushed, self._sub_window)
-            if n:
-                st.fill(self._acc.window()[-n:])
-            else:
-                st.reset()
-            self._sub_stream = st
+        self._streams.switch(adl, self._acc)
 
     # ------------------------------------------------------------------ the step
     def step(self, emg_frame, acc_frame, force_state, timestamp_s=None) -> Decision:
@@ -469,8 +456,7 @@ class SharedController(BaseEstimator):
         self._acc.push(acc, held)
         if self._emg_recent is not None:
             self._emg_recent.push(emg, held)
-        if self._sub_stream is not None:
-            self._sub_stream.push(acc)
+        self._streams.push(acc)
         if self._acc_adl_stream is not None:
             self._acc_adl_stream.push(acc)
         self._n_pushed += 1
@@ -500,17 +486,22 @@ class SharedController(BaseEstimator):
                 self._run.observe_indicator(
                     n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
             if phase == self.subtask_every_frames // 2:
-                if self._sub_stream is not None:
-                    post = self._sub_stream.predict_proba()
+                if self._streams.sub is not None:
+                    post = self._streams.sub.predict_proba()
                 else:
                     post = np.asarray(self.layers_.subtask_proba(
                         self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
+                extra = {}
                 if self._run.needs_emg and self._emg_recent is not None:
-                    emg = self.layers_.emg_subtask_likelihood(self._adl,
-                                                              self._emg_recent.window())
-                    self._run.tick(post, n, self._force, emg)
-                else:
-                    self._run.tick(post, n, self._force)
+                    extra["emg"] = self.layers_.emg_subtask_likelihood(
+                        self._adl, self._emg_recent.window())
+                if self._run.needs_recent:
+                    if self._streams.recent is not None:
+                        extra["recent"] = self._streams.recent.predict_proba()
+                    elif hasattr(self.layers_, "recent_subtask_proba"):
+                        extra["recent"] = self.layers_.recent_subtask_proba(
+                            self._adl, self._acc.window())
+                self._run.tick(post, n, self._force, **extra)
 
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)

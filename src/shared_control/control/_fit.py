@@ -6,7 +6,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from shared_control.control._layers import FittedLayers, _check_trials
+from shared_control.control._checks import check_trials
+from shared_control.control._layers import FittedLayers
 from shared_control.control._sensors import SensorRanges
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
@@ -17,10 +18,14 @@ from shared_control.control._windows import (
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError
 
-__all__ = ["EMG_SUBTASK_STEP_FRAMES", "fit_layers"]
+__all__ = ["EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES", "fit_layers"]
 
 #: Spacing of the EMG sub-task training windows, frames (neighbours overlap by design).
 EMG_SUBTASK_STEP_FRAMES = 2
+
+#: Spacing of the recent-motion classifier's training windows, frames (short windows: more
+#: of them, each cheap).
+RECENT_STEP_FRAMES = 5
 
 
 def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
@@ -28,6 +33,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                recall_variant: str = "two_pv", subtask_windows: str = "current",
                acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
                subtask_cv: str = "windows", emg_subtask_frames: int | None = 5,
+               recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
                random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
@@ -69,6 +75,13 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         EMGSubtaskClassifier` (trained on the windows ending at every
         :data:`EMG_SUBTASK_STEP_FRAMES`-th frame of each trial, labelled with that frame's
         sub-task); None: no EMG sub-task evidence.
+    recent_window_frames : int or None
+        Accelerometer window of the per-ADL recent-motion classifier, frames (a
+        ``SubtaskClassifier`` with ``recent_kernels`` kernels on the windows ending every
+        :data:`RECENT_STEP_FRAMES` frames, labelled with the sub-task of their last frame): it
+        sees the newest movement undiluted by the long window's past. None: none.
+    recent_kernels : int
+        MiniRocket kernels of the recent-motion classifier.
     random_state : None, int or Generator
         Seeds every layer.
     adl_recognizer, subtask_models, recall_model : optional
@@ -104,7 +117,11 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     ws = w if subtask_window_frames is None else int(subtask_window_frames)
     if not 9 <= ws <= w:
         raise ValueError(f"subtask_window_frames must be in [9, window_frames={w}], got {ws}")
-    _check_trials(trials, profile, w)
+    rw = None if not recent_window_frames else int(recent_window_frames)
+    if rw is not None and not 9 <= rw <= w:
+        raise ValueError(f"recent_window_frames must be None or in [9, window_frames={w}], "
+                         f"got {rw}")
+    check_trials(trials, profile, w)
     by_adl: dict[str, list] = {}
     for t in trials:
         by_adl.setdefault(t.adl, []).append(t)
@@ -129,6 +146,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     priors: dict[str, list[float]] = {}
     force_counts: dict[str, np.ndarray] = {}
     held_counts: dict[str, np.ndarray] = {}
+    recent: dict[str, object] = {}
+    recent_priors: dict[str, list[float]] = {}
     emg_subtask: dict[str, EMGSubtaskClassifier] = {}
     fs_index = {f: i for i, f in enumerate(FORCE_STATES)}
     for adl, ts in by_adl.items():
@@ -164,6 +183,19 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
             clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seeds[1])
             g = np.array(groups) if subtask_cv == "trials" else None
             subtask[adl] = clf.fit(np.concatenate(acc), np.array(y), g).compile(labels)
+        if rw is not None:
+            xs, ys, gs = [], [], []
+            for i, t in enumerate(ts):
+                a, lab = current_windows(t, rw, RECENT_STEP_FRAMES)
+                xs.append(a)
+                ys += lab
+                gs += [i] * len(a)
+            if len(set(ys)) >= 2:
+                clf = SubtaskClassifier(n_kernels=int(recent_kernels), random_state=seeds[1])
+                g = np.array(gs) if subtask_cv == "trials" else None
+                recent[adl] = clf.fit(np.concatenate(xs), np.array(ys), g).compile(labels)
+                c = np.array([ys.count(s) for s in labels], dtype=np.float64)
+                recent_priors[adl] = (c / c.sum()).tolist()
         if emg_subtask_frames:
             k = int(emg_subtask_frames)
             xs, ys = [], []
@@ -213,4 +245,4 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                         priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
                         stds, emg_subtask,
                         {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
-                         for adl in by_adl}, held_counts)
+                         for adl in by_adl}, held_counts, recent, recent_priors, rw)

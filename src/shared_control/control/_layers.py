@@ -28,6 +28,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from shared_control import state
+from shared_control.control._checks import check_trials, count_tables, float_list
 from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
@@ -133,16 +134,16 @@ class Layers(Protocol):
         """Scaled likelihood ``P(sub-task | EMG) / P(sub-task)`` ``(n_subtasks,)`` of the last
         EMG frames ``(n_frames, n_channels)``, or None."""
 
+    def recent_subtask_stream(self, adl: str, query_every: int):
+        """Optional: the recent-motion classifier of ``adl`` as a stream (the interface of
+        :meth:`subtask_stream`, on its own shorter window), or None."""
 
-def _float_list(meta, key: str, n: int, *, low: float = 0.0, high: float = 1e7) -> np.ndarray:
-    v = state.check_field(meta, key, list)
-    try:
-        a = np.asarray(v, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise ModelFormatError(f"state field {key!r}: expected {n} numbers") from None
-    if a.shape != (n,) or not np.isfinite(a).all() or (a < low).any() or (a > high).any():
-        raise ModelFormatError(f"state field {key!r}: expected {n} numbers in [{low}, {high:g}]")
-    return a
+    def recent_class_prior(self, adl: str) -> np.ndarray | None:
+        """Optional: training class prior of the recent-motion classifier, or None."""
+
+    def recent_subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray | None:
+        """Optional: the recent-motion classifier's posterior of the last frames of an
+        accelerometer window ``(n_frames, 3)``, or None."""
 
 
 class FittedLayers:
@@ -180,6 +181,13 @@ class FittedLayers:
     held_counts : dict of str to array_like, optional
         Per ADL, ``(n_subtasks, 2)`` training frames of each sub-task before and after the
         trial's first confirmed hold (``held_so_far``).
+    recent_models : dict of str to CompiledSubtask, optional
+        Per ADL, the recent-motion classifier (the current sub-task from the last
+        ``recent_window_frames`` accelerometer frames).
+    recent_priors : dict of str to array_like, optional
+        Their training class priors (state order).
+    recent_window_frames : int, optional
+        Their window, frames (required with ``recent_models``).
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
@@ -188,7 +196,9 @@ class FittedLayers:
                  force_counts: dict | None = None, acc_adl_model=None,
                  duration_stds: dict | None = None,
                  emg_subtask_models: dict | None = None,
-                 sequences: dict | None = None, held_counts: dict | None = None) -> None:
+                 sequences: dict | None = None, held_counts: dict | None = None,
+                 recent_models: dict | None = None, recent_priors: dict | None = None,
+                 recent_window_frames: int | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -213,6 +223,14 @@ class FittedLayers:
                           for a, v in (sequences or {}).items()}
         self.held_counts = {a: np.asarray(v, dtype=np.float64)
                             for a, v in (held_counts or {}).items()}
+        self.recent_models = dict(recent_models or {})
+        self.recent_priors = {a: np.asarray(v, dtype=np.float64)
+                              for a, v in (recent_priors or {}).items()}
+        self.recent_window_frames = (None if recent_window_frames is None
+                                     else int(recent_window_frames))
+        if self.recent_models and not (self.recent_window_frames is not None
+                                       and 9 <= self.recent_window_frames <= 100_000):
+            raise ValueError("recent-motion classifiers need a window of 9 frames or more")
         self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         frames = {int(m.frames) for m in self.emg_subtask_models.values()}
         if len(frames) > 1:
@@ -227,11 +245,19 @@ class FittedLayers:
                 raise UnknownLabelError(f"ADL {adl!r} of the recognizer is not in profile "
                                         f"{profile.name!r}")
             want = tuple(profile.subtasks(adl))
+            recent = self.recent_models.get(adl)
             for name, got in (("intent model", tuple(intent.labels(adl))),
-                              ("sub-task classifier", tuple(self.subtask_models[adl].labels))):
+                              ("sub-task classifier", tuple(self.subtask_models[adl].labels)),
+                              ("recent-motion classifier",
+                               want if recent is None else tuple(recent.labels))):
                 if got != want:
                     raise UnknownLabelError(f"{name} of ADL {adl!r} has sub-tasks {list(got)}, "
                                             f"the profile {list(want)}")
+            rp = self.recent_priors.get(adl)
+            if (recent is None) != (rp is None) or (rp is not None and (
+                    rp.shape != (len(want),) or not np.all(np.isfinite(rp)) or (rp < 0).any())):
+                raise ValueError(f"recent-motion classifier of ADL {adl!r}: needs its class "
+                                 f"prior of {len(want)} finite values >= 0")
             if self.durations[adl].shape != (len(want),) or self.class_priors[adl].shape != (
                     len(want),):
                 raise ValueError(f"durations / class priors of ADL {adl!r} need {len(want)} "
@@ -333,6 +359,22 @@ class FittedLayers:
         out[cols] = m.proba_of_features(f)[0] / prior
         return out
 
+    def recent_subtask_stream(self, adl: str, query_every: int):
+        m = self.recent_models.get(adl)
+        if m is None:
+            return None
+        return m.stream(self.recent_window_frames, query_every=int(query_every))
+
+    def recent_class_prior(self, adl: str) -> np.ndarray | None:
+        return self.recent_priors.get(adl)
+
+    def recent_subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray | None:
+        m = self.recent_models.get(adl)
+        if m is None:
+            return None
+        w = np.ascontiguousarray(acc_window[-self.recent_window_frames:].T)
+        return m.predict_proba(w[None])[0]
+
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         c = self.force_counts.get(adl)
         if c is None:
@@ -353,13 +395,16 @@ class FittedLayers:
         for _ in range(max(self.min_emg_frames, 1)):
             s.push(np.full(self.n_emg_channels, 1e-3))
         s.adl_proba()
-        first = next(iter(self.subtask_models.values()), None)
-        if first is not None:
-            first.predict_proba(np.zeros((1, 3, self.subtask_window_frames)))
+        rng = np.random.default_rng(0)
+        firsts = [(next(iter(self.subtask_models.values()), None), self.subtask_window_frames),
+                  (next(iter(self.recent_models.values()), None), self.recent_window_frames)]
+        for first, w in firsts:
+            if first is None:
+                continue
+            first.predict_proba(np.zeros((1, 3, w)))
             # The stream's kernels too, prepared pushes included (any schedule compiles them).
-            st = first.stream(self.subtask_window_frames, query_every=5)
-            rng = np.random.default_rng(0)
-            st.fill(rng.uniform(0.5, 1.5, (self.subtask_window_frames, 3)))
+            st = first.stream(w, query_every=5)
+            st.fill(rng.uniform(0.5, 1.5, (w, 3)))
             for _ in range(10):
                 st.push(rng.uniform(0.5, 1.5, 3))
             st.predict_proba()
@@ -369,7 +414,7 @@ class FittedLayers:
     def adapt(self, dataset, *, weight: float | None = 0.5) -> None:
         """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
         trials = list(getattr(dataset, "trials", dataset))
-        _check_trials(trials, self.profile, 1)
+        check_trials(trials, self.profile, 1)
         n_ch = int(trials[0].emg.shape[1])
         if n_ch != self.n_emg_channels:
             raise DataFormatError(f"the new session has {n_ch} EMG channels, the model "
@@ -394,6 +439,8 @@ class FittedLayers:
             "force_counts": {a: v.tolist() for a, v in self.force_counts.items()},
             "sequences": self.sequences,
             "held_counts": {a: v.tolist() for a, v in self.held_counts.items()},
+            "recent_window_frames": self.recent_window_frames,
+            "recent_priors": {a: v.tolist() for a, v in self.recent_priors.items()},
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -411,6 +458,11 @@ class FittedLayers:
             meta["subtask"][adl] = f"subtask{i}"
             meta.update(m)
             arrays.update(a)
+            if adl in self.recent_models:
+                m, a = state.nest(f"recent{i}", *self.recent_models[adl].to_state())
+                meta.setdefault("recent", {})[adl] = f"recent{i}"
+                meta.update(m)
+                arrays.update(a)
             if adl in self.emg_subtask_models:
                 m, a = state.nest(f"emg_subtask{i}", *self.emg_subtask_models[adl].to_state())
                 meta.setdefault("emg_subtask", {})[adl] = f"emg_subtask{i}"
@@ -444,12 +496,13 @@ class FittedLayers:
             if not isinstance(key, str) or "/" in key or not key:
                 raise ModelFormatError(f"state field 'subtask': no classifier for ADL {adl!r}")
             subtask[adl] = CompiledSubtask.from_state(*state.unnest(key, meta, arrays))
-            durations[adl] = _float_list(state.check_field(meta, "durations", dict), adl, n,
-                                         low=1e-9)
-            priors[adl] = _float_list(state.check_field(meta, "class_priors", dict), adl, n)
+            durations[adl] = float_list(state.check_field(meta, "durations", dict), adl, n,
+                                        low=1e-9, field="durations")
+            priors[adl] = float_list(state.check_field(meta, "class_priors", dict), adl, n,
+                                     field="class_priors")
             spread = state.check_field(meta, "duration_stds", dict, optional=True, default={})
             if adl in spread:
-                stds[adl] = _float_list(spread, adl, n)
+                stds[adl] = float_list(spread, adl, n, field="duration_stds")
         window = state.check_field(meta, "subtask_window_frames", int, low=1, high=100_000)
         counts = state.check_field(meta, "loop_counts", dict)
         loop_counts = {}
@@ -473,8 +526,8 @@ class FittedLayers:
             ranges = SensorRanges(*map(float, r))
         acc_adl = (CompiledSubtask.from_state(*state.unnest("acc_adl", meta, arrays))
                    if meta.get("acc_adl") is not None else None)
-        fcounts = _count_tables(meta, "force_counts", adls)
-        hcounts = _count_tables(meta, "held_counts", adls)
+        fcounts = count_tables(meta, "force_counts", adls)
+        hcounts = count_tables(meta, "held_counts", adls)
         if tuple(str(c) for c in rec.classes_) != tuple(adls):
             raise ModelFormatError("state field 'adls' does not match the ADL recognizer")
         seqs = state.check_field(meta, "sequences", dict, optional=True, default={})
@@ -489,44 +542,24 @@ class FittedLayers:
             if adl not in adls or not isinstance(key, str) or "/" in key or not key:
                 raise ModelFormatError(f"state field 'emg_subtask': bad entry {adl!r}")
             emg_sub[adl] = EMGSubtaskClassifier.from_state(*state.unnest(key, meta, arrays))
+        recent = {}
+        for adl, key in state.check_field(meta, "recent", dict, optional=True,
+                                          default={}).items():
+            if adl not in adls or not isinstance(key, str) or "/" in key or not key:
+                raise ModelFormatError(f"state field 'recent': bad entry {adl!r}")
+            recent[adl] = CompiledSubtask.from_state(*state.unnest(key, meta, arrays))
+        rpriors = {}
+        spread = state.check_field(meta, "recent_priors", dict, optional=True, default={})
+        for adl in spread:
+            if adl not in adls:
+                raise ModelFormatError(f"state field 'recent_priors': bad entry {adl!r}")
+            rpriors[adl] = float_list(spread, adl, len(profile.subtasks(adl)),
+                                      field="recent_priors")
+        rwin = state.check_field(meta, "recent_window_frames", int, optional=True, low=9,
+                                 high=100_000)
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts)
+                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts,
+                       recent, rpriors, rwin)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
-
-
-def _count_tables(meta: dict, name: str, adls) -> dict[str, np.ndarray]:
-    """Per-ADL tables of counts of an optional state field (shapes are checked by the
-    constructor)."""
-    out = {}
-    for adl, v in state.check_field(meta, name, dict, optional=True, default={}).items():
-        if adl not in adls or not isinstance(v, list):
-            raise ModelFormatError(f"state field '{name}': bad entry {adl!r}")
-        try:
-            out[adl] = np.asarray(v, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ModelFormatError(f"state field '{name}.{adl}': expected a table of "
-                                   "counts") from None
-    return out
-
-
-# ------------------------------------------------------------------------------------ fit
-def _check_trials(trials: list, profile, window_frames: int) -> None:
-    if not trials:
-        raise DataFormatError("the dataset has no trials")
-    known = set(profile.adls)
-    for t in trials:
-        where = f"trial {t.subject}/{t.adl}/{t.trial}"
-        if t.adl not in known:
-            raise UnknownLabelError(f"{where}: ADL {t.adl!r} is not in profile {profile.name!r}")
-        bad = sorted({str(s) for s in np.unique(t.subtask)} - set(profile.subtasks(t.adl)))
-        if bad:
-            raise UnknownLabelError(f"{where}: sub-tasks {bad} are not in the profile's "
-                                    f"{t.adl!r}")
-        if t.n_frames < window_frames:
-            raise DataFormatError(f"{where}: {t.n_frames} frames; fitting needs at least "
-                                  f"{window_frames} (the window, window_frames)")
-    n_ch = {int(t.emg.shape[1]) for t in trials}
-    if len(n_ch) > 1:
-        raise DataFormatError(f"the trials have different EMG channel counts {sorted(n_ch)}")

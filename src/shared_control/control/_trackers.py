@@ -93,6 +93,8 @@ class AdlView:
     held : (n, 2) float or None
         ``P(hold so far | sub-task)`` of the training frames (column 0: no hold confirmed yet
         in the trial, column 1: one was), None when the layers do not provide it.
+    recent_prior : (n,) float or None
+        Training class prior of the recent-motion classifier, None without one.
     """
 
     labels: tuple[str, ...]
@@ -107,6 +109,7 @@ class AdlView:
     duration_std: np.ndarray | None = None
     sequences: list | None = None
     held: np.ndarray | None = None
+    recent_prior: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -122,7 +125,9 @@ class AdlView:
                    layers.loop_hazard(adl), layers.force_likelihood(adl),
                    layers.duration_std(adl),
                    layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None,
-                   layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None)
+                   layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None,
+                   layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
+                   else None)
 
     def habit(self, kappa: float) -> HabitContext | None:
         """The user's second-order habits with ``kappa`` pseudo-counts (cached; None without
@@ -190,6 +195,7 @@ class _Run:
 
     needs_indicator = False
     needs_emg = False
+    needs_recent = False
 
     def __init__(self, view: AdlView) -> None:
         self.view = view
@@ -253,13 +259,17 @@ class FrameTracker(BaseEstimator):
         every tick while the controller knows whether the hand has held an object since the
         ADL began: a release or a carry cannot come before the first grasp, a reach for the
         object not after it. 0: not used.
+    recent_weight : float
+        Exponent of the recent-motion classifier's scaled likelihood (``Layers.
+        recent_subtask_stream``: the current sub-task from the last ``recent_window_frames``
+        of the accelerometer), folded in at every tick; 0: not used.
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
                  force_weight: float = 1.0, indicator_weight: float | None = None,
                  durations: str = "gamma", min_spread: float = 0.3,
                  emg_weight: float = 0.35, habit_kappa: float | None = None,
-                 held_weight: float = 1.0) -> None:
+                 held_weight: float = 1.0, recent_weight: float = 0.3) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
@@ -269,6 +279,7 @@ class FrameTracker(BaseEstimator):
         self.emg_weight = emg_weight
         self.habit_kappa = habit_kappa
         self.held_weight = held_weight
+        self.recent_weight = recent_weight
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -277,7 +288,7 @@ class FrameTracker(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         _positive(self.evidence_weight, "evidence_weight")
         _fraction(self.floor, "floor")
-        for name in ("force_weight", "emg_weight", "held_weight"):
+        for name in ("force_weight", "emg_weight", "held_weight", "recent_weight"):
             w = getattr(self, name)
             if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
                 raise ValueError(f"{name} must be in [0, 100], got {w!r}")
@@ -306,6 +317,9 @@ class _FrameRun(_Run):
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
         self.emg_weight = float(tracker.emg_weight)
         self.held_weight = float(tracker.held_weight) if view.held is not None else 0.0
+        self.recent_weight = (float(tracker.recent_weight) if view.recent_prior is not None
+                              else 0.0)
+        self.needs_recent = self.recent_weight > 0.0
         self.needs_emg = self.emg_weight > 0.0
         self.habit = None if tracker.habit_kappa is None else view.habit(tracker.habit_kappa)
         self.indicator_weight = tracker.indicator_weight
@@ -361,8 +375,8 @@ class _FrameRun(_Run):
             prior = 0.5 * prior + 0.5 / prior.size
         return prior
 
-    def _evidence(self, post: np.ndarray, force: int | None,
-                  emg: np.ndarray | None = None) -> np.ndarray:
+    def _evidence(self, post: np.ndarray, force: int | None, emg: np.ndarray | None = None,
+                  recent: np.ndarray | None = None) -> np.ndarray:
         v = self.view
         lik = scaled_likelihood(post, v.class_prior, self.weight)
         if self.force_weight and force is not None:
@@ -371,6 +385,8 @@ class _FrameRun(_Run):
             lik = lik * emg ** self.emg_weight
         if self.held_weight and self.held is not None:
             lik = lik * v.held[:, int(self.held)] ** self.held_weight
+        if self.recent_weight and recent is not None:
+            lik = lik * scaled_likelihood(recent, v.recent_prior, self.recent_weight)
         return lik
 
     def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -380,12 +396,12 @@ class _FrameRun(_Run):
         return self.belief
 
     def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None,
-             emg: np.ndarray | None = None) -> None:
+             emg: np.ndarray | None = None, recent: np.ndarray | None = None) -> None:
         """Predict with the HMM, update with the classifier posterior of the newest window
-        (and the force state ``force``, an index into ``FORCE_STATES``, and the EMG sub-task
-        likelihood ``emg``, when weighted)."""
+        (and the force state ``force``, an index into ``FORCE_STATES``, the EMG sub-task
+        likelihood ``emg`` and the recent-motion posterior ``recent``, when weighted)."""
         prior = self._prior(n_pushed)
-        b = self._update(self._evidence(post, force, emg), prior)
+        b = self._update(self._evidence(post, force, emg, recent), prior)
         cur = int(np.argmax(b))
         if self.current is not None and cur != self.current and self.started:
             # The tracked sub-task changed: the one before is the recognised previous one.

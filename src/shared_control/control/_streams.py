@@ -1,0 +1,75 @@
+"""The accelerometer classifiers of the current ADL, fed frame by frame.
+
+Each ADL has its own sub-task classifier and recent-motion classifier (their own kernels), so
+their streams are made up front, one pair per ADL (making one costs milliseconds, an ADL
+switch must not); on a switch the new ADL's pair is refilled from the controller's ring
+buffer. Streams are exact: a query gives what a whole-window transform of the same frames
+gives.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from shared_control.control._buffer import RingBuffer
+
+__all__ = ["AdlStreams"]
+
+
+class AdlStreams:
+    """The streams of the current ADL (``sub`` and ``recent``; None where the layers have
+    none).
+
+    Parameters
+    ----------
+    layers : Layers
+        Fitted layers; ``subtask_stream`` and ``recent_subtask_stream`` are optional.
+    adls : sequence of str
+    query_every : int
+        Frames between two queries (the sub-task classifier's period).
+    sub_window : int
+        Window of the sub-task classifier, frames.
+    """
+
+    def __init__(self, layers, adls, query_every: int, sub_window: int) -> None:
+        self._layers = layers
+        self._every = int(query_every)
+        self._sub_window = int(sub_window)
+        self._sub = ({a: layers.subtask_stream(a, self._every) for a in adls}
+                     if hasattr(layers, "subtask_stream") else None)
+        self._recent = ({a: layers.recent_subtask_stream(a, self._every) for a in adls}
+                        if hasattr(layers, "recent_subtask_stream") else None)
+        self._recent_window = int(getattr(layers, "recent_window_frames", None) or 0)
+        self.sub = None
+        self.recent = None
+
+    def clear(self) -> None:
+        """No current ADL."""
+        self.sub = self.recent = None
+
+    def switch(self, adl: str, ring: RingBuffer) -> None:
+        """Make ``adl``'s streams current, filled with the newest frames of ``ring``."""
+        if self._sub is not None:
+            st = self._sub.get(adl)
+            if st is None:
+                st = self._sub[adl] = self._layers.subtask_stream(adl, self._every)
+            self.sub = _refill(st, ring, self._sub_window)
+        if self._recent is not None:
+            st = self._recent.get(adl)
+            self.recent = None if st is None else _refill(st, ring, self._recent_window)
+
+    def push(self, acc: np.ndarray) -> None:
+        """One accelerometer frame ``(3,)`` into the current streams."""
+        if self.sub is not None:
+            self.sub.push(acc)
+        if self.recent is not None:
+            self.recent.push(acc)
+
+
+def _refill(st, ring: RingBuffer, window: int):
+    n = min(ring.n_pushed, window)
+    if n:
+        st.fill(ring.window()[-n:])
+    else:
+        st.reset()
+    return st
