@@ -57,7 +57,10 @@ def test_warm_up_is_safe_then_tracks_subtasks():
 
 
 def test_short_warm_up_and_frame_tracking():
-    ctrl = make()  # defaults: 20-frame warm-up, first sub-task, "frames" tracking
+    # Defaults (20-frame warm-up, first sub-task, "frames" tracking) but the classifier every 5
+    # frames: the fake classifier repeats the same evidence at every tick, so ticks every 3
+    # frames make the fake's belief stickier than new windows would.
+    ctrl = make(subtask_every_frames=5)
     emg, acc, labels = stream(0)
     out = run(ctrl, emg, acc)
     assert all(d.safe and d.reason == "warming_up" for d in out[:19])
@@ -211,10 +214,17 @@ def test_scheduling_and_recall_cache():
     layers = FakeLayers()
     ctrl = make(layers)
     emg, acc, _ = stream(0, n_cycles=4)
-    run(ctrl, emg, acc)
+    k_of_calls = []
+    for i in range(len(emg)):
+        before = layers.n_subtask_calls
+        ctrl.step(emg[i], acc[i], "touch", timestamp_s=i * 0.05)
+        k_of_calls += [i + 1 - 100] * (layers.n_subtask_calls - before)
     n_after = len(emg) - 100
-    # every 5 frames, staggered by 2 frames from the ADL recognizer and the EMG indicator
-    assert layers.n_subtask_calls == len(range(2, n_after + 1, 5))
+    # every 3 frames, half a period after the EMG indicator; on an ADL frame (every 40) the
+    # classification waits one frame
+    want = [k + (k % 40 == 0) for k in range(1, n_after + 1, 3)]
+    assert k_of_calls == [k for k in want if k <= n_after]
+    assert not [k for k in k_of_calls if k % 40 == 0]
     # recall is a function of (adl, sub-task, force): one call per distinct input
     assert layers.n_recall_calls == 3
 

@@ -50,7 +50,8 @@ class SharedController(BaseEstimator):
         Minimum confidence per layer (``"adl"``, ``"subtask"``, ``"intent"``, ``"recall"``);
         a number applies to every layer; None uses :data:`DEFAULT_THRESHOLDS`.
     subtask_every_frames : int
-        Period of the sub-task classifier, frames.
+        Period of the sub-task classifier, frames (3: chosen on the tuning subjects of the
+        twin, docs/control.md).
     adl_every_frames : int
         Period of the ADL recognizer on full windows, frames (40 = the paper's 2 s shift).
     window_frames : int
@@ -92,7 +93,7 @@ class SharedController(BaseEstimator):
     """
 
     def __init__(self, profile, dim: int = 10_000, recall_variant: str = "two_pv",
-                 confidence_threshold=None, subtask_every_frames: int = 5,
+                 confidence_threshold=None, subtask_every_frames: int = 3,
                  adl_every_frames: int = 40, window_frames: int = 100,
                  warmup_frames: int | None = 20, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
@@ -335,6 +336,7 @@ class SharedController(BaseEstimator):
         self._adl_conf = 0.0
         self._adl_run = self.adl_tracker_.start(len(self.adls_))
         self._run = None  # the sub-task tracker's state in the current ADL
+        self._sub_pending = False  # a classification postponed from an ADL frame
         self._streams.clear()
         if self._acc_adl_stream is not None:
             self._acc_adl_stream.reset()
@@ -476,32 +478,38 @@ class SharedController(BaseEstimator):
             if (n - self._warmup) % self.subtask_every_frames == 0:
                 self._run_adl()
             return
-        if k % self.adl_every_frames == 0:
+        adl_frame = k % self.adl_every_frames == 0
+        if adl_frame:
             self._run_adl()
-        # Staggered: the sub-task classifier runs half a period after the EMG indicator and the
-        # ADL recognizer, so the heaviest frame does one heavy thing.
+        # Staggered: the sub-task classifier runs half a period after the EMG indicator, and
+        # never on an ADL frame (it waits one frame there), so a frame does one heavy thing.
         if self._run is not None:
             phase = k % self.subtask_every_frames
             if phase == 0 and self._run.needs_indicator:
                 self._run.observe_indicator(
                     n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
-            if phase == self.subtask_every_frames // 2:
-                if self._streams.sub is not None:
-                    post = self._streams.sub.predict_proba()
-                else:
-                    post = np.asarray(self.layers_.subtask_proba(
-                        self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
-                extra = {}
-                if self._run.needs_emg and self._emg_recent is not None:
-                    extra["emg"] = self.layers_.emg_subtask_likelihood(
-                        self._adl, self._emg_recent.window())
-                if self._run.needs_recent:
-                    if self._streams.recent is not None:
-                        extra["recent"] = self._streams.recent.predict_proba()
-                    elif hasattr(self.layers_, "recent_subtask_proba"):
-                        extra["recent"] = self.layers_.recent_subtask_proba(
-                            self._adl, self._acc.window())
-                self._run.tick(post, n, self._force, **extra)
+            if phase == self.subtask_every_frames // 2 or self._sub_pending:
+                self._sub_pending = adl_frame
+                if not adl_frame:
+                    self._classify_subtask(n)
+
+    def _classify_subtask(self, n: int) -> None:
+        if self._streams.sub is not None:
+            post = self._streams.sub.predict_proba()
+        else:
+            post = np.asarray(self.layers_.subtask_proba(
+                self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
+        extra = {}
+        if self._run.needs_emg and self._emg_recent is not None:
+            extra["emg"] = self.layers_.emg_subtask_likelihood(self._adl,
+                                                               self._emg_recent.window())
+        if self._run.needs_recent:
+            if self._streams.recent is not None:
+                extra["recent"] = self._streams.recent.predict_proba()
+            elif hasattr(self.layers_, "recent_subtask_proba"):
+                extra["recent"] = self.layers_.recent_subtask_proba(self._adl,
+                                                                    self._acc.window())
+        self._run.tick(post, n, self._force, **extra)
 
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
