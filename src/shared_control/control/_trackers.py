@@ -30,11 +30,11 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from shared_control.control._filter import (
+    _PROB_FLOOR,
     HabitContext,
     LoopHazard,
     indicator_posterior,
     mixed_transition,
-    scaled_likelihood,
 )
 
 __all__ = [
@@ -320,6 +320,10 @@ class _FrameRun(_Run):
         self.recent_weight = (float(tracker.recent_weight) if view.recent_prior is not None
                               else 0.0)
         self.needs_recent = self.recent_weight > 0.0
+        self._class_prior = np.maximum(np.asarray(view.class_prior, dtype=np.float64),
+                                       _PROB_FLOOR)
+        self._recent_prior = None if view.recent_prior is None else np.maximum(
+            np.asarray(view.recent_prior, dtype=np.float64), _PROB_FLOOR)
         self.needs_emg = self.emg_weight > 0.0
         self.habit = None if tracker.habit_kappa is None else view.habit(tracker.habit_kappa)
         self.indicator_weight = tracker.indicator_weight
@@ -377,8 +381,12 @@ class _FrameRun(_Run):
 
     def _evidence(self, post: np.ndarray, force: int | None, emg: np.ndarray | None = None,
                   recent: np.ndarray | None = None) -> np.ndarray:
+        # Unnormalised scaled likelihoods (the update normalises the belief): the
+        # ``scaled_likelihood`` arithmetic without its per-call normalisation and clipping.
         v = self.view
-        lik = scaled_likelihood(post, v.class_prior, self.weight)
+        lik = np.maximum(np.asarray(post, dtype=np.float64), _PROB_FLOOR) / self._class_prior
+        if self.weight != 1.0:
+            lik = lik ** self.weight
         if self.force_weight and force is not None:
             lik = lik * v.force[:, force] ** self.force_weight
         if self.emg_weight and emg is not None:
@@ -386,7 +394,8 @@ class _FrameRun(_Run):
         if self.held_weight and self.held is not None:
             lik = lik * v.held[:, int(self.held)] ** self.held_weight
         if self.recent_weight and recent is not None:
-            lik = lik * scaled_likelihood(recent, v.recent_prior, self.recent_weight)
+            lik = lik * (np.maximum(np.asarray(recent, dtype=np.float64), _PROB_FLOOR)
+                         / self._recent_prior) ** self.recent_weight
         return lik
 
     def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
@@ -432,9 +441,13 @@ class _DurationRun(_FrameRun):
         self.hazard = np.clip((cdf[:, 1:] - cdf[:, :-1]) / surv, 0.0, 1.0)
         self.hazard[:, -1] = np.maximum(self.hazard[:, -1], 0.5)
         self.joint: np.ndarray | None = None  # (n, n_ticks)
+        self._fixed_move: np.ndarray | None = None  # _move() when nothing makes it vary
 
     def _move(self) -> np.ndarray:
         v = self.view
+        fixed = self.indicator is None and self.habit is None
+        if fixed and self._fixed_move is not None:
+            return self._fixed_move
         if self.indicator is None:
             m = 0.5 * (v.t0 + v.t1)
         else:
@@ -444,6 +457,8 @@ class _DurationRun(_FrameRun):
             m = mixed_transition(v.t0, v.t1, q)
         # Segments of the same sub-task follow each other in loops: keep the diagonal.
         m = m / np.where(m.sum(axis=1, keepdims=True) > 0, m.sum(axis=1, keepdims=True), 1.0)
+        if fixed:
+            self._fixed_move = m
         return m if self.habit is None else self._habit_move(m)
 
     def _prior(self, n_pushed: int) -> np.ndarray:
@@ -453,8 +468,9 @@ class _DurationRun(_FrameRun):
             # The stream has been in its first sub-task since it started, as far as it knows.
             j[:, max(1, min(n_pushed // self.timing.period, n_ticks)) - 1] = self._first(n_pushed)
         else:
-            stay = self.joint * (1.0 - self.hazard)
-            leave = (self.joint * self.hazard).sum(axis=1)
+            ends = self.joint * self.hazard
+            stay = self.joint - ends
+            leave = ends.sum(axis=1)
             j = np.zeros_like(self.joint)
             j[:, 1:] = stay[:, :-1]
             j[:, -1] += stay[:, -1]
