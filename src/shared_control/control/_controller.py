@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from numbers import Real
 
 import numpy as np
@@ -16,7 +15,7 @@ from shared_control.control._params import DEFAULT_THRESHOLDS
 from shared_control.control._params import positive_int as _positive_int
 from shared_control.control._params import thresholds as _thresholds
 from shared_control.control._policy import ActuationPolicy
-from shared_control.control._sensors import SensorCheck, as_frame
+from shared_control.control._sensors import SensorCheck, as_frame, as_timestamp
 from shared_control.control._streams import AdlStreams
 from shared_control.control._trackers import AdlView, FrameTracker, Timing
 from shared_control.control._windows import HELD_STATES, HOLD_CONFIRM_FRAMES
@@ -429,11 +428,8 @@ class SharedController(BaseEstimator):
         """The checked timestamp and whether the frame is to be dropped (stale)."""
         if timestamp_s is None:
             return None, False
-        try:
-            ts = float(timestamp_s)
-        except (TypeError, ValueError, OverflowError):
-            ts = math.nan
-        if not math.isfinite(ts) or abs(ts) > 1e12:  # beyond 30,000 years: not a clock
+        ts = as_timestamp(timestamp_s)
+        if ts is None:
             faults.append("bad_timestamp")
             return None, False
         if self._last_ts is not None:
@@ -458,29 +454,36 @@ class SharedController(BaseEstimator):
         self._acc.push(acc, held)
         if self._emg_recent is not None:
             self._emg_recent.push(emg, held)
-        self._streams.push(acc)
+        # An ADL frame does its recognition; the streams prepare their next query later.
+        self._streams.push(acc, not self._adl_frame(self._n_pushed + 1))
         if self._acc_adl_stream is not None:
             self._acc_adl_stream.push(acc)
         self._n_pushed += 1
         self._scheduled()
 
     # ------------------------------------------------------------------ scheduling
+    def _adl_frame(self, n: int) -> bool:
+        """Whether the frame that brings the stream to ``n`` frames runs the ADL recognizer."""
+        if n < self._warmup:
+            return False
+        if n < self.window_frames:
+            return (n - self._warmup) % self.subtask_every_frames == 0
+        return (n - self.window_frames) % self.adl_every_frames == 0
+
     def _scheduled(self) -> None:
         w = self.window_frames
         n = self._n_pushed
         if n < self._warmup or self._acc.n_held > self.max_held_frames:
             return
         k = n - w
+        adl_frame = self._adl_frame(n)
+        if adl_frame:
+            self._run_adl()
         if n < w:
             # Partial window (after the warm-up): only the ADL, more often than later, so the
             # ADL tracker has settled by the time the full window arrives. The sub-task
             # classifier waits for a full window (it was trained on full ones).
-            if (n - self._warmup) % self.subtask_every_frames == 0:
-                self._run_adl()
             return
-        adl_frame = k % self.adl_every_frames == 0
-        if adl_frame:
-            self._run_adl()
         # Staggered: the sub-task classifier runs half a period after the EMG indicator, and
         # never on an ADL frame (it waits one frame there), so a frame does one heavy thing.
         if self._run is not None:

@@ -15,13 +15,14 @@ documented factors (``docs/reliability.md``):
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
 
-__all__ = ["SensorCheck", "SensorRanges", "as_frame"]
+__all__ = ["SensorCheck", "SensorRanges", "as_frame", "as_timestamp"]
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,16 @@ class SensorRanges:
 
     def to_list(self) -> list[float]:
         return [self.emg_max, self.acc_abs_max, self.acc_step_max]
+
+
+def as_timestamp(value) -> float | None:
+    """A frame's timestamp in seconds as a finite float, or None when it is not one (not a
+    number, not finite, or beyond 1e12 s: 30,000 years is not a clock)."""
+    try:
+        ts = float(value)
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return ts if math.isfinite(ts) and abs(ts) <= 1e12 else None
 
 
 def as_frame(x, n: int) -> tuple[np.ndarray | None, str]:

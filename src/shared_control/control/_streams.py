@@ -58,12 +58,13 @@ class AdlStreams:
             st = self._recent.get(adl)
             self.recent = None if st is None else _refill(st, ring, self._recent_window)
 
-    def push(self, acc: np.ndarray) -> None:
-        """One accelerometer frame ``(3,)`` into the current streams."""
+    def push(self, acc: np.ndarray, prepare: bool = True) -> None:
+        """One accelerometer frame ``(3,)`` into the current streams (``prepare=False``: leave
+        their share of the next query to the next frame, ``SubtaskStream.push``)."""
         if self.sub is not None:
-            self.sub.push(acc)
+            self.sub.push(acc, prepare)
         if self.recent is not None:
-            self.recent.push(acc)
+            self.recent.push(acc, prepare)
 
 
 def _refill(st, ring: RingBuffer, window: int):

@@ -246,6 +246,10 @@ class ADLRecognizer(BaseEstimator):
         self.prototype_adl_ = np.array([str(c).split(_SEP)[0] for c in names])
         self.classes_ = np.unique(self.prototype_adl_)
         self._proto_index = np.searchsorted(self.classes_, self.prototype_adl_)
+        # Prototypes grouped by ADL, for one vectorised max per ADL (every ADL has one or more).
+        self._proto_order = np.argsort(self._proto_index, kind="stable")
+        self._proto_starts = np.searchsorted(self._proto_index[self._proto_order],
+                                             np.arange(len(self.classes_)))
 
     @staticmethod
     def _end_window(clf: HDCClassifier, grams: np.ndarray, stop: int, window: int, n: int):
@@ -278,10 +282,7 @@ class ADLRecognizer(BaseEstimator):
     def _adl_scores(self, vectors: np.ndarray) -> np.ndarray:
         # Best prototype similarity of each ADL, columns in ``classes_`` order.
         sims = self.classifier_.similarity_encoded(vectors)
-        out = np.full((sims.shape[0], len(self.classes_)), -np.inf)
-        for j, k in enumerate(self._proto_index):
-            np.maximum(out[:, k], sims[:, j], out=out[:, k])
-        return out
+        return np.maximum.reduceat(sims[:, self._proto_order], self._proto_starts, axis=1)
 
     def _encode_windows(self, windows) -> np.ndarray:
         check_is_fitted(self, "classifier_")

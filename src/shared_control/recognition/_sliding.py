@@ -249,8 +249,12 @@ class SubtaskStream:
         if q >= 0 and (self._st[_T] != t_last or q > self._st[_DONE]):
             self._advance(t_last, q)
 
-    def push(self, frame) -> None:
+    def push(self, frame, prepare: bool = True) -> None:
         """Append one accelerometer frame ``(n_axes,)``.
+
+        With ``prepare=False`` the push does not prepare its share of the next query (a
+        frame with other heavy work, e.g. an ADL recognition): the next push, or the query,
+        does it. The features are the same either way.
 
         Raises
         ------
@@ -263,7 +267,8 @@ class SubtaskStream:
         if not np.isfinite(x).all():
             raise ValueError("frame contains NaN or infinite values")
         self._frames(x[None])
-        self._prepare()
+        if prepare:
+            self._prepare()
 
     def fill(self, frames) -> None:
         """Restart the stream from ``frames`` ``(n_frames, n_axes)``, oldest first.
