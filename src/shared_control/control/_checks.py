@@ -7,7 +7,7 @@ import numpy as np
 from shared_control import state
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
-__all__ = ["check_trials", "count_tables", "float_list"]
+__all__ = ["check_trials", "count_tables", "float_list", "nested_models"]
 
 
 def float_list(meta, key: str, n: int, *, low: float = 0.0, high: float = 1e7,
@@ -39,6 +39,17 @@ def count_tables(meta: dict, name: str, adls) -> dict[str, np.ndarray]:
         except (TypeError, ValueError):
             raise ModelFormatError(f"state field '{name}.{adl}': expected a table of "
                                    "counts") from None
+    return out
+
+
+def nested_models(meta: dict, arrays: dict, name: str, adls, cls) -> dict:
+    """Per-ADL estimators of an optional state field ``{adl: prefix}`` (each nested under
+    its prefix, rebuilt with ``cls.from_state``)."""
+    out = {}
+    for adl, key in state.check_field(meta, name, dict, optional=True, default={}).items():
+        if adl not in adls or not isinstance(key, str) or "/" in key or not key:
+            raise ModelFormatError(f"state field '{name}': bad entry {adl!r}")
+        out[adl] = cls.from_state(*state.unnest(key, meta, arrays))
     return out
 
 

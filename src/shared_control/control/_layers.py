@@ -28,7 +28,12 @@ from typing import Any, Protocol
 import numpy as np
 
 from shared_control import state
-from shared_control.control._checks import check_trials, count_tables, float_list
+from shared_control.control._checks import (
+    check_trials,
+    count_tables,
+    float_list,
+    nested_models,
+)
 from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
@@ -536,18 +541,8 @@ class FittedLayers:
                     not isinstance(q, list) or len(q) > 100_000
                     or any(not isinstance(x, str) for x in q) for q in v):
                 raise ModelFormatError(f"state field 'sequences': bad entry {adl!r}")
-        emg_sub = {}
-        for adl, key in state.check_field(meta, "emg_subtask", dict, optional=True,
-                                          default={}).items():
-            if adl not in adls or not isinstance(key, str) or "/" in key or not key:
-                raise ModelFormatError(f"state field 'emg_subtask': bad entry {adl!r}")
-            emg_sub[adl] = EMGSubtaskClassifier.from_state(*state.unnest(key, meta, arrays))
-        recent = {}
-        for adl, key in state.check_field(meta, "recent", dict, optional=True,
-                                          default={}).items():
-            if adl not in adls or not isinstance(key, str) or "/" in key or not key:
-                raise ModelFormatError(f"state field 'recent': bad entry {adl!r}")
-            recent[adl] = CompiledSubtask.from_state(*state.unnest(key, meta, arrays))
+        emg_sub = nested_models(meta, arrays, "emg_subtask", adls, EMGSubtaskClassifier)
+        recent = nested_models(meta, arrays, "recent", adls, CompiledSubtask)
         rpriors = {}
         spread = state.check_field(meta, "recent_priors", dict, optional=True, default={})
         for adl in spread:
