@@ -283,3 +283,17 @@ def test_bad_frames_are_rejected(derived):
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="query_every"):
             derived.stream(40, bad)
+
+
+@pytest.mark.parametrize("query_every", [3, 5])
+def test_pushes_that_do_not_prepare_give_the_same_features(derived, query_every):
+    # A frame with other heavy work skips its share of the next query's preparation: the
+    # next push or the query does it, and the features stay the full transform's.
+    acc = _walk(220, 3, seed=4)
+    s = derived.stream(40, query_every)
+    light = np.random.default_rng(0).random(acc.shape[0]) < 0.3
+    for t in range(acc.shape[0]):
+        s.push(acc[t], prepare=not light[t])
+        if t + 1 >= 40 and (t + 1 - 40) % query_every == 0:
+            win = acc[t + 1 - 40 : t + 1].T
+            np.testing.assert_array_equal(s.transform(), derived.transform(win[None])[0])
