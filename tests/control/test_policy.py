@@ -66,6 +66,22 @@ def test_grip_protection(subtask, conf, expect):
     assert free[-1] == ("open_hand", "")
 
 
+@pytest.mark.parametrize("through_touch", [False, True])
+def test_hold_through_touch_protects_a_light_pinch_until_the_hand_lets_go(through_touch):
+    pol = ActuationPolicy(release_confidence=0.6, opening=["open_hand", "release"],
+                          hold_through_touch=through_touch)
+    held = ("hold", False, "pour", "grasp", "gripping", 0.9)
+    pinch = ("release", False, "pour", "grasp", "touch", 0.9)  # a held lace reads as touch
+    free = ("open_hand", False, "pour", "grasp", "no_contact", 0.9)
+    out = run(pol, [held, pinch, pinch, free, pinch])
+    want = ("hold", "protect_grip") if through_touch else ("release", "")
+    assert out[1] == out[2] == want
+    # after a no_contact the hand has let go: a touch alone is not a hold
+    assert out[4] == ("release", "")
+    # a touch that never followed a hold is not one either
+    assert run(pol, [pinch])[0] == ("release", "")
+
+
 def test_a_safe_decision_is_sent_at_once_and_restarts_the_dwell():
     out = run(ActuationPolicy(dwell_frames=2),
               [("power_grasp", False, "pour", "grasp", "touch", 0.9)] * 2
@@ -76,7 +92,7 @@ def test_a_safe_decision_is_sent_at_once_and_restarts_the_dwell():
 
 def test_bad_parameters():
     for bad in (dict(dwell_frames=0), dict(release_confidence=2.0), dict(opening="open_hand"),
-                dict(protect_grip=1)):
+                dict(protect_grip=1), dict(hold_through_touch="yes")):
         with pytest.raises(ValueError):
             ActuationPolicy(**bad).check()
     with pytest.raises(ValueError, match="not in profile"):

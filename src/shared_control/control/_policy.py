@@ -13,6 +13,8 @@ and the hand:
   ``gripping``) an opening actuation is sent only in a release sub-task of the profile (one in
   which the profile itself opens the hand on contact) whose sub-task confidence is at least
   ``release_confidence``; otherwise the safe actuation goes with reason ``protect_grip``.
+- with ``hold_through_touch``, a ``touch`` that follows a held state without a ``no_contact``
+  in between still counts as holding (a light pinch of a lace reads as ``touch``).
 - a fail-safe decision is sent at once and restarts the dwell.
 """
 
@@ -79,22 +81,28 @@ class ActuationPolicy(BaseEstimator):
     opening : sequence of str or None
         The profile's opening actuations (None: :func:`opening_actuations`, from the posture
         truth).
+    hold_through_touch : bool
+        Grip protection also while the force state is ``touch`` after a held state with no
+        ``no_contact`` since (the hand has not let go yet).
     """
 
     def __init__(self, dwell_frames: int = 1, protect_grip: bool = True,
-                 release_confidence: float = 0.9, opening=None) -> None:
+                 release_confidence: float = 0.9, opening=None,
+                 hold_through_touch: bool = False) -> None:
         self.dwell_frames = dwell_frames
         self.protect_grip = protect_grip
         self.release_confidence = release_confidence
         self.opening = opening
+        self.hold_through_touch = hold_through_touch
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         d = self.dwell_frames
         if isinstance(d, bool) or not isinstance(d, Integral) or not 1 <= d <= 1000:
             raise ValueError(f"dwell_frames must be an integer in [1, 1000], got {d!r}")
-        if not isinstance(self.protect_grip, bool):
-            raise ValueError(f"protect_grip must be a bool, got {self.protect_grip!r}")
+        for name in ("protect_grip", "hold_through_touch"):
+            if not isinstance(getattr(self, name), bool):
+                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
         c = self.release_confidence
         if isinstance(c, bool) or not isinstance(c, Real) or not 0.0 <= float(c) <= 1.0:
             raise ValueError(f"release_confidence must be in [0, 1], got {c!r}")
@@ -121,6 +129,7 @@ class _PolicyRun:
                  release: dict[str, frozenset[str]]) -> None:
         self.dwell = int(policy.dwell_frames)
         self.protect = bool(policy.protect_grip)
+        self.through_touch = bool(policy.hold_through_touch)
         self.release_conf = float(policy.release_confidence)
         self.safe = safe
         self.opening = opening
@@ -128,6 +137,11 @@ class _PolicyRun:
         self.reset()
 
     def reset(self) -> None:
+        """A new stream."""
+        self.holding = False  # held, and no no_contact since
+        self._restart()
+
+    def _restart(self) -> None:
         self.sent = self.safe
         self.key: tuple | None = None  # (adl, sub-task) of the last sent actuation
         self.cand: str | None = None
@@ -136,10 +150,16 @@ class _PolicyRun:
     def decide(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
                force_state: str | None, sub_conf: float) -> tuple[str, str]:
         """The actuation to send and a fail-safe reason ('' when not safe)."""
+        if force_state in HELD_FORCE_STATES:
+            self.holding = True
+        elif force_state == "no_contact":
+            self.holding = False
         if safe or recalled is None:
-            self.reset()
+            self._restart()
             return self.safe, ""
-        if (self.protect and force_state in HELD_FORCE_STATES and recalled in self.opening
+        held = force_state in HELD_FORCE_STATES or (
+            self.through_touch and self.holding and force_state == "touch")
+        if (self.protect and held and recalled in self.opening
                 and (subtask not in self.release.get(adl, ()) or sub_conf < self.release_conf)):
             self.cand, self.count = None, 0
             return self.safe, "protect_grip"
