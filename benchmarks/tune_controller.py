@@ -59,16 +59,20 @@ ABLATION = [
     [{}, {"actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"recent_weight": 0.0}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"held_weight": 0.0}}}],
+    [{}, {"subtask_tracker": {"FrameTracker": {"boundary_weight": 0.0}}}],
+    [{}, {"warmup_frames": 20}],
     [{}, {"subtask_every_frames": 5}],
     [{}, {"subtask_every_frames": 5,
           "subtask_tracker": {"FrameTracker": {"force_weight": 0.0, "durations": "geometric",
                                                "emg_weight": 0.0, "held_weight": 0.0,
-                                               "recent_weight": 0.0}},
+                                               "recent_weight": 0.0,
+                                               "boundary_weight": 0.0}},
+          "warmup_frames": 20,
           "adl_tracker": {"ADLFilter": {"switch_prob": 0.05, "exponent": 0.3,
                                         "acc_weight": 0.0}},
           "actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
     [{"subtask_windows": "segments"}, {"adl_tracker": {"ADLHysteresis": {}},
-          "subtask_every_frames": 5,
+          "subtask_every_frames": 5, "warmup_frames": 20,
           "subtask_tracker": {"SegmentTracker": {"correction": False}},
           "actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
 ]
@@ -93,7 +97,8 @@ def _layers(args, profile, data, subject: str, fit_expr: dict):
     src = Path(shared_control.__file__).parent
     code = hashlib.sha256(b"".join(
         (src / f).read_bytes() for f in ("control/_fit.py", "recognition/_subtask.py",
-                                         "recognition/_emg_subtask.py"))).hexdigest()
+                                         "recognition/_emg_subtask.py",
+                                         "recognition/_boundary.py"))).hexdigest()
     tag = json.dumps([subject, args.seed, args.difficulty, args.dim, args.n_kernels, fit_expr,
                       code], sort_keys=True)
     where = None

@@ -57,19 +57,20 @@ def test_warm_up_is_safe_then_tracks_subtasks():
 
 
 def test_short_warm_up_and_frame_tracking():
-    # Defaults (20-frame warm-up, first sub-task, "frames" tracking) but the classifier every 5
+    # Defaults (5-frame warm-up, first sub-task, "frames" tracking) but the classifier every 5
     # frames: the fake classifier repeats the same evidence at every tick, so ticks every 3
     # frames make the fake's belief stickier than new windows would.
     ctrl = make(subtask_every_frames=5)
     emg, acc, labels = stream(0)
     out = run(ctrl, emg, acc)
-    assert all(d.safe and d.reason == "warming_up" for d in out[:19])
-    # From the 20th frame the ADL comes from the partial window and the sub-task is the DBN's
+    assert all(d.safe and d.reason == "warming_up" for d in out[:4])
+    assert out[4].reason != "warming_up"
+    # From the 5th frame the ADL comes from the partial window and the sub-task is the DBN's
     # first one (the trial starts there), so the hand already acts.
-    assert all(d.adl == "pour" and d.subtask == "reach" for d in out[19:100])
+    assert all(d.adl == "pour" and d.subtask == "reach" for d in out[4:100])
     # ... once the sticky ADL filter is confident enough (a few partial-window recognitions);
     # before that it is the low-confidence fail-safe
-    assert all(d.reason == "low_confidence" and d.unsure == ("adl",) for d in out[19:100]
+    assert all(d.reason == "low_confidence" and d.unsure == ("adl",) for d in out[4:100]
                if d.safe)
     assert all(not d.safe for d in out[70:100])
     assert out[80].actuation == FakeProfile().actuation("pour", "reach", "touch")

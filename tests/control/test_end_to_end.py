@@ -59,10 +59,13 @@ def test_replay_gives_one_valid_decision_per_frame(profile, fitted, decisions):
     assert len(out) == trial.n_frames
     assert [d.frame for d in out] == list(range(trial.n_frames))
     assert all(d.actuation in profile.actuations for d in out)
-    assert all(d.safe and d.reason == "warming_up" for d in out[:19])
-    # after the 1 s warm-up the ADL recognizer answers on the partial EMG window, and the
+    # the warm-up lasts warmup_frames, or the EMG encoder's n-gram when that is longer
+    warm = max(fitted.warmup_frames, fitted.layers_.min_emg_frames)
+    assert all(d.safe and d.reason == "warming_up" for d in out[:warm - 1])
+    assert out[warm - 1].reason != "warming_up"
+    # after the warm-up the ADL recognizer answers on the partial EMG window, and the
     # sub-task is the DBN's first one until the classifier has a full window
-    assert all(d.adl in ADLS and d.subtask is not None for d in out[19:100])
+    assert all(d.adl in ADLS and d.subtask is not None for d in out[warm - 1:100])
     live = [d for d in out[100:] if not d.safe]
     assert len(live) > trial.n_frames // 2
     assert all(d.adl in ADLS and d.subtask in profile.subtasks(d.adl) for d in live)

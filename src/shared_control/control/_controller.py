@@ -57,8 +57,9 @@ class SharedController(BaseEstimator):
         Length of the EMG and accelerometer windows, frames (100 = 5 s at 20 Hz).
     warmup_frames : int or None
         Frames buffered after a (re)start before the first decision (``warming_up`` until
-        then). From there until the window is full the ADL is recognised on the partial EMG
-        window every ``subtask_every_frames`` frames; None means ``window_frames``.
+        then; at least the EMG encoder's n-gram; 5 = 0.25 s, chosen on the twin's tuning
+        subjects, docs/control.md). Until the window is full the ADL is recognised on the
+        partial EMG window every ``subtask_every_frames`` frames; None: ``window_frames``.
     first_subtask : bool
         Before the tracker's first classification in an ADL, take the DBN's most probable
         first sub-task as the current one (a trial starts at its first sub-task) instead of
@@ -94,7 +95,7 @@ class SharedController(BaseEstimator):
     def __init__(self, profile, dim: int = 10_000, recall_variant: str = "two_pv",
                  confidence_threshold=None, subtask_every_frames: int = 3,
                  adl_every_frames: int = 40, window_frames: int = 100,
-                 warmup_frames: int | None = 20, first_subtask: bool = True,
+                 warmup_frames: int | None = 5, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,
@@ -289,9 +290,13 @@ class SharedController(BaseEstimator):
         self._sensors = self.sensor_check_.start(self.layers_.sensor_ranges())
         self._policy = self.actuation_policy_.start(prof, self.adls_)
         self._acc = RingBuffer(self.window_frames, _N_ACC)
-        k = self.layers_.emg_subtask_frames() if hasattr(self.layers_, "emg_subtask_frames") \
-            else None
-        self._emg_recent = RingBuffer(int(k), self.n_emg_channels_) if k else None
+        k, kb = (getattr(self.layers_, f, lambda: None)() for f in ("emg_subtask_frames",
+                                                                     "boundary_frames"))
+        # Newest frames (acc, EMG, force index): the EMG sub-task model, the boundary detector.
+        n = max(int(k or 0), int(kb or 0))
+        self._emg_recent = RingBuffer(n, _N_ACC + self.n_emg_channels_ + 1) if n else None
+        self._recent_frame = np.zeros(_N_ACC + self.n_emg_channels_ + 1)
+        self._has_emg_sub, self._has_boundary = bool(k), bool(kb)
         # The sub-task and recent-motion classifiers fed frame by frame (exact; a query
         # then costs a fraction of a whole-window transform).
         self._streams = AdlStreams(self.layers_, self.adls_, int(self.subtask_every_frames),
@@ -453,7 +458,10 @@ class SharedController(BaseEstimator):
         self._emg.push(emg)
         self._acc.push(acc, held)
         if self._emg_recent is not None:
-            self._emg_recent.push(emg, held)
+            f = self._recent_frame
+            f[:_N_ACC], f[_N_ACC:-1] = acc, emg
+            f[-1] = -1.0 if self._force is None else self._force
+            self._emg_recent.push(f, held)
         # An ADL frame does its recognition; the streams prepare their next query later.
         self._streams.push(acc, not self._adl_frame(self._n_pushed + 1))
         if self._acc_adl_stream is not None:
@@ -503,9 +511,12 @@ class SharedController(BaseEstimator):
             post = np.asarray(self.layers_.subtask_proba(
                 self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
         extra = {}
-        if self._run.needs_emg and self._emg_recent is not None:
+        recent = self._emg_recent.window() if self._emg_recent is not None else None
+        if self._run.needs_emg and self._has_emg_sub:
             extra["emg"] = self.layers_.emg_subtask_likelihood(self._adl,
-                                                               self._emg_recent.window())
+                                                               recent[:, _N_ACC:-1])
+        if self._has_boundary and getattr(self._run, "needs_boundary", False):
+            extra["boundary"] = self.layers_.boundary_proba(recent)
         if self._run.needs_recent:
             if self._streams.recent is not None:
                 extra["recent"] = self._streams.recent.predict_proba()
@@ -581,20 +592,9 @@ class SharedController(BaseEstimator):
             faults.append(why)
             safe = True
         return Decision(
-            frame=frame,
-            actuation=sent,
-            safe=safe,
-            reason="+".join(faults),
-            adl=adl,
-            last_subtask=last,
-            subtask=current,
-            recalled_actuation=recalled,
-            force_state=fs,
-            adl_confidence=confs["adl"],
-            subtask_confidence=confs["subtask"],
-            intent_confidence=confs["intent"],
-            recall_confidence=confs["recall"],
+            frame=frame, actuation=sent, safe=safe, reason="+".join(faults), adl=adl,
+            last_subtask=last, subtask=current, recalled_actuation=recalled, force_state=fs,
+            adl_confidence=confs["adl"], subtask_confidence=confs["subtask"],
+            intent_confidence=confs["intent"], recall_confidence=confs["recall"],
             confidence=confs["adl"] * confs["subtask"] * confs["intent"] * confs["recall"],
-            unsure=unsure,
-            timestamp_s=ts,
-        )
+            unsure=unsure, timestamp_s=ts)

@@ -11,6 +11,7 @@ from shared_control.control._layers import FittedLayers
 from shared_control.control._sensors import SensorRanges
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
+    boundary_windows,
     current_windows,
     held_so_far,
     segment_windows,
@@ -18,7 +19,8 @@ from shared_control.control._windows import (
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError
 
-__all__ = ["EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES", "fit_layers"]
+__all__ = ["BOUNDARY_STEP_FRAMES", "EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES",
+           "fit_layers"]
 
 #: Spacing of the EMG sub-task training windows, frames (neighbours overlap by design).
 EMG_SUBTASK_STEP_FRAMES = 2
@@ -27,6 +29,9 @@ EMG_SUBTASK_STEP_FRAMES = 2
 #: of them, each cheap).
 RECENT_STEP_FRAMES = 5
 
+#: Spacing of the boundary detector's training windows, frames (the classifier's period).
+BOUNDARY_STEP_FRAMES = 3
+
 
 def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                adl_every_frames: int = 40, n_kernels: int = 10_000,
@@ -34,7 +39,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
                subtask_cv: str = "windows", emg_subtask_frames: int | None = 5,
                recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
-               random_state=None, adl_recognizer=None,
+               boundary_within_frames: int | None = 6, random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
                ) -> FittedLayers:
@@ -82,6 +87,11 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         sees the newest movement undiluted by the long window's past. None: none.
     recent_kernels : int
         MiniRocket kernels of the recent-motion classifier.
+    boundary_within_frames : int or None
+        The :class:`~shared_control.recognition.BoundaryDetector` (one for all ADLs) learns
+        whether a sub-task began within the last this many frames, from the windows ending
+        every :data:`BOUNDARY_STEP_FRAMES` frames of every trial (``boundary_windows``).
+        None: no boundary detector.
     random_state : None, int or Generator
         Seeds every layer.
     adl_recognizer, subtask_models, recall_model : optional
@@ -125,7 +135,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     by_adl: dict[str, list] = {}
     for t in trials:
         by_adl.setdefault(t.adl, []).append(t)
-    total = len(by_adl) + 4
+    total = len(by_adl) + 5
     done = 0
 
     def step(stage: str) -> None:
@@ -229,6 +239,21 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         acc_adl = clf.fit(np.concatenate(xs), np.array(ys),
                           np.array(gs) if subtask_cv == "trials" else None).compile(adls)
     step("accelerometer ADL classifier")
+    boundary = None
+    if boundary_within_frames:
+        from shared_control.recognition import BOUNDARY_FEATURE_FRAMES, BoundaryDetector
+
+        within = int(boundary_within_frames)
+        if not 1 <= within <= w:
+            raise ValueError(f"boundary_within_frames must be None or in [1, {w}], got {within}")
+        parts = [boundary_windows(t, within, BOUNDARY_STEP_FRAMES, BOUNDARY_FEATURE_FRAMES)
+                 for t in trials]
+        y = np.concatenate([b for _, b in parts])
+        if y.any() and not y.all():
+            boundary = BoundaryDetector(random_state=seeds[1]).fit(
+                np.concatenate([x for x, _ in parts]), y)
+        del parts
+    step("boundary detector")
     loop_counts = {adl: {loop.last: [seq.count(loop.last) for a, seq in dataset.sequences()
                                      if a == adl] for loop in profile.loops(adl)}
                    for adl in by_adl}
@@ -245,4 +270,5 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                         priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
                         stds, emg_subtask,
                         {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
-                         for adl in by_adl}, held_counts, recent, recent_priors, rw)
+                         for adl in by_adl}, held_counts, recent, recent_priors, rw,
+                        boundary, None if boundary is None else int(boundary_within_frames))

@@ -29,6 +29,7 @@ import numpy as np
 
 from shared_control import state
 from shared_control.control._checks import (
+    check_boundary,
     check_trials,
     count_tables,
     float_list,
@@ -150,6 +151,16 @@ class Layers(Protocol):
         """Optional: the recent-motion classifier's posterior of the last frames of an
         accelerometer window ``(n_frames, 3)``, or None."""
 
+    def boundary_frames(self) -> int | None:
+        """Optional: frames the boundary detector reads, or None without one."""
+
+    def boundary_proba(self, frames: np.ndarray) -> float:
+        """Optional: ``P(a sub-task began within the last frames)`` of the newest frames
+        ``(n_frames, 3 + n_emg + 1)``: accelerometer, EMG and the force state's index."""
+
+    def boundary_prior(self) -> tuple[float, int] | None:
+        """Optional: the detector's training rate of positives and its ``within_frames``."""
+
 
 class FittedLayers:
     """Fitted layers 1-3 with the surface the controller needs (see :class:`Layers`).
@@ -193,6 +204,11 @@ class FittedLayers:
         Their training class priors (state order).
     recent_window_frames : int, optional
         Their window, frames (required with ``recent_models``).
+    boundary_model : BoundaryDetector, optional
+        Has a sub-task just begun (any ADL)? Trained on the first ``boundary_within_frames``
+        frames of every sub-task after a trial's first.
+    boundary_within_frames : int, optional
+        Required with ``boundary_model``.
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
@@ -203,7 +219,8 @@ class FittedLayers:
                  emg_subtask_models: dict | None = None,
                  sequences: dict | None = None, held_counts: dict | None = None,
                  recent_models: dict | None = None, recent_priors: dict | None = None,
-                 recent_window_frames: int | None = None) -> None:
+                 recent_window_frames: int | None = None, boundary_model=None,
+                 boundary_within_frames: int | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -236,6 +253,9 @@ class FittedLayers:
         if self.recent_models and not (self.recent_window_frames is not None
                                        and 9 <= self.recent_window_frames <= 100_000):
             raise ValueError("recent-motion classifiers need a window of 9 frames or more")
+        self.boundary_model = boundary_model
+        self.boundary_within_frames = boundary_within_frames
+        check_boundary(boundary_model, boundary_within_frames, self.n_emg_channels)
         self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         frames = {int(m.frames) for m in self.emg_subtask_models.values()}
         if len(frames) > 1:
@@ -380,6 +400,19 @@ class FittedLayers:
         w = np.ascontiguousarray(acc_window[-self.recent_window_frames:].T)
         return m.predict_proba(w[None])[0]
 
+    def boundary_frames(self) -> int | None:
+        from shared_control.recognition import BOUNDARY_FEATURE_FRAMES
+
+        return None if self.boundary_model is None else BOUNDARY_FEATURE_FRAMES
+
+    def boundary_proba(self, frames: np.ndarray) -> float:
+        return self.boundary_model.boundary_proba(np.ascontiguousarray(frames.T))
+
+    def boundary_prior(self) -> tuple[float, int] | None:
+        if self.boundary_model is None:
+            return None
+        return float(self.boundary_model.prior_), int(self.boundary_within_frames)
+
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         c = self.force_counts.get(adl)
         if c is None:
@@ -446,6 +479,7 @@ class FittedLayers:
             "held_counts": {a: v.tolist() for a, v in self.held_counts.items()},
             "recent_window_frames": self.recent_window_frames,
             "recent_priors": {a: v.tolist() for a, v in self.recent_priors.items()},
+            "boundary_within_frames": self.boundary_within_frames,
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -454,10 +488,11 @@ class FittedLayers:
             m, a = state.nest(name, *part.to_state())
             meta.update(m)
             arrays.update(a)
-        if self.acc_adl_model is not None:
-            m, a = state.nest("acc_adl", *self.acc_adl_model.to_state())
-            meta.update(m)
-            arrays.update(a)
+        for name, part in (("acc_adl", self.acc_adl_model), ("boundary", self.boundary_model)):
+            if part is not None:
+                m, a = state.nest(name, *part.to_state())
+                meta.update(m)
+                arrays.update(a)
         for i, adl in enumerate(self.adls):
             m, a = state.nest(f"subtask{i}", *self.subtask_models[adl].to_state())
             meta["subtask"][adl] = f"subtask{i}"
@@ -482,6 +517,7 @@ class FittedLayers:
         from shared_control.recall import ReactiveRecall
         from shared_control.recognition import (
             ADLRecognizer,
+            BoundaryDetector,
             CompiledSubtask,
             EMGSubtaskClassifier,
         )
@@ -552,9 +588,13 @@ class FittedLayers:
                                       field="recent_priors")
         rwin = state.check_field(meta, "recent_window_frames", int, optional=True, low=9,
                                  high=100_000)
+        bnd = (BoundaryDetector.from_state(*state.unnest("boundary", meta, arrays))
+               if meta.get("boundary") is not None else None)
+        bwithin = state.check_field(meta, "boundary_within_frames", int, optional=True, low=1,
+                                    high=10_000)
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
                        loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts,
-                       recent, rpriors, rwin)
+                       recent, rpriors, rwin, bnd, bwithin)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None

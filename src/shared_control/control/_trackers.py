@@ -95,6 +95,10 @@ class AdlView:
         in the trial, column 1: one was), None when the layers do not provide it.
     recent_prior : (n,) float or None
         Training class prior of the recent-motion classifier, None without one.
+    boundary : (float, int) or None
+        The boundary detector's training rate of positive frames and the frames after a
+        sub-task's start that counted as positive (``Layers.boundary_prior``), None without
+        one.
     """
 
     labels: tuple[str, ...]
@@ -110,6 +114,7 @@ class AdlView:
     sequences: list | None = None
     held: np.ndarray | None = None
     recent_prior: np.ndarray | None = None
+    boundary: tuple[float, int] | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -127,7 +132,8 @@ class AdlView:
                    layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None,
                    layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None,
                    layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
-                   else None)
+                   else None,
+                   layers.boundary_prior() if hasattr(layers, "boundary_prior") else None)
 
     def habit(self, kappa: float) -> HabitContext | None:
         """The user's second-order habits with ``kappa`` pseudo-counts (cached; None without
@@ -196,6 +202,7 @@ class _Run:
     needs_indicator = False
     needs_emg = False
     needs_recent = False
+    needs_boundary = False
 
     def __init__(self, view: AdlView) -> None:
         self.view = view
@@ -263,13 +270,19 @@ class FrameTracker(BaseEstimator):
         Exponent of the recent-motion classifier's scaled likelihood (``Layers.
         recent_subtask_stream``: the current sub-task from the last ``recent_window_frames``
         of the accelerometer), folded in at every tick; 0: not used.
+    boundary_weight : float
+        With ``durations="gamma"``: exponent of the boundary detector's likelihood ratio
+        (``Layers.boundary_proba``: has a sub-task just begun?), folded into the time spent in
+        the current sub-task at every tick, so a detected onset moves the belief on to the
+        next sub-task the DBN expects; 0: not used.
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
                  force_weight: float = 1.0, indicator_weight: float | None = None,
                  durations: str = "gamma", min_spread: float = 0.3,
                  emg_weight: float = 0.35, habit_kappa: float | None = None,
-                 held_weight: float = 1.0, recent_weight: float = 0.3) -> None:
+                 held_weight: float = 1.0, recent_weight: float = 0.3,
+                 boundary_weight: float = 1.0) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
@@ -280,6 +293,7 @@ class FrameTracker(BaseEstimator):
         self.habit_kappa = habit_kappa
         self.held_weight = held_weight
         self.recent_weight = recent_weight
+        self.boundary_weight = boundary_weight
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -288,7 +302,8 @@ class FrameTracker(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         _positive(self.evidence_weight, "evidence_weight")
         _fraction(self.floor, "floor")
-        for name in ("force_weight", "emg_weight", "held_weight", "recent_weight"):
+        for name in ("force_weight", "emg_weight", "held_weight", "recent_weight",
+                     "boundary_weight"):
             w = getattr(self, name)
             if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
                 raise ValueError(f"{name} must be in [0, 100], got {w!r}")
@@ -405,10 +420,13 @@ class _FrameRun(_Run):
         return self.belief
 
     def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None,
-             emg: np.ndarray | None = None, recent: np.ndarray | None = None) -> None:
+             emg: np.ndarray | None = None, recent: np.ndarray | None = None,
+             boundary: float | None = None) -> None:
         """Predict with the HMM, update with the classifier posterior of the newest window
         (and the force state ``force``, an index into ``FORCE_STATES``, the EMG sub-task
-        likelihood ``emg`` and the recent-motion posterior ``recent``, when weighted)."""
+        likelihood ``emg``, the recent-motion posterior ``recent`` and the boundary
+        probability ``boundary``, when weighted)."""
+        self._boundary = boundary
         prior = self._prior(n_pushed)
         b = self._update(self._evidence(post, force, emg, recent), prior)
         cur = int(np.argmax(b))
@@ -442,6 +460,15 @@ class _DurationRun(_FrameRun):
         self.hazard[:, -1] = np.maximum(self.hazard[:, -1], 0.5)
         self.joint: np.ndarray | None = None  # (n, n_ticks)
         self._fixed_move: np.ndarray | None = None  # _move() when nothing makes it vary
+        self._boundary: float | None = None
+        bw = float(tracker.boundary_weight)
+        self.needs_boundary = bw > 0.0 and view.boundary is not None
+        if self.needs_boundary:
+            rate, within = view.boundary
+            # The detector's positives are the first `within` frames of a sub-task: the ticks
+            # whose time in the current sub-task falls inside them.
+            self._bnd = (bw, min(1.0 - 1e-6, max(1e-6, float(rate))),
+                         max(1, min(n_ticks, int(np.ceil(within / k)))))
 
     def _move(self) -> np.ndarray:
         v = self.view
@@ -482,6 +509,12 @@ class _DurationRun(_FrameRun):
 
     def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
         j = self.joint * lik[:, None]
+        if self._boundary is not None and self.needs_boundary:
+            w, rate, cols = self._bnd
+            p = min(1.0 - 1e-3, max(1e-3, float(self._boundary)))
+            # Scaled likelihoods of "began within the window" and "began before it".
+            j[:, :cols] *= (p / rate) ** w
+            j[:, cols:] *= ((1.0 - p) / (1.0 - rate)) ** w
         s = j.sum()
         if s > 0 and np.isfinite(s):
             self.joint = j / s
