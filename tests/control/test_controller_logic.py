@@ -57,20 +57,20 @@ def test_warm_up_is_safe_then_tracks_subtasks():
 
 
 def test_short_warm_up_and_frame_tracking():
-    # Defaults (5-frame warm-up, first sub-task, "frames" tracking) but the classifier every 5
+    # Defaults (20-frame warm-up, first sub-task, "frames" tracking) but the classifier every 5
     # frames: the fake classifier repeats the same evidence at every tick, so ticks every 3
     # frames make the fake's belief stickier than new windows would.
     ctrl = make(subtask_every_frames=5)
     emg, acc, labels = stream(0)
     out = run(ctrl, emg, acc)
-    assert all(d.safe and d.reason == "warming_up" for d in out[:4])
-    assert out[4].reason != "warming_up"
-    # From the 5th frame the ADL comes from the partial window and the sub-task is the DBN's
+    assert all(d.safe and d.reason == "warming_up" for d in out[:19])
+    assert out[19].reason != "warming_up"
+    # From the 20th frame the ADL comes from the partial window and the sub-task is the DBN's
     # first one (the trial starts there), so the hand already acts.
-    assert all(d.adl == "pour" and d.subtask == "reach" for d in out[4:100])
+    assert all(d.adl == "pour" and d.subtask == "reach" for d in out[19:100])
     # ... once the sticky ADL filter is confident enough (a few partial-window recognitions);
     # before that it is the low-confidence fail-safe
-    assert all(d.reason == "low_confidence" and d.unsure == ("adl",) for d in out[4:100]
+    assert all(d.reason == "low_confidence" and d.unsure == ("adl",) for d in out[19:100]
                if d.safe)
     assert all(not d.safe for d in out[70:100])
     assert out[80].actuation == FakeProfile().actuation("pour", "reach", "touch")
@@ -129,6 +129,35 @@ def test_recent_motion_evidence_corrects_a_confused_classifier():
     assert grasp_share(1.0) > 0.6
     with pytest.raises(ValueError, match="recent_weight"):
         make(subtask_tracker=FrameTracker(recent_weight=-0.5)).check_params()
+
+
+def test_boundary_evidence_moves_the_belief_on_sooner():
+    # A classifier that reads the median of its window changes its mind half a window after
+    # every boundary; a detector that sees the onset moves the tracker on to the DBN's next
+    # sub-task sooner. The detector reads the newest frames of acc, EMG and the force index.
+    from shared_control.data import FORCE_STATES
+
+    def lags(weight):
+        layers = FakeLayers(sub_conf=0.6)
+        layers.boundary_rate = 0.1
+        layers.duration_std = lambda adl: np.full(len(SUBTASKS[adl]), 9.0)
+        ctrl = make(layers, subtask_tracker=FrameTracker(boundary_weight=weight))
+        emg, acc, labels = stream(0)
+        out = run(ctrl, emg, acc, force="gripping")
+        starts = [f for f in range(130, len(labels)) if labels[f] != labels[f - 1]]
+        names = SUBTASKS["pour"]
+        got = [next((f - b for f in range(b, b + 30) if out[f].subtask == names[labels[f]]), 30)
+               for b in starts]
+        return float(np.mean(got)), layers
+
+    slow, _ = lags(0.0)
+    fast, layers = lags(1.0)
+    assert fast < slow - 1.0, (fast, slow)
+    seen = layers.boundary_seen
+    assert seen.shape == (30, 3 + N_CH + 1)
+    assert np.all(seen[:, -1] == FORCE_STATES.index("gripping"))
+    with pytest.raises(ValueError, match="boundary_weight"):
+        make(subtask_tracker=FrameTracker(boundary_weight=-1.0)).check_params()
 
 
 def _held_layers(confusion):

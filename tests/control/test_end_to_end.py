@@ -16,6 +16,7 @@ from shared_control.control import (
     HOLD_CONFIRM_FRAMES,
     SegmentTracker,
     SharedController,
+    boundary_windows,
     current_windows,
     held_so_far,
     replay,
@@ -347,6 +348,49 @@ def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profil
     state.save_state(tmp_path / "badw", m, arrays, kind="SharedController")
     with pytest.raises(ModelFormatError, match="recent_window_frames"):
         SharedController.load(tmp_path / "badw")
+
+
+def test_boundary_windows_are_labelled_by_the_newest_subtask_start(dataset):
+    from shared_control.data import FORCE_STATES
+
+    trial = dataset.trials[0]
+    X, y = boundary_windows(trial, 6, 3, 30)
+    stops = np.arange(30, trial.n_frames + 1, 3)
+    assert X.shape == (stops.size, 3 + trial.emg.shape[1] + 1, 30) and y.shape == stops.shape
+    np.testing.assert_array_equal(X[2, :3], trial.acc[6:36].T)
+    np.testing.assert_array_equal(X[2, 3:-1], trial.emg[6:36].T)
+    assert X[2, -1].tolist() == [FORCE_STATES.index(str(f)) for f in trial.force_state[6:36]]
+    starts = [s.start for s in trial.segments()[1:]]
+    want = [any(0 <= f - 1 - b < 6 for b in starts) for f in stops]
+    assert y.tolist() == want and 0 < y.sum() < y.size
+
+
+def test_boundary_detector_is_fitted_saved_and_checked(tmp_path, profile, fitted, dataset):
+    from shared_control import state
+
+    layers = fitted.layers_
+    rate, within = layers.boundary_prior()
+    assert within == 6 and 0.0 < rate < 0.5 and layers.boundary_frames() == 30
+    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
+    X, y = boundary_windows(trial, 6, 3, 30)
+    p = np.array([layers.boundary_proba(np.ascontiguousarray(x.T)) for x in X])
+    np.testing.assert_allclose(p, layers.boundary_model.predict_proba(X)[:, 1], rtol=1e-12)
+    # better than chance on a trial it did not see
+    from sklearn.metrics import roc_auc_score
+
+    assert roc_auc_score(y, p) > 0.7
+    d = _saved(tmp_path, fitted, "boundary")
+    loaded = SharedController.load(d).layers_
+    np.testing.assert_array_equal(
+        [loaded.boundary_proba(np.ascontiguousarray(x.T)) for x in X[:20]], p[:20])
+    assert loaded.boundary_prior() == (rate, within)
+    meta, arrays = state.load_state(d, kind="SharedController")
+    for i, bad in enumerate((0, "x")):
+        m = copy.deepcopy(meta)
+        _set(m, next(q for q, _ in _leaves(meta) if q[-1] == "boundary_within_frames"), bad)
+        state.save_state(tmp_path / f"bad{i}", m, arrays, kind="SharedController")
+        with pytest.raises(ModelFormatError, match="boundary_within_frames"):
+            SharedController.load(tmp_path / f"bad{i}")
 
 
 def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decisions):

@@ -57,9 +57,9 @@ class SharedController(BaseEstimator):
         Length of the EMG and accelerometer windows, frames (100 = 5 s at 20 Hz).
     warmup_frames : int or None
         Frames buffered after a (re)start before the first decision (``warming_up`` until
-        then; at least the EMG encoder's n-gram; 5 = 0.25 s, chosen on the twin's tuning
-        subjects, docs/control.md). Until the window is full the ADL is recognised on the
-        partial EMG window every ``subtask_every_frames`` frames; None: ``window_frames``.
+        then; at least the EMG encoder's n-gram; 20 = 1 s: 5 lost grasps in the closed loop,
+        docs/control.md). Until the window is full the ADL is recognised on the partial EMG
+        window every ``subtask_every_frames`` frames; None: ``window_frames``.
     first_subtask : bool
         Before the tracker's first classification in an ADL, take the DBN's most probable
         first sub-task as the current one (a trial starts at its first sub-task) instead of
@@ -95,7 +95,7 @@ class SharedController(BaseEstimator):
     def __init__(self, profile, dim: int = 10_000, recall_variant: str = "two_pv",
                  confidence_threshold=None, subtask_every_frames: int = 3,
                  adl_every_frames: int = 40, window_frames: int = 100,
-                 warmup_frames: int | None = 5, first_subtask: bool = True,
+                 warmup_frames: int | None = 20, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,

@@ -119,14 +119,13 @@ def paper_params() -> dict[str, Any]:
 
     Segment-end tracking on the raw classifier labels with the DBN's arg-max
     (``SegmentTracker(correction=False)``) and a plain 2-recognition hysteresis on the ADL
-    (``ADLHysteresis()``), the sub-task classifier every 5 frames and a 20-frame warm-up (the
-    schedule these baselines were first measured on); everything else at the controller's
-    defaults.
+    (``ADLHysteresis()``), the sub-task classifier every 5 frames (the schedule these
+    baselines were first measured on); everything else at the controller's defaults.
     """
     from shared_control.control import ADLHysteresis, SegmentTracker
 
     return {"subtask_tracker": SegmentTracker(correction=False), "adl_tracker": ADLHysteresis(),
-            "subtask_every_frames": 5, "warmup_frames": 20}
+            "subtask_every_frames": 5}
 
 #: Default cap of a transition latency, ms (one 5 s window).
 DEFAULT_LATENCY_CAP_MS = 5000.0
