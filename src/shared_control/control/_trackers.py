@@ -274,7 +274,9 @@ class FrameTracker(BaseEstimator):
         With ``durations="gamma"``: exponent of the boundary detector's likelihood ratio
         (``Layers.boundary_proba``: has a sub-task just begun?), folded into the time spent in
         the current sub-task at every tick, so a detected onset moves the belief on to the
-        next sub-task the DBN expects; 0: not used.
+        next sub-task the DBN expects; 0 (default): not used. 1 cut the median transition
+        latency by 50-100 ms on the twin but the hand then moved on early while holding and
+        dropped 2 of 36 held-out objects in the closed loop (docs/control.md).
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
@@ -282,7 +284,7 @@ class FrameTracker(BaseEstimator):
                  durations: str = "gamma", min_spread: float = 0.3,
                  emg_weight: float = 0.35, habit_kappa: float | None = None,
                  held_weight: float = 1.0, recent_weight: float = 0.3,
-                 boundary_weight: float = 1.0) -> None:
+                 boundary_weight: float = 0.0) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
