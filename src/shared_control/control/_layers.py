@@ -39,6 +39,7 @@ from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
+from shared_control.recognition import BOUNDARY_FEATURE_FRAMES
 
 __all__ = ["EmgStream", "FittedLayers", "Layers"]
 
@@ -155,8 +156,7 @@ class Layers(Protocol):
         """Optional: frames the boundary detector reads, or None without one."""
 
     def boundary_proba(self, frames: np.ndarray) -> float:
-        """Optional: ``P(a sub-task began within the last frames)`` of the newest frames
-        ``(n_frames, 3 + n_emg + 1)``: accelerometer, EMG and the force state's index."""
+        """Optional: has a sub-task just begun? Frames ``(n, 3 + n_emg + 1)``: acc, EMG, force."""
 
     def boundary_prior(self) -> tuple[float, int] | None:
         """Optional: the detector's training rate of positives and its ``within_frames``."""
@@ -401,8 +401,6 @@ class FittedLayers:
         return m.predict_proba(w[None])[0]
 
     def boundary_frames(self) -> int | None:
-        from shared_control.recognition import BOUNDARY_FEATURE_FRAMES
-
         return None if self.boundary_model is None else BOUNDARY_FEATURE_FRAMES
 
     def boundary_proba(self, frames: np.ndarray) -> float:
@@ -448,6 +446,8 @@ class FittedLayers:
             st.predict_proba()
         if self.acc_adl_model is not None:
             self.acc_adl_model.predict_proba(np.zeros((1, 3, self.adl_recognizer.window_frames)))
+        if self.boundary_model is not None:  # its first call fills caches (tens of ms)
+            self.boundary_proba(np.full((BOUNDARY_FEATURE_FRAMES, self.n_emg_channels + 4), 0.5))
 
     def adapt(self, dataset, *, weight: float | None = 0.5) -> None:
         """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
