@@ -57,7 +57,7 @@ class SharedController(BaseEstimator):
         Length of the EMG and accelerometer windows, frames (100 = 5 s at 20 Hz).
     warmup_frames : int or None
         Frames buffered after a (re)start before the first decision (``warming_up`` until
-        then; at least the EMG encoder's n-gram; 20 = 1 s: 5 lost grasps in the closed loop,
+        then; at least the EMG encoder's n-gram; 20 = 1 s, as 5 lost closed-loop grasps,
         docs/control.md). Until the window is full the ADL is recognised on the partial EMG
         window every ``subtask_every_frames`` frames; None: ``window_frames``.
     first_subtask : bool
