@@ -294,7 +294,7 @@ class SharedController(BaseEstimator):
                                                                      "boundary_frames"))
         # Newest frames (acc, EMG, force index): the EMG sub-task model, the boundary detector.
         n = max(int(k or 0), int(kb or 0))
-        self._emg_recent = RingBuffer(n, _N_ACC + self.n_emg_channels_ + 1) if n else None
+        self._newest = RingBuffer(n, _N_ACC + self.n_emg_channels_ + 1) if n else None
         self._recent_frame = np.zeros(_N_ACC + self.n_emg_channels_ + 1)
         self._has_emg_sub, self._has_boundary = bool(k), bool(kb)
         # The sub-task and recent-motion classifiers fed frame by frame (exact; a query
@@ -332,8 +332,8 @@ class SharedController(BaseEstimator):
         self._n_pushed = 0
         self._emg.reset()
         self._acc.clear()
-        if self._emg_recent is not None:
-            self._emg_recent.clear()
+        if self._newest is not None:
+            self._newest.clear()
         self._good_emg: np.ndarray | None = None
         self._good_acc: np.ndarray | None = None
         self._adl: str | None = None
@@ -457,11 +457,11 @@ class SharedController(BaseEstimator):
     def _push(self, emg: np.ndarray, acc: np.ndarray, held: bool) -> None:
         self._emg.push(emg)
         self._acc.push(acc, held)
-        if self._emg_recent is not None:
+        if self._newest is not None:
             f = self._recent_frame
             f[:_N_ACC], f[_N_ACC:-1] = acc, emg
             f[-1] = -1.0 if self._force is None else self._force
-            self._emg_recent.push(f, held)
+            self._newest.push(f, held)
         # An ADL frame does its recognition; the streams prepare their next query later.
         self._streams.push(acc, not self._adl_frame(self._n_pushed + 1))
         if self._acc_adl_stream is not None:
@@ -511,7 +511,7 @@ class SharedController(BaseEstimator):
             post = np.asarray(self.layers_.subtask_proba(
                 self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
         extra = {}
-        recent = self._emg_recent.window() if self._emg_recent is not None else None
+        recent = self._newest.window() if self._newest is not None else None
         if self._run.needs_emg and self._has_emg_sub:
             extra["emg"] = self.layers_.emg_subtask_likelihood(self._adl,
                                                                recent[:, _N_ACC:-1])
