@@ -65,6 +65,14 @@ _CAUSE_HEAD = {"warmup": "warm", "failsafe": "fsafe", "policy": "plcy", "adl": "
                "lag": "lag", "intent": "intnt", "recall": "recl"}
 
 
+def _jsonable(o: Any) -> Any:
+    """``json.dumps`` fallback: a parameter object as ``{"ClassName": params}`` (the form
+    ``--params`` reads), anything else (numpy numbers) as a float."""
+    if hasattr(o, "get_params"):
+        return {type(o).__name__: o.get_params(deep=False)}
+    return float(o)
+
+
 def _fmt_ms(x: float) -> str:
     return "nan" if math.isnan(x) else f"{x:.0f}"
 
@@ -194,7 +202,7 @@ def _sweep(args, profile, params) -> None:
         metrics.plot(res, args.plot)
         print(f"figure: {args.plot}")
     if args.json:
-        args.json.write_text(json.dumps(res, indent=1, default=float))
+        args.json.write_text(json.dumps(res, indent=1, default=_jsonable))
     print(f"wall: {time.perf_counter() - args.t_start:.0f} s")
 
 
@@ -311,7 +319,7 @@ def main() -> None:
                "held_out": held, "pooled": pooled, "per_subject": subjects,
                "per_adl": metrics.by_adl(pool), "fit_s": fit_s, "replay_s": replay_s,
                "closed_loop": closed_out}
-        args.json.write_text(json.dumps(out, indent=1, default=float))
+        args.json.write_text(json.dumps(out, indent=1, default=_jsonable))
     print(f"wall: {time.perf_counter() - t_start:.0f} s")
     print(f"actuation_acc={pooled['accuracy']:.4f} changes_ratio={pooled['changes_ratio']:.2f} "
           f"latency_ms_p50={_fmt_ms(pooled['latency_ms_p50'])} drops={drops} "
