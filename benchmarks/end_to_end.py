@@ -155,7 +155,7 @@ def _closed_loop_report(episodes: list[dict], held: list[str]) -> dict[str, Any]
           f"{sum(e['sim_wall_s'] for e in episodes):.0f} s of simulation wall time")
     print(f"{'group':16s} {'episodes':>8s} {'success':>8s} {'oracle':>7s} {'ratio':>6s} "
           f"{'drops':>5s} {'o.drops':>7s} {'acc':>7s} {'chg ratio':>9s} {'p50ms':>5s} "
-          f"{'harmf':>5s}")
+          f"{'harmf':>5s} {'letgo p50/p90ms':>15s} {'missed':>9s}")
     groups = [("all played", episodes)]
     if held:
         groups.append(("held-out", [e for e in episodes if e["subject"] in held]))
@@ -174,7 +174,9 @@ def _closed_loop_report(episodes: list[dict], held: list[str]) -> dict[str, Any]
         ratio = succ / orc if orc else float("nan")
         print(f"{name:16s} {len(eps):8d} {succ:8.2f} {orc:7.2f} {ratio:6.2f} {row['drops']:5d} "
               f"{row['oracle_drops']:7d} {s['accuracy']:7.2%} {s['changes_ratio']:9.2f} "
-              f"{_fmt_ms(s['latency_ms_p50']):>5s} {s['harmful_frames']:5d}")
+              f"{_fmt_ms(s['latency_ms_p50']):>5s} {s['harmful_frames']:5d} "
+              f"{_fmt_ms(s['letgo_ms_p50']) + '/' + _fmt_ms(s['letgo_ms_p90']):>15s} "
+              f"{s['n_letgo_missed']:4d}/{s['n_letgo']:<4d}")
     return out
 
 

@@ -307,3 +307,43 @@ def test_difficulty_sweep_returns_plain_data(tmp_path):
         assert all(r["per_subject"]["S1"] == r["accuracy"] for r in rows)
     metrics.plot(result, tmp_path / "sweep.png")
     assert (tmp_path / "sweep.png").exists()
+
+
+def test_letgo_transitions_are_the_openings_of_a_held_object():
+    # Of the two transitions (20: carry, wrist_flex; 30: release while still gripping) only the
+    # release opens a held object.
+    m = metrics.evaluate(stream(), TRUTH, PROFILE)
+    assert m.letgo.tolist() == [False, True]
+    s = metrics.summarize([m])
+    assert (s["n_letgo"], s["n_letgo_missed"], s["letgo_ms_p50"]) == (1, 0, 0.0)
+
+
+def test_a_hand_that_waits_to_let_go_is_late_and_one_that_never_does_is_missed():
+    # Closed-loop style: the hand keeps gripping into the release. Late: hold until frame 36
+    # (300 ms); never: hold to the end of the trial (missed, at the cap).
+    late = {f: {"actuation": "hold", "recalled": "hold", "subtask": "carry"}
+            for f in range(30, 36)}
+    never = {f: {"actuation": "hold", "recalled": "hold", "subtask": "carry"}
+             for f in range(30, 40)}
+    ms = [metrics.evaluate(stream(late), TRUTH, PROFILE),
+          metrics.evaluate(stream(never), TRUTH, PROFILE)]
+    assert ms[0].latencies_ms.tolist() == [0.0, 300.0]
+    assert ms[1].missed.tolist() == [False, True]
+    s = metrics.summarize(ms)
+    assert (s["n_letgo"], s["n_letgo_missed"]) == (2, 1)
+    assert s["letgo_ms_p50"] == pytest.approx((300.0 + metrics.DEFAULT_LATENCY_CAP_MS) / 2)
+    # The carry transitions (0 ms) are in the overall figures, not in the let-go ones.
+    assert s["n_transitions"] == 4 and s["latency_ms_p50"] == pytest.approx(150.0)
+
+
+def test_opening_after_the_recorded_hand_let_go_is_not_a_letgo():
+    # The recorded hand opened before the sub-task's first frame: nothing held at b - 1.
+    fs = list(FS)
+    fs[29] = "touch"
+    truth = TrialTruth(adl="pick", subtask=tuple(SUB), force_state=tuple(fs), subject="S1")
+    want = metrics.true_actuations(PROFILE, truth)
+    assert want[29] == "power_grasp"
+    edits = {29: {"actuation": "power_grasp", "recalled": "power_grasp"}}
+    m = metrics.evaluate(stream(edits), truth, PROFILE)
+    assert m.letgo.tolist() == [False, False]
+    assert np.isnan(metrics.summarize([m])["letgo_ms_p50"])

@@ -34,7 +34,7 @@ from shared_control.control._policy import ActuationPolicy, opening_actuations, 
 from shared_control.control._replay import replay
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck, SensorRanges
-from shared_control.control._trackers import AdlView, FrameTracker, Timing
+from shared_control.control._trackers import AdlView, FrameTracker, Timing, letgo_subtasks
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
     HELD_STATES,
@@ -80,6 +80,7 @@ __all__ = [
     "fit_layers",
     "held_so_far",
     "indicator_posterior",
+    "letgo_subtasks",
     "mixed_transition",
     "opening_actuations",
     "release_subtasks",

@@ -346,10 +346,10 @@ class SharedController(BaseEstimator):
             self._acc_adl_stream.reset()
 
     def _view(self, adl: str) -> AdlView:
-        v = self._views.get(adl)
-        if v is None:
-            v = self._views[adl] = AdlView.from_layers(self.layers_, adl, self.subtasks_[adl])
-        return v
+        if adl not in self._views:  # with the profile's openings: the let-go sub-tasks
+            self._views[adl] = AdlView.from_layers(self.layers_, adl, self.subtasks_[adl],
+                                                   self.profile, self._policy.opening)
+        return self._views[adl]
 
     def _start_adl(self, adl: str) -> None:
         self._adl = adl

@@ -36,11 +36,13 @@ from shared_control.control._filter import (
     indicator_posterior,
     mixed_transition,
 )
+from shared_control.data import FORCE_STATES
 
 __all__ = [
     "AdlView",
     "FrameTracker",
     "Timing",
+    "letgo_subtasks",
 ]
 
 
@@ -99,6 +101,9 @@ class AdlView:
         The boundary detector's training rate of positive frames and the frames after a
         sub-task's start that counted as positive (``Layers.boundary_prior``), None without
         one.
+    letgo : (n,) bool or None
+        The let-go sub-tasks (:func:`letgo_subtasks`), None when the view was read without
+        the profile's opening actuations.
     """
 
     labels: tuple[str, ...]
@@ -115,13 +120,15 @@ class AdlView:
     held: np.ndarray | None = None
     recent_prior: np.ndarray | None = None
     boundary: tuple[float, int] | None = None
+    letgo: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
-    def from_layers(cls, layers, adl: str, labels) -> AdlView:
-        """Read the view of ``adl`` from fitted layers (see ``control.Layers``)."""
+    def from_layers(cls, layers, adl: str, labels, profile=None, opening=None) -> AdlView:
+        """Read the view of ``adl`` from fitted layers (see ``control.Layers``); with the
+        ``profile`` and its ``opening`` actuations, the let-go sub-tasks too."""
         f = np.float64
-        return cls(tuple(labels), np.asarray(layers.initial(adl), dtype=f),
+        v = cls(tuple(labels), np.asarray(layers.initial(adl), dtype=f),
                    np.asarray(layers.transition(adl, 0.0), dtype=f),
                    np.asarray(layers.transition(adl, 1.0), dtype=f),
                    np.asarray(layers.indicator_prior(adl), dtype=f),
@@ -134,6 +141,10 @@ class AdlView:
                    layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
                    else None,
                    layers.boundary_prior() if hasattr(layers, "boundary_prior") else None)
+        if profile is not None and opening is not None and v.force is not None:
+            opens = [profile.actuation(adl, lab, "gripping") in opening for lab in v.labels]
+            v.letgo = letgo_subtasks(opens, v.t0, v.t1, v.force)
+        return v
 
     def habit(self, kappa: float) -> HabitContext | None:
         """The user's second-order habits with ``kappa`` pseudo-counts (cached; None without
@@ -227,6 +238,44 @@ class _Run:
         self.sub_conf = self.int_conf = float(init[self.current])
 
 
+#: Columns of the held force states in ``data.FORCE_STATES`` (the force likelihood's columns).
+_HELD_COLUMNS = tuple(FORCE_STATES.index(s) for s in ("slipping", "gripping"))
+
+
+def letgo_subtasks(opens, t0, t1, force) -> np.ndarray:
+    """The sub-tasks in which the hand lets go of an object it holds.
+
+    Sub-task ``s`` is a let-go sub-task when the profile opens the hand in it on a gripping
+    contact (``opens[s]``) and it usually follows a sub-task that holds: the DBN's most likely
+    predecessor ``p`` (the largest ``P(s | p)`` of the average of ``t0`` and ``t1``, ``p != s``)
+    moves on to ``s`` with probability at least 0.25, does not open on a grip, and spends more
+    than half of its training frames in a held force state. ``release_comb`` after
+    ``place_comb`` is one; ``reach_comb`` (which opens whatever the force, after nothing
+    held) is not.
+
+    Parameters
+    ----------
+    opens : sequence of bool, length n
+    t0, t1 : (n, n) array
+        The DBN's transitions given indicator 0 and 1 (rows: from).
+    force : (n, n_force_states) array
+        ``P(force state | sub-task)``, columns ordered like ``data.FORCE_STATES``.
+
+    Returns
+    -------
+    (n,) bool ndarray
+    """
+    opens = np.asarray(opens, dtype=bool)
+    move = 0.5 * (np.asarray(t0, dtype=np.float64) + np.asarray(t1, dtype=np.float64))
+    np.fill_diagonal(move, 0.0)
+    held = np.asarray(force, dtype=np.float64)[:, list(_HELD_COLUMNS)].sum(axis=1)
+    out = np.zeros(opens.size, dtype=bool)
+    for i in np.flatnonzero(opens):
+        p = int(np.argmax(move[:, i]))
+        out[i] = move[p, i] >= 0.25 and not opens[p] and held[p] > 0.5
+    return out
+
+
 class FrameTracker(BaseEstimator):
     """Per-frame HMM over the current sub-task (see the module docstring).
 
@@ -277,6 +326,16 @@ class FrameTracker(BaseEstimator):
         next sub-task the DBN expects; 0 (default): not used. 1 cut the median transition
         latency by 50-100 ms on the twin but the hand then moved on early while holding and
         dropped 2 of 36 held-out objects in the closed loop (docs/control.md).
+    own_grip : float in [0, 1]
+        How far a held force state stops counting against a let-go sub-task
+        (:func:`letgo_subtasks`): there its ``P(held state | sub-task)`` becomes
+        ``P ** (1 - own_grip) * P_max ** own_grip``, ``P_max`` the largest of the other
+        sub-tasks (never lower than ``P``). The training frames come from a hand that let go
+        by itself as the release began, so they make a grip strong evidence against the
+        release; the prosthesis grips until the controller opens it, and in the closed loop
+        the tracker then stayed in the placing sub-task and the hand let go seconds late or
+        not at all. 0: the training likelihood as is; 1: a grip says nothing there (the hand
+        then let go of objects early, docs/control.md).
     """
 
     def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
@@ -284,7 +343,7 @@ class FrameTracker(BaseEstimator):
                  durations: str = "gamma", min_spread: float = 0.3,
                  emg_weight: float = 0.35, habit_kappa: float | None = None,
                  held_weight: float = 1.0, recent_weight: float = 0.3,
-                 boundary_weight: float = 0.0) -> None:
+                 boundary_weight: float = 0.0, own_grip: float = 0.5) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
         self.force_weight = force_weight
@@ -296,6 +355,7 @@ class FrameTracker(BaseEstimator):
         self.held_weight = held_weight
         self.recent_weight = recent_weight
         self.boundary_weight = boundary_weight
+        self.own_grip = own_grip
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
@@ -316,12 +376,28 @@ class FrameTracker(BaseEstimator):
         if self.durations not in ("geometric", "gamma"):
             raise ValueError(f"durations must be 'geometric' or 'gamma', got {self.durations!r}")
         _positive(self.min_spread, "min_spread", high=10.0)
+        q = self.own_grip
+        if isinstance(q, bool) or not isinstance(q, Real) or not 0.0 <= float(q) <= 1.0:
+            raise ValueError(f"own_grip must be in [0, 1], got {q!r}")
 
     def start(self, view: AdlView, timing: Timing) -> _FrameRun:
         """The stream state of one ADL."""
         if self.durations == "gamma" and view.duration_std is not None:
             return _DurationRun(self, view, timing)
         return _FrameRun(self, view, timing)
+
+
+def _own_grip_force(view: AdlView, q: float) -> np.ndarray | None:
+    """``view.force`` with the held states of the let-go sub-tasks raised (``own_grip``)."""
+    f, go = view.force, view.letgo
+    if f is None or go is None or q <= 0.0 or not go.any() or go.all():
+        return f
+    f = np.array(f, dtype=np.float64)
+    cols = list(_HELD_COLUMNS)
+    top = f[~go][:, cols].max(axis=0)
+    own = f[np.ix_(go, cols)]
+    f[np.ix_(go, cols)] = np.maximum(own, own ** (1.0 - q) * top ** q)
+    return f
 
 
 class _FrameRun(_Run):
@@ -332,6 +408,7 @@ class _FrameRun(_Run):
         self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
+        self.force = _own_grip_force(view, float(tracker.own_grip))
         self.emg_weight = float(tracker.emg_weight)
         self.held_weight = float(tracker.held_weight) if view.held is not None else 0.0
         self.recent_weight = (float(tracker.recent_weight) if view.recent_prior is not None
@@ -405,7 +482,7 @@ class _FrameRun(_Run):
         if self.weight != 1.0:
             lik = lik ** self.weight
         if self.force_weight and force is not None:
-            lik = lik * v.force[:, force] ** self.force_weight
+            lik = lik * self.force[:, force] ** self.force_weight
         if self.emg_weight and emg is not None:
             lik = lik * emg ** self.emg_weight
         if self.held_weight and self.held is not None:

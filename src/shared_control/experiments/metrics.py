@@ -31,6 +31,13 @@ decision's ``actuation``, safe decisions included):
   ``latency_cap_ms``; it counts as ``latency_cap_ms`` in the percentiles (a pessimistic,
   right-censored value: p50 equal to the cap means half the transitions were missed) and in
   ``n_missed``. Percentiles use numpy's default linear interpolation.
+- **let-go latency**: the same latency over the **let-go transitions** only, those where the
+  hand must open on an object it holds: the true actuation at ``b`` is an opening actuation
+  and the true force state of frame ``b - 1`` is a held one (``slipping`` or ``gripping``).
+  In a replay of recorded trials the force state changes when the recorded hand lets go; in
+  the closed loop the prosthesis still grips until the controller opens it, so a hand that
+  waits for the contact to change never lets go. Reported as ``letgo_ms_p50``,
+  ``letgo_ms_p90`` and ``n_letgo_missed`` (the object still held when the sub-task ends).
 - **harmful decisions**: frames where the hand is sent an opening actuation
   (:data:`OPENING_ACTUATIONS`: ``open_hand``, ``relax``, ``release``) while an object is held
   (true force state in :data:`HELD_FORCE_STATES`: ``slipping`` or ``gripping``) and the true
@@ -351,6 +358,8 @@ class TrialMetrics:
         One latency per measured transition, ms; a missed transition holds the cap.
     missed : ndarray of bool
         Which transitions were missed (never right within the segment and the cap).
+    letgo : ndarray of bool
+        Which transitions are let-go transitions (see the module docstring).
     harmful_frames, harmful_events : int
         Harmful frames and maximal runs of them.
     causes : dict
@@ -377,6 +386,7 @@ class TrialMetrics:
     causes: dict[str, int] = field(default_factory=dict)
     harmful_causes: dict[str, int] = field(default_factory=dict)
     frame_cause: tuple[str, ...] = ()
+    letgo: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=bool))
 
     @property
     def accuracy(self) -> float:
@@ -456,12 +466,14 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
     # Transition latency: boundaries where the true actuation changes.
     period_ms = 1000.0 / truth.frame_rate_hz
     seg = truth.segment
-    lat, miss = [], []
+    lat, miss, letgo = [], [], []
+    opening_set, held_set = frozenset(opening), frozenset(held)
     starts = [f for f in range(1, n) if seg[f] != seg[f - 1]]
     ends = [*starts[1:], n]
     for b, e in zip(starts, ends, strict=True):
         if want[b] == want[b - 1]:
             continue
+        letgo.append(want[b] in opening_set and truth.force_state[b - 1] in held_set)
         first = next((f for f in range(b, e) if right[f]), None)
         ms = None if first is None else (first - b) * period_ms
         if ms is None or ms > cap:
@@ -472,7 +484,6 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
             miss.append(False)
 
     # Harmful frames: opening while held outside a release sub-task.
-    opening_set, held_set = frozenset(opening), frozenset(held)
     releases = release_subtasks(profile, truth.adl, opening_set)
     harmful = [sent[f] in opening_set and truth.force_state[f] in held_set
                and truth.subtask[f] not in releases for f in range(n)]
@@ -515,6 +526,7 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
         latencies_ms=np.asarray(lat, dtype=np.float64), missed=np.asarray(miss, dtype=bool),
         harmful_frames=int(sum(harmful)), harmful_events=int(events), causes=causes,
         harmful_causes=harmful_causes, frame_cause=tuple(frame_cause),
+        letgo=np.asarray(letgo, dtype=bool),
     )
 
 
@@ -529,7 +541,9 @@ def summarize(trials: Iterable[TrialMetrics]) -> dict[str, Any]:
     Keys: ``n_trials``, ``n_frames``, ``duration_s``, ``accuracy``, ``safe_share``,
     ``changes``, ``true_changes``, ``changes_per_min``, ``true_changes_per_min``,
     ``changes_ratio``, ``n_transitions``, ``n_missed``, ``latency_ms_p50``,
-    ``latency_ms_p90``, ``latency_ms_mean`` (missed ones at the cap), ``harmful_frames``,
+    ``latency_ms_p90``, ``latency_ms_mean`` (missed ones at the cap), ``n_letgo``,
+    ``n_letgo_missed``, ``letgo_ms_p50``, ``letgo_ms_p90`` (the let-go transitions alone),
+    ``harmful_frames``,
     ``harmful_events``, ``harmful_causes`` (harmful frames per cause), ``wrong_frames``,
     ``causes`` (wrong frames per cause) and ``cause_share`` (per cause, share of *all*
     frames, so accuracy + the shares = 1).
@@ -542,6 +556,8 @@ def summarize(trials: Iterable[TrialMetrics]) -> dict[str, Any]:
     tch = sum(t.true_changes for t in ts)
     lat = np.concatenate([t.latencies_ms for t in ts]) if ts else np.zeros(0)
     miss = np.concatenate([t.missed for t in ts]) if ts else np.zeros(0, dtype=bool)
+    go = np.concatenate([t.letgo for t in ts]) if ts else np.zeros(0, dtype=bool)
+    go_lat, go_miss = lat[go], miss[go]
     causes = {c: sum(t.causes.get(c, 0) for t in ts) for c in CAUSES}
     nan = float("nan")
     return {
@@ -560,6 +576,10 @@ def summarize(trials: Iterable[TrialMetrics]) -> dict[str, Any]:
         "latency_ms_p50": float(np.percentile(lat, 50)) if lat.size else nan,
         "latency_ms_p90": float(np.percentile(lat, 90)) if lat.size else nan,
         "latency_ms_mean": float(lat.mean()) if lat.size else nan,
+        "n_letgo": int(go_lat.size),
+        "n_letgo_missed": int(go_miss.sum()),
+        "letgo_ms_p50": float(np.percentile(go_lat, 50)) if go_lat.size else nan,
+        "letgo_ms_p90": float(np.percentile(go_lat, 90)) if go_lat.size else nan,
         "harmful_frames": int(sum(t.harmful_frames for t in ts)),
         "harmful_events": int(sum(t.harmful_events for t in ts)),
         "harmful_causes": {c: sum(t.harmful_causes.get(c, 0) for t in ts) for c in CAUSES},
