@@ -476,3 +476,21 @@ def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, data
     out = run(fast)
     assert len({d[1] for d in out if d[1] is not None}) == 2  # both ADLs were followed
     assert out == run(slow)
+
+
+def test_letgo_subtasks_of_the_fitted_layers_are_the_releases_of_a_held_object(profile, fitted):
+    from shared_control.control import AdlView, opening_actuations
+
+    opening = frozenset(opening_actuations(profile))
+    got = {}
+    for adl in ADLS:
+        labels = profile.subtasks(adl)
+        view = AdlView.from_layers(fitted.layers_, adl, labels, profile, opening)
+        got[adl] = [s for s, g in zip(labels, view.letgo, strict=True) if g]
+        # Without the profile's openings the view has no let-go mask (and own_grip does
+        # nothing).
+        assert AdlView.from_layers(fitted.layers_, adl, labels).letgo is None
+    # The reaches open whatever the force but follow no hold; realign lets go of the cap to
+    # turn it again.
+    assert got == {"open_jar": ["release_jar", "realign", "release_cap"],
+                   "drink_from_cup": ["release_cup"]}

@@ -1,0 +1,81 @@
+"""FrameTracker on a hand-made four-step ADL: the let-go sub-tasks and ``own_grip``.
+
+reach -> grasp -> place -> release; the profile opens in reach and release on a grip; in the
+training frames place grips and release does not (the recorded hand let go at once).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from shared_control.control import AdlView, FrameTracker, Timing, letgo_subtasks
+from shared_control.data import FORCE_STATES
+
+LABELS = ("reach", "grasp", "place", "release")
+OPENS = [True, False, False, True]
+CHAIN = np.array([[0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0], [0.0, 0.0, 0.0, 1.0],
+                  [0.25, 0.25, 0.25, 0.25]])
+# P(force state | sub-task), columns no_contact, touch, slipping, gripping.
+FORCE = np.array([[0.9, 0.1, 0.0, 0.0], [0.1, 0.3, 0.1, 0.5], [0.0, 0.05, 0.05, 0.9],
+                  [0.6, 0.38, 0.01, 0.01]])
+GRIP = FORCE_STATES.index("gripping")
+
+
+def view(**kw) -> AdlView:
+    n = len(LABELS)
+    v = AdlView(LABELS, np.array([1.0, 0, 0, 0]), CHAIN, CHAIN, np.zeros(n),
+                np.full(n, 30.0), np.full(n, 0.25), None, force=FORCE, **kw)
+    v.letgo = letgo_subtasks(OPENS, CHAIN, CHAIN, FORCE)
+    return v
+
+
+def test_only_the_release_after_a_hold_is_a_letgo():
+    assert letgo_subtasks(OPENS, CHAIN, CHAIN, FORCE).tolist() == [False, False, False, True]
+    # A release that follows nothing held is not one (the place never grips).
+    dry = FORCE.copy()
+    dry[2] = [0.7, 0.3, 0.0, 0.0]
+    assert not letgo_subtasks(OPENS, CHAIN, CHAIN, dry).any()
+    # Nor is a sub-task the chain barely enters.
+    weak = CHAIN.copy()
+    weak[2] = [0.0, 0.0, 0.9, 0.1]
+    np.fill_diagonal(weak, 0.0)
+    assert not letgo_subtasks(OPENS, weak, weak, FORCE)[3]
+
+
+def _release_belief(own_grip: float) -> float:
+    """Belief in release after the classifier has said "release" (15 times more likely than
+    place) for 4 ticks while the hand still grips, starting from a confident place."""
+    run = FrameTracker(durations="geometric", own_grip=own_grip, floor=0.01).start(
+        view(), Timing(3, 100, 100, 40))
+    run.belief = np.array([0.0, 0.0, 1.0, 0.0])
+    for k in range(4):
+        run.tick(np.array([0.02, 0.02, 0.06, 0.9]), 100 + 3 * k, GRIP)
+    return float(run.belief[3])
+
+
+def test_own_grip_lets_a_gripping_hand_move_on_to_the_release():
+    stuck, half, free = _release_belief(0.0), _release_belief(0.5), _release_belief(1.0)
+    # The training likelihood (0.01 against 0.9 for a grip) outweighs the classifier and
+    # keeps the belief in place; with the grip discounted the belief moves on.
+    assert stuck < 0.1
+    assert half > 0.5
+    assert free > half
+
+
+def test_own_grip_changes_only_the_held_states_of_the_letgo_subtasks():
+    from shared_control.control._trackers import _own_grip_force
+
+    v = view()
+    f = _own_grip_force(v, 0.5)
+    top = FORCE[:3, 2:].max(axis=0)
+    assert f[3, 2:] == pytest.approx(np.sqrt(FORCE[3, 2:] * top))
+    assert np.array_equal(f[:3], FORCE[:3]) and np.array_equal(f[3, :2], FORCE[3, :2])
+    assert _own_grip_force(v, 0.0) is v.force
+    assert _own_grip_force(v, 1.0)[3, 2:] == pytest.approx(top)
+
+
+@pytest.mark.parametrize("bad", [-0.1, 1.5, True, "half"])
+def test_own_grip_is_checked(bad):
+    with pytest.raises(ValueError, match="own_grip"):
+        FrameTracker(own_grip=bad).check()
