@@ -347,3 +347,14 @@ def test_opening_after_the_recorded_hand_let_go_is_not_a_letgo():
     m = metrics.evaluate(stream(edits), truth, PROFILE)
     assert m.letgo.tolist() == [False, False]
     assert np.isnan(metrics.summarize([m])["letgo_ms_p50"])
+
+
+def test_a_stream_inside_one_segment_has_no_transition():
+    # The first 10 frames (a closed-loop smoke run cut short): reach only.
+    truth = TrialTruth(adl="pick", subtask=tuple(SUB[:10]), force_state=tuple(FS[:10]),
+                       subject="S1")
+    rows = stream()
+    short = DecisionStream(**{k: getattr(rows, k)[:10] for k in
+                              ("actuation", "safe", "reason", "adl", "subtask", "recalled")})
+    m = metrics.evaluate(short, truth, PROFILE)
+    assert m.latencies_ms.size == m.letgo.size == 0 and m.accuracy == 1.0

@@ -238,3 +238,14 @@ def test_the_streaming_runs_import_first_as_a_joblib_worker_does():
             "assert r.stream_folds is r.stream_folds and r.summarize")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
+
+
+def test_closed_loop_letgo_latency_is_reported_beside_the_oracles():
+    m = _metrics()
+    m["closed_loop"]["letgo"] = {"controller": {"n": 12, "missed": 2, "p50_ms": 350.0,
+                                                "p90_ms": 2400.0},
+                                 "oracle": {"n": 12, "missed": 0, "p50_ms": 0.0, "p90_ms": 0.0}}
+    (cells,) = [r for r in user_report.user_rows(m) if "let-go" in r[1]]
+    assert cells[4] == "350 / 2400 ms, 2 of 12 missed (oracle 0 / 0 ms)"
+    # Without let-go transitions (or an older result) there is no row.
+    assert not [r for r in user_report.user_rows(_metrics()) if "let-go" in r[1]]

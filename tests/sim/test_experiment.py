@@ -60,7 +60,9 @@ def test_run_returns_plain_data(result):
     assert row["safe_reasons"] == {"warming_up": 40} and result["safe_reasons"] == {
         "warming_up": 40}
     assert row["safe_share"] == pytest.approx(40 / 640)
-    assert set(result["success_rate"]) == set(result["drops"]) == {"oracle", "controller"}
+    assert set(result["success_rate"]) == set(result["drops"]) == set(result["letgo"]) == {
+        "oracle", "controller"}
+    assert set(result["letgo"]["controller"]) == {"n", "missed", "p50_ms", "p90_ms"}
     assert "paper" in result and isinstance(result["notes"], list) and result["notes"]
     assert [e["driver"] for e in result["traces"]] == ["oracle", "controller"]
     assert all(len(e["trace"]) == 160 for e in result["traces"])
@@ -111,3 +113,27 @@ def test_bad_arguments(data):
         closed_loop.run(data, default_profile(), controller=_AlwaysHook(), subjects=["S7"])
     with pytest.raises(ValueError, match="seeds"):
         closed_loop.run(data, default_profile(), controller=_AlwaysHook(), seeds=0)
+
+
+def test_letgo_latency_of_an_episode_trace(data):
+    # A hand-made trace of a whole trial, gripping throughout: sending the truth lets go at
+    # once; holding for the first 10 frames of release_cup is 500 ms late there.
+    profile = default_profile()
+    trial = data.select(subject="S1", trials=[1]).trials[0]
+    rows = [{"subtask": str(s), "force_state": "gripping", "safe": "", "pred_adl": trial.adl,
+             "pred_subtask": str(s),
+             "actuation": profile.actuation(trial.adl, str(s), "gripping")}
+            for s in trial.subtask]
+    perfect, missed = closed_loop._letgo(rows, trial, profile)
+    assert perfect and set(perfect) == {0.0} and missed == 0
+    start = next(f for f, r in enumerate(rows) if r["subtask"] == "release_cup")
+    for r in rows[start:start + 10]:
+        r["actuation"] = "hold"
+    late, missed = closed_loop._letgo(rows, trial, profile)
+    assert sorted(late) == sorted(perfect)[:-1] + [500.0] and missed == 0
+    # Never opening in release_cup: missed, at the cap.
+    end = next(f for f in range(start, len(rows)) if rows[f]["subtask"] != "release_cup")
+    for r in rows[start:end]:
+        r["actuation"] = "hold"
+    _, missed = closed_loop._letgo(rows, trial, profile)
+    assert missed == 1

@@ -98,6 +98,33 @@ def _compact_trace(trace: list[dict], every: int) -> list[dict]:
     return rows
 
 
+def _letgo(trace: list[dict], trial, profile) -> tuple[list[float], int]:
+    """Let-go latencies (ms) of one episode and how many were missed (``metrics``: the hand
+    must open on an object it holds; a missed one still held it when the sub-task ended)."""
+    from shared_control.experiments import metrics
+
+    if not trace or trial.adl not in profile.adls:
+        return [], 0
+    stream = metrics.DecisionStream(
+        actuation=tuple(r["actuation"] for r in trace), safe=tuple(bool(r["safe"]) for r in trace),
+        reason=tuple(r["safe"] for r in trace), adl=tuple(r["pred_adl"] for r in trace),
+        subtask=tuple(r["pred_subtask"] for r in trace), recalled=(None,) * len(trace))
+    truth = metrics.TrialTruth(
+        adl=trial.adl, subtask=tuple(r["subtask"] for r in trace),
+        force_state=tuple(r["force_state"] for r in trace),
+        segment=tuple(int(g) for g in trial.segment[:len(trace)]),
+        frame_rate_hz=float(trial.frame_rate_hz))
+    m = metrics.evaluate(stream, truth, profile)
+    return m.latencies_ms[m.letgo].tolist(), int(m.missed[m.letgo].sum())
+
+
+def _letgo_summary(episodes: list[dict]) -> dict[str, Any]:
+    lat = [v for e in episodes for v in e["letgo_ms"]]
+    return {"n": len(lat), "missed": int(sum(e["letgo_missed"] for e in episodes)),
+            "p50_ms": float(np.percentile(lat, 50)) if lat else None,
+            "p90_ms": float(np.percentile(lat, 90)) if lat else None}
+
+
 def _rate(values) -> float | None:
     values = list(values)
     return round(float(np.mean(values)), 4) if values else None
@@ -156,7 +183,8 @@ def run(
     Returns
     -------
     dict
-        JSON-ready: ``success_rate`` and ``drops`` per driver, ``controller_vs_oracle``,
+        JSON-ready: ``success_rate``, ``drops`` and ``letgo`` (let-go latency p50 / p90 ms,
+        count, missed) per driver, ``controller_vs_oracle``,
         ``per_adl`` (rates, drops, agreement, fail-safe reasons, a compact trace), ``episodes``
         (summaries), ``safe_reasons``, ``fault_kinds``, ``notes``, ``timings_s``,
         ``sim_speed``, ``protocol``, ``controller``, ``fit_error`` and ``paper``.
@@ -241,7 +269,9 @@ def run(
                         sim_s += res.sim_time_s
                         wall_s += res.wall_time_s
                         ep = res.to_dict(with_trace=False)
-                        ep.update(driver=who, subject=user, n_safe=res.n_safe)
+                        go, go_missed = _letgo(res.trace, trial, profile)
+                        ep.update(driver=who, subject=user, n_safe=res.n_safe, letgo_ms=go,
+                                  letgo_missed=go_missed)
                         episodes.append(ep)
                         if who == "controller":
                             safe_total.update(res.safe_reasons)
@@ -267,6 +297,7 @@ def run(
             row[f"{who}_drops"] = int(sum(e["drops"] for e in mine))
             row[f"{who}_agreement"] = _rate(e["actuation_agreement"] for e in mine
                                             if e["actuation_agreement"] is not None)
+            row[f"{who}_letgo"] = _letgo_summary(mine)
         mine = [e for e in eps if e["driver"] == "controller"]
         if mine:
             reasons: Counter = Counter()
@@ -278,12 +309,13 @@ def run(
                        decision_trace=compact.get(adl, []))
         per_adl[adl] = row
 
-    success_rate, drops = {}, {}
+    success_rate, drops, letgo = {}, {}, {}
     for who in ("oracle", "controller"):
         mine = [e for e in episodes if e["driver"] == who]
         if mine:
             success_rate[who] = _rate(e["success"] for e in mine)
             drops[who] = int(sum(e["drops"] for e in mine))
+            letgo[who] = _letgo_summary(mine)
     ratio = None
     if success_rate.get("oracle") and "controller" in success_rate:
         ratio = round(success_rate["controller"] / success_rate["oracle"], 4)
@@ -303,6 +335,10 @@ def run(
         "up for 0.25 s. Releases the profile makes are not drops.",
         "Actuation agreement = share of frames whose actuation equals the profile's for the "
         "true sub-task and that episode's force state.",
+        "Let-go latency = from the first frame of a sub-task in which the profile opens the "
+        "hand on the object it still holds to the first frame the hand is sent that opening "
+        "(missed: still held when the sub-task ends); the prosthesis keeps gripping until "
+        "the controller opens it.",
         "Fail-safe decisions are counted by reason (a frame may carry several).",
         "Contacts are chaotic: a different placement seed can flip one outcome; judge rates "
         "over several users and seeds, not single ADLs.",
@@ -322,6 +358,7 @@ def run(
         "n_episodes": len(episodes),
         "success_rate": success_rate,
         "drops": drops,
+        "letgo": letgo,
         "controller_vs_oracle": ratio,
         "per_adl": per_adl,
         "safe_reasons": dict(safe_total.most_common()),

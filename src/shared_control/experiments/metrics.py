@@ -469,7 +469,7 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
     lat, miss, letgo = [], [], []
     opening_set, held_set = frozenset(opening), frozenset(held)
     starts = [f for f in range(1, n) if seg[f] != seg[f - 1]]
-    ends = [*starts[1:], n]
+    ends = [*starts[1:], n] if starts else []  # a stream inside one segment: no transition
     for b, e in zip(starts, ends, strict=True):
         if want[b] == want[b - 1]:
             continue

@@ -131,7 +131,20 @@ def _closed_loop_rows(metrics: dict, targets: dict, held: list[str],
          f"target: {targets['controller_drops']:.0f} controller drops", "-",
          f"{drops.get('controller', 0)} ({drops.get('oracle', 0)})"
          + _verdict(drops.get("controller", 0) <= targets["controller_drops"])],
+        *_letgo_rows(m, who),
     ]
+
+
+def _letgo_rows(m: dict, who: str) -> list[list[str]]:
+    go = (m.get("letgo") or {}).get("controller")
+    if not go or not go.get("n"):
+        return []
+    orc = (m.get("letgo") or {}).get("oracle") or {}
+    return [["user", f"  closed loop let-go latency p50 / p90, missed ({who})",
+             "- (opening on a held object once the release begins)", "-",
+             f"{go['p50_ms']:.0f} / {go['p90_ms']:.0f} ms, {go['missed']} of {go['n']} missed"
+             + ("" if orc.get("p50_ms") is None else
+                f" (oracle {orc['p50_ms']:.0f} / {orc['p90_ms']:.0f} ms)")]]
 
 
 
