@@ -130,7 +130,7 @@ def test_letgo_latency_of_an_episode_trace(data):
     for r in rows[start:start + 10]:
         r["actuation"] = "hold"
     late, missed = closed_loop._letgo(rows, trial, profile)
-    assert sorted(late) == sorted(perfect)[:-1] + [500.0] and missed == 0
+    assert sorted(late) == [*sorted(perfect)[:-1], 500.0] and missed == 0
     # Never opening in release_cup: missed, at the cap.
     end = next(f for f in range(start, len(rows)) if rows[f]["subtask"] != "release_cup")
     for r in rows[start:end]:
