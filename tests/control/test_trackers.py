@@ -64,15 +64,15 @@ def test_own_grip_lets_a_gripping_hand_move_on_to_the_release():
 
 
 def test_own_grip_changes_only_the_held_states_of_the_letgo_subtasks():
-    from shared_control.control._trackers import _own_grip_force
+    from shared_control.control._letgo import own_grip_force
 
     v = view()
-    f = _own_grip_force(v, 0.5)
+    f = own_grip_force(v.force, v.letgo, 0.5)
     top = FORCE[:3, 2:].max(axis=0)
     assert f[3, 2:] == pytest.approx(np.sqrt(FORCE[3, 2:] * top))
     assert np.array_equal(f[:3], FORCE[:3]) and np.array_equal(f[3, :2], FORCE[3, :2])
-    assert _own_grip_force(v, 0.0) is v.force
-    assert _own_grip_force(v, 1.0)[3, 2:] == pytest.approx(top)
+    assert own_grip_force(v.force, v.letgo, 0.0) is v.force
+    assert own_grip_force(v.force, v.letgo, 1.0)[3, 2:] == pytest.approx(top)
 
 
 @pytest.mark.parametrize("bad", [-0.1, 1.5, True, "half"])

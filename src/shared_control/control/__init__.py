@@ -30,11 +30,12 @@ from shared_control.control._filter import (
 )
 from shared_control.control._fit import fit_layers
 from shared_control.control._layers import EmgStream, FittedLayers, Layers
+from shared_control.control._letgo import letgo_subtasks
 from shared_control.control._policy import ActuationPolicy, opening_actuations, release_subtasks
 from shared_control.control._replay import replay
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck, SensorRanges
-from shared_control.control._trackers import AdlView, FrameTracker, Timing, letgo_subtasks
+from shared_control.control._trackers import AdlView, FrameTracker, Timing
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
     HELD_STATES,

@@ -36,13 +36,12 @@ from shared_control.control._filter import (
     indicator_posterior,
     mixed_transition,
 )
-from shared_control.data import FORCE_STATES
+from shared_control.control._letgo import letgo_subtasks, own_grip_force
 
 __all__ = [
     "AdlView",
     "FrameTracker",
     "Timing",
-    "letgo_subtasks",
 ]
 
 
@@ -238,44 +237,6 @@ class _Run:
         self.sub_conf = self.int_conf = float(init[self.current])
 
 
-#: Columns of the held force states in ``data.FORCE_STATES`` (the force likelihood's columns).
-_HELD_COLUMNS = tuple(FORCE_STATES.index(s) for s in ("slipping", "gripping"))
-
-
-def letgo_subtasks(opens, t0, t1, force) -> np.ndarray:
-    """The sub-tasks in which the hand lets go of an object it holds.
-
-    Sub-task ``s`` is a let-go sub-task when the profile opens the hand in it on a gripping
-    contact (``opens[s]``) and it usually follows a sub-task that holds: the DBN's most likely
-    predecessor ``p`` (the largest ``P(s | p)`` of the average of ``t0`` and ``t1``, ``p != s``)
-    moves on to ``s`` with probability at least 0.25, does not open on a grip, and spends more
-    than half of its training frames in a held force state. ``release_comb`` after
-    ``place_comb`` is one; ``reach_comb`` (which opens whatever the force, after nothing
-    held) is not.
-
-    Parameters
-    ----------
-    opens : sequence of bool, length n
-    t0, t1 : (n, n) array
-        The DBN's transitions given indicator 0 and 1 (rows: from).
-    force : (n, n_force_states) array
-        ``P(force state | sub-task)``, columns ordered like ``data.FORCE_STATES``.
-
-    Returns
-    -------
-    (n,) bool ndarray
-    """
-    opens = np.asarray(opens, dtype=bool)
-    move = 0.5 * (np.asarray(t0, dtype=np.float64) + np.asarray(t1, dtype=np.float64))
-    np.fill_diagonal(move, 0.0)
-    held = np.asarray(force, dtype=np.float64)[:, list(_HELD_COLUMNS)].sum(axis=1)
-    out = np.zeros(opens.size, dtype=bool)
-    for i in np.flatnonzero(opens):
-        p = int(np.argmax(move[:, i]))
-        out[i] = move[p, i] >= 0.25 and not opens[p] and held[p] > 0.5
-    return out
-
-
 class FrameTracker(BaseEstimator):
     """Per-frame HMM over the current sub-task (see the module docstring).
 
@@ -387,19 +348,6 @@ class FrameTracker(BaseEstimator):
         return _FrameRun(self, view, timing)
 
 
-def _own_grip_force(view: AdlView, q: float) -> np.ndarray | None:
-    """``view.force`` with the held states of the let-go sub-tasks raised (``own_grip``)."""
-    f, go = view.force, view.letgo
-    if f is None or go is None or q <= 0.0 or not go.any() or go.all():
-        return f
-    f = np.array(f, dtype=np.float64)
-    cols = list(_HELD_COLUMNS)
-    top = f[~go][:, cols].max(axis=0)
-    own = f[np.ix_(go, cols)]
-    f[np.ix_(go, cols)] = np.maximum(own, own ** (1.0 - q) * top ** q)
-    return f
-
-
 class _FrameRun(_Run):
     def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
         super().__init__(view)
@@ -408,7 +356,7 @@ class _FrameRun(_Run):
         self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
-        self.force = _own_grip_force(view, float(tracker.own_grip))
+        self.force = own_grip_force(view.force, view.letgo, float(tracker.own_grip))
         self.emg_weight = float(tracker.emg_weight)
         self.held_weight = float(tracker.held_weight) if view.held is not None else 0.0
         self.recent_weight = (float(tracker.recent_weight) if view.recent_prior is not None
