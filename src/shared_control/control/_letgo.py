@@ -49,7 +49,6 @@ def letgo_subtasks(opens, t0, t1, force) -> np.ndarray:
     return out
 
 
-
 def own_grip_force(force: np.ndarray | None, letgo: np.ndarray | None,
                    q: float) -> np.ndarray | None:
     """``force`` (``P(force state | sub-task)``) with the held states of the ``letgo``

@@ -128,18 +128,18 @@ class AdlView:
         ``profile`` and its ``opening`` actuations, the let-go sub-tasks too."""
         f = np.float64
         v = cls(tuple(labels), np.asarray(layers.initial(adl), dtype=f),
-                   np.asarray(layers.transition(adl, 0.0), dtype=f),
-                   np.asarray(layers.transition(adl, 1.0), dtype=f),
-                   np.asarray(layers.indicator_prior(adl), dtype=f),
-                   np.asarray(layers.duration(adl), dtype=f),
-                   np.asarray(layers.class_prior(adl), dtype=f),
-                   layers.loop_hazard(adl), layers.force_likelihood(adl),
-                   layers.duration_std(adl),
-                   layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None,
-                   layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None,
-                   layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
-                   else None,
-                   layers.boundary_prior() if hasattr(layers, "boundary_prior") else None)
+                np.asarray(layers.transition(adl, 0.0), dtype=f),
+                np.asarray(layers.transition(adl, 1.0), dtype=f),
+                np.asarray(layers.indicator_prior(adl), dtype=f),
+                np.asarray(layers.duration(adl), dtype=f),
+                np.asarray(layers.class_prior(adl), dtype=f),
+                layers.loop_hazard(adl), layers.force_likelihood(adl),
+                layers.duration_std(adl),
+                layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None,
+                layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None,
+                layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
+                else None,
+                layers.boundary_prior() if hasattr(layers, "boundary_prior") else None)
         if profile is not None and opening is not None and v.force is not None:
             opens = [profile.actuation(adl, lab, "gripping") in opening for lab in v.labels]
             v.letgo = letgo_subtasks(opens, v.t0, v.t1, v.force)
