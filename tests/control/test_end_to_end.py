@@ -64,6 +64,11 @@ def test_replay_gives_one_valid_decision_per_frame(profile, fitted, decisions):
     warm = max(fitted.warmup_frames, fitted.layers_.min_emg_frames)
     assert all(d.safe and d.reason == "warming_up" for d in out[:warm - 1])
     assert out[warm - 1].reason != "warming_up"
+    # while it warms up with nothing in the hand, the hand opens as five of the six ADLs
+    # begin (their reaches); on a contact it holds
+    for d in out[:warm - 1]:
+        assert d.actuation == ("open_hand" if d.force_state == "no_contact" else "hold")
+    assert any(d.force_state == "no_contact" for d in out[:warm - 1])
     # after the warm-up the ADL recognizer answers on the partial EMG window, and the
     # sub-task is the DBN's first one until the classifier has a full window
     assert all(d.adl in ADLS and d.subtask is not None for d in out[warm - 1:100])

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from control_fakes import FakeProfile
 
-from shared_control.control import ActuationPolicy, release_subtasks
+from shared_control.control import ActuationPolicy, release_subtasks, start_actuation
 
 
 class Profile(FakeProfile):
@@ -90,9 +90,52 @@ def test_a_safe_decision_is_sent_at_once_and_restarts_the_dwell():
     assert [a for a, _ in out] == ["hold", "power_grasp", "hold", "hold", "power_grasp"]
 
 
+OPENING = ("open_hand", "release")
+
+
+def test_start_actuation_weighs_each_adls_first_subtasks():
+    prof = Profile()
+    # both ADLs begin with their reach (open_hand): certain
+    first = {"pour": [1.0, 0.0, 0.0], "wipe": [1.0, 0.0, 0.0]}
+    assert start_actuation(prof, first, OPENING) == ("open_hand", 1.0)
+    # half of the mass on pour's grasp (power_grasp): open_hand keeps 0.75
+    half = {"pour": [0.5, 0.5, 0.0], "wipe": [1.0, 0.0, 0.0]}
+    assert start_actuation(prof, half, OPENING) == ("open_hand", 0.75)
+    # the most probable start closes the hand: no start actuation
+    grasp = {"pour": [0.0, 1.0, 0.0], "wipe": [0.0, 1.0, 0.0]}
+    assert start_actuation(prof, grasp, OPENING) == (None, 1.0)
+    # an opening start below 0.5 is not enough (wipe: open_hand, power_grasp, wrist_flex)
+    act, p = start_actuation(prof, {"wipe": [0.4, 0.3, 0.3]}, OPENING)
+    assert act is None and p == pytest.approx(0.4)
+    assert start_actuation(prof, {}, OPENING) == (None, 0.0)
+    with pytest.raises(ValueError, match="distribution over the 3 sub-tasks"):
+        start_actuation(prof, {"pour": [1.0, 0.0]}, OPENING)
+    with pytest.raises(ValueError, match="distribution"):
+        start_actuation(prof, {"pour": [0.0, 0.0, 0.0]}, OPENING)
+
+
+def test_warm_up_sends_the_start_actuation_only_with_nothing_in_the_hand():
+    first = {"pour": [1.0, 0.0, 0.0]}
+    warming = (None, True, None, None, "no_contact", 0.0, True)
+    touching = (None, True, None, None, "touch", 0.0, True)
+    other_fault = (None, True, None, None, "no_contact", 0.0, False)
+    live = ("open_hand", False, "pour", "reach", "no_contact", 0.9)
+    r = ActuationPolicy(dwell_frames=3, opening=OPENING).start(Profile(), ("pour",), first)
+    out = [r.decide(*f) for f in (warming, touching, warming, other_fault, warming, live)]
+    assert [a for a, _ in out] == ["open_hand", "hold", "open_hand", "hold", "open_hand",
+                                   "open_hand"]
+    # the hand is already open when the warm-up ends: the recalled open_hand needs no dwell
+    assert out[-1] == ("open_hand", "")
+    # warmup="safe", or no first sub-tasks given: the safe actuation, as before
+    for pol, init in ((ActuationPolicy(opening=OPENING, warmup="safe"), first),
+                      (ActuationPolicy(opening=OPENING), None)):
+        r = pol.start(Profile(), ("pour",), init)
+        assert r.decide(*warming) == ("hold", "")
+
+
 def test_bad_parameters():
     for bad in (dict(dwell_frames=0), dict(release_confidence=2.0), dict(opening="open_hand"),
-                dict(protect_grip=1), dict(hold_through_touch="yes")):
+                dict(protect_grip=1), dict(hold_through_touch="yes"), dict(warmup="open")):
         with pytest.raises(ValueError):
             ActuationPolicy(**bad).check()
     with pytest.raises(ValueError, match="not in profile"):

@@ -31,7 +31,12 @@ from shared_control.control._filter import (
 from shared_control.control._fit import fit_layers
 from shared_control.control._layers import EmgStream, FittedLayers, Layers
 from shared_control.control._letgo import letgo_subtasks
-from shared_control.control._policy import ActuationPolicy, opening_actuations, release_subtasks
+from shared_control.control._policy import (
+    ActuationPolicy,
+    opening_actuations,
+    release_subtasks,
+    start_actuation,
+)
 from shared_control.control._replay import replay
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck, SensorRanges
@@ -88,4 +93,5 @@ __all__ = [
     "replay",
     "scaled_likelihood",
     "segment_windows",
+    "start_actuation",
 ]

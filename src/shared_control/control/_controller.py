@@ -23,7 +23,6 @@ from shared_control.data import FORCE_STATES
 
 __all__ = ["DEFAULT_THRESHOLDS", "SharedController"]
 
-
 _N_ACC = 3
 
 
@@ -288,7 +287,8 @@ class SharedController(BaseEstimator):
         self._timing = Timing(int(self.subtask_every_frames), int(self.window_frames),
                               sub_window, int(self.adl_every_frames))
         self._sensors = self.sensor_check_.start(self.layers_.sensor_ranges())
-        self._policy = self.actuation_policy_.start(prof, self.adls_)
+        self._policy = self.actuation_policy_.start(prof, self.adls_, {
+            a: self.layers_.initial(a) for a in self.adls_})  # first sub-tasks: start actuation
         self._acc = RingBuffer(self.window_frames, _N_ACC)
         k, kb = (getattr(self.layers_, f, lambda: None)() for f in ("emg_subtask_frames",
                                                                      "boundary_frames"))
@@ -446,8 +446,7 @@ class SharedController(BaseEstimator):
                 faults.append("missing_frames")
                 missing = round(gap / self._period_s) - 1
                 if missing >= self.window_frames:
-                    # Nothing of the old window survives: start over rather than hold stale
-                    # data.
+                    # Nothing of the old window survives: start over, hold no stale data.
                     self._restart_windows()
                 elif self._good_emg is not None:
                     for _ in range(missing):
@@ -587,7 +586,8 @@ class SharedController(BaseEstimator):
             if unsure and not faults:
                 faults.append("low_confidence")
         safe = bool(faults) or recalled is None
-        sent, why = self._policy.decide(recalled, safe, adl, current, fs, confs["subtask"])
+        sent, why = self._policy.decide(recalled, safe, adl, current, fs, confs["subtask"],
+                                        warming=faults == ["warming_up"])
         if why:
             faults.append(why)
             safe = True

@@ -16,16 +16,23 @@ and the hand:
 - with ``hold_through_touch``, a ``touch`` that follows a held state without a ``no_contact``
   in between still counts as holding (a light pinch of a lace reads as ``touch``).
 - a fail-safe decision is sent at once and restarts the dwell.
+- **start actuation** (``warmup="prior"``): while the controller warms up (its only fault) and
+  the hand touches nothing, the policy sends the actuation a stream most likely starts with
+  instead of the safe one: the profile's ``no_contact`` actuation of each ADL's first sub-tasks,
+  weighted by the DBN's first-sub-task distribution and an even prior over the ADLs, when that
+  actuation opens the hand and has probability >= 0.5. An open hand with nothing in it can
+  neither drop nor squeeze anything; with a contact the safe actuation goes as before.
 """
 
 from __future__ import annotations
 
 from numbers import Integral, Real
 
+import numpy as np
 from sklearn.base import BaseEstimator
 
 __all__ = ["HELD_FORCE_STATES", "OPEN_FLEXION", "ActuationPolicy", "opening_actuations",
-           "release_subtasks"]
+           "release_subtasks", "start_actuation"]
 
 #: An actuation whose five finger flexions are all at most this (0 open .. 1 closed) opens the
 #: hand (the posture truth, ``data.resolve_postures``): ``open_hand`` 0, ``relax`` 0.08-0.27.
@@ -67,6 +74,43 @@ def release_subtasks(profile, adl: str, opening) -> frozenset[str]:
                      if any(profile.actuation(adl, s, fs) in opening for fs in _CONTACT))
 
 
+def start_actuation(profile, initial: dict, opening) -> tuple[str | None, float]:
+    """The actuation a stream most likely starts with, and its probability.
+
+    Parameters
+    ----------
+    profile : Profile
+    initial : dict of str to array-like
+        For each ADL, the distribution of its first sub-task over ``profile.subtasks(adl)``
+        (the DBN's initial distribution); the ADLs get an even prior.
+    opening : iterable of str
+        The opening actuations (:func:`opening_actuations`).
+
+    Returns
+    -------
+    actuation : str or None
+        The most probable ``no_contact`` actuation of the first sub-tasks when it is an opening
+        one with probability >= 0.5; otherwise None (the safe actuation stays).
+    probability : float
+        Its probability (0 when there is no ADL).
+    """
+    mass: dict[str, float] = {}
+    for adl, dist in initial.items():
+        p = np.clip(np.asarray(dist, dtype=np.float64), 0.0, None)
+        subs = profile.subtasks(adl)
+        if p.shape != (len(subs),) or not p.sum() > 0:
+            raise ValueError(f"initial[{adl!r}] must be a distribution over the {len(subs)} "
+                             f"sub-tasks of {adl!r}, got shape {p.shape}")
+        for s, w in zip(subs, p / p.sum() / len(initial), strict=True):
+            a = profile.actuation(adl, s, "no_contact")
+            mass[a] = mass.get(a, 0.0) + float(w)
+    if not mass:
+        return None, 0.0
+    best = max(sorted(mass), key=mass.__getitem__)
+    ok = best in frozenset(opening) and mass[best] >= 0.5
+    return (best if ok else None), mass[best]
+
+
 class ActuationPolicy(BaseEstimator):
     """Dwell and grip protection between layer 3 and the hand (see the module docstring).
 
@@ -84,16 +128,21 @@ class ActuationPolicy(BaseEstimator):
     hold_through_touch : bool
         Grip protection also while the force state is ``touch`` after a held state with no
         ``no_contact`` since (the hand has not let go yet).
+    warmup : {"prior", "safe"}
+        What goes while the controller warms up and the hand touches nothing: the
+        :func:`start_actuation` ("prior"; the safe actuation when there is none) or the safe
+        actuation ("safe").
     """
 
     def __init__(self, dwell_frames: int = 1, protect_grip: bool = True,
                  release_confidence: float = 0.9, opening=None,
-                 hold_through_touch: bool = False) -> None:
+                 hold_through_touch: bool = False, warmup: str = "prior") -> None:
         self.dwell_frames = dwell_frames
         self.protect_grip = protect_grip
         self.release_confidence = release_confidence
         self.opening = opening
         self.hold_through_touch = hold_through_touch
+        self.warmup = warmup
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
@@ -106,12 +155,16 @@ class ActuationPolicy(BaseEstimator):
         c = self.release_confidence
         if isinstance(c, bool) or not isinstance(c, Real) or not 0.0 <= float(c) <= 1.0:
             raise ValueError(f"release_confidence must be in [0, 1], got {c!r}")
+        if self.warmup not in ("prior", "safe"):
+            raise ValueError(f"warmup must be 'prior' or 'safe', got {self.warmup!r}")
         if self.opening is not None and (isinstance(self.opening, str) or not all(
                 isinstance(a, str) for a in self.opening)):
             raise ValueError(f"opening must be a list of actuation names, got {self.opening!r}")
 
-    def start(self, profile, adls) -> _PolicyRun:
-        """Per-stream state for ``profile`` over the fitted ``adls``."""
+    def start(self, profile, adls, initial: dict | None = None) -> _PolicyRun:
+        """Per-stream state for ``profile`` over the fitted ``adls``; ``initial`` maps each
+        ADL to its first-sub-task distribution (for the start actuation; None: no start
+        actuation)."""
         if self.opening is None:
             opening = opening_actuations(profile)
         else:
@@ -121,12 +174,15 @@ class ActuationPolicy(BaseEstimator):
                 raise ValueError(f"opening actuations {unknown} are not in profile "
                                  f"{profile.name!r}")
         release = {a: release_subtasks(profile, a, opening) for a in adls}
-        return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release)
+        first = None
+        if self.warmup == "prior" and initial is not None:
+            first = start_actuation(profile, {a: initial[a] for a in adls}, opening)[0]
+        return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release, first)
 
 
 class _PolicyRun:
     def __init__(self, policy: ActuationPolicy, safe: str, opening: frozenset[str],
-                 release: dict[str, frozenset[str]]) -> None:
+                 release: dict[str, frozenset[str]], first: str | None = None) -> None:
         self.dwell = int(policy.dwell_frames)
         self.protect = bool(policy.protect_grip)
         self.through_touch = bool(policy.hold_through_touch)
@@ -134,6 +190,7 @@ class _PolicyRun:
         self.safe = safe
         self.opening = opening
         self.release = release
+        self.first = first  # the start actuation (None: the safe one while warming up)
         self.reset()
 
     def reset(self) -> None:
@@ -148,15 +205,20 @@ class _PolicyRun:
         self.count = 0
 
     def decide(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
-               force_state: str | None, sub_conf: float) -> tuple[str, str]:
-        """The actuation to send and a fail-safe reason ('' when not safe)."""
+               force_state: str | None, sub_conf: float,
+               warming: bool = False) -> tuple[str, str]:
+        """The actuation to send and a fail-safe reason ('' when not safe); ``warming``: the
+        only fault is the warm-up (the start actuation may go)."""
         if force_state in HELD_FORCE_STATES:
             self.holding = True
         elif force_state == "no_contact":
             self.holding = False
         if safe or recalled is None:
             self._restart()
-            return self.safe, ""
+            if warming and self.first is not None and force_state == "no_contact":
+                # The hand already opens as the stream most likely begins: no dwell after.
+                self.sent = self.first
+            return self.sent, ""
         held = force_state in HELD_FORCE_STATES or (
             self.through_touch and self.holding and force_state == "touch")
         if (self.protect and held and recalled in self.opening
