@@ -45,7 +45,9 @@ class Decision:
         Index of the frame since the controller started or was reset (0-based, counts every
         call to ``step`` including faulty frames).
     actuation : str
-        The actuation to send to the hand; the profile's safe actuation when ``safe``.
+        The actuation to send to the hand; the profile's safe actuation when ``safe``, except
+        while warming up with nothing in the hand (reason ``warming_up`` alone, force state
+        ``no_contact``), when ``ActuationPolicy(warmup="prior")`` sends the start actuation.
     safe : bool
         True when the safe actuation was chosen instead of the recalled one.
     reason : str
