@@ -9,7 +9,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from shared_control.control import AdlView, FrameTracker, Timing, letgo_subtasks
+from shared_control.control import (
+    AdlView,
+    FrameTracker,
+    Timing,
+    letgo_predecessors,
+    letgo_subtasks,
+)
 from shared_control.data import FORCE_STATES
 
 LABELS = ("reach", "grasp", "place", "release")
@@ -26,12 +32,15 @@ def view(**kw) -> AdlView:
     n = len(LABELS)
     v = AdlView(LABELS, np.array([1.0, 0, 0, 0]), CHAIN, CHAIN, np.zeros(n),
                 np.full(n, 30.0), np.full(n, 0.25), None, force=FORCE, **kw)
-    v.letgo = letgo_subtasks(OPENS, CHAIN, CHAIN, FORCE)
+    v.letgo_after = letgo_predecessors(OPENS, CHAIN, CHAIN, FORCE)
+    v.letgo = v.letgo_after >= 0
     return v
 
 
 def test_only_the_release_after_a_hold_is_a_letgo():
     assert letgo_subtasks(OPENS, CHAIN, CHAIN, FORCE).tolist() == [False, False, False, True]
+    # the release lets go after place (index 2)
+    assert letgo_predecessors(OPENS, CHAIN, CHAIN, FORCE).tolist() == [-1, -1, -1, 2]
     # A release that follows nothing held is not one (the place never grips).
     dry = FORCE.copy()
     dry[2] = [0.7, 0.3, 0.0, 0.0]
@@ -43,14 +52,21 @@ def test_only_the_release_after_a_hold_is_a_letgo():
     assert not letgo_subtasks(OPENS, weak, weak, FORCE)[3]
 
 
-def _release_belief(own_grip: float) -> float:
-    """Belief in release after the classifier has said "release" (15 times more likely than
-    place) for 4 ticks while the hand still grips, starting from a confident place."""
+RELEASE = np.array([0.02, 0.02, 0.06, 0.9])  # "release", 15 times more likely than place
+
+
+def _release_belief(own_grip: float, start: int = 2, v: AdlView | None = None) -> float:
+    """Belief in release after the classifier has said "release" for 4 ticks while the hand
+    still grips, after one tick that made ``start`` (place) the tracked sub-task."""
     run = FrameTracker(durations="geometric", own_grip=own_grip, floor=0.01).start(
-        view(), Timing(3, 100, 100, 40))
-    run.belief = np.array([0.0, 0.0, 1.0, 0.0])
+        view() if v is None else v, Timing(3, 100, 100, 40))
+    onehot = np.full(4, 0.001)
+    onehot[start] = 1.0
+    run.belief = onehot / onehot.sum()
+    run.tick(onehot / onehot.sum(), 97, GRIP)
+    assert run.current == start
     for k in range(4):
-        run.tick(np.array([0.02, 0.02, 0.06, 0.9]), 100 + 3 * k, GRIP)
+        run.tick(RELEASE, 100 + 3 * k, GRIP)
     return float(run.belief[3])
 
 
@@ -61,6 +77,31 @@ def test_own_grip_lets_a_gripping_hand_move_on_to_the_release():
     assert stuck < 0.1
     assert half > 0.5
     assert free > half
+
+
+def _from_reach(v: AdlView) -> float:
+    run = FrameTracker(durations="geometric", own_grip=0.5, floor=0.01).start(
+        v, Timing(3, 100, 100, 40))
+    onehot = np.array([1.0, 0.001, 0.001, 0.001])
+    run.belief = onehot / onehot.sum()
+    run.tick(run.belief, 97, FORCE_STATES.index("no_contact"))
+    assert run.current == 0
+    for k in range(4):
+        run.tick(RELEASE, 100 + 3 * k, GRIP)
+    return float(run.belief[3])
+
+
+def test_own_grip_waits_for_the_held_subtask_the_release_follows():
+    # The same evidence while the tracker is still in the reach (a lace caught by the
+    # reaching hand reads as a grip): the grip is not the one the release lets go, so it
+    # keeps counting against the release.
+    waiting = _from_reach(view())
+    # A view without the predecessors (built by hand) discounts the grip from the start.
+    v = view()
+    v.letgo_after = None
+    armed = _from_reach(v)
+    assert waiting < 0.5 < armed
+    assert _release_belief(0.5, v=v) > 0.5
 
 
 def test_own_grip_changes_only_the_held_states_of_the_letgo_subtasks():

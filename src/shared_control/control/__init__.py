@@ -30,7 +30,7 @@ from shared_control.control._filter import (
 )
 from shared_control.control._fit import fit_layers
 from shared_control.control._layers import EmgStream, FittedLayers, Layers
-from shared_control.control._letgo import letgo_subtasks
+from shared_control.control._letgo import letgo_predecessors, letgo_subtasks
 from shared_control.control._policy import (
     ActuationPolicy,
     opening_actuations,
@@ -86,6 +86,7 @@ __all__ = [
     "fit_layers",
     "held_so_far",
     "indicator_posterior",
+    "letgo_predecessors",
     "letgo_subtasks",
     "mixed_transition",
     "opening_actuations",

@@ -15,6 +15,24 @@ from shared_control.data import FORCE_STATES
 _HELD_COLUMNS = tuple(FORCE_STATES.index(s) for s in ("slipping", "gripping"))
 
 
+def letgo_predecessors(opens, t0, t1, force) -> np.ndarray:
+    """For each sub-task, the held sub-task it lets go after (-1: not a let-go sub-task).
+
+    The same rule as :func:`letgo_subtasks` (which is ``letgo_predecessors(...) >= 0``): the
+    DBN's most likely predecessor of an opening sub-task, when it holds the object.
+    """
+    opens = np.asarray(opens, dtype=bool)
+    move = 0.5 * (np.asarray(t0, dtype=np.float64) + np.asarray(t1, dtype=np.float64))
+    np.fill_diagonal(move, 0.0)
+    held = np.asarray(force, dtype=np.float64)[:, list(_HELD_COLUMNS)].sum(axis=1)
+    out = np.full(opens.size, -1, dtype=np.intp)
+    for i in np.flatnonzero(opens):
+        p = int(np.argmax(move[:, i]))
+        if move[p, i] >= 0.25 and not opens[p] and held[p] > 0.5:
+            out[i] = p
+    return out
+
+
 def letgo_subtasks(opens, t0, t1, force) -> np.ndarray:
     """The sub-tasks in which the hand lets go of an object it holds.
 
@@ -38,15 +56,7 @@ def letgo_subtasks(opens, t0, t1, force) -> np.ndarray:
     -------
     (n,) bool ndarray
     """
-    opens = np.asarray(opens, dtype=bool)
-    move = 0.5 * (np.asarray(t0, dtype=np.float64) + np.asarray(t1, dtype=np.float64))
-    np.fill_diagonal(move, 0.0)
-    held = np.asarray(force, dtype=np.float64)[:, list(_HELD_COLUMNS)].sum(axis=1)
-    out = np.zeros(opens.size, dtype=bool)
-    for i in np.flatnonzero(opens):
-        p = int(np.argmax(move[:, i]))
-        out[i] = move[p, i] >= 0.25 and not opens[p] and held[p] > 0.5
-    return out
+    return letgo_predecessors(opens, t0, t1, force) >= 0
 
 
 def own_grip_force(force: np.ndarray | None, letgo: np.ndarray | None,

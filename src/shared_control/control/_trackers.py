@@ -36,7 +36,7 @@ from shared_control.control._filter import (
     indicator_posterior,
     mixed_transition,
 )
-from shared_control.control._letgo import letgo_subtasks, own_grip_force
+from shared_control.control._letgo import letgo_predecessors, own_grip_force
 
 __all__ = [
     "AdlView",
@@ -103,6 +103,9 @@ class AdlView:
     letgo : (n,) bool or None
         The let-go sub-tasks (:func:`letgo_subtasks`), None when the view was read without
         the profile's opening actuations.
+    letgo_after : (n,) int or None
+        For each let-go sub-task the held sub-task it follows (-1 for the others;
+        ``letgo_predecessors``), None with ``letgo``.
     """
 
     labels: tuple[str, ...]
@@ -120,6 +123,7 @@ class AdlView:
     recent_prior: np.ndarray | None = None
     boundary: tuple[float, int] | None = None
     letgo: np.ndarray | None = None
+    letgo_after: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
 
     @classmethod
@@ -142,7 +146,8 @@ class AdlView:
                 layers.boundary_prior() if hasattr(layers, "boundary_prior") else None)
         if profile is not None and opening is not None and v.force is not None:
             opens = [profile.actuation(adl, lab, "gripping") in opening for lab in v.labels]
-            v.letgo = letgo_subtasks(opens, v.t0, v.t1, v.force)
+            v.letgo_after = letgo_predecessors(opens, v.t0, v.t1, v.force)
+            v.letgo = v.letgo_after >= 0
         return v
 
     def habit(self, kappa: float) -> HabitContext | None:
@@ -291,7 +296,9 @@ class FrameTracker(BaseEstimator):
         How far a held force state stops counting against a let-go sub-task
         (:func:`letgo_subtasks`): there its ``P(held state | sub-task)`` becomes
         ``P ** (1 - own_grip) * P_max ** own_grip``, ``P_max`` the largest of the other
-        sub-tasks (never lower than ``P``). The training frames come from a hand that let go
+        sub-tasks (never lower than ``P``), once the tracker has reached the held sub-task
+        the let-go one follows (before it, a grip is not the one being let go: S4's lace
+        pinched during the reach was released). The training frames come from a hand that let go
         by itself as the release began, so they make a grip strong evidence against the
         release; the prosthesis grips until the controller opens it, and in the closed loop
         the tracker then stayed in the placing sub-task and the hand let go seconds late or
@@ -356,7 +363,12 @@ class _FrameRun(_Run):
         self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
-        self.force = own_grip_force(view.force, view.letgo, float(tracker.own_grip))
+        # The grip stops counting against a let-go sub-task once the tracker has reached the
+        # held sub-task it follows: before that a grip is not the one being let go.
+        self.force = view.force
+        self._own = own_grip_force(view.force, view.letgo, float(tracker.own_grip))
+        self._armed = None if self._own is view.force else np.full(
+            len(view.labels), view.letgo_after is None)  # unknown predecessors: armed
         self.emg_weight = float(tracker.emg_weight)
         self.held_weight = float(tracker.held_weight) if view.held is not None else 0.0
         self.recent_weight = (float(tracker.recent_weight) if view.recent_prior is not None
@@ -430,7 +442,10 @@ class _FrameRun(_Run):
         if self.weight != 1.0:
             lik = lik ** self.weight
         if self.force_weight and force is not None:
-            lik = lik * self.force[:, force] ** self.force_weight
+            col = self.force[:, force]
+            if self._armed is not None and self._armed.any():
+                col = np.where(self._armed, self._own[:, force], col)
+            lik = lik * col ** self.force_weight
         if self.emg_weight and emg is not None:
             lik = lik * emg ** self.emg_weight
         if self.held_weight and self.held is not None:
@@ -464,6 +479,8 @@ class _FrameRun(_Run):
             self.history.append(self.last)
         self.started = True
         self.current = cur
+        if self._armed is not None and self.view.letgo_after is not None:
+            self._armed |= self.view.letgo_after == cur
         self.sub_conf = float(b[cur])
         self.int_conf = float(prior[cur])
 
