@@ -250,11 +250,11 @@ def test_scheduling_and_recall_cache():
         ctrl.step(emg[i], acc[i], "touch", timestamp_s=i * 0.05)
         k_of_calls += [i + 1 - 100] * (layers.n_subtask_calls - before)
     n_after = len(emg) - 100
-    # every 3 frames, half a period after the EMG indicator; on an ADL frame (every 40) the
-    # classification waits one frame
-    want = [k + (k % 40 == 0) for k in range(1, n_after + 1, 3)]
-    assert k_of_calls == [k for k in want if k <= n_after]
-    assert not [k for k in k_of_calls if k % 40 == 0]
+    # every 3 frames, half a period after the EMG indicator; an ADL frame (every 40) skips
+    # its classification, so the next one keeps the schedule its streams prepared for
+    want = [k for k in range(1, n_after + 1, 3) if k % 40 != 0]
+    assert k_of_calls == want
+    assert 40 not in k_of_calls and 43 in k_of_calls and 41 not in k_of_calls
     # recall is a function of (adl, sub-task, force): one call per distinct input
     assert layers.n_recall_calls == 3
 

@@ -120,3 +120,24 @@ def test_own_grip_changes_only_the_held_states_of_the_letgo_subtasks():
 def test_own_grip_is_checked(bad):
     with pytest.raises(ValueError, match="own_grip"):
         FrameTracker(own_grip=bad).check()
+
+
+@pytest.mark.parametrize("durations", ["geometric", "gamma"])
+def test_a_skipped_period_moves_the_clock_on_without_evidence(durations):
+    v = view(duration_std=np.full(4, 6.0))
+    tracker = FrameTracker(durations=durations, floor=0.01)
+    reach = np.array([0.9, 0.04, 0.03, 0.03])
+    skipped, ticked = (tracker.start(v, Timing(3, 100, 100, 40)) for _ in range(2))
+    for run in (skipped, ticked):
+        run.skip(97)  # before any classification: nothing to move on
+        assert run.belief is None
+        for k in range(3):
+            run.tick(reach, 100 + 3 * k, 0)
+    before = skipped.belief.copy()
+    skipped.skip(109)
+    # predict only: mass flows on along the chain, the tracked sub-task stays
+    assert skipped.current == 0 and skipped.belief[0] < before[0]
+    assert skipped.belief.sum() == pytest.approx(1.0)
+    # ... as a tick whose evidence says nothing
+    ticked.tick(v.class_prior, 109, None)
+    assert np.allclose(skipped.belief, ticked.belief)

@@ -340,7 +340,6 @@ class SharedController(BaseEstimator):
         self._adl_conf = 0.0
         self._adl_run = self.adl_tracker_.start(len(self.adls_))
         self._run = None  # the sub-task tracker's state in the current ADL
-        self._sub_pending = False  # a classification postponed from an ADL frame
         self._streams.clear()
         if self._acc_adl_stream is not None:
             self._acc_adl_stream.reset()
@@ -491,17 +490,16 @@ class SharedController(BaseEstimator):
             # ADL tracker has settled by the time the full window arrives. The sub-task
             # classifier waits for a full window (it was trained on full ones).
             return
-        # Staggered: the sub-task classifier runs half a period after the EMG indicator, and
-        # never on an ADL frame (it waits one frame there), so a frame does one heavy thing.
+        # Staggered: the sub-task classifier runs half a period after the EMG indicator and
+        # skips ADL frames (one heavy thing per frame; a query a frame late would find two
+        # windows unprepared, a skip keeps the streams' schedule and the tracker's clock).
         if self._run is not None:
             phase = k % self.subtask_every_frames
             if phase == 0 and self._run.needs_indicator:
                 self._run.observe_indicator(
                     n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
-            if phase == self.subtask_every_frames // 2 or self._sub_pending:
-                self._sub_pending = adl_frame
-                if not adl_frame:
-                    self._classify_subtask(n)
+            if phase == self.subtask_every_frames // 2:
+                self._run.skip(n) if adl_frame else self._classify_subtask(n)
 
     def _classify_subtask(self, n: int) -> None:
         if self._streams.sub is not None:

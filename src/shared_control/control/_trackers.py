@@ -230,6 +230,9 @@ class _Run:
         self.history: list[int] = []  # estimates of the closed segments
         self.held: bool | None = None  # a hold confirmed in this ADL yet (None: unknown)
 
+    def skip(self, n_pushed: int) -> None:
+        """A classifier period passed without a classification (the default: nothing)."""
+
     def observe_hold(self, held: bool | None) -> None:
         """Whether the hand has held an object since this ADL began: False (not yet, known
         because the stream started with it), True (a hold was confirmed), None (unknown)."""
@@ -460,6 +463,12 @@ class _FrameRun(_Run):
         s = b.sum()
         self.belief = b / s if s > 0 and np.isfinite(s) else prior
         return self.belief
+
+    def skip(self, n_pushed: int) -> None:
+        """A period without a classification: predict only, so the clock of the durations
+        keeps time (the tracked sub-task stays until the next evidence)."""
+        if self.belief is not None:
+            self.belief = self._prior(n_pushed)
 
     def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None,
              emg: np.ndarray | None = None, recent: np.ndarray | None = None,
