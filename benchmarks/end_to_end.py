@@ -270,8 +270,11 @@ def main() -> None:
         on_fold = functools.partial(_closed_loop_fold, last_trial=args.n_trials - 1,
                                     seeds=seeds, subjects=only,
                                     max_frames=args.closed_loop_max_frames)
+    last = args.n_trials - 1
     parts = metrics.stream_folds(data, profile, folds=args.folds, controller_params=params,
-                                 n_jobs=args.n_jobs, on_fold=on_fold)
+                                 n_jobs=args.n_jobs, on_fold=on_fold,
+                                 # the closed-loop folds are the longest: start them first
+                                 first=(lambda s, trials: trials == [last]) if closed else None)
     per_trial = [m for p in parts for m in p["metrics"]]
     fit_s = sum(p["fit_s"] for p in parts)
     replay_s = sum(p["replay_s"] for p in parts)

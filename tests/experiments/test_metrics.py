@@ -296,6 +296,25 @@ def test_stream_folds_replays_every_held_out_trial():
         metrics.stream_folds(data, profile, ["S9"], controller_params=TINY)
 
 
+def _fold_end(ctrl, test, subject):
+    import time
+
+    return time.time()
+
+
+def test_stream_folds_dispatches_the_marked_folds_first_and_keeps_the_order():
+    from shared_control.data.synthetic import generate
+
+    profile = default_profile()
+    data = generate(profile, n_subjects=1, n_trials=3, seed=0, adls=TWO_ADLS)
+    parts = metrics.stream_folds(data, profile, folds="loto", controller_params=TINY, n_jobs=2,
+                                 on_fold=_fold_end, first=lambda s, trials: trials == [2])
+    assert [p["test_trials"] for p in parts] == [[0], [1], [2]]
+    # two workers: trial 2's fold starts with trial 0's, trial 1's waits for one of them
+    assert parts[1]["extra"] > parts[2]["extra"]
+    assert [{m.trial for m in p["metrics"]} for p in parts] == [{0}, {1}, {2}]
+
+
 def test_difficulty_sweep_returns_plain_data(tmp_path):
     result = metrics.difficulty_sweep((1.0, 2.0), n_subjects=1, n_trials=2,
                                       tuning_subjects=(), report_subjects=("S1",),

@@ -48,7 +48,7 @@ def _folds(data, folds: str) -> list[list[int]]:
 def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = None, *,
                  folds: str = "last", controller_params: Mapping[str, Any] | None = None,
                  latency_cap_ms: float = _CAP_MS, n_jobs: int = 1,
-                 on_fold: Any = None) -> list[dict[str, Any]]:
+                 on_fold: Any = None, first: Any = None) -> list[dict[str, Any]]:
     """Fit a controller per fold of every subject and replay the fold's held-out trials.
 
     A prosthesis is fitted to its user: every fold fits
@@ -76,6 +76,11 @@ def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = No
     on_fold : callable, optional
         ``on_fold(controller, test_dataset, subject)`` called in the fold's process after the
         replays (e.g. a closed-loop run); its (picklable) result is the fold's ``extra``.
+    first : callable, optional
+        ``first(subject, test_trials) -> bool``: folds for which it is true are dispatched to
+        the workers before the others (the long ones, e.g. those ``on_fold`` plays in closed
+        loop: started last, one of them kept a worker busy while the other idled). The
+        result keeps the (subject, fold) order.
 
     Returns
     -------
@@ -104,7 +109,14 @@ def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = No
         return [_fit_and_replay(*j) for j in jobs]
     from joblib import Parallel, delayed
 
-    return list(Parallel(n_jobs=n_jobs)(delayed(_fit_and_replay)(*j) for j in jobs))
+    order = list(range(len(jobs)))
+    if first is not None:  # a stable sort: the marked folds first, each group in order
+        order.sort(key=lambda i: not first(jobs[i][2], list(jobs[i][3])))
+    out = Parallel(n_jobs=n_jobs)(delayed(_fit_and_replay)(*jobs[i]) for i in order)
+    parts: list[dict[str, Any]] = [{}] * len(jobs)
+    for i, part in zip(order, out, strict=True):
+        parts[i] = part
+    return parts
 
 
 def stream_subject(dataset: Any, profile: Any, subject: str, *, folds: str = "last",
