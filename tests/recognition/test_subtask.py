@@ -11,7 +11,7 @@ from recognition_data import motions as _motions
 from sklearn.base import clone
 
 from shared_control.recognition import SubtaskClassifier, derived_channels, subtask_windows
-from shared_control.recognition._subtask import _loo_ridge_decisions
+from shared_control.recognition._subtask import LOO_ALPHAS, _loo_ridge_decisions, _loo_ridge_path
 
 
 def test_derived_channels():
@@ -64,6 +64,22 @@ def test_loo_ridge_matches_refitting():
         keep = np.arange(15) != i
         r = Ridge(alpha=2.0).fit(F[keep], Y[keep])
         np.testing.assert_allclose(d[i], r.predict(F[i : i + 1])[0], atol=1e-8)
+
+
+@pytest.mark.parametrize("k", [2, 3, 5])
+def test_loo_ridge_path_picks_the_penalty_of_generalised_cross_validation(k):
+    from sklearn.linear_model import RidgeClassifierCV
+
+    rng = np.random.default_rng(k)
+    y = rng.integers(0, k, 120)
+    # Weak class means in 60 noisy features: neither end of the grid wins.
+    F = rng.standard_normal((120, 60)) + 0.6 * rng.standard_normal((k, 60))[y]
+    ref = RidgeClassifierCV(alphas=LOO_ALPHAS).fit(F, y)
+    alpha, d = _loo_ridge_path(F, y, k, LOO_ALPHAS)
+    assert LOO_ALPHAS[0] < alpha < LOO_ALPHAS[-1]
+    assert alpha == ref.alpha_
+    np.testing.assert_allclose(d, _loo_ridge_decisions(F, y, k, alpha))
+    assert d.shape == ((120,) if k == 2 else (120, k))
 
 
 def test_bad_input():

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
-from sklearn.linear_model import LogisticRegression, RidgeClassifier, RidgeClassifierCV
+from sklearn.linear_model import LogisticRegression, RidgeClassifier
 from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
@@ -94,12 +94,19 @@ def _logits(d: np.ndarray) -> np.ndarray:
     return np.stack([-d, d], axis=1) if d.ndim == 1 else d
 
 
-def _loo_ridge_decisions(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
-                         alpha: float) -> np.ndarray:
-    """Exact leave-one-out decision values of ridge one-vs-rest ({-1, 1} targets, intercept).
+#: Ridge penalties of the exact leave-one-out path.
+LOO_ALPHAS = np.logspace(-3, 3, 10)
 
-    With centred features the hat matrix is ``1/n + K (K + alpha I)^-1`` (``K`` the Gram
-    matrix), and the LOO prediction of case i is ``(yhat_i - h_ii y_i) / (1 - h_ii)``.
+
+def _loo_ridge_path(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
+                    alphas: np.ndarray) -> tuple[float, np.ndarray]:
+    """The penalty with the least leave-one-out squared error, and its LOO decision values.
+
+    Ridge one-vs-rest on ``{-1, 1}`` targets with an unpenalised intercept, as
+    ``RidgeClassifierCV``'s generalised cross-validation, on one eigendecomposition of the
+    centred Gram matrix for every penalty: the hat matrix is ``1/n + K (K + alpha I)^-1``
+    and the LOO prediction of case i is ``(yhat_i - h_ii y_i) / (1 - h_ii)``. Ties go to the
+    first penalty.
     """
     n = F.shape[0]
     Y = -np.ones((n, n_classes))
@@ -109,10 +116,24 @@ def _loo_ridge_decisions(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
     Fc = F - F.mean(axis=0)
     w, V = np.linalg.eigh(Fc @ Fc.T)
     w = np.clip(w, 0.0, None)
-    H = (V * (w / (w + alpha))) @ V.T + 1.0 / n
-    h = np.clip(np.diag(H), None, 1.0 - 1e-9)
-    d = (H @ Y - h[:, None] * Y) / (1.0 - h[:, None])
-    return d[:, 0] if n_classes == 2 else d
+    VY = V.T @ Y
+    V2 = V * V
+    best, best_err, best_d = None, np.inf, None
+    for a in np.asarray(alphas, dtype=np.float64):
+        shrink = w / (w + a)
+        yhat = V @ (shrink[:, None] * VY) + Y.mean(axis=0)
+        h = np.clip(V2 @ shrink + 1.0 / n, None, 1.0 - 1e-9)
+        d = (yhat - h[:, None] * Y) / (1.0 - h[:, None])
+        err = float(np.mean((Y - d) ** 2))
+        if err < best_err:
+            best, best_err, best_d = float(a), err, d
+    return best, (best_d[:, 0] if n_classes == 2 else best_d)
+
+
+def _loo_ridge_decisions(F: np.ndarray, y_idx: np.ndarray, n_classes: int,
+                         alpha: float) -> np.ndarray:
+    """Exact leave-one-out decision values of ridge one-vs-rest at one penalty."""
+    return _loo_ridge_path(F, y_idx, n_classes, np.array([alpha]))[1]
 
 
 #: Ridge penalties tried with ``groups`` (the exact leave-one-out path keeps 1e-3..1e3): grouped
@@ -191,7 +212,8 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
     std_frames : int, default=10
         Width of the moving standard deviation (frames).
     classifier : {"ridge", "logistic"}, default="ridge"
-        ``ridge``: standardised features + RidgeClassifierCV (alphas 1e-3..1e3), probabilities
+        ``ridge``: standardised features + ``RidgeClassifier`` at the penalty (1e-3..1e3,
+        :data:`LOO_ALPHAS`) of least leave-one-out squared error, probabilities
         ``softmax(decision / T)`` with the temperature ``T`` fitted on the exact
         leave-one-out decision values of the training set (so they are calibrated on held-out
         predictions, not on the over-fitted training ones). ``logistic``: standardised
@@ -284,9 +306,9 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         classes = np.unique(y)
         y_idx = np.searchsorted(classes, y)
         if groups is None:
-            ridge = RidgeClassifierCV(alphas=np.logspace(-3, 3, 10)).fit(Fs, y)
-            logits = _logits(_loo_ridge_decisions(Fs, y_idx, len(classes),
-                                                  float(ridge.alpha_)))
+            alpha, d = _loo_ridge_path(Fs, y_idx, len(classes), LOO_ALPHAS)
+            ridge = RidgeClassifier(alpha=alpha).fit(Fs, y)
+            logits = _logits(d)
         else:
             d = _grouped_ridge_decisions(Fs, y_idx, len(classes), groups, GROUPED_ALPHAS)
             hits = [np.mean(np.argmax(_logits(di[:, 0] if di.shape[1] == 1 else di), axis=1)
