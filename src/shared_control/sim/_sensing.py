@@ -83,7 +83,8 @@ class ContactSensing:
         return out
 
     def _observe_contacts(self, first: bool = False) -> None:
-        pos, _ = self._object_rel()
+        self._rel = self._object_rel()  # the observation of this step reuses it
+        pos = self._rel[0]
         if first or self._last_rel is None:
             slip = 0.0
         else:
@@ -138,7 +139,7 @@ class ContactSensing:
 
     def _obs(self) -> dict[str, Any]:
         d = self.data
-        pos, quat = self._object_rel()
+        pos, quat = self._rel
         return {
             "qpos": d.qpos[self._hand_qpos].astype(np.float64),
             "qvel": d.qvel[self._hand_dof].astype(np.float64),
