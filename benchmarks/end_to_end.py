@@ -21,15 +21,14 @@ every held-out trial (one per ADL) is played whole in MuJoCo for ``--seeds`` pla
 metrics of the controller's closed-loop stream use the simulated force state as the truth.
 The summary line's closed-loop figures are those of the held-out subjects.
 
-Run (measured on the 2-core machine shared with 6 other jobs, load 6-11: the defaults took 26 min
-wall; ``--difficulty 1.5 --closed-loop-subjects held-out`` 16 min wall for 7.5 CPU-minutes,
-so a free 2-core machine needs well under 20 min; ``--quick`` a few minutes)::
+Run (the defaults took 961 s of wall time with ``--n-jobs 2`` on the idle 2-core machine,
+docs/benchmarks.md; ``--quick`` a few minutes)::
 
     NUMBA_CACHE_DIR=.numba-cache nice -n 10 .venv/bin/python benchmarks/end_to_end.py
     .venv/bin/python benchmarks/end_to_end.py --quick
     .venv/bin/python benchmarks/end_to_end.py --difficulty 1.5
     .venv/bin/python benchmarks/end_to_end.py --paper               # the paper's pipeline
-    .venv/bin/python benchmarks/end_to_end.py --params '{"frame_evidence_weight": 0.7}'
+    .venv/bin/python benchmarks/end_to_end.py --params '{"warmup_frames": 10}'
     .venv/bin/python benchmarks/end_to_end.py --sweep 1,1.25,1.5,2 --plot sweep.png
 
 ``--sweep LEVELS`` runs ``metrics.difficulty_sweep`` instead (the paper's pipeline and ours,

@@ -146,6 +146,38 @@ def test_prepared_after_reset_and_fill(long):
     np.testing.assert_array_equal(s.transform(), long.transform(win[None])[0])
 
 
+@pytest.mark.parametrize("q", [1, 2, 4])
+def test_fill_prepares_a_query_that_comes_sooner_than_a_period(long, q):
+    # White box: a query q < k frames after the fill finds its window prepared through the
+    # next-to-last frame (an ADL switch just before a classification), and stays exact.
+    k, w = 5, 100
+    acc = _walk(260, 3, seed=17)
+    s = long.stream(w, k)
+    s.fill(acc[:w + 20], next_query_in=q)
+    for t in range(w + 20, w + 20 + q):
+        s.push(acc[t])
+    t_last = w + 20 + q - 1
+    assert int(s._st[0]) == t_last and int(s._st[1]) == w - 2
+    np.testing.assert_array_equal(s.transform(),
+                                  long.transform(acc[t_last + 1 - w : t_last + 1].T[None])[0])
+    for t in range(t_last + 1, t_last + 1 + 2 * k):  # then on schedule from that query
+        s.push(acc[t])
+    assert int(s._st[0]) == t_last + 2 * k and int(s._st[1]) == w - 2
+    np.testing.assert_array_equal(s.transform(),
+                                  long.transform(acc[t_last + 1 + 2 * k - w : t_last + 1 + 2 * k]
+                                                 .T[None])[0])
+
+
+def test_fill_checks_next_query_in(long):
+    s = long.stream(100, 5)
+    s.fill(_walk(100, 3, seed=18))
+    before = s.transform()
+    for bad in (0, 6, 2.0, True, "2"):
+        with pytest.raises(ValueError, match="next_query_in"):
+            s.fill(_walk(100, 3, seed=19), next_query_in=bad)
+    np.testing.assert_array_equal(s.transform(), before)  # left unchanged
+
+
 @pytest.mark.parametrize("features", [("raw",), ("raw", "mstd", "jerk")])
 def test_univariate(features):
     c = _fit(features, n_axes=1)

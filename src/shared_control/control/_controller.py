@@ -15,6 +15,7 @@ from shared_control.control._params import DEFAULT_THRESHOLDS
 from shared_control.control._params import positive_int as _positive_int
 from shared_control.control._params import thresholds as _thresholds
 from shared_control.control._policy import ActuationPolicy
+from shared_control.control._schedule import Schedule
 from shared_control.control._sensors import SensorCheck, as_frame, as_timestamp
 from shared_control.control._streams import AdlStreams
 from shared_control.control._trackers import AdlView, FrameTracker, Timing
@@ -277,6 +278,8 @@ class SharedController(BaseEstimator):
         w0 = self.window_frames if self.warmup_frames is None else int(self.warmup_frames)
         # The EMG encoder needs at least one n-gram before it can answer.
         self._warmup = max(w0, int(self.layers_.min_emg_frames))
+        self._schedule = Schedule(self._warmup, int(self.window_frames),
+                                  int(self.subtask_every_frames), int(self.adl_every_frames))
         # Recall is a pure function of three small discrete inputs: tabulate it, so the stream
         # never pays for an HDC query (and latency does not depend on the input history).
         self._recall_cache: dict[tuple[str, str, str], tuple[str, float]] = {}
@@ -357,7 +360,9 @@ class SharedController(BaseEstimator):
         # an earlier ADL (or of this one, recognised late) came before.
         self._run.observe_hold(True if self._hold_frames >= HOLD_CONFIRM_FRAMES
                                else None if self._held_ever else False)
-        self._streams.switch(adl, self._acc)
+        # The first query of the refilled streams comes at the next classification.
+        self._streams.switch(adl, self._acc,
+                             self._schedule.frames_to_classification(self._n_pushed))
 
     # ------------------------------------------------------------------ the step
     def step(self, emg_frame, acc_frame, force_state, timestamp_s=None) -> Decision:
@@ -461,28 +466,20 @@ class SharedController(BaseEstimator):
             f[-1] = -1.0 if self._force is None else self._force
             self._newest.push(f, held)
         # An ADL frame does its recognition; the streams prepare their next query later.
-        self._streams.push(acc, not self._adl_frame(self._n_pushed + 1))
+        self._streams.push(acc, not self._schedule.adl_frame(self._n_pushed + 1))
         if self._acc_adl_stream is not None:
             self._acc_adl_stream.push(acc)
         self._n_pushed += 1
         self._scheduled()
 
     # ------------------------------------------------------------------ scheduling
-    def _adl_frame(self, n: int) -> bool:
-        """Whether the frame that brings the stream to ``n`` frames runs the ADL recognizer."""
-        if n < self._warmup:
-            return False
-        if n < self.window_frames:
-            return (n - self._warmup) % self.subtask_every_frames == 0
-        return (n - self.window_frames) % self.adl_every_frames == 0
-
     def _scheduled(self) -> None:
         w = self.window_frames
         n = self._n_pushed
         if n < self._warmup or self._acc.n_held > self.max_held_frames:
             return
         k = n - w
-        adl_frame = self._adl_frame(n)
+        adl_frame = self._schedule.adl_frame(n)
         if adl_frame:
             self._run_adl()
         if n < w:
@@ -498,8 +495,10 @@ class SharedController(BaseEstimator):
             if phase == 0 and self._run.needs_indicator:
                 self._run.observe_indicator(
                     n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
-            if phase == self.subtask_every_frames // 2:
-                self._run.skip(n) if adl_frame else self._classify_subtask(n)
+            if self._schedule.classifies(n):
+                self._classify_subtask(n)
+            elif self._schedule.classifier_phase(n):
+                self._run.skip(n)
 
     def _classify_subtask(self, n: int) -> None:
         if self._streams.sub is not None:

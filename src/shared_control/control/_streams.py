@@ -47,16 +47,18 @@ class AdlStreams:
         """No current ADL."""
         self.sub = self.recent = None
 
-    def switch(self, adl: str, ring: RingBuffer) -> None:
-        """Make ``adl``'s streams current, filled with the newest frames of ``ring``."""
+    def switch(self, adl: str, ring: RingBuffer, next_query_in: int | None = None) -> None:
+        """Make ``adl``'s streams current, filled with the newest frames of ``ring``; their
+        next query comes ``next_query_in`` frames later (default: one period)."""
         if self._sub is not None:
             st = self._sub.get(adl)
             if st is None:
                 st = self._sub[adl] = self._layers.subtask_stream(adl, self._every)
-            self.sub = _refill(st, ring, self._sub_window)
+            self.sub = _refill(st, ring, self._sub_window, next_query_in)
         if self._recent is not None:
             st = self._recent.get(adl)
-            self.recent = None if st is None else _refill(st, ring, self._recent_window)
+            self.recent = (None if st is None
+                           else _refill(st, ring, self._recent_window, next_query_in))
 
     def push(self, acc: np.ndarray, prepare: bool = True) -> None:
         """One accelerometer frame ``(3,)`` into the current streams (``prepare=False``: leave
@@ -67,10 +69,10 @@ class AdlStreams:
             self.recent.push(acc, prepare)
 
 
-def _refill(st, ring: RingBuffer, window: int):
+def _refill(st, ring: RingBuffer, window: int, next_query_in: int | None):
     n = min(ring.n_pushed, window)
     if n:
-        st.fill(ring.window()[-n:])
+        st.fill(ring.window()[-n:], next_query_in)
     else:
         st.reset()
     return st

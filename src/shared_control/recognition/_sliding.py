@@ -270,28 +270,43 @@ class SubtaskStream:
         if prepare:
             self._prepare()
 
-    def fill(self, frames) -> None:
+    def fill(self, frames, next_query_in: int | None = None) -> None:
         """Restart the stream from ``frames`` ``(n_frames, n_axes)``, oldest first.
 
         Equivalent to :meth:`reset` and one :meth:`push` per frame (e.g. the controller's
-        own ring of recent frames after an ADL change), except that the next query is
-        expected ``query_every`` frames after the last of ``frames`` (or at the first full
-        window) and nothing is prepared for a query right after the fill.
+        own ring of recent frames after an ADL change), except for the preparation of the
+        next query: it is expected ``next_query_in`` frames after the last of ``frames``
+        (default ``query_every``; at the first full window if that comes later), and the
+        fill prepares the share of the pushes that the shorter wait leaves out (nothing with
+        the default).
+
+        Parameters
+        ----------
+        frames : (n_frames, n_axes) array_like
+        next_query_in : int, optional
+            Pushes until the next query, 1 to ``query_every``.
 
         Raises
         ------
         ValueError
-            For frames of another shape or with NaN / infinite values (the stream is then
-            left unchanged).
+            For frames of another shape or with NaN / infinite values, or ``next_query_in``
+            out of range (the stream is then left unchanged).
         """
         x = np.asarray(frames, dtype=np.float64)
         if x.ndim != 2 or x.shape[1] != self.n_axes or x.shape[0] == 0:
             raise ValueError(f"frames must have shape (n > 0, {self.n_axes}), got {x.shape}")
         if not np.isfinite(x).all():
             raise ValueError("frames contain NaN or infinite values")
+        k = self.query_every
+        q = k if next_query_in is None else next_query_in
+        if isinstance(q, bool) or not isinstance(q, (int, np.integer)) or not 1 <= q <= k:
+            raise ValueError(f"next_query_in must be an integer in [1, {k}], got "
+                             f"{next_query_in!r}")
         self.reset()
         self._frames(np.ascontiguousarray(x))
-        self._anchor = max(self._n, self.window_frames - self.query_every)
+        self._anchor = max(self._n + int(q) - k, self.window_frames - k)
+        if q < k:
+            self._prepare()
 
     def _check_full(self) -> None:
         if self._n < self.window_frames:
