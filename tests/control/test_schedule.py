@@ -6,7 +6,7 @@ from shared_control.control._schedule import Schedule
 def test_adl_frames_and_classifications():
     s = Schedule(warmup=20, window=100, every=3, adl_every=40)
     # partial window: the ADL every 3 frames from the warm-up; then every 40 frames
-    assert [n for n in range(0, 101) if s.adl_frame(n)] == list(range(20, 100, 3)) + [100]
+    assert [n for n in range(0, 101) if s.adl_frame(n)] == [*range(20, 100, 3), 100]
     assert [n for n in range(100, 300) if s.adl_frame(n)] == [100, 140, 180, 220, 260]
     # the classifier: half a period after the window filled, every 3 frames, never on an
     # ADL frame (140 = 100 + 40 is on its phase)
