@@ -374,6 +374,10 @@ def test_invalid_parameters_raise():
         make(subtask_tracker=FrameTracker(evidence_weight=0))
     with pytest.raises(ValueError, match="stuck_frames"):
         make(sensor_check=SensorCheck(stuck_frames=1))
+    for bad in (-1, 101, 2.5, None):
+        with pytest.raises(ValueError, match="subtask_onset_frames"):
+            make(subtask_onset_frames=bad)
+    assert make(subtask_onset_frames=0).subtask_onset_frames == 0  # 0 turns them off
 
 
 def test_tracker_parameters_are_nested_sklearn_parameters():

@@ -282,6 +282,53 @@ def test_current_windows_are_labelled_by_their_last_frame(dataset):
     np.testing.assert_array_equal(acc[1], trial.acc[20:120].T)
 
 
+def test_current_windows_add_the_first_frames_of_every_later_subtask(dataset):
+    trial = dataset.trials[0]
+    sub = np.asarray(trial.subtask)
+    starts = [int(s) for s in np.flatnonzero(sub[1:] != sub[:-1]) + 1]
+    regular = set(range(100, trial.n_frames + 1, 20))
+    onsets = {f for s in starts for f in range(s + 1, s + 4) if 100 <= f <= trial.n_frames}
+    assert onsets - regular, "the trial has no onset window off the regular grid"
+    acc, labels = current_windows(trial, 100, 20, onset_frames=3)
+    ends = sorted(regular | onsets)
+    assert acc.shape == (len(ends), 3, 100)
+    assert labels == [str(trial.subtask[f - 1]) for f in ends]
+    # an onset window ends within its sub-task's first 3 frames and carries the new label
+    s = next(s for s in starts if s + 1 >= 100)
+    i = ends.index(s + 1)
+    assert labels[i] == str(sub[s]) != str(sub[s - 1])
+    np.testing.assert_array_equal(acc[i], trial.acc[s + 1 - 100:s + 1].T)
+    _, base_labels = current_windows(trial, 100, 20, onset_frames=0)
+    assert base_labels == [str(trial.subtask[f - 1]) for f in sorted(regular)]
+    with pytest.raises(ValueError, match="onset_frames"):
+        current_windows(trial, 100, 20, onset_frames=-1)
+
+
+def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dataset, fitted):
+    from shared_control.control import fit_layers
+
+    train = dataset.select(trials=[0, 1])
+    plain = fitted
+    assert plain.subtask_onset_frames == 0
+    onset = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0,
+                             subtask_onset_frames=3).fit(train)
+    gain = []  # posterior of the new sub-task, with the onset windows minus without
+    for t in train.trials:
+        sub = np.asarray(t.subtask)
+        labels = list(plain.subtasks_[t.adl])
+        for s in np.flatnonzero(sub[1:] != sub[:-1]) + 1:
+            j = labels.index(str(sub[s]))
+            for f in range(max(s + 1, 100), min(s + 4, t.n_frames + 1)):
+                window = t.acc[f - 100:f]
+                gain.append(onset.layers_.subtask_proba(t.adl, window)[j]
+                            - plain.layers_.subtask_proba(t.adl, window)[j])
+    assert len(gain) >= 10
+    assert np.mean(gain) > 0.05
+    for name in ("subtask_onset_frames", "recent_onset_frames"):
+        with pytest.raises(ValueError, match=name):
+            fit_layers(profile, train, dim=DIM, n_kernels=N_KERNELS, **{name: -1})
+
+
 def test_held_so_far_needs_a_confirmed_hold():
     n = HOLD_CONFIRM_FRAMES
     fs = ["no_contact", "touch"] + ["gripping"] * (n - 1) + ["touch"] + ["slipping"] * n + [

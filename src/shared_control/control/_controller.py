@@ -88,6 +88,10 @@ class SharedController(BaseEstimator):
     emg_subtask_frames : int or None
         Trailing EMG frames of the EMG sub-task model that ``FrameTracker(emg_weight=)`` fuses
         with the accelerometer classifier (None: not trained).
+    subtask_onset_frames : int
+        The sub-task classifier also learns from the windows ending in the first this many
+        frames of every sub-task (``fit_layers``; 0: none; 3 cut the latency and cost
+        accuracy and closed-loop grasps, docs/control.md).
     random_state : None, int or Generator
         Seeds every layer.
     """
@@ -100,7 +104,7 @@ class SharedController(BaseEstimator):
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,
                  acc_adl_kernels: int = 2_000, emg_subtask_frames: int | None = 5,
-                 random_state=None) -> None:
+                 subtask_onset_frames: int = 0, random_state=None) -> None:
         self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -110,8 +114,8 @@ class SharedController(BaseEstimator):
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
         self.max_held_frames, self.frame_rate_hz = max_held_frames, frame_rate_hz
         self.n_kernels, self.subtask_window_frames = n_kernels, subtask_window_frames
-        self.acc_adl_kernels, self.random_state = acc_adl_kernels, random_state
-        self.emg_subtask_frames = emg_subtask_frames
+        self.acc_adl_kernels, self.emg_subtask_frames = acc_adl_kernels, emg_subtask_frames
+        self.subtask_onset_frames, self.random_state = subtask_onset_frames, random_state
 
     # ------------------------------------------------------------------ fitting
     def fit(self, dataset, *, progress=None) -> SharedController:
@@ -134,6 +138,7 @@ class SharedController(BaseEstimator):
             acc_adl_kernels=int(self.acc_adl_kernels),
             subtask_window_frames=self.subtask_window_frames,
             emg_subtask_frames=self.emg_subtask_frames,
+            subtask_onset_frames=int(self.subtask_onset_frames),
             random_state=self.random_state, progress=progress)
         self._setup()
         return self
@@ -179,14 +184,12 @@ class SharedController(BaseEstimator):
             _positive_int(getattr(self, name), name, high=100_000)
         _positive_int(self.dim, "dim", high=1 << 20)
         _positive_int(self.n_kernels, "n_kernels", high=100_000)
-        if self.subtask_window_frames is not None:
-            _positive_int(self.subtask_window_frames, "subtask_window_frames",
-                          high=int(self.window_frames))
         if self.acc_adl_kernels != 0:
             _positive_int(self.acc_adl_kernels, "acc_adl_kernels", high=100_000)
-        if self.emg_subtask_frames is not None:
-            _positive_int(self.emg_subtask_frames, "emg_subtask_frames",
-                          high=int(self.window_frames))
+        for name, off in (("subtask_window_frames", None), ("emg_subtask_frames", None),
+                          ("subtask_onset_frames", 0)):  # off: the value that turns it off
+            if getattr(self, name) != off:
+                _positive_int(getattr(self, name), name, high=int(self.window_frames))
         if self.warmup_frames is not None:
             _positive_int(self.warmup_frames, "warmup_frames")
             if self.warmup_frames > self.window_frames:

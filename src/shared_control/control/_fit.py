@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Callable
+from numbers import Integral
 
 import numpy as np
 
@@ -39,7 +40,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
                subtask_cv: str = "windows", emg_subtask_frames: int | None = 5,
                recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
-               boundary_within_frames: int | None = 6, random_state=None, adl_recognizer=None,
+               boundary_within_frames: int | None = 6, subtask_onset_frames: int = 0,
+               recent_onset_frames: int = 0, random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
                ) -> FittedLayers:
@@ -92,6 +94,14 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         whether a sub-task began within the last this many frames, from the windows ending
         every :data:`BOUNDARY_STEP_FRAMES` frames of every trial (``boundary_windows``).
         None: no boundary detector.
+    subtask_onset_frames, recent_onset_frames : int
+        Onset windows of the sub-task / recent-motion classifier: their training sets also
+        hold the windows ending at each of the first this many frames of every sub-task
+        (``current_windows(onset_frames=)``), labelled with the new sub-task. 0: none (the
+        windows every :data:`CURRENT_STEP_FRAMES` / :data:`RECENT_STEP_FRAMES` frames only).
+        On the twin 3 for the sub-task classifier cut the latency at a boundary and cost
+        accuracy and closed-loop grasps, and onsets did nothing for the recent-motion one
+        (docs/control.md, session 10), so both are off by default.
     random_state : None, int or Generator
         Seeds every layer.
     adl_recognizer, subtask_models, recall_model : optional
@@ -131,6 +141,10 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     if rw is not None and not 9 <= rw <= w:
         raise ValueError(f"recent_window_frames must be None or in [9, window_frames={w}], "
                          f"got {rw}")
+    for name, v in (("subtask_onset_frames", subtask_onset_frames),
+                    ("recent_onset_frames", recent_onset_frames)):
+        if isinstance(v, bool) or not isinstance(v, Integral) or not 0 <= v <= w:
+            raise ValueError(f"{name} must be an integer in [0, window_frames={w}], got {v!r}")
     check_trials(trials, profile, w)
     by_adl: dict[str, list] = {}
     for t in trials:
@@ -178,7 +192,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         for i, t in enumerate(ts):
             a, _, segs = segment_windows(t, ws)
             if subtask_windows == "current":
-                a, lab = current_windows(t, ws, CURRENT_STEP_FRAMES)
+                a, lab = current_windows(t, ws, CURRENT_STEP_FRAMES,
+                                         int(subtask_onset_frames))
                 y += lab
             else:
                 y += [s.label for s in segs]
@@ -196,7 +211,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         if rw is not None:
             xs, ys, gs = [], [], []
             for i, t in enumerate(ts):
-                a, lab = current_windows(t, rw, RECENT_STEP_FRAMES)
+                a, lab = current_windows(t, rw, RECENT_STEP_FRAMES, int(recent_onset_frames))
                 xs.append(a)
                 ys += lab
                 gs += [i] * len(a)

@@ -50,20 +50,32 @@ def segment_windows(trial, n_frames: int = 100) -> tuple[np.ndarray, np.ndarray,
     return acc, emg, segs
 
 
-def current_windows(trial, n_frames: int = 100, step: int = CURRENT_STEP_FRAMES
-                    ) -> tuple[np.ndarray, list[str]]:
+def current_windows(trial, n_frames: int = 100, step: int = CURRENT_STEP_FRAMES,
+                    onset_frames: int = 0) -> tuple[np.ndarray, list[str]]:
     """Accelerometer windows ending every ``step`` frames, labelled by their last frame's sub-task.
 
     The windows end at frames ``n_frames, n_frames + step, ...`` (exclusive; only full
     windows, as the stream classifies only full windows; a trial shorter than ``n_frames``
-    gives its one edge-padded window). Returns ``acc (n, 3, n_frames)`` and the labels: what
-    a :class:`~shared_control.control.FrameTracker`'s classifier sees at every tick.
+    gives its one edge-padded window). With ``onset_frames`` > 0 the windows ending at each of
+    the first ``onset_frames`` frames of every sub-task but the trial's first are added (a
+    window every ``step`` frames shows an onset to the classifier only by chance). Returns
+    ``acc (n, 3, n_frames)`` and the labels, in the order of the windows' ends: what a
+    :class:`~shared_control.control.FrameTracker`'s classifier sees at every tick.
     """
-    stops = range(n_frames, trial.n_frames + 1, int(step))
+    if int(onset_frames) < 0:
+        raise ValueError(f"onset_frames must be >= 0, got {onset_frames}")
+    stops = set(range(n_frames, trial.n_frames + 1, int(step)))
+    if onset_frames:
+        sub = np.asarray(trial.subtask)
+        starts = np.flatnonzero(sub[1:] != sub[:-1]) + 1
+        for s in starts:
+            stops.update(f for f in range(s + 1, s + 1 + int(onset_frames))
+                         if n_frames <= f <= trial.n_frames)
     if not stops:
-        stops = [trial.n_frames]
-    acc = np.stack([acc_window(trial, f, n_frames) for f in stops])
-    return acc, [str(trial.subtask[f - 1]) for f in stops]
+        stops = {trial.n_frames}
+    ends = sorted(stops)
+    acc = np.stack([acc_window(trial, f, n_frames) for f in ends])
+    return acc, [str(trial.subtask[f - 1]) for f in ends]
 
 
 def held_so_far(force_states, confirm: int = HOLD_CONFIRM_FRAMES) -> np.ndarray:
