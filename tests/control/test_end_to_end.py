@@ -308,10 +308,10 @@ def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dat
     from shared_control.control import fit_layers
 
     train = dataset.select(trials=[0, 1])
-    plain = fitted
-    assert plain.subtask_onset_frames == 0
-    onset = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0,
-                             subtask_onset_frames=3).fit(train)
+    onset = fitted
+    assert onset.subtask_onset_frames == 3
+    plain = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0,
+                             subtask_onset_frames=0).fit(train)
     gain = []  # posterior of the new sub-task, with the onset windows minus without
     for t in train.trials:
         sub = np.asarray(t.subtask)

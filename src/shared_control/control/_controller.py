@@ -90,8 +90,8 @@ class SharedController(BaseEstimator):
         with the accelerometer classifier (None: not trained).
     subtask_onset_frames : int
         The sub-task classifier also learns from the windows ending in the first this many
-        frames of every sub-task (``fit_layers``; 0: none; 3 cut the latency and cost
-        accuracy and closed-loop grasps, docs/control.md).
+        frames of every sub-task (``fit_layers``; 0: none; 3 cut the transition latency on
+        the twin, with ``FrameTracker(recent_weight=0.5)``, docs/control.md).
     random_state : None, int or Generator
         Seeds every layer.
     """
@@ -104,7 +104,7 @@ class SharedController(BaseEstimator):
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,
                  acc_adl_kernels: int = 2_000, emg_subtask_frames: int | None = 5,
-                 subtask_onset_frames: int = 0, random_state=None) -> None:
+                 subtask_onset_frames: int = 3, random_state=None) -> None:
         self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames

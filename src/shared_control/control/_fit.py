@@ -40,7 +40,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
                subtask_cv: str = "windows", emg_subtask_frames: int | None = 5,
                recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
-               boundary_within_frames: int | None = 6, subtask_onset_frames: int = 0,
+               boundary_within_frames: int | None = 6, subtask_onset_frames: int = 3,
                recent_onset_frames: int = 0, random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
@@ -99,9 +99,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         hold the windows ending at each of the first this many frames of every sub-task
         (``current_windows(onset_frames=)``), labelled with the new sub-task. 0: none (the
         windows every :data:`CURRENT_STEP_FRAMES` / :data:`RECENT_STEP_FRAMES` frames only).
-        On the twin 3 for the sub-task classifier cut the latency at a boundary and cost
-        accuracy and closed-loop grasps, and onsets did nothing for the recent-motion one
-        (docs/control.md, session 10), so both are off by default.
+        3 for the sub-task classifier (the default, with ``FrameTracker(recent_weight=0.5)``)
+        cut the latency at a boundary on the twin; onsets did nothing for the recent-motion
+        one (docs/control.md, session 10).
     random_state : None, int or Generator
         Seeds every layer.
     adl_recognizer, subtask_models, recall_model : optional
