@@ -329,6 +329,18 @@ def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dat
             fit_layers(profile, train, dim=DIM, n_kernels=N_KERNELS, **{name: -1})
 
 
+def test_a_file_saved_before_the_onset_windows_loads_as_fitted_without_them(tmp_path, fitted):
+    from shared_control import state
+
+    d = _saved(tmp_path, fitted, "onset")
+    assert SharedController.load(d).subtask_onset_frames == 3
+    meta, arrays = state.load_state(d, kind="SharedController")
+    old = copy.deepcopy(meta)
+    del old["params"]["subtask_onset_frames"]
+    state.save_state(tmp_path / "old", old, arrays, kind="SharedController")
+    assert SharedController.load(tmp_path / "old").subtask_onset_frames == 0
+
+
 def test_held_so_far_needs_a_confirmed_hold():
     n = HOLD_CONFIRM_FRAMES
     fs = ["no_contact", "touch"] + ["gripping"] * (n - 1) + ["touch"] + ["slipping"] * n + [

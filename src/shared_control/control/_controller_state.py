@@ -62,6 +62,8 @@ def load_controller(cls: type, directory) -> Any:
     parts = {c.__name__: c for c in (ADLFilter, ADLHysteresis, FrameTracker, SegmentTracker,
                                       SensorCheck, ActuationPolicy)}
     params = dict(params)
+    # Files written before the option existed were fitted without onset windows.
+    params.setdefault("subtask_onset_frames", 0)
     try:
         for name in PARTS:
             spec = params.get(name)
