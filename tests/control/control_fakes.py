@@ -50,6 +50,12 @@ class FakeEmgStream:
         p[min(max(i, 0), len(ADLS) - 1)] = 0.9
         return p / p.sum()
 
+    def recent_adl_proba(self, frames):
+        i = round(float(np.mean(self.frames[-frames:])))
+        p = np.full(len(ADLS), 0.1)
+        p[min(max(i, 0), len(ADLS) - 1)] = 0.9
+        return p / p.sum()
+
     def indicator_states(self, adl, labels):
         return np.zeros(len(labels))
 

@@ -13,6 +13,7 @@ from sklearn.exceptions import NotFittedError
 from shared_control.control import (
     HOLD_CONFIRM_FRAMES,
     REASONS,
+    ADLFilter,
     ADLHysteresis,
     Decision,
     FrameTracker,
@@ -378,6 +379,14 @@ def test_invalid_parameters_raise():
         with pytest.raises(ValueError, match="subtask_onset_frames"):
             make(subtask_onset_frames=bad)
     assert make(subtask_onset_frames=0).subtask_onset_frames == 0  # 0 turns them off
+    for bad in (0, 2.5, True):
+        with pytest.raises(ValueError, match="change_frames"):
+            make(adl_tracker=ADLFilter(change_frames=bad))
+    with pytest.raises(ValueError, match=r"change_frames \(101\) must not exceed"):
+        make(adl_tracker=ADLFilter(change_frames=101))
+    for bad in (1.0, -0.1, "high"):
+        with pytest.raises(ValueError, match="change_confidence"):
+            make(adl_tracker=ADLFilter(change_frames=30, change_confidence=bad))
 
 
 def test_tracker_parameters_are_nested_sklearn_parameters():

@@ -14,6 +14,7 @@ import pytest
 
 from shared_control.control import (
     HOLD_CONFIRM_FRAMES,
+    ADLFilter,
     SegmentTracker,
     SharedController,
     boundary_windows,
@@ -558,3 +559,28 @@ def test_letgo_subtasks_of_the_fitted_layers_are_the_releases_of_a_held_object(p
     # turn it again.
     assert got == {"open_jar": ["release_jar", "realign", "release_cap"],
                    "drink_from_cup": ["release_cup"]}
+
+
+def _switch_frame(fitted, profile, first, then, **watch) -> int | None:
+    """Frames of ``then`` (streamed after ``first`` without a reset) until the ADL is right
+    for the rest of it."""
+    ctrl = SharedController.from_layers(profile, fitted.layers_, dim=DIM,
+                                        adl_tracker=ADLFilter(**watch))
+    list(replay(ctrl, first))
+    t0 = first.n_frames / first.frame_rate_hz
+    ok = [ctrl.step(then.emg[i], then.acc[i], str(then.force_state[i]),
+                    timestamp_s=t0 + i / then.frame_rate_hz).adl == then.adl
+          for i in range(then.n_frames)]
+    return next((f for f in range(len(ok)) if all(ok[f:])), None)
+
+
+def test_change_watch_follows_the_next_adl_sooner_without_a_reset(profile, fitted, dataset):
+    jar = dataset.select(trials=[2], adl="open_jar").trials[0]
+    cup = dataset.select(trials=[2], adl="drink_from_cup").trials[0]
+    for first, then in ((jar, cup), (cup, jar)):
+        plain = _switch_frame(fitted, profile, first, then, change_frames=None)
+        watched = _switch_frame(fitted, profile, first, then)  # the default watch
+        assert plain is not None and watched is not None
+        # The whole window needs most of its 100 frames to turn; the watch restarts it once
+        # the last 30 frames are the new ADL's.
+        assert watched <= plain - 10, (first.adl, then.adl, plain, watched)

@@ -88,3 +88,40 @@ def test_stream_refuses_bad_frames(rec):
     with pytest.raises(ValueError, match="window_frames"):
         rec.stream(2)
     assert hdc.n_words(DIM) == rec.classifier_.n_words_
+
+
+def test_recent_vector_is_the_bundle_of_the_last_frames_ngrams(rec, trial):
+    clf = rec.classifier_
+    enc = clf.streaming_encoder(40)
+    g = clf.ngrams(clf.encode_frames(trial.emg[:90]))
+    for t in range(90):
+        enc.push(trial.emg[t])
+        for k in (clf.ngram, 12, 40):
+            if t + 1 < k:
+                with pytest.raises(ValueError, match="pushed"):
+                    enc.recent_vector(k)
+                continue
+            m = k - clf.ngram + 1
+            last = t + 1 - clf.ngram  # index of the newest n-gram
+            want = clf.bundle_windows(g, np.array([last - m + 1]), m)[0]
+            np.testing.assert_array_equal(enc.recent_vector(k), want)
+    np.testing.assert_array_equal(enc.recent_vector(40), enc.window_vector())
+    with pytest.raises(ValueError, match="window_frames"):
+        enc.recent_vector(41)
+    with pytest.raises(ValueError, match=">="):
+        enc.recent_vector(clf.ngram - 1)
+
+
+def test_recent_adl_proba_recognises_the_last_frames_alone(rec):
+    # Another ADL's frames after a trial: the recent window sees them before the whole one.
+    a, b = adl_dataset().select(trials=3).trials[:2]
+    assert a.adl != b.adl
+    s = rec.stream()
+    for f in a.emg[:40]:
+        s.push(f)
+    for f in b.emg[:15]:
+        s.push(f)
+    recent = s.recent_adl_proba(15)
+    np.testing.assert_allclose(recent, rec.predict_proba(b.emg[:15].T[None])[0])
+    assert rec.classes_[np.argmax(recent)] == b.adl
+    assert recent[list(rec.classes_).index(b.adl)] > s.adl_proba()[list(rec.classes_).index(b.adl)]

@@ -33,13 +33,27 @@ class ADLFilter(BaseEstimator):
     acc_weight : float
         Exponent of the accelerometer ADL classifier's posterior fused with the EMG one
         (0: EMG only); used when the layers provide that classifier and a full window.
+    change_frames : int or None
+        Change watch, for a user who goes on to the next ADL without a reset: between the
+        recognitions the controller also recognises the ADL of the last ``change_frames``
+        EMG frames alone; when that gives another ADL than the tracked one a probability of
+        at least ``change_confidence``, it restarts its EMG window, so the new frames are
+        recognised on their own, on partial windows as after a reset, instead of after they
+        fill the whole window. None: no watch. The default (30 frames, 0.999) was chosen on
+        the tuning subjects of the twin streamed as sessions of six ADLs without a reset;
+        lower confidences restart on the recent window's mistakes (docs/control.md).
+    change_confidence : float
+        See ``change_frames``; in [0, 1).
     """
 
     def __init__(self, switch_prob: float = 0.02, exponent: float = 1.0,
-                 acc_weight: float = 1.0) -> None:
+                 acc_weight: float = 1.0, change_frames: int | None = 30,
+                 change_confidence: float = 0.999) -> None:
         self.switch_prob = switch_prob
         self.exponent = exponent
         self.acc_weight = acc_weight
+        self.change_frames = change_frames
+        self.change_confidence = change_confidence
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
@@ -48,6 +62,9 @@ class ADLFilter(BaseEstimator):
         w = self.acc_weight
         if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
             raise ValueError(f"acc_weight must be in [0, 100], got {w!r}")
+        if self.change_frames is not None:
+            _count(self.change_frames, "change_frames")
+        _fraction(self.change_confidence, "change_confidence")
 
     def start(self, n_adls: int) -> _ADLFilterRun:
         """A fresh stream state over ``n_adls`` ADLs."""

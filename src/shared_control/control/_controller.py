@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from numbers import Real
-
 import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
@@ -11,9 +9,7 @@ from sklearn.exceptions import NotFittedError
 from shared_control.control._adl_trackers import ADLFilter
 from shared_control.control._buffer import RingBuffer
 from shared_control.control._decision import LAYERS, Decision
-from shared_control.control._params import DEFAULT_THRESHOLDS
-from shared_control.control._params import positive_int as _positive_int
-from shared_control.control._params import thresholds as _thresholds
+from shared_control.control._params import DEFAULT_THRESHOLDS, check_scalars
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._schedule import Schedule
 from shared_control.control._sensors import SensorCheck, as_frame, as_timestamp
@@ -178,29 +174,12 @@ class SharedController(BaseEstimator):
         return self
 
     def _check_params(self) -> None:
-        self.thresholds_ = _thresholds(self.confidence_threshold)
-        for name in ("subtask_every_frames", "adl_every_frames", "window_frames",
-                     "max_held_frames"):
-            _positive_int(getattr(self, name), name, high=100_000)
-        _positive_int(self.dim, "dim", high=1 << 20)
-        _positive_int(self.n_kernels, "n_kernels", high=100_000)
-        if self.acc_adl_kernels != 0:
-            _positive_int(self.acc_adl_kernels, "acc_adl_kernels", high=100_000)
-        for name, off in (("subtask_window_frames", None), ("emg_subtask_frames", None),
-                          ("subtask_onset_frames", 0)):  # off: the value that turns it off
-            if getattr(self, name) != off:
-                _positive_int(getattr(self, name), name, high=int(self.window_frames))
-        if self.warmup_frames is not None:
-            _positive_int(self.warmup_frames, "warmup_frames")
-            if self.warmup_frames > self.window_frames:
-                raise ValueError(f"warmup_frames ({self.warmup_frames}) must not exceed "
-                                 f"window_frames ({self.window_frames})")
-        if not isinstance(self.first_subtask, bool | np.bool_):
-            raise ValueError(f"first_subtask must be a bool, got {self.first_subtask!r}")
-        if isinstance(self.frame_rate_hz, bool) or not (
-                isinstance(self.frame_rate_hz, Real) and 0 < self.frame_rate_hz < 1e4):
-            raise ValueError(f"frame_rate_hz must be in (0, 10000), got {self.frame_rate_hz!r}")
+        self.thresholds_ = check_scalars(self)
         self.adl_tracker_ = self._part("adl_tracker", ADLFilter, ("ADLFilter", "ADLHysteresis"))
+        self._watch = getattr(self.adl_tracker_, "change_frames", None)
+        if self._watch is not None and self._watch > self.window_frames:
+            raise ValueError(f"adl_tracker.change_frames ({self._watch}) must not exceed "
+                             f"window_frames ({self.window_frames})")
         self.subtask_tracker_ = self._part("subtask_tracker", FrameTracker,
                                            ("FrameTracker", "SegmentTracker"))
         self.sensor_check_ = self._part("sensor_check", SensorCheck, ("SensorCheck",))
@@ -288,6 +267,7 @@ class SharedController(BaseEstimator):
         self._recall_cache: dict[tuple[str, str, str], tuple[str, float]] = {}
         self._views: dict[str, AdlView] = {}
         self._emg = self.layers_.emg_stream(self.window_frames)
+        self._emg_min = int(getattr(self._emg, "min_frames", 1))
         sub_window = min(int(self.layers_.subtask_window_frames), self.window_frames)
         self._sub_window = sub_window
         self._timing = Timing(int(self.subtask_every_frames), int(self.window_frames),
@@ -335,7 +315,7 @@ class SharedController(BaseEstimator):
         self._restart_windows()
 
     def _restart_windows(self) -> None:
-        self._n_pushed = 0
+        self._n_pushed = self._emg_n = 0
         self._emg.reset()
         self._acc.clear()
         if self._newest is not None:
@@ -462,6 +442,7 @@ class SharedController(BaseEstimator):
 
     def _push(self, emg: np.ndarray, acc: np.ndarray, held: bool) -> None:
         self._emg.push(emg)
+        self._emg_n += 1
         self._acc.push(acc, held)
         if self._newest is not None:
             f = self._recent_frame
@@ -483,8 +464,18 @@ class SharedController(BaseEstimator):
             return
         k = n - w
         adl_frame = self._schedule.adl_frame(n)
-        if adl_frame:
+        m = self._emg_n
+        if (adl_frame and m >= self._emg_min) or (
+                w <= n and 2 * self._emg_min <= m < w and k % self.subtask_every_frames == 0):
+            # The second case: the change watch restarted the EMG window; its partial windows
+            # are recognised as after a reset.
             self._run_adl()
+        elif self._watch is not None and w <= m and k % self.subtask_every_frames == 0:
+            p = self._emg.recent_adl_proba(self._watch)
+            j = int(np.argmax(p))
+            if self.adls_[j] != self._adl and p[j] >= self.adl_tracker_.change_confidence:
+                self._emg.reset()  # from here on only the frames of what may be a new ADL
+                self._emg_n = 0
         if n < w:
             # Partial window (after the warm-up): only the ADL, more often than later, so the
             # ADL tracker has settled by the time the full window arrives. The sub-task
@@ -495,7 +486,7 @@ class SharedController(BaseEstimator):
         # windows unprepared, a skip keeps the streams' schedule and the tracker's clock).
         if self._run is not None:
             phase = k % self.subtask_every_frames
-            if phase == 0 and self._run.needs_indicator:
+            if phase == 0 and self._run.needs_indicator and m >= self._emg_min:
                 self._run.observe_indicator(
                     n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
             if self._schedule.classifies(n):
@@ -527,8 +518,9 @@ class SharedController(BaseEstimator):
     def _run_adl(self) -> None:
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
         acc = None
-        if self._n_pushed >= self.window_frames:
-            # The accelerometer ADL classifier was trained on full windows.
+        if self._emg_n >= self.window_frames:
+            # The accelerometer ADL classifier was trained on full windows (and after the
+            # change watch restarted the EMG window, the accelerometer's still holds the past).
             acc = (self.layers_.acc_adl_proba(self._acc.window())
                    if self._acc_adl_stream is None else self._acc_adl_stream.predict_proba())
         i, conf = self._adl_run.update(proba, acc)

@@ -45,11 +45,8 @@ __all__ = ["EmgStream", "FittedLayers", "Layers"]
 
 
 class EmgStream(Protocol):
-    """Per-stream EMG state of layer 1 (the ADL recognizer and the last-repetition indicator).
-
-    ``push`` is called once per frame and must be cheap (an incremental encoder); the queries
-    are called on the controller's schedule.
-    """
+    """Per-stream EMG state of layer 1 (the ADL recognizer and the last-repetition indicator):
+    ``push`` once per frame and cheap (an incremental encoder), queries on the schedule."""
 
     def reset(self) -> None:
         """Forget every frame."""
@@ -59,6 +56,9 @@ class EmgStream(Protocol):
 
     def adl_proba(self) -> np.ndarray:
         """Posterior over ``Layers.adls`` for the current window, shape ``(n_adls,)``."""
+
+    def recent_adl_proba(self, frames: int) -> np.ndarray:
+        """Posterior over ``Layers.adls`` of the last ``frames`` frames alone (change watch)."""
 
     def indicator_states(self, adl: str, labels) -> np.ndarray:
         """For each sub-task in ``labels``: the probability that the segment ending now, if it

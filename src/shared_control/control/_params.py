@@ -4,9 +4,11 @@ from __future__ import annotations
 
 from numbers import Integral, Real
 
+import numpy as np
+
 from shared_control.control._decision import LAYERS
 
-__all__ = ["DEFAULT_THRESHOLDS", "positive_int", "thresholds"]
+__all__ = ["DEFAULT_THRESHOLDS", "check_scalars", "positive_int", "thresholds"]
 
 #: Default per-layer confidence thresholds (see docs/control.md for how they were chosen).
 DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.0, "recall": 0.0}
@@ -41,3 +43,30 @@ def positive_int(value, name: str, high: int | None = None) -> int:
         rng = "a positive integer" if high is None else f"an integer in [1, {high}]"
         raise ValueError(f"{name} must be {rng}, got {value!r}")
     return int(value)
+
+
+def check_scalars(ctrl) -> dict[str, float]:
+    """Check a ``SharedController``'s scalar parameters; return its confidence thresholds."""
+    out = thresholds(ctrl.confidence_threshold)
+    for name in ("subtask_every_frames", "adl_every_frames", "window_frames",
+                 "max_held_frames"):
+        positive_int(getattr(ctrl, name), name, high=100_000)
+    positive_int(ctrl.dim, "dim", high=1 << 20)
+    positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
+    if ctrl.acc_adl_kernels != 0:
+        positive_int(ctrl.acc_adl_kernels, "acc_adl_kernels", high=100_000)
+    for name, off in (("subtask_window_frames", None), ("emg_subtask_frames", None),
+                      ("subtask_onset_frames", 0)):  # off: the value that turns it off
+        if getattr(ctrl, name) != off:
+            positive_int(getattr(ctrl, name), name, high=int(ctrl.window_frames))
+    if ctrl.warmup_frames is not None:
+        positive_int(ctrl.warmup_frames, "warmup_frames")
+        if ctrl.warmup_frames > ctrl.window_frames:
+            raise ValueError(f"warmup_frames ({ctrl.warmup_frames}) must not exceed "
+                             f"window_frames ({ctrl.window_frames})")
+    if not isinstance(ctrl.first_subtask, bool | np.bool_):
+        raise ValueError(f"first_subtask must be a bool, got {ctrl.first_subtask!r}")
+    if isinstance(ctrl.frame_rate_hz, bool) or not (
+            isinstance(ctrl.frame_rate_hz, Real) and 0 < ctrl.frame_rate_hz < 1e4):
+        raise ValueError(f"frame_rate_hz must be in (0, 10000), got {ctrl.frame_rate_hz!r}")
+    return out

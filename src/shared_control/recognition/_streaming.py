@@ -126,6 +126,31 @@ class StreamingEncoder:
         _kernels.counts_majority(self._counts, m, self.classifier._window_tie, out)
         return out
 
+    def recent_vector(self, frames: int) -> np.ndarray:
+        """The hypervector ``(n_words,)`` of the last ``frames`` frames alone.
+
+        The majority of the newest ``frames - ngram + 1`` n-grams of the window, bundled on
+        demand (no work per frame): a short window inside the current one.
+
+        Raises
+        ------
+        ValueError
+            If ``frames`` is not in ``[ngram, window_frames]`` or fewer frames were pushed.
+        """
+        k = check_int(frames, "frames", self.n)
+        if k > self.window_frames:
+            raise ValueError(f"frames must be <= window_frames={self.window_frames}, got {k}")
+        if self.n_frames < k:
+            raise ValueError(f"only {self.n_frames} frames pushed, need {k}")
+        m = k - self.n + 1
+        newest = self.n_frames - self.n  # index of the newest n-gram since the reset
+        counts = np.zeros(self.dim, dtype=np.int32)
+        for j in range(newest - m + 1, newest + 1):
+            _kernels.add_bits(counts, self._grams[j % self.n_ngrams], 1)
+        out = np.empty(self.classifier.n_words_, dtype=np.uint64)
+        _kernels.counts_majority(counts, m, self.classifier._window_tie, out)
+        return out
+
     def predict_proba(self) -> np.ndarray:
         """Class probabilities of the current window, ordered by ``classes_``."""
         return self.classifier.proba_encoded(self.window_vector()[None, :])[0]
@@ -223,6 +248,18 @@ class ADLStream:
         """
         self._check_ready()
         return self.recognizer.proba_encoded(self._encoder.partial_vector()[None, :])[0]
+
+    def recent_adl_proba(self, frames: int) -> np.ndarray:
+        """ADL probabilities ``(n_adls,)`` of the last ``frames`` frames alone
+        (:meth:`StreamingEncoder.recent_vector`): the newest movement, undiluted by the rest
+        of the window.
+
+        Raises
+        ------
+        ValueError
+            If ``frames`` is not in ``[ngram, window_frames]`` or fewer frames were pushed.
+        """
+        return self.recognizer.proba_encoded(self._encoder.recent_vector(frames)[None, :])[0]
 
     def indicator_states(self, adl: str, labels) -> np.ndarray:
         """:meth:`ADLRecognizer.indicator_states` of the buffered window.
