@@ -46,6 +46,7 @@ class StreamingEncoder:
         self._grams = np.zeros((self.n_ngrams, nw), dtype=np.uint64)
         self._counts = np.zeros(self.dim, dtype=np.int32)
         self._tmp = np.empty((2, nw), dtype=np.uint64)
+        self._start0 = np.zeros(1, dtype=np.intp)
         self.reset()
 
     def reset(self) -> None:
@@ -144,12 +145,10 @@ class StreamingEncoder:
             raise ValueError(f"only {self.n_frames} frames pushed, need {k}")
         m = k - self.n + 1
         newest = self.n_frames - self.n  # index of the newest n-gram since the reset
-        counts = np.zeros(self.dim, dtype=np.int32)
-        for j in range(newest - m + 1, newest + 1):
-            _kernels.add_bits(counts, self._grams[j % self.n_ngrams], 1)
-        out = np.empty(self.classifier.n_words_, dtype=np.uint64)
-        _kernels.counts_majority(counts, m, self.classifier._window_tie, out)
-        return out
+        rows = self._grams[np.arange(newest - m + 1, newest + 1) % self.n_ngrams]
+        out = np.empty((1, self.classifier.n_words_), dtype=np.uint64)
+        _kernels.window_majority(rows, self._start0, m, self.classifier._window_tie, out)
+        return out[0]
 
     def predict_proba(self) -> np.ndarray:
         """Class probabilities of the current window, ordered by ``classes_``."""
