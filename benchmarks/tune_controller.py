@@ -135,26 +135,26 @@ def _fold(args, profile, data, subject: str, train, test, fit_expr: dict, stream
     """Replays of the ``test`` trials of one subject for every streaming setting in
     ``streams``, on the layers fitted on its ``train`` trials: one list of metrics each."""
     layers = _layers(args, profile, data, subject, fit_expr, train)
+    trials = data.select(subject=subject, trials=list(test)).trials
     out = []
     for stream_expr in streams:
         ctrl = SharedController.from_layers(profile, layers, dim=args.dim, random_state=0,
                                             **_build(stream_expr))
         ctrl.precompute_recall()
-        trials = data.select(subject=subject, trials=list(test)).trials
         if args.continuous:
-            streams, t0 = [], 0.0
+            decided, t0 = [], 0.0
             ctrl.reset()
             for t in trials:
                 # One session: no reset between the ADLs, the clock runs on.
                 period = 1.0 / float(t.frame_rate_hz)
-                streams.append([ctrl.step(t.emg[i], t.acc[i], str(t.force_state[i]),
+                decided.append([ctrl.step(t.emg[i], t.acc[i], str(t.force_state[i]),
                                           timestamp_s=t0 + i * period)
                                 for i in range(t.n_frames)])
                 t0 += t.n_frames * period
         else:
-            streams = [list(replay(ctrl, t)) for t in trials]
+            decided = [list(replay(ctrl, t)) for t in trials]
         out.append([metrics.evaluate(d, metrics.TrialTruth.from_trial(t), profile)
-                    for d, t in zip(streams, trials, strict=True)])
+                    for d, t in zip(decided, trials, strict=True)])
     return out
 
 
