@@ -212,6 +212,33 @@ def test_an_adl_begun_after_a_hold_does_not_know_whether_it_held():
     assert np.mean([d.subtask == "reach" for d in wipe]) > 0.8
 
 
+def _switch_frames(held_switch_prob, grip_frames):
+    # "pour", then "wipe" streamed without a reset while the hand still grips for the first
+    # ``grip_frames`` of it: the frames of wipe before the ADL is wipe.
+    ctrl = make(adl_tracker=ADLFilter(held_switch_prob=held_switch_prob))
+    e0, a0, _ = stream(0, n_cycles=2)
+    e1, a1, _ = stream(1, n_cycles=2)
+    emg, acc = np.concatenate([e0, e1]), np.concatenate([a0, a1])
+    force = ["gripping" if len(e0) - 100 <= i < len(e0) + grip_frames else "touch"
+             for i in range(len(emg))]
+    out = [ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05) for i in range(len(emg))]
+    return next(i for i in range(len(e0), len(emg)) if out[i].adl == "wipe") - len(e0)
+
+
+def test_the_adl_does_not_change_while_the_hand_holds_an_object():
+    free = _switch_frames(None, 0)
+    assert _switch_frames(None, 150) == free  # off: the grip does not matter
+    # Released as the next ADL begins: at most one recognition (40 frames) later, the one
+    # that brings back the switch probability.
+    released = _switch_frames(1e-9, 0)
+    held = _switch_frames(1e-9, 150)
+    # Held on: neither the filter nor the change watch follow the new ADL until the release,
+    # and then within two recognitions.
+    assert free <= released <= free + 40 and 150 <= held <= 150 + 80, (free, released, held)
+    with pytest.raises(ValueError, match="held_switch_prob"):
+        make(adl_tracker=ADLFilter(held_switch_prob=1.0))
+
+
 def test_emg_weight_and_habit_kappa_are_checked():
     with pytest.raises(ValueError, match="emg_weight"):
         make(subtask_tracker=FrameTracker(emg_weight=-1.0)).check_params()

@@ -342,6 +342,47 @@ def test_a_file_saved_before_the_onset_windows_loads_as_fitted_without_them(tmp_
     assert SharedController.load(tmp_path / "old").subtask_onset_frames == 0
 
 
+def test_a_file_saved_before_the_cv_choice_loads_as_fitted_by_windows(tmp_path, fitted):
+    from shared_control import state
+
+    d = _saved(tmp_path, fitted, "cv")
+    assert SharedController.load(d).subtask_cv == "trials"
+    meta, arrays = state.load_state(d, kind="SharedController")
+    old = copy.deepcopy(meta)
+    del old["params"]["subtask_cv"]
+    state.save_state(tmp_path / "old", old, arrays, kind="SharedController")
+    assert SharedController.load(tmp_path / "old").subtask_cv == "windows"
+
+
+def test_the_cv_choice_reaches_each_classifier(profile, dataset, monkeypatch):
+    from shared_control.control import fit_layers
+    from shared_control.recognition import SubtaskClassifier
+
+    seen = []
+    fit = SubtaskClassifier.fit
+
+    def spy(self, X, y, groups=None):
+        seen.append((int(self.n_kernels), groups is not None and len(set(groups)) > 1))
+        return fit(self, X, y, groups)
+
+    monkeypatch.setattr(SubtaskClassifier, "fit", spy)
+    train = dataset.select(trials=[0, 1])
+    kw = dict(dim=DIM, n_kernels=N_KERNELS, recent_kernels=84, acc_adl_kernels=252,
+              boundary_within_frames=None, emg_subtask_frames=None, random_state=0)
+    fit_layers(profile, train, **kw)  # the defaults: trials for the sub-task classifiers
+    assert sorted(seen) == sorted([(N_KERNELS, True)] * len(ADLS) + [(84, True)] * len(ADLS)
+                                  + [(252, False)])
+    seen.clear()
+    fit_layers(profile, train, subtask_cv="windows", acc_adl_cv="trials", **kw)
+    assert sorted(seen) == sorted([(N_KERNELS, False)] * len(ADLS) + [(84, False)] * len(ADLS)
+                                  + [(252, True)])
+    for name in ("subtask_cv", "acc_adl_cv"):
+        with pytest.raises(ValueError, match=name):
+            fit_layers(profile, train, **{name: "folds"}, **kw)
+    with pytest.raises(ValueError, match="subtask_cv"):
+        SharedController(profile, dim=DIM, n_kernels=N_KERNELS, subtask_cv="folds").fit(train)
+
+
 def test_held_so_far_needs_a_confirmed_hold():
     n = HOLD_CONFIRM_FRAMES
     fs = ["no_contact", "touch"] + ["gripping"] * (n - 1) + ["touch"] + ["slipping"] * n + [

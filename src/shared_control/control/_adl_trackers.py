@@ -44,16 +44,25 @@ class ADLFilter(BaseEstimator):
         lower confidences restart on the recent window's mistakes (docs/control.md).
     change_confidence : float
         See ``change_frames``; in [0, 1).
+    held_switch_prob : float or None
+        ``switch_prob`` while the hand holds an object (a grip confirmed for
+        ``HOLD_CONFIRM_FRAMES``): an ADL of the profile begins with a reach of the empty hand
+        and ends with a release, so a recognizer that sees another ADL then is more likely
+        wrong than the user has moved on. While holding, the change watch does not restart
+        the window either. None: ``switch_prob`` always. 1e-5 was chosen on the tuning
+        subjects of the twin (docs/control.md, session 12).
     """
 
     def __init__(self, switch_prob: float = 0.02, exponent: float = 1.0,
                  acc_weight: float = 1.0, change_frames: int | None = 30,
-                 change_confidence: float = 0.999) -> None:
+                 change_confidence: float = 0.999,
+                 held_switch_prob: float | None = 1e-5) -> None:
         self.switch_prob = switch_prob
         self.exponent = exponent
         self.acc_weight = acc_weight
         self.change_frames = change_frames
         self.change_confidence = change_confidence
+        self.held_switch_prob = held_switch_prob
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
@@ -65,27 +74,35 @@ class ADLFilter(BaseEstimator):
         if self.change_frames is not None:
             _count(self.change_frames, "change_frames")
         _fraction(self.change_confidence, "change_confidence")
+        if self.held_switch_prob is not None:
+            _fraction(self.held_switch_prob, "held_switch_prob")
 
     def start(self, n_adls: int) -> _ADLFilterRun:
         """A fresh stream state over ``n_adls`` ADLs."""
+        held = self.switch_prob if self.held_switch_prob is None else self.held_switch_prob
         return _ADLFilterRun(float(self.switch_prob), float(self.exponent),
-                             float(self.acc_weight), n_adls)
+                             float(self.acc_weight), n_adls, float(held))
 
 
 class _ADLFilterRun:
-    def __init__(self, switch: float, exponent: float, acc_weight: float, n: int) -> None:
+    def __init__(self, switch: float, exponent: float, acc_weight: float, n: int,
+                 held_switch: float | None = None) -> None:
         self.switch, self.exponent, self.acc_weight = switch, exponent, acc_weight
+        self.held_switch = switch if held_switch is None else held_switch
         self.belief = np.full(n, 1.0 / n)
         self.adl: int | None = None
 
-    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None) -> tuple[int, float]:
+    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None,
+               holding: bool = False) -> tuple[int, float]:
         """Fold in one recognition (and the accelerometer's ADL posterior, when weighted);
-        return the tracked ADL index and its probability."""
+        ``holding``: the hand holds an object now. Return the tracked ADL index and its
+        probability."""
         n = proba.size
         lik = np.clip(proba, 1e-6, None) ** self.exponent
         if self.acc_weight and acc_proba is not None:
             lik = lik * np.clip(acc_proba, 1e-6, None) ** self.acc_weight
-        b = ((1.0 - self.switch) * self.belief + self.switch / n) * lik
+        switch = self.held_switch if holding and self.adl is not None else self.switch
+        b = ((1.0 - switch) * self.belief + switch / n) * lik
         self.belief = b = b / b.sum()
         self.adl = int(np.argmax(b))
         return self.adl, float(b[self.adl])
@@ -119,9 +136,10 @@ class _ADLHysteresisRun:
         self.cand: int | None = None
         self.count = 0
 
-    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None) -> tuple[int, float]:
-        """Fold in one recognition (``acc_proba`` is not used); return the tracked ADL index and
-        its probability."""
+    def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None,
+               holding: bool = False) -> tuple[int, float]:
+        """Fold in one recognition (``acc_proba`` and ``holding`` are not used); return the
+        tracked ADL index and its probability."""
         i = int(np.argmax(proba))
         if self.adl is None or i == self.adl:
             self.adl, self.cand, self.count = i, None, 0

@@ -88,6 +88,9 @@ class SharedController(BaseEstimator):
         The sub-task classifier also learns from the windows ending in the first this many
         frames of every sub-task (``fit_layers``; 0: none; 3 cut the transition latency on
         the twin, with ``FrameTracker(recent_weight=0.5)``, docs/control.md).
+    subtask_cv : {"trials", "windows"}
+        How the sub-task classifiers choose their ridge penalty and temperature: on
+        leave-one-trial-out predictions or leave-one-out over windows (``fit_layers``).
     random_state : None, int or Generator
         Seeds every layer.
     """
@@ -100,7 +103,8 @@ class SharedController(BaseEstimator):
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
                  n_kernels: int = 10_000, subtask_window_frames: int | None = None,
                  acc_adl_kernels: int = 2_000, emg_subtask_frames: int | None = 5,
-                 subtask_onset_frames: int = 3, random_state=None) -> None:
+                 subtask_onset_frames: int = 3, subtask_cv: str = "trials",
+                 random_state=None) -> None:
         self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -112,6 +116,7 @@ class SharedController(BaseEstimator):
         self.n_kernels, self.subtask_window_frames = n_kernels, subtask_window_frames
         self.acc_adl_kernels, self.emg_subtask_frames = acc_adl_kernels, emg_subtask_frames
         self.subtask_onset_frames, self.random_state = subtask_onset_frames, random_state
+        self.subtask_cv = subtask_cv
 
     # ------------------------------------------------------------------ fitting
     def fit(self, dataset, *, progress=None) -> SharedController:
@@ -134,7 +139,7 @@ class SharedController(BaseEstimator):
             acc_adl_kernels=int(self.acc_adl_kernels),
             subtask_window_frames=self.subtask_window_frames,
             emg_subtask_frames=self.emg_subtask_frames,
-            subtask_onset_frames=int(self.subtask_onset_frames),
+            subtask_onset_frames=int(self.subtask_onset_frames), subtask_cv=self.subtask_cv,
             random_state=self.random_state, progress=progress)
         self._setup()
         return self
@@ -177,6 +182,7 @@ class SharedController(BaseEstimator):
         self.thresholds_ = check_scalars(self)
         self.adl_tracker_ = self._part("adl_tracker", ADLFilter, ("ADLFilter", "ADLHysteresis"))
         self._watch = getattr(self.adl_tracker_, "change_frames", None)
+        self._held_watch = getattr(self.adl_tracker_, "held_switch_prob", None) is not None
         if self._watch is not None and self._watch > self.window_frames:
             raise ValueError(f"adl_tracker.change_frames ({self._watch}) must not exceed "
                              f"window_frames ({self.window_frames})")
@@ -470,7 +476,8 @@ class SharedController(BaseEstimator):
             # The second case: the change watch restarted the EMG window; its partial windows
             # are recognised as after a reset.
             self._run_adl()
-        elif self._watch is not None and w <= m and k % self.subtask_every_frames == 0:
+        elif (self._watch is not None and w <= m and k % self.subtask_every_frames == 0
+              and not (self._held_watch and self._hold_frames >= HOLD_CONFIRM_FRAMES)):
             p = self._emg.recent_adl_proba(self._watch)
             j = int(np.argmax(p))
             if self.adls_[j] != self._adl and p[j] >= self.adl_tracker_.change_confidence:
@@ -523,7 +530,7 @@ class SharedController(BaseEstimator):
             # change watch restarted the EMG window, the accelerometer's still holds the past).
             acc = (self.layers_.acc_adl_proba(self._acc.window())
                    if self._acc_adl_stream is None else self._acc_adl_stream.predict_proba())
-        i, conf = self._adl_run.update(proba, acc)
+        i, conf = self._adl_run.update(proba, acc, self._hold_frames >= HOLD_CONFIRM_FRAMES)
         label = self.adls_[i]
         if label != self._adl:
             self._start_adl(label)

@@ -64,6 +64,8 @@ def load_controller(cls: type, directory) -> Any:
     params = dict(params)
     # Files written before the option existed were fitted without onset windows.
     params.setdefault("subtask_onset_frames", 0)
+    # ... and their sub-task classifiers chose the penalty by leave-one-out over windows.
+    params.setdefault("subtask_cv", "windows")
     try:
         for name in PARTS:
             spec = params.get(name)

@@ -38,7 +38,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                adl_every_frames: int = 40, n_kernels: int = 10_000,
                recall_variant: str = "two_pv", subtask_windows: str = "current",
                acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
-               subtask_cv: str = "windows", emg_subtask_frames: int | None = 5,
+               subtask_cv: str = "trials", acc_adl_cv: str = "windows",
+               emg_subtask_frames: int | None = 5,
                recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
                boundary_within_frames: int | None = 6, subtask_onset_frames: int = 3,
                recent_onset_frames: int = 0, random_state=None, adl_recognizer=None,
@@ -70,13 +71,16 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         every ``CURRENT_STEP_FRAMES`` frames of every trial, labelled with the trial's ADL);
         0: none. Fewer kernels than the sub-task classifiers: it runs on the ADL recognizer's
         frames and must stay cheap.
-    subtask_cv : {"trials", "windows"}
-        How the sub-task and accelerometer ADL classifiers choose their ridge penalty,
-        temperature and feature set: on leave-one-trial-out predictions (``"trials"``:
-        windows of one trial overlap, so they are held out together) or exact leave-one-out
-        over windows (``"windows"``, as ``SubtaskClassifier.fit`` without groups). Trials
-        gave the sub-task classifier 0.8 points more per-window accuracy on the tuning
-        subjects of the twin but the streamed actuation 1.3 points less (docs/control.md).
+    subtask_cv, acc_adl_cv : {"trials", "windows"}
+        How the sub-task and recent-motion classifiers (``subtask_cv``) and the
+        accelerometer ADL classifier (``acc_adl_cv``) choose their ridge penalty, temperature
+        and feature set: on leave-one-trial-out predictions (``"trials"``: windows of one
+        trial overlap, so they are held out together) or exact leave-one-out over windows
+        (``"windows"``, as ``SubtaskClassifier.fit`` without groups). On the tuning subjects
+        of the twin (leave-one-trial-out streaming) trials gave the sub-task classifiers'
+        larger penalties and flatter posteriors: fewer sub-task errors and actuation changes
+        at difficulty 1.0 and 1.5; for the ADL classifier they cost 2 points of ADL accuracy
+        at 1.5, so it keeps windows (docs/control.md, session 12).
     emg_subtask_frames : int or None
         Trailing EMG frames of the per-ADL :class:`~shared_control.recognition.
         EMGSubtaskClassifier` (trained on the windows ending at every
@@ -127,8 +131,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         SubtaskClassifier,
     )
 
-    if subtask_cv not in ("trials", "windows"):
-        raise ValueError(f"subtask_cv must be 'trials' or 'windows', got {subtask_cv!r}")
+    for name, cv in (("subtask_cv", subtask_cv), ("acc_adl_cv", acc_adl_cv)):
+        if cv not in ("trials", "windows"):
+            raise ValueError(f"{name} must be 'trials' or 'windows', got {cv!r}")
     if subtask_windows not in ("current", "segments"):
         raise ValueError(f"subtask_windows must be 'current' or 'segments', got "
                          f"{subtask_windows!r}")
@@ -252,7 +257,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
             gs += [t.trial] * len(a)
         clf = SubtaskClassifier(n_kernels=int(acc_adl_kernels), random_state=seeds[1])
         acc_adl = clf.fit(np.concatenate(xs), np.array(ys),
-                          np.array(gs) if subtask_cv == "trials" else None).compile(adls)
+                          np.array(gs) if acc_adl_cv == "trials" else None).compile(adls)
     step("accelerometer ADL classifier")
     boundary = None
     if boundary_within_frames:

@@ -287,9 +287,10 @@ class FrameTracker(BaseEstimator):
     recent_weight : float
         Exponent of the recent-motion classifier's scaled likelihood (``Layers.
         recent_subtask_stream``: the current sub-task from the last ``recent_window_frames``
-        of the accelerometer), folded in at every tick; 0: not used. 0.5 with the onset
-        windows of ``SharedController(subtask_onset_frames=3)`` (0.3 before them; chosen on
-        the tuning subjects of the twin, docs/control.md).
+        of the accelerometer), folded in at every tick; 0: not used. 0.7 with the
+        leave-one-trial-out penalties of ``SharedController(subtask_cv="trials")`` (0.5
+        before them, 0.3 before the onset windows; chosen on the tuning subjects of the
+        twin, docs/control.md).
     boundary_weight : float
         With ``durations="gamma"``: exponent of the boundary detector's likelihood ratio
         (``Layers.boundary_proba``: has a sub-task just begun?), folded into the time spent in
@@ -315,7 +316,7 @@ class FrameTracker(BaseEstimator):
                  force_weight: float = 1.0, indicator_weight: float | None = None,
                  durations: str = "gamma", min_spread: float = 0.3,
                  emg_weight: float = 0.35, habit_kappa: float | None = None,
-                 held_weight: float = 1.0, recent_weight: float = 0.5,
+                 held_weight: float = 1.0, recent_weight: float = 0.7,
                  boundary_weight: float = 0.0, own_grip: float = 0.5) -> None:
         self.evidence_weight = evidence_weight
         self.floor = floor
