@@ -21,7 +21,7 @@ every held-out trial (one per ADL) is played whole in MuJoCo for ``--seeds`` pla
 metrics of the controller's closed-loop stream use the simulated force state as the truth.
 The summary line's closed-loop figures are those of the held-out subjects.
 
-Run (the defaults took 966 s of wall time with ``--n-jobs 2`` on the idle 2-core machine,
+Run (the defaults took 1,100 s of wall time with ``--n-jobs 2`` on the idle 2-core machine,
 docs/benchmarks.md; ``--quick`` a few minutes)::
 
     NUMBA_CACHE_DIR=.numba-cache nice -n 10 .venv/bin/python benchmarks/end_to_end.py
