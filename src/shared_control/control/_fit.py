@@ -77,8 +77,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         and feature set: on leave-one-trial-out predictions (``"trials"``: windows of one
         trial overlap, so they are held out together) or exact leave-one-out over windows
         (``"windows"``, as ``SubtaskClassifier.fit`` without groups). On the tuning subjects
-        of the twin (leave-one-trial-out streaming) trials gave the sub-task classifiers'
-        larger penalties and flatter posteriors: fewer sub-task errors and actuation changes
+        of the twin (leave-one-trial-out streaming) trials gave the sub-task classifiers
+        fewer errors across trials, and the stream fewer sub-task errors and actuation changes
         at difficulty 1.0 and 1.5; for the ADL classifier they cost 2 points of ADL accuracy
         at 1.5, so it keeps windows (docs/control.md, session 12).
     emg_subtask_frames : int or None
