@@ -79,9 +79,9 @@ class ADLFilter(BaseEstimator):
 
     def start(self, n_adls: int) -> _ADLFilterRun:
         """A fresh stream state over ``n_adls`` ADLs."""
-        held = self.switch_prob if self.held_switch_prob is None else self.held_switch_prob
+        held = None if self.held_switch_prob is None else float(self.held_switch_prob)
         return _ADLFilterRun(float(self.switch_prob), float(self.exponent),
-                             float(self.acc_weight), n_adls, float(held))
+                             float(self.acc_weight), n_adls, held)
 
 
 class _ADLFilterRun:
