@@ -139,68 +139,66 @@ def _frames(test, repeat: int):
     return emg, acc, force, bounds
 
 
-def _warm(ctrl, emg, acc, force) -> None:
+def _session(ctrl):
+    """A stream of ``ctrl`` (a revision before sessions streamed through the controller)."""
+    return ctrl.session() if hasattr(ctrl, "session") else ctrl
+
+
+def _warm(stream, emg, acc, force) -> None:
     """Numba dispatch and caches, then a fresh stream."""
     for i in range(300):
-        ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
-    ctrl.reset()
+        stream.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
+    stream.reset()
 
 
-def _clean_pass(ctrls, emg, acc, force, bounds) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Per-frame wall and CPU (this thread) time of ``step`` (s) of each controller, streamed
+def _clean_pass(streams, emg, acc, force, bounds) -> list[tuple[np.ndarray, np.ndarray]]:
+    """Per-frame wall and CPU (this thread) time of ``step`` (s) of each stream, streamed
     in alternation trial by trial."""
-    times = [(np.empty(emg.shape[0]), np.empty(emg.shape[0])) for _ in ctrls]
+    times = [(np.empty(emg.shape[0]), np.empty(emg.shape[0])) for _ in streams]
     cpu = time.thread_time
     for a, b in itertools.pairwise(bounds):
-        for ctrl, (wall, own) in zip(ctrls, times, strict=True):
+        for stream, (wall, own) in zip(streams, times, strict=True):
             for i in range(a, b):
                 c, t = cpu(), _CLOCK()
-                ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
+                stream.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
                 wall[i], own[i] = _CLOCK() - t, cpu() - c
     return times
 
 
 def _instrumented_pass(ctrl, emg, acc, force, calls: list):
-    """Per-frame total and per-part times (s); the sub-task classifier's calls go to ``calls``."""
+    """Per-frame total and per-part times (s) of a new session; the sub-task classifier's
+    calls go to ``calls``. None for a revision without sessions."""
+    plan = getattr(ctrl, "_plan", None)
+    if plan is None:
+        return None
     sink: dict[str, float] = defaultdict(float)
-    saved, names = {}, []
-    for attr, methods in _PARTS.items():
-        target = getattr(ctrl, attr, None)
-        if target is None:
-            continue
-        found = [m for m in methods if callable(getattr(target, m, None))]
-        if not found:
-            continue
-        prefix = "emg." if attr == "_emg" else ""
-        saved[attr] = target
-        setattr(ctrl, attr, _Timed(target, found, sink, prefix, ("subtask_proba",), calls))
-        names += [prefix + m for m in found]
-        if "subtask_stream" in found:
-            names += [f"stream.{m}" for m in _STREAM_PARTS]
-        if "recent_subtask_stream" in found:
-            names += [f"recent.{m}" for m in _STREAM_PARTS]
-    if getattr(ctrl, "_streams", None) is not None:
-        from shared_control.control._streams import AdlStreams
-
-        # Streams made before the wrapping would not be timed.
-        ctrl._streams = AdlStreams(ctrl.layers_, ctrl.adls_, ctrl.subtask_every_frames,
-                                   ctrl._sub_window)
-    ctrl.reset()
-    n = emg.shape[0]
-    total = np.empty(n)
-    per = {k: np.zeros(n) for k in names}
+    layers = plan.layers
+    found = [m for m in _PARTS["layers_"] if callable(getattr(layers, m, None))]
+    names = list(found)
+    if "subtask_stream" in found:
+        names += [f"stream.{m}" for m in _STREAM_PARTS]
+    if "recent_subtask_stream" in found:
+        names += [f"recent.{m}" for m in _STREAM_PARTS]
+    # The session's streams are made through the timed layers.
+    plan.layers = _Timed(layers, found, sink, "", ("subtask_proba",), calls)
     try:
+        session = ctrl.session()
+        em = [m for m in _PARTS["_emg"] if callable(getattr(session._emg, m, None))]
+        session._emg = _Timed(session._emg, em, sink, "emg.", ("subtask_proba",), calls)
+        names += [f"emg.{m}" for m in em]
+        n = emg.shape[0]
+        total = np.empty(n)
+        per = {k: np.zeros(n) for k in names}
         for i in range(n):
             for k in names:
                 sink[k] = 0.0
             t = _CLOCK()
-            ctrl.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
+            session.step(emg[i], acc[i], force[i], timestamp_s=i * 0.05)
             total[i] = _CLOCK() - t
             for k in names:
                 per[k][i] = sink[k]
     finally:
-        for attr, target in saved.items():
-            setattr(ctrl, attr, target)
+        plan.layers = layers
     return total, per
 
 
@@ -274,14 +272,16 @@ def _measure(args, label: str) -> dict[str, float]:
     sets = [("candidate", settings(args.candidate))]
     if args.compare:
         sets.insert(0, ("baseline", settings(args.baseline)))
-    ctrls = []
+    ctrls, streams = [], []
     for name, params in sets:
         ctrl, fit_s = _fit(profile, train, params, args.dim, args.kernels)
         print(f"[{label}] fit {name} {params}: {fit_s:.1f} s (D={args.dim}, {args.kernels} "
               f"kernels, {len(train)} trials)")
-        _warm(ctrl, emg, acc, force)
+        stream = _session(ctrl)
+        _warm(stream, emg, acc, force)
         ctrls.append(ctrl)
-    times = _clean_pass(ctrls, emg, acc, force, bounds)
+        streams.append(stream)
+    times = _clean_pass(streams, emg, acc, force, bounds)
     results = {}
     for (name, _), (wall, own) in zip(sets, times, strict=True):
         results[name] = s = _stats(wall * 1e3)
@@ -294,8 +294,11 @@ def _measure(args, label: str) -> dict[str, float]:
     for (name, _), ctrl in zip(sets, ctrls, strict=True):
         print(f"[{label}] breakdown of {name} (instrumented pass):")
         calls.clear()
-        total, per = _instrumented_pass(ctrl, emg, acc, force, calls)
-        _breakdown(total, per)
+        timed = _instrumented_pass(ctrl, emg, acc, force, calls)
+        if timed is None:
+            print(f"[{label}]   (this revision has no sessions to instrument)")
+            continue
+        _breakdown(*timed)
     if not args.no_profile:
         _classifier_profile(ctrls[-1], calls, args.top)
     return results

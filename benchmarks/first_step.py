@@ -46,10 +46,11 @@ else:
     ctrl = SharedController.from_layers(profile, layers, dim=meta["params"]["dim"])
 load_s = time.perf_counter() - t0
 trial = Dataset.load(data_path).trials[0]
+session = ctrl.session()
 times = []
 for f in range(160):
     t = time.perf_counter()
-    ctrl.step(trial.emg[f], trial.acc[f], str(trial.force_state[f]))
+    session.step(trial.emg[f], trial.acc[f], str(trial.force_state[f]))
     times.append(1000.0 * (time.perf_counter() - t))
 # the first frames that run each layer: the first ADL query (warm-up end) and the first
 # sub-task classification (full window)

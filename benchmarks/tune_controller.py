@@ -143,12 +143,12 @@ def _fold(args, profile, data, subject: str, train, test, fit_expr: dict, stream
         ctrl.precompute_recall()
         if args.continuous:
             decided, t0 = [], 0.0
-            ctrl.reset()
+            session = ctrl.session()
             for t in trials:
                 # One session: no reset between the ADLs, the clock runs on.
                 period = 1.0 / float(t.frame_rate_hz)
-                decided.append([ctrl.step(t.emg[i], t.acc[i], str(t.force_state[i]),
-                                          timestamp_s=t0 + i * period)
+                decided.append([session.step(t.emg[i], t.acc[i], str(t.force_state[i]),
+                                             timestamp_s=t0 + i * period)
                                 for i in range(t.n_frames)])
                 t0 += t.n_frames * period
         else:

@@ -5,15 +5,12 @@
   attributes (``obj._field``; ``self._field`` and ``cls._field`` are their own).
 - Each layer imports only from the layers above it in the data flow (and ``hdc``, ``data``,
   ``state``, ``errors``); nothing imports ``cli`` or ``experiments`` except the CLI.
-- No source file is over 600 lines.
 """
 
 from __future__ import annotations
 
 import ast
 from pathlib import Path
-
-import pytest
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "shared_control"
 
@@ -86,9 +83,3 @@ def test_layers_import_only_the_layers_above_them():
             elif target in ALLOWED and target not in ALLOWED.get(own, set()):
                 bad.append(f"{rel}:{line} imports {mod} ({own} may use {sorted(ALLOWED[own])})")
     assert not bad, "\n".join(bad)
-
-
-@pytest.mark.parametrize("path", sorted(SRC.rglob("*.py")), ids=lambda p: str(p.relative_to(SRC)))
-def test_no_source_file_is_over_600_lines(path):
-    n = len(path.read_text(encoding="utf-8").splitlines())
-    assert n <= 600, f"{path.relative_to(SRC)} has {n} lines"

@@ -88,7 +88,7 @@ def streams(data) -> dict[str, list[tuple]]:
 def record(controller, stream: list[tuple]) -> dict[str, np.ndarray]:
     """The decisions of ``controller`` on ``stream`` as text and float columns."""
     rows = []
-    session = controller.session() if hasattr(controller, "session") else controller
+    session = controller.session()
     for emg, acc, fs, ts, reset in stream:
         if reset:
             session.reset()

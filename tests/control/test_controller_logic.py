@@ -24,17 +24,19 @@ from shared_control.control import (
 
 
 def make(layers=None, **params):
-    return SharedController.from_layers(FakeProfile(), layers or FakeLayers(), **params)
+    """A session of a controller around fake layers."""
+    return SharedController.from_layers(FakeProfile(), layers or FakeLayers(),
+                                        **params).session()
 
 
 def run(ctrl, emg, acc, force="touch"):
     return [ctrl.step(emg[i], acc[i], force, timestamp_s=i * 0.05) for i in range(len(emg))]
 
 
-def test_step_before_fit_raises_not_fitted():
+def test_a_session_before_fit_raises_not_fitted():
     ctrl = SharedController(FakeProfile())
     with pytest.raises(NotFittedError):
-        ctrl.step(np.zeros(N_CH), np.zeros(3), "touch")
+        ctrl.session()
 
 
 def test_warm_up_is_safe_then_tracks_subtasks():
@@ -405,7 +407,7 @@ def test_invalid_parameters_raise():
     for bad in (-1, 101, 2.5, None):
         with pytest.raises(ValueError, match="subtask_onset_frames"):
             make(subtask_onset_frames=bad)
-    assert make(subtask_onset_frames=0).subtask_onset_frames == 0  # 0 turns them off
+    assert make(subtask_onset_frames=0).controller.subtask_onset_frames == 0  # 0: off
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="change_frames"):
             make(adl_tracker=ADLFilter(change_frames=bad))
@@ -422,8 +424,8 @@ def test_tracker_parameters_are_nested_sklearn_parameters():
     params = ctrl.get_params()
     assert params["subtask_tracker__hysteresis"] == 3 and params["adl_tracker__n"] == 4
     fitted = make(**{k: v for k, v in ctrl.get_params(deep=False).items() if k != "profile"})
-    assert fitted.subtask_tracker_.hysteresis == 3
-    assert fitted.subtask_tracker_ is not ctrl.subtask_tracker  # cloned, never mutated
+    assert fitted.controller.subtask_tracker_.hysteresis == 3
+    assert fitted.controller.subtask_tracker_ is not ctrl.subtask_tracker  # cloned, never mutated
 
 
 def test_decision_is_frozen_and_json_serialisable():

@@ -168,8 +168,9 @@ def test_whatever_loads_steps(tmp_path, fitted, decisions):
             except ModelFormatError:
                 n_rejected += 1
                 continue
+            session = ctrl.session()
             for f in range(0, trial.n_frames, 7):
-                ctrl.step(trial.emg[f], trial.acc[f], str(trial.force_state[f]))
+                session.step(trial.emg[f], trial.acc[f], str(trial.force_state[f]))
     assert n_rejected > 0
     # arrays: a wrong shape, a wrong dtype and a NaN, each in turn
     for key in sorted(arrays)[:: max(1, len(arrays) // 12)]:
@@ -568,8 +569,8 @@ def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, data
     force = np.concatenate([t.force_state for t in trials]).astype(str)
 
     def run(ctrl):
-        ctrl.reset()
-        steps = (ctrl.step(emg[i], acc[i], force[i], timestamp_s=0.05 * i)
+        session = ctrl.session()
+        steps = (session.step(emg[i], acc[i], force[i], timestamp_s=0.05 * i)
                  for i in range(len(emg)))
         return [tuple(getattr(d, f) for f in fields) for d in steps]
 
@@ -607,10 +608,11 @@ def _switch_frame(fitted, profile, first, then, **watch) -> int | None:
     for the rest of it."""
     ctrl = SharedController.from_layers(profile, fitted.layers_, dim=DIM,
                                         adl_tracker=ADLFilter(**watch))
-    list(replay(ctrl, first))
+    session = ctrl.session()
+    list(replay(session, first))
     t0 = first.n_frames / first.frame_rate_hz
-    ok = [ctrl.step(then.emg[i], then.acc[i], str(then.force_state[i]),
-                    timestamp_s=t0 + i / then.frame_rate_hz).adl == then.adl
+    ok = [session.step(then.emg[i], then.acc[i], str(then.force_state[i]),
+                       timestamp_s=t0 + i / then.frame_rate_hz).adl == then.adl
           for i in range(then.n_frames)]
     return next((f for f in range(len(ok)) if all(ok[f:])), None)
 
@@ -625,3 +627,30 @@ def test_change_watch_follows_the_next_adl_sooner_without_a_reset(profile, fitte
         # The whole window needs most of its 100 frames to turn; the watch restarts it once
         # the last 30 frames are the new ADL's.
         assert watched <= plain - 10, (first.adl, then.adl, plain, watched)
+
+
+def test_sessions_on_one_controller_do_not_disturb_each_other(fitted, dataset):
+    # Two sessions fed different trials frame by frame in alternation decide as each alone.
+    a = dataset.select(trials=[2], adl="open_jar").trials[0]
+    b = dataset.select(trials=[1], adl="drink_from_cup").trials[0]
+    alone = [[d.to_dict() for d in replay(fitted, t)] for t in (a, b)]
+    sa, sb = fitted.session(), fitted.session()
+    both: list[list[dict]] = [[], []]
+    for i in range(max(a.n_frames, b.n_frames)):
+        for k, (s, t) in enumerate(((sa, a), (sb, b))):
+            if i < t.n_frames:
+                both[k].append(s.step(t.emg[i], t.acc[i], str(t.force_state[i]),
+                                      timestamp_s=i * (1.0 / t.frame_rate_hz)).to_dict())
+    assert both == alone
+    assert {d["adl"] for d in both[0][200:]} != {d["adl"] for d in both[1][200:]}
+
+
+def test_a_session_of_an_earlier_fit_refuses_to_step(fitted, dataset):
+    ctrl = copy.deepcopy(fitted)
+    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
+    old = ctrl.session()
+    old.step(trial.emg[0], trial.acc[0], "no_contact")
+    ctrl.adapt(dataset.select(trials=[0]))
+    with pytest.raises(RuntimeError, match="start a new one"):
+        old.step(trial.emg[1], trial.acc[1], "no_contact")
+    assert ctrl.session().step(trial.emg[0], trial.acc[0], "no_contact").frame == 0

@@ -40,6 +40,7 @@ from shared_control.control._policy import (
 from shared_control.control._replay import replay
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck, SensorRanges
+from shared_control.control._session import ControllerSession
 from shared_control.control._trackers import AdlView, FrameTracker, Timing
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
@@ -64,6 +65,7 @@ __all__ = [
     "ADLHysteresis",
     "ActuationPolicy",
     "AdlView",
+    "ControllerSession",
     "Decision",
     "EmgStream",
     "FittedLayers",

@@ -64,8 +64,9 @@ class ADLFilter(BaseEstimator):
         self.change_confidence = change_confidence
         self.held_switch_prob = held_switch_prob
 
-    def check(self) -> None:
-        """Validate the parameters (ValueError naming the bad one)."""
+    def check(self, window_frames: int | None = None) -> None:
+        """Validate the parameters (ValueError naming the bad one); the change watch must fit
+        in the controller's ``window_frames``."""
         _fraction(self.switch_prob, "switch_prob")
         _positive(self.exponent, "exponent")
         w = self.acc_weight
@@ -73,6 +74,9 @@ class ADLFilter(BaseEstimator):
             raise ValueError(f"acc_weight must be in [0, 100], got {w!r}")
         if self.change_frames is not None:
             _count(self.change_frames, "change_frames")
+            if window_frames is not None and self.change_frames > window_frames:
+                raise ValueError(f"adl_tracker.change_frames ({self.change_frames}) must not "
+                                 f"exceed window_frames ({window_frames})")
         _fraction(self.change_confidence, "change_confidence")
         if self.held_switch_prob is not None:
             _fraction(self.held_switch_prob, "held_switch_prob")
@@ -80,17 +84,33 @@ class ADLFilter(BaseEstimator):
     def start(self, n_adls: int) -> _ADLFilterRun:
         """A fresh stream state over ``n_adls`` ADLs."""
         held = None if self.held_switch_prob is None else float(self.held_switch_prob)
+        watch = None if self.change_frames is None else (int(self.change_frames),
+                                                         float(self.change_confidence))
         return _ADLFilterRun(float(self.switch_prob), float(self.exponent),
-                             float(self.acc_weight), n_adls, held)
+                             float(self.acc_weight), n_adls, held, watch)
 
 
 class _ADLFilterRun:
     def __init__(self, switch: float, exponent: float, acc_weight: float, n: int,
-                 held_switch: float | None = None) -> None:
+                 held_switch: float | None = None,
+                 watch: tuple[int, float] | None = None) -> None:
         self.switch, self.exponent, self.acc_weight = switch, exponent, acc_weight
+        self.hold_rule = held_switch is not None
         self.held_switch = switch if held_switch is None else held_switch
+        self.watch = watch
         self.belief = np.full(n, 1.0 / n)
         self.adl: int | None = None
+
+    def change_seen(self, emg_stream, holding: bool) -> bool:
+        """The change watch: whether the last ``change_frames`` EMG frames alone give another
+        ADL than the tracked one with at least ``change_confidence`` (never while the hand
+        holds an object under the hold rule). True: restart the EMG window."""
+        if self.watch is None or (self.hold_rule and holding):
+            return False
+        frames, confidence = self.watch
+        p = emg_stream.recent_adl_proba(frames)
+        j = int(np.argmax(p))
+        return j != self.adl and p[j] >= confidence
 
     def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None,
                holding: bool = False) -> tuple[int, float]:
@@ -120,7 +140,7 @@ class ADLHysteresis(BaseEstimator):
     def __init__(self, n: int = 2) -> None:
         self.n = n
 
-    def check(self) -> None:
+    def check(self, window_frames: int | None = None) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         _count(self.n, "n")
 
@@ -135,6 +155,10 @@ class _ADLHysteresisRun:
         self.adl: int | None = None
         self.cand: int | None = None
         self.count = 0
+
+    def change_seen(self, emg_stream, holding: bool) -> bool:
+        """No change watch: the ADL follows the recognitions alone."""
+        return False
 
     def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None,
                holding: bool = False) -> tuple[int, float]:

@@ -2,25 +2,17 @@
 
 from __future__ import annotations
 
-import numpy as np
 from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 
 from shared_control.control._adl_trackers import ADLFilter
-from shared_control.control._buffer import RingBuffer
-from shared_control.control._decision import LAYERS, Decision
 from shared_control.control._params import DEFAULT_THRESHOLDS, check_scalars
 from shared_control.control._policy import ActuationPolicy
-from shared_control.control._schedule import Schedule
-from shared_control.control._sensors import SensorCheck, as_frame, as_timestamp
-from shared_control.control._streams import AdlStreams
-from shared_control.control._trackers import AdlView, FrameTracker, Timing
-from shared_control.control._windows import HELD_STATES, HOLD_CONFIRM_FRAMES
-from shared_control.data import FORCE_STATES
+from shared_control.control._sensors import SensorCheck
+from shared_control.control._session import ControllerSession, StreamPlan
+from shared_control.control._trackers import FrameTracker
 
 __all__ = ["DEFAULT_THRESHOLDS", "SharedController"]
-
-_N_ACC = 3
 
 
 class SharedController(BaseEstimator):
@@ -180,25 +172,21 @@ class SharedController(BaseEstimator):
 
     def _check_params(self) -> None:
         self.thresholds_ = check_scalars(self)
-        self.adl_tracker_ = self._part("adl_tracker", ADLFilter, ("ADLFilter", "ADLHysteresis"))
-        self._watch = getattr(self.adl_tracker_, "change_frames", None)
-        self._held_watch = getattr(self.adl_tracker_, "held_switch_prob", None) is not None
-        if self._watch is not None and self._watch > self.window_frames:
-            raise ValueError(f"adl_tracker.change_frames ({self._watch}) must not exceed "
-                             f"window_frames ({self.window_frames})")
+        self.adl_tracker_ = self._part("adl_tracker", ADLFilter, ("ADLFilter", "ADLHysteresis"),
+                                       window_frames=self.window_frames)
         self.subtask_tracker_ = self._part("subtask_tracker", FrameTracker,
                                            ("FrameTracker", "SegmentTracker"))
         self.sensor_check_ = self._part("sensor_check", SensorCheck, ("SensorCheck",))
         self.actuation_policy_ = self._part("actuation_policy", ActuationPolicy,
                                             ("ActuationPolicy",))
 
-    def _part(self, name: str, default, kinds: tuple[str, ...]):
+    def _part(self, name: str, default, kinds: tuple[str, ...], **context):
         value = getattr(self, name)
         if value is not None and (type(value).__name__ not in kinds
                                   or not hasattr(value, "check")):
             raise ValueError(f"{name} must be one of {kinds} or None, got {value!r}")
         part = default() if value is None else clone(value)
-        part.check()
+        part.check(**context)
         return part
 
     @classmethod
@@ -253,125 +241,12 @@ class SharedController(BaseEstimator):
         self._check_fitted()
         self.precompute_recall()
         self.layers_.warm_up()
-        self.reset()
 
-    def _setup(self) -> None:
-        prof = self.profile
-        self.safe_actuation_ = prof.safe_actuation
-        self.force_states_ = frozenset(FORCE_STATES)
-        self.adls_ = tuple(self.layers_.adls)
-        self.subtasks_ = {adl: tuple(prof.subtasks(adl)) for adl in self.adls_}
-        self.n_emg_channels_ = int(self.layers_.n_emg_channels)
-        self._period_s = 1.0 / float(self.frame_rate_hz)
-        w0 = self.window_frames if self.warmup_frames is None else int(self.warmup_frames)
-        # The EMG encoder needs at least one n-gram before it can answer.
-        self._warmup = max(w0, int(self.layers_.min_emg_frames))
-        self._schedule = Schedule(self._warmup, int(self.window_frames),
-                                  int(self.subtask_every_frames), int(self.adl_every_frames))
-        # Recall is a pure function of three small discrete inputs: tabulate it, so the stream
-        # never pays for an HDC query (and latency does not depend on the input history).
-        self._recall_cache: dict[tuple[str, str, str], tuple[str, float]] = {}
-        self._views: dict[str, AdlView] = {}
-        self._emg = self.layers_.emg_stream(self.window_frames)
-        self._emg_min = int(getattr(self._emg, "min_frames", 1))
-        sub_window = min(int(self.layers_.subtask_window_frames), self.window_frames)
-        self._sub_window = sub_window
-        self._timing = Timing(int(self.subtask_every_frames), int(self.window_frames),
-                              sub_window, int(self.adl_every_frames))
-        self._sensors = self.sensor_check_.start(self.layers_.sensor_ranges())
-        self._policy = self.actuation_policy_.start(prof, self.adls_, {
-            a: self.layers_.initial(a) for a in self.adls_})  # first sub-tasks: start actuation
-        self._acc = RingBuffer(self.window_frames, _N_ACC)
-        k, kb = (getattr(self.layers_, f, lambda: None)() for f in ("emg_subtask_frames",
-                                                                     "boundary_frames"))
-        # Newest frames (acc, EMG, force index): the EMG sub-task model, the boundary detector.
-        n = max(int(k or 0), int(kb or 0))
-        self._newest = RingBuffer(n, _N_ACC + self.n_emg_channels_ + 1) if n else None
-        self._recent_frame = np.zeros(_N_ACC + self.n_emg_channels_ + 1)
-        self._has_emg_sub, self._has_boundary = bool(k), bool(kb)
-        # The sub-task and recent-motion classifiers fed frame by frame (exact; a query
-        # then costs a fraction of a whole-window transform).
-        self._streams = AdlStreams(self.layers_, self.adls_, int(self.subtask_every_frames),
-                                   sub_window)
-        # The accelerometer ADL classifier runs on every full window's ADL frame: fed every
-        # frame too, so that frame pays only for the newest positions.
-        self._acc_adl_stream = (self.layers_.acc_adl_stream(int(self.adl_every_frames))
-                                if hasattr(self.layers_, "acc_adl_stream") else None)
-        self.reset()
+    def session(self) -> ControllerSession:
+        """A new stream through this fitted controller (see :class:`ControllerSession`).
 
-    def _check_fitted(self) -> None:
-        if not hasattr(self, "layers_"):
-            raise NotFittedError(
-                "This SharedController is not fitted yet: call fit(dataset) or "
-                "SharedController.load(directory) before step()."
-            )
-
-    # ------------------------------------------------------------------ stream state
-    def reset(self) -> None:
-        """Start a new stream: empty windows, no ADL, no sub-task, frame index 0."""
-        self._check_fitted()
-        self._frame = 0
-        self._force: int | None = None
-        self._last_ts: float | None = None
-        # Holds since the stream started (kept through a restart of the windows).
-        self._hold_frames = 0
-        self._held_ever = False
-        self._sensors.reset()
-        self._policy.reset()
-        self._restart_windows()
-
-    def _restart_windows(self) -> None:
-        self._n_pushed = self._emg_n = 0
-        self._emg.reset()
-        self._acc.clear()
-        if self._newest is not None:
-            self._newest.clear()
-        self._good_emg: np.ndarray | None = None
-        self._good_acc: np.ndarray | None = None
-        self._adl: str | None = None
-        self._adl_conf = 0.0
-        self._adl_run = self.adl_tracker_.start(len(self.adls_))
-        self._run = None  # the sub-task tracker's state in the current ADL
-        self._streams.clear()
-        if self._acc_adl_stream is not None:
-            self._acc_adl_stream.reset()
-
-    def _view(self, adl: str) -> AdlView:
-        if adl not in self._views:  # with the profile's openings: the let-go sub-tasks
-            self._views[adl] = AdlView.from_layers(self.layers_, adl, self.subtasks_[adl],
-                                                   self.profile, self._policy.opening)
-        return self._views[adl]
-
-    def _start_adl(self, adl: str) -> None:
-        self._adl = adl
-        self._run = self.subtask_tracker_.start(self._view(adl), self._timing)
-        # Since this ADL began: no hold yet if the stream has seen none; unknown if a hold of
-        # an earlier ADL (or of this one, recognised late) came before.
-        self._run.observe_hold(True if self._hold_frames >= HOLD_CONFIRM_FRAMES
-                               else None if self._held_ever else False)
-        # The first query of the refilled streams comes at the next classification.
-        self._streams.switch(adl, self._acc,
-                             self._schedule.frames_to_classification(self._n_pushed))
-
-    # ------------------------------------------------------------------ the step
-    def step(self, emg_frame, acc_frame, force_state, timestamp_s=None) -> Decision:
-        """Consume one frame and decide the actuation.
-
-        Parameters
-        ----------
-        emg_frame : (n_channels,) array_like
-            MAV EMG of one 50 ms frame.
-        acc_frame : (3,) array_like
-            Accelerometer frame, g.
-        force_state : str
-            The hand's force state, one of ``FORCE_STATES``.
-        timestamp_s : float, optional
-            Time of the frame, seconds; enables the stale / missing frame checks.
-
-        Returns
-        -------
-        Decision
-            Never raises on bad sensor data: faults give the safe actuation and a reason.
+        Each session owns its windows, trackers and policy state; the controller is only
+        read, so sessions on one controller do not disturb each other.
 
         Raises
         ------
@@ -379,176 +254,24 @@ class SharedController(BaseEstimator):
             Before :meth:`fit` or :meth:`load`.
         """
         self._check_fitted()
-        frame = self._frame
-        self._frame += 1
-        faults: list[str] = []
+        return ControllerSession(self, self._plan)
 
-        ts, drop = self._timestamp(timestamp_s, faults)
-        emg, problem = as_frame(emg_frame, self.n_emg_channels_)
-        if emg is None:
-            faults.append(f"{problem}_emg")
-        elif not drop and (why := self._sensors.emg(emg)):
-            faults.append(why)
-            emg = None
-        acc, problem = as_frame(acc_frame, _N_ACC)
-        if acc is None:
-            faults.append(f"{problem}_acc")
-        elif not drop and (why := self._sensors.acc(acc)):
-            faults.append(why)
-            acc = None
-        fs = force_state if isinstance(force_state, str) else None
-        if fs not in self.force_states_:
-            faults.append("unknown_force_state")
-            fs = None
-        self._force = None if fs is None else FORCE_STATES.index(fs)
+    def _setup(self) -> None:
+        if getattr(self, "_plan", None) is not None:
+            self._plan.retire()  # sessions of the earlier fit stop
+        self._plan = StreamPlan(self)
+        self.safe_actuation_ = self.profile.safe_actuation
+        self.force_states_ = self._plan.force_states
+        self.adls_ = self._plan.adls
+        self.subtasks_ = self._plan.subtasks
+        self.n_emg_channels_ = self._plan.n_emg_channels
 
-        if not drop:
-            self._note_hold(fs)
-            if ts is not None:
-                self._last_ts = ts
-            if emg is not None and acc is not None:
-                self._good_emg, self._good_acc = emg, acc
-                self._push(emg, acc, False)
-            elif self._good_emg is not None:
-                # Hold the last good frame so the windows keep their timing.
-                self._push(self._good_emg if emg is None else emg,
-                           self._good_acc if acc is None else acc, True)
-        return self._decide(frame, faults, fs, ts)
-
-    def _note_hold(self, fs: str | None) -> None:
-        self._hold_frames = self._hold_frames + 1 if fs in HELD_STATES else 0
-        if self._hold_frames >= HOLD_CONFIRM_FRAMES:
-            self._held_ever = True
-            if self._run is not None:
-                self._run.observe_hold(True)
-
-    def _timestamp(self, timestamp_s, faults: list[str]) -> tuple[float | None, bool]:
-        """The checked timestamp and whether the frame is to be dropped (stale)."""
-        if timestamp_s is None:
-            return None, False
-        ts = as_timestamp(timestamp_s)
-        if ts is None:
-            faults.append("bad_timestamp")
-            return None, False
-        if self._last_ts is not None:
-            gap = ts - self._last_ts
-            if gap <= 0.0:
-                faults.append("stale_frame")
-                return ts, True
-            if gap > 2.0 * self._period_s * (1.0 + 1e-6):  # float slack, not jitter
-                faults.append("missing_frames")
-                missing = round(gap / self._period_s) - 1
-                if missing >= self.window_frames:
-                    # Nothing of the old window survives: start over, hold no stale data.
-                    self._restart_windows()
-                elif self._good_emg is not None:
-                    for _ in range(missing):
-                        self._push(self._good_emg, self._good_acc, True)
-        return ts, False
-
-    def _push(self, emg: np.ndarray, acc: np.ndarray, held: bool) -> None:
-        self._emg.push(emg)
-        self._emg_n += 1
-        self._acc.push(acc, held)
-        if self._newest is not None:
-            f = self._recent_frame
-            f[:_N_ACC], f[_N_ACC:-1] = acc, emg
-            f[-1] = -1.0 if self._force is None else self._force
-            self._newest.push(f, held)
-        # An ADL frame does its recognition; the streams prepare their next query later.
-        self._streams.push(acc, not self._schedule.adl_frame(self._n_pushed + 1))
-        if self._acc_adl_stream is not None:
-            self._acc_adl_stream.push(acc)
-        self._n_pushed += 1
-        self._scheduled()
-
-    # ------------------------------------------------------------------ scheduling
-    def _scheduled(self) -> None:
-        w = self.window_frames
-        n = self._n_pushed
-        if n < self._warmup or self._acc.n_held > self.max_held_frames:
-            return
-        k = n - w
-        adl_frame = self._schedule.adl_frame(n)
-        m = self._emg_n
-        if (adl_frame and m >= self._emg_min) or (
-                w <= n and 2 * self._emg_min <= m < w and k % self.subtask_every_frames == 0):
-            # The second case: the change watch restarted the EMG window; its partial windows
-            # are recognised as after a reset.
-            self._run_adl()
-        elif (self._watch is not None and w <= m and k % self.subtask_every_frames == 0
-              and not (self._held_watch and self._hold_frames >= HOLD_CONFIRM_FRAMES)):
-            p = self._emg.recent_adl_proba(self._watch)
-            j = int(np.argmax(p))
-            if self.adls_[j] != self._adl and p[j] >= self.adl_tracker_.change_confidence:
-                self._emg.reset()  # from here on only the frames of what may be a new ADL
-                self._emg_n = 0
-        if n < w:
-            # Partial window (after the warm-up): only the ADL, more often than later, so the
-            # ADL tracker has settled by the time the full window arrives. The sub-task
-            # classifier waits for a full window (it was trained on full ones).
-            return
-        # Staggered: the sub-task classifier runs half a period after the EMG indicator and
-        # skips ADL frames (one heavy thing per frame; a query a frame late would find two
-        # windows unprepared, a skip keeps the streams' schedule and the tracker's clock).
-        if self._run is not None:
-            phase = k % self.subtask_every_frames
-            if phase == 0 and self._run.needs_indicator and m >= self._emg_min:
-                self._run.observe_indicator(
-                    n, self._emg.indicator_states(self._adl, self.subtasks_[self._adl]))
-            if self._schedule.classifies(n):
-                self._classify_subtask(n)
-            elif self._schedule.classifier_phase(n):
-                self._run.skip(n)
-
-    def _classify_subtask(self, n: int) -> None:
-        if self._streams.sub is not None:
-            post = self._streams.sub.predict_proba()
-        else:
-            post = np.asarray(self.layers_.subtask_proba(
-                self._adl, self._acc.window()[-self._sub_window:]), dtype=np.float64)
-        extra = {}
-        recent = self._newest.window() if self._newest is not None else None
-        if self._run.needs_emg and self._has_emg_sub:
-            extra["emg"] = self.layers_.emg_subtask_likelihood(self._adl,
-                                                               recent[:, _N_ACC:-1])
-        if self._has_boundary and getattr(self._run, "needs_boundary", False):
-            extra["boundary"] = self.layers_.boundary_proba(recent)
-        if self._run.needs_recent:
-            if self._streams.recent is not None:
-                extra["recent"] = self._streams.recent.predict_proba()
-            elif hasattr(self.layers_, "recent_subtask_proba"):
-                extra["recent"] = self.layers_.recent_subtask_proba(self._adl,
-                                                                    self._acc.window())
-        self._run.tick(post, n, self._force, **extra)
-
-    def _run_adl(self) -> None:
-        proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
-        acc = None
-        if self._emg_n >= self.window_frames:
-            # The accelerometer ADL classifier was trained on full windows (and after the
-            # change watch restarted the EMG window, the accelerometer's still holds the past).
-            acc = (self.layers_.acc_adl_proba(self._acc.window())
-                   if self._acc_adl_stream is None else self._acc_adl_stream.predict_proba())
-        i, conf = self._adl_run.update(proba, acc, self._hold_frames >= HOLD_CONFIRM_FRAMES)
-        label = self.adls_[i]
-        if label != self._adl:
-            self._start_adl(label)
-        self._adl_conf = conf
-        if self.first_subtask and not self._run.started:
-            # No classification yet in this ADL: it is in its first sub-task (the DBN's
-            # initial distribution), which layer 1 will confirm or correct.
-            self._run.assume_first()
-
-    # ------------------------------------------------------------------ deciding
-    def _recall(self, adl: str, subtask: str, fs: str) -> tuple[str, float]:
-        key = (adl, subtask, fs)
-        hit = self._recall_cache.get(key)
-        if hit is None:
-            act, conf = self.layers_.recall(adl, subtask, fs)
-            hit = (str(act), float(conf))
-            self._recall_cache[key] = hit
-        return hit
+    def _check_fitted(self) -> None:
+        if not hasattr(self, "layers_"):
+            raise NotFittedError(
+                "This SharedController is not fitted yet: call fit(dataset) or "
+                "SharedController.load(directory) first."
+            )
 
     def precompute_recall(self) -> None:
         """Fill the recall cache for every (ADL, sub-task, force state) of the profile."""
@@ -556,44 +279,4 @@ class SharedController(BaseEstimator):
         for adl, subs in self.subtasks_.items():
             for s in subs:
                 for fs in self.force_states_:
-                    self._recall(adl, s, fs)
-
-    def _decide(self, frame: int, faults: list[str], fs: str | None,
-                ts: float | None) -> Decision:
-        if self._n_pushed < self._warmup:
-            faults.append("warming_up")
-        elif self._acc.n_held > self.max_held_frames:
-            faults.append("degraded_window")
-        adl = self._adl
-        run = self._run
-        subs = self.subtasks_.get(adl) if adl is not None else None
-        current = subs[run.current] if run is not None and run.current is not None else None
-        last = subs[run.last] if run is not None and run.last is not None else None
-        if current is None and "warming_up" not in faults:
-            faults.append("no_subtask")
-
-        recalled, rec_conf = None, 0.0
-        if current is not None and fs is not None:
-            recalled, rec_conf = self._recall(adl, current, fs)
-        confs = {"adl": self._adl_conf if adl is not None else 0.0,
-                 "subtask": run.sub_conf if current is not None else 0.0,
-                 "intent": run.int_conf if current is not None else 0.0,
-                 "recall": rec_conf}
-        unsure: tuple[str, ...] = ()
-        if recalled is not None:
-            unsure = tuple(k for k in LAYERS if confs[k] < self.thresholds_[k])
-            if unsure and not faults:
-                faults.append("low_confidence")
-        safe = bool(faults) or recalled is None
-        sent, why = self._policy.decide(recalled, safe, adl, current, fs, confs["subtask"],
-                                        warming=faults == ["warming_up"])
-        if why:
-            faults.append(why)
-            safe = True
-        return Decision(
-            frame=frame, actuation=sent, safe=safe, reason="+".join(faults), adl=adl,
-            last_subtask=last, subtask=current, recalled_actuation=recalled, force_state=fs,
-            adl_confidence=confs["adl"], subtask_confidence=confs["subtask"],
-            intent_confidence=confs["intent"], recall_confidence=confs["recall"],
-            confidence=confs["adl"] * confs["subtask"] * confs["intent"] * confs["recall"],
-            unsure=unsure, timestamp_s=ts)
+                    self._plan.recall(adl, s, fs)

@@ -5,33 +5,35 @@ from __future__ import annotations
 import time
 from collections.abc import Iterator
 
+from shared_control.control._controller import SharedController
 from shared_control.control._decision import Decision
 
 __all__ = ["replay"]
 
 
 def replay(controller, trial, realtime: bool = False, reset: bool = True) -> Iterator[Decision]:
-    """Yield the controller's decision for every frame of ``trial``.
+    """Yield the decision for every frame of ``trial``.
 
     Parameters
     ----------
-    controller : SharedController
-        A fitted controller.
+    controller : SharedController or ControllerSession
+        A fitted controller (streamed in a new session) or a session to continue.
     trial : Trial
         The recording (``emg``, ``acc``, ``force_state``, ``frame_rate_hz``).
     realtime : bool
         Pace the frames at the trial's frame rate (sleeping between them) as a live sensor
         would; otherwise run as fast as possible.
     reset : bool
-        Start a fresh stream (empty windows) before the first frame.
+        With a session: start it afresh (empty windows) before the first frame.
 
     Yields
     ------
     Decision
         One per frame, with ``timestamp_s`` = frame index / frame rate.
     """
+    session = controller.session() if isinstance(controller, SharedController) else controller
     if reset:
-        controller.reset()
+        session.reset()
     period = 1.0 / float(trial.frame_rate_hz)
     start = time.perf_counter()
     for i in range(trial.n_frames):
@@ -39,5 +41,5 @@ def replay(controller, trial, realtime: bool = False, reset: bool = True) -> Ite
             delay = start + i * period - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
-        yield controller.step(trial.emg[i], trial.acc[i], str(trial.force_state[i]),
-                              timestamp_s=i * period)
+        yield session.step(trial.emg[i], trial.acc[i], str(trial.force_state[i]),
+                           timestamp_s=i * period)

@@ -268,11 +268,13 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
             c.precompute_recall()
             hits = total = safe = sub_hits = 0
             reasons: Counter = Counter()
+            session = c.session()
             for t in test[:max_stream_trials]:
-                c.reset()
+                session.reset()
                 period = 1.0 / float(t.frame_rate_hz)
                 for f in range(t.n_frames):
-                    d = c.step(t.emg[f], t.acc[f], str(t.force_state[f]), timestamp_s=f * period)
+                    d = session.step(t.emg[f], t.acc[f], str(t.force_state[f]),
+                                     timestamp_s=f * period)
                     want = profile.actuation(t.adl, str(t.subtask[f]), str(t.force_state[f]))
                     hits += d.actuation == want
                     sub_hits += d.subtask == t.subtask[f] and d.adl == t.adl

@@ -8,9 +8,9 @@ the user's arm. Every controller frame (50 ms at 20 Hz) it
 1. moves the user's arm as the user would in the frame's true sub-task
    (:class:`UserArm`: reach, lift once the hand holds, put down,
    retract);
-2. asks the controller ``controller.step(emg_frame, acc_frame, force_state)`` for a decision
-   (anything whose ``step`` returns an object with an ``actuation`` attribute: the fitted
-   ``SharedController``, or the :class:`OracleController`), giving it the force state the
+2. asks the driver ``driver.step(emg_frame, acc_frame, force_state)`` for a decision
+   (anything whose ``step`` returns an object with an ``actuation`` attribute: a session of
+   the fitted ``SharedController``, or the :class:`OracleController`), giving it the force state the
    simulation detected during the previous frame;
 3. drives that actuation for one frame (5 steps of 10 ms), or the profile's safe actuation
    when the controller raised or answered a name the hand does not know (a *fault*);
@@ -42,6 +42,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from shared_control.control import SharedController
 from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
 from shared_control.sim._script import (
@@ -395,10 +396,11 @@ def run_episode(
     env : gymnasium.Env
         ``gymnasium.make("shared_control/ShadowHandADL-v0")`` (its time limit applies), a
         :class:`ClosedLoopEnv`, or a bare :class:`ShadowHandADLEnv`.
-    controller : object
-        ``controller.step(emg_frame, acc_frame, force_state)`` returning an object with an
-        ``actuation`` attribute (and optionally ``adl``, ``subtask``, ``safe``, and
-        ``reasons`` or ``reason``). ``reset()`` is called first when it exists.
+    controller : SharedController or object
+        A fitted controller (streamed in a new session), or any driver whose
+        ``step(emg_frame, acc_frame, force_state)`` returns an object with an ``actuation``
+        attribute (and optionally ``adl``, ``subtask``, ``safe``, and ``reasons`` or
+        ``reason``); its ``reset()`` is called first when it exists.
     trial_or_plan : Trial or EpisodePlan
         The ADL, the true sub-task of every frame and the sensor frames.
     profile : Profile
@@ -449,7 +451,9 @@ def run_episode(
     zeros_emg, zeros_acc = np.zeros(1), np.zeros(3)
 
     loop.reset(seed=seed, options={"adl": adl, **(reset_options or {})})
-    if hasattr(controller, "reset"):
+    if isinstance(controller, SharedController):
+        controller = controller.session()
+    elif hasattr(controller, "reset"):
         controller.reset()
     arm = UserArm(loop, profile, adl, labels, frame_s)
     drop_frames_carry = max(1, round(DROP_S / frame_s))
