@@ -71,7 +71,7 @@ def test_composing_packages_touch_no_other_objects_private_attributes():
 def test_layers_import_only_the_layers_above_them():
     bad = []
     for rel, own, tree in _modules():
-        if own is None:
+        if own in (None, "cli"):  # top-level modules and the CLI compose every layer
             continue
         for line, mod in _imports(tree):
             p = mod.split(".")

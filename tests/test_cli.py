@@ -15,7 +15,8 @@ import numpy as np
 import pytest
 
 from shared_control import __version__
-from shared_control.cli import LIMITS, main
+from shared_control.cli import main
+from shared_control.cli._common import LIMITS
 
 ADLS = "open_jar,drink_from_cup"
 TINY = ["--dim", "512", "--n-kernels", "168", "--capacity-seeds", "1",
