@@ -230,12 +230,12 @@ def test_closed_loop_figure_shows_success_drops_and_the_oracle(tmp_path, monkeyp
 
 
 def test_the_streaming_runs_import_first_as_a_joblib_worker_does():
-    # a worker unpickling _fit_and_replay imports _metric_runs before metrics (n_jobs > 1)
+    # a joblib worker unpickling _fit_and_replay (n_jobs > 1) imports metrics afresh
     import subprocess
     import sys
 
-    code = ("import shared_control.experiments._metric_runs as r; "
-            "assert r.stream_folds is r.stream_folds and r.summarize")
+    code = ("import shared_control.experiments.metrics as m; "
+            "assert m._fit_and_replay and m.evaluate and m.summarize")
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
 

@@ -20,7 +20,7 @@ the tables from them, so a saved model cannot carry tables that disagree with it
 from __future__ import annotations
 
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -35,9 +35,6 @@ from shared_control.state import (
     check_type,
 )
 
-if TYPE_CHECKING:  # pragma: no cover
-    from shared_control.intent._model import IntentModel
-
 __all__ = ["MAX_COUNT", "STATE_VERSION", "model_from_state", "model_to_state"]
 
 STATE_VERSION = 1
@@ -47,7 +44,7 @@ _ADL_KEYS = ("name", "labels", "n_sequences")
 _ARRAYS = ("first_counts", "transition_counts", "visit_counts")
 
 
-def model_to_state(model: IntentModel) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def model_to_state(model: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """``(meta, arrays)`` of a fitted model (see the module docstring)."""
     tables = model._check_fitted()
     meta: dict[str, Any] = {
@@ -71,7 +68,7 @@ def _fail(container: Any, key: str, problem: str) -> ModelFormatError:
     return ModelFormatError(f"state field '{getattr(container, 'path', '')}{key}': {problem}")
 
 
-def _params(cls: type[IntentModel], meta: Mapping[str, Any]) -> dict[str, Any]:
+def _params(cls: type, meta: Mapping[str, Any]) -> dict[str, Any]:
     raw = check_field(meta, "params", dict)
     params = StateDict(raw, path=getattr(meta, "path", "") + "params/")
     names = sorted(cls().get_params())
@@ -109,8 +106,8 @@ def _counts(arrays: Mapping, key: str, shape: tuple) -> np.ndarray:
 
 
 def model_from_state(
-    cls: type[IntentModel], meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
-) -> IntentModel:
+    cls: type, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
+) -> Any:
     """Rebuild a model from :func:`model_to_state` output, checking every field and array.
 
     Raises

@@ -16,12 +16,9 @@ from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
 from shared_control.hdc import ItemMemory, bundle, n_words, pack, tail_mask, unpack
 from shared_control.recall import _kernels
-from shared_control.recall._state import recall_from_state, recall_to_state
+from shared_control.recall._state import VARIANTS, recall_from_state, recall_to_state
 
 __all__ = ["VARIANTS", "ReactiveRecall"]
-
-#: The program-vector layouts :class:`ReactiveRecall` implements.
-VARIANTS: tuple[str, ...] = ("naive", "pruned", "two_pv", "per_adl", "corrected")
 
 _KIND = "ReactiveRecall"  # the kind of model folder ReactiveRecall.save writes
 _NO_FORCE = len(FORCE_STATES)  # row of the force table that is all zeros: "no force bound"

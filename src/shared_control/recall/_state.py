@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import hashlib
 from collections.abc import Mapping
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
@@ -21,11 +21,11 @@ from shared_control.errors import ModelFormatError
 from shared_control.hdc import n_words, tail_mask
 from shared_control.state import check_array, check_field, check_keys, check_type
 
-if TYPE_CHECKING:  # pragma: no cover
-    from shared_control.recall._recall import ReactiveRecall
+__all__ = ["ARRAY_KEYS", "STATE_VERSION", "VARIANTS", "recall_from_state", "recall_to_state"]
 
-__all__ = ["ARRAY_KEYS", "STATE_VERSION", "recall_from_state", "recall_to_state"]
-
+#: The program-vector layouts ``ReactiveRecall`` implements: the paper's three (Fig. 5) and
+#: two of the project's.
+VARIANTS: tuple[str, ...] = ("naive", "pruned", "two_pv", "per_adl", "corrected")
 STATE_VERSION = 1
 ARRAY_KEYS = ("pvs", "adl_vectors", "subtask_vectors", "force_vectors", "actuation_vectors")
 _FIELDS = ("variant", "dim", "random_state", "adls", "force_states", "actuations",
@@ -44,7 +44,7 @@ def checksum(arrays: Mapping[str, np.ndarray]) -> str:
     return h.hexdigest()
 
 
-def recall_to_state(rr: ReactiveRecall) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+def recall_to_state(rr: Any) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
     """``(meta, arrays)`` of a fitted model (see the module docstring)."""
     arrays = {k: np.array(getattr(rr, f"{k}_"), dtype=np.uint64, copy=True) for k in ARRAY_KEYS}
     seed = rr.random_state
@@ -113,8 +113,8 @@ def _subtasks(meta: Mapping, adls: list[str], actuations: list[str]) -> list[dic
 
 
 def recall_from_state(
-    cls: type[ReactiveRecall], meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
-) -> ReactiveRecall:
+    cls: type, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
+) -> Any:
     """Rebuild a fitted model from :func:`recall_to_state` output, checking everything.
 
     Raises
@@ -124,8 +124,6 @@ def recall_from_state(
         names, an inconsistent table, vectors of the wrong dtype or shape, non-zero padding bits,
         a checksum mismatch, PV names or item counts that do not match the variant and table.
     """
-    from shared_control.recall._recall import VARIANTS
-
     check_type(meta, "ReactiveRecall", (STATE_VERSION,))
     check_keys(meta, _FIELDS)
     variant = check_field(meta, "variant", str, choices=VARIANTS)
