@@ -222,7 +222,7 @@ def main() -> None:
     ap.add_argument("--params", default="{}",
                     help="extra SharedController parameters as JSON (candidate settings); "
                          '{"ClassName": {...}} builds a shared_control.control object, e.g. '
-                         '{"actuation_policy": {"ActuationPolicy": {"dwell_frames": 3}}}')
+                         '{"actuation_policy": {"ActuationPolicy": {"release_confidence": 0.8}}}')
     ap.add_argument("--paper", action="store_true",
                     help="the paper's uncorrected segment pipeline (metrics.paper_params())")
     ap.add_argument("--n-jobs", type=int, default=2)

@@ -25,7 +25,7 @@ reset between them, the clock running on, so switching from one ADL to the next 
 
 ``--candidates FILE`` reads a JSON list of ``[fit_kwargs, stream_kwargs]`` pairs, a
 ``{"ClassName": {...}}`` value building that control class, e.g.
-``[[{}, {"subtask_tracker": {"FrameTracker": {"durations": "geometric"}}}]]``; the default list
+``[[{}, {"subtask_tracker": {"FrameTracker": {"recent_weight": 0.5}}}]]``; the default list
 is the ablation of the defaults (each lever switched off in turn, the controller before these
 levers, and the paper's uncorrected pipeline).
 """
@@ -66,21 +66,18 @@ ABLATION = [
     [{}, {"adl_tracker": {"ADLFilter": {"acc_weight": 0.0}}}],
     [{}, {"adl_tracker": {"ADLFilter": {"change_frames": None}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"force_weight": 0.0}}}],
-    [{}, {"subtask_tracker": {"FrameTracker": {"durations": "geometric"}}}],
     [{}, {"actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"recent_weight": 0.0}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"held_weight": 0.0}}}],
-    [{}, {"subtask_tracker": {"FrameTracker": {"boundary_weight": 1.0}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"own_grip": 0.0}}}],
     [{}, {"actuation_policy": {"ActuationPolicy": {"warmup": "safe"}}}],
     [{}, {"warmup_frames": 5}],
     [{}, {"subtask_every_frames": 5}],
     [{}, {"subtask_every_frames": 5,
-          "subtask_tracker": {"FrameTracker": {"force_weight": 0.0, "durations": "geometric",
-                                               "emg_weight": 0.0, "held_weight": 0.0,
-                                               "recent_weight": 0.0}},
-          "adl_tracker": {"ADLFilter": {"switch_prob": 0.05, "exponent": 0.3,
-                                        "acc_weight": 0.0, "change_frames": None}},
+          "subtask_tracker": {"FrameTracker": {"force_weight": 0.0, "emg_weight": 0.0,
+                                               "held_weight": 0.0, "recent_weight": 0.0}},
+          "adl_tracker": {"ADLFilter": {"switch_prob": 0.05, "acc_weight": 0.0,
+                                        "change_frames": None}},
           "actuation_policy": {"ActuationPolicy": {"protect_grip": False}}}],
     [{"subtask_windows": "segments"}, {"adl_tracker": {"ADLHysteresis": {}},
           "subtask_every_frames": 5,
@@ -108,8 +105,8 @@ def _layers(args, profile, data, subject: str, fit_expr: dict, train=(0, 1, 2, 3
     src = Path(shared_control.__file__).parent
     code = hashlib.sha256(b"".join(
         (src / f).read_bytes() for f in ("control/_fit.py", "recognition/_subtask.py",
-                                         "recognition/_emg_subtask.py",
-                                         "recognition/_boundary.py"))).hexdigest()
+                                         "recognition/_compiled.py",
+                                         "recognition/_emg_subtask.py"))).hexdigest()
     key = [subject, args.seed, args.difficulty, args.dim, args.n_kernels, fit_expr, code]
     if list(train) != [0, 1, 2, 3]:
         key.append(list(train))

@@ -23,12 +23,12 @@ def scripts():
 def test_parameter_objects_round_trip_through_the_json_report(scripts):
     end_to_end, controller_tick = scripts
     given = {"subtask_every_frames": 2,
-             "subtask_tracker": {"FrameTracker": {"boundary_weight": 1.0}}}
+             "subtask_tracker": {"FrameTracker": {"recent_weight": 1.0}}}
     params = controller_tick.settings(json.dumps(given))
     text = json.dumps({"controller": params}, default=end_to_end._jsonable)
     written = json.loads(text)["controller"]
     assert written["subtask_every_frames"] == 2
-    assert written["subtask_tracker"]["FrameTracker"]["boundary_weight"] == 1.0
+    assert written["subtask_tracker"]["FrameTracker"]["recent_weight"] == 1.0
     again = controller_tick.settings(json.dumps(written))
     assert again["subtask_tracker"].get_params() == params["subtask_tracker"].get_params()
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from shared_control.control import SensorRanges
+from shared_control.control._sensors import SensorRanges
 
 N_CH = 4
 ADLS = ("pour", "wipe")
@@ -153,21 +153,6 @@ class FakeLayers:
         p = np.full(n, 0.1 / (n - 1))
         p[min(max(round(float(acc_window[-1, 0])), 0), n - 1)] = 0.9
         return p
-
-    #: Positive rate of the fake boundary detector (None: the layers have none).
-    boundary_rate = None
-
-    def boundary_frames(self):
-        return None if self.boundary_rate is None else 30
-
-    def boundary_prior(self):
-        return None if self.boundary_rate is None else (self.boundary_rate, 6)
-
-    def boundary_proba(self, frames):
-        # Right and sure: acc channel 0 holds the sub-task index, so a change of it within
-        # the newest 6 frames is a boundary.
-        self.boundary_seen = frames.copy()
-        return 0.9 if np.any(frames[-7:, 0] != frames[-1, 0]) else 0.02
 
     #: Frames the fake EMG sub-task evidence reads (None: the layers have none).
     emg_frames = None

@@ -11,7 +11,6 @@ from control_fakes import N_CH, SUBTASKS, FakeLayers, FakeProfile, stream
 from sklearn.exceptions import NotFittedError
 
 from shared_control.control import (
-    HOLD_CONFIRM_FRAMES,
     REASONS,
     ADLFilter,
     ADLHysteresis,
@@ -21,6 +20,7 @@ from shared_control.control import (
     SensorCheck,
     SharedController,
 )
+from shared_control.control._windows import HOLD_CONFIRM_FRAMES
 
 
 def make(layers=None, **params):
@@ -134,35 +134,6 @@ def test_recent_motion_evidence_corrects_a_confused_classifier():
         make(subtask_tracker=FrameTracker(recent_weight=-0.5)).check_params()
 
 
-def test_boundary_evidence_moves_the_belief_on_sooner():
-    # A classifier that reads the median of its window changes its mind half a window after
-    # every boundary; a detector that sees the onset moves the tracker on to the DBN's next
-    # sub-task sooner. The detector reads the newest frames of acc, EMG and the force index.
-    from shared_control.data import FORCE_STATES
-
-    def lags(weight):
-        layers = FakeLayers(sub_conf=0.6)
-        layers.boundary_rate = 0.1
-        layers.duration_std = lambda adl: np.full(len(SUBTASKS[adl]), 9.0)
-        ctrl = make(layers, subtask_tracker=FrameTracker(boundary_weight=weight))
-        emg, acc, labels = stream(0)
-        out = run(ctrl, emg, acc, force="gripping")
-        starts = [f for f in range(130, len(labels)) if labels[f] != labels[f - 1]]
-        names = SUBTASKS["pour"]
-        got = [next((f - b for f in range(b, b + 30) if out[f].subtask == names[labels[f]]), 30)
-               for b in starts]
-        return float(np.mean(got)), layers
-
-    slow, _ = lags(0.0)
-    fast, layers = lags(1.0)
-    assert fast < slow - 1.0, (fast, slow)
-    seen = layers.boundary_seen
-    assert seen.shape == (30, 3 + N_CH + 1)
-    assert np.all(seen[:, -1] == FORCE_STATES.index("gripping"))
-    with pytest.raises(ValueError, match="boundary_weight"):
-        make(subtask_tracker=FrameTracker(boundary_weight=-1.0)).check_params()
-
-
 def _held_layers(confusion):
     layers = FakeLayers(confusion=confusion, sub_conf=0.6)
     # reach only before the first hold, tilt only after it, grasp either side
@@ -241,11 +212,9 @@ def test_the_adl_does_not_change_while_the_hand_holds_an_object():
         make(adl_tracker=ADLFilter(held_switch_prob=1.0))
 
 
-def test_emg_weight_and_habit_kappa_are_checked():
+def test_evidence_weights_are_checked():
     with pytest.raises(ValueError, match="emg_weight"):
         make(subtask_tracker=FrameTracker(emg_weight=-1.0)).check_params()
-    with pytest.raises(ValueError, match="habit_kappa"):
-        make(subtask_tracker=FrameTracker(habit_kappa=0.0)).check_params()
     with pytest.raises(ValueError, match="held_weight"):
         make(subtask_tracker=FrameTracker(held_weight=-1.0)).check_params()
 
@@ -400,8 +369,8 @@ def test_invalid_parameters_raise():
         make(subtask_tracker="hmm")
     with pytest.raises(ValueError, match="warmup_frames"):
         make(warmup_frames=101)
-    with pytest.raises(ValueError, match="evidence_weight"):
-        make(subtask_tracker=FrameTracker(evidence_weight=0))
+    with pytest.raises(ValueError, match="floor"):
+        make(subtask_tracker=FrameTracker(floor=1.0))
     with pytest.raises(ValueError, match="stuck_frames"):
         make(sensor_check=SensorCheck(stuck_frames=1))
     for bad in (-1, 101, 2.5, None):

@@ -12,15 +12,11 @@ import json
 import numpy as np
 import pytest
 
-from shared_control.control import (
+from shared_control.control import ADLFilter, SegmentTracker, SharedController, replay
+from shared_control.control._windows import (
     HOLD_CONFIRM_FRAMES,
-    ADLFilter,
-    SegmentTracker,
-    SharedController,
-    boundary_windows,
     current_windows,
     held_so_far,
-    replay,
     segment_windows,
 )
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
@@ -326,9 +322,8 @@ def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dat
                             - plain.layers_.subtask_proba(t.adl, window)[j])
     assert len(gain) >= 10
     assert np.mean(gain) > 0.05
-    for name in ("subtask_onset_frames", "recent_onset_frames"):
-        with pytest.raises(ValueError, match=name):
-            fit_layers(profile, train, dim=DIM, n_kernels=N_KERNELS, **{name: -1})
+    with pytest.raises(ValueError, match="subtask_onset_frames"):
+        fit_layers(profile, train, dim=DIM, n_kernels=N_KERNELS, subtask_onset_frames=-1)
 
 
 def test_a_file_saved_before_the_onset_windows_loads_as_fitted_without_them(tmp_path, fitted):
@@ -369,7 +364,7 @@ def test_the_cv_choice_reaches_each_classifier(profile, dataset, monkeypatch):
     monkeypatch.setattr(SubtaskClassifier, "fit", spy)
     train = dataset.select(trials=[0, 1])
     kw = dict(dim=DIM, n_kernels=N_KERNELS, recent_kernels=84, acc_adl_kernels=252,
-              boundary_within_frames=None, emg_subtask_frames=None, random_state=0)
+              emg_subtask_frames=None, random_state=0)
     fit_layers(profile, train, **kw)  # the defaults: trials for the sub-task classifiers
     assert sorted(seen) == sorted([(N_KERNELS, True)] * len(ADLS) + [(84, True)] * len(ADLS)
                                   + [(252, False)])
@@ -457,49 +452,6 @@ def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profil
         SharedController.load(tmp_path / "badw")
 
 
-def test_boundary_windows_are_labelled_by_the_newest_subtask_start(dataset):
-    from shared_control.data import FORCE_STATES
-
-    trial = dataset.trials[0]
-    X, y = boundary_windows(trial, 6, 3, 30)
-    stops = np.arange(30, trial.n_frames + 1, 3)
-    assert X.shape == (stops.size, 3 + trial.emg.shape[1] + 1, 30) and y.shape == stops.shape
-    np.testing.assert_array_equal(X[2, :3], trial.acc[6:36].T)
-    np.testing.assert_array_equal(X[2, 3:-1], trial.emg[6:36].T)
-    assert X[2, -1].tolist() == [FORCE_STATES.index(str(f)) for f in trial.force_state[6:36]]
-    starts = [s.start for s in trial.segments()[1:]]
-    want = [any(0 <= f - 1 - b < 6 for b in starts) for f in stops]
-    assert y.tolist() == want and 0 < y.sum() < y.size
-
-
-def test_boundary_detector_is_fitted_saved_and_checked(tmp_path, profile, fitted, dataset):
-    from shared_control import state
-
-    layers = fitted.layers_
-    rate, within = layers.boundary_prior()
-    assert within == 6 and 0.0 < rate < 0.5 and layers.boundary_frames() == 30
-    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
-    X, y = boundary_windows(trial, 6, 3, 30)
-    p = np.array([layers.boundary_proba(np.ascontiguousarray(x.T)) for x in X])
-    np.testing.assert_allclose(p, layers.boundary_model.predict_proba(X)[:, 1], rtol=1e-12)
-    # better than chance on a trial it did not see
-    from sklearn.metrics import roc_auc_score
-
-    assert roc_auc_score(y, p) > 0.7
-    d = _saved(tmp_path, fitted, "boundary")
-    loaded = SharedController.load(d).layers_
-    np.testing.assert_array_equal(
-        [loaded.boundary_proba(np.ascontiguousarray(x.T)) for x in X[:20]], p[:20])
-    assert loaded.boundary_prior() == (rate, within)
-    meta, arrays = state.load_state(d, kind="SharedController")
-    for i, bad in enumerate((0, "x")):
-        m = copy.deepcopy(meta)
-        _set(m, next(q for q, _ in _leaves(meta) if q[-1] == "boundary_within_frames"), bad)
-        state.save_state(tmp_path / f"bad{i}", m, arrays, kind="SharedController")
-        with pytest.raises(ModelFormatError, match="boundary_within_frames"):
-            SharedController.load(tmp_path / f"bad{i}")
-
-
 def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decisions):
     from shared_control.control import ActuationPolicy, ADLFilter, FrameTracker
 
@@ -508,10 +460,9 @@ def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decis
     assert layers.acc_adl_model is not None and layers.duration_std("open_jar") is not None
     ctrl = SharedController.from_layers(
         profile, layers, dim=DIM,
-        subtask_tracker=FrameTracker(force_weight=1.0, durations="gamma", indicator_weight=0.5),
-        adl_tracker=ADLFilter(acc_weight=1.0),
-        actuation_policy=ActuationPolicy(dwell_frames=2, protect_grip=True,
-                                         release_confidence=0.9))
+        subtask_tracker=FrameTracker(force_weight=0.5, recent_weight=0.0),
+        adl_tracker=ADLFilter(acc_weight=0.5),
+        actuation_policy=ActuationPolicy(protect_grip=True, release_confidence=0.5))
     out = list(replay(ctrl, trial))
     assert len(out) == trial.n_frames
     live = [d for d in out if not d.safe]
@@ -586,7 +537,8 @@ def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, data
 
 
 def test_letgo_subtasks_of_the_fitted_layers_are_the_releases_of_a_held_object(profile, fitted):
-    from shared_control.control import AdlView, opening_actuations
+    from shared_control.control._policy import opening_actuations
+    from shared_control.control._trackers import AdlView
 
     opening = frozenset(opening_actuations(profile))
     got = {}

@@ -7,8 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from shared_control.control import (
+from shared_control.control._filter import (
     ForwardFilter,
+    HabitContext,
     LoopHazard,
     filter_predictions,
     filter_sequence,
@@ -16,7 +17,6 @@ from shared_control.control import (
     mixed_transition,
     scaled_likelihood,
 )
-from shared_control.control._filter import HabitContext
 
 # A 3-state chain 0 -> 1 -> 2 -> 0, almost deterministic.
 T = np.array([[0.05, 0.9, 0.05], [0.05, 0.05, 0.9], [0.9, 0.05, 0.05]])

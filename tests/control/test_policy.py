@@ -1,11 +1,13 @@
-"""ActuationPolicy: dwell, reflexes and grip protection on hand-made recall streams."""
+"""ActuationPolicy: grip protection, the fail-safe and the start actuation on hand-made
+recall streams."""
 
 from __future__ import annotations
 
 import pytest
 from control_fakes import FakeProfile
 
-from shared_control.control import ActuationPolicy, release_subtasks, start_actuation
+from shared_control.control import ActuationPolicy
+from shared_control.control._policy import release_subtasks, start_actuation
 
 
 class Profile(FakeProfile):
@@ -28,28 +30,6 @@ def test_release_subtasks_follow_the_profile():
     assert release_subtasks(Profile(), "pour", ("open_hand", "release")) == {"reach", "tilt"}
 
 
-def test_dwell_holds_a_flicker_and_passes_a_lasting_change():
-    f = [("power_grasp", False, "pour", "grasp", "touch", 0.9)] * 3
-    flick = [("open_hand", False, "pour", "reach", "touch", 0.9)]
-    out = run(ActuationPolicy(dwell_frames=3), f + flick + f + flick * 4)
-    sent = [a for a, _ in out]
-    # first actuation after the start also waits its dwell (the hand holds until then)
-    assert sent[:3] == ["hold", "hold", "power_grasp"]
-    assert sent[3] == "power_grasp"  # one-frame flicker: not sent
-    assert sent[7:9] == ["power_grasp", "power_grasp"] and sent[9] == "open_hand"
-    assert run(ActuationPolicy(dwell_frames=1), flick)[0] == ("open_hand", "")
-
-
-def test_force_reflex_within_a_subtask_is_immediate():
-    grasp = [("power_grasp", False, "pour", "grasp", "touch", 0.9)] * 5
-    out = run(ActuationPolicy(dwell_frames=5),
-              [*grasp, ("hold", False, "pour", "grasp", "gripping", 0.9)])
-    assert out[-1] == ("hold", "")  # grasp -> hold on contact: a reflex, sent at once
-    out = run(ActuationPolicy(dwell_frames=5),
-              [*grasp, ("relax", False, "pour", "grasp", "no_contact", 0.9)])
-    assert out[-1] == ("power_grasp", "")  # opening is never a reflex: it dwells
-
-
 @pytest.mark.parametrize(
     ("subtask", "conf", "expect"),
     [("grasp", 0.9, ("hold", "protect_grip")),  # not a release step: never opens when held
@@ -66,28 +46,13 @@ def test_grip_protection(subtask, conf, expect):
     assert free[-1] == ("open_hand", "")
 
 
-@pytest.mark.parametrize("through_touch", [False, True])
-def test_hold_through_touch_protects_a_light_pinch_until_the_hand_lets_go(through_touch):
-    pol = ActuationPolicy(release_confidence=0.6, opening=["open_hand", "release"],
-                          hold_through_touch=through_touch)
-    held = ("hold", False, "pour", "grasp", "gripping", 0.9)
-    pinch = ("release", False, "pour", "grasp", "touch", 0.9)  # a held lace reads as touch
-    free = ("open_hand", False, "pour", "grasp", "no_contact", 0.9)
-    out = run(pol, [held, pinch, pinch, free, pinch])
-    want = ("hold", "protect_grip") if through_touch else ("release", "")
-    assert out[1] == out[2] == want
-    # after a no_contact the hand has let go: a touch alone is not a hold
-    assert out[4] == ("release", "")
-    # a touch that never followed a hold is not one either
-    assert run(pol, [pinch])[0] == ("release", "")
-
-
-def test_a_safe_decision_is_sent_at_once_and_restarts_the_dwell():
-    out = run(ActuationPolicy(dwell_frames=2),
-              [("power_grasp", False, "pour", "grasp", "touch", 0.9)] * 2
-              + [(None, True, None, None, None, 0.0)]
-              + [("power_grasp", False, "pour", "grasp", "touch", 0.9)] * 2)
-    assert [a for a, _ in out] == ["hold", "power_grasp", "hold", "hold", "power_grasp"]
+def test_every_change_and_every_safe_decision_goes_at_once():
+    grasp = ("power_grasp", False, "pour", "grasp", "touch", 0.9)
+    reach = ("open_hand", False, "pour", "reach", "no_contact", 0.9)
+    fault = (None, True, None, None, None, 0.0)
+    out = run(ActuationPolicy(), [grasp, reach, grasp, fault, grasp])
+    assert out == [("power_grasp", ""), ("open_hand", ""), ("power_grasp", ""), ("hold", ""),
+                   ("power_grasp", "")]
 
 
 OPENING = ("open_hand", "release")
@@ -120,12 +85,10 @@ def test_warm_up_sends_the_start_actuation_only_with_nothing_in_the_hand():
     touching = (None, True, None, None, "touch", 0.0, True)
     other_fault = (None, True, None, None, "no_contact", 0.0, False)
     live = ("open_hand", False, "pour", "reach", "no_contact", 0.9)
-    r = ActuationPolicy(dwell_frames=3, opening=OPENING).start(Profile(), ("pour",), first)
+    r = ActuationPolicy(opening=OPENING).start(Profile(), ("pour",), first)
     out = [r.decide(*f) for f in (warming, touching, warming, other_fault, warming, live)]
     assert [a for a, _ in out] == ["open_hand", "hold", "open_hand", "hold", "open_hand",
                                    "open_hand"]
-    # the hand is already open when the warm-up ends: the recalled open_hand needs no dwell
-    assert out[-1] == ("open_hand", "")
     # warmup="safe", or no first sub-tasks given: the safe actuation, as before
     for pol, init in ((ActuationPolicy(opening=OPENING, warmup="safe"), first),
                       (ActuationPolicy(opening=OPENING), None)):
@@ -134,8 +97,8 @@ def test_warm_up_sends_the_start_actuation_only_with_nothing_in_the_hand():
 
 
 def test_bad_parameters():
-    for bad in (dict(dwell_frames=0), dict(release_confidence=2.0), dict(opening="open_hand"),
-                dict(protect_grip=1), dict(hold_through_touch="yes"), dict(warmup="open")):
+    for bad in (dict(release_confidence=2.0), dict(opening="open_hand"), dict(protect_grip=1),
+                dict(warmup="open")):
         with pytest.raises(ValueError):
             ActuationPolicy(**bad).check()
     with pytest.raises(ValueError, match="not in profile"):

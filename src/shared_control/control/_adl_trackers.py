@@ -13,7 +13,7 @@ from numbers import Real
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from shared_control.control._trackers import _count, _fraction, _positive
+from shared_control.control._trackers import _count, _fraction
 
 __all__ = ["ADLFilter", "ADLHysteresis"]
 
@@ -21,15 +21,13 @@ __all__ = ["ADLFilter", "ADLHysteresis"]
 class ADLFilter(BaseEstimator):
     """A sticky forward filter over ADLs.
 
-    The ADL changes rarely (``switch_prob`` per recognition), and the HDC softmax is tempered
-    (``exponent``), so one odd window does not flip the ADL and reset the sub-task tracking.
+    The ADL changes rarely (``switch_prob`` per recognition), so one odd window does not flip
+    the ADL and reset the sub-task tracking.
 
     Parameters
     ----------
     switch_prob : float
         Prior probability that the ADL changes between two recognitions, in [0, 1).
-    exponent : float
-        Exponent of the recognizer's posterior (its over-confidence tempered).
     acc_weight : float
         Exponent of the accelerometer ADL classifier's posterior fused with the EMG one
         (0: EMG only); used when the layers provide that classifier and a full window.
@@ -41,7 +39,7 @@ class ADLFilter(BaseEstimator):
         recognised on their own, on partial windows as after a reset, instead of after they
         fill the whole window. None: no watch. The default (30 frames, 0.999) was chosen on
         the tuning subjects of the twin streamed as sessions of six ADLs without a reset;
-        lower confidences restart on the recent window's mistakes (docs/control.md).
+        lower confidences restart on the recent window's mistakes (docs/tuning-log.md).
     change_confidence : float
         See ``change_frames``; in [0, 1).
     held_switch_prob : float or None
@@ -50,15 +48,14 @@ class ADLFilter(BaseEstimator):
         and ends with a release, so a recognizer that sees another ADL then is more likely
         wrong than the user has moved on. While holding, the change watch does not restart
         the window either. None: ``switch_prob`` always. 1e-5 was chosen on the tuning
-        subjects of the twin (docs/control.md, session 12).
+        subjects of the twin (docs/tuning-log.md).
     """
 
-    def __init__(self, switch_prob: float = 0.02, exponent: float = 1.0,
+    def __init__(self, switch_prob: float = 0.02,
                  acc_weight: float = 1.0, change_frames: int | None = 30,
                  change_confidence: float = 0.999,
                  held_switch_prob: float | None = 1e-5) -> None:
         self.switch_prob = switch_prob
-        self.exponent = exponent
         self.acc_weight = acc_weight
         self.change_frames = change_frames
         self.change_confidence = change_confidence
@@ -68,7 +65,6 @@ class ADLFilter(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one); the change watch must fit
         in the controller's ``window_frames``."""
         _fraction(self.switch_prob, "switch_prob")
-        _positive(self.exponent, "exponent")
         w = self.acc_weight
         if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
             raise ValueError(f"acc_weight must be in [0, 100], got {w!r}")
@@ -86,15 +82,15 @@ class ADLFilter(BaseEstimator):
         held = None if self.held_switch_prob is None else float(self.held_switch_prob)
         watch = None if self.change_frames is None else (int(self.change_frames),
                                                          float(self.change_confidence))
-        return _ADLFilterRun(float(self.switch_prob), float(self.exponent),
-                             float(self.acc_weight), n_adls, held, watch)
+        return _ADLFilterRun(float(self.switch_prob), float(self.acc_weight), n_adls, held,
+                             watch)
 
 
 class _ADLFilterRun:
-    def __init__(self, switch: float, exponent: float, acc_weight: float, n: int,
+    def __init__(self, switch: float, acc_weight: float, n: int,
                  held_switch: float | None = None,
                  watch: tuple[int, float] | None = None) -> None:
-        self.switch, self.exponent, self.acc_weight = switch, exponent, acc_weight
+        self.switch, self.acc_weight = switch, acc_weight
         self.hold_rule = held_switch is not None
         self.held_switch = switch if held_switch is None else held_switch
         self.watch = watch
@@ -118,7 +114,7 @@ class _ADLFilterRun:
         ``holding``: the hand holds an object now. Return the tracked ADL index and its
         probability."""
         n = proba.size
-        lik = np.clip(proba, 1e-6, None) ** self.exponent
+        lik = np.clip(proba, 1e-6, None)
         if self.acc_weight and acc_proba is not None:
             lik = lik * np.clip(acc_proba, 1e-6, None) ** self.acc_weight
         switch = self.held_switch if holding and self.adl is not None else self.switch

@@ -7,7 +7,7 @@ import numpy as np
 from shared_control import state
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
-__all__ = ["check_boundary", "check_trials", "count_tables", "float_list", "nested_models"]
+__all__ = ["check_trials", "count_tables", "float_list", "nested_models"]
 
 
 def float_list(meta, key: str, n: int, *, low: float = 0.0, high: float = 1e7,
@@ -73,12 +73,3 @@ def check_trials(trials: list, profile, window_frames: int) -> None:
         raise DataFormatError(f"the trials have different EMG channel counts {sorted(n_ch)}")
 
 
-def check_boundary(model, within_frames, n_emg_channels: int) -> None:
-    """A boundary detector (or None) and its ``within_frames`` fit the layers (ValueError)."""
-    if model is not None and not (
-            isinstance(within_frames, int) and not isinstance(within_frames, bool)
-            and 1 <= within_frames <= 10_000
-            and int(model.n_emg_channels_) == int(n_emg_channels)):
-        raise ValueError("the boundary detector needs boundary_within_frames in [1, 10000] "
-                         f"and {n_emg_channels} EMG channels, got {within_frames!r} and "
-                         f"{getattr(model, 'n_emg_channels_', None)}")

@@ -68,8 +68,6 @@ class SharedController(BaseEstimator):
         Nominal frame rate, Hz; timestamps further apart than 2 periods are a fault.
     n_kernels : int
         ROCKET kernels of the sub-task classifier.
-    subtask_window_frames : int or None
-        Accelerometer window of the sub-task classifier, frames (None: ``window_frames``).
     acc_adl_kernels : int
         MiniRocket kernels of the accelerometer ADL classifier that ``ADLFilter(acc_weight=)``
         fuses with the EMG recognizer (0: not trained).
@@ -93,8 +91,8 @@ class SharedController(BaseEstimator):
                  warmup_frames: int | None = 20, first_subtask: bool = True,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
-                 n_kernels: int = 10_000, subtask_window_frames: int | None = None,
-                 acc_adl_kernels: int = 2_000, emg_subtask_frames: int | None = 5,
+                 n_kernels: int = 10_000, acc_adl_kernels: int = 2_000,
+                 emg_subtask_frames: int | None = 5,
                  subtask_onset_frames: int = 3, subtask_cv: str = "trials",
                  random_state=None) -> None:
         self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
@@ -105,7 +103,7 @@ class SharedController(BaseEstimator):
         self.adl_tracker, self.subtask_tracker = adl_tracker, subtask_tracker
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
         self.max_held_frames, self.frame_rate_hz = max_held_frames, frame_rate_hz
-        self.n_kernels, self.subtask_window_frames = n_kernels, subtask_window_frames
+        self.n_kernels = n_kernels
         self.acc_adl_kernels, self.emg_subtask_frames = acc_adl_kernels, emg_subtask_frames
         self.subtask_onset_frames, self.random_state = subtask_onset_frames, random_state
         self.subtask_cv = subtask_cv
@@ -129,7 +127,6 @@ class SharedController(BaseEstimator):
             adl_every_frames=int(self.adl_every_frames), n_kernels=int(self.n_kernels),
             recall_variant=self.recall_variant, subtask_windows=self.subtask_tracker_.windows,
             acc_adl_kernels=int(self.acc_adl_kernels),
-            subtask_window_frames=self.subtask_window_frames,
             emg_subtask_frames=self.emg_subtask_frames,
             subtask_onset_frames=int(self.subtask_onset_frames), subtask_cv=self.subtask_cv,
             random_state=self.random_state, progress=progress)

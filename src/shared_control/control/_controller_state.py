@@ -14,11 +14,37 @@ from shared_control.control._policy import ActuationPolicy
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck
 from shared_control.control._trackers import FrameTracker
+from shared_control.errors import ModelFormatError
 
-__all__ = ["PARTS", "load_controller", "save_controller"]
+__all__ = ["PARTS", "REMOVED", "load_controller", "save_controller"]
 
 #: The parameter objects of the controller (saved by type name and parameters).
 PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
+
+#: Options that earlier versions saved and this one no longer has, each with the value at
+#: which it did nothing: a file saved with that value loads as fitted; any other value is
+#: refused (the controller would no longer decide as it was saved to).
+REMOVED = {
+    "SharedController": {"subtask_window_frames": None},
+    "FrameTracker": {"evidence_weight": 1.0, "indicator_weight": None, "durations": "gamma",
+                     "habit_kappa": None, "boundary_weight": 0.0},
+    "ADLFilter": {"exponent": 1.0},
+    "ActuationPolicy": {"dwell_frames": 1, "hold_through_touch": False},
+}
+
+
+def _drop_removed(kind: str, params: dict, where: str, same: dict | None = None) -> dict:
+    """``params`` without the removed options of ``kind`` (ModelFormatError for one that
+    was set to do something); ``same`` maps an option to a second value meaning "nothing"."""
+    out = dict(params)
+    for name, off in REMOVED.get(kind, {}).items():
+        if name in out:
+            value = out.pop(name)
+            if value != off and (same is None or value != same.get(name)):
+                raise ModelFormatError(
+                    f"{where}: saved with {kind}({name}={value!r}), an option this version "
+                    "no longer has; refit the model")
+    return out
 
 
 def save_controller(ctrl: Any, directory, *, force: bool = False,
@@ -47,7 +73,7 @@ def load_controller(cls: type, directory) -> Any:
     from shared_control import state
     from shared_control.control._layers import FittedLayers
     from shared_control.data import Profile
-    from shared_control.errors import ModelFormatError, ProfileError
+    from shared_control.errors import ProfileError
 
     meta, arrays = state.load_state(directory, kind="SharedController")
     where = f"{directory}: controller"
@@ -61,7 +87,8 @@ def load_controller(cls: type, directory) -> Any:
     params = state.check_field(meta, "params", dict)
     parts = {c.__name__: c for c in (ADLFilter, ADLHysteresis, FrameTracker, SegmentTracker,
                                       SensorCheck, ActuationPolicy)}
-    params = dict(params)
+    params = _drop_removed("SharedController", params, where,
+                           {"subtask_window_frames": params.get("window_frames")})
     # Files written before the option existed were fitted without onset windows.
     params.setdefault("subtask_onset_frames", 0)
     # ... and their sub-task classifiers chose the penalty by leave-one-out over windows.
@@ -72,7 +99,8 @@ def load_controller(cls: type, directory) -> Any:
             if not isinstance(spec, dict) or spec.get("type") not in parts or not isinstance(
                     spec.get("params"), dict):
                 raise ModelFormatError(f"{where}: params.{name} is malformed")
-            params[name] = parts[spec["type"]](**spec["params"])
+            kept = _drop_removed(spec["type"], spec["params"], where)
+            params[name] = parts[spec["type"]](**kept)
         layers = FittedLayers.from_state(profile, state.check_field(meta, "layers", dict),
                                          arrays)
         ctrl = cls.from_layers(profile, layers, **params)

@@ -12,7 +12,6 @@ from shared_control.control._layers import FittedLayers
 from shared_control.control._sensors import SensorRanges
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
-    boundary_windows,
     current_windows,
     held_so_far,
     segment_windows,
@@ -20,8 +19,7 @@ from shared_control.control._windows import (
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError
 
-__all__ = ["BOUNDARY_STEP_FRAMES", "EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES",
-           "fit_layers"]
+__all__ = ["EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES", "fit_layers"]
 
 #: Spacing of the EMG sub-task training windows, frames (neighbours overlap by design).
 EMG_SUBTASK_STEP_FRAMES = 2
@@ -30,19 +28,15 @@ EMG_SUBTASK_STEP_FRAMES = 2
 #: of them, each cheap).
 RECENT_STEP_FRAMES = 5
 
-#: Spacing of the boundary detector's training windows, frames (the classifier's period).
-BOUNDARY_STEP_FRAMES = 3
-
 
 def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                adl_every_frames: int = 40, n_kernels: int = 10_000,
                recall_variant: str = "two_pv", subtask_windows: str = "current",
-               acc_adl_kernels: int = 2_000, subtask_window_frames: int | None = None,
+               acc_adl_kernels: int = 2_000,
                subtask_cv: str = "trials", acc_adl_cv: str = "windows",
                emg_subtask_frames: int | None = 5,
                recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
-               boundary_within_frames: int | None = 6, subtask_onset_frames: int = 3,
-               recent_onset_frames: int = 0, random_state=None, adl_recognizer=None,
+               subtask_onset_frames: int = 3, random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
                ) -> FittedLayers:
@@ -63,9 +57,6 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         ``ReactiveRecall`` variant.
     subtask_windows : {"current", "segments"}
         Training windows of the sub-task classifiers (``tracker.windows``).
-    subtask_window_frames : int or None
-        Accelerometer window of the sub-task classifiers, frames (None: ``window_frames``);
-        at most ``window_frames``.
     acc_adl_kernels : int
         MiniRocket kernels of the accelerometer ADL classifier (trained on the windows ending
         every ``CURRENT_STEP_FRAMES`` frames of every trial, labelled with the trial's ADL);
@@ -80,7 +71,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         of the twin (leave-one-trial-out streaming) trials gave the sub-task classifiers
         fewer errors across trials, and the stream fewer sub-task errors and actuation changes
         at difficulty 1.0 and 1.5; for the ADL classifier they cost 2 points of ADL accuracy
-        at 1.5, so it keeps windows (docs/control.md, session 12).
+        at 1.5, so it keeps windows (docs/tuning-log.md).
     emg_subtask_frames : int or None
         Trailing EMG frames of the per-ADL :class:`~shared_control.recognition.
         EMGSubtaskClassifier` (trained on the windows ending at every
@@ -93,19 +84,12 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         sees the newest movement undiluted by the long window's past. None: none.
     recent_kernels : int
         MiniRocket kernels of the recent-motion classifier.
-    boundary_within_frames : int or None
-        The :class:`~shared_control.recognition.BoundaryDetector` (one for all ADLs) learns
-        whether a sub-task began within the last this many frames, from the windows ending
-        every :data:`BOUNDARY_STEP_FRAMES` frames of every trial (``boundary_windows``).
-        None: no boundary detector.
-    subtask_onset_frames, recent_onset_frames : int
-        Onset windows of the sub-task / recent-motion classifier: their training sets also
-        hold the windows ending at each of the first this many frames of every sub-task
+    subtask_onset_frames : int
+        Onset windows of the sub-task classifier: its training set also holds the windows
+        ending at each of the first this many frames of every sub-task
         (``current_windows(onset_frames=)``), labelled with the new sub-task. 0: none (the
-        windows every :data:`CURRENT_STEP_FRAMES` / :data:`RECENT_STEP_FRAMES` frames only).
-        3 for the sub-task classifier (the default, with ``FrameTracker(recent_weight=0.5)``)
-        cut the latency at a boundary on the twin; onsets did nothing for the recent-motion
-        one (docs/control.md, session 10).
+        windows every :data:`CURRENT_STEP_FRAMES` frames only). 3 cut the latency at a
+        boundary on the twin (docs/tuning-log.md).
     random_state : None, int or Generator
         Seeds every layer.
     adl_recognizer, subtask_models, recall_model : optional
@@ -138,23 +122,20 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         raise ValueError(f"subtask_windows must be 'current' or 'segments', got "
                          f"{subtask_windows!r}")
     trials = list(dataset.trials)
-    w = int(window_frames)
-    ws = w if subtask_window_frames is None else int(subtask_window_frames)
-    if not 9 <= ws <= w:
-        raise ValueError(f"subtask_window_frames must be in [9, window_frames={w}], got {ws}")
+    w = ws = int(window_frames)
     rw = None if not recent_window_frames else int(recent_window_frames)
     if rw is not None and not 9 <= rw <= w:
         raise ValueError(f"recent_window_frames must be None or in [9, window_frames={w}], "
                          f"got {rw}")
-    for name, v in (("subtask_onset_frames", subtask_onset_frames),
-                    ("recent_onset_frames", recent_onset_frames)):
-        if isinstance(v, bool) or not isinstance(v, Integral) or not 0 <= v <= w:
-            raise ValueError(f"{name} must be an integer in [0, window_frames={w}], got {v!r}")
+    v = subtask_onset_frames
+    if isinstance(v, bool) or not isinstance(v, Integral) or not 0 <= v <= w:
+        raise ValueError(f"subtask_onset_frames must be an integer in [0, window_frames={w}], "
+                         f"got {v!r}")
     check_trials(trials, profile, w)
     by_adl: dict[str, list] = {}
     for t in trials:
         by_adl.setdefault(t.adl, []).append(t)
-    total = len(by_adl) + 5
+    total = len(by_adl) + 4
     done = 0
 
     def step(stage: str) -> None:
@@ -216,7 +197,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         if rw is not None:
             xs, ys, gs = [], [], []
             for i, t in enumerate(ts):
-                a, lab = current_windows(t, rw, RECENT_STEP_FRAMES, int(recent_onset_frames))
+                a, lab = current_windows(t, rw, RECENT_STEP_FRAMES)
                 xs.append(a)
                 ys += lab
                 gs += [i] * len(a)
@@ -259,21 +240,6 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         acc_adl = clf.fit(np.concatenate(xs), np.array(ys),
                           np.array(gs) if acc_adl_cv == "trials" else None).compile(adls)
     step("accelerometer ADL classifier")
-    boundary = None
-    if boundary_within_frames:
-        from shared_control.recognition import BOUNDARY_FEATURE_FRAMES, BoundaryDetector
-
-        within = int(boundary_within_frames)
-        if not 1 <= within <= w:
-            raise ValueError(f"boundary_within_frames must be None or in [1, {w}], got {within}")
-        parts = [boundary_windows(t, within, BOUNDARY_STEP_FRAMES, BOUNDARY_FEATURE_FRAMES)
-                 for t in trials]
-        y = np.concatenate([b for _, b in parts])
-        if y.any() and not y.all():
-            boundary = BoundaryDetector(random_state=seeds[1]).fit(
-                np.concatenate([x for x, _ in parts]), y)
-        del parts
-    step("boundary detector")
     loop_counts = {adl: {loop.last: [seq.count(loop.last) for a, seq in dataset.sequences()
                                      if a == adl] for loop in profile.loops(adl)}
                    for adl in by_adl}
@@ -290,5 +256,4 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                         priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
                         stds, emg_subtask,
                         {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
-                         for adl in by_adl}, held_counts, recent, recent_priors, rw,
-                        boundary, None if boundary is None else int(boundary_within_frames))
+                         for adl in by_adl}, held_counts, recent, recent_priors, rw)

@@ -29,7 +29,6 @@ import numpy as np
 
 from shared_control import state
 from shared_control.control._checks import (
-    check_boundary,
     check_trials,
     count_tables,
     float_list,
@@ -39,7 +38,6 @@ from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
-from shared_control.recognition import BOUNDARY_FEATURE_FRAMES
 
 __all__ = ["EmgStream", "FittedLayers", "Layers"]
 
@@ -152,14 +150,6 @@ class Layers(Protocol):
         """Optional: the recent-motion classifier's posterior of the last frames of an
         accelerometer window ``(n_frames, 3)``, or None."""
 
-    def boundary_frames(self) -> int | None:
-        """Optional: frames the boundary detector reads, or None without one."""
-
-    def boundary_proba(self, frames: np.ndarray) -> float:
-        """Optional: has a sub-task just begun? Frames ``(n, 3 + n_emg + 1)``: acc, EMG, force."""
-
-    def boundary_prior(self) -> tuple[float, int] | None:
-        """Optional: the detector's training rate of positives and its ``within_frames``."""
 
 
 class FittedLayers:
@@ -193,7 +183,7 @@ class FittedLayers:
         Per ADL, the current sub-task from the last EMG frames (classes among the ADL's
         sub-tasks): evidence the sub-task tracker may fuse with the accelerometer's.
     sequences : dict of str to list of list of str, optional
-        Per ADL, the segment labels of each training trial (for ``FrameTracker(habit_kappa=)``).
+        Per ADL, the segment labels of each training trial (the user's habits).
     held_counts : dict of str to array_like, optional
         Per ADL, ``(n_subtasks, 2)`` training frames of each sub-task before and after the
         trial's first confirmed hold (``held_so_far``).
@@ -204,11 +194,6 @@ class FittedLayers:
         Their training class priors (state order).
     recent_window_frames : int, optional
         Their window, frames (required with ``recent_models``).
-    boundary_model : BoundaryDetector, optional
-        Has a sub-task just begun (any ADL)? Trained on the first ``boundary_within_frames``
-        frames of every sub-task after a trial's first.
-    boundary_within_frames : int, optional
-        Required with ``boundary_model``.
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
@@ -219,8 +204,7 @@ class FittedLayers:
                  emg_subtask_models: dict | None = None,
                  sequences: dict | None = None, held_counts: dict | None = None,
                  recent_models: dict | None = None, recent_priors: dict | None = None,
-                 recent_window_frames: int | None = None, boundary_model=None,
-                 boundary_within_frames: int | None = None) -> None:
+                 recent_window_frames: int | None = None) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -253,9 +237,6 @@ class FittedLayers:
         if self.recent_models and not (self.recent_window_frames is not None
                                        and 9 <= self.recent_window_frames <= 100_000):
             raise ValueError("recent-motion classifiers need a window of 9 frames or more")
-        self.boundary_model = boundary_model
-        self.boundary_within_frames = boundary_within_frames
-        check_boundary(boundary_model, boundary_within_frames, self.n_emg_channels)
         self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
         frames = {int(m.frames) for m in self.emg_subtask_models.values()}
         if len(frames) > 1:
@@ -400,16 +381,6 @@ class FittedLayers:
         w = np.ascontiguousarray(acc_window[-self.recent_window_frames:].T)
         return m.predict_proba(w[None])[0]
 
-    def boundary_frames(self) -> int | None:
-        return None if self.boundary_model is None else BOUNDARY_FEATURE_FRAMES
-
-    def boundary_proba(self, frames: np.ndarray) -> float:
-        return self.boundary_model.boundary_proba(np.ascontiguousarray(frames.T))
-
-    def boundary_prior(self) -> tuple[float, int] | None:
-        if self.boundary_model is None:
-            return None
-        return float(self.boundary_model.prior_), int(self.boundary_within_frames)
 
     def force_likelihood(self, adl: str) -> np.ndarray | None:
         c = self.force_counts.get(adl)
@@ -446,8 +417,6 @@ class FittedLayers:
             st.predict_proba()
         if self.acc_adl_model is not None:
             self.acc_adl_model.predict_proba(np.zeros((1, 3, self.adl_recognizer.window_frames)))
-        if self.boundary_model is not None:  # its first call fills caches (tens of ms)
-            self.boundary_proba(np.full((BOUNDARY_FEATURE_FRAMES, self.n_emg_channels + 4), 0.5))
 
     def adapt(self, dataset, *, weight: float | None = 0.5) -> None:
         """Recalibrate the EMG recognizer in place from the trials of ``dataset``."""
@@ -479,7 +448,6 @@ class FittedLayers:
             "held_counts": {a: v.tolist() for a, v in self.held_counts.items()},
             "recent_window_frames": self.recent_window_frames,
             "recent_priors": {a: v.tolist() for a, v in self.recent_priors.items()},
-            "boundary_within_frames": self.boundary_within_frames,
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -488,11 +456,10 @@ class FittedLayers:
             m, a = state.nest(name, *part.to_state())
             meta.update(m)
             arrays.update(a)
-        for name, part in (("acc_adl", self.acc_adl_model), ("boundary", self.boundary_model)):
-            if part is not None:
-                m, a = state.nest(name, *part.to_state())
-                meta.update(m)
-                arrays.update(a)
+        if self.acc_adl_model is not None:
+            m, a = state.nest("acc_adl", *self.acc_adl_model.to_state())
+            meta.update(m)
+            arrays.update(a)
         for i, adl in enumerate(self.adls):
             m, a = state.nest(f"subtask{i}", *self.subtask_models[adl].to_state())
             meta["subtask"][adl] = f"subtask{i}"
@@ -517,7 +484,6 @@ class FittedLayers:
         from shared_control.recall import ReactiveRecall
         from shared_control.recognition import (
             ADLRecognizer,
-            BoundaryDetector,
             CompiledSubtask,
             EMGSubtaskClassifier,
         )
@@ -588,13 +554,10 @@ class FittedLayers:
                                       field="recent_priors")
         rwin = state.check_field(meta, "recent_window_frames", int, optional=True, low=9,
                                  high=100_000)
-        bnd = (BoundaryDetector.from_state(*state.unnest("boundary", meta, arrays))
-               if meta.get("boundary") is not None else None)
-        bwithin = state.check_field(meta, "boundary_within_frames", int, optional=True, low=1,
-                                    high=10_000)
+        # A boundary detector saved by an earlier version is not read: nothing uses it.
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
                        loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts,
-                       recent, rpriors, rwin, bnd, bwithin)
+                       recent, rpriors, rwin)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None

@@ -55,7 +55,7 @@ def check_scalars(ctrl) -> dict[str, float]:
     positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
     if ctrl.acc_adl_kernels != 0:
         positive_int(ctrl.acc_adl_kernels, "acc_adl_kernels", high=100_000)
-    for name, off in (("subtask_window_frames", None), ("emg_subtask_frames", None),
+    for name, off in (("emg_subtask_frames", None),
                       ("subtask_onset_frames", 0)):  # off: the value that turns it off
         if getattr(ctrl, name) != off:
             positive_int(getattr(ctrl, name), name, high=int(ctrl.window_frames))

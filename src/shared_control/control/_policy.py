@@ -1,32 +1,27 @@
-"""What is sent to the hand: the recalled actuation after a dwell and a grip-protection rule.
+"""What is sent to the hand: the recalled actuation, unless grip protection or the fail-safe
+says otherwise.
 
-Layer 3 answers for every frame; sending that answer as it is makes the hand chatter whenever
-the sub-task belief or the force state flickers (a half-open hand that loses and regains
-contact flips between opening and grasping). :class:`ActuationPolicy` sits between the recall
-and the hand:
+:class:`ActuationPolicy` sits between layer 3 and the hand:
 
-- **dwell**: a change of actuation is sent once the new one has been recalled for
-  ``dwell_frames`` consecutive frames; until then the previous one stays. A change that only
-  follows the force state within the same sub-task and does not open the hand (``touch`` ->
-  ``gripping``: grasp -> hold, ``slipping`` -> ``tighten_grip``) is a reflex and goes at once.
 - **grip protection**: while the hand holds an object (force state ``slipping`` or
   ``gripping``) an opening actuation is sent only in a release sub-task of the profile (one in
   which the profile itself opens the hand on contact) whose sub-task confidence is at least
   ``release_confidence``; otherwise the safe actuation goes with reason ``protect_grip``.
-- with ``hold_through_touch``, a ``touch`` that follows a held state without a ``no_contact``
-  in between still counts as holding (a light pinch of a lace reads as ``touch``).
-- a fail-safe decision is sent at once and restarts the dwell.
+- a fail-safe decision sends the safe actuation;
 - **start actuation** (``warmup="prior"``): while the controller warms up (its only fault) and
   the hand touches nothing, the policy sends the actuation a stream most likely starts with
   instead of the safe one: the profile's ``no_contact`` actuation of each ADL's first sub-tasks,
   weighted by the DBN's first-sub-task distribution and an even prior over the ADLs, when that
   actuation opens the hand and has probability >= 0.5. An open hand with nothing in it can
   neither drop nor squeeze anything; with a contact the safe actuation goes as before.
+
+A dwell on changes and grip protection through a ``touch`` after a hold were measured and
+lost (docs/tuning-log.md); they are not options.
 """
 
 from __future__ import annotations
 
-from numbers import Integral, Real
+from numbers import Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
@@ -112,46 +107,35 @@ def start_actuation(profile, initial: dict, opening) -> tuple[str | None, float]
 
 
 class ActuationPolicy(BaseEstimator):
-    """Dwell and grip protection between layer 3 and the hand (see the module docstring).
+    """Grip protection and the start actuation between layer 3 and the hand (see the module
+    docstring).
 
     Parameters
     ----------
-    dwell_frames : int
-        Consecutive frames a new actuation must be recalled before it is sent (1 = at once).
     protect_grip : bool
         Never open a holding hand outside a confident release sub-task.
     release_confidence : float
         Sub-task confidence a release sub-task needs to open a holding hand, in [0, 1].
     opening : sequence of str or None
         The profile's opening actuations (None: :func:`opening_actuations`, from the posture
-        truth).
-    hold_through_touch : bool
-        Grip protection also while the force state is ``touch`` after a held state with no
-        ``no_contact`` since (the hand has not let go yet).
+        truth; give them for a profile whose actuations have no posture).
     warmup : {"prior", "safe"}
         What goes while the controller warms up and the hand touches nothing: the
         :func:`start_actuation` ("prior"; the safe actuation when there is none) or the safe
         actuation ("safe").
     """
 
-    def __init__(self, dwell_frames: int = 1, protect_grip: bool = True,
-                 release_confidence: float = 0.9, opening=None,
-                 hold_through_touch: bool = False, warmup: str = "prior") -> None:
-        self.dwell_frames = dwell_frames
+    def __init__(self, protect_grip: bool = True, release_confidence: float = 0.9,
+                 opening=None, warmup: str = "prior") -> None:
         self.protect_grip = protect_grip
         self.release_confidence = release_confidence
         self.opening = opening
-        self.hold_through_touch = hold_through_touch
         self.warmup = warmup
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
-        d = self.dwell_frames
-        if isinstance(d, bool) or not isinstance(d, Integral) or not 1 <= d <= 1000:
-            raise ValueError(f"dwell_frames must be an integer in [1, 1000], got {d!r}")
-        for name in ("protect_grip", "hold_through_touch"):
-            if not isinstance(getattr(self, name), bool):
-                raise ValueError(f"{name} must be a bool, got {getattr(self, name)!r}")
+        if not isinstance(self.protect_grip, bool):
+            raise ValueError(f"protect_grip must be a bool, got {self.protect_grip!r}")
         c = self.release_confidence
         if isinstance(c, bool) or not isinstance(c, Real) or not 0.0 <= float(c) <= 1.0:
             raise ValueError(f"release_confidence must be in [0, 1], got {c!r}")
@@ -162,8 +146,8 @@ class ActuationPolicy(BaseEstimator):
             raise ValueError(f"opening must be a list of actuation names, got {self.opening!r}")
 
     def start(self, profile, adls, initial: dict | None = None) -> _PolicyRun:
-        """Per-stream state for ``profile`` over the fitted ``adls``; ``initial`` maps each
-        ADL to its first-sub-task distribution (for the start actuation; None: no start
+        """The policy for ``profile`` over the fitted ``adls``; ``initial`` maps each ADL to
+        its first-sub-task distribution (for the start actuation; None: no start
         actuation)."""
         if self.opening is None:
             opening = opening_actuations(profile)
@@ -181,58 +165,30 @@ class ActuationPolicy(BaseEstimator):
 
 
 class _PolicyRun:
+    """The policy of one fit: a pure function of the frame's inputs (no stream state)."""
+
     def __init__(self, policy: ActuationPolicy, safe: str, opening: frozenset[str],
                  release: dict[str, frozenset[str]], first: str | None = None) -> None:
-        self.dwell = int(policy.dwell_frames)
         self.protect = bool(policy.protect_grip)
-        self.through_touch = bool(policy.hold_through_touch)
         self.release_conf = float(policy.release_confidence)
         self.safe = safe
         self.opening = opening
         self.release = release
         self.first = first  # the start actuation (None: the safe one while warming up)
-        self.reset()
 
     def reset(self) -> None:
-        """A new stream."""
-        self.holding = False  # held, and no no_contact since
-        self._restart()
-
-    def _restart(self) -> None:
-        self.sent = self.safe
-        self.key: tuple | None = None  # (adl, sub-task) of the last sent actuation
-        self.cand: str | None = None
-        self.count = 0
+        """A new stream (nothing to forget)."""
 
     def decide(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
                force_state: str | None, sub_conf: float,
                warming: bool = False) -> tuple[str, str]:
         """The actuation to send and a fail-safe reason ('' when not safe); ``warming``: the
         only fault is the warm-up (the start actuation may go)."""
-        if force_state in HELD_FORCE_STATES:
-            self.holding = True
-        elif force_state == "no_contact":
-            self.holding = False
         if safe or recalled is None:
-            self._restart()
             if warming and self.first is not None and force_state == "no_contact":
-                # The hand already opens as the stream most likely begins: no dwell after.
-                self.sent = self.first
-            return self.sent, ""
-        held = force_state in HELD_FORCE_STATES or (
-            self.through_touch and self.holding and force_state == "touch")
-        if (self.protect and held and recalled in self.opening
+                return self.first, ""  # the hand already opens as the stream most likely begins
+            return self.safe, ""
+        if (self.protect and force_state in HELD_FORCE_STATES and recalled in self.opening
                 and (subtask not in self.release.get(adl, ()) or sub_conf < self.release_conf)):
-            self.cand, self.count = None, 0
             return self.safe, "protect_grip"
-        key = (adl, subtask)
-        if recalled == self.sent:
-            self.cand, self.count = None, 0
-            self.key = key
-            return recalled, ""
-        reflex = key == self.key and recalled not in self.opening
-        self.count = self.count + 1 if recalled == self.cand else 1
-        self.cand = recalled
-        if reflex or self.count >= self.dwell:
-            self.sent, self.key, self.cand, self.count = recalled, key, None, 0
-        return self.sent, ""
+        return recalled, ""

@@ -70,11 +70,12 @@ class StreamPlan:
                              self.adl_every)
         # The first sub-tasks of each ADL give the policy its start actuation.
         self.initial = {a: layers.initial(a) for a in self.adls}
-        self.opening = self.actuation_policy.start(prof, self.adls, self.initial).opening
-        k, kb = (getattr(layers, f, lambda: None)() for f in ("emg_subtask_frames",
-                                                               "boundary_frames"))
-        self.newest_frames = max(int(k or 0), int(kb or 0))
-        self.has_emg_subtask, self.has_boundary = bool(k), bool(kb)
+        # What is sent: a pure function of each frame's decision (no stream state).
+        self.policy = self.actuation_policy.start(prof, self.adls, self.initial)
+        self.opening = self.policy.opening
+        k = getattr(layers, "emg_subtask_frames", lambda: None)()
+        self.newest_frames = int(k or 0)
+        self.has_emg_subtask = bool(k)
         # Recall is a pure function of three small discrete inputs: tabulate it, so the stream
         # never pays for an HDC query (and latency does not depend on the input history).
         self._recall: dict[tuple[str, str, str], tuple[str, float]] = {}
@@ -122,11 +123,10 @@ class ControllerSession:
         self._emg = layers.emg_stream(p.window_frames)
         self._emg_min = int(getattr(self._emg, "min_frames", 1))
         self._sensors = p.sensor_check.start(layers.sensor_ranges())
-        self._policy = p.actuation_policy.start(p.profile, p.adls, p.initial)
         self._acc = RingBuffer(p.window_frames, _N_ACC)
         n = p.newest_frames
-        # The newest frames (acc, EMG, force index) for the EMG sub-task model and the
-        # boundary detector, when the layers have them.
+        # The newest frames (acc, EMG, force index) for the EMG sub-task model, when the
+        # layers have one.
         self._newest = RingBuffer(n, _N_ACC + p.n_emg_channels + 1) if n else None
         self._newest_frame = np.zeros(_N_ACC + p.n_emg_channels + 1)
         # The sub-task and recent-motion classifiers fed frame by frame (exact; a query then
@@ -152,7 +152,6 @@ class ControllerSession:
         self._hold_frames = 0
         self._held_ever = False
         self._sensors.reset()
-        self._policy.reset()
         self._restart_windows()
 
     def _restart_windows(self) -> None:
@@ -371,8 +370,6 @@ class ControllerSession:
         recent = self._newest.window() if self._newest is not None else None
         if run.needs_emg and c.has_emg_subtask:
             extra["emg"] = layers.emg_subtask_likelihood(self._adl, recent[:, _N_ACC:-1])
-        if c.has_boundary and getattr(run, "needs_boundary", False):
-            extra["boundary"] = layers.boundary_proba(recent)
         if run.needs_recent:
             if self._streams.recent is not None:
                 extra["recent"] = self._streams.recent.predict_proba()
@@ -408,7 +405,7 @@ class ControllerSession:
             if unsure and not faults:
                 faults.append("low_confidence")
         safe = bool(faults) or recalled is None
-        sent, why = self._policy.decide(recalled, safe, adl, current, fs, confs["subtask"],
+        sent, why = c.policy.decide(recalled, safe, adl, current, fs, confs["subtask"],
                                         warming=faults == ["warming_up"])
         if why:
             faults.append(why)

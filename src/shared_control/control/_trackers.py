@@ -1,15 +1,15 @@
 """Trackers: how the controller follows the ADL and the current sub-task over a frame stream.
 
 A tracker is a parameter object (scikit-learn style: its ``__init__`` only stores parameters,
-so ``SharedController(subtask_tracker=FrameTracker(evidence_weight=0.8))`` and
-``set_params(subtask_tracker__evidence_weight=0.8)`` both work). ``start(...)`` returns the
+so ``SharedController(subtask_tracker=FrameTracker(emg_weight=0.5))`` and
+``set_params(subtask_tracker__emg_weight=0.5)`` both work). ``start(...)`` returns the
 per-stream state of one ADL (a *run*), which the controller feeds and reads.
 
 Sub-task trackers (every probability vector is ordered like ``profile.subtasks(adl)``):
 
-- :class:`FrameTracker` (default): an HMM over the current sub-task, advanced once per
-  classifier period; staying has probability ``exp(-period / duration)`` (the learned mean
-  duration), moving on follows the DBN. The classifier is trained on windows labelled with the
+- :class:`FrameTracker` (default): an explicit-duration HMM over the current sub-task,
+  advanced once per classifier period; a sub-task lasts a gamma distribution of the learned
+  mean and spread, moving on follows the DBN. The classifier is trained on windows labelled with the
   sub-task of their last frame, so its posterior is evidence about the current sub-task.
 - :class:`SegmentTracker`: the paper's pipeline. The classifier recognises the segment that has
   just ended; a label change that persists for ``hysteresis`` classifications marks a segment
@@ -27,15 +27,10 @@ from dataclasses import dataclass, field
 from numbers import Integral, Real
 
 import numpy as np
+from scipy.stats import gamma
 from sklearn.base import BaseEstimator
 
-from shared_control.control._filter import (
-    _PROB_FLOOR,
-    HabitContext,
-    LoopHazard,
-    indicator_posterior,
-    mixed_transition,
-)
+from shared_control.control._filter import _PROB_FLOOR, LoopHazard
 from shared_control.control._letgo import letgo_predecessors, own_grip_force
 
 __all__ = [
@@ -89,17 +84,11 @@ class AdlView:
         ``data.FORCE_STATES``), None when the layers do not provide it.
     duration_std : (n,) float or None
         Standard deviation of each sub-task's duration in the training data, frames.
-    sequences : list of list of str or None
-        Segment labels of each training trial (the user's habits).
     held : (n, 2) float or None
         ``P(hold so far | sub-task)`` of the training frames (column 0: no hold confirmed yet
         in the trial, column 1: one was), None when the layers do not provide it.
     recent_prior : (n,) float or None
         Training class prior of the recent-motion classifier, None without one.
-    boundary : (float, int) or None
-        The boundary detector's training rate of positive frames and the frames after a
-        sub-task's start that counted as positive (``Layers.boundary_prior``), None without
-        one.
     letgo : (n,) bool or None
         The let-go sub-tasks (:func:`letgo_subtasks`), None when the view was read without
         the profile's opening actuations.
@@ -118,10 +107,8 @@ class AdlView:
     hazard: LoopHazard | None
     force: np.ndarray | None = None
     duration_std: np.ndarray | None = None
-    sequences: list | None = None
     held: np.ndarray | None = None
     recent_prior: np.ndarray | None = None
-    boundary: tuple[float, int] | None = None
     letgo: np.ndarray | None = None
     letgo_after: np.ndarray | None = None
     _hmm: dict = field(default_factory=dict, repr=False)
@@ -139,26 +126,14 @@ class AdlView:
                 np.asarray(layers.class_prior(adl), dtype=f),
                 layers.loop_hazard(adl), layers.force_likelihood(adl),
                 layers.duration_std(adl),
-                layers.habit_sequences(adl) if hasattr(layers, "habit_sequences") else None,
                 layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None,
                 layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
-                else None,
-                layers.boundary_prior() if hasattr(layers, "boundary_prior") else None)
+                else None)
         if profile is not None and opening is not None and v.force is not None:
             opens = [profile.actuation(adl, lab, "gripping") in opening for lab in v.labels]
             v.letgo_after = letgo_predecessors(opens, v.t0, v.t1, v.force)
             v.letgo = v.letgo_after >= 0
         return v
-
-    def habit(self, kappa: float) -> HabitContext | None:
-        """The user's second-order habits with ``kappa`` pseudo-counts (cached; None without
-        training sequences). Loop exits stay first order (the indicator decides there)."""
-        key = ("habit", float(kappa))
-        if key not in self._hmm:
-            exits = () if self.hazard is None else [self.labels[i] for i in self.hazard.tables]
-            self._hmm[key] = None if not self.sequences else HabitContext(
-                self.labels, self.sequences, float(kappa), exits)
-        return self._hmm[key]
 
     def hmm(self, period_frames: int, floor: float) -> np.ndarray:
         """Transition of the current sub-task over one classifier period (cached).
@@ -217,7 +192,6 @@ class _Run:
     needs_indicator = False
     needs_emg = False
     needs_recent = False
-    needs_boundary = False
 
     def __init__(self, view: AdlView) -> None:
         self.view = view
@@ -248,87 +222,62 @@ class _Run:
 class FrameTracker(BaseEstimator):
     """Per-frame HMM over the current sub-task (see the module docstring).
 
+    The belief is over (sub-task, ticks spent in it): each sub-task lasts a discretised gamma
+    distribution with the learned mean and spread (so the tracker expects a boundary near the
+    usual duration, not at a constant rate); moving on follows the DBN (the average of its two
+    indicator matrices). Each classification is folded in with the evidence terms below, each
+    a likelihood raised to its weight (0: the term is not used).
+
     Parameters
     ----------
-    evidence_weight : float
-        Exponent of the classifier's scaled likelihood (1 = plain Bayes).
     floor : float
-        Uniform floor mixed into the per-period transition, in [0, 1).
-    force_weight : float
-        Exponent of the force-state likelihood ``P(force state | sub-task)`` of the training
-        frames, folded in at every tick (0: the force state is not evidence). Contact onsets
-        and releases mark the boundaries of grasping and releasing sub-tasks.
-    indicator_weight : float or None
-        With a number, the EMG last-repetition indicator (likelihood ratio tempered by this
-        exponent) and the loop hazard choose, per state, between the DBN's "loop again" and
-        "loop ends" transitions; None: their average.
-    durations : {"geometric", "gamma"}
-        How long a sub-task lasts: ``"geometric"`` (the HMM's memoryless stay probability with
-        the learned mean) or ``"gamma"`` (an explicit-duration model: a discretised gamma
-        distribution with the learned mean and spread, so the tracker expects a boundary near
-        the usual duration instead of at a constant rate).
+        Uniform floor mixed into the per-period transition, in [0, 1): a wrong belief can
+        always recover.
     min_spread : float
-        With ``"gamma"``: the smallest coefficient of variation of a duration (a sub-task seen
-        with nearly constant durations in training is not held to them).
+        The smallest coefficient of variation of a duration (a sub-task seen with nearly
+        constant durations in training is not held to them), in (0, 10].
+    force_weight : float
+        Weight of the force-state likelihood ``P(force state | sub-task)`` of the training
+        frames: contact onsets and releases mark the boundaries of grasping and releasing
+        sub-tasks.
     emg_weight : float
-        Exponent of the EMG sub-task model's scaled likelihood (``Layers.
-        emg_subtask_likelihood``: which muscles work in the last frames), folded in at every
-        tick beside the accelerometer's; 0: the EMG is not sub-task evidence.
-    habit_kappa : float or None
-        With a number, moving on follows the user's second-order habits ``P(next | previous,
-        current)`` of the training trials, shrunk to the DBN with ``habit_kappa``
-        pseudo-counts (``HabitContext``; the previous sub-task is the tracked one); None:
-        the DBN alone.
+        Weight of the EMG sub-task model's scaled likelihood (``Layers.
+        emg_subtask_likelihood``: which muscles work in the last frames), beside the
+        accelerometer's.
     held_weight : float
-        Exponent of ``P(hold so far | sub-task)`` (``Layers.held_likelihood``), folded in at
-        every tick while the controller knows whether the hand has held an object since the
-        ADL began: a release or a carry cannot come before the first grasp, a reach for the
-        object not after it. 0: not used.
+        Weight of ``P(hold so far | sub-task)`` (``Layers.held_likelihood``), while the
+        controller knows whether the hand has held an object since the ADL began: a release or
+        a carry cannot come before the first grasp, a reach for the object not after it.
     recent_weight : float
-        Exponent of the recent-motion classifier's scaled likelihood (``Layers.
+        Weight of the recent-motion classifier's scaled likelihood (``Layers.
         recent_subtask_stream``: the current sub-task from the last ``recent_window_frames``
-        of the accelerometer), folded in at every tick; 0: not used. 0.7 with the
-        leave-one-trial-out penalties of ``SharedController(subtask_cv="trials")`` (0.5
-        before them, 0.3 before the onset windows; chosen on the tuning subjects of the
-        twin, docs/control.md).
-    boundary_weight : float
-        With ``durations="gamma"``: exponent of the boundary detector's likelihood ratio
-        (``Layers.boundary_proba``: has a sub-task just begun?), folded into the time spent in
-        the current sub-task at every tick, so a detected onset moves the belief on to the
-        next sub-task the DBN expects; 0 (default): not used. 1 cut the median transition
-        latency by 50-100 ms on the twin but the hand then moved on early while holding and
-        dropped 2 of 36 held-out objects in the closed loop (docs/control.md).
+        of the accelerometer, which the 5 s window dilutes).
     own_grip : float in [0, 1]
         How far a held force state stops counting against a let-go sub-task
         (:func:`letgo_subtasks`): there its ``P(held state | sub-task)`` becomes
         ``P ** (1 - own_grip) * P_max ** own_grip``, ``P_max`` the largest of the other
         sub-tasks (never lower than ``P``), once the tracker has reached the held sub-task
-        the let-go one follows (before it, a grip is not the one being let go: S4's lace
-        pinched during the reach was released). The training frames come from a hand that let go
-        by itself as the release began, so they make a grip strong evidence against the
-        release; the prosthesis grips until the controller opens it, and in the closed loop
-        the tracker then stayed in the placing sub-task and the hand let go seconds late or
-        not at all. 0: the training likelihood as is; 1: a grip says nothing there (the hand
-        then let go of objects early, docs/control.md).
+        the let-go one follows (before it, a grip is not the one being let go). The training
+        frames come from a hand that let go by itself as the release began, so they make a
+        grip strong evidence against the release; a prosthesis grips until the controller
+        opens it. 0: the training likelihood as is; 1: a grip says nothing there.
+
+    Notes
+    -----
+    Layers without learned duration spreads (``Layers.duration_std`` None) get the
+    memoryless stay probability ``exp(-period / duration)`` instead of the gamma durations.
     """
 
-    def __init__(self, evidence_weight: float = 1.0, floor: float = 0.01,
-                 force_weight: float = 1.0, indicator_weight: float | None = None,
-                 durations: str = "gamma", min_spread: float = 0.3,
-                 emg_weight: float = 0.35, habit_kappa: float | None = None,
+    def __init__(self, floor: float = 0.01, min_spread: float = 0.3,
+                 force_weight: float = 1.0, emg_weight: float = 0.35,
                  held_weight: float = 1.0, recent_weight: float = 0.7,
-                 boundary_weight: float = 0.0, own_grip: float = 0.5) -> None:
-        self.evidence_weight = evidence_weight
+                 own_grip: float = 0.5) -> None:
         self.floor = floor
-        self.force_weight = force_weight
-        self.indicator_weight = indicator_weight
-        self.durations = durations
         self.min_spread = min_spread
+        self.force_weight = force_weight
         self.emg_weight = emg_weight
-        self.habit_kappa = habit_kappa
         self.held_weight = held_weight
         self.recent_weight = recent_weight
-        self.boundary_weight = boundary_weight
         self.own_grip = own_grip
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
@@ -336,19 +285,11 @@ class FrameTracker(BaseEstimator):
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
-        _positive(self.evidence_weight, "evidence_weight")
         _fraction(self.floor, "floor")
-        for name in ("force_weight", "emg_weight", "held_weight", "recent_weight",
-                     "boundary_weight"):
+        for name in ("force_weight", "emg_weight", "held_weight", "recent_weight"):
             w = getattr(self, name)
             if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
                 raise ValueError(f"{name} must be in [0, 100], got {w!r}")
-        if self.indicator_weight is not None:
-            _positive(self.indicator_weight, "indicator_weight")
-        if self.habit_kappa is not None:
-            _positive(self.habit_kappa, "habit_kappa", high=1e6)
-        if self.durations not in ("geometric", "gamma"):
-            raise ValueError(f"durations must be 'geometric' or 'gamma', got {self.durations!r}")
         _positive(self.min_spread, "min_spread", high=10.0)
         q = self.own_grip
         if isinstance(q, bool) or not isinstance(q, Real) or not 0.0 <= float(q) <= 1.0:
@@ -356,7 +297,7 @@ class FrameTracker(BaseEstimator):
 
     def start(self, view: AdlView, timing: Timing) -> _FrameRun:
         """The stream state of one ADL."""
-        if self.durations == "gamma" and view.duration_std is not None:
+        if view.duration_std is not None:
             return _DurationRun(self, view, timing)
         return _FrameRun(self, view, timing)
 
@@ -364,7 +305,6 @@ class FrameTracker(BaseEstimator):
 class _FrameRun(_Run):
     def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
         super().__init__(view)
-        self.weight = float(tracker.evidence_weight)
         self.floor = float(tracker.floor)
         self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
@@ -385,52 +325,13 @@ class _FrameRun(_Run):
         self._recent_prior = None if view.recent_prior is None else np.maximum(
             np.asarray(view.recent_prior, dtype=np.float64), _PROB_FLOOR)
         self.needs_emg = self.emg_weight > 0.0
-        self.habit = None if tracker.habit_kappa is None else view.habit(tracker.habit_kappa)
-        self.indicator_weight = tracker.indicator_weight
-        self.needs_indicator = tracker.indicator_weight is not None
-        self.indicator: np.ndarray | None = None
         self.belief: np.ndarray | None = None
-
-    def observe_indicator(self, n_pushed: int, states: np.ndarray) -> None:
-        """The per-state EMG indicator of the window ending now (used at the next tick)."""
-        self.indicator = np.asarray(states, dtype=np.float64)
-
-    def _habit_move(self, move: np.ndarray) -> np.ndarray:
-        """``move`` with each row's next sub-task conditioned on its predecessor: the tracked
-        previous sub-task for the tracked current one, the current one for the others (mass
-        there has moved on from it)."""
-        n = move.shape[0]
-        prev = np.full(n, n if self.current is None else self.current, dtype=np.intp)
-        if self.current is not None:
-            prev[self.current] = self.history[-1] if self.history else n
-        m = self.habit.next_rows(prev, move)
-        rows = m.sum(axis=1, keepdims=True)
-        return m / np.where(rows > 0, rows, 1.0)
-
-    def _transition(self) -> np.ndarray:
-        if self.habit is not None:
-            v = self.view
-            move = 0.5 * (v.t0 + v.t1)
-            if self.indicator is not None:
-                pi = v.indicator_prior if v.hazard is None else v.hazard.prior(
-                    v.indicator_prior, self.history)
-                move = mixed_transition(v.t0, v.t1, indicator_posterior(
-                    self.indicator, pi, float(self.indicator_weight)))
-            return v.period_transition(self._habit_move(move), self.timing.period, self.floor)
-        if self.indicator is None:
-            return self.trans
-        v = self.view
-        pi = v.indicator_prior if v.hazard is None else v.hazard.prior(v.indicator_prior,
-                                                                        self.history)
-        q = indicator_posterior(self.indicator, pi, float(self.indicator_weight))
-        return v.period_transition(mixed_transition(v.t0, v.t1, q), self.timing.period,
-                                   self.floor)
 
     def _prior(self, n_pushed: int) -> np.ndarray:
         """Predict: the belief over the current sub-task before this tick's evidence."""
         if self.belief is None:
             return self._first(n_pushed)
-        return self.belief @ self._transition()
+        return self.belief @ self.trans
 
     def _first(self, n_pushed: int) -> np.ndarray:
         prior = self.view.initial
@@ -445,8 +346,6 @@ class _FrameRun(_Run):
         # ``scaled_likelihood`` arithmetic without its per-call normalisation and clipping.
         v = self.view
         lik = np.maximum(np.asarray(post, dtype=np.float64), _PROB_FLOOR) / self._class_prior
-        if self.weight != 1.0:
-            lik = lik ** self.weight
         if self.force_weight and force is not None:
             col = self.force[:, force]
             if self._armed is not None and self._armed.any():
@@ -474,13 +373,10 @@ class _FrameRun(_Run):
             self.belief = self._prior(n_pushed)
 
     def tick(self, post: np.ndarray, n_pushed: int, force: int | None = None,
-             emg: np.ndarray | None = None, recent: np.ndarray | None = None,
-             boundary: float | None = None) -> None:
+             emg: np.ndarray | None = None, recent: np.ndarray | None = None) -> None:
         """Predict with the HMM, update with the classifier posterior of the newest window
         (and the force state ``force``, an index into ``FORCE_STATES``, the EMG sub-task
-        likelihood ``emg``, the recent-motion posterior ``recent`` and the boundary
-        probability ``boundary``, when weighted)."""
-        self._boundary = boundary
+        likelihood ``emg`` and the recent-motion posterior ``recent``, when weighted)."""
         prior = self._prior(n_pushed)
         b = self._update(self._evidence(post, force, emg, recent), prior)
         cur = int(np.argmax(b))
@@ -502,8 +398,6 @@ class _DurationRun(_FrameRun):
 
     def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
         super().__init__(tracker, view, timing)
-        from scipy.stats import gamma
-
         k = float(timing.period)
         mu = np.maximum(view.duration / k, 1.0)
         sd = np.maximum(view.duration_std / k, float(tracker.min_spread) * mu)
@@ -515,34 +409,11 @@ class _DurationRun(_FrameRun):
         self.hazard = np.clip((cdf[:, 1:] - cdf[:, :-1]) / surv, 0.0, 1.0)
         self.hazard[:, -1] = np.maximum(self.hazard[:, -1], 0.5)
         self.joint: np.ndarray | None = None  # (n, n_ticks)
-        self._fixed_move: np.ndarray | None = None  # _move() when nothing makes it vary
-        self._boundary: float | None = None
-        bw = float(tracker.boundary_weight)
-        self.needs_boundary = bw > 0.0 and view.boundary is not None
-        if self.needs_boundary:
-            rate, within = view.boundary
-            # The detector's positives are the first `within` frames of a sub-task: the ticks
-            # whose time in the current sub-task falls inside them.
-            self._bnd = (bw, min(1.0 - 1e-6, max(1e-6, float(rate))),
-                         max(1, min(n_ticks, int(np.ceil(within / k)))))
-
-    def _move(self) -> np.ndarray:
-        v = self.view
-        fixed = self.indicator is None and self.habit is None
-        if fixed and self._fixed_move is not None:
-            return self._fixed_move
-        if self.indicator is None:
-            m = 0.5 * (v.t0 + v.t1)
-        else:
-            pi = v.indicator_prior if v.hazard is None else v.hazard.prior(v.indicator_prior,
-                                                                            self.history)
-            q = indicator_posterior(self.indicator, pi, float(self.indicator_weight))
-            m = mixed_transition(v.t0, v.t1, q)
-        # Segments of the same sub-task follow each other in loops: keep the diagonal.
-        m = m / np.where(m.sum(axis=1, keepdims=True) > 0, m.sum(axis=1, keepdims=True), 1.0)
-        if fixed:
-            self._fixed_move = m
-        return m if self.habit is None else self._habit_move(m)
+        # Moving on: the DBN's two indicator matrices averaged; segments of the same
+        # sub-task follow each other in loops, so the diagonal stays.
+        m = 0.5 * (view.t0 + view.t1)
+        rows = m.sum(axis=1, keepdims=True)
+        self._move = m / np.where(rows > 0, rows, 1.0)
 
     def _prior(self, n_pushed: int) -> np.ndarray:
         n, n_ticks = self.hazard.shape
@@ -557,7 +428,7 @@ class _DurationRun(_FrameRun):
             j = np.zeros_like(self.joint)
             j[:, 1:] = stay[:, :-1]
             j[:, -1] += stay[:, -1]
-            j[:, 0] += leave @ self._move()
+            j[:, 0] += leave @ self._move
             j = (1.0 - self.floor) * j
             j[:, 0] += self.floor / n
         self.joint = j
@@ -565,12 +436,6 @@ class _DurationRun(_FrameRun):
 
     def _update(self, lik: np.ndarray, prior: np.ndarray) -> np.ndarray:
         j = self.joint * lik[:, None]
-        if self._boundary is not None and self.needs_boundary:
-            w, rate, cols = self._bnd
-            p = min(1.0 - 1e-3, max(1e-3, float(self._boundary)))
-            # Scaled likelihoods of "began within the window" and "began before it".
-            j[:, :cols] *= (p / rate) ** w
-            j[:, cols:] *= ((1.0 - p) / (1.0 - rate)) ** w
         s = j.sum()
         if s > 0 and np.isfinite(s):
             self.joint = j / s

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = ["CURRENT_STEP_FRAMES", "HELD_STATES", "HOLD_CONFIRM_FRAMES", "acc_window",
-           "boundary_windows", "current_windows", "emg_window", "held_so_far",
+           "current_windows", "emg_window", "held_so_far",
            "segment_windows"]
 
 #: Spacing of the "current sub-task" training windows, frames (20: 1 s; 10 gave no better
@@ -90,28 +90,3 @@ def held_so_far(force_states, confirm: int = HOLD_CONFIRM_FRAMES) -> np.ndarray:
             out[i:] = True
             break
     return out
-
-
-def boundary_windows(trial, within_frames: int, step: int, n_frames: int = 30
-                     ) -> tuple[np.ndarray, np.ndarray]:
-    """Windows of the boundary detector and their labels.
-
-    Returns ``X (n, 3 + n_emg + 1, n_frames)``: the accelerometer, the EMG and the force
-    state's index in ``FORCE_STATES`` of the windows ending every ``step`` frames (full
-    windows only), and ``y (n,)`` bool: a sub-task other than the trial's first began within
-    the window's last ``within_frames`` frames (the stream's start is not a boundary).
-    """
-    from shared_control.data import FORCE_STATES
-
-    codes = np.array([FORCE_STATES.index(str(f)) for f in trial.force_state], dtype=np.float64)
-    frames = np.column_stack([trial.acc, trial.emg, codes])
-    stops = np.arange(n_frames, trial.n_frames + 1, int(step))
-    if stops.size == 0:
-        return np.zeros((0, frames.shape[1], n_frames)), np.zeros(0, dtype=bool)
-    win = np.lib.stride_tricks.sliding_window_view(frames, n_frames, axis=0)
-    starts = np.array([s.start for s in trial.segments()[1:]], dtype=np.intp)
-    last = stops - 1
-    # The newest sub-task start at or before each window's last frame.
-    i = np.searchsorted(starts, last, side="right") - 1
-    since = np.where(i >= 0, last - starts[np.maximum(i, 0)], np.iinfo(np.intp).max)
-    return np.ascontiguousarray(win[stops - n_frames]), since < int(within_frames)

@@ -31,13 +31,13 @@ fitted once per run) and reused by every evaluation of the held-out trials:
   - ``integrated_true_indicator``: recognised sub-task, true indicator (isolates the
     accelerometer classifier's share of the loss);
   - ``corrected``: error correction by Bayesian forward filtering
-    (:func:`shared_control.control.filter_sequence`): the classifier posterior divided by its
-    class prior (tempered by ``evidence_weight``) is the likelihood of segment ``t-1``, combined
-    with the DBN prior carried from ``t-2``, which re-estimates segment ``t-1`` before
+    (:func:`shared_control.control.offline.filter_sequence`): the classifier posterior divided
+    by its class prior (tempered by ``evidence_weight``) is the likelihood of segment ``t-1``,
+    combined with the DBN prior carried from ``t-2``, which re-estimates segment ``t-1`` before
     predicting ``t``; the indicator is a latent node with the EMG indicator as per-state
     evidence (likelihood ratio tempered by ``indicator_weight``) and the loop hazard as prior,
     the turn count being marginalised exactly; the user's second-order habits
-    (:class:`~shared_control.control._filter.HabitContext`, the training trials' counts of
+    (:class:`~shared_control.control.offline.HabitContext`, the training trials' counts of
     ``(s_{t-2}, s_{t-1}, s_t)`` shrunk to the DBN with ``habit_kappa`` pseudo-counts) replace
     the DBN's first-order transition outside the loops' last sub-tasks;
   - ``corrected_first_order``: the same filter with the DBN's first-order transitions only
@@ -107,15 +107,8 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
                    indicator_weight=0.25, habit_kappa=1.0):
     from sklearn.base import clone
 
-    from shared_control.control import (
-        ADLHysteresis,
-        HabitContext,
-        SegmentTracker,
-        SharedController,
-        filter_sequence,
-        fit_layers,
-        segment_windows,
-    )
+    from shared_control.control import ADLHysteresis, SegmentTracker, SharedController, fit_layers
+    from shared_control.control.offline import HabitContext, filter_sequence, segment_windows
     from shared_control.recognition import SubtaskClassifier, subtask_windows
 
     mine = dataset.select(subject=subject)

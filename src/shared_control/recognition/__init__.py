@@ -14,8 +14,6 @@ sub-task from the accelerometer (MiniRocket / Rocket).
   linear discriminant of the mean log-MAV): extra evidence for the streaming controller.
 - :class:`ADLStream` — an :class:`ADLRecognizer` fed one EMG frame at a time
   (:meth:`ADLRecognizer.stream`).
-- :class:`BoundaryDetector` — whether a new sub-task just began, from :func:`boundary_features`
-  of the last :data:`BOUNDARY_FEATURE_FRAMES` accelerometer, EMG and force-state frames.
 
 Every estimator saves itself as ``to_state() -> (meta, arrays)`` and
 ``from_state(meta, arrays)`` (see :mod:`shared_control.state`).
@@ -24,39 +22,25 @@ See ``docs/recognition.md`` for windowing, parameters and measured accuracy.
 """
 
 from shared_control.recognition._adl import ADLRecognizer, indicator_segments, window_starts
-from shared_control.recognition._boundary import (
-    BOUNDARY_FEATURE_FRAMES,
-    BoundaryDetector,
-    boundary_features,
-)
-from shared_control.recognition._compiled import CompiledSubtask
+from shared_control.recognition._compiled import FEATURES, CompiledSubtask, derived_channels
 from shared_control.recognition._emg_subtask import EMGSubtaskClassifier
 from shared_control.recognition._hdc_classifier import ENCODERS, HDCClassifier
 from shared_control.recognition._sliding import SubtaskStream
 from shared_control.recognition._streaming import ADLStream, StreamingEncoder
-from shared_control.recognition._subtask import (
-    AUTO_FEATURES,
-    FEATURES,
-    SubtaskClassifier,
-    derived_channels,
-    subtask_windows,
-)
+from shared_control.recognition._subtask import AUTO_FEATURES, SubtaskClassifier, subtask_windows
 
 __all__ = [
     "AUTO_FEATURES",
-    "BOUNDARY_FEATURE_FRAMES",
     "ENCODERS",
     "FEATURES",
     "ADLRecognizer",
     "ADLStream",
-    "BoundaryDetector",
     "CompiledSubtask",
     "EMGSubtaskClassifier",
     "HDCClassifier",
     "StreamingEncoder",
     "SubtaskClassifier",
     "SubtaskStream",
-    "boundary_features",
     "derived_channels",
     "indicator_segments",
     "subtask_windows",

@@ -18,8 +18,6 @@ majority of already computed n-grams.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.utils.validation import check_is_fitted
@@ -30,25 +28,15 @@ from shared_control.recognition._hdc_classifier import (
     ENCODERS,
     HDCClassifier,
 )
+from shared_control.recognition._persist import adl_from_state, adl_to_state
+from shared_control.recognition._streaming import ADLStream, StreamingEncoder
 from shared_control.recognition._validation import check_int, check_panel
 from shared_control.recognition._windows import _ngrams, _trials, indicator_segments, window_starts
-
-if TYPE_CHECKING:
-    from shared_control.recognition._streaming import ADLStream, StreamingEncoder
 
 __all__ = ["ADLRecognizer", "indicator_segments", "window_starts"]
 
 #: Separator of the prototype names (``"adl::subtask"``, ``"subtask::0"``).
 _SEP = LABEL_SEP
-_STATE_VERSION = 1
-#: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
-_PARAM_KINDS = {"dim": int, "window_frames": int, "step_frames": int,
-                "n_levels": (int, type(None)),
-                "ngram": int, "clip_quantile": float, "temperature": float, "prototypes": str,
-                "indicator": bool, "indicator_frames": int, "indicator_ngram": int,
-                "missing_value": (float, type(None)), "encoder": str, "anchor": float,
-                "electrode_grid": (list, type(None))}
-
 
 class ADLRecognizer(BaseEstimator):
     """Recognise the ADL from 59-channel EMG windows; estimate "this is the last repetition".
@@ -477,7 +465,6 @@ class ADLRecognizer(BaseEstimator):
         window_frames : int, optional
             ADL window length (frames); default ``window_frames``.
         """
-        from shared_control.recognition._streaming import ADLStream
 
         check_is_fitted(self, "classifier_")
         return ADLStream(self, int(self.window_frames) if window_frames is None
@@ -571,8 +558,6 @@ class ADLRecognizer(BaseEstimator):
         the ``i``-th ADL of ``indicator_adls`` under ``indicator<i>`` (prototypes only: the
         indicators share the ADL classifier's encoder).
         """
-        from shared_control.recognition._persist import adl_to_state
-
         return adl_to_state(self)
 
     @classmethod
@@ -585,6 +570,4 @@ class ADLRecognizer(BaseEstimator):
             Naming the field or array that is missing, mistyped, out of range or inconsistent
             (for example a classifier whose parameters differ from the recogniser's).
         """
-        from shared_control.recognition._persist import adl_from_state
-
-        return adl_from_state(cls, meta, arrays)
+        return adl_from_state(cls, meta, arrays, HDCClassifier)

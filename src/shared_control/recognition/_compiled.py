@@ -12,18 +12,66 @@ that does the same, so an aeon upgrade that moves them fails loudly rather than 
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
 from shared_control.errors import ModelFormatError, UnknownLabelError
 from shared_control.recognition._persist import labels_from_meta, labels_to_meta
+from shared_control.recognition._sliding import SubtaskStream
 from shared_control.state import check_array, check_field, check_keys, check_type
 
-if TYPE_CHECKING:
-    from shared_control.recognition._sliding import SubtaskStream
+__all__ = ["FEATURES", "CompiledSubtask", "aeon_kernel", "derived_channels"]
 
-__all__ = ["CompiledSubtask", "aeon_kernel"]
+#: Names of the channel groups :func:`derived_channels` can produce.
+FEATURES = ("raw", "mstd", "jerk")
+
+def _moving_std(x: np.ndarray, width: int) -> np.ndarray:
+    # Causal standard deviation over the last ``width`` frames (fewer at the start), so the
+    # derived channel has the window's length and never looks at future frames.
+    n = x.shape[-1]
+    c1 = np.cumsum(x, axis=-1)
+    c2 = np.cumsum(x * x, axis=-1)
+    c1 = np.concatenate([np.zeros_like(c1[..., :1]), c1], axis=-1)
+    c2 = np.concatenate([np.zeros_like(c2[..., :1]), c2], axis=-1)
+    hi = np.arange(1, n + 1)
+    lo = np.maximum(hi - width, 0)
+    cnt = (hi - lo).astype(np.float64)
+    s1 = c1[..., hi] - c1[..., lo]
+    s2 = c2[..., hi] - c2[..., lo]
+    var = np.maximum(s2 / cnt - (s1 / cnt) ** 2, 0.0)
+    return np.sqrt(var)
+
+
+def derived_channels(X: np.ndarray, features=FEATURES, width: int = 10) -> np.ndarray:
+    """Stack the requested channel groups of windows ``(n_cases, n_channels, n_frames)``.
+
+    Parameters
+    ----------
+    X : (n_cases, n_channels, n_frames) float
+    features : sequence of {"raw", "mstd", "jerk"}
+        ``raw`` the input, ``mstd`` the causal moving standard deviation over ``width`` frames,
+        ``jerk`` the first difference (frame to frame, 0 for the first frame).
+    width : int
+        Moving-window length in frames.
+
+    Returns
+    -------
+    (n_cases, len(features) * n_channels, n_frames) float64, groups in ``features`` order.
+    """
+    parts = []
+    for f in features:
+        if f == "raw":
+            parts.append(X)
+        elif f == "mstd":
+            parts.append(_moving_std(X, width))
+        elif f == "jerk":
+            parts.append(np.diff(X, axis=-1, prepend=X[..., :1]))
+        else:
+            raise ValueError(f"unknown feature {f!r}; choose from {FEATURES}")
+    return np.ascontiguousarray(np.concatenate(parts, axis=1))
+
+
 
 _STATE_VERSION = 1
 #: The MiniRocket parameter arrays, in aeon's tuple order, with their dtypes.
@@ -136,8 +184,6 @@ class CompiledSubtask:
 
         ``n_jobs`` numba threads (one window is too little work to share: 1 by default).
         """
-        from shared_control.recognition._subtask import derived_channels
-
         z = derived_channels(self._check(windows), self.features, self.std_frames)
         x = np.ascontiguousarray(z, dtype=np.float32)
         import numba
@@ -203,7 +249,6 @@ class CompiledSubtask:
             When ``window_frames`` is shorter than :attr:`min_frames`, or ``query_every``
             is not a positive integer.
         """
-        from shared_control.recognition._sliding import SubtaskStream
 
         return SubtaskStream(self, window_frames, query_every)
 
@@ -233,8 +278,6 @@ class CompiledSubtask:
         ModelFormatError
             Naming the field or array at fault.
         """
-        from shared_control.recognition._subtask import FEATURES
-
         check_type(meta, "CompiledSubtask", (_STATE_VERSION,))
         check_keys(meta, ("labels", "classes", "features", "std_frames", "kind", "temperature",
                           "n_axes"))

@@ -19,8 +19,6 @@ re-encoding old ones). Prediction is the prototype of highest Hamming similarity
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
-
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.utils.validation import check_is_fitted
@@ -30,6 +28,8 @@ from shared_control._rng import as_generator
 from shared_control.errors import UnknownLabelError
 from shared_control.recognition import _kernels
 from shared_control.recognition._adapt import blend_memory, check_grid, choose_shift, value_range
+from shared_control.recognition._persist import hdc_from_state, hdc_to_state
+from shared_control.recognition._streaming import StreamingEncoder
 from shared_control.recognition._validation import (
     check_int,
     check_labels,
@@ -37,9 +37,6 @@ from shared_control.recognition._validation import (
     check_real,
     softmax,
 )
-
-if TYPE_CHECKING:
-    from shared_control.recognition._streaming import StreamingEncoder
 
 __all__ = ["ENCODERS", "HDCClassifier"]
 
@@ -427,7 +424,6 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
 
     def streaming_encoder(self, window_frames: int) -> StreamingEncoder:
         """A frame-by-frame encoder that keeps the bundle of the last ``window_frames`` frames."""
-        from shared_control.recognition._streaming import StreamingEncoder
 
         check_is_fitted(self, "memory_")
         return StreamingEncoder(self, window_frames)
@@ -551,8 +547,6 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
             ``spatial_tie``, ``window_tie``, ``anchor_vector`` uint64 ``(n_words,)`` and
             ``anchor_weight`` int64 ``()``.
         """
-        from shared_control.recognition._persist import hdc_to_state
-
         return hdc_to_state(self, include_encoder)
 
     @classmethod
@@ -574,16 +568,9 @@ class HDCClassifier(ClassifierMixin, BaseEstimator):
             Naming the field or array that is missing, mistyped, out of range, of the wrong
             shape, non-finite or inconsistent with the others.
         """
-        from shared_control.recognition._persist import hdc_from_state
-
         return hdc_from_state(cls, meta, arrays, encoder_from)
 
 
-_STATE_VERSION = 1
-#: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
-_PARAM_KINDS = {"dim": int, "n_levels": (int, type(None)), "ngram": int, "clip_quantile": float,
-                "temperature": float, "missing_value": (float, type(None)), "encoder": str,
-                "anchor": float}
 _ENCODER_ATTRS = ("channel_low_", "channel_high_", "_inv_span", "channel_vectors_",
                   "level_vectors_", "_table", "_spatial_tie", "_window_tie", "anchor_vector_",
                   "anchor_weight_", "n_channels_", "n_features_in_")

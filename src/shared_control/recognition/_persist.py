@@ -14,6 +14,7 @@ import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
 from shared_control import hdc
+from shared_control.data import LABEL_SEP
 from shared_control.errors import ModelFormatError
 from shared_control.state import (
     check_array,
@@ -27,6 +28,23 @@ from shared_control.state import (
 __all__ = ["check_hv_array", "check_params", "labels_from_meta", "labels_to_meta"]
 
 _KINDS = {"str": str, "int": int, "float": float, "bool": bool}
+
+
+# The file forms of HDCClassifier and ADLRecognizer: versions and stored parameters.
+_HDC_VERSION = 1
+#: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
+_HDC_PARAMS = {"dim": int, "n_levels": (int, type(None)), "ngram": int, "clip_quantile": float,
+                "temperature": float, "missing_value": (float, type(None)), "encoder": str,
+                "anchor": float}
+_ADL_VERSION = 1
+#: Constructor parameters stored in a state (``random_state`` only draws the vectors in fit).
+_ADL_PARAMS = {"dim": int, "window_frames": int, "step_frames": int,
+                "n_levels": (int, type(None)),
+                "ngram": int, "clip_quantile": float, "temperature": float, "prototypes": str,
+                "indicator": bool, "indicator_frames": int, "indicator_ngram": int,
+                "missing_value": (float, type(None)), "encoder": str, "anchor": float,
+                "electrode_grid": (list, type(None))}
+
 
 
 def labels_to_meta(classes) -> dict[str, Any]:
@@ -124,11 +142,9 @@ def check_params(meta: Mapping[str, Any], make: Callable[..., Any], fields: dict
 
 def hdc_from_state(cls, meta, arrays, encoder_from=None):
     """The body of :meth:`HDCClassifier.from_state` (see there)."""
-    from shared_control.recognition._hdc_classifier import _PARAM_KINDS, _STATE_VERSION
-
-    check_type(meta, "HDCClassifier", (_STATE_VERSION,))
+    check_type(meta, "HDCClassifier", (_HDC_VERSION,))
     check_keys(meta, ("params", "classes", "n_channels", "encoder", "memory"))
-    clf = check_params(meta, cls, _PARAM_KINDS)
+    clf = check_params(meta, cls, _HDC_PARAMS)
     dim, n_levels = int(clf.dim), clf.n_levels_
     classes = labels_from_meta(meta, "classes")
     n_ch = check_field(meta, "n_channels", int, low=1)
@@ -194,17 +210,15 @@ def hdc_from_state(cls, meta, arrays, encoder_from=None):
     return clf
 
 
-def adl_from_state(cls, meta, arrays):
-    """The body of :meth:`ADLRecognizer.from_state` (see there)."""
-    from shared_control.recognition._adl import _PARAM_KINDS, _SEP, _STATE_VERSION
-    from shared_control.recognition._hdc_classifier import HDCClassifier
-
-    check_type(meta, "ADLRecognizer", (_STATE_VERSION,))
+def adl_from_state(cls, meta, arrays, classifier_cls):
+    """The body of :meth:`ADLRecognizer.from_state` (see there); ``classifier_cls`` reads its
+    HDC classifiers."""
+    check_type(meta, "ADLRecognizer", (_ADL_VERSION,))
     adls = check_field(meta, "indicator_adls", list)
     check_keys(meta, ("params", "n_channels", "recurrent", "indicator_adls", "classifier"),
                [f"indicator{i}" for i in range(len(adls))])
-    rec = check_params(meta, cls, _PARAM_KINDS)
-    clf = HDCClassifier.from_state(*unnest("classifier", meta, arrays))
+    rec = check_params(meta, cls, _ADL_PARAMS)
+    clf = classifier_cls.from_state(*unnest("classifier", meta, arrays))
     for k, v in (("dim", rec.dim), ("n_levels", rec.n_levels), ("ngram", rec.ngram),
                  ("clip_quantile", rec.clip_quantile), ("temperature", rec.temperature),
                  ("missing_value", rec.missing_value), ("encoder", rec.encoder),
@@ -220,9 +234,9 @@ def adl_from_state(cls, meta, arrays):
         raise ModelFormatError("state field 'classifier/classes': ADL prototypes are named "
                                "by strings")
     names = [str(c) for c in clf.classes_]
-    if rec.prototypes == "subtask" and any(_SEP not in c for c in names):
+    if rec.prototypes == "subtask" and any(LABEL_SEP not in c for c in names):
         raise ModelFormatError(f"state field 'classifier/classes': prototypes must be "
-                               f"named 'adl{_SEP}subtask'")
+                               f"named 'adl{LABEL_SEP}subtask'")
     rec.classifier_ = clf
     rec._set_prototypes(clf.classes_)
     known = set(rec.classes_.tolist())
@@ -240,16 +254,16 @@ def adl_from_state(cls, meta, arrays):
     for i, a in enumerate(adls):
         if not isinstance(a, str) or a not in known:
             raise ModelFormatError(f"state field 'indicator_adls': unknown ADL {a!r}")
-        ind = HDCClassifier.from_state(*unnest(f"indicator{i}", meta, arrays),
+        ind = classifier_cls.from_state(*unnest(f"indicator{i}", meta, arrays),
                                        encoder_from=clf)
         if ind.ngram != rec.indicator_ngram or ind.temperature != rec.temperature:
             raise ModelFormatError(f"state field 'indicator{i}/params': ngram or "
                                    "temperature differs from the recogniser's")
         for c in ind.classes_:
-            parts = str(c).rsplit(_SEP, 1)
+            parts = str(c).rsplit(LABEL_SEP, 1)
             if ind.classes_.dtype.kind != "U" or len(parts) != 2 or parts[1] not in ("0", "1"):
                 raise ModelFormatError(f"state field 'indicator{i}/classes': expected "
-                                       f"'subtask{_SEP}0' / 'subtask{_SEP}1', got {c!r}")
+                                       f"'subtask{LABEL_SEP}0' / 'subtask{LABEL_SEP}1', got {c!r}")
         rec.indicators_[a] = ind
     rec.n_channels_ = n_ch
     return rec
@@ -257,11 +271,9 @@ def adl_from_state(cls, meta, arrays):
 
 def hdc_to_state(clf, include_encoder: bool) -> tuple[dict, dict[str, np.ndarray]]:
     """The body of :meth:`HDCClassifier.to_state` (see there)."""
-    from shared_control.recognition._hdc_classifier import _PARAM_KINDS, _STATE_VERSION
-
     check_is_fitted(clf, "memory_")
-    meta: dict = {"type": "HDCClassifier", "version": _STATE_VERSION,
-                  "params": {k: getattr(clf, k) for k in _PARAM_KINDS},
+    meta: dict = {"type": "HDCClassifier", "version": _HDC_VERSION,
+                  "params": {k: getattr(clf, k) for k in _HDC_PARAMS},
                   "classes": labels_to_meta(clf.classes_),
                   "n_channels": int(clf.n_channels_),
                   "encoder": "own" if include_encoder else "shared"}
@@ -283,13 +295,11 @@ def hdc_to_state(clf, include_encoder: bool) -> tuple[dict, dict[str, np.ndarray
 
 def adl_to_state(rec) -> tuple[dict, dict[str, np.ndarray]]:
     """The body of :meth:`ADLRecognizer.to_state` (see there)."""
-    from shared_control.recognition._adl import _PARAM_KINDS, _STATE_VERSION
-
     check_is_fitted(rec, "classifier_")
-    meta: dict = {"type": "ADLRecognizer", "version": _STATE_VERSION,
+    meta: dict = {"type": "ADLRecognizer", "version": _ADL_VERSION,
                   "params": {k: (np.asarray(v).tolist() if k == "electrode_grid"
                                  and v is not None else v)
-                             for k in _PARAM_KINDS for v in [getattr(rec, k)]},
+                             for k in _ADL_PARAMS for v in [getattr(rec, k)]},
                   "n_channels": int(rec.n_channels_),
                   "recurrent": {a: list(v) for a, v in rec.recurrent_.items()},
                   "indicator_adls": list(rec.indicators_)}

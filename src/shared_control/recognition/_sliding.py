@@ -44,7 +44,7 @@ this keeps the result exact and is rare (none on the synthetic twin's data).
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -67,9 +67,6 @@ from shared_control.recognition._sliding_kernels import (
     _push,
     _query,
 )
-
-if TYPE_CHECKING:
-    from shared_control.recognition._compiled import CompiledSubtask
 
 __all__ = ["SubtaskStream"]
 
@@ -125,7 +122,7 @@ class SubtaskStream:
     n_axes : int
     """
 
-    def __init__(self, compiled: CompiledSubtask, window_frames: int,
+    def __init__(self, compiled: Any, window_frames: int,
                  query_every: int = 1) -> None:
         w = int(window_frames)
         if isinstance(window_frames, bool) or w != window_frames or w < compiled.min_frames:

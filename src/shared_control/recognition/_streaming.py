@@ -2,17 +2,13 @@
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 from sklearn.utils.validation import check_is_fitted
 
 from shared_control.recognition import _kernels
 from shared_control.recognition._validation import check_int
-
-if TYPE_CHECKING:
-    from shared_control.recognition._adl import ADLRecognizer
-    from shared_control.recognition._hdc_classifier import HDCClassifier
 
 __all__ = ["ADLStream", "StreamingEncoder"]
 
@@ -33,7 +29,7 @@ class StreamingEncoder:
         Window length (frames), at least the classifier's ``ngram``.
     """
 
-    def __init__(self, classifier: HDCClassifier, window_frames: int) -> None:
+    def __init__(self, classifier: Any, window_frames: int) -> None:
         check_is_fitted(classifier, "channel_vectors_")
         classifier._ensure_table()
         self.classifier = classifier
@@ -178,7 +174,7 @@ class ADLStream:
     n_channels : int
     """
 
-    def __init__(self, recognizer: ADLRecognizer, window_frames: int) -> None:
+    def __init__(self, recognizer: Any, window_frames: int) -> None:
         check_is_fitted(recognizer, "classifier_")
         self.recognizer = recognizer
         self._encoder = recognizer.classifier_.streaming_encoder(window_frames)

@@ -14,15 +14,12 @@ from sklearn.preprocessing import StandardScaler
 from sklearn.utils.validation import check_is_fitted
 
 from shared_control.errors import ModelFormatError, UnknownLabelError
-from shared_control.recognition._compiled import CompiledSubtask
+from shared_control.recognition._compiled import FEATURES, CompiledSubtask, derived_channels
 from shared_control.recognition._persist import check_params
 from shared_control.recognition._validation import check_int, check_panel
 from shared_control.state import check_field, check_keys, check_type, nest, unnest
 
-__all__ = ["AUTO_FEATURES", "FEATURES", "SubtaskClassifier", "derived_channels", "subtask_windows"]
-
-#: Names of the channel groups :func:`derived_channels` can produce.
-FEATURES = ("raw", "mstd", "jerk")
+__all__ = ["AUTO_FEATURES", "SubtaskClassifier", "subtask_windows"]
 
 #: The feature sets ``features="auto"`` chooses between (by held-out accuracy on the fit data).
 AUTO_FEATURES = (("raw",), ("raw", "mstd", "jerk"))
@@ -35,52 +32,6 @@ _STATE_VERSION = 1
 #: in fit; not ``n_jobs``: a run-time choice).
 _PARAM_KINDS = {"kernel": str, "n_kernels": int, "features": (tuple, str), "std_frames": int,
                 "classifier": str, "C": float}
-
-
-def _moving_std(x: np.ndarray, width: int) -> np.ndarray:
-    # Causal standard deviation over the last ``width`` frames (fewer at the start), so the
-    # derived channel has the window's length and never looks at future frames.
-    n = x.shape[-1]
-    c1 = np.cumsum(x, axis=-1)
-    c2 = np.cumsum(x * x, axis=-1)
-    c1 = np.concatenate([np.zeros_like(c1[..., :1]), c1], axis=-1)
-    c2 = np.concatenate([np.zeros_like(c2[..., :1]), c2], axis=-1)
-    hi = np.arange(1, n + 1)
-    lo = np.maximum(hi - width, 0)
-    cnt = (hi - lo).astype(np.float64)
-    s1 = c1[..., hi] - c1[..., lo]
-    s2 = c2[..., hi] - c2[..., lo]
-    var = np.maximum(s2 / cnt - (s1 / cnt) ** 2, 0.0)
-    return np.sqrt(var)
-
-
-def derived_channels(X: np.ndarray, features=FEATURES, width: int = 10) -> np.ndarray:
-    """Stack the requested channel groups of windows ``(n_cases, n_channels, n_frames)``.
-
-    Parameters
-    ----------
-    X : (n_cases, n_channels, n_frames) float
-    features : sequence of {"raw", "mstd", "jerk"}
-        ``raw`` the input, ``mstd`` the causal moving standard deviation over ``width`` frames,
-        ``jerk`` the first difference (frame to frame, 0 for the first frame).
-    width : int
-        Moving-window length in frames.
-
-    Returns
-    -------
-    (n_cases, len(features) * n_channels, n_frames) float64, groups in ``features`` order.
-    """
-    parts = []
-    for f in features:
-        if f == "raw":
-            parts.append(X)
-        elif f == "mstd":
-            parts.append(_moving_std(X, width))
-        elif f == "jerk":
-            parts.append(np.diff(X, axis=-1, prepend=X[..., :1]))
-        else:
-            raise ValueError(f"unknown feature {f!r}; choose from {FEATURES}")
-    return np.ascontiguousarray(np.concatenate(parts, axis=1))
 
 
 def _softmax(z: np.ndarray) -> np.ndarray:
