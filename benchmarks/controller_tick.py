@@ -99,7 +99,7 @@ def settings(text: str) -> dict:
     """``SharedController`` keyword arguments from JSON; ``{"ClassName": {...}}`` values build
     the public parameter objects of ``shared_control.control`` (trackers, policies)::
 
-        {"actuation_policy": {"ActuationPolicy": {"warmup": "safe"}}, "subtask_every_frames": 5}
+        {"actuation_policy": {"ActuationPolicy": {"protect_grip": false}}, "dim": 2048}
     """
     import shared_control.control as control
 

@@ -70,7 +70,6 @@ ABLATION = [
     [{}, {"subtask_tracker": {"FrameTracker": {"recent_weight": 0.0}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"held_weight": 0.0}}}],
     [{}, {"subtask_tracker": {"FrameTracker": {"own_grip": 0.0}}}],
-    [{}, {"actuation_policy": {"ActuationPolicy": {"warmup": "safe"}}}],
     [{}, {"warmup_frames": 5}],
     [{}, {"subtask_every_frames": 5}],
     [{}, {"subtask_every_frames": 5,

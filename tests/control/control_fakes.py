@@ -67,6 +67,7 @@ class FakeLayers:
     n_emg_channels = N_CH
     min_emg_frames = 1
     subtask_window_frames = 10
+    frame_rate_hz = 20.0
 
     def __init__(self, seg_frames=30, confusion=None, sub_conf=0.8, recall_conf=0.9):
         self.seg_frames = seg_frames

@@ -45,11 +45,17 @@ def dataset():
 
 
 def fit(profile, data, params: dict):
-    from shared_control.control import SharedController
+    """The controller of one setting, its layers fitted with fixed sizes (those of the
+    recording: every evidence model, 168 kernels for the sub-task and accelerometer ADL
+    classifiers, 2,000 for the recent-motion one)."""
+    from shared_control.control import SharedController, fit_layers
 
-    return SharedController(profile, dim=DIM, n_kernels=N_KERNELS,
-                            acc_adl_kernels=ACC_ADL_KERNELS, random_state=0,
-                            **params).fit(data.select(trials=[0, 1]))
+    probe = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0, **params)
+    kw = probe.layer_params() | {"acc_adl_kernels": ACC_ADL_KERNELS, "recent_kernels": 2_000,
+                                 "emg_subtask_frames": 5, "recent_window_frames": 30}
+    layers = fit_layers(profile, data.select(trials=[0, 1]), **kw)
+    return SharedController.from_layers(profile, layers, dim=DIM, n_kernels=N_KERNELS,
+                                        random_state=0, **params)
 
 
 def streams(data) -> dict[str, list[tuple]]:

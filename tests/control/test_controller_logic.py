@@ -219,14 +219,6 @@ def test_evidence_weights_are_checked():
         make(subtask_tracker=FrameTracker(held_weight=-1.0)).check_params()
 
 
-def test_frame_tracking_without_first_subtask_waits_for_the_classifier():
-    ctrl = make(first_subtask=False)
-    emg, acc, _ = stream(0)
-    out = run(ctrl, emg, acc)
-    assert all(d.reason == "no_subtask" for d in out[19:100])
-    assert not out[110].safe
-
-
 def test_correction_off_uses_dbn_next_of_recognised_label():
     ctrl = make(adl_tracker=ADLHysteresis(), subtask_tracker=SegmentTracker(correction=False),
                 subtask_every_frames=10)
@@ -369,8 +361,8 @@ def test_invalid_parameters_raise():
         make(subtask_tracker="hmm")
     with pytest.raises(ValueError, match="warmup_frames"):
         make(warmup_frames=101)
-    with pytest.raises(ValueError, match="floor"):
-        make(subtask_tracker=FrameTracker(floor=1.0))
+    with pytest.raises(ValueError, match="recent_weight"):
+        make(subtask_tracker=FrameTracker(recent_weight=-1.0))
     with pytest.raises(ValueError, match="stuck_frames"):
         make(sensor_check=SensorCheck(stuck_frames=1))
     for bad in (-1, 101, 2.5, None):
@@ -382,9 +374,6 @@ def test_invalid_parameters_raise():
             make(adl_tracker=ADLFilter(change_frames=bad))
     with pytest.raises(ValueError, match=r"change_frames \(101\) must not exceed"):
         make(adl_tracker=ADLFilter(change_frames=101))
-    for bad in (1.0, -0.1, "high"):
-        with pytest.raises(ValueError, match="change_confidence"):
-            make(adl_tracker=ADLFilter(change_frames=30, change_confidence=bad))
 
 
 def test_tracker_parameters_are_nested_sklearn_parameters():

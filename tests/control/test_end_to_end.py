@@ -338,16 +338,40 @@ def test_a_file_saved_before_the_onset_windows_loads_as_fitted_without_them(tmp_
     assert SharedController.load(tmp_path / "old").subtask_onset_frames == 0
 
 
-def test_a_file_saved_before_the_cv_choice_loads_as_fitted_by_windows(tmp_path, fitted):
+def test_removed_options_load_at_their_fixed_values_and_are_refused_otherwise(tmp_path,
+                                                                               fitted):
+    # A file of an earlier version carries options this one no longer has: at the value
+    # they now always have the model loads and decides as saved; any other value is refused.
     from shared_control import state
 
-    d = _saved(tmp_path, fitted, "cv")
-    assert SharedController.load(d).subtask_cv == "trials"
+    d = _saved(tmp_path, fitted, "removed")
     meta, arrays = state.load_state(d, kind="SharedController")
-    old = copy.deepcopy(meta)
-    del old["params"]["subtask_cv"]
-    state.save_state(tmp_path / "old", old, arrays, kind="SharedController")
-    assert SharedController.load(tmp_path / "old").subtask_cv == "windows"
+    trial_free = copy.deepcopy(meta)
+    p = trial_free["params"]
+    p.update(first_subtask=True, frame_rate_hz=20.0, recall_variant="two_pv",
+             acc_adl_kernels=2000, emg_subtask_frames=5, subtask_cv="windows",
+             subtask_window_frames=None)
+    p["subtask_tracker"]["params"].update(evidence_weight=1.0, boundary_weight=0.0,
+                                          floor=0.01, durations="gamma")
+    p["adl_tracker"]["params"].update(exponent=1.0, change_confidence=0.999)
+    p["actuation_policy"]["params"].update(dwell_frames=1, warmup="prior")
+    p["sensor_check"]["params"].update(acc_limit_g=8.0)
+    del trial_free["layers"]["frame_rate_hz"]
+    state.save_state(tmp_path / "old", trial_free, arrays, kind="SharedController")
+    old = SharedController.load(tmp_path / "old")
+    assert old.frame_rate_hz_ == 20.0
+    assert old.subtask_tracker_.get_params() == fitted.subtask_tracker_.get_params()
+    for where, name, value in (("params", "first_subtask", False),
+                               ("subtask_tracker", "boundary_weight", 1.0),
+                               ("adl_tracker", "exponent", 0.5),
+                               ("actuation_policy", "dwell_frames", 2),
+                               ("sensor_check", "emg_tolerance", 0.1)):
+        bad = copy.deepcopy(trial_free)
+        target = bad["params"] if where == "params" else bad["params"][where]["params"]
+        target[name] = value
+        state.save_state(tmp_path / name, bad, arrays, kind="SharedController")
+        with pytest.raises(ModelFormatError, match=rf"{name}={value!r}"):
+            SharedController.load(tmp_path / name)
 
 
 def test_the_cv_choice_reaches_each_classifier(profile, dataset, monkeypatch):
@@ -375,8 +399,6 @@ def test_the_cv_choice_reaches_each_classifier(profile, dataset, monkeypatch):
     for name in ("subtask_cv", "acc_adl_cv"):
         with pytest.raises(ValueError, match=name):
             fit_layers(profile, train, **{name: "folds"}, **kw)
-    with pytest.raises(ValueError, match="subtask_cv"):
-        SharedController(profile, dim=DIM, n_kernels=N_KERNELS, subtask_cv="folds").fit(train)
 
 
 def test_held_so_far_needs_a_confirmed_hold():

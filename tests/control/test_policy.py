@@ -89,16 +89,13 @@ def test_warm_up_sends_the_start_actuation_only_with_nothing_in_the_hand():
     out = [r.decide(*f) for f in (warming, touching, warming, other_fault, warming, live)]
     assert [a for a, _ in out] == ["open_hand", "hold", "open_hand", "hold", "open_hand",
                                    "open_hand"]
-    # warmup="safe", or no first sub-tasks given: the safe actuation, as before
-    for pol, init in ((ActuationPolicy(opening=OPENING, warmup="safe"), first),
-                      (ActuationPolicy(opening=OPENING), None)):
-        r = pol.start(Profile(), ("pour",), init)
-        assert r.decide(*warming) == ("hold", "")
+    # without the first sub-tasks there is no start actuation: the safe one goes
+    r = ActuationPolicy(opening=OPENING).start(Profile(), ("pour",), None)
+    assert r.decide(*warming) == ("hold", "")
 
 
 def test_bad_parameters():
-    for bad in (dict(release_confidence=2.0), dict(opening="open_hand"), dict(protect_grip=1),
-                dict(warmup="open")):
+    for bad in (dict(release_confidence=2.0), dict(opening="open_hand"), dict(protect_grip=1)):
         with pytest.raises(ValueError):
             ActuationPolicy(**bad).check()
     with pytest.raises(ValueError, match="not in profile"):

@@ -677,7 +677,7 @@ def check_against_model(ctl: SharedController, trial: Trial, replay: Path, model
     if trial.acc.shape[1] != 3:
         raise UsageError(f"{replay}: trial {trial.id} has an accelerometer with "
                          f"{trial.acc.shape[1]} axes; the model needs 3")
-    rate = float(ctl.frame_rate_hz)
+    rate = float(ctl.frame_rate_hz_)
     if abs(float(trial.frame_rate_hz) - rate) > 1e-6 * rate:
         raise UsageError(f"{replay}: trial {trial.id} has {trial.frame_rate_hz:g} Hz frames; "
                          f"the model {model} expects {rate:g} Hz")

@@ -152,9 +152,7 @@ def cmd_fit(args: argparse.Namespace) -> int:
     dataset = _select(dataset, args)
     pipeline.check_dataset(dataset, str(args.data))
     data_warnings(dataset, ("one_adl", "constant_acc", "constant_emg"))
-    rate = float(dataset.trials[0].frame_rate_hz)
-    params = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": args.seed,
-              "frame_rate_hz": rate}
+    params = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": args.seed}
     ctl = SharedController(profile, **params)
     console = pipeline.progress_console()
     with pipeline.step_progress(console, f"fitting on {len(dataset)} trials") as progress:

@@ -70,7 +70,7 @@ def _info_model(path: Path) -> None:
 
         ctl = SharedController.load(path)
         print(f"profile: {ctl.profile.name!r}; ADLs: {', '.join(ctl.subtasks_)}")
-        print(f"EMG channels: {ctl.n_emg_channels_}; frame rate: {ctl.frame_rate_hz:g} Hz; "
+        print(f"EMG channels: {ctl.n_emg_channels_}; frame rate: {ctl.frame_rate_hz_:g} Hz; "
               f"D = {ctl.dim}; ROCKET kernels: {ctl.n_kernels}; window: {ctl.window_frames} "
               "frames")
     if not prov:

@@ -15,7 +15,12 @@ from sklearn.base import BaseEstimator
 
 from shared_control.control._trackers import _count, _fraction
 
-__all__ = ["ADLFilter", "ADLHysteresis"]
+__all__ = ["CHANGE_CONFIDENCE", "ADLFilter", "ADLHysteresis"]
+
+#: Probability of another ADL on the change watch's recent frames that restarts the EMG window
+#: (0.9 and 0.99 restarted on the recent window's mistakes, 0.9999 was later;
+#: docs/tuning-log.md).
+CHANGE_CONFIDENCE = 0.999
 
 
 class ADLFilter(BaseEstimator):
@@ -35,13 +40,11 @@ class ADLFilter(BaseEstimator):
         Change watch, for a user who goes on to the next ADL without a reset: between the
         recognitions the controller also recognises the ADL of the last ``change_frames``
         EMG frames alone; when that gives another ADL than the tracked one a probability of
-        at least ``change_confidence``, it restarts its EMG window, so the new frames are
+        at least :data:`CHANGE_CONFIDENCE`, it restarts its EMG window, so the new frames are
         recognised on their own, on partial windows as after a reset, instead of after they
         fill the whole window. None: no watch. The default (30 frames, 0.999) was chosen on
         the tuning subjects of the twin streamed as sessions of six ADLs without a reset;
         lower confidences restart on the recent window's mistakes (docs/tuning-log.md).
-    change_confidence : float
-        See ``change_frames``; in [0, 1).
     held_switch_prob : float or None
         ``switch_prob`` while the hand holds an object (a grip confirmed for
         ``HOLD_CONFIRM_FRAMES``): an ADL of the profile begins with a reach of the empty hand
@@ -53,12 +56,10 @@ class ADLFilter(BaseEstimator):
 
     def __init__(self, switch_prob: float = 0.02,
                  acc_weight: float = 1.0, change_frames: int | None = 30,
-                 change_confidence: float = 0.999,
                  held_switch_prob: float | None = 1e-5) -> None:
         self.switch_prob = switch_prob
         self.acc_weight = acc_weight
         self.change_frames = change_frames
-        self.change_confidence = change_confidence
         self.held_switch_prob = held_switch_prob
 
     def check(self, window_frames: int | None = None) -> None:
@@ -73,15 +74,19 @@ class ADLFilter(BaseEstimator):
             if window_frames is not None and self.change_frames > window_frames:
                 raise ValueError(f"adl_tracker.change_frames ({self.change_frames}) must not "
                                  f"exceed window_frames ({window_frames})")
-        _fraction(self.change_confidence, "change_confidence")
         if self.held_switch_prob is not None:
             _fraction(self.held_switch_prob, "held_switch_prob")
+
+    def terms(self) -> frozenset[str]:
+        """The evidence sources this tracker weighs: ``"acc"`` (the accelerometer ADL
+        classifier, fitted and saved only then) when ``acc_weight`` > 0."""
+        return frozenset({"acc"}) if float(self.acc_weight) > 0.0 else frozenset()
 
     def start(self, n_adls: int) -> _ADLFilterRun:
         """A fresh stream state over ``n_adls`` ADLs."""
         held = None if self.held_switch_prob is None else float(self.held_switch_prob)
         watch = None if self.change_frames is None else (int(self.change_frames),
-                                                         float(self.change_confidence))
+                                                         CHANGE_CONFIDENCE)
         return _ADLFilterRun(float(self.switch_prob), float(self.acc_weight), n_adls, held,
                              watch)
 
@@ -99,8 +104,8 @@ class _ADLFilterRun:
 
     def change_seen(self, emg_stream, holding: bool) -> bool:
         """The change watch: whether the last ``change_frames`` EMG frames alone give another
-        ADL than the tracked one with at least ``change_confidence`` (never while the hand
-        holds an object under the hold rule). True: restart the EMG window."""
+        ADL than the tracked one with at least :data:`CHANGE_CONFIDENCE` (never while the
+        hand holds an object under the hold rule). True: restart the EMG window."""
         if self.watch is None or (self.hold_rule and holding):
             return False
         frames, confidence = self.watch
@@ -139,6 +144,10 @@ class ADLHysteresis(BaseEstimator):
     def check(self, window_frames: int | None = None) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         _count(self.n, "n")
+
+    def terms(self) -> frozenset[str]:
+        """The evidence sources this tracker weighs: the EMG recognizer alone."""
+        return frozenset()
 
     def start(self, n_adls: int) -> _ADLHysteresisRun:
         """A fresh stream state (``n_adls`` is not needed)."""

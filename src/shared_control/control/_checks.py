@@ -71,5 +71,8 @@ def check_trials(trials: list, profile, window_frames: int) -> None:
     n_ch = {int(t.emg.shape[1]) for t in trials}
     if len(n_ch) > 1:
         raise DataFormatError(f"the trials have different EMG channel counts {sorted(n_ch)}")
+    rates = {float(t.frame_rate_hz) for t in trials}
+    if len(rates) > 1:
+        raise DataFormatError(f"the trials have different frame rates {sorted(rates)} Hz")
 
 

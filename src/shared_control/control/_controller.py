@@ -6,6 +6,12 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 
 from shared_control.control._adl_trackers import ADLFilter
+from shared_control.control._fit import (
+    EMG_SUBTASK_FRAMES,
+    RECENT_WINDOW_FRAMES,
+    fit_layers,
+    side_kernels,
+)
 from shared_control.control._params import DEFAULT_THRESHOLDS, check_scalars
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._sensors import SensorCheck
@@ -31,82 +37,71 @@ class SharedController(BaseEstimator):
         The user's ADLs, sub-tasks and actuations.
     dim : int
         Hypervector dimension D of the HDC layers (ADL recognizer, indicator, recall), bits.
-    recall_variant : str
-        ``ReactiveRecall`` variant (``"two_pv"`` is the paper's adopted model).
     confidence_threshold : float, dict or None
         Minimum confidence per layer (``"adl"``, ``"subtask"``, ``"intent"``, ``"recall"``);
         a number applies to every layer; None uses :data:`DEFAULT_THRESHOLDS`.
     subtask_every_frames : int
         Period of the sub-task classifier, frames (3: chosen on the tuning subjects of the
-        twin, docs/control.md).
+        twin; docs/tuning-log.md).
     adl_every_frames : int
         Period of the ADL recognizer on full windows, frames (40 = the paper's 2 s shift).
     window_frames : int
         Length of the EMG and accelerometer windows, frames (100 = 5 s at 20 Hz).
     warmup_frames : int or None
         Frames buffered after a (re)start before the first decision (``warming_up`` until
-        then; at least the EMG encoder's n-gram; 20 = 1 s, as 5 lost closed-loop grasps,
-        docs/control.md). Until the window is full the ADL is recognised on the partial EMG
-        window every ``subtask_every_frames`` frames; None: ``window_frames``.
-    first_subtask : bool
-        Before the tracker's first classification in an ADL, take the DBN's most probable
-        first sub-task as the current one (a trial starts at its first sub-task) instead of
-        answering ``no_subtask``.
+        then; at least the EMG encoder's n-gram; 20 = 1 s, a fail-safe the prosthetist may
+        shorten). Until the window is full the ADL is recognised on the partial EMG window
+        every ``subtask_every_frames`` frames; None: ``window_frames``.
     adl_tracker : ADLFilter, ADLHysteresis or None
-        How the recognised ADL is smoothed (None: ``ADLFilter()``).
+        How the recognised ADL is followed (None: ``ADLFilter()``).
     subtask_tracker : FrameTracker, SegmentTracker or None
         How the current sub-task is followed (None: ``FrameTracker()``). The sub-task
-        classifier is trained on the windows the tracker needs.
+        classifier is trained on the windows the tracker needs, and only the evidence models
+        the trackers weigh (``terms()``) are fitted and saved: the accelerometer ADL
+        classifier for ``ADLFilter(acc_weight > 0)``, the EMG sub-task model and the
+        recent-motion classifier for ``FrameTracker(emg_weight > 0)`` and
+        ``(recent_weight > 0)``.
     sensor_check : SensorCheck or None
         Plausibility limits of the sensor frames (None: ``SensorCheck()``).
     actuation_policy : ActuationPolicy or None
-        Dwell and grip protection between the recall and the hand (None:
+        Grip protection and the start actuation between the recall and the hand (None:
         ``ActuationPolicy()``).
     max_held_frames : int
-        Substituted (held) frames tolerated inside one window before decisions become safe.
-    frame_rate_hz : float
-        Nominal frame rate, Hz; timestamps further apart than 2 periods are a fault.
+        Substituted frames (a bad or missing frame replaced by the last good one) tolerated
+        inside one window before decisions become safe.
     n_kernels : int
-        ROCKET kernels of the sub-task classifier.
-    acc_adl_kernels : int
-        MiniRocket kernels of the accelerometer ADL classifier that ``ADLFilter(acc_weight=)``
-        fuses with the EMG recognizer (0: not trained).
-    emg_subtask_frames : int or None
-        Trailing EMG frames of the EMG sub-task model that ``FrameTracker(emg_weight=)`` fuses
-        with the accelerometer classifier (None: not trained).
+        MiniRocket kernels of each sub-task classifier; the recent-motion and accelerometer
+        ADL classifiers get a fifth of it (:data:`SIDE_KERNELS_SHARE`, at least 84), as they
+        run beside it and must stay cheap.
     subtask_onset_frames : int
         The sub-task classifier also learns from the windows ending in the first this many
-        frames of every sub-task (``fit_layers``; 0: none; 3 cut the transition latency on
-        the twin, with ``FrameTracker(recent_weight=0.5)``, docs/control.md).
-    subtask_cv : {"trials", "windows"}
-        How the sub-task classifiers choose their ridge penalty and temperature: on
-        leave-one-trial-out predictions or leave-one-out over windows (``fit_layers``).
+        frames of every sub-task (0: none; 3 cut the transition latency on the twin;
+        docs/tuning-log.md).
     random_state : None, int or Generator
         Seeds every layer.
+
+    Notes
+    -----
+    The frame rate is the training recordings' (``frame_rate_hz_`` once fitted): timestamps
+    further apart than 2 periods are a fault. Layer 3 is the paper's adopted recall
+    (``ReactiveRecall(variant="two_pv")``); the penalties of the sub-task classifiers are
+    chosen on leave-one-trial-out predictions (``fit_layers(subtask_cv="trials")``).
     """
 
-    def __init__(self, profile, dim: int = 10_000, recall_variant: str = "two_pv",
-                 confidence_threshold=None, subtask_every_frames: int = 3,
-                 adl_every_frames: int = 40, window_frames: int = 100,
-                 warmup_frames: int | None = 20, first_subtask: bool = True,
+    def __init__(self, profile, dim: int = 10_000, confidence_threshold=None,
+                 subtask_every_frames: int = 3, adl_every_frames: int = 40,
+                 window_frames: int = 100, warmup_frames: int | None = 20,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
-                 actuation_policy=None, max_held_frames: int = 10, frame_rate_hz: float = 20.0,
-                 n_kernels: int = 10_000, acc_adl_kernels: int = 2_000,
-                 emg_subtask_frames: int | None = 5,
-                 subtask_onset_frames: int = 3, subtask_cv: str = "trials",
-                 random_state=None) -> None:
-        self.profile, self.dim, self.recall_variant = profile, dim, recall_variant
+                 actuation_policy=None, max_held_frames: int = 10, n_kernels: int = 10_000,
+                 subtask_onset_frames: int = 3, random_state=None) -> None:
+        self.profile, self.dim = profile, dim
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
         self.window_frames, self.warmup_frames = window_frames, warmup_frames
-        self.first_subtask = first_subtask
         self.adl_tracker, self.subtask_tracker = adl_tracker, subtask_tracker
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
-        self.max_held_frames, self.frame_rate_hz = max_held_frames, frame_rate_hz
-        self.n_kernels = n_kernels
-        self.acc_adl_kernels, self.emg_subtask_frames = acc_adl_kernels, emg_subtask_frames
+        self.max_held_frames, self.n_kernels = max_held_frames, n_kernels
         self.subtask_onset_frames, self.random_state = subtask_onset_frames, random_state
-        self.subtask_cv = subtask_cv
 
     # ------------------------------------------------------------------ fitting
     def fit(self, dataset, *, progress=None) -> SharedController:
@@ -119,19 +114,36 @@ class SharedController(BaseEstimator):
         progress : callable, optional
             Called as ``progress(stage: str, done: int, total: int)`` while fitting.
         """
-        from shared_control.control._fit import fit_layers
-
         self._check_params()
-        self.layers_ = fit_layers(
-            self.profile, dataset, dim=int(self.dim), window_frames=int(self.window_frames),
-            adl_every_frames=int(self.adl_every_frames), n_kernels=int(self.n_kernels),
-            recall_variant=self.recall_variant, subtask_windows=self.subtask_tracker_.windows,
-            acc_adl_kernels=int(self.acc_adl_kernels),
-            emg_subtask_frames=self.emg_subtask_frames,
-            subtask_onset_frames=int(self.subtask_onset_frames), subtask_cv=self.subtask_cv,
-            random_state=self.random_state, progress=progress)
+        self.layers_ = fit_layers(self.profile, dataset, **self.layer_params(),
+                                  progress=progress)
         self._setup()
         return self
+
+    def layer_params(self) -> dict:
+        """The keyword arguments of :func:`fit_layers` that :meth:`fit` uses: the sizes, the
+        windows the sub-task tracker needs, and only the evidence models the trackers weigh
+        (their ``terms()``). Experiments that fit layers once for several controllers start
+        from these.
+
+        Raises
+        ------
+        ValueError
+            Naming a bad parameter.
+        """
+        self._check_params()
+        terms = self.adl_tracker_.terms() | self.subtask_tracker_.terms()
+        side = side_kernels(int(self.n_kernels))
+        return {"dim": int(self.dim), "window_frames": int(self.window_frames),
+                "adl_every_frames": int(self.adl_every_frames),
+                "n_kernels": int(self.n_kernels), "recall_variant": "two_pv",
+                "subtask_windows": self.subtask_tracker_.windows,
+                "acc_adl_kernels": side if "acc" in terms else 0,
+                "emg_subtask_frames": EMG_SUBTASK_FRAMES if "emg" in terms else None,
+                "recent_window_frames": RECENT_WINDOW_FRAMES if "recent" in terms else None,
+                "recent_kernels": side, "subtask_cv": "trials",
+                "subtask_onset_frames": int(self.subtask_onset_frames),
+                "random_state": self.random_state}
 
     def adapt(self, dataset, *, weight: float | None = 0.5) -> SharedController:
         """Recalibrate the EMG layer in place from a few trials of a new session (no old data).
@@ -262,6 +274,7 @@ class SharedController(BaseEstimator):
         self.adls_ = self._plan.adls
         self.subtasks_ = self._plan.subtasks
         self.n_emg_channels_ = self._plan.n_emg_channels
+        self.frame_rate_hz_ = float(self.layers_.frame_rate_hz)
 
     def _check_fitted(self) -> None:
         if not hasattr(self, "layers_"):

@@ -16,21 +16,26 @@ from shared_control.control._sensors import SensorCheck
 from shared_control.control._trackers import FrameTracker
 from shared_control.errors import ModelFormatError
 
-__all__ = ["PARTS", "REMOVED", "load_controller", "save_controller"]
+__all__ = ["FIT_ONLY", "PARTS", "REMOVED", "load_controller", "save_controller"]
 
 #: The parameter objects of the controller (saved by type name and parameters).
 PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
 
-#: Options that earlier versions saved and this one no longer has, each with the value at
-#: which it did nothing: a file saved with that value loads as fitted; any other value is
-#: refused (the controller would no longer decide as it was saved to).
+#: Options that earlier versions saved and this one no longer has, each with the value it now
+#: always has: a file saved with that value loads as fitted; any other value is refused (the
+#: controller would no longer decide as it was saved to).
 REMOVED = {
-    "SharedController": {"subtask_window_frames": None},
+    "SharedController": {"subtask_window_frames": None, "first_subtask": True},
     "FrameTracker": {"evidence_weight": 1.0, "indicator_weight": None, "durations": "gamma",
-                     "habit_kappa": None, "boundary_weight": 0.0},
-    "ADLFilter": {"exponent": 1.0},
-    "ActuationPolicy": {"dwell_frames": 1, "hold_through_touch": False},
+                     "habit_kappa": None, "boundary_weight": 0.0, "floor": 0.01,
+                     "min_spread": 0.3},
+    "ADLFilter": {"exponent": 1.0, "change_confidence": 0.999},
+    "ActuationPolicy": {"dwell_frames": 1, "hold_through_touch": False, "warmup": "prior"},
+    "SensorCheck": {"emg_tolerance": 0.0, "acc_limit_g": 8.0},
 }
+
+#: Options of earlier versions that only shaped the fit: what they chose is in the layers.
+FIT_ONLY = ("recall_variant", "acc_adl_kernels", "emg_subtask_frames", "subtask_cv")
 
 
 def _drop_removed(kind: str, params: dict, where: str, same: dict | None = None) -> dict:
@@ -89,10 +94,12 @@ def load_controller(cls: type, directory) -> Any:
                                       SensorCheck, ActuationPolicy)}
     params = _drop_removed("SharedController", params, where,
                            {"subtask_window_frames": params.get("window_frames")})
+    for name in FIT_ONLY:
+        params.pop(name, None)
+    # Earlier versions took the frame rate as a parameter; the layers hold it now.
+    rate = params.pop("frame_rate_hz", None)
     # Files written before the option existed were fitted without onset windows.
     params.setdefault("subtask_onset_frames", 0)
-    # ... and their sub-task classifiers chose the penalty by leave-one-out over windows.
-    params.setdefault("subtask_cv", "windows")
     try:
         for name in PARTS:
             spec = params.get(name)
@@ -101,8 +108,10 @@ def load_controller(cls: type, directory) -> Any:
                 raise ModelFormatError(f"{where}: params.{name} is malformed")
             kept = _drop_removed(spec["type"], spec["params"], where)
             params[name] = parts[spec["type"]](**kept)
-        layers = FittedLayers.from_state(profile, state.check_field(meta, "layers", dict),
-                                         arrays)
+        layer_meta = dict(state.check_field(meta, "layers", dict))
+        if rate is not None and "frame_rate_hz" not in layer_meta:
+            layer_meta["frame_rate_hz"] = rate
+        layers = FittedLayers.from_state(profile, layer_meta, arrays)
         ctrl = cls.from_layers(profile, layers, **params)
     except ModelFormatError:
         raise

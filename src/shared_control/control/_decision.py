@@ -47,7 +47,7 @@ class Decision:
     actuation : str
         The actuation to send to the hand; the profile's safe actuation when ``safe``, except
         while warming up with nothing in the hand (reason ``warming_up`` alone, force state
-        ``no_contact``), when ``ActuationPolicy(warmup="prior")`` sends the start actuation.
+        ``no_contact``), when ``ActuationPolicy`` sends the start actuation.
     safe : bool
         True when the safe actuation was chosen instead of the recalled one.
     reason : str

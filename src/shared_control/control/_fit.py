@@ -19,7 +19,26 @@ from shared_control.control._windows import (
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError
 
-__all__ = ["EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES", "fit_layers"]
+__all__ = ["EMG_SUBTASK_FRAMES", "EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES",
+           "RECENT_WINDOW_FRAMES", "SIDE_KERNELS_SHARE", "fit_layers", "side_kernels"]
+
+#: Trailing EMG frames of the EMG sub-task model (5 beat 3 and 10 on flexemg and within 0.2
+#: points on the twin; docs/tuning-log.md).
+EMG_SUBTASK_FRAMES = 5
+
+#: Accelerometer window of the recent-motion classifier, frames (1.5 s; 20 and 45 were no
+#: better; docs/tuning-log.md).
+RECENT_WINDOW_FRAMES = 30
+
+#: The recent-motion and accelerometer ADL classifiers' share of the sub-task classifier's
+#: kernels (2,000 of the default 10,000).
+SIDE_KERNELS_SHARE = 0.2
+
+
+def side_kernels(n_kernels: int) -> int:
+    """Kernels of the recent-motion and accelerometer ADL classifiers for a controller of
+    ``n_kernels``: :data:`SIDE_KERNELS_SHARE` of them, at least MiniRocket's 84."""
+    return max(84, round(SIDE_KERNELS_SHARE * int(n_kernels)))
 
 #: Spacing of the EMG sub-task training windows, frames (neighbours overlap by design).
 EMG_SUBTASK_STEP_FRAMES = 2
@@ -34,8 +53,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                recall_variant: str = "two_pv", subtask_windows: str = "current",
                acc_adl_kernels: int = 2_000,
                subtask_cv: str = "trials", acc_adl_cv: str = "windows",
-               emg_subtask_frames: int | None = 5,
-               recent_window_frames: int | None = 30, recent_kernels: int = 2_000,
+               emg_subtask_frames: int | None = EMG_SUBTASK_FRAMES,
+               recent_window_frames: int | None = RECENT_WINDOW_FRAMES,
+               recent_kernels: int = 2_000,
                subtask_onset_frames: int = 3, random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
@@ -256,4 +276,5 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                         priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
                         stds, emg_subtask,
                         {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
-                         for adl in by_adl}, held_counts, recent, recent_priors, rw)
+                         for adl in by_adl}, held_counts, recent, recent_priors, rw,
+                        float(trials[0].frame_rate_hz))

@@ -73,6 +73,8 @@ class Layers(Protocol):
     min_emg_frames: int
     #: Length of the trailing accelerometer window given to the sub-task classifier (frames).
     subtask_window_frames: int
+    #: Frame rate of the training recordings, Hz (the stream's nominal rate).
+    frame_rate_hz: float
 
     def emg_stream(self, window_frames: int) -> EmgStream:
         """A fresh :class:`EmgStream` over windows of ``window_frames`` frames."""
@@ -194,6 +196,8 @@ class FittedLayers:
         Their training class priors (state order).
     recent_window_frames : int, optional
         Their window, frames (required with ``recent_models``).
+    frame_rate_hz : float
+        Frame rate of the training recordings, Hz.
     """
 
     def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
@@ -204,7 +208,8 @@ class FittedLayers:
                  emg_subtask_models: dict | None = None,
                  sequences: dict | None = None, held_counts: dict | None = None,
                  recent_models: dict | None = None, recent_priors: dict | None = None,
-                 recent_window_frames: int | None = None) -> None:
+                 recent_window_frames: int | None = None,
+                 frame_rate_hz: float = 20.0) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
@@ -215,6 +220,9 @@ class FittedLayers:
         self.durations = {a: np.asarray(v, dtype=np.float64) for a, v in durations.items()}
         self.class_priors = {a: np.asarray(v, dtype=np.float64) for a, v in class_priors.items()}
         self.subtask_window_frames = int(subtask_window_frames)
+        self.frame_rate_hz = float(frame_rate_hz)
+        if not 0.0 < self.frame_rate_hz < 1e4:
+            raise ValueError(f"frame_rate_hz must be in (0, 10000), got {frame_rate_hz!r}")
         self.loop_counts = {a: {k: [int(n) for n in v] for k, v in c.items()}
                             for a, c in loop_counts.items()}
         self.ranges = ranges
@@ -441,6 +449,7 @@ class FittedLayers:
             "duration_stds": {a: v.tolist() for a, v in self.duration_stds.items()},
             "class_priors": {a: v.tolist() for a, v in self.class_priors.items()},
             "subtask_window_frames": self.subtask_window_frames,
+            "frame_rate_hz": self.frame_rate_hz,
             "loop_counts": self.loop_counts,
             "ranges": None if self.ranges is None else self.ranges.to_list(),
             "force_counts": {a: v.tolist() for a, v in self.force_counts.items()},
@@ -555,9 +564,12 @@ class FittedLayers:
         rwin = state.check_field(meta, "recent_window_frames", int, optional=True, low=9,
                                  high=100_000)
         # A boundary detector saved by an earlier version is not read: nothing uses it.
+        # Earlier versions saved no frame rate: theirs was the controller's 20 Hz default.
+        rate = state.check_field(meta, "frame_rate_hz", float, optional=True, default=20.0,
+                                 low=1e-3, high=1e4)
         try:
             return cls(profile, rec, subtask, intent, recall, durations, priors, window,
                        loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts,
-                       recent, rpriors, rwin)
+                       recent, rpriors, rwin, rate)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None

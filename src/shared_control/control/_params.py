@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from numbers import Integral, Real
 
-import numpy as np
-
 from shared_control.control._decision import LAYERS
 
 __all__ = ["DEFAULT_THRESHOLDS", "check_scalars", "positive_int", "thresholds"]
@@ -53,20 +51,12 @@ def check_scalars(ctrl) -> dict[str, float]:
         positive_int(getattr(ctrl, name), name, high=100_000)
     positive_int(ctrl.dim, "dim", high=1 << 20)
     positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
-    if ctrl.acc_adl_kernels != 0:
-        positive_int(ctrl.acc_adl_kernels, "acc_adl_kernels", high=100_000)
-    for name, off in (("emg_subtask_frames", None),
-                      ("subtask_onset_frames", 0)):  # off: the value that turns it off
-        if getattr(ctrl, name) != off:
-            positive_int(getattr(ctrl, name), name, high=int(ctrl.window_frames))
+    if ctrl.subtask_onset_frames != 0:  # 0 turns the onset windows off
+        positive_int(ctrl.subtask_onset_frames, "subtask_onset_frames",
+                     high=int(ctrl.window_frames))
     if ctrl.warmup_frames is not None:
         positive_int(ctrl.warmup_frames, "warmup_frames")
         if ctrl.warmup_frames > ctrl.window_frames:
             raise ValueError(f"warmup_frames ({ctrl.warmup_frames}) must not exceed "
                              f"window_frames ({ctrl.window_frames})")
-    if not isinstance(ctrl.first_subtask, bool | np.bool_):
-        raise ValueError(f"first_subtask must be a bool, got {ctrl.first_subtask!r}")
-    if isinstance(ctrl.frame_rate_hz, bool) or not (
-            isinstance(ctrl.frame_rate_hz, Real) and 0 < ctrl.frame_rate_hz < 1e4):
-        raise ValueError(f"frame_rate_hz must be in (0, 10000), got {ctrl.frame_rate_hz!r}")
     return out

@@ -8,15 +8,15 @@ says otherwise.
   which the profile itself opens the hand on contact) whose sub-task confidence is at least
   ``release_confidence``; otherwise the safe actuation goes with reason ``protect_grip``.
 - a fail-safe decision sends the safe actuation;
-- **start actuation** (``warmup="prior"``): while the controller warms up (its only fault) and
-  the hand touches nothing, the policy sends the actuation a stream most likely starts with
+- **start actuation**: while the controller warms up (its only fault) and the hand touches
+  nothing, the policy sends the actuation a stream most likely starts with
   instead of the safe one: the profile's ``no_contact`` actuation of each ADL's first sub-tasks,
   weighted by the DBN's first-sub-task distribution and an even prior over the ADLs, when that
   actuation opens the hand and has probability >= 0.5. An open hand with nothing in it can
   neither drop nor squeeze anything; with a contact the safe actuation goes as before.
 
-A dwell on changes and grip protection through a ``touch`` after a hold were measured and
-lost (docs/tuning-log.md); they are not options.
+A dwell on changes, grip protection through a ``touch`` after a hold and the safe actuation
+during the warm-up were measured and lost (docs/tuning-log.md); they are not options.
 """
 
 from __future__ import annotations
@@ -119,18 +119,13 @@ class ActuationPolicy(BaseEstimator):
     opening : sequence of str or None
         The profile's opening actuations (None: :func:`opening_actuations`, from the posture
         truth; give them for a profile whose actuations have no posture).
-    warmup : {"prior", "safe"}
-        What goes while the controller warms up and the hand touches nothing: the
-        :func:`start_actuation` ("prior"; the safe actuation when there is none) or the safe
-        actuation ("safe").
     """
 
     def __init__(self, protect_grip: bool = True, release_confidence: float = 0.9,
-                 opening=None, warmup: str = "prior") -> None:
+                 opening=None) -> None:
         self.protect_grip = protect_grip
         self.release_confidence = release_confidence
         self.opening = opening
-        self.warmup = warmup
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
@@ -139,8 +134,6 @@ class ActuationPolicy(BaseEstimator):
         c = self.release_confidence
         if isinstance(c, bool) or not isinstance(c, Real) or not 0.0 <= float(c) <= 1.0:
             raise ValueError(f"release_confidence must be in [0, 1], got {c!r}")
-        if self.warmup not in ("prior", "safe"):
-            raise ValueError(f"warmup must be 'prior' or 'safe', got {self.warmup!r}")
         if self.opening is not None and (isinstance(self.opening, str) or not all(
                 isinstance(a, str) for a in self.opening)):
             raise ValueError(f"opening must be a list of actuation names, got {self.opening!r}")
@@ -159,7 +152,7 @@ class ActuationPolicy(BaseEstimator):
                                  f"{profile.name!r}")
         release = {a: release_subtasks(profile, a, opening) for a in adls}
         first = None
-        if self.warmup == "prior" and initial is not None:
+        if initial is not None:
             first = start_actuation(profile, {a: initial[a] for a in adls}, opening)[0]
         return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release, first)
 

@@ -43,6 +43,10 @@ class SegmentTracker(BaseEstimator):
     #: Which training windows the sub-task classifier needs: ending at each segment end.
     windows = "segments"
 
+    def terms(self) -> frozenset[str]:
+        """The evidence sources this tracker weighs: the EMG indicator only (always fitted)."""
+        return frozenset()
+
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         _count(self.hysteresis, "hysteresis")

@@ -5,12 +5,13 @@ in its windows (so their timing is kept) and answers the safe actuation with the
 plausibility limits come from the training recordings (``SensorRanges``), scaled by
 documented factors (``docs/reliability.md``):
 
-- ``implausible_emg``: a channel below ``-emg_tolerance`` (MAV is never negative) or above
-  ``emg_ratio`` times the largest training value;
+- ``implausible_emg``: a channel below zero (MAV is never negative) or above ``emg_ratio``
+  times the largest training value;
 - ``stuck_emg``: ``stuck_frames`` consecutive bit-identical EMG frames, or an all-zero frame
   (live electrodes never give exactly the same MAV twice, nor exactly zero);
-- ``implausible_acc``: an axis beyond ``max(acc_limit_g, acc_ratio x training maximum)``, or a
-  change between consecutive frames beyond ``acc_ratio`` times the largest training change.
+- ``implausible_acc``: an axis beyond ``max(ACC_LIMIT_G, acc_ratio x training maximum)``, or a
+  change between consecutive frames beyond ``max(ACC_LIMIT_G / 4, acc_ratio x the largest
+  training change)``; up to :data:`ACC_LIMIT_G` (8 g) is always plausible for a wrist.
 """
 
 from __future__ import annotations
@@ -22,7 +23,11 @@ from numbers import Integral, Real
 import numpy as np
 from sklearn.base import BaseEstimator
 
-__all__ = ["SensorCheck", "SensorRanges", "as_frame", "as_timestamp"]
+__all__ = ["ACC_LIMIT_G", "SensorCheck", "SensorRanges", "as_frame", "as_timestamp"]
+
+#: Accelerometer values (and a quarter of it as a frame-to-frame change) up to this many g are
+#: always plausible: a wrist in daily activities stays well inside it.
+ACC_LIMIT_G = 8.0
 
 
 @dataclass(frozen=True)
@@ -97,34 +102,24 @@ class SensorCheck(BaseEstimator):
     ----------
     emg_ratio : float
         EMG above this multiple of the training maximum is implausible.
-    emg_tolerance : float
-        Negative EMG down to this value is accepted (filter ringing), same unit as the EMG.
     stuck_frames : int
         Consecutive bit-identical EMG frames that count as a stuck sensor (4 = 200 ms).
-    acc_limit_g : float
-        Accelerometer values up to this many g are always plausible.
     acc_ratio : float
         Multiple of the training maximum (value and frame-to-frame change) that is implausible.
     """
 
-    def __init__(self, emg_ratio: float = 5.0, emg_tolerance: float = 0.0,
-                 stuck_frames: int = 4, acc_limit_g: float = 8.0,
+    def __init__(self, emg_ratio: float = 5.0, stuck_frames: int = 4,
                  acc_ratio: float = 3.0) -> None:
         self.emg_ratio = emg_ratio
-        self.emg_tolerance = emg_tolerance
         self.stuck_frames = stuck_frames
-        self.acc_limit_g = acc_limit_g
         self.acc_ratio = acc_ratio
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
-        for name in ("emg_ratio", "acc_limit_g", "acc_ratio"):
+        for name in ("emg_ratio", "acc_ratio"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 < float(v) <= 1e6:
                 raise ValueError(f"{name} must be a number in (0, 1e6], got {v!r}")
-        v = self.emg_tolerance
-        if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 <= float(v) <= 1e6:
-            raise ValueError(f"emg_tolerance must be in [0, 1e6], got {v!r}")
         v = self.stuck_frames
         if isinstance(v, bool) or not isinstance(v, Integral) or not 2 <= v <= 100_000:
             raise ValueError(f"stuck_frames must be an integer in [2, 100000], got {v!r}")
@@ -136,15 +131,15 @@ class SensorCheck(BaseEstimator):
 
 class _SensorRun:
     def __init__(self, check: SensorCheck, ranges: SensorRanges | None) -> None:
-        self.tol = -float(check.emg_tolerance)
+        self.tol = 0.0  # MAV is never negative
         self.stuck_frames = int(check.stuck_frames)
         if ranges is None:
             self.emg_hi = self.acc_hi = self.acc_step = np.inf
         else:
             self.emg_hi = float(check.emg_ratio) * ranges.emg_max
-            self.acc_hi = max(float(check.acc_limit_g), float(check.acc_ratio) *
+            self.acc_hi = max(ACC_LIMIT_G, float(check.acc_ratio) *
                               ranges.acc_abs_max)
-            self.acc_step = max(float(check.acc_limit_g) / 4.0, float(check.acc_ratio) *
+            self.acc_step = max(ACC_LIMIT_G / 4.0, float(check.acc_ratio) *
                                 ranges.acc_step_max)
         self.reset()
 

@@ -57,10 +57,9 @@ class StreamPlan:
         self.sensor_check, self.actuation_policy = c.sensor_check_, c.actuation_policy_
         self.window_frames = int(c.window_frames)
         self.max_held_frames = int(c.max_held_frames)
-        self.first_subtask = bool(c.first_subtask)
         self.subtask_every = int(c.subtask_every_frames)
         self.adl_every = int(c.adl_every_frames)
-        self.period_s = 1.0 / float(c.frame_rate_hz)
+        self.period_s = 1.0 / float(layers.frame_rate_hz)
         w0 = self.window_frames if c.warmup_frames is None else int(c.warmup_frames)
         # The EMG encoder needs at least one n-gram before it can answer.
         warmup = max(w0, int(layers.min_emg_frames))
@@ -342,7 +341,7 @@ class ControllerSession:
         if label != self._adl:
             self._start_adl(label)
         self._adl_conf = conf
-        if c.first_subtask and not self._run.started:
+        if not self._run.started:
             # No classification yet in this ADL: it is in its first sub-task (the DBN's
             # initial distribution), which layer 1 will confirm or correct.
             self._run.assume_first()

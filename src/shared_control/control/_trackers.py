@@ -34,10 +34,20 @@ from shared_control.control._filter import _PROB_FLOOR, LoopHazard
 from shared_control.control._letgo import letgo_predecessors, own_grip_force
 
 __all__ = [
+    "FLOOR",
+    "MIN_SPREAD",
     "AdlView",
     "FrameTracker",
     "Timing",
 ]
+
+#: Uniform floor mixed into the sub-task tracker's per-period transition (0.001 and 0.05 were
+#: no better on the twin's tuning subjects; docs/tuning-log.md).
+FLOOR = 0.01
+
+#: Smallest coefficient of variation of a sub-task duration in the tracker (0.15, 0.2, 0.45
+#: and 0.5 were no better; docs/tuning-log.md).
+MIN_SPREAD = 0.3
 
 
 def _positive(value, name: str, high: float = 100.0) -> float:
@@ -230,12 +240,6 @@ class FrameTracker(BaseEstimator):
 
     Parameters
     ----------
-    floor : float
-        Uniform floor mixed into the per-period transition, in [0, 1): a wrong belief can
-        always recover.
-    min_spread : float
-        The smallest coefficient of variation of a duration (a sub-task seen with nearly
-        constant durations in training is not held to them), in (0, 10].
     force_weight : float
         Weight of the force-state likelihood ``P(force state | sub-task)`` of the training
         frames: contact onsets and releases mark the boundaries of grasping and releasing
@@ -264,16 +268,17 @@ class FrameTracker(BaseEstimator):
 
     Notes
     -----
-    Layers without learned duration spreads (``Layers.duration_std`` None) get the
-    memoryless stay probability ``exp(-period / duration)`` instead of the gamma durations.
+    Two constants of the model were measured and are not settings: the uniform
+    :data:`FLOOR` mixed into every transition (a wrong belief can always recover) and the
+    smallest coefficient of variation of a duration, :data:`MIN_SPREAD` (a sub-task seen
+    with nearly constant durations in training is not held to them). Layers without learned
+    duration spreads (``Layers.duration_std`` None) get the memoryless stay probability
+    ``exp(-period / duration)`` instead of the gamma durations.
     """
 
-    def __init__(self, floor: float = 0.01, min_spread: float = 0.3,
-                 force_weight: float = 1.0, emg_weight: float = 0.35,
+    def __init__(self, force_weight: float = 1.0, emg_weight: float = 0.35,
                  held_weight: float = 1.0, recent_weight: float = 0.7,
                  own_grip: float = 0.5) -> None:
-        self.floor = floor
-        self.min_spread = min_spread
         self.force_weight = force_weight
         self.emg_weight = emg_weight
         self.held_weight = held_weight
@@ -283,14 +288,18 @@ class FrameTracker(BaseEstimator):
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
 
+    def terms(self) -> frozenset[str]:
+        """The evidence sources this tracker weighs (``"emg"``, ``"recent"``, ``"force"``,
+        ``"held"``): the controller fits and saves the models of these only."""
+        return frozenset(name for name in ("force", "emg", "held", "recent")
+                         if float(getattr(self, f"{name}_weight")) > 0.0)
+
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
-        _fraction(self.floor, "floor")
         for name in ("force_weight", "emg_weight", "held_weight", "recent_weight"):
             w = getattr(self, name)
             if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
                 raise ValueError(f"{name} must be in [0, 100], got {w!r}")
-        _positive(self.min_spread, "min_spread", high=10.0)
         q = self.own_grip
         if isinstance(q, bool) or not isinstance(q, Real) or not 0.0 <= float(q) <= 1.0:
             raise ValueError(f"own_grip must be in [0, 1], got {q!r}")
@@ -305,7 +314,7 @@ class FrameTracker(BaseEstimator):
 class _FrameRun(_Run):
     def __init__(self, tracker: FrameTracker, view: AdlView, timing: Timing) -> None:
         super().__init__(view)
-        self.floor = float(tracker.floor)
+        self.floor = FLOOR
         self.trans = view.hmm(timing.period, self.floor)
         self.timing = timing
         self.force_weight = float(tracker.force_weight) if view.force is not None else 0.0
@@ -400,7 +409,7 @@ class _DurationRun(_FrameRun):
         super().__init__(tracker, view, timing)
         k = float(timing.period)
         mu = np.maximum(view.duration / k, 1.0)
-        sd = np.maximum(view.duration_std / k, float(tracker.min_spread) * mu)
+        sd = np.maximum(view.duration_std / k, MIN_SPREAD * mu)
         n_ticks = int(min(400, np.ceil(np.max(mu + 4.0 * sd))))
         d = np.arange(n_ticks + 1, dtype=np.float64)
         cdf = gamma.cdf(d[None, :], (mu / sd)[:, None] ** 2, scale=(sd ** 2 / mu)[:, None])

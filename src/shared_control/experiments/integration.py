@@ -133,12 +133,10 @@ def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, we
         # segment), whatever windows the streamed controller's classifiers were trained on.
         counts = np.array([np.sum(y == s) for s in profile.subtasks(adl)], dtype=np.float64)
         seg_prior[adl] = counts / counts.sum()
-    layers = fit_layers(profile, train, dim=dim, window_frames=probe.window_frames,
-                        adl_every_frames=probe.adl_every_frames, n_kernels=n_kernels,
-                        recall_variant=probe.recall_variant, subtask_windows=tracker.windows,
-                        # the accelerometer ADL classifier only serves the streamed controller
-                        acc_adl_kernels=probe.acc_adl_kernels if stream else 0,
-                        random_state=seed, recall_model=recall,
+    kw = probe.layer_params()
+    if not stream:  # the evidence models only serve the streamed controller
+        kw.update(acc_adl_kernels=0, emg_subtask_frames=None, recent_window_frames=None)
+    layers = fit_layers(profile, train, **kw, recall_model=recall,
                         subtask_models=None if stream else seg_models)
     # The user's second-order habits, from the same training trials as the DBN.
     habits = {}
@@ -342,7 +340,7 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     controller_params : dict, optional
         Extra :class:`~shared_control.control.SharedController` parameters of the streamed
         controller (for example ``{"subtask_tracker": SegmentTracker(), "warmup_frames":
-        None, "first_subtask": False, "subtask_every_frames": 10}``, the paper-style
+        None, "subtask_every_frames": 10}``, the paper-style
         segment tracking). The ``uncorrected`` stream swaps in ``ADLHysteresis()`` and, for a
         ``SegmentTracker``, ``correction=False``.
 
