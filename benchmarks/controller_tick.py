@@ -53,8 +53,7 @@ _CLOCK = time.perf_counter
 _PARTS = {
     "_emg": ("push", "adl_proba", "indicator_states"),
     "layers_": ("subtask_proba", "recall", "indicator_states", "acc_adl_proba",
-                "emg_subtask_likelihood", "subtask_stream", "recent_subtask_stream",
-                "boundary_proba"),
+                "emg_subtask_likelihood", "subtask_stream", "recent_subtask_stream"),
 }
 #: Methods timed on the sub-task streams that ``layers_.subtask_stream`` hands out.
 _STREAM_PARTS = ("push", "fill", "predict_proba")

@@ -365,10 +365,11 @@ def test_invalid_parameters_raise():
         make(subtask_tracker=FrameTracker(recent_weight=-1.0))
     with pytest.raises(ValueError, match="stuck_frames"):
         make(sensor_check=SensorCheck(stuck_frames=1))
-    for bad in (-1, 101, 2.5, None):
-        with pytest.raises(ValueError, match="subtask_onset_frames"):
-            make(subtask_onset_frames=bad)
-    assert make(subtask_onset_frames=0).controller.subtask_onset_frames == 0  # 0: off
+    for bad in (-1, 1001, 2.5, None):
+        with pytest.raises(ValueError, match="onset_frames"):
+            make(subtask_tracker=FrameTracker(onset_frames=bad))
+    assert make(subtask_tracker=FrameTracker(onset_frames=0)).controller.layer_params()[
+        "subtask_onset_frames"] == 0  # 0: off
     for bad in (0, 2.5, True):
         with pytest.raises(ValueError, match="change_frames"):
             make(adl_tracker=ADLFilter(change_frames=bad))

@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pytest
 
-from shared_control.control import ADLFilter, SegmentTracker, SharedController, replay
+from shared_control.control import ADLFilter, FrameTracker, SegmentTracker, SharedController, replay
 from shared_control.control._windows import (
     HOLD_CONFIRM_FRAMES,
     current_windows,
@@ -307,9 +307,10 @@ def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dat
 
     train = dataset.select(trials=[0, 1])
     onset = fitted
-    assert onset.subtask_onset_frames == 3
+    assert onset.subtask_tracker_.onset_frames == 3
+    assert onset.layer_params()["subtask_onset_frames"] == 3
     plain = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0,
-                             subtask_onset_frames=0).fit(train)
+                             subtask_tracker=FrameTracker(onset_frames=0)).fit(train)
     gain = []  # posterior of the new sub-task, with the onset windows minus without
     for t in train.trials:
         sub = np.asarray(t.subtask)
@@ -326,16 +327,21 @@ def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dat
         fit_layers(profile, train, dim=DIM, n_kernels=N_KERNELS, subtask_onset_frames=-1)
 
 
-def test_a_file_saved_before_the_onset_windows_loads_as_fitted_without_them(tmp_path, fitted):
+def test_the_onset_windows_of_an_earlier_file_go_to_its_frame_tracker(tmp_path, fitted):
+    # Earlier versions kept them in the controller, and files before them had none.
     from shared_control import state
 
     d = _saved(tmp_path, fitted, "onset")
-    assert SharedController.load(d).subtask_onset_frames == 3
+    assert SharedController.load(d).subtask_tracker_.onset_frames == 3
     meta, arrays = state.load_state(d, kind="SharedController")
-    old = copy.deepcopy(meta)
-    del old["params"]["subtask_onset_frames"]
-    state.save_state(tmp_path / "old", old, arrays, kind="SharedController")
-    assert SharedController.load(tmp_path / "old").subtask_onset_frames == 0
+    for saved, want in ((2, 2), (None, 0)):
+        old = copy.deepcopy(meta)
+        del old["params"]["subtask_tracker"]["params"]["onset_frames"]
+        if saved is not None:
+            old["params"]["subtask_onset_frames"] = saved
+        state.save_state(tmp_path / f"old{saved}", old, arrays, kind="SharedController")
+        loaded = SharedController.load(tmp_path / f"old{saved}")
+        assert loaded.subtask_tracker_.onset_frames == want
 
 
 def test_removed_options_load_at_their_fixed_values_and_are_refused_otherwise(tmp_path,

@@ -352,6 +352,10 @@ def add_eval_options(p: argparse.ArgumentParser, out_default: str | None) -> Non
                    "(default: 256,512,1024,2048,4096,8192,10000,16384)")
     p.add_argument("--no-sim", action="store_true",
                    help="skip the closed-loop MuJoCo episode")
+    p.add_argument("--full", action="store_true",
+                   help="also the runs the quick report leaves out (it names them): the "
+                   "difficulty sweep of the synthetic twin and the streamed replay of the "
+                   "integration experiment")
 
 
 def add_synthetic_options(p: argparse.ArgumentParser, seed_flag: str) -> None:

@@ -41,8 +41,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
     add_eval_options(p, "demo-out")
     add_synthetic_options(p, "--data-seed")
     p.add_argument("--no-sweep", action="store_true",
-                   help="skip the difficulty sweep (the twin regenerated at difficulties 1, "
-                   "1.25, 1.5 and 2; 8 controller fits per held-out subject)")
+                   help="with --full, skip the difficulty sweep (the twin regenerated at "
+                   "difficulties 1, 1.25, 1.5 and 2; 8 controller fits per held-out subject)")
     return p
 
 
@@ -71,7 +71,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
                           source="synthetic twin", data_seed=args.data_seed,
                           n_kernels=args.n_kernels, capacity_dims=args.capacity_dims,
-                          difficulty_sweep=not args.no_sweep)
+                          difficulty_sweep=not args.no_sweep, full=args.full)
     progress = pipeline.progress_console()
     with pipeline.activity(progress, "generating the synthetic twin"):
         dataset = synthetic.generate(profile, n_subjects=args.n_subjects,

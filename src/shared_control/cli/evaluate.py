@@ -65,6 +65,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     cfg = pipeline.Config(dim=args.dim, n_jobs=args.n_jobs, seed=args.seed,
                           capacity_seeds=args.capacity_seeds, closed_loop=not args.no_sim,
                           source=str(args.data), n_kernels=args.n_kernels,
-                          capacity_dims=args.capacity_dims)
+                          capacity_dims=args.capacity_dims, full=args.full)
     pipeline.run_all(dataset, profile, args.out, cfg, console=pipeline.make_console())
     return EXIT_OK

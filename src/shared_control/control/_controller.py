@@ -73,10 +73,6 @@ class SharedController(BaseEstimator):
         MiniRocket kernels of each sub-task classifier; the recent-motion and accelerometer
         ADL classifiers get a fifth of it (:data:`SIDE_KERNELS_SHARE`, at least 84), as they
         run beside it and must stay cheap.
-    subtask_onset_frames : int
-        The sub-task classifier also learns from the windows ending in the first this many
-        frames of every sub-task (0: none; 3 cut the transition latency on the twin;
-        docs/tuning-log.md).
     random_state : None, int or Generator
         Seeds every layer.
 
@@ -93,7 +89,7 @@ class SharedController(BaseEstimator):
                  window_frames: int = 100, warmup_frames: int | None = 20,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, max_held_frames: int = 10, n_kernels: int = 10_000,
-                 subtask_onset_frames: int = 3, random_state=None) -> None:
+                 random_state=None) -> None:
         self.profile, self.dim = profile, dim
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -101,7 +97,7 @@ class SharedController(BaseEstimator):
         self.adl_tracker, self.subtask_tracker = adl_tracker, subtask_tracker
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
         self.max_held_frames, self.n_kernels = max_held_frames, n_kernels
-        self.subtask_onset_frames, self.random_state = subtask_onset_frames, random_state
+        self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
     def fit(self, dataset, *, progress=None) -> SharedController:
@@ -137,13 +133,11 @@ class SharedController(BaseEstimator):
         return {"dim": int(self.dim), "window_frames": int(self.window_frames),
                 "adl_every_frames": int(self.adl_every_frames),
                 "n_kernels": int(self.n_kernels), "recall_variant": "two_pv",
-                "subtask_windows": self.subtask_tracker_.windows,
                 "acc_adl_kernels": side if "acc" in terms else 0,
                 "emg_subtask_frames": EMG_SUBTASK_FRAMES if "emg" in terms else None,
                 "recent_window_frames": RECENT_WINDOW_FRAMES if "recent" in terms else None,
                 "recent_kernels": side, "subtask_cv": "trials",
-                "subtask_onset_frames": int(self.subtask_onset_frames),
-                "random_state": self.random_state}
+                "random_state": self.random_state} | self.subtask_tracker_.training()
 
     def adapt(self, dataset, *, weight: float | None = 0.5) -> SharedController:
         """Recalibrate the EMG layer in place from a few trials of a new session (no old data).

@@ -98,8 +98,14 @@ def load_controller(cls: type, directory) -> Any:
         params.pop(name, None)
     # Earlier versions took the frame rate as a parameter; the layers hold it now.
     rate = params.pop("frame_rate_hz", None)
-    # Files written before the option existed were fitted without onset windows.
-    params.setdefault("subtask_onset_frames", 0)
+    # Earlier versions kept the onset windows in the controller (files written before them
+    # were fitted without): they belong to the frame tracker now.
+    onset = params.pop("subtask_onset_frames", 0)
+    spec = params.get("subtask_tracker")
+    if isinstance(spec, dict) and spec.get("type") == "FrameTracker" and isinstance(
+            spec.get("params"), dict) and "onset_frames" not in spec["params"]:
+        spec = params["subtask_tracker"] = {**spec, "params": {**spec["params"],
+                                                               "onset_frames": onset}}
     try:
         for name in PARTS:
             spec = params.get(name)

@@ -28,7 +28,7 @@ REASONS: dict[str, str] = {
     "stale_frame": "timestamp does not increase (repeated or out-of-order frame)",
     "missing_frames": "gap between timestamps longer than 2 frame periods",
     "degraded_window": "too many held (substituted) frames inside the current window",
-    "no_subtask": "no sub-task recognised yet in this ADL (waiting for the classifier)",
+    "no_subtask": "no ADL recognised yet since the windows (re)started, so no sub-task",
     "protect_grip": "the hand holds an object (slipping / gripping) and the recalled actuation "
                     "would open it outside a confident release sub-task (ActuationPolicy)",
     "low_confidence": "a layer's confidence is below its threshold (see Decision.unsure)",

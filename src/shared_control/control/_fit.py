@@ -22,8 +22,8 @@ from shared_control.errors import DataFormatError
 __all__ = ["EMG_SUBTASK_FRAMES", "EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES",
            "RECENT_WINDOW_FRAMES", "SIDE_KERNELS_SHARE", "fit_layers", "side_kernels"]
 
-#: Trailing EMG frames of the EMG sub-task model (5 beat 3 and 10 on flexemg and within 0.2
-#: points on the twin; docs/tuning-log.md).
+#: Trailing EMG frames of the EMG sub-task model (chosen against 3 and 10 frames on the twin
+#: and flexemg; docs/tuning-log.md).
 EMG_SUBTASK_FRAMES = 5
 
 #: Accelerometer window of the recent-motion classifier, frames (1.5 s; 20 and 45 were no

@@ -51,9 +51,6 @@ def check_scalars(ctrl) -> dict[str, float]:
         positive_int(getattr(ctrl, name), name, high=100_000)
     positive_int(ctrl.dim, "dim", high=1 << 20)
     positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
-    if ctrl.subtask_onset_frames != 0:  # 0 turns the onset windows off
-        positive_int(ctrl.subtask_onset_frames, "subtask_onset_frames",
-                     high=int(ctrl.window_frames))
     if ctrl.warmup_frames is not None:
         positive_int(ctrl.warmup_frames, "warmup_frames")
         if ctrl.warmup_frames > ctrl.window_frames:

@@ -43,6 +43,10 @@ class SegmentTracker(BaseEstimator):
     #: Which training windows the sub-task classifier needs: ending at each segment end.
     windows = "segments"
 
+    def training(self) -> dict:
+        """The ``fit_layers`` arguments of the sub-task classifier this tracker reads."""
+        return {"subtask_windows": self.windows, "subtask_onset_frames": 0}
+
     def terms(self) -> frozenset[str]:
         """The evidence sources this tracker weighs: the EMG indicator only (always fitted)."""
         return frozenset()

@@ -41,12 +41,12 @@ __all__ = [
     "Timing",
 ]
 
-#: Uniform floor mixed into the sub-task tracker's per-period transition (0.001 and 0.05 were
+#: Uniform floor mixed into the sub-task tracker's per-period transition (0.0001 to 0.03 were
 #: no better on the twin's tuning subjects; docs/tuning-log.md).
 FLOOR = 0.01
 
-#: Smallest coefficient of variation of a sub-task duration in the tracker (0.15, 0.2, 0.45
-#: and 0.5 were no better; docs/tuning-log.md).
+#: Smallest coefficient of variation of a sub-task duration in the tracker (0.15 won the
+#: replay but dropped a held-out object in the closed loop; docs/tuning-log.md).
 MIN_SPREAD = 0.3
 
 
@@ -265,6 +265,11 @@ class FrameTracker(BaseEstimator):
         frames come from a hand that let go by itself as the release began, so they make a
         grip strong evidence against the release; a prosthesis grips until the controller
         opens it. 0: the training likelihood as is; 1: a grip says nothing there.
+    onset_frames : int
+        Onset windows of the sub-task classifier this tracker reads: it also learns from
+        the windows ending at each of the first this many frames of every sub-task,
+        labelled with the new sub-task, so it knows a sub-task just after its start (0:
+        none; 3 cut the transition latency on the twin, docs/tuning-log.md).
 
     Notes
     -----
@@ -278,15 +283,20 @@ class FrameTracker(BaseEstimator):
 
     def __init__(self, force_weight: float = 1.0, emg_weight: float = 0.35,
                  held_weight: float = 1.0, recent_weight: float = 0.7,
-                 own_grip: float = 0.5) -> None:
+                 own_grip: float = 0.5, onset_frames: int = 3) -> None:
         self.force_weight = force_weight
         self.emg_weight = emg_weight
         self.held_weight = held_weight
         self.recent_weight = recent_weight
         self.own_grip = own_grip
+        self.onset_frames = onset_frames
 
     #: Which training windows the sub-task classifier needs: ending at every tick.
     windows = "current"
+
+    def training(self) -> dict:
+        """The ``fit_layers`` arguments of the sub-task classifier this tracker reads."""
+        return {"subtask_windows": self.windows, "subtask_onset_frames": int(self.onset_frames)}
 
     def terms(self) -> frozenset[str]:
         """The evidence sources this tracker weighs (``"emg"``, ``"recent"``, ``"force"``,
@@ -303,6 +313,9 @@ class FrameTracker(BaseEstimator):
         q = self.own_grip
         if isinstance(q, bool) or not isinstance(q, Real) or not 0.0 <= float(q) <= 1.0:
             raise ValueError(f"own_grip must be in [0, 1], got {q!r}")
+        k = self.onset_frames
+        if isinstance(k, bool) or not isinstance(k, Integral) or not 0 <= k <= 1000:
+            raise ValueError(f"onset_frames must be an integer in [0, 1000], got {k!r}")
 
     def start(self, view: AdlView, timing: Timing) -> _FrameRun:
         """The stream state of one ADL."""

@@ -38,9 +38,9 @@ from shared_control.experiments.progress import (
     step_progress,
 )
 
-__all__ = ["FIGURES", "MIN_TRIAL_FRAMES", "REPORT_FILES", "Config", "StageProgress",
-           "activity", "chance_levels", "check_dataset", "check_protocol", "data_warnings",
-           "make_console", "progress_console", "run_all", "step_progress"]
+__all__ = ["FIGURES", "MIN_TRIAL_FRAMES", "QUICK_LEAVES_OUT", "REPORT_FILES", "Config",
+           "StageProgress", "activity", "chance_levels", "check_dataset", "check_protocol",
+           "data_warnings", "make_console", "progress_console", "run_all", "step_progress"]
 
 #: Shortest trial the models accept, frames: the 5 s EMG window at 20 Hz (ADL recognition and
 #: the controller's windows). Shorter trials give no training window.
@@ -50,6 +50,16 @@ MIN_TRIAL_FRAMES = 100
 FIGURES = ("fig3a_adl.png", "fig3b_subtask.png", "fig4a_intent.png", "fig4b_integration.png",
            "fig5_capacity.png", "streaming.png", "difficulty_sweep.png", "closed_loop.png",
            "filmstrip.png")
+
+#: What the quick run (without ``--full``) leaves out, as the report says it.
+QUICK_LEAVES_OUT = {
+    "difficulty_sweep": ("left out of the quick run: `shared-control demo --full` regenerates "
+                         "the twin at each difficulty and fits two controllers per held-out "
+                         "subject and level"),
+    "fig4b_streaming": ("the streamed replay of this experiment is left out of the quick run "
+                        "(`--full` runs it); the streaming stage below measures the streamed "
+                        "controller"),
+}
 
 #: Every file a report folder gets.
 REPORT_FILES = (*FIGURES, "metrics.json", "report.md", "report.html")
@@ -80,10 +90,14 @@ class Config:
     capacity_dims : tuple of int or None
         Dimensions of the capacity sweep (None: the experiment's default, 256 to 16,384).
     difficulty_sweep : bool
-        Run the difficulty sweep (synthetic twin only: it regenerates the twin at
-        ``sweep_levels``; ``len(sweep_levels) x 2`` controller fits per held-out subject).
+        With ``full``, run the difficulty sweep (synthetic twin only: it regenerates the twin
+        at ``sweep_levels``; ``len(sweep_levels) x 2`` controller fits per held-out subject).
     sweep_levels : tuple of float
         Twin difficulties of the sweep.
+    full : bool
+        Also run what the quick report leaves out and names: the difficulty sweep and the
+        streamed replay inside the integration experiment (Fig. 4b's streaming rows; the
+        streaming stage measures the streamed controller in any case).
     """
 
     dim: int = 10_000
@@ -97,6 +111,7 @@ class Config:
     capacity_dims: tuple[int, ...] | None = None
     difficulty_sweep: bool = True
     sweep_levels: tuple[float, ...] = (1.0, 1.25, 1.5, 2.0)
+    full: bool = False
 
 
 # ----------------------------------------------------------------------------- data checks
@@ -304,8 +319,7 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
          lambda: intent.run(dataset, n_jobs=cfg.n_jobs),
          intent.plot),
         ("fig4b_integration", "Fig. 4b: integrated layers, with error correction",
-         lambda: integration.run(dataset, profile, dim=cfg.dim, n_jobs=cfg.n_jobs,
-                                 n_kernels=cfg.n_kernels, random_state=cfg.seed),
+         lambda: _integration(dataset, profile, cfg),
          lambda r, p: integration.plot(
              r, p, chance=None if not uniform else {
                  **uniform, "mean": float(np.mean([uniform[a] for a in r["adls"]]))},
@@ -320,12 +334,15 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
          streaming.plot_causes),
     ]
     if cfg.difficulty_sweep and cfg.data_seed is not None:
-        stages.append(("difficulty_sweep", "What the user gets: accuracy vs twin difficulty",
-                       lambda: streaming.run_sweep(
-                           dataset, profile, data_seed=cfg.data_seed, levels=cfg.sweep_levels,
-                           dim=cfg.dim, n_kernels=cfg.n_kernels, random_state=cfg.seed,
-                           n_jobs=cfg.n_jobs),
-                       streaming.plot_sweep))
+        sweep = ("difficulty_sweep", "What the user gets: accuracy vs twin difficulty")
+        if cfg.full:
+            stages.append((*sweep, lambda: streaming.run_sweep(
+                dataset, profile, data_seed=cfg.data_seed, levels=cfg.sweep_levels,
+                dim=cfg.dim, n_kernels=cfg.n_kernels, random_state=cfg.seed,
+                n_jobs=cfg.n_jobs), streaming.plot_sweep))
+        else:
+            stages.append((*sweep, lambda: {"skipped": QUICK_LEAVES_OUT["difficulty_sweep"]},
+                           streaming.plot_sweep))
     if cfg.closed_loop:
         def closed():
             from shared_control.experiments import closed_loop
@@ -347,6 +364,20 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
                        lambda: _film(dataset, profile, cfg, film),
                        lambda result, path: _film_plot(film, path)))
     return stages
+
+
+def _integration(dataset, profile, cfg: Config) -> dict:
+    """Fig. 4b; its streamed replay only with ``cfg.full`` (the report says so otherwise)."""
+    from shared_control.experiments import integration
+
+    out = integration.run(dataset, profile, dim=cfg.dim, n_jobs=cfg.n_jobs,
+                          n_kernels=cfg.n_kernels, random_state=cfg.seed,
+                          stream_subject="first" if cfg.full else None)
+    if not cfg.full:
+        notes = out.get("notes")
+        notes = [] if notes is None else [notes] if isinstance(notes, str) else list(notes)
+        out["notes"] = [*notes, QUICK_LEAVES_OUT["fig4b_streaming"]]
+    return out
 
 
 #: The filmstrip: frames played, one tile every this many frames, tiles shown.
