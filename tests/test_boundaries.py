@@ -5,6 +5,7 @@
   attributes (``obj._field``; ``self._field`` and ``cls._field`` are their own).
 - Each layer imports only from the layers above it in the data flow (and ``hdc``, ``data``,
   ``state``, ``errors``); nothing imports ``cli`` or ``experiments`` except the CLI.
+- ``state``, which every layer may import, imports nothing of the project but ``errors``.
 """
 
 from __future__ import annotations
@@ -14,7 +15,7 @@ from pathlib import Path
 
 SRC = Path(__file__).resolve().parents[1] / "src" / "shared_control"
 
-#: What each subpackage may import from the project (besides itself and top-level modules).
+#: What each subpackage may import from the project (besides itself, top-level modules, SHARED).
 ALLOWED = {
     "hdc": set(),
     "data": {"hdc"},
@@ -28,6 +29,9 @@ ALLOWED = {
                     "hardware"},
 }
 
+#: Packages every layer may import (like the top-level modules), with all they may import.
+SHARED = {"state": {"errors"}}
+
 
 def _modules():
     for f in sorted(SRC.rglob("*.py")):
@@ -38,7 +42,10 @@ def _modules():
 
 def _imports(tree):
     for n in ast.walk(tree):
-        if isinstance(n, ast.ImportFrom) and n.module:
+        if isinstance(n, ast.ImportFrom) and n.module == "shared_control":
+            for a in n.names:  # from shared_control import hdc
+                yield n.lineno, f"shared_control.{a.name}"
+        elif isinstance(n, ast.ImportFrom) and n.module:
             yield n.lineno, n.module
         elif isinstance(n, ast.Import):
             for a in n.names:
@@ -82,4 +89,19 @@ def test_layers_import_only_the_layers_above_them():
                 bad.append(f"{rel}:{line} imports {mod}")
             elif target in ALLOWED and target not in ALLOWED.get(own, set()):
                 bad.append(f"{rel}:{line} imports {mod} ({own} may use {sorted(ALLOWED[own])})")
+    assert not bad, "\n".join(bad)
+
+
+def test_shared_packages_import_nothing_but_what_they_may():
+    bad = []
+    for rel, own, tree in _modules():
+        if own not in SHARED:
+            continue
+        for n in ast.walk(tree):
+            if isinstance(n, ast.ImportFrom) and n.level:
+                bad.append(f"{rel}:{n.lineno} relative import (write it absolute, as checked here)")
+        for line, mod in _imports(tree):
+            p = mod.split(".")
+            if p[0] == "shared_control" and (len(p) < 2 or p[1] not in SHARED[own] | {own}):
+                bad.append(f"{rel}:{line} imports {mod} ({own} may use {sorted(SHARED[own])})")
     assert not bad, "\n".join(bad)

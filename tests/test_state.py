@@ -27,6 +27,7 @@ from hypothesis import strategies as st
 from shared_control import state
 from shared_control.errors import ModelFormatError, OutputExistsError, SharedControlError
 from shared_control.state import (
+    _container,
     atomic_write_bytes,
     atomic_writer,
     check_array,
@@ -493,10 +494,11 @@ CHILD = textwrap.dedent(
     """
     import sys
     import numpy as np
-    from shared_control import _statedir, state
+    from shared_control import state
+    from shared_control.state import _container
     target, fallback = sys.argv[1], sys.argv[2] == "1"
     if fallback:  # no RENAME_EXCHANGE: rename aside, rename in, remove
-        _statedir.rename_exchange = lambda a, b: False
+        _container.rename_exchange = lambda a, b: False
     gen = 0
     while True:
         gen += 1
@@ -577,16 +579,14 @@ def test_concurrent_writers_and_readers(tmp_path):
 
 
 def test_disk_full_leaves_the_old_state(saved, monkeypatch):
-    from shared_control import _statedir
-
-    real = _statedir._write_new
+    real = _container._write_new
 
     def full(dfd, name, *args, **kwargs):
         if name == "arrays.npz":
             raise OSError(28, "No space left on device")
         return real(dfd, name, *args, **kwargs)
 
-    monkeypatch.setattr(_statedir, "_write_new", full)
+    monkeypatch.setattr(_container, "_write_new", full)
     with pytest.raises(OSError, match="No space left"):
         save_state(saved, META, arrays(9), kind="Toy", force=True)
     assert load_state(saved, kind="Toy")[1]["w"][0, 0] == 1.0

@@ -23,7 +23,8 @@ from typing import Any
 
 import numpy as np
 
-from shared_control._atomic import (
+from shared_control.errors import ModelFormatError, OutputExistsError
+from shared_control.state._atomic import (
     DIR_FLAGS,
     NEW_FILE_FLAGS,
     clean_stale,
@@ -35,20 +36,29 @@ from shared_control._atomic import (
     rename_noreplace,
     temp_name,
 )
-from shared_control._stateformat import (
+from shared_control.state._checks import StateDict
+from shared_control.state._codecs import (
     MAX_ARRAYS,
     MAX_ARRAYS_FILE_BYTES,
     MAX_JSON_BYTES,
     MAX_MANIFEST_BYTES,
     MAX_PROVENANCE_BYTES,
-    StateDict,
     dump_json,
     parse_json,
     plain_array,
     read_npz,
     write_npz,
 )
-from shared_control.errors import ModelFormatError, OutputExistsError
+
+__all__ = [
+    "FORMAT",
+    "VERSION",
+    "check_target",
+    "load_state",
+    "read_kind",
+    "read_provenance",
+    "save_state",
+]
 
 FORMAT = "shared-control-state"
 #: Version 1 was the controller-only layout of shared-control 0.1 (not read any more).

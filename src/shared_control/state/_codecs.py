@@ -1,6 +1,8 @@
-"""Bounded JSON and ``.npz`` codecs of saved states (used by :mod:`shared_control.state`).
+"""The bounded codecs of a saved state's files: JSON (``meta``, ``provenance``, the manifest)
+and the ``.npz`` of arrays, with the size caps both sides enforce.
 
 Writing refuses what loading would refuse; loading checks every size before allocating it.
+The public caps are re-exported by :mod:`shared_control.state`.
 """
 
 from __future__ import annotations
@@ -24,7 +26,6 @@ __all__ = [
     "MAX_JSON_DEPTH",
     "MAX_MANIFEST_BYTES",
     "MAX_PROVENANCE_BYTES",
-    "StateDict",
     "dump_json",
     "parse_json",
     "plain_array",
@@ -43,23 +44,6 @@ MAX_ARRAYS_FILE_BYTES = 4 * 2**30
 
 _KEY = re.compile(r"[A-Za-z0-9_-][A-Za-z0-9_.-]*(/[A-Za-z0-9_-][A-Za-z0-9_.-]*)*")
 _STRINGS = re.compile(r'"(?:[^"\\]|\\.)*"', re.S)
-
-
-class StateDict(dict):
-    """A plain ``dict`` that remembers where it sits in a nested state (for error messages).
-
-    :func:`~shared_control.state.unnest` and :func:`load_state` return these; they behave
-    exactly like ``dict`` (JSON-able, equal to dicts). ``path`` is the nesting prefix
-    (``"recognizer/hdc/"``) and ``origin`` the folder the state came from (``""`` in memory).
-    """
-
-    path: str = ""
-    origin: str = ""
-
-    def __init__(self, *args: Any, path: str = "", origin: str = "", **kwargs: Any) -> None:
-        super().__init__(*args, **kwargs)
-        self.path = path
-        self.origin = origin
 
 
 # -- JSON ----------------------------------------------------------------------------------------

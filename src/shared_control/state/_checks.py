@@ -1,54 +1,10 @@
-"""Estimator state: validation helpers and the one on-disk container of every fitted model.
+"""Checking a state read back: where it sits (:class:`StateDict`) and the ``check_*`` helpers.
 
-Every estimator of the package describes its fitted state as a pair ``(meta, arrays)``:
-
-- ``meta``: a JSON-able dict (str, int, float, bool, None, list, dict) holding at least
-  ``"type"`` (the class name) and ``"version"`` (an int);
-- ``arrays``: a dict of plain numeric :class:`numpy.ndarray` (no object dtype), keys without
-  any prefix.
-
-``to_state()`` produces the pair, the classmethod ``from_state(meta, arrays)`` rebuilds the
-estimator and checks *every* field and array with the helpers below, so that whatever it accepts
-predicts without crashing. Each helper raises :class:`~shared_control.errors.ModelFormatError`
-naming the key (with the path of nested states, ``recognizer/hdc/dim``) and the problem.
-
-Composites store their children with :func:`nest` and read them back with :func:`unnest`.
-
-Saving and loading (one container for every estimator and for ``SharedController``):
-
-- :func:`save_state` ``(directory, meta, arrays, *, kind, force=False, provenance=None)``
-  writes a folder with a checksummed manifest, atomically replacing an earlier state (only
-  with ``force``), never through a symbolic link, under a writer lock;
-- :func:`load_state` ``(directory, *, kind) -> (meta, arrays)`` verifies the manifest, bounds
-  every size before reading and returns :class:`StateDict` objects whose errors name the
-  folder; :func:`read_provenance` returns the caller's provenance record;
-- :func:`check_target` tells before any work whether :func:`save_state` may write a folder;
-- :func:`atomic_writer` / :func:`atomic_write_bytes` write single files (datasets, reports) the
-  same way: new temporary in the same folder (``O_EXCL | O_NOFOLLOW``), fsync, rename.
-
-The folder layout and the caps are in ``docs/data-format.md``.
-
-Example
--------
->>> import numpy as np
->>> meta = {"type": "Scaler", "version": 1, "n_channels": 2}
->>> arrays = {"mean": np.zeros(2)}
->>> check_type(meta, "Scaler")
-1
->>> check_field(meta, "n_channels", int, low=1)
-2
->>> check_array(arrays, "mean", dtype="f", shape=(2,), finite=True).shape
-(2,)
->>> check_field(meta, "scale", float)
-Traceback (most recent call last):
-...
-shared_control.errors.ModelFormatError: state field 'scale': missing
->>> import tempfile, pathlib
->>> folder = pathlib.Path(tempfile.mkdtemp()) / "scaler"
->>> _ = save_state(folder, meta, arrays, kind="Scaler")
->>> m, a = load_state(folder, kind="Scaler")
->>> m == meta, np.array_equal(a["mean"], arrays["mean"])
-(True, True)
+Every ``from_state(meta, arrays)`` checks each field and array with :func:`check_field`,
+:func:`check_keys`, :func:`check_type` and :func:`check_array`; each raises
+:class:`~shared_control.errors.ModelFormatError` naming the key with the location a
+:class:`StateDict` carries (the folder it was loaded from, the path of nested states:
+``recognizer/hdc/dim``). Public names are re-exported by :mod:`shared_control.state`.
 """
 
 from __future__ import annotations
@@ -60,52 +16,27 @@ from typing import Any
 
 import numpy as np
 
-from shared_control._atomic import STALE_AGE_S, atomic_write_bytes, atomic_writer
-from shared_control._statedir import (
-    FORMAT,
-    VERSION,
-    check_target,
-    load_state,
-    read_kind,
-    read_provenance,
-    save_state,
-)
-from shared_control._stateformat import (
-    MAX_ARRAY_BYTES,
-    MAX_ARRAYS,
-    MAX_ARRAYS_FILE_BYTES,
-    MAX_JSON_BYTES,
-    MAX_JSON_DEPTH,
-    MAX_PROVENANCE_BYTES,
-    StateDict,
-)
 from shared_control.errors import ModelFormatError
 
-__all__ = [
-    "FORMAT",
-    "MAX_ARRAYS",
-    "MAX_ARRAYS_FILE_BYTES",
-    "MAX_ARRAY_BYTES",
-    "MAX_JSON_BYTES",
-    "MAX_JSON_DEPTH",
-    "MAX_PROVENANCE_BYTES",
-    "STALE_AGE_S",
-    "VERSION",
-    "StateDict",
-    "atomic_write_bytes",
-    "atomic_writer",
-    "check_array",
-    "check_field",
-    "check_keys",
-    "check_target",
-    "check_type",
-    "load_state",
-    "nest",
-    "read_kind",
-    "read_provenance",
-    "save_state",
-    "unnest",
-]
+__all__ = ["StateDict", "check_array", "check_field", "check_keys", "check_type"]
+
+
+class StateDict(dict):
+    """A plain ``dict`` that remembers where it sits in a nested state (for error messages).
+
+    :func:`~shared_control.state.unnest` and :func:`~shared_control.state.load_state` return
+    these; they behave exactly like ``dict`` (JSON-able, equal to dicts). ``path`` is the nesting
+    prefix (``"recognizer/hdc/"``) and ``origin`` the folder the state came from (``""`` in
+    memory).
+    """
+
+    path: str = ""
+    origin: str = ""
+
+    def __init__(self, *args: Any, path: str = "", origin: str = "", **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.path = path
+        self.origin = origin
 
 
 def _where(container: Any, key: str) -> tuple[str, str]:
@@ -412,69 +343,3 @@ def check_array(
                 arrays, "array", key, f"value {a.ravel()[i]!r} at flat index {i} is above {high}"
             )
     return a
-
-
-def _check_prefix(prefix: str) -> None:
-    if not isinstance(prefix, str) or not prefix or "/" in prefix:
-        raise ValueError(f"prefix must be a non-empty string without '/', got {prefix!r}")
-
-
-def nest(
-    prefix: str, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
-) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
-    """Put a child's state under ``prefix`` inside a parent's state.
-
-    Returns ``({prefix: meta}, {f"{prefix}/{k}": v})``: merge the first into the parent's meta
-    and the second into the parent's arrays. :func:`unnest` undoes it.
-
-    Parameters
-    ----------
-    prefix : str
-        Non-empty, without ``"/"`` (nesting deeper composes: ``"recognizer/hdc/w"``).
-    meta, arrays
-        The child's ``to_state()``.
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> child = ({"type": "Memory", "version": 1}, {"w": np.zeros(2)})
-    >>> m, a = nest("hdc", *child)
-    >>> m
-    {'hdc': {'type': 'Memory', 'version': 1}}
-    >>> sorted(a)
-    ['hdc/w']
-    >>> parent_meta = {"type": "Recognizer", "version": 1, **m}
-    >>> cm, ca = unnest("hdc", parent_meta, a)
-    >>> cm == child[0], sorted(ca)
-    (True, ['w'])
-    """
-    _check_prefix(prefix)
-    if not isinstance(meta, Mapping):
-        raise TypeError(f"meta must be a dict, got {type(meta).__name__}")
-    return {prefix: dict(meta)}, {f"{prefix}/{k}": v for k, v in arrays.items()}
-
-
-def unnest(
-    prefix: str, meta: Mapping[str, Any], arrays: Mapping[str, np.ndarray]
-) -> tuple[StateDict, StateDict]:
-    """Take the child state stored under ``prefix`` out of a parent's state (see :func:`nest`).
-
-    Returns ``(meta[prefix], {k: v for "prefix/k" in arrays})`` as :class:`StateDict` objects
-    that remember the prefix, so the child's ``from_state`` errors name the full path
-    (``array 'hdc/w': ...``).
-
-    Raises
-    ------
-    ModelFormatError
-        When ``meta[prefix]`` is missing or not a dict.
-    """
-    _check_prefix(prefix)
-    child_meta = check_field(meta, prefix, dict)
-    path = getattr(meta, "path", "") + prefix + "/"
-    origin = getattr(meta, "origin", "") or getattr(arrays, "origin", "")
-    head = prefix + "/"
-    child_arrays = {k[len(head):]: v for k, v in arrays.items() if k.startswith(head)}
-    return (
-        StateDict(child_meta, path=path, origin=origin),
-        StateDict(child_arrays, path=path, origin=origin),
-    )
