@@ -7,7 +7,7 @@ OUT ?= demo-out
 export NUMBA_CACHE_DIR ?= $(CURDIR)/.numba-cache
 export MPLBACKEND ?= Agg
 
-.PHONY: install demo test lint bench clean
+.PHONY: install demo demo-full test lint bench clean
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -26,6 +26,10 @@ twin.h5: | $(STAMP)
 # the demo's own output folder is replaced on every run
 demo: $(STAMP)
 	$(BIN)/shared-control demo --out $(OUT) --n-jobs 2 --force
+
+# the same with the difficulty sweep and the integration experiment's streamed replay
+demo-full: $(STAMP)
+	$(BIN)/shared-control demo --out $(OUT) --n-jobs 2 --force --full
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests benchmarks

@@ -31,7 +31,7 @@ def run(tmp_path_factory):
     profile = default_profile()
     data = generate(profile, n_subjects=4, n_trials=2, seed=0, adls=ADLS)
     cfg = pipeline.Config(dim=1000, n_kernels=168, capacity_seeds=1, closed_loop=False,
-                          data_seed=0, sweep_levels=(1.0, 1.5))
+                          data_seed=0, sweep_levels=(1.0, 1.5), full=True)
     original = pipeline._stages
     saved: dict[str, Figure] = {}
     save = Figure.savefig
@@ -205,6 +205,9 @@ def test_no_sweep_flag_and_user_data_skip_the_sweep():
     assert keys.index("streaming") < keys.index("difficulty_sweep") < keys.index("closed_loop")
     off = pipeline.Config(data_seed=0, difficulty_sweep=False)
     assert "difficulty_sweep" not in [k for k, *_ in pipeline._stages(None, None, off)]
+    # the quick run keeps the stage, to say it left the sweep out and how to run it
+    quick = {k: run for k, _, run, _ in pipeline._stages(None, None, pipeline.Config(data_seed=0))}
+    assert "--full" in quick["difficulty_sweep"]()["skipped"]
     # evaluate on a user's file: no twin to regenerate
     assert "difficulty_sweep" not in [k for k, *_ in pipeline._stages(None, None,
                                                                        pipeline.Config())]
