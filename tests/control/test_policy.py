@@ -23,7 +23,7 @@ class Profile(FakeProfile):
 
 def run(policy, frames):
     r = policy.start(Profile(), ("pour",))
-    return [r.decide(*f) for f in frames]
+    return [r.send(*f) for f in frames]
 
 
 def test_release_subtasks_follow_the_profile():
@@ -86,12 +86,12 @@ def test_warm_up_sends_the_start_actuation_only_with_nothing_in_the_hand():
     other_fault = (None, True, None, None, "no_contact", 0.0, False)
     live = ("open_hand", False, "pour", "reach", "no_contact", 0.9)
     r = ActuationPolicy(opening=OPENING).start(Profile(), ("pour",), first)
-    out = [r.decide(*f) for f in (warming, touching, warming, other_fault, warming, live)]
+    out = [r.send(*f) for f in (warming, touching, warming, other_fault, warming, live)]
     assert [a for a, _ in out] == ["open_hand", "hold", "open_hand", "hold", "open_hand",
                                    "open_hand"]
     # without the first sub-tasks there is no start actuation: the safe one goes
     r = ActuationPolicy(opening=OPENING).start(Profile(), ("pour",), None)
-    assert r.decide(*warming) == ("hold", "")
+    assert r.send(*warming) == ("hold", "")
 
 
 def test_bad_parameters():

@@ -1,19 +1,22 @@
-"""What is sent to the hand: the recalled actuation, unless grip protection or the fail-safe
-says otherwise.
+"""What is sent to the hand: the one place where a frame's actuation is decided.
 
-:class:`ActuationPolicy` sits between layer 3 and the hand:
+:class:`ActuationPolicy` turns what the session tracked (ADL, sub-task, confidences) and the
+faults it found (sensor, clock, warm-up, window) into the frame's :class:`Decision`:
 
+- **fail-safe**: any fault, no sub-task yet (``no_subtask``), or a layer below its confidence
+  threshold (``low_confidence``, the controller's ``confidence_threshold``) sends the
+  profile's safe actuation with the reason; so does a frame for which nothing was recalled;
 - **grip protection**: while the hand holds an object (force state ``slipping`` or
   ``gripping``) an opening actuation is sent only in a release sub-task of the profile (one in
   which the profile itself opens the hand on contact) whose sub-task confidence is at least
-  ``release_confidence``; otherwise the safe actuation goes with reason ``protect_grip``.
-- a fail-safe decision sends the safe actuation;
+  ``release_confidence``; otherwise the safe actuation goes with reason ``protect_grip``;
 - **start actuation**: while the controller warms up (its only fault) and the hand touches
-  nothing, the policy sends the actuation a stream most likely starts with
-  instead of the safe one: the profile's ``no_contact`` actuation of each ADL's first sub-tasks,
-  weighted by the DBN's first-sub-task distribution and an even prior over the ADLs, when that
-  actuation opens the hand and has probability >= 0.5. An open hand with nothing in it can
-  neither drop nor squeeze anything; with a contact the safe actuation goes as before.
+  nothing, the policy sends the actuation a stream most likely starts with instead of the safe
+  one: the profile's ``no_contact`` actuation of each ADL's first sub-tasks, weighted by the
+  DBN's first-sub-task distribution and an even prior over the ADLs, when that actuation opens
+  the hand and has probability >= 0.5. An open hand with nothing in it can neither drop nor
+  squeeze anything; with a contact the safe actuation goes as before;
+- otherwise layer 3's recalled actuation goes at once.
 
 A dwell on changes, grip protection through a ``touch`` after a hold and the safe actuation
 during the warm-up were measured and lost (docs/tuning-log.md); they are not options.
@@ -25,6 +28,8 @@ from numbers import Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
+
+from shared_control.control._decision import LAYERS, Decision
 
 __all__ = ["HELD_FORCE_STATES", "OPEN_FLEXION", "ActuationPolicy", "opening_actuations",
            "release_subtasks", "start_actuation"]
@@ -138,10 +143,11 @@ class ActuationPolicy(BaseEstimator):
                 isinstance(a, str) for a in self.opening)):
             raise ValueError(f"opening must be a list of actuation names, got {self.opening!r}")
 
-    def start(self, profile, adls, initial: dict | None = None) -> _PolicyRun:
+    def start(self, profile, adls, initial: dict | None = None,
+              thresholds: dict | None = None) -> _PolicyRun:
         """The policy for ``profile`` over the fitted ``adls``; ``initial`` maps each ADL to
         its first-sub-task distribution (for the start actuation; None: no start
-        actuation)."""
+        actuation); ``thresholds`` the minimum confidence per layer (None: no threshold)."""
         if self.opening is None:
             opening = opening_actuations(profile)
         else:
@@ -154,27 +160,76 @@ class ActuationPolicy(BaseEstimator):
         first = None
         if initial is not None:
             first = start_actuation(profile, {a: initial[a] for a in adls}, opening)[0]
-        return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release, first)
+        return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release, first,
+                          dict.fromkeys(LAYERS, 0.0) if thresholds is None else thresholds)
 
 
 class _PolicyRun:
     """The policy of one fit: a pure function of the frame's inputs (no stream state)."""
 
     def __init__(self, policy: ActuationPolicy, safe: str, opening: frozenset[str],
-                 release: dict[str, frozenset[str]], first: str | None = None) -> None:
+                 release: dict[str, frozenset[str]], first: str | None,
+                 thresholds: dict[str, float]) -> None:
         self.protect = bool(policy.protect_grip)
         self.release_conf = float(policy.release_confidence)
         self.safe = safe
         self.opening = opening
         self.release = release
         self.first = first  # the start actuation (None: the safe one while warming up)
+        self.thresholds = {k: float(thresholds[k]) for k in LAYERS}
 
-    def reset(self) -> None:
-        """A new stream (nothing to forget)."""
+    def decide(self, frame: int, faults: list[str], force_state: str | None,
+               timestamp_s: float | None, adl: str | None, subtask: str | None,
+               last: str | None, confidences: dict[str, float], recall) -> Decision:
+        """The frame's decision.
 
-    def decide(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
-               force_state: str | None, sub_conf: float,
-               warming: bool = False) -> tuple[str, str]:
+        Parameters
+        ----------
+        frame : int
+            Index of the frame in its stream.
+        faults : list of str
+            Reasons the session found (``REASONS`` keys), extended here.
+        force_state : str or None
+            The checked force state (None: unknown).
+        timestamp_s : float or None
+            The checked timestamp.
+        adl, subtask, last : str or None
+            The tracked ADL, current and previous sub-task.
+        confidences : dict
+            ``"adl"``, ``"subtask"`` and ``"intent"`` confidences (0 for a layer without an
+            answer).
+        recall : callable
+            ``recall(adl, subtask, force_state) -> (actuation, confidence)`` (layer 3).
+        """
+        if subtask is None and "warming_up" not in faults:
+            faults.append("no_subtask")
+        recalled, rec_conf = None, 0.0
+        if subtask is not None and force_state is not None:
+            recalled, rec_conf = recall(adl, subtask, force_state)
+        confs = {**confidences, "recall": rec_conf}
+        unsure: tuple[str, ...] = ()
+        if recalled is not None:
+            unsure = tuple(k for k in LAYERS if confs[k] < self.thresholds[k])
+            if unsure and not faults:
+                faults.append("low_confidence")
+        safe = bool(faults) or recalled is None
+        sent, why = self.send(recalled, safe, adl, subtask, force_state, confs["subtask"],
+                              warming=faults == ["warming_up"])
+        if why:
+            faults.append(why)
+            safe = True
+        return Decision(
+            frame=frame, actuation=sent, safe=safe, reason="+".join(faults), adl=adl,
+            last_subtask=last, subtask=subtask, recalled_actuation=recalled,
+            force_state=force_state, adl_confidence=confs["adl"],
+            subtask_confidence=confs["subtask"], intent_confidence=confs["intent"],
+            recall_confidence=confs["recall"],
+            confidence=confs["adl"] * confs["subtask"] * confs["intent"] * confs["recall"],
+            unsure=unsure, timestamp_s=timestamp_s)
+
+    def send(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
+             force_state: str | None, sub_conf: float,
+             warming: bool = False) -> tuple[str, str]:
         """The actuation to send and a fail-safe reason ('' when not safe); ``warming``: the
         only fault is the warm-up (the start actuation may go)."""
         if safe or recalled is None:

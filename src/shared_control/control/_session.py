@@ -23,7 +23,7 @@ from __future__ import annotations
 import numpy as np
 
 from shared_control.control._buffer import RingBuffer
-from shared_control.control._decision import LAYERS, Decision
+from shared_control.control._decision import Decision
 from shared_control.control._schedule import Schedule
 from shared_control.control._sensors import as_frame, as_timestamp
 from shared_control.control._streams import AdlStreams
@@ -70,7 +70,8 @@ class StreamPlan:
         # The first sub-tasks of each ADL give the policy its start actuation.
         self.initial = {a: layers.initial(a) for a in self.adls}
         # What is sent: a pure function of each frame's decision (no stream state).
-        self.policy = self.actuation_policy.start(prof, self.adls, self.initial)
+        self.policy = self.actuation_policy.start(prof, self.adls, self.initial,
+                                                  self.thresholds)
         self.opening = self.policy.opening
         k = getattr(layers, "emg_subtask_frames", lambda: None)()
         self.newest_frames = int(k or 0)
@@ -388,31 +389,7 @@ class ControllerSession:
         subs = c.subtasks.get(adl) if adl is not None else None
         current = subs[run.current] if run is not None and run.current is not None else None
         last = subs[run.last] if run is not None and run.last is not None else None
-        if current is None and "warming_up" not in faults:
-            faults.append("no_subtask")
-
-        recalled, rec_conf = None, 0.0
-        if current is not None and fs is not None:
-            recalled, rec_conf = c.recall(adl, current, fs)
         confs = {"adl": self._adl_conf if adl is not None else 0.0,
                  "subtask": run.sub_conf if current is not None else 0.0,
-                 "intent": run.int_conf if current is not None else 0.0,
-                 "recall": rec_conf}
-        unsure: tuple[str, ...] = ()
-        if recalled is not None:
-            unsure = tuple(k for k in LAYERS if confs[k] < c.thresholds[k])
-            if unsure and not faults:
-                faults.append("low_confidence")
-        safe = bool(faults) or recalled is None
-        sent, why = c.policy.decide(recalled, safe, adl, current, fs, confs["subtask"],
-                                        warming=faults == ["warming_up"])
-        if why:
-            faults.append(why)
-            safe = True
-        return Decision(
-            frame=frame, actuation=sent, safe=safe, reason="+".join(faults), adl=adl,
-            last_subtask=last, subtask=current, recalled_actuation=recalled, force_state=fs,
-            adl_confidence=confs["adl"], subtask_confidence=confs["subtask"],
-            intent_confidence=confs["intent"], recall_confidence=confs["recall"],
-            confidence=confs["adl"] * confs["subtask"] * confs["intent"] * confs["recall"],
-            unsure=unsure, timestamp_s=ts)
+                 "intent": run.int_conf if current is not None else 0.0}
+        return c.policy.decide(frame, faults, fs, ts, adl, current, last, confs, c.recall)
