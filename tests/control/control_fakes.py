@@ -32,7 +32,31 @@ class FakeProfile:
         return ACTUATIONS[i] if force_state != "gripping" else "relax"
 
 
+class WindowStream:
+    """An accelerometer stream that answers with a whole-window function of its newest
+    ``window`` frames (what a real stream computes incrementally)."""
+
+    def __init__(self, proba, window):
+        self.proba, self.window = proba, int(window)
+        self.reset()
+
+    def reset(self):
+        self.frames = []
+
+    def fill(self, frames, next_query_in=None):
+        self.frames = [np.asarray(f, dtype=np.float64) for f in frames][-self.window:]
+
+    def push(self, frame, prepare=True):
+        self.frames.append(np.asarray(frame, dtype=np.float64))
+        del self.frames[:-self.window]
+
+    def predict_proba(self):
+        return np.asarray(self.proba(np.array(self.frames)), dtype=np.float64)
+
+
 class FakeEmgStream:
+    min_frames = 1
+
     def __init__(self, window):
         self.window = window
         self.reset()
@@ -81,6 +105,21 @@ class FakeLayers:
     def emg_stream(self, window_frames):
         return FakeEmgStream(window_frames)
 
+    def subtask_stream(self, adl, query_every):
+        return WindowStream(lambda w: self.subtask_proba(adl, w), self.subtask_window_frames)
+
+    def recent_subtask_stream(self, adl, query_every):
+        if self.recent_window_frames is None:
+            return None
+        return WindowStream(lambda w: self.recent_subtask_proba(adl, w),
+                            self.recent_window_frames)
+
+    def acc_adl_stream(self, query_every):
+        return None  # no accelerometer ADL classifier
+
+    def warm_up(self):
+        pass
+
     def subtask_proba(self, adl, acc_window):
         self.n_subtask_calls += 1
         n = len(SUBTASKS[adl])
@@ -127,9 +166,6 @@ class FakeLayers:
         return self.ranges
 
     def force_likelihood(self, adl):
-        return None
-
-    def acc_adl_proba(self, acc_window):
         return None
 
     #: Per ADL, ``P(hold so far | sub-task)`` ``(n, 2)`` (None: the layers have none).

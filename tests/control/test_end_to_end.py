@@ -11,6 +11,7 @@ import json
 
 import numpy as np
 import pytest
+from control_fakes import WindowStream
 
 from shared_control.control import ADLFilter, FrameTracker, SegmentTracker, SharedController, replay
 from shared_control.control._windows import (
@@ -524,16 +525,30 @@ def test_adapt_recalibrates_in_place_and_refuses_bad_sessions(profile, dataset):
     assert [d.adl_confidence for d in out] != [d.adl_confidence for d in ref]
 
 
-class _NoStreams:
-    """The fitted layers without their stream methods: the controller falls back to
-    whole-window transforms."""
+class _WholeWindows:
+    """The fitted layers with whole-window transforms for streams: every query transforms
+    its window anew."""
 
     def __init__(self, layers):
         self._layers = layers
 
+    def subtask_stream(self, adl, query_every):
+        return WindowStream(lambda w: self._layers.subtask_proba(adl, w),
+                            self._layers.subtask_window_frames)
+
+    def recent_subtask_stream(self, adl, query_every):
+        if self._layers.recent_subtask_stream(adl, query_every) is None:
+            return None
+        return WindowStream(lambda w: self._layers.recent_subtask_proba(adl, w),
+                            self._layers.recent_window_frames)
+
+    def acc_adl_stream(self, query_every):
+        if self._layers.acc_adl_model is None:
+            return None
+        return WindowStream(self._layers.acc_adl_proba,
+                            self._layers.adl_recognizer.window_frames)
+
     def __getattr__(self, name):
-        if name in ("subtask_stream", "acc_adl_stream", "recent_subtask_stream"):
-            raise AttributeError(name)
         return getattr(self._layers, name)
 
 
@@ -557,7 +572,7 @@ def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, data
 
     # Every recognition may switch the ADL, so the second trial's ADL is taken up.
     kw = dict(dim=DIM, random_state=0, adl_tracker=ADLHysteresis(n=1))
-    slow = SharedController.from_layers(profile, _NoStreams(fitted.layers_), **kw)
+    slow = SharedController.from_layers(profile, _WholeWindows(fitted.layers_), **kw)
     fast = SharedController.from_layers(profile, fitted.layers_, **kw)
     out = run(fast)
     assert len({d[1] for d in out if d[1] is not None}) == 2  # both ADLs were followed

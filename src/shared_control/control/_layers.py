@@ -39,12 +39,15 @@ from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
-__all__ = ["EmgStream", "FittedLayers", "Layers"]
+__all__ = ["AccStream", "EmgStream", "FittedLayers", "Layers"]
 
 
 class EmgStream(Protocol):
     """Per-stream EMG state of layer 1 (the ADL recognizer and the last-repetition indicator):
     ``push`` once per frame and cheap (an incremental encoder), queries on the schedule."""
+
+    #: Frames pushed before the first (partial-window) answer.
+    min_frames: int
 
     def reset(self) -> None:
         """Forget every frame."""
@@ -64,23 +67,59 @@ class EmgStream(Protocol):
         recur)."""
 
 
+class AccStream(Protocol):
+    """An accelerometer classifier fed one frame at a time (``SubtaskStream``): a query gives
+    what the classifier gives on the whole window of the newest frames."""
+
+    def reset(self) -> None:
+        """Forget every frame."""
+
+    def fill(self, frames: np.ndarray, next_query_in: int | None = None) -> None:
+        """Start over from the frames ``(n, 3)``; the next query ``next_query_in`` frames on."""
+
+    def push(self, frame: np.ndarray, prepare: bool = True) -> None:
+        """Add one frame ``(3,)`` (``prepare=False``: leave the next query's share of the work
+        to the next frame)."""
+
+    def predict_proba(self) -> np.ndarray:
+        """Posterior over the classifier's labels of the newest window."""
+
+
 class Layers(Protocol):
-    """Fitted layers 1-3 seen through what the controller needs."""
+    """Fitted layers 1-3 seen through what a controller session needs: every member is
+    required; a missing evidence model is None, never a missing method."""
 
     adls: tuple[str, ...]
     n_emg_channels: int
     #: Frames the EMG stream needs before its first (partial-window) answer.
     min_emg_frames: int
-    #: Length of the trailing accelerometer window given to the sub-task classifier (frames).
+    #: Length of the trailing accelerometer window of the sub-task classifier (frames).
     subtask_window_frames: int
+    #: Window of the recent-motion classifier (frames), None without one.
+    recent_window_frames: int | None
     #: Frame rate of the training recordings, Hz (the stream's nominal rate).
     frame_rate_hz: float
 
     def emg_stream(self, window_frames: int) -> EmgStream:
         """A fresh :class:`EmgStream` over windows of ``window_frames`` frames."""
 
-    def subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray:
-        """Sub-task posterior of one accelerometer window ``(n_frames, 3)`` given the ADL."""
+    def subtask_stream(self, adl: str, query_every: int) -> AccStream:
+        """The sub-task classifier of ``adl`` fed frame by frame, queried every
+        ``query_every`` frames on the last ``subtask_window_frames`` frames."""
+
+    def recent_subtask_stream(self, adl: str, query_every: int) -> AccStream | None:
+        """The recent-motion classifier of ``adl`` as a stream on its own window, or None."""
+
+    def acc_adl_stream(self, query_every: int) -> AccStream | None:
+        """The accelerometer ADL classifier (posterior over ``adls``) as a stream on
+        full windows, or None."""
+
+    def emg_subtask_frames(self) -> int | None:
+        """Trailing EMG frames :meth:`emg_subtask_likelihood` reads, or None without it."""
+
+    def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
+        """Scaled likelihood ``P(sub-task | EMG) / P(sub-task)`` ``(n_subtasks,)`` of the last
+        EMG frames ``(n_frames, n_channels)``, or None."""
 
     def duration(self, adl: str) -> np.ndarray:
         """Mean duration of each sub-task of the ADL in the training data, frames."""
@@ -90,6 +129,9 @@ class Layers(Protocol):
 
     def class_prior(self, adl: str) -> np.ndarray:
         """Training class prior of the sub-task classifier (for scaled likelihoods)."""
+
+    def recent_class_prior(self, adl: str) -> np.ndarray | None:
+        """Training class prior of the recent-motion classifier, or None."""
 
     def initial(self, adl: str) -> np.ndarray:
         """Distribution of the first sub-task of the ADL."""
@@ -103,55 +145,21 @@ class Layers(Protocol):
     def transition(self, adl: str, indicator: float) -> np.ndarray:
         """``T[i, j] = P(next = j | previous = i)`` for an indicator probability in [0, 1]."""
 
+    def force_likelihood(self, adl: str) -> np.ndarray | None:
+        """``P(force state | sub-task)``, ``(n_subtasks, len(FORCE_STATES))``, or None."""
+
+    def held_likelihood(self, adl: str) -> np.ndarray | None:
+        """``P(hold so far | sub-task)``, ``(n_subtasks, 2)`` (column 0: no hold confirmed
+        yet in the trial, column 1: one was; ``held_so_far``), or None."""
+
     def recall(self, adl: str, subtask: str, force_state: str) -> tuple[str, float]:
         """Layer 3: the actuation and its confidence."""
 
     def sensor_ranges(self) -> SensorRanges | None:
         """What the training recordings spanned (None: no plausibility limits)."""
 
-    def force_likelihood(self, adl: str) -> np.ndarray | None:
-        """``P(force state | sub-task)``, ``(n_subtasks, len(FORCE_STATES))``, or None."""
-
-    def held_likelihood(self, adl: str) -> np.ndarray | None:
-        """Optional: ``P(hold so far | sub-task)``, ``(n_subtasks, 2)`` (column 0: no hold
-        confirmed yet in the trial, column 1: one was; ``control.held_so_far``), or None."""
-
-    def acc_adl_proba(self, acc_window: np.ndarray) -> np.ndarray | None:
-        """ADL posterior ``(n_adls,)`` of a full accelerometer window ``(window_frames, 3)``, or
-        None."""
-
-    def emg_subtask_frames(self) -> int | None:
-        """Trailing EMG frames :meth:`emg_subtask_likelihood` reads, or None without it."""
-
-    def habit_sequences(self, adl: str) -> list[list[str]] | None:
-        """Optional: the segment labels of each training trial of ``adl`` (the user's habits,
-        for a second-order context), or None."""
-
-    def acc_adl_stream(self, query_every: int):
-        """Optional: :meth:`acc_adl_proba` fed frame by frame (same interface as
-        :meth:`subtask_stream`), or None."""
-
-    def subtask_stream(self, adl: str, query_every: int):
-        """Optional: an incremental form of :meth:`subtask_proba` for ``adl``, fed one
-        accelerometer frame at a time (``reset``, ``fill(frames)``, ``push(frame)``,
-        ``predict_proba()`` on the last ``subtask_window_frames`` frames), queried every
-        ``query_every`` frames."""
-
-    def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
-        """Scaled likelihood ``P(sub-task | EMG) / P(sub-task)`` ``(n_subtasks,)`` of the last
-        EMG frames ``(n_frames, n_channels)``, or None."""
-
-    def recent_subtask_stream(self, adl: str, query_every: int):
-        """Optional: the recent-motion classifier of ``adl`` as a stream (the interface of
-        :meth:`subtask_stream`, on its own shorter window), or None."""
-
-    def recent_class_prior(self, adl: str) -> np.ndarray | None:
-        """Optional: training class prior of the recent-motion classifier, or None."""
-
-    def recent_subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray | None:
-        """Optional: the recent-motion classifier's posterior of the last frames of an
-        accelerometer window ``(n_frames, 3)``, or None."""
-
+    def warm_up(self) -> None:
+        """Run every kernel once so the first real frame is fast."""
 
 
 class FittedLayers:
@@ -348,9 +356,6 @@ class FittedLayers:
 
     def emg_subtask_frames(self) -> int | None:
         return self._emg_frames
-
-    def habit_sequences(self, adl: str) -> list[list[str]] | None:
-        return self.sequences.get(adl)
 
     def acc_adl_stream(self, query_every: int):
         """The accelerometer ADL classifier fed frame by frame (None without it)."""

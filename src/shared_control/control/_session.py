@@ -73,7 +73,7 @@ class StreamPlan:
         self.policy = self.actuation_policy.start(prof, self.adls, self.initial,
                                                   self.thresholds)
         self.opening = self.policy.opening
-        k = getattr(layers, "emg_subtask_frames", lambda: None)()
+        k = layers.emg_subtask_frames()
         self.newest_frames = int(k or 0)
         self.has_emg_subtask = bool(k)
         # Recall is a pure function of three small discrete inputs: tabulate it, so the stream
@@ -121,7 +121,7 @@ class ControllerSession:
         p = self._plan = plan
         layers = p.layers
         self._emg = layers.emg_stream(p.window_frames)
-        self._emg_min = int(getattr(self._emg, "min_frames", 1))
+        self._emg_min = int(self._emg.min_frames)
         self._sensors = p.sensor_check.start(layers.sensor_ranges())
         self._acc = RingBuffer(p.window_frames, _N_ACC)
         n = p.newest_frames
@@ -134,8 +134,7 @@ class ControllerSession:
         self._streams = AdlStreams(layers, p.adls, p.subtask_every, p.sub_window)
         # The accelerometer ADL classifier runs on every full window's ADL frame: fed every
         # frame too, so that frame pays only for the newest positions.
-        self._acc_adl_stream = (layers.acc_adl_stream(p.adl_every)
-                                if hasattr(layers, "acc_adl_stream") else None)
+        self._acc_adl_stream = layers.acc_adl_stream(p.adl_every)
         self.reset()
 
     @property
@@ -332,11 +331,10 @@ class ControllerSession:
         c = self._plan
         proba = np.asarray(self._emg.adl_proba(), dtype=np.float64)
         acc = None
-        if self._emg_n >= c.window_frames:
+        if self._emg_n >= c.window_frames and self._acc_adl_stream is not None:
             # The accelerometer ADL classifier was trained on full windows (and after the
             # change watch restarted the EMG window, the accelerometer's still holds the past).
-            acc = (c.layers.acc_adl_proba(self._acc.window())
-                   if self._acc_adl_stream is None else self._acc_adl_stream.predict_proba())
+            acc = self._acc_adl_stream.predict_proba()
         i, conf = self._adl_run.update(proba, acc, self._holding)
         label = c.adls[i]
         if label != self._adl:
@@ -360,22 +358,14 @@ class ControllerSession:
 
     def _track_subtask(self, n: int) -> None:
         c = self._plan
-        layers, run = c.layers, self._run
-        if self._streams.sub is not None:
-            post = self._streams.sub.predict_proba()
-        else:
-            post = np.asarray(layers.subtask_proba(
-                self._adl, self._acc.window()[-c.sub_window:]), dtype=np.float64)
+        run, streams = self._run, self._streams
         extra = {}
-        recent = self._newest.window() if self._newest is not None else None
         if run.needs_emg and c.has_emg_subtask:
-            extra["emg"] = layers.emg_subtask_likelihood(self._adl, recent[:, _N_ACC:-1])
-        if run.needs_recent:
-            if self._streams.recent is not None:
-                extra["recent"] = self._streams.recent.predict_proba()
-            elif hasattr(layers, "recent_subtask_proba"):
-                extra["recent"] = layers.recent_subtask_proba(self._adl, self._acc.window())
-        run.tick(post, n, self._force, **extra)
+            extra["emg"] = c.layers.emg_subtask_likelihood(
+                self._adl, self._newest.window()[:, _N_ACC:-1])
+        if run.needs_recent and streams.recent is not None:
+            extra["recent"] = streams.recent.predict_proba()
+        run.tick(streams.sub.predict_proba(), n, self._force, **extra)
 
     # ------------------------------------------------------------------ 5. decide
     def _decide(self, frame: int, faults: list[str], fs: str | None,

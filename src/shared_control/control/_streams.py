@@ -17,13 +17,14 @@ __all__ = ["AdlStreams"]
 
 
 class AdlStreams:
-    """The streams of the current ADL (``sub`` and ``recent``; None where the layers have
-    none).
+    """The streams of the current ADL (``sub``, and ``recent``: None where the layers have
+    no recent-motion classifier).
 
     Parameters
     ----------
     layers : Layers
-        Fitted layers; ``subtask_stream`` and ``recent_subtask_stream`` are optional.
+        Fitted layers (``recent_subtask_stream`` is None for an ADL without the
+        recent-motion classifier).
     adls : sequence of str
     query_every : int
         Frames between two queries (the sub-task classifier's period).
@@ -35,11 +36,9 @@ class AdlStreams:
         self._layers = layers
         self._every = int(query_every)
         self._sub_window = int(sub_window)
-        self._sub = ({a: layers.subtask_stream(a, self._every) for a in adls}
-                     if hasattr(layers, "subtask_stream") else None)
-        self._recent = ({a: layers.recent_subtask_stream(a, self._every) for a in adls}
-                        if hasattr(layers, "recent_subtask_stream") else None)
-        self._recent_window = int(getattr(layers, "recent_window_frames", None) or 0)
+        self._sub = {a: layers.subtask_stream(a, self._every) for a in adls}
+        self._recent = {a: layers.recent_subtask_stream(a, self._every) for a in adls}
+        self._recent_window = int(layers.recent_window_frames or 0)
         self.sub = None
         self.recent = None
 
@@ -50,20 +49,18 @@ class AdlStreams:
     def switch(self, adl: str, ring: RingBuffer, next_query_in: int | None = None) -> None:
         """Make ``adl``'s streams current, filled with the newest frames of ``ring``; their
         next query comes ``next_query_in`` frames later (default: one period)."""
-        if self._sub is not None:
-            st = self._sub.get(adl)
-            if st is None:
-                st = self._sub[adl] = self._layers.subtask_stream(adl, self._every)
-            self.sub = _refill(st, ring, self._sub_window, next_query_in)
-        if self._recent is not None:
-            st = self._recent.get(adl)
-            self.recent = (None if st is None
-                           else _refill(st, ring, self._recent_window, next_query_in))
+        st = self._sub.get(adl)
+        if st is None:
+            st = self._sub[adl] = self._layers.subtask_stream(adl, self._every)
+        self.sub = _refill(st, ring, self._sub_window, next_query_in)
+        st = self._recent.get(adl)
+        self.recent = None if st is None else _refill(st, ring, self._recent_window,
+                                                      next_query_in)
 
     def push(self, acc: np.ndarray, prepare: bool = True) -> None:
         """One accelerometer frame ``(3,)`` into the current streams (``prepare=False``: leave
         their share of the next query to the next frame, ``SubtaskStream.push``)."""
-        if self.sub is not None:
+        if self.sub is not None:  # None before the first ADL
             self.sub.push(acc, prepare)
         if self.recent is not None:
             self.recent.push(acc, prepare)

@@ -135,10 +135,8 @@ class AdlView:
                 np.asarray(layers.duration(adl), dtype=f),
                 np.asarray(layers.class_prior(adl), dtype=f),
                 layers.loop_hazard(adl), layers.force_likelihood(adl),
-                layers.duration_std(adl),
-                layers.held_likelihood(adl) if hasattr(layers, "held_likelihood") else None,
-                layers.recent_class_prior(adl) if hasattr(layers, "recent_class_prior")
-                else None)
+                layers.duration_std(adl), layers.held_likelihood(adl),
+                layers.recent_class_prior(adl))
         if profile is not None and opening is not None and v.force is not None:
             opens = [profile.actuation(adl, lab, "gripping") in opening for lab in v.labels]
             v.letgo_after = letgo_predecessors(opens, v.t0, v.t1, v.force)

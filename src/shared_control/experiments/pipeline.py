@@ -341,7 +341,8 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
                 dim=cfg.dim, n_kernels=cfg.n_kernels, random_state=cfg.seed,
                 n_jobs=cfg.n_jobs), streaming.plot_sweep))
         else:
-            stages.append((*sweep, lambda: {"skipped": QUICK_LEAVES_OUT["difficulty_sweep"]},
+            stages.append((*sweep, lambda: {"skipped": QUICK_LEAVES_OUT["difficulty_sweep"],
+                                            "left_out": "left out of the quick run (--full)"},
                            streaming.plot_sweep))
     if cfg.closed_loop:
         def closed():

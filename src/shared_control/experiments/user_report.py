@@ -88,7 +88,7 @@ def _sweep_rows(metrics: dict, targets: dict, held: list[str],
                 tuning: list[str]) -> list[list[str]]:
     m = metrics.get("difficulty_sweep")
     if not _ok(m):
-        why = "not run" if m is None else str(m.get("skipped", "not run"))
+        why = "not run" if m is None else str(m.get("left_out") or m.get("skipped", "not run"))
         return [["user", "per-frame actuation accuracy, difficulty 1.5 (held-out S3, S4)",
                  f"target: >= {_pct(targets['accuracy_at_1.5'], 0)}", "-", why]]
     rows = []
