@@ -429,7 +429,7 @@ def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fi
     np.testing.assert_allclose(lik.sum(axis=1), 1.0)
     assert lik[names.index("reach_jar"), 0] > 0.9 and lik[names.index("lift_jar"), 1] > 0.9
     train = dataset.select(trials=[0, 1], adl="open_jar")
-    assert layers.held_counts["open_jar"].sum() == sum(t.n_frames for t in train)
+    assert layers.per_adl["open_jar"].held_counts.sum() == sum(t.n_frames for t in train)
     d = _saved(tmp_path, fitted, "held")
     loaded = SharedController.load(d)
     np.testing.assert_array_equal(loaded.layers_.held_likelihood("open_jar"), lik)
@@ -449,7 +449,8 @@ def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profil
     from shared_control import state
 
     layers = fitted.layers_
-    assert layers.recent_window_frames == 30 and set(layers.recent_models) == set(ADLS)
+    assert layers.recent_window_frames == 30
+    assert all(layers.per_adl[a].recent is not None for a in ADLS)
     trial = dataset.select(trials=[2], adl="open_jar").trials[0]
     window = trial.acc[200:300]
     p = layers.recent_subtask_proba("open_jar", window)

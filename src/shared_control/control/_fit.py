@@ -8,7 +8,7 @@ from numbers import Integral
 import numpy as np
 
 from shared_control.control._checks import check_trials
-from shared_control.control._layers import FittedLayers
+from shared_control.control._layers import AdlModels, FittedLayers
 from shared_control.control._sensors import SensorRanges
 from shared_control.control._windows import (
     CURRENT_STEP_FRAMES,
@@ -272,9 +272,14 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         recall_model = ReactiveRecall(variant=recall_variant, dim=int(dim),
                                       random_state=seeds[2]).fit(profile)
     step("recall")
-    return FittedLayers(profile, adl_recognizer, subtask, intent, recall_model, durations,
-                        priors, ws, loop_counts, SensorRanges.of(trials), force_counts, acc_adl,
-                        stds, emg_subtask,
-                        {adl: [list(seq) for a, seq in dataset.sequences() if a == adl]
-                         for adl in by_adl}, held_counts, recent, recent_priors, rw,
-                        float(trials[0].frame_rate_hz))
+    seqs = dataset.sequences()
+    per_adl = {adl: AdlModels(
+        subtask=subtask[adl], duration=durations[adl], class_prior=priors[adl],
+        loop_counts=loop_counts[adl], duration_std=stds[adl], force_counts=force_counts[adl],
+        held_counts=held_counts[adl], sequences=[list(q) for a, q in seqs if a == adl],
+        recent=recent.get(adl), recent_prior=recent_priors.get(adl),
+        emg_subtask=emg_subtask.get(adl)) for adl in by_adl}
+    return FittedLayers(profile, adl_recognizer, intent, recall_model, per_adl,
+                        subtask_window_frames=ws, ranges=SensorRanges.of(trials),
+                        acc_adl_model=acc_adl, recent_window_frames=rw,
+                        frame_rate_hz=float(trials[0].frame_rate_hz))

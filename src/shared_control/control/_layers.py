@@ -23,6 +23,7 @@ Training (:func:`~shared_control.control.fit_layers`, in ``_fit.py``):
 
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any, Protocol
 
 import numpy as np
@@ -39,7 +40,7 @@ from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 
-__all__ = ["AccStream", "EmgStream", "FittedLayers", "Layers"]
+__all__ = ["AccStream", "AdlModels", "EmgStream", "FittedLayers", "Layers"]
 
 
 class EmgStream(Protocol):
@@ -162,6 +163,59 @@ class Layers(Protocol):
         """Run every kernel once so the first real frame is fast."""
 
 
+@dataclass
+class AdlModels:
+    """What was fitted for one ADL (arrays in the profile's sub-task order).
+
+    Attributes
+    ----------
+    subtask : CompiledSubtask
+        The run-time sub-task classifier.
+    duration, class_prior : (n,) float
+        Mean sub-task duration in the training data (frames) and the classifier's class prior.
+    loop_counts : dict
+        Per loop (keyed by its last sub-task), the turns of each training trial.
+    duration_std : (n,) float or None
+        Standard deviation of each sub-task's duration, frames.
+    force_counts : (n, len(FORCE_STATES)) float or None
+        Training frames per (sub-task, force state).
+    held_counts : (n, 2) float or None
+        Training frames of each sub-task before and after the trial's first confirmed hold
+        (``held_so_far``).
+    sequences : list of list of str
+        The segment labels of each training trial (the user's habits).
+    recent : CompiledSubtask or None
+        The recent-motion classifier (the current sub-task from the last
+        ``recent_window_frames`` accelerometer frames), with its class prior ``recent_prior``.
+    recent_prior : (n,) float or None
+    emg_subtask : EMGSubtaskClassifier or None
+        The current sub-task from the last EMG frames.
+    """
+
+    subtask: Any
+    duration: np.ndarray
+    class_prior: np.ndarray
+    loop_counts: dict = field(default_factory=dict)
+    duration_std: np.ndarray | None = None
+    force_counts: np.ndarray | None = None
+    held_counts: np.ndarray | None = None
+    sequences: list = field(default_factory=list)
+    recent: Any = None
+    recent_prior: np.ndarray | None = None
+    emg_subtask: Any = None
+
+    def __post_init__(self) -> None:
+        f = np.float64
+        self.duration = np.asarray(self.duration, dtype=f)
+        self.class_prior = np.asarray(self.class_prior, dtype=f)
+        self.loop_counts = {k: [int(n) for n in v] for k, v in self.loop_counts.items()}
+        for name in ("duration_std", "force_counts", "held_counts", "recent_prior"):
+            v = getattr(self, name)
+            if v is not None:
+                setattr(self, name, np.asarray(v, dtype=f))
+        self.sequences = [[str(x) for x in seq] for seq in self.sequences]
+
+
 class FittedLayers:
     """Fitted layers 1-3 with the surface the controller needs (see :class:`Layers`).
 
@@ -170,91 +224,51 @@ class FittedLayers:
     profile : Profile
     adl_recognizer : ADLRecognizer
         Fitted, with its last-repetition indicators.
-    subtask_models : dict of str to CompiledSubtask
-        Per ADL, the run-time sub-task classifier; its columns follow the profile's order.
     intent : IntentModel
     recall_model : ReactiveRecall
-    durations, class_priors : dict of str to array_like
-        Per ADL, the mean sub-task duration (frames) and the classifier's class prior.
+    per_adl : dict of str to AdlModels
+        What was fitted for each ADL of the recognizer.
     subtask_window_frames : int
         Accelerometer window of the sub-task classifiers, frames.
-    loop_counts : dict
-        Per ADL and loop (keyed by its last sub-task), the turns of each training trial.
     ranges : SensorRanges or None
         What the training recordings spanned.
-    force_counts : dict of str to array_like, optional
-        Per ADL, training frames per (sub-task, force state), ``(n_subtasks, 4)``.
-    duration_stds : dict of str to array_like, optional
-        Per ADL, the standard deviation of each sub-task's duration, frames.
     acc_adl_model : CompiledSubtask, optional
         A MiniRocket classifier of the ADL from accelerometer windows (columns ordered like
         ``adls``): evidence the ADL tracker may fuse with the EMG recognizer's.
-    emg_subtask_models : dict of str to EMGSubtaskClassifier, optional
-        Per ADL, the current sub-task from the last EMG frames (classes among the ADL's
-        sub-tasks): evidence the sub-task tracker may fuse with the accelerometer's.
-    sequences : dict of str to list of list of str, optional
-        Per ADL, the segment labels of each training trial (the user's habits).
-    held_counts : dict of str to array_like, optional
-        Per ADL, ``(n_subtasks, 2)`` training frames of each sub-task before and after the
-        trial's first confirmed hold (``held_so_far``).
-    recent_models : dict of str to CompiledSubtask, optional
-        Per ADL, the recent-motion classifier (the current sub-task from the last
-        ``recent_window_frames`` accelerometer frames).
-    recent_priors : dict of str to array_like, optional
-        Their training class priors (state order).
     recent_window_frames : int, optional
-        Their window, frames (required with ``recent_models``).
+        Window of the recent-motion classifiers, frames (required with them).
     frame_rate_hz : float
         Frame rate of the training recordings, Hz.
     """
 
-    def __init__(self, profile, adl_recognizer, subtask_models: dict, intent, recall_model,
-                 durations: dict, class_priors: dict, subtask_window_frames: int,
-                 loop_counts: dict, ranges: SensorRanges | None = None,
-                 force_counts: dict | None = None, acc_adl_model=None,
-                 duration_stds: dict | None = None,
-                 emg_subtask_models: dict | None = None,
-                 sequences: dict | None = None, held_counts: dict | None = None,
-                 recent_models: dict | None = None, recent_priors: dict | None = None,
+    def __init__(self, profile, adl_recognizer, intent, recall_model,
+                 per_adl: dict[str, AdlModels], *, subtask_window_frames: int,
+                 ranges: SensorRanges | None = None, acc_adl_model=None,
                  recent_window_frames: int | None = None,
                  frame_rate_hz: float = 20.0) -> None:
         self.profile = profile
         self.adl_recognizer = adl_recognizer
         self.adls = tuple(str(c) for c in adl_recognizer.classes_)
         self.n_emg_channels = int(adl_recognizer.n_channels_)
-        self.subtask_models = dict(subtask_models)
         self.intent = intent
         self.recall_model = recall_model
-        self.durations = {a: np.asarray(v, dtype=np.float64) for a, v in durations.items()}
-        self.class_priors = {a: np.asarray(v, dtype=np.float64) for a, v in class_priors.items()}
+        self.per_adl = dict(per_adl)
         self.subtask_window_frames = int(subtask_window_frames)
         self.frame_rate_hz = float(frame_rate_hz)
         if not 0.0 < self.frame_rate_hz < 1e4:
             raise ValueError(f"frame_rate_hz must be in (0, 10000), got {frame_rate_hz!r}")
-        self.loop_counts = {a: {k: [int(n) for n in v] for k, v in c.items()}
-                            for a, c in loop_counts.items()}
         self.ranges = ranges
-        self.force_counts = {a: np.asarray(v, dtype=np.float64)
-                             for a, v in (force_counts or {}).items()}
         self.min_emg_frames = int(adl_recognizer.stream().min_frames)
         self.acc_adl_model = acc_adl_model
-        self.duration_stds = {a: np.asarray(v, dtype=np.float64)
-                              for a, v in (duration_stds or {}).items()}
-        self.emg_subtask_models = dict(emg_subtask_models or {})
-        self.sequences = {a: [[str(x) for x in seq] for seq in v]
-                          for a, v in (sequences or {}).items()}
-        self.held_counts = {a: np.asarray(v, dtype=np.float64)
-                            for a, v in (held_counts or {}).items()}
-        self.recent_models = dict(recent_models or {})
-        self.recent_priors = {a: np.asarray(v, dtype=np.float64)
-                              for a, v in (recent_priors or {}).items()}
         self.recent_window_frames = (None if recent_window_frames is None
                                      else int(recent_window_frames))
-        if self.recent_models and not (self.recent_window_frames is not None
-                                       and 9 <= self.recent_window_frames <= 100_000):
+        has_recent = any(m.recent is not None for m in self.per_adl.values())
+        if has_recent and not (self.recent_window_frames is not None
+                               and 9 <= self.recent_window_frames <= 100_000):
             raise ValueError("recent-motion classifiers need a window of 9 frames or more")
         self._emg_cols: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
-        frames = {int(m.frames) for m in self.emg_subtask_models.values()}
+        frames = {int(m.emg_subtask.frames) for m in self.per_adl.values()
+                  if m.emg_subtask is not None}
         if len(frames) > 1:
             raise ValueError(f"the EMG sub-task models read different frame counts {frames}")
         self._emg_frames = frames.pop() if frames else None
@@ -266,70 +280,70 @@ class FittedLayers:
             if adl not in profile.adls:
                 raise UnknownLabelError(f"ADL {adl!r} of the recognizer is not in profile "
                                         f"{profile.name!r}")
-            want = tuple(profile.subtasks(adl))
-            recent = self.recent_models.get(adl)
-            for name, got in (("intent model", tuple(intent.labels(adl))),
-                              ("sub-task classifier", tuple(self.subtask_models[adl].labels)),
-                              ("recent-motion classifier",
-                               want if recent is None else tuple(recent.labels))):
-                if got != want:
-                    raise UnknownLabelError(f"{name} of ADL {adl!r} has sub-tasks {list(got)}, "
-                                            f"the profile {list(want)}")
-            rp = self.recent_priors.get(adl)
-            if (recent is None) != (rp is None) or (rp is not None and (
-                    rp.shape != (len(want),) or not np.all(np.isfinite(rp)) or (rp < 0).any())):
-                raise ValueError(f"recent-motion classifier of ADL {adl!r}: needs its class "
-                                 f"prior of {len(want)} finite values >= 0")
-            if self.durations[adl].shape != (len(want),) or self.class_priors[adl].shape != (
-                    len(want),):
-                raise ValueError(f"durations / class priors of ADL {adl!r} need {len(want)} "
-                                 "values")
-            ds = self.duration_stds.get(adl)
-            if ds is not None and (ds.shape != (len(want),) or not np.all(np.isfinite(ds))
-                                   or (ds < 0).any()):
-                raise ValueError(f"duration spreads of ADL {adl!r} need {len(want)} finite "
-                                 "values >= 0")
-            unknown = {x for seq in self.sequences.get(adl, ()) for x in seq} - set(want)
-            if unknown:
-                raise UnknownLabelError(f"training sequences of ADL {adl!r} hold sub-tasks "
-                                        f"{sorted(unknown)} not in the profile")
-            em = self.emg_subtask_models.get(adl)
-            if em is not None:
-                index = {c: i for i, c in enumerate(want)}
-                bad = [c for c in em.classes_ if str(c) not in index]
-                if bad or int(em.n_channels_) != self.n_emg_channels:
-                    raise UnknownLabelError(f"EMG sub-task model of ADL {adl!r}: classes {bad} "
-                                            f"not in the profile or {em.n_channels_} channels")
-                cols = np.array([index[str(c)] for c in em.classes_], dtype=np.intp)
-                # Sub-tasks the model never saw get likelihood 1 (no opinion).
-                self._emg_cols[adl] = (cols, np.asarray(em.priors_, dtype=np.float64),
-                                       np.ones(len(want)))
-            for what, table, cols in (("force", self.force_counts, len(FORCE_STATES)),
-                                      ("hold", self.held_counts, 2)):
-                c = table.get(adl)
-                if c is not None and (c.shape != (len(want), cols) or not np.all(
-                        np.isfinite(c)) or (c < 0).any()):
-                    raise ValueError(f"{what} counts of ADL {adl!r} must be {len(want)} x "
-                                     f"{cols} finite counts >= 0")
+            if adl not in self.per_adl:
+                raise ValueError(f"no fitted models for ADL {adl!r}")
+            self._check_adl(adl, self.per_adl[adl], tuple(profile.subtasks(adl)))
         self._hazards = {a: LoopHazard(profile.subtasks(a), profile.loops(a),
-                                       self.loop_counts.get(a, {}))
+                                       self.per_adl[a].loop_counts)
                          for a in self.adls if profile.loops(a)}
+
+    def _check_adl(self, adl: str, m: AdlModels, want: tuple[str, ...]) -> None:
+        n = len(want)
+        for name, got in (("intent model", tuple(self.intent.labels(adl))),
+                          ("sub-task classifier", tuple(m.subtask.labels)),
+                          ("recent-motion classifier",
+                           want if m.recent is None else tuple(m.recent.labels))):
+            if got != want:
+                raise UnknownLabelError(f"{name} of ADL {adl!r} has sub-tasks {list(got)}, "
+                                        f"the profile {list(want)}")
+        rp = m.recent_prior
+        if (m.recent is None) != (rp is None) or (rp is not None and (
+                rp.shape != (n,) or not np.all(np.isfinite(rp)) or (rp < 0).any())):
+            raise ValueError(f"recent-motion classifier of ADL {adl!r}: needs its class "
+                             f"prior of {n} finite values >= 0")
+        if m.duration.shape != (n,) or m.class_prior.shape != (n,):
+            raise ValueError(f"durations / class priors of ADL {adl!r} need {n} values")
+        ds = m.duration_std
+        if ds is not None and (ds.shape != (n,) or not np.all(np.isfinite(ds))
+                               or (ds < 0).any()):
+            raise ValueError(f"duration spreads of ADL {adl!r} need {n} finite values >= 0")
+        unknown = {x for seq in m.sequences for x in seq} - set(want)
+        if unknown:
+            raise UnknownLabelError(f"training sequences of ADL {adl!r} hold sub-tasks "
+                                    f"{sorted(unknown)} not in the profile")
+        em = m.emg_subtask
+        if em is not None:
+            index = {c: i for i, c in enumerate(want)}
+            bad = [c for c in em.classes_ if str(c) not in index]
+            if bad or int(em.n_channels_) != self.n_emg_channels:
+                raise UnknownLabelError(f"EMG sub-task model of ADL {adl!r}: classes {bad} "
+                                        f"not in the profile or {em.n_channels_} channels")
+            cols = np.array([index[str(c)] for c in em.classes_], dtype=np.intp)
+            # Sub-tasks the model never saw get likelihood 1 (no opinion).
+            self._emg_cols[adl] = (cols, np.asarray(em.priors_, dtype=np.float64), np.ones(n))
+        for what, c, cols in (("force", m.force_counts, len(FORCE_STATES)),
+                              ("hold", m.held_counts, 2)):
+            if c is not None and (c.shape != (n, cols) or not np.all(np.isfinite(c))
+                                  or (c < 0).any()):
+                raise ValueError(f"{what} counts of ADL {adl!r} must be {n} x {cols} finite "
+                                 "counts >= 0")
 
     # ------------------------------------------------------------------ the Layers surface
     def emg_stream(self, window_frames: int):
         return self.adl_recognizer.stream(window_frames)
 
     def subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray:
-        return self.subtask_models[adl].predict_proba(np.ascontiguousarray(acc_window.T)[None])[0]
+        return self.per_adl[adl].subtask.predict_proba(
+            np.ascontiguousarray(acc_window.T)[None])[0]
 
     def class_prior(self, adl: str) -> np.ndarray:
-        return self.class_priors[adl]
+        return self.per_adl[adl].class_prior
 
     def duration(self, adl: str) -> np.ndarray:
-        return self.durations[adl]
+        return self.per_adl[adl].duration
 
     def duration_std(self, adl: str) -> np.ndarray | None:
-        return self.duration_stds.get(adl)
+        return self.per_adl[adl].duration_std
 
     def initial(self, adl: str) -> np.ndarray:
         return np.asarray(self.intent.initial_[adl], dtype=np.float64)
@@ -365,11 +379,11 @@ class FittedLayers:
                                          query_every=int(query_every))
 
     def subtask_stream(self, adl: str, query_every: int):
-        return self.subtask_models[adl].stream(self.subtask_window_frames,
-                                               query_every=int(query_every))
+        return self.per_adl[adl].subtask.stream(self.subtask_window_frames,
+                                                query_every=int(query_every))
 
     def emg_subtask_likelihood(self, adl: str, emg_frames: np.ndarray) -> np.ndarray | None:
-        m = self.emg_subtask_models.get(adl)
+        m = self.per_adl[adl].emg_subtask
         if m is None:
             return None
         cols, prior, ones = self._emg_cols[adl]
@@ -379,16 +393,16 @@ class FittedLayers:
         return out
 
     def recent_subtask_stream(self, adl: str, query_every: int):
-        m = self.recent_models.get(adl)
+        m = self.per_adl[adl].recent
         if m is None:
             return None
         return m.stream(self.recent_window_frames, query_every=int(query_every))
 
     def recent_class_prior(self, adl: str) -> np.ndarray | None:
-        return self.recent_priors.get(adl)
+        return self.per_adl[adl].recent_prior
 
     def recent_subtask_proba(self, adl: str, acc_window: np.ndarray) -> np.ndarray | None:
-        m = self.recent_models.get(adl)
+        m = self.per_adl[adl].recent
         if m is None:
             return None
         w = np.ascontiguousarray(acc_window[-self.recent_window_frames:].T)
@@ -396,14 +410,14 @@ class FittedLayers:
 
 
     def force_likelihood(self, adl: str) -> np.ndarray | None:
-        c = self.force_counts.get(adl)
+        c = self.per_adl[adl].force_counts
         if c is None:
             return None
         c = c + 1.0  # one pseudo-frame per cell: a state never seen is rare, not impossible
         return c / c.sum(axis=1, keepdims=True)
 
     def held_likelihood(self, adl: str) -> np.ndarray | None:
-        c = self.held_counts.get(adl)
+        c = self.per_adl[adl].held_counts
         if c is None:
             return None
         c = c + 1.0  # as for the force: never seen is rare, not impossible
@@ -416,8 +430,10 @@ class FittedLayers:
             s.push(np.full(self.n_emg_channels, 1e-3))
         s.adl_proba()
         rng = np.random.default_rng(0)
-        firsts = [(next(iter(self.subtask_models.values()), None), self.subtask_window_frames),
-                  (next(iter(self.recent_models.values()), None), self.recent_window_frames)]
+        models = list(self.per_adl.values())
+        firsts = [(models[0].subtask if models else None, self.subtask_window_frames),
+                  (next((m.recent for m in models if m.recent is not None), None),
+                   self.recent_window_frames)]
         for first, w in firsts:
             if first is None:
                 continue
@@ -447,21 +463,27 @@ class FittedLayers:
 
     # ------------------------------------------------------------------ state
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
+        per = [(a, self.per_adl[a]) for a in self.adls]
+
+        def table(name: str) -> dict[str, list]:
+            return {a: getattr(m, name).tolist() for a, m in per
+                    if getattr(m, name) is not None}
+
         meta: dict[str, Any] = {
             "type": "FittedLayers", "version": 1,
             "adls": list(self.adls),
-            "durations": {a: v.tolist() for a, v in self.durations.items()},
-            "duration_stds": {a: v.tolist() for a, v in self.duration_stds.items()},
-            "class_priors": {a: v.tolist() for a, v in self.class_priors.items()},
+            "durations": table("duration"),
+            "duration_stds": table("duration_std"),
+            "class_priors": table("class_prior"),
             "subtask_window_frames": self.subtask_window_frames,
             "frame_rate_hz": self.frame_rate_hz,
-            "loop_counts": self.loop_counts,
+            "loop_counts": {a: m.loop_counts for a, m in per},
             "ranges": None if self.ranges is None else self.ranges.to_list(),
-            "force_counts": {a: v.tolist() for a, v in self.force_counts.items()},
-            "sequences": self.sequences,
-            "held_counts": {a: v.tolist() for a, v in self.held_counts.items()},
+            "force_counts": table("force_counts"),
+            "sequences": {a: m.sequences for a, m in per},
+            "held_counts": table("held_counts"),
             "recent_window_frames": self.recent_window_frames,
-            "recent_priors": {a: v.tolist() for a, v in self.recent_priors.items()},
+            "recent_priors": table("recent_prior"),
             "subtask": {},
         }
         arrays: dict[str, np.ndarray] = {}
@@ -474,21 +496,17 @@ class FittedLayers:
             m, a = state.nest("acc_adl", *self.acc_adl_model.to_state())
             meta.update(m)
             arrays.update(a)
-        for i, adl in enumerate(self.adls):
-            m, a = state.nest(f"subtask{i}", *self.subtask_models[adl].to_state())
+        for i, (adl, models) in enumerate(per):
+            m, a = state.nest(f"subtask{i}", *models.subtask.to_state())
             meta["subtask"][adl] = f"subtask{i}"
             meta.update(m)
             arrays.update(a)
-            if adl in self.recent_models:
-                m, a = state.nest(f"recent{i}", *self.recent_models[adl].to_state())
-                meta.setdefault("recent", {})[adl] = f"recent{i}"
-                meta.update(m)
-                arrays.update(a)
-            if adl in self.emg_subtask_models:
-                m, a = state.nest(f"emg_subtask{i}", *self.emg_subtask_models[adl].to_state())
-                meta.setdefault("emg_subtask", {})[adl] = f"emg_subtask{i}"
-                meta.update(m)
-                arrays.update(a)
+            for key, part in (("recent", models.recent), ("emg_subtask", models.emg_subtask)):
+                if part is not None:
+                    m, a = state.nest(f"{key}{i}", *part.to_state())
+                    meta.setdefault(key, {})[adl] = f"{key}{i}"
+                    meta.update(m)
+                    arrays.update(a)
         return meta, arrays
 
     @classmethod
@@ -573,8 +591,14 @@ class FittedLayers:
         rate = state.check_field(meta, "frame_rate_hz", float, optional=True, default=20.0,
                                  low=1e-3, high=1e4)
         try:
-            return cls(profile, rec, subtask, intent, recall, durations, priors, window,
-                       loop_counts, ranges, fcounts, acc_adl, stds, emg_sub, seqs, hcounts,
-                       recent, rpriors, rwin, rate)
+            per_adl = {a: AdlModels(
+                subtask=subtask[a], duration=durations[a], class_prior=priors[a],
+                loop_counts=loop_counts.get(a, {}), duration_std=stds.get(a),
+                force_counts=fcounts.get(a), held_counts=hcounts.get(a),
+                sequences=seqs.get(a, []), recent=recent.get(a), recent_prior=rpriors.get(a),
+                emg_subtask=emg_sub.get(a)) for a in adls}
+            return cls(profile, rec, intent, recall, per_adl, subtask_window_frames=window,
+                       ranges=ranges, acc_adl_model=acc_adl, recent_window_frames=rwin,
+                       frame_rate_hz=rate)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
