@@ -6,6 +6,7 @@ from sklearn.base import BaseEstimator, clone
 from sklearn.exceptions import NotFittedError
 
 from shared_control.control._adl_trackers import ADLFilter
+from shared_control.control._controller_state import load_controller, save_controller
 from shared_control.control._fit import (
     EMG_SUBTASK_FRAMES,
     RECENT_WINDOW_FRAMES,
@@ -220,8 +221,6 @@ class SharedController(BaseEstimator):
             JSON-able facts about the fit (package version, data hash, trial ids, date), kept
             beside the model and shown by ``shared-control info``.
         """
-        from shared_control.control._controller_state import save_controller
-
         self._check_fitted()
         save_controller(self, directory, force=force, provenance=provenance)
 
@@ -235,8 +234,6 @@ class SharedController(BaseEstimator):
             When the directory is missing files, was truncated or modified (sha256 manifest),
             or holds malformed content; the message names the file and field.
         """
-        from shared_control.control._controller_state import load_controller
-
         return load_controller(cls, directory)
 
     def warm_up(self) -> None:

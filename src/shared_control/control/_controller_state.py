@@ -9,12 +9,15 @@ from __future__ import annotations
 
 from typing import Any
 
+from shared_control import state
 from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
+from shared_control.control._layers import FittedLayers
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck
 from shared_control.control._trackers import FrameTracker
-from shared_control.errors import ModelFormatError
+from shared_control.data import Profile
+from shared_control.errors import ModelFormatError, ProfileError
 
 __all__ = ["FIT_ONLY", "PARTS", "REMOVED", "load_controller", "save_controller"]
 
@@ -55,8 +58,6 @@ def _drop_removed(kind: str, params: dict, where: str, same: dict | None = None)
 def save_controller(ctrl: Any, directory, *, force: bool = False,
                     provenance: dict | None = None) -> None:
     """Write a fitted controller (see ``SharedController.save``; it checks the fit)."""
-    from shared_control import state
-
     if not hasattr(ctrl.layers_, "to_state"):
         raise TypeError("these layers cannot be saved (not made by fit_layers)")
     params = ctrl.get_params(deep=False)
@@ -75,11 +76,6 @@ def save_controller(ctrl: Any, directory, *, force: bool = False,
 
 def load_controller(cls: type, directory) -> Any:
     """Read a controller folder into ``cls`` (see ``SharedController.load``)."""
-    from shared_control import state
-    from shared_control.control._layers import FittedLayers
-    from shared_control.data import Profile
-    from shared_control.errors import ProfileError
-
     meta, arrays = state.load_state(directory, kind="SharedController")
     where = f"{directory}: controller"
     state.check_type(meta, "SharedController", (2,))

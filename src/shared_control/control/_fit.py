@@ -7,6 +7,7 @@ from numbers import Integral
 
 import numpy as np
 
+from shared_control._rng import as_generator
 from shared_control.control._checks import check_trials
 from shared_control.control._layers import AdlModels, FittedLayers
 from shared_control.control._sensors import SensorRanges
@@ -18,6 +19,9 @@ from shared_control.control._windows import (
 )
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError
+from shared_control.intent import IntentModel
+from shared_control.recall import ReactiveRecall
+from shared_control.recognition import ADLRecognizer, EMGSubtaskClassifier, SubtaskClassifier
 
 __all__ = ["EMG_SUBTASK_FRAMES", "EMG_SUBTASK_STEP_FRAMES", "RECENT_STEP_FRAMES",
            "RECENT_WINDOW_FRAMES", "SIDE_KERNELS_SHARE", "fit_layers", "side_kernels"]
@@ -126,15 +130,6 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         No trials, a trial shorter than the window, mixed channel counts, or an ADL with
         fewer than two sub-tasks in training.
     """
-    from shared_control._rng import as_generator
-    from shared_control.intent import IntentModel
-    from shared_control.recall import ReactiveRecall
-    from shared_control.recognition import (
-        ADLRecognizer,
-        EMGSubtaskClassifier,
-        SubtaskClassifier,
-    )
-
     for name, cv in (("subtask_cv", subtask_cv), ("acc_adl_cv", acc_adl_cv)):
         if cv not in ("trials", "windows"):
             raise ValueError(f"{name} must be 'trials' or 'windows', got {cv!r}")

@@ -39,6 +39,9 @@ from shared_control.control._filter import LoopHazard
 from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
+from shared_control.intent import IntentModel
+from shared_control.recall import ReactiveRecall
+from shared_control.recognition import ADLRecognizer, CompiledSubtask, EMGSubtaskClassifier
 
 __all__ = ["AccStream", "AdlModels", "EmgStream", "FittedLayers", "Layers"]
 
@@ -512,14 +515,6 @@ class FittedLayers:
     @classmethod
     def from_state(cls, profile, meta: dict, arrays: dict) -> FittedLayers:
         """Rebuild the layers of ``to_state``; ModelFormatError naming any bad field."""
-        from shared_control.intent import IntentModel
-        from shared_control.recall import ReactiveRecall
-        from shared_control.recognition import (
-            ADLRecognizer,
-            CompiledSubtask,
-            EMGSubtaskClassifier,
-        )
-
         state.check_type(meta, "FittedLayers")
         adls = state.check_field(meta, "adls", list)
         if not adls or any(a not in profile.adls for a in adls):

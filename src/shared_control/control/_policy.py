@@ -30,6 +30,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from shared_control.control._decision import LAYERS, Decision
+from shared_control.data import resolve_postures
 
 __all__ = ["HELD_FORCE_STATES", "OPEN_FLEXION", "ActuationPolicy", "opening_actuations",
            "release_subtasks", "start_actuation"]
@@ -53,8 +54,6 @@ def opening_actuations(profile) -> tuple[str, ...]:
     UnknownLabelError
         When an actuation of the profile has no posture (pass ``opening`` explicitly).
     """
-    from shared_control.data import resolve_postures
-
     table = resolve_postures(profile.actuations)
     out = []
     for name in profile.actuations:
