@@ -8,12 +8,10 @@ parameter objects; ``start`` gives the per-stream state.
 
 from __future__ import annotations
 
-from numbers import Real
-
 import numpy as np
 from sklearn.base import BaseEstimator
 
-from shared_control.control._trackers import _count, _fraction
+from shared_control._numbers import check_number
 
 __all__ = ["CHANGE_CONFIDENCE", "ADLFilter", "ADLHysteresis"]
 
@@ -65,17 +63,16 @@ class ADLFilter(BaseEstimator):
     def check(self, window_frames: int | None = None) -> None:
         """Validate the parameters (ValueError naming the bad one); the change watch must fit
         in the controller's ``window_frames``."""
-        _fraction(self.switch_prob, "switch_prob")
-        w = self.acc_weight
-        if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
-            raise ValueError(f"acc_weight must be in [0, 100], got {w!r}")
+        check_number(self.switch_prob, "switch_prob", low=0.0, high=1.0, high_open=True)
+        check_number(self.acc_weight, "acc_weight", low=0.0, high=100.0)
         if self.change_frames is not None:
-            _count(self.change_frames, "change_frames")
+            check_number(self.change_frames, "change_frames", low=1, high=1000, integer=True)
             if window_frames is not None and self.change_frames > window_frames:
                 raise ValueError(f"adl_tracker.change_frames ({self.change_frames}) must not "
                                  f"exceed window_frames ({window_frames})")
         if self.held_switch_prob is not None:
-            _fraction(self.held_switch_prob, "held_switch_prob")
+            check_number(self.held_switch_prob, "held_switch_prob", low=0.0, high=1.0,
+                         high_open=True)
 
     def terms(self) -> frozenset[str]:
         """The evidence sources this tracker weighs: ``"acc"`` (the accelerometer ADL
@@ -143,7 +140,7 @@ class ADLHysteresis(BaseEstimator):
 
     def check(self, window_frames: int | None = None) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
-        _count(self.n, "n")
+        check_number(self.n, "n", low=1, high=1000, integer=True)
 
     def terms(self) -> frozenset[str]:
         """The evidence sources this tracker weighs: the EMG recognizer alone."""

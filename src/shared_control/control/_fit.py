@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Callable
-from numbers import Integral
 
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control._rng import as_generator
 from shared_control.control._checks import check_trials
 from shared_control.control._layers import AdlModels, FittedLayers
@@ -142,10 +142,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     if rw is not None and not 9 <= rw <= w:
         raise ValueError(f"recent_window_frames must be None or in [9, window_frames={w}], "
                          f"got {rw}")
-    v = subtask_onset_frames
-    if isinstance(v, bool) or not isinstance(v, Integral) or not 0 <= v <= w:
-        raise ValueError(f"subtask_onset_frames must be an integer in [0, window_frames={w}], "
-                         f"got {v!r}")
+    check_number(subtask_onset_frames, "subtask_onset_frames", low=0, high=w, integer=True)
     check_trials(trials, profile, w)
     by_adl: dict[str, list] = {}
     for t in trials:

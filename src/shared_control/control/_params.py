@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from numbers import Integral, Real
+from numbers import Real
 
+from shared_control._numbers import check_number
 from shared_control.control._decision import LAYERS
 
 __all__ = ["DEFAULT_THRESHOLDS", "check_scalars", "positive_int", "thresholds"]
@@ -16,19 +17,15 @@ def thresholds(value) -> dict[str, float]:
     if value is None:
         return dict(DEFAULT_THRESHOLDS)
     if isinstance(value, Real) and not isinstance(value, bool):
-        v = float(value)
-        if not 0.0 <= v <= 1.0:
-            raise ValueError(f"confidence_threshold must be in [0, 1], got {value!r}")
-        return dict.fromkeys(LAYERS, v)
+        return dict.fromkeys(LAYERS, check_number(value, "confidence_threshold", low=0.0,
+                                                  high=1.0))
     if isinstance(value, dict):
         unknown = sorted(set(value) - set(LAYERS))
         if unknown:
             raise ValueError(f"confidence_threshold has unknown layers {unknown}; use {LAYERS}")
         out = dict(DEFAULT_THRESHOLDS)
         for k, v in value.items():
-            if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 <= float(v) <= 1.0:
-                raise ValueError(f"confidence_threshold[{k!r}] must be in [0, 1], got {v!r}")
-            out[k] = float(v)
+            out[k] = check_number(v, f"confidence_threshold[{k!r}]", low=0.0, high=1.0)
         return out
     raise ValueError(
         f"confidence_threshold must be None, a number or a dict by layer, got {value!r}"
@@ -36,11 +33,7 @@ def thresholds(value) -> dict[str, float]:
 
 
 def positive_int(value, name: str, high: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or value < 1 or (
-            high is not None and value > high):
-        rng = "a positive integer" if high is None else f"an integer in [1, {high}]"
-        raise ValueError(f"{name} must be {rng}, got {value!r}")
-    return int(value)
+    return check_number(value, name, low=1, high=high, integer=True)
 
 
 def check_scalars(ctrl) -> dict[str, float]:

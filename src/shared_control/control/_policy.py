@@ -24,11 +24,10 @@ during the warm-up were measured and lost (docs/tuning-log.md); they are not opt
 
 from __future__ import annotations
 
-from numbers import Real
-
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from shared_control._numbers import check_number
 from shared_control.control._decision import LAYERS, Decision
 from shared_control.data import resolve_postures
 
@@ -135,9 +134,7 @@ class ActuationPolicy(BaseEstimator):
         """Validate the parameters (ValueError naming the bad one)."""
         if not isinstance(self.protect_grip, bool):
             raise ValueError(f"protect_grip must be a bool, got {self.protect_grip!r}")
-        c = self.release_confidence
-        if isinstance(c, bool) or not isinstance(c, Real) or not 0.0 <= float(c) <= 1.0:
-            raise ValueError(f"release_confidence must be in [0, 1], got {c!r}")
+        check_number(self.release_confidence, "release_confidence", low=0.0, high=1.0)
         if self.opening is not None and (isinstance(self.opening, str) or not all(
                 isinstance(a, str) for a in self.opening)):
             raise ValueError(f"opening must be a list of actuation names, got {self.opening!r}")

@@ -8,12 +8,13 @@ from collections import deque
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from shared_control._numbers import check_number
 from shared_control.control._filter import (
     indicator_posterior,
     mixed_transition,
     scaled_likelihood,
 )
-from shared_control.control._trackers import AdlView, Timing, _count, _positive, _Run
+from shared_control.control._trackers import AdlView, Timing, _Run
 
 __all__ = ["SegmentTracker"]
 
@@ -53,10 +54,11 @@ class SegmentTracker(BaseEstimator):
 
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
-        _count(self.hysteresis, "hysteresis")
+        check_number(self.hysteresis, "hysteresis", low=1, high=1000, integer=True)
         if not isinstance(self.correction, bool | np.bool_):
             raise ValueError(f"correction must be a bool, got {self.correction!r}")
-        _positive(self.evidence_weight, "evidence_weight")
+        check_number(self.evidence_weight, "evidence_weight", low=0.0, high=100.0,
+                     low_open=True)
 
     def start(self, view: AdlView, timing: Timing) -> _SegmentRun:
         """The stream state of one ADL."""

@@ -18,10 +18,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator
+
+from shared_control._numbers import check_number
 
 __all__ = ["ACC_LIMIT_G", "SensorCheck", "SensorRanges", "as_frame", "as_timestamp"]
 
@@ -117,12 +118,8 @@ class SensorCheck(BaseEstimator):
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         for name in ("emg_ratio", "acc_ratio"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 < float(v) <= 1e6:
-                raise ValueError(f"{name} must be a number in (0, 1e6], got {v!r}")
-        v = self.stuck_frames
-        if isinstance(v, bool) or not isinstance(v, Integral) or not 2 <= v <= 100_000:
-            raise ValueError(f"stuck_frames must be an integer in [2, 100000], got {v!r}")
+            check_number(getattr(self, name), name, low=0.0, high=1e6, low_open=True)
+        check_number(self.stuck_frames, "stuck_frames", low=2, high=100_000, integer=True)
 
     def start(self, ranges: SensorRanges | None) -> _SensorRun:
         """Per-stream state; without ``ranges`` only the sign and stuck checks apply."""

@@ -24,12 +24,12 @@ The ADL trackers are in :mod:`shared_control.control._adl_trackers`, the segment
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from numbers import Integral, Real
 
 import numpy as np
 from scipy.stats import gamma
 from sklearn.base import BaseEstimator
 
+from shared_control._numbers import check_number
 from shared_control.control._filter import _PROB_FLOOR, LoopHazard
 from shared_control.control._letgo import letgo_predecessors, own_grip_force
 
@@ -48,24 +48,6 @@ FLOOR = 0.01
 #: Smallest coefficient of variation of a sub-task duration in the tracker (0.15 won the
 #: replay but dropped a held-out object in the closed loop; docs/tuning-log.md).
 MIN_SPREAD = 0.3
-
-
-def _positive(value, name: str, high: float = 100.0) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not 0.0 < float(value) <= high:
-        raise ValueError(f"{name} must be a number in (0, {high:g}], got {value!r}")
-    return float(value)
-
-
-def _fraction(value, name: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, Real) or not 0.0 <= float(value) < 1.0:
-        raise ValueError(f"{name} must be in [0, 1), got {value!r}")
-    return float(value)
-
-
-def _count(value, name: str, high: int = 1000) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral) or not 1 <= value <= high:
-        raise ValueError(f"{name} must be an integer in [1, {high}], got {value!r}")
-    return int(value)
 
 
 # ------------------------------------------------------------------------------ the ADL model
@@ -305,15 +287,9 @@ class FrameTracker(BaseEstimator):
     def check(self) -> None:
         """Validate the parameters (ValueError naming the bad one)."""
         for name in ("force_weight", "emg_weight", "held_weight", "recent_weight"):
-            w = getattr(self, name)
-            if isinstance(w, bool) or not isinstance(w, Real) or not 0.0 <= float(w) <= 100.0:
-                raise ValueError(f"{name} must be in [0, 100], got {w!r}")
-        q = self.own_grip
-        if isinstance(q, bool) or not isinstance(q, Real) or not 0.0 <= float(q) <= 1.0:
-            raise ValueError(f"own_grip must be in [0, 1], got {q!r}")
-        k = self.onset_frames
-        if isinstance(k, bool) or not isinstance(k, Integral) or not 0 <= k <= 1000:
-            raise ValueError(f"onset_frames must be an integer in [0, 1000], got {k!r}")
+            check_number(getattr(self, name), name, low=0.0, high=100.0)
+        check_number(self.own_grip, "own_grip", low=0.0, high=1.0)
+        check_number(self.onset_frames, "onset_frames", low=0, high=1000, integer=True)
 
     def start(self, view: AdlView, timing: Timing) -> _FrameRun:
         """The stream state of one ADL."""
