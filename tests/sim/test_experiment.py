@@ -80,8 +80,6 @@ def test_run_returns_plain_data(result):
 
 
 def test_n_kernels_and_dim_reach_the_fitted_controller(data, monkeypatch):
-    import shared_control.control as control
-
     made = []
 
     class FakeController(_AlwaysHook):
@@ -93,7 +91,7 @@ def test_n_kernels_and_dim_reach_the_fitted_controller(data, monkeypatch):
             self.n_fit = len(dataset.trials)
             return self
 
-    monkeypatch.setattr(control, "SharedController", FakeController)
+    monkeypatch.setattr(closed_loop, "SharedController", FakeController)
     r = closed_loop.run(data, default_profile(), dim=512, n_kernels=84, random_state=3,
                         max_frames=20, keep_traces=False)
     assert made == [{"dim": 512, "n_kernels": 84, "random_state": 3}]  # one user: S1

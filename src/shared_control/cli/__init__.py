@@ -25,8 +25,10 @@ import sys
 import traceback
 from collections.abc import Callable, Sequence
 
+from shared_control import __version__
 from shared_control.cli import adapt, demo, evaluate, fit, generate, info, run, sim
 from shared_control.cli._common import EXIT_BAD_INPUT, EXIT_INTERNAL, Help, UsageError
+from shared_control.errors import SharedControlError
 
 __all__ = ["main"]
 
@@ -54,8 +56,6 @@ def build_parser() -> argparse.ArgumentParser:
         The parser with every sub-command; ``--debug`` is accepted before or after the
         sub-command.
     """
-    from shared_control import __version__
-
     common = argparse.ArgumentParser(add_help=False)
     common.add_argument("--debug", action="store_true", default=argparse.SUPPRESS,
                         help="print the traceback of an internal error")
@@ -101,8 +101,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         error naming the file, field or option), 1 internal error, 130 interrupted. Bad usage
         found by the parser exits through :class:`SystemExit` with code 2.
     """
-    from shared_control.errors import SharedControlError
-
     os.environ.setdefault("MPLBACKEND", "Agg")
     parser = build_parser()
     args = parser.parse_args(argv)

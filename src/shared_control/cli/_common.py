@@ -21,6 +21,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from shared_control.errors import UnknownLabelError
+
 if TYPE_CHECKING:
     from shared_control.control import SharedController
     from shared_control.data import Dataset, Profile, Trial
@@ -672,8 +674,6 @@ def check_against_model(ctl: SharedController, trial: Trial, replay: Path, model
     UsageError
         Naming the file, the trial and the mismatch.
     """
-    from shared_control.errors import UnknownLabelError
-
     n = int(ctl.n_emg_channels_)
     if trial.emg.shape[1] != n:
         raise UsageError(f"{replay}: trial {trial.id} has {trial.emg.shape[1]} EMG channels; "

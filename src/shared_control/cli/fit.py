@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from shared_control import __version__
 from shared_control.cli._common import (
     UsageError,
     add_force,
@@ -92,8 +93,6 @@ def provenance_for(command: str, data: Path, dataset: Dataset, profile: Profile,
         The provenance record: package and Python versions, time, file and profile digests,
         subjects, trials and parameters.
     """
-    from shared_control import __version__
-
     return {
         "package_version": __version__,
         "created_utc": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),

@@ -12,6 +12,7 @@ The synthetic twin lives in :mod:`shared_control.data.synthetic` (import it expl
 """
 
 from shared_control.data._dataset import Dataset, Segment, Trial, mav
+from shared_control.data._flexemg import flexemg_windows, load_flexemg, load_flexemg_arraymap
 from shared_control.data._io import (
     FORMAT_NAME,
     FORMAT_VERSION,
@@ -82,13 +83,3 @@ __all__ = [
     "resolve_postures",
     "save_sequences",
 ]
-
-
-def __getattr__(name: str):
-    # load_flexemg is imported on first use, so that importing the data layer never depends on
-    # the real-data loader (or its optional files) being importable.
-    if name in ("load_flexemg", "flexemg_windows", "load_flexemg_arraymap"):
-        from shared_control.data import _flexemg
-
-        return getattr(_flexemg, name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

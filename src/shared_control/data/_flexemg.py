@@ -38,6 +38,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from scipy import signal
+from scipy.io import loadmat
 
 from shared_control.errors import DataFormatError
 
@@ -126,14 +128,11 @@ def load_prefilter(path: str | Path | None = None) -> dict[str, tuple[np.ndarray
     file to 1e-11.
     """
     if path is None:
-        from scipy import signal
-
         return {
             "notch": signal.iirnotch(60.0, 50.0, fs=_FS_HZ),
             "bandpass": signal.butter(4, [1.0, 200.0], btype="band", fs=_FS_HZ),
             "average": (np.full(100, 0.01), np.array([1.0])),
         }
-    from scipy.io import loadmat
 
     path = Path(path)
     try:
@@ -163,8 +162,6 @@ def envelope(emg_mv: np.ndarray, filters: dict, frame_samples: int = 100) -> np.
         Frame ``k`` is the filtered, rectified, moving-averaged signal at sample
         ``frame_samples * k + frame_samples - 1``.
     """
-    from scipy import signal
-
     x = signal.filtfilt(*filters["notch"], emg_mv, axis=0)
     x = signal.filtfilt(*filters["bandpass"], x, axis=0)
     x = signal.lfilter(*filters["average"], np.abs(x), axis=0)
@@ -185,8 +182,6 @@ def _scalar(v, name: str, path: Path) -> float:
 
 
 def _read_trial(path: Path, filters: dict, frame_samples: int):
-    from scipy.io import loadmat
-
     try:
         m = loadmat(path)
     except Exception as exc:
@@ -332,8 +327,6 @@ def load_flexemg_arraymap(path: str | Path) -> np.ndarray:
         Naming the file, when it cannot be read or does not hold a 2-D map of distinct
         channel numbers 1..64.
     """
-    from scipy.io import loadmat
-
     path = Path(path)
     try:
         m = loadmat(path)

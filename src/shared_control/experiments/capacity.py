@@ -40,7 +40,11 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from joblib import Parallel, delayed
+from matplotlib.ticker import PercentFormatter
 
 from shared_control.recall import VARIANTS, ReactiveRecall
 from shared_control.recall import capacity as cap
@@ -143,8 +147,6 @@ def run(profile, dims: Sequence[int] = DEFAULT_DIMS, n_seeds: int = 20, n_jobs: 
     if n_jobs == 1:
         outs = [_one_seed(profile, v, dims, s) for v, s in jobs]
     else:
-        from joblib import Parallel, delayed
-
         outs = Parallel(n_jobs=n_jobs)(delayed(_one_seed)(profile, v, dims, s) for v, s in jobs)
     n_cand = len(profile.actuations)
     result_variants: dict[str, Any] = {}
@@ -213,8 +215,6 @@ _STYLE = {"naive": "tab:red", "pruned": "tab:orange", "two_pv": "tab:blue",
 
 def _percent_axis(ax, n_candidates: int | None) -> None:
     """0-100% accuracy axis, the chance line, legend and grid of one Fig. 5 panel."""
-    from matplotlib.ticker import PercentFormatter
-
     if n_candidates:  # a uniform guess over the actuations
         ax.axhline(100 / n_candidates, color="0.2", ls="-.", lw=1.2,
                    label=f"chance (1/{n_candidates} actuations) {100 / n_candidates:.1f}%")
@@ -234,10 +234,7 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
     Lines: mean over the seeds; bands: ± std over the seeds; dashed: the analytical model;
     dash-dotted: chance, a uniform guess over the ``n_candidates`` actuations.
     """
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     dims = np.asarray(result["dims"], dtype=float)
     n_cand = result.get("n_candidates")

@@ -30,9 +30,23 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import gymnasium
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.patches import Patch
 
-from shared_control.data import FORCE_STATES
+from shared_control.control import SharedController
+from shared_control.data import FORCE_STATES, Dataset
+from shared_control.experiments import metrics
+from shared_control.sim import (
+    ACTUATIONS,
+    ENV_ID,
+    FrameRecorder,
+    OracleController,
+    render_filmstrip,
+    run_episode,
+)
 
 __all__ = ["plot", "run"]
 
@@ -101,8 +115,6 @@ def _compact_trace(trace: list[dict], every: int) -> list[dict]:
 def _letgo(trace: list[dict], trial, profile) -> tuple[list[float], int]:
     """Let-go latencies (ms) of one episode and how many were missed (``metrics``: the hand
     must open on an object it holds; a missed one still held it when the sub-task ended)."""
-    from shared_control.experiments import metrics
-
     if not trace or trial.adl not in profile.adls:
         return [], 0
     stream = metrics.DecisionStream(
@@ -189,16 +201,6 @@ def run(
         (summaries), ``safe_reasons``, ``fault_kinds``, ``notes``, ``timings_s``,
         ``sim_speed``, ``protocol``, ``controller``, ``fit_error`` and ``paper``.
     """
-    import gymnasium
-
-    from shared_control.sim import (
-        ENV_ID,
-        FrameRecorder,
-        OracleController,
-        render_filmstrip,
-        run_episode,
-    )
-
     t_start = time.perf_counter()
     if profile is None:
         profile = getattr(dataset, "profile", None)
@@ -231,9 +233,6 @@ def run(
             if ctrl is None:
                 t0 = time.perf_counter()
                 try:
-                    from shared_control.control import SharedController
-                    from shared_control.data import Dataset
-
                     if not train:
                         raise ValueError("no trials left to fit a controller")
                     ctrl = SharedController(profile, dim=dim, n_kernels=n_kernels,
@@ -386,10 +385,6 @@ def run(
 
 def _actuation_colors() -> dict[str, Any]:
     """One colour per actuation, the same in every panel."""
-    import matplotlib.pyplot as plt
-
-    from shared_control.sim import ACTUATIONS
-
     cmap = plt.get_cmap("tab20")
     return {name: cmap(k % 20) for k, name in enumerate(ACTUATIONS)}
 
@@ -434,11 +429,7 @@ def _trace_panel(ax, ep: dict[str, Any], colors: dict[str, Any]) -> set[str]:
 
 def plot(result: dict[str, Any], path: str | Path) -> None:
     """Success per ADL (oracle vs controller) and the traces of one trial, as a PNG."""
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.patches import Patch
 
     adls = list(result["per_adl"])
     panels = [ep for ep in result.get("traces", []) if ep.get("trace")]

@@ -76,9 +76,18 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from joblib import Parallel, delayed
+from matplotlib.ticker import PercentFormatter
+from sklearn.base import clone
 
+from shared_control.control import ADLHysteresis, SegmentTracker, SharedController, fit_layers
+from shared_control.control.offline import HabitContext, filter_sequence, segment_windows
 from shared_control.experiments._plotting import percent_axis
+from shared_control.recall import ReactiveRecall
+from shared_control.recognition import SubtaskClassifier, subtask_windows
 
 __all__ = ["PAPER", "plot", "run"]
 
@@ -105,12 +114,6 @@ def _cell_add(cells: dict, key, hits: int, total: int) -> None:
 def _evaluate_fold(dataset, profile, subject, trial_no, dim, n_kernels, seed, weight, recall,
                    stream: bool, max_stream_trials, controller_params=None,
                    indicator_weight=0.25, habit_kappa=1.0):
-    from sklearn.base import clone
-
-    from shared_control.control import ADLHysteresis, SegmentTracker, SharedController, fit_layers
-    from shared_control.control.offline import HabitContext, filter_sequence, segment_windows
-    from shared_control.recognition import SubtaskClassifier, subtask_windows
-
     mine = dataset.select(subject=subject)
     train = mine.select(trials=[t for t in {tr.trial for tr in mine.trials} if t != trial_no])
     test = [t for t in mine.trials if t.trial == trial_no]
@@ -349,8 +352,6 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     dict
         Plain JSON-serialisable results (keys described in the module docstring).
     """
-    from shared_control.recall import ReactiveRecall
-
     t0 = time.perf_counter()
     subjects = list(dataset.subjects)
     adls = [a for a in profile.adls if a in set(dataset.adls)]
@@ -379,8 +380,6 @@ def run(dataset, profile, *, dim: int = 10_000, n_jobs: int = 1, n_kernels: int 
     if n_jobs == 1:
         parts = [_evaluate_fold(*a) for a in args]
     else:
-        from joblib import Parallel, delayed
-
         parts = Parallel(n_jobs=n_jobs)(delayed(_evaluate_fold)(*a) for a in args)
 
     total: dict[str, dict] = {}
@@ -480,10 +479,7 @@ def plot(result: dict[str, Any], path: str | Path, *, chance=None,
     chance_label : str
         Legend label of the chance line (say which baseline it is).
     """
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     adls = [a for a in result["adls"] if a in result["ideal"]["per_adl"]]
     names = ("ideal", "integrated", "corrected")
@@ -539,7 +535,6 @@ def plot(result: dict[str, Any], path: str | Path, *, chance=None,
         ax2.text(v - 0.02 if inside else v + 0.02, k, f"{v:.0%}", va="center", fontsize=10,
                  ha="right" if inside else "left", color="w" if inside else "k")
     ax2.set_yticks(y, labels)
-    from matplotlib.ticker import PercentFormatter
 
     ax2.set_xlim(0, 1.0)
     ax2.set_xticks(np.linspace(0, 1, 3))

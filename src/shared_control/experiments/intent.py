@@ -59,7 +59,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from joblib import Parallel, delayed
 
 from shared_control._rng import as_generator
 from shared_control.experiments._plotting import percent_axis
@@ -181,8 +184,6 @@ def _run_folds(folds, alpha, noisy, specs, n_jobs) -> dict[str, dict[tuple[str, 
     if n_jobs == 1:
         parts = [_evaluate_fold(tr, te, alpha, noisy, specs) for tr, te in folds]
     else:
-        from joblib import Parallel, delayed
-
         parts = Parallel(n_jobs=n_jobs)(
             delayed(_evaluate_fold)(tr, te, alpha, noisy, specs) for tr, te in folds
         )
@@ -400,10 +401,7 @@ def plot(result: dict[str, Any], path: str | Path) -> None:
     path : str or Path
         PNG file to write.
     """
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     per_model = result["per_model"]
     models = [(m, lab) for m, lab in _PLOTTED if m in per_model]

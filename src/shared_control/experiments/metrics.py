@@ -81,13 +81,21 @@ difficulties for the paper's pipeline and ours; :func:`plot` draws the sweep.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from joblib import Parallel, delayed
+from matplotlib.ticker import PercentFormatter
 
+from shared_control.control import ADLHysteresis, SegmentTracker, SharedController, replay
+from shared_control.data import default_profile
+from shared_control.data.synthetic import generate
 from shared_control.experiments._metric_inputs import DecisionStream, TrialTruth
 
 __all__ = [
@@ -132,8 +140,6 @@ def paper_params() -> dict[str, Any]:
     (``ADLHysteresis()``), the sub-task classifier every 5 frames (the schedule these
     baselines were first measured on); everything else at the controller's defaults.
     """
-    from shared_control.control import ADLHysteresis, SegmentTracker
-
     return {"subtask_tracker": SegmentTracker(correction=False), "adl_tracker": ADLHysteresis(),
             "subtask_every_frames": 5}
 
@@ -456,10 +462,6 @@ def by_adl(trials: Iterable[TrialMetrics]) -> dict[str, dict[str, Any]]:
 # ----------------------------------------------------------------------------- streaming
 def _fit_and_replay(data, profile, subject, test_trial_nos, params, latency_cap_ms, on_fold):
     """One fold: fit on the subject's other trials, replay the test trials."""
-    import time
-
-    from shared_control.control import SharedController, replay
-
     test = data.select(trials=list(test_trial_nos))
     train = data.exclude(trials=list(test_trial_nos))
     t0 = time.perf_counter()
@@ -549,7 +551,6 @@ def stream_folds(dataset: Any, profile: Any, subjects: Sequence[str] | None = No
                  for f in _folds(data, folds)]
     if n_jobs == 1 or len(jobs) == 1:
         return [_fit_and_replay(*j) for j in jobs]
-    from joblib import Parallel, delayed
 
     order = list(range(len(jobs)))
     if first is not None:  # a stable sort: the marked folds first, each group in order
@@ -625,9 +626,6 @@ def difficulty_sweep(levels: Sequence[float] = (1.0, 1.25, 1.5, 2.0), *, profile
     ValueError
         For no level, a level outside the generator's range, or unknown subjects.
     """
-    from shared_control.data import default_profile
-    from shared_control.data.synthetic import generate
-
     prof = default_profile() if profile is None else profile
     levels = [float(x) for x in levels]
     if not levels:
@@ -678,11 +676,7 @@ def plot(result: Mapping[str, Any], path: str | Path, *, chance: float | None = 
     targets : mapping of float to float, optional
         Difficulty -> target accuracy, drawn as markers.
     """
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import PercentFormatter
 
     fig, ax = plt.subplots(figsize=(7.5, 4.8), layout="constrained")
     styles = {"paper": ("#dd8452", "o", "paper's uncorrected pipeline", -14),

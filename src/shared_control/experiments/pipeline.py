@@ -29,7 +29,17 @@ from typing import Any
 
 import numpy as np
 
-from shared_control.experiments import summary
+from shared_control import __version__
+from shared_control.control import SharedController
+from shared_control.errors import DataFormatError
+from shared_control.experiments import (
+    capacity,
+    integration,
+    intent,
+    recognition,
+    streaming,
+    summary,
+)
 from shared_control.experiments.progress import (
     StageProgress,
     activity,
@@ -37,6 +47,9 @@ from shared_control.experiments.progress import (
     progress_console,
     step_progress,
 )
+from shared_control.experiments.report import write_report
+from shared_control.experiments.streaming import HELD_OUT_SUBJECTS
+from shared_control.state import atomic_write_bytes
 
 __all__ = ["FIGURES", "MIN_TRIAL_FRAMES", "QUICK_LEAVES_OUT", "REPORT_FILES", "Config",
            "StageProgress", "activity", "chance_levels", "check_dataset", "check_protocol",
@@ -123,8 +136,6 @@ def check_protocol(dataset, source: str = "the dataset") -> None:
     DataFormatError
         Naming the subject and ADL that has fewer than two trial numbers.
     """
-    from shared_control.errors import DataFormatError
-
     if len(dataset) == 0:
         raise DataFormatError(f"{source}: no trials")
     trials: dict[tuple[str, str], set[int]] = {}
@@ -164,8 +175,6 @@ def check_dataset(dataset, source: str = "the dataset", *,
         No trials; an accelerometer without exactly 3 axes; EMG channel counts or frame rates
         that differ between trials; a trial shorter than ``min_frames``.
     """
-    from shared_control.errors import DataFormatError
-
     trials = list(dataset.trials)
     if not trials:
         raise DataFormatError(f"{source}: no trials")
@@ -300,8 +309,6 @@ def _jsonable(x: Any) -> Any:
 
 def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], dict],
                                                         Callable[[dict, Path], None]]]:
-    from shared_control.experiments import capacity, integration, intent, recognition, streaming
-
     # Chance of guessing the sub-task uniformly among the ADL's sub-tasks (Figs. 3b and 4b).
     uniform = ({} if profile is None else
                {adl: 1.0 / len(profile.subtasks(adl)) for adl in profile.adls})
@@ -346,10 +353,11 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
                            streaming.plot_sweep))
     if cfg.closed_loop:
         def closed():
-            from shared_control.experiments import closed_loop
-            from shared_control.experiments.streaming import HELD_OUT_SUBJECTS
-
             # A held-out user when the twin has one (the settings were tuned on S1-S2).
+            # The simulator is imported here, not at the top: without a working MuJoCo/GL the
+            # report still runs and records the closed-loop stages as skipped.
+            from shared_control.experiments import closed_loop
+
             held = [s for s in HELD_OUT_SUBJECTS if s in getattr(dataset, "subjects", ())][:1]
             return closed_loop.run(dataset, profile, dim=cfg.dim, random_state=cfg.seed,
                                    n_kernels=cfg.n_kernels, subjects=held or 1)
@@ -369,8 +377,6 @@ def _stages(dataset, profile, cfg: Config) -> list[tuple[str, str, Callable[[], 
 
 def _integration(dataset, profile, cfg: Config) -> dict:
     """Fig. 4b; its streamed replay only with ``cfg.full`` (the report says so otherwise)."""
-    from shared_control.experiments import integration
-
     out = integration.run(dataset, profile, dim=cfg.dim, n_jobs=cfg.n_jobs,
                           n_kernels=cfg.n_kernels, random_state=cfg.seed,
                           stream_subject="first" if cfg.full else None)
@@ -389,9 +395,6 @@ def _film(dataset, profile, cfg: Config, out: dict) -> dict:
     """Play the first :data:`FILM_FRAMES` frames of one held-out trial (the first subject's last
     trial of its first ADL) with a controller fitted on the subject's other trials, keeping a
     rendered frame every :data:`FILM_EVERY` frames for :func:`_film_plot`."""
-    from shared_control.control import SharedController
-    from shared_control.sim import FrameRecorder, simulate_trial
-
     subject = sorted(dataset.subjects)[0]
     mine = dataset.select(subject=subject)
     adl = mine.adls[0]
@@ -400,6 +403,8 @@ def _film(dataset, profile, cfg: Config, out: dict) -> dict:
     train = mine.exclude(adl=adl, trials=last)
     ctl = SharedController(profile, dim=cfg.dim, n_kernels=cfg.n_kernels,
                            random_state=cfg.seed).fit(train)
+    from shared_control.sim import FrameRecorder, simulate_trial  # see closed()
+
     rec = out["recording"] = FrameRecorder(every=FILM_EVERY,
                                            max_frames=FILM_FRAMES // FILM_EVERY)
     # wrapped: an empty FrameRecorder is falsy (len 0), which simulate_trial reads as "none"
@@ -411,19 +416,14 @@ def _film(dataset, profile, cfg: Config, out: dict) -> dict:
 
 
 def _film_plot(film: dict, path: Path) -> None:
-    from shared_control.sim import render_filmstrip
-
     # two columns at 0.85 of the rendered size: the side strips stay readable at page width
+    from shared_control.sim import render_filmstrip  # see closed()
+
     render_filmstrip(path, film["recording"], n=FILM_TILES, columns=2, scale=0.85)
 
 
 def _write(path: Path, data: bytes) -> None:
     """Write a file of the report atomically, never through a planted symbolic link."""
-    try:
-        from shared_control.state import atomic_write_bytes
-    except ImportError:  # the state module predates its writers
-        path.write_bytes(data)
-        return
     atomic_write_bytes(path, data)
 
 
@@ -474,11 +474,7 @@ def run_all(dataset, profile, out_dir: Path, cfg: Config, console=None, *,
         "figures": [],
         "timings_s": {},
     }
-    try:
-        from shared_control import __version__
-        metrics["environment"]["shared_control"] = __version__
-    except ImportError:  # pragma: no cover
-        pass
+    metrics["environment"]["shared_control"] = __version__
     for w in warnings:
         progress.print(f"warning: {w['text']}", markup=False, soft_wrap=True)
     stages = _stages(dataset, profile, cfg)
@@ -503,7 +499,6 @@ def run_all(dataset, profile, out_dir: Path, cfg: Config, console=None, *,
     _write(out_dir / "metrics.json", json.dumps(metrics, indent=2).encode("utf-8"))
     ran = [(k, label) for k, label, *_ in stages if k in metrics]
     sections = summary.sections(metrics, ran, out_dir)
-    from shared_control.experiments.report import write_report
 
     md, page = write_report(out_dir, "shared-control evaluation report", sections)
     if failure is not None:

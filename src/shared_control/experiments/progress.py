@@ -19,6 +19,18 @@ import threading
 import time
 from collections.abc import Callable, Iterator
 
+from joblib import Parallel
+from rich.console import Console
+from rich.progress import (
+    BarColumn,
+    MofNCompleteColumn,
+    Progress,
+    SpinnerColumn,
+    TextColumn,
+    TimeElapsedColumn,
+    TimeRemainingColumn,
+)
+
 __all__ = ["LOG_INTERVAL_S", "StageProgress", "activity", "make_console", "progress_console",
            "step_progress"]
 
@@ -28,8 +40,6 @@ LOG_INTERVAL_S = 10.0
 
 def make_console():
     """A rich console on standard output for the results (plain text when not a terminal)."""
-    from rich.console import Console
-
     console = Console(highlight=False)
     # a log or a pipe gets rich's 80 columns by default: too narrow for the summary table
     return console if console.is_terminal else Console(highlight=False, width=120)
@@ -37,8 +47,6 @@ def make_console():
 
 def progress_console():
     """A rich console on standard error for progress (bars in a terminal, else lines)."""
-    from rich.console import Console
-
     return Console(stderr=True, highlight=False)
 
 
@@ -65,11 +73,6 @@ def _count_folds(on_fold: Callable[[int, int], None]) -> Iterator[None]:
     completed task with ``n_completed_tasks`` up to date, to forward the count. Nested calls
     are left alone. Without these two methods (another joblib) only the stages are reported.
     """
-    try:
-        from joblib import Parallel
-    except ImportError:  # pragma: no cover - joblib is a dependency
-        yield
-        return
     if not callable(getattr(Parallel, "print_progress", None)):
         yield
         return
@@ -148,15 +151,6 @@ class StageProgress:
 
     def __enter__(self) -> StageProgress:
         if not self.plain:
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
             self._bar = Progress(TextColumn("{task.description}"), BarColumn(),
                                  MofNCompleteColumn(), TextColumn("{task.fields[unit]}"),
                                  TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
@@ -246,8 +240,6 @@ def activity(console, label: str, *, heartbeat_s: float = 15.0) -> Iterator[None
     """
     t0 = time.monotonic()
     if console.is_terminal:
-        from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
-
         with Progress(SpinnerColumn(), TextColumn(label), TimeElapsedColumn(),
                       console=console, transient=True) as bar:
             bar.add_task(label, total=None)
@@ -284,15 +276,6 @@ def step_progress(console, label: str, *, interval_s: float = 0.0
     """
     t0 = time.monotonic()
     if console.is_terminal:
-        from rich.progress import (
-            BarColumn,
-            MofNCompleteColumn,
-            Progress,
-            TextColumn,
-            TimeElapsedColumn,
-            TimeRemainingColumn,
-        )
-
         with Progress(TextColumn(label + ": {task.description}"), BarColumn(),
                       MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("left"),
                       TimeRemainingColumn(), console=console, transient=True) as bar:

@@ -29,8 +29,12 @@ from __future__ import annotations
 import time
 from pathlib import Path
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from aeon.datasets import load_basic_motions, load_pickup_gesture_wiimoteZ
 from joblib import Parallel, delayed
+from matplotlib.ticker import PercentFormatter
 
 from shared_control.recognition import ADLRecognizer, SubtaskClassifier, subtask_windows
 
@@ -305,8 +309,6 @@ def _adl_chance(result: dict):
 
 
 def _bars(ax, result: dict, title: str, paper: float | None, errbars: str, chance) -> None:
-    from matplotlib.ticker import PercentFormatter
-
     subjects = list(result["per_subject"])
     adls = list(result["per_adl"])
     groups = [*adls, "overall"]
@@ -341,10 +343,7 @@ def _bars(ax, result: dict, title: str, paper: float | None, errbars: str, chanc
 
 
 def _figure(rows: int):
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
 
     fig, axes = plt.subplots(rows, 1, figsize=(10, 4.4 * rows), layout="constrained",
                              squeeze=False)
@@ -355,7 +354,6 @@ def _save(fig, path) -> None:
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=120)
-    import matplotlib.pyplot as plt
 
     plt.close(fig)
 
@@ -415,8 +413,6 @@ def _resample(x: np.ndarray, n: int) -> np.ndarray:
 
 def _public_sets() -> dict:
     """Accelerometer sets bundled with aeon (no download): name -> (Xtr, ytr, Xte, yte)."""
-    from aeon.datasets import load_basic_motions, load_pickup_gesture_wiimoteZ
-
     out = {}
     Xtr, ytr = load_basic_motions(split="train")
     Xte, yte = load_basic_motions(split="test")

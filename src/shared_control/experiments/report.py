@@ -18,6 +18,8 @@ import struct
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from shared_control.state import atomic_write_bytes
+
 __all__ = ["Figure", "Section", "render_html", "render_markdown", "write_report"]
 
 
@@ -206,12 +208,7 @@ def render_html(title: str, sections: list[Section], out_dir: Path | None = None
 
 def _write_text(path: Path, text: str) -> None:
     """Write ``text`` atomically (a fresh temporary renamed over ``path``, never through a
-    symbolic link), falling back to a plain write where the atomic writer is unavailable."""
-    try:
-        from shared_control.state import atomic_write_bytes
-    except ImportError:  # the state module predates its writers
-        path.write_text(text, encoding="utf-8")
-        return
+    symbolic link)."""
     atomic_write_bytes(path, text.encode("utf-8"))
 
 

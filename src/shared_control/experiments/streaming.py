@@ -24,7 +24,10 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+import matplotlib
+import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import PercentFormatter
 
 from shared_control.experiments import metrics
 
@@ -151,11 +154,7 @@ def plot_causes(result: dict[str, Any], path: str | Path) -> None:
     subjects and all subjects; the number after a bar is its share of wrong frames (100% minus
     the per-frame actuation accuracy).
     """
-    import matplotlib
-
     matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    from matplotlib.ticker import PercentFormatter
 
     rows: list[tuple[str, dict[str, Any]]] = []
     for s, summ in result["per_subject"].items():

@@ -11,6 +11,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any
 
+from rich.table import Table
+
 from shared_control.experiments import user_report
 from shared_control.experiments.report import Figure, Section
 from shared_control.experiments.user_report import _get, _ok
@@ -170,8 +172,6 @@ def _capacity_beyond_rows(m: dict) -> list[list[str]]:
 
 def print_table(metrics: dict[str, Any], console) -> None:
     """Print the summary table (and the data warnings) to a rich console."""
-    from rich.table import Table
-
     t = Table(title="shared-control: measured beside the paper")
     for h in HEADER:
         t.add_column(h, overflow="fold")

@@ -12,9 +12,11 @@ from shared_control.hdc._ops import (
     check_dim,
     check_hv,
     n_words,
+    pack,
     random,
     similarity,
     tail_mask,
+    unpack,
 )
 from shared_control.state import check_array, check_field, check_keys, check_type
 
@@ -155,7 +157,6 @@ class LevelMemory:
         for lvl in range(1, self.n_levels):
             bits[lvl] = bits[lvl - 1]
             bits[lvl, chunks[lvl - 1]] = True
-        from shared_control.hdc._ops import pack
 
         flips = pack(bits)
         self.vectors = np.bitwise_xor(flips, base[None, :])
@@ -238,7 +239,6 @@ class AssociativeMemory(_Named):
         v = v.reshape(-1, v.shape[-1])
         if v.shape[0] == 0:
             raise ValueError("vectors is empty: nothing to add")
-        from shared_control.hdc._ops import unpack
 
         i = self._class_index(label)
         self.counts[i] += unpack(v, self.dim).sum(axis=0, dtype=np.int64)
@@ -273,7 +273,6 @@ class AssociativeMemory(_Named):
         """Binary prototypes ``(n_classes, n_words)`` by majority of each class's examples."""
         if not self.classes:
             raise ValueError("the associative memory is empty: add examples first")
-        from shared_control.hdc._ops import pack, unpack
 
         twice = 2 * self.counts
         n = self.n_examples[:, None]

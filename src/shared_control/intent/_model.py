@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
+from sklearn.exceptions import NotFittedError
 
 from shared_control.errors import UnknownLabelError
 from shared_control.intent._checks import (
@@ -29,6 +30,7 @@ from shared_control.intent._checks import (
     check_sequences,
     check_vocabulary,
 )
+from shared_control.intent._network import build_network
 from shared_control.intent._state import model_from_state, model_to_state
 from shared_control.intent._tables import (
     AdlTables,
@@ -240,8 +242,6 @@ class IntentModel(BaseEstimator):
     def _check_fitted(self) -> dict[str, AdlTables]:
         tables = getattr(self, "_tables", None)
         if tables is None:
-            from sklearn.exceptions import NotFittedError
-
             raise NotFittedError("this IntentModel is not fitted yet; call fit() first")
         return tables
 
@@ -552,8 +552,6 @@ class IntentModel(BaseEstimator):
         ``subtask_0`` ...) and pgmpy's ``VariableElimination`` or ``DBNInference`` on it. The
         returned object is a fresh copy; editing it does not change this model.
         """
-        from shared_control.intent._network import build_network
-
         tab = self._table(adl)
         if self.use_indicator:
             return build_network(

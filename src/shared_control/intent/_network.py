@@ -1,7 +1,8 @@
 """Build the pgmpy two-slice dynamic Bayesian network of one ADL from fitted probability tables.
 
-pgmpy is imported here, lazily: importing it costs about 2 s, and the run-time path (the numpy
-lookup tables of :class:`~shared_control.intent.IntentModel`) never needs it.
+pgmpy is imported here (the run-time path, the numpy lookup tables of
+:class:`~shared_control.intent.IntentModel`, never calls it), with its own deprecation chatter
+silenced.
 
 The network is the paper's Fig. 1b, one slice per segment (sub-task occurrence):
 
@@ -20,6 +21,15 @@ from typing import Any
 
 import numpy as np
 
+with warnings.catch_warnings():
+    # pgmpy 1.1.2 warns about its estimators module moving when the inference package is
+    # imported; that is pgmpy-internal and not actionable for our users.
+    warnings.simplefilter("ignore", FutureWarning)
+    warnings.simplefilter("ignore", DeprecationWarning)
+    from pgmpy.factors.discrete import TabularCPD
+    from pgmpy.inference import DBNInference, VariableElimination
+    from pgmpy.models import DynamicBayesianNetwork
+
 __all__ = ["INDICATOR", "OBSERVED", "SUBTASK", "build_network", "import_pgmpy"]
 
 #: Node names of the dynamic network (pgmpy nodes are ``(name, time_slice)``).
@@ -29,15 +39,7 @@ OBSERVED = "observed_indicator"
 
 
 def import_pgmpy() -> dict[str, Any]:
-    """Import the pgmpy classes we use, silencing its own deprecation chatter."""
-    with warnings.catch_warnings():
-        # pgmpy 1.1.2 warns about its estimators module moving when the inference package
-        # is imported; that is pgmpy-internal and not actionable for our users.
-        warnings.simplefilter("ignore", FutureWarning)
-        warnings.simplefilter("ignore", DeprecationWarning)
-        from pgmpy.factors.discrete import TabularCPD
-        from pgmpy.inference import DBNInference, VariableElimination
-        from pgmpy.models import DynamicBayesianNetwork
+    """The pgmpy classes we use, by name."""
     return {
         "TabularCPD": TabularCPD,
         "DBNInference": DBNInference,

@@ -17,6 +17,7 @@ from shared_control.errors import UnknownLabelError
 from shared_control.hdc import ItemMemory, bundle, n_words, pack, tail_mask, unpack
 from shared_control.recall import _kernels
 from shared_control.recall._state import VARIANTS, recall_from_state, recall_to_state
+from shared_control.state import load_state, save_state
 
 __all__ = ["VARIANTS", "ReactiveRecall"]
 
@@ -479,8 +480,6 @@ class ReactiveRecall(BaseEstimator):
         pathlib.Path
             The directory.
         """
-        from shared_control.state import save_state
-
         meta, arrays = self.to_state()
         return save_state(directory, meta, arrays, kind=_KIND, force=force,
                           provenance=provenance)
@@ -494,8 +493,6 @@ class ReactiveRecall(BaseEstimator):
         ModelFormatError
             Naming the folder and the field when it cannot be read or fails validation.
         """
-        from shared_control.state import load_state
-
         return cls.from_state(*load_state(directory, kind=_KIND))
 
 

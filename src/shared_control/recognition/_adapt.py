@@ -24,6 +24,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from shared_control import hdc
+from shared_control.recognition._validation import check_int, check_real
 
 __all__ = ["DEFAULT_GRID_ROWS", "adapt_recognizer", "blend_memory", "check_grid",
            "choose_shift", "default_grid", "grid_shifts", "value_range"]
@@ -186,8 +187,6 @@ def choose_shift(clf, encode, idx: np.ndarray, grid: np.ndarray,
 def adapt_recognizer(rec, trials: list, *, weight: float | None, renormalize: bool, shift: bool,
                      max_shift):
     """:meth:`ADLRecognizer.adapt` on checked trials (same ADLs, same channel count)."""
-    from shared_control.recognition._validation import check_int, check_real
-
     if weight is not None:
         weight = check_real(weight, "weight", 0.0, 1.0, low_open=True)
     ms = tuple(check_int(m, "max_shift", 0) for m in np.atleast_1d(max_shift))

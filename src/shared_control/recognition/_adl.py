@@ -24,6 +24,7 @@ from sklearn.utils.validation import check_is_fitted
 
 from shared_control.data import LABEL_SEP
 from shared_control.errors import UnknownLabelError
+from shared_control.recognition._adapt import adapt_recognizer, check_grid, default_grid
 from shared_control.recognition._hdc_classifier import (
     ENCODERS,
     HDCClassifier,
@@ -133,8 +134,6 @@ class ADLRecognizer(BaseEstimator):
         if self.encoder not in ENCODERS:
             raise ValueError(f"encoder must be one of {ENCODERS}, got {self.encoder!r}")
         if self.electrode_grid is not None:
-            from shared_control.recognition._adapt import check_grid
-
             check_grid(self.electrode_grid, 1 << 20, "electrode_grid")
 
     # ------------------------------------------------------------------------------ fitting
@@ -222,8 +221,6 @@ class ADLRecognizer(BaseEstimator):
     @property
     def electrode_grid_(self) -> np.ndarray:
         """The electrode grid in use: ``electrode_grid`` or the default 4-row layout."""
-        from shared_control.recognition._adapt import default_grid
-
         check_is_fitted(self, "classifier_")
         if self.electrode_grid is None:
             return default_grid(self.n_channels_)
@@ -544,8 +541,6 @@ class ADLRecognizer(BaseEstimator):
         UnknownLabelError
             For an ADL the recogniser does not know.
         """
-        from shared_control.recognition._adapt import adapt_recognizer
-
         check_is_fitted(self, "classifier_")
         return adapt_recognizer(self, self._check_trials(data), weight=weight,
                                 renormalize=renormalize, shift=shift, max_shift=max_shift)

@@ -14,7 +14,11 @@ from __future__ import annotations
 
 from typing import Any
 
+import aeon
+import numba
 import numpy as np
+from aeon.transformations.collection.convolution_based import MiniRocket
+from aeon.transformations.collection.convolution_based import _minirocket as mr
 
 from shared_control.errors import ModelFormatError, UnknownLabelError
 from shared_control.recognition._persist import labels_from_meta, labels_to_meta
@@ -91,10 +95,6 @@ def aeon_kernel() -> tuple[Any, Any, np.ndarray]:
         When the installed aeon no longer has these internals or their form changed (the
         message names the aeon version and the missing piece).
     """
-    import aeon
-    from aeon.transformations.collection.convolution_based import MiniRocket
-    from aeon.transformations.collection.convolution_based import _minirocket as mr
-
     multi = getattr(mr, "_static_transform_multi", None)
     uni = getattr(mr, "_static_transform_uni", None)
     indices = getattr(MiniRocket, "_indices", None)
@@ -186,7 +186,6 @@ class CompiledSubtask:
         """
         z = derived_channels(self._check(windows), self.features, self.std_frames)
         x = np.ascontiguousarray(z, dtype=np.float32)
-        import numba
 
         prev = numba.get_num_threads()
         want = max(1, min(int(n_jobs), numba.config.NUMBA_NUM_THREADS))

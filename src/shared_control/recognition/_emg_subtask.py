@@ -14,6 +14,7 @@ from numbers import Integral, Real
 
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
+from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.utils.validation import check_is_fitted
 
 from shared_control.errors import ModelFormatError
@@ -79,8 +80,6 @@ class EMGSubtaskClassifier(ClassifierMixin, BaseEstimator):
         ValueError
             Bad parameters, windows or labels (fewer than two classes, a length mismatch).
         """
-        from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
-
         self._check_params()
         for name in ("n_channels_", "classes_"):
             self.__dict__.pop(name, None)

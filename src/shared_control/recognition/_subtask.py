@@ -8,6 +8,8 @@ probabilities (standardised features + multinomial logistic regression by defaul
 from __future__ import annotations
 
 import numpy as np
+from aeon.transformations.collection.convolution_based import MiniRocket, Rocket
+from scipy.optimize import minimize_scalar
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.linear_model import LogisticRegression, RidgeClassifier
 from sklearn.preprocessing import StandardScaler
@@ -127,8 +129,6 @@ def _fit_temperature(logits: np.ndarray, y_idx: np.ndarray) -> float:
     others (Laplace's rule: even after ``n`` correct held-out predictions the next one can be
     wrong), so perfectly separated training data does not drive the temperature to zero.
     """
-    from scipy.optimize import minimize_scalar
-
     n, k = logits.shape
     eps = 1.0 / (n + 2)
     target = np.full((n, k), eps / max(k - 1, 1))
@@ -233,11 +233,8 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         if seed is not None and not isinstance(seed, int | np.integer):
             raise ValueError("random_state must be None or an integer (aeon seeds numba with it)")
         if self.kernel == "minirocket":
-            from aeon.transformations.collection.convolution_based import MiniRocket
-
             return MiniRocket(n_kernels=int(self.n_kernels), n_jobs=int(self.n_jobs),
                               random_state=seed)
-        from aeon.transformations.collection.convolution_based import Rocket
 
         return Rocket(n_kernels=int(self.n_kernels), n_jobs=int(self.n_jobs), random_state=seed)
 

@@ -30,8 +30,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from scipy.spatial.transform import Rotation
 
-from shared_control.errors import SharedControlError
+from shared_control.errors import SharedControlError, UnknownLabelError
 
 __all__ = [
     "ADL_OBJECT_KEYWORDS",
@@ -368,15 +369,12 @@ def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
     names = tuple(OBJECTS) if objects is None else tuple(objects)
     unknown = [n for n in names if n not in OBJECTS]
     if unknown:
-        from shared_control.errors import UnknownLabelError
-
         raise UnknownLabelError(f"unknown scene objects {unknown}; known: {', '.join(OBJECTS)}")
     xml, include = _compiled_spec_xml(names)
     spec = mujoco.MjSpec.from_string(xml, include=dict(include))
 
     mount = spec.body("robot0:hand mount")
     mount.pos = list(_MOUNT_POS)
-    from scipy.spatial.transform import Rotation
 
     mount.quat = Rotation.from_matrix(_MOUNT_ROT).as_quat(scalar_first=True).tolist()
     mount.alt.type = mujoco.mjtOrientation.mjORIENTATION_QUAT  # drop the file's euler

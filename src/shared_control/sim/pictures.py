@@ -13,7 +13,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import matplotlib.image
+import mujoco
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 from shared_control.sim._env import ACTUATIONS, ShadowHandADLEnv
 from shared_control.sim.video import FrameRecorder, compose
@@ -73,10 +76,6 @@ def render_contact_sheet(
     RuntimeError
         When no renderer can be created (no OpenGL backend).
     """
-    import mujoco
-    import numpy as np
-    from PIL import Image, ImageDraw, ImageFont
-
     width, height = int(tile[0]), int(tile[1])
     if width < 32 or height < 32 or columns < 1:
         raise ValueError(f"tile must be at least 32x32 pixels and columns >= 1, got {tile}, "
@@ -127,10 +126,6 @@ def render_actuations(
     RuntimeError
         When no renderer can be created (no OpenGL backend).
     """
-    import matplotlib.image
-    import mujoco
-    import numpy as np
-
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     env = ShadowHandADLEnv(width=width, height=height)
@@ -182,8 +177,6 @@ def render_filmstrip(path: str | Path, recording: FrameRecorder, n: int = 6,
     ValueError
         For an empty recording or bad sizes.
     """
-    from PIL import Image
-
     if len(recording) == 0:
         raise ValueError("render_filmstrip: the recording has no frames")
     if n < 1 or columns < 1 or not 0.05 <= scale <= 4:

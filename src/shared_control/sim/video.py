@@ -19,9 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import gymnasium
+import imageio
+import imageio_ffmpeg  # noqa: F401  (the plugin that ships the ffmpeg binary, for MP4)
 import numpy as np
+from PIL import Image, ImageDraw, ImageFont
 
 from shared_control.sim._env import ENV_ID
+from shared_control.sim.episode import run_episode
 
 __all__ = [
     "STRIP_WIDTH",
@@ -60,8 +64,6 @@ def caption(frame_index: int, env, decision, truth) -> dict[str, Any]:
 
 
 def _font(size: int):
-    from PIL import ImageFont
-
     try:
         return ImageFont.load_default(size=size)
     except TypeError:  # Pillow < 10.1 has no sized default font
@@ -75,8 +77,6 @@ def compose(image: np.ndarray, text: dict[str, Any] | None, strip_width: int = S
     The result is padded to a multiple of 16 pixels in both directions (what H.264 encoders
     want). Without ``text``, only the padding is applied.
     """
-    from PIL import Image, ImageDraw
-
     img = np.asarray(image, dtype=np.uint8)
     h, w = img.shape[:2]
     sw = int(strip_width) if text is not None else 0
@@ -159,18 +159,11 @@ class FrameRecorder:
 
 
 def _writer(path: Path, fps: float):
-    import imageio
-
     suffix = path.suffix.lower()
     if suffix == ".gif":
         return imageio.v2.get_writer(path, mode="I", duration=1000.0 / fps, loop=0)
     if suffix not in (".mp4", ".m4v", ".mov", ".mkv"):
         raise ValueError(f"video path must end in .mp4 or .gif, got {path.name!r}")
-    try:
-        import imageio_ffmpeg  # noqa: F401  (the plugin that ships the ffmpeg binary)
-    except ImportError as exc:
-        raise RuntimeError("writing MP4 needs the imageio-ffmpeg package "
-                           "(pip install imageio-ffmpeg), or write a .gif") from exc
     return imageio.v2.get_writer(path, fps=fps, codec="libx264", quality=7,
                                  macro_block_size=16, pixelformat="yuv420p")
 
@@ -309,8 +302,6 @@ def simulate_trial(controller, trial, profile, *, video: str | Path | None = Non
     -------
     EpisodeResult
     """
-    from shared_control.sim.episode import run_episode
-
     env = gymnasium.make(ENV_ID, render_mode="rgb_array" if video else None, width=width,
                          height=height, camera=camera)
     recorder = VideoRecorder(video, fps=fps, camera=camera, every=every) if video else None
