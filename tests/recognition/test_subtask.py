@@ -153,9 +153,12 @@ def test_auto_features_choice_is_reproducible_and_saved():
     auto = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, y)
     assert auto.features == "auto"
     assert set(auto.feature_scores_) == {"+".join(f) for f in AUTO_FEATURES}
-    # raw + mstd + jerk unless raw is right on clearly more held-out windows
-    if auto.features_ == ("raw",):
-        assert auto.feature_scores_["raw"] > auto.feature_scores_["raw+mstd+jerk"]
+    # raw unless raw + mstd + jerk is right on more held-out windows by more than one
+    # standard error of the paired difference
+    t = auto.feature_test_
+    assert (auto.features_ == ("raw", "mstd", "jerk")) == (t["gain"] > t["se"] > 0)
+    if auto.features_ != ("raw",):
+        assert auto.feature_scores_["raw+mstd+jerk"] > auto.feature_scores_["raw"]
     fixed = SubtaskClassifier(n_kernels=NK, features=auto.features_, random_state=0).fit(X, y)
     np.testing.assert_array_equal(auto.predict_proba(X), fixed.predict_proba(X))
     assert auto.compile().features == auto.features_
@@ -176,7 +179,10 @@ def test_auto_features_can_choose_derived_channels():
     X[y == 1] += 0.03 * np.sign(np.sin(np.arange(t) * 2.9))[None, None, :] * rng.choice(
         [-1, 1], (int(np.sum(y == 1)), 3, 1))
     clf = SubtaskClassifier(n_kernels=NK, random_state=0).fit(X, np.array(["a", "b"])[y])
-    assert clf.feature_scores_["raw+mstd+jerk"] >= clf.feature_scores_["raw"]
+    assert clf.feature_scores_["raw+mstd+jerk"] > clf.feature_scores_["raw"]
+    # ... by more than its standard error, so the richer set earns its place
+    assert clf.feature_test_["gain"] > clf.feature_test_["se"]
+    assert clf.features_ == ("raw", "mstd", "jerk")
 
 
 def test_auto_features_keep_raw_when_it_is_clearly_better():

@@ -155,11 +155,10 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         Channel groups fed to the transform (see :func:`derived_channels`). ``"auto"``
         chooses between raw channels and raw + moving std + jerk (:data:`AUTO_FEATURES`) on
         the fitting data alone: each set gets its own kernels and ridge, scored window by
-        window by the exact leave-one-out ridge; raw is kept only when it classifies more
-        held-out windows right than raw + mstd + jerk by more than one standard error of
-        the paired difference (the derived set contains the raw channels). No default is
-        tuned on any one data set: raw + mstd + jerk was best on the twin, raw on a real
-        wrist-worn accelerometer ADL set (docs/recognition.md). Costs one extra fit.
+        window by the exact leave-one-out ridge; raw + mstd + jerk is taken only when it
+        classifies more held-out windows right than raw by more than one standard error of
+        the paired difference (``feature_test_``); otherwise the simpler raw set stays.
+        Costs one extra fit.
     std_frames : int, default=10
         Width of the moving standard deviation (frames).
     classifier : {"ridge", "logistic"}, default="ridge"
@@ -190,6 +189,10 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         The feature set in use (the chosen one for ``features="auto"``).
     feature_scores_ : dict
         Leave-one-out accuracy of each candidate feature set (``"raw+mstd+jerk"``...).
+    feature_test_ : dict
+        With ``"auto"``: ``gain``, the held-out training windows the richer set got right
+        beyond raw (its wins minus its losses), and ``se``, one standard error of that paired
+        difference; the richer set is chosen when ``gain > se`` (zeros for a fixed set).
     """
 
     def __init__(self, kernel: str = "minirocket", n_kernels: int = 10_000,
@@ -308,13 +311,17 @@ class SubtaskClassifier(ClassifierMixin, BaseEstimator):
         fits = [self._fit_features(X, y, feats, groups) for feats in candidates]
         for f in fits:
             self.feature_scores_["+".join(f[0])] = float(np.mean(f[-1]))
-        # The richest set (last) unless a simpler one is right on more held-out windows by
-        # more than one standard error of the paired difference (sign-test scale).
-        best = fits[-1]
-        for f in fits[:-1]:
+        # The simplest set (first) unless a richer one is right on more held-out windows by
+        # more than one standard error of the paired difference (sign-test scale): the richer
+        # set has more to fit, so it must earn its place.
+        best = fits[0]
+        self.feature_test_ = {"gain": 0, "se": 0.0}
+        for f in fits[1:]:
             a, b = f[-1], best[-1]
             gain = int(np.sum(a & ~b)) - int(np.sum(b & ~a))
-            if gain > np.sqrt(max(int(np.sum(a != b)), 1)):
+            se = float(np.sqrt(max(int(np.sum(a != b)), 1)))
+            self.feature_test_ = {"gain": gain, "se": se}
+            if gain > se:
                 best = f
         self.features_, self.transformer_, self.scaler_, self.estimator_, self.temperature_, _ = \
             best
