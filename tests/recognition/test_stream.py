@@ -108,7 +108,7 @@ def test_recent_vector_is_the_bundle_of_the_last_frames_ngrams(rec, trial):
     np.testing.assert_array_equal(enc.recent_vector(40), enc.window_vector())
     with pytest.raises(ValueError, match="window_frames"):
         enc.recent_vector(41)
-    with pytest.raises(ValueError, match=">="):
+    with pytest.raises(ValueError, match=rf"^frames must be an integer in \[{clf.ngram}, inf\)"):
         enc.recent_vector(clf.ngram - 1)
 
 

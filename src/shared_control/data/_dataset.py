@@ -3,14 +3,14 @@
 from __future__ import annotations
 
 import json
-import math
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from numbers import Integral, Real
+from numbers import Integral
 from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control.data._io import read_dataset_file, write_dataset_file
 from shared_control.data._profile import FORCE_STATES, Profile
 from shared_control.errors import DataFormatError, SharedControlError, UnknownLabelError
@@ -44,14 +44,8 @@ def mav(raw: np.ndarray, fs: float, window_s: float = 0.05) -> np.ndarray:
         If ``fs`` or ``window_s`` is not a positive finite number, the window is shorter than one
         sample, or ``raw`` is not a finite 2-D numeric array.
     """
-    for label, value in (("fs", fs), ("window_s", window_s)):
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, Real)
-            or not math.isfinite(value)
-            or value <= 0
-        ):
-            raise ValueError(f"{label} must be a positive finite number, got {value!r}")
+    fs = check_number(fs, "fs", low=0.0, low_open=True)
+    window_s = check_number(window_s, "window_s", low=0.0, low_open=True)
     n = round(fs * window_s)
     if n < 1:
         raise ValueError(
@@ -154,15 +148,16 @@ def _flat(trial_id: str, field: str, value: Any, kinds: str, what: str) -> np.nd
     return x
 
 
+def _check_number(trial_id: str, field: str, value: Any, **bounds: Any) -> float | int:
+    """:func:`check_number` of a trial's field, failing with a :class:`DataFormatError`."""
+    try:
+        return check_number(value, field, **bounds)
+    except ValueError as exc:  # "{field} must be ..." -> "trial ...: {field}: must be ..."
+        raise _fail(trial_id, field, str(exc).removeprefix(f"{field} ")) from None
+
+
 def _check_rate(trial_id: str, field: str, value: Any) -> float:
-    if (
-        isinstance(value, bool)
-        or not isinstance(value, Real)
-        or not math.isfinite(float(value))
-        or value <= 0
-    ):
-        raise _fail(trial_id, field, f"must be a positive finite number of Hz, got {value!r}")
-    return float(value)
+    return _check_number(trial_id, field, value, low=0.0, low_open=True)
 
 
 class Trial:
@@ -237,11 +232,9 @@ class Trial:
         for field, value in (("subject", subject), ("adl", adl)):
             if not isinstance(value, str) or not value:
                 raise _fail(tid, field, f"must be a non-empty string, got {value!r}")
-        if isinstance(trial, bool) or not isinstance(trial, Integral) or trial < 0:
-            raise _fail(tid, "trial", f"must be an integer >= 0, got {trial!r}")
+        self.trial = _check_number(tid, "trial", trial, low=0, integer=True)
         self.subject = subject
         self.adl = adl
-        self.trial = int(trial)
         self.frame_rate_hz = _check_rate(tid, "frame_rate_hz", frame_rate_hz)
 
         self.emg = _float_2d(tid, "emg", emg)

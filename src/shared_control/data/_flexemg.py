@@ -41,6 +41,7 @@ import numpy as np
 from scipy import signal
 from scipy.io import loadmat
 
+from shared_control._numbers import check_number
 from shared_control.errors import DataFormatError
 
 __all__ = [
@@ -271,8 +272,7 @@ def load_flexemg(folder: str | Path, *, prefilter: str | Path | None = "auto",
     folder = Path(folder)
     if not folder.is_dir():
         raise DataFormatError(f"{folder}: not a directory")
-    if isinstance(frame_samples, bool) or not isinstance(frame_samples, int) or frame_samples < 1:
-        raise ValueError(f"frame_samples must be a positive integer, got {frame_samples!r}")
+    frame_samples = check_number(frame_samples, "frame_samples", low=1, integer=True)
     if isinstance(prefilter, str) and prefilter == "auto":
         cand = folder.parent / "prefilter.mat"
         filters = load_prefilter(cand if cand.is_file() else None)

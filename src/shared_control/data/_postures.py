@@ -38,6 +38,7 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
+from shared_control._numbers import check_number
 from shared_control.data._vocabulary import RELATIVE_ACTUATIONS
 from shared_control.errors import ProfileError, UnknownLabelError
 
@@ -120,9 +121,7 @@ class HandPosture:
             value = getattr(self, name)
             if value is None:
                 continue
-            if not _is_real(value) or not lo <= value <= hi:
-                raise ValueError(f"{name} = {value!r} must be a number in {lo:g}..{hi:g}")
-            object.__setattr__(self, name, float(value))
+            object.__setattr__(self, name, check_number(value, name, low=lo, high=hi))
         if not isinstance(self.description, str):
             raise ValueError(f"description must be text, got {type(self.description).__name__}")
 

@@ -14,6 +14,7 @@ from collections.abc import Iterator, Mapping
 from pathlib import Path
 from typing import Any
 
+from shared_control._numbers import check_number
 from shared_control.data._profile_parse import (
     PROFILE_LIMITS,
     AdlSpec,
@@ -291,17 +292,8 @@ class Profile:
                     f"give a Loop or an index 0..{len(loops) - 1}"
                 )
             lp = loops[k]
-            if (
-                not is_int(n)
-                or n < lp.min_repeats
-                or (lp.max_repeats is not None and n > lp.max_repeats)
-            ):
-                hi = "inf" if lp.max_repeats is None else lp.max_repeats
-                raise ValueError(
-                    f"repeats for loop {lp.first!r}..{lp.last!r} of {adl!r} must be an integer in "
-                    f"[{lp.min_repeats}, {hi}], got {n!r}"
-                )
-            counts[k] = int(n)
+            counts[k] = check_number(n, f"repeats for loop {lp.first!r}..{lp.last!r} of {adl!r}",
+                                     low=lp.min_repeats, high=lp.max_repeats, integer=True)
         return counts
 
     def habitual_segments(

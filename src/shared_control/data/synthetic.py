@@ -35,14 +35,14 @@ Examples
 
 from __future__ import annotations
 
-import math
 from collections.abc import Iterable, Sequence
-from numbers import Integral, Real
+from numbers import Integral
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control.data._dataset import Dataset, Trial
 from shared_control.data._profile import Profile, default_profile
 from shared_control.data._synthetic_anatomy import N_SYNERGIES
@@ -82,15 +82,6 @@ def _stream(seed: int, *key: int) -> np.random.Generator:
     # spawn keys are (kind, subject, ...): the stream of a trial never depends on which other
     # trials are generated
     return np.random.default_rng(np.random.SeedSequence(seed, spawn_key=tuple(key)))
-
-
-def _check_int(name: str, value: Any, lo: int, hi: int | None = None) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if value < lo or (hi is not None and value > hi):
-        rng = f">= {lo}" if hi is None else f"in [{lo}, {hi}]"
-        raise ValueError(f"{name} must be {rng}, got {value!r}")
-    return int(value)
 
 
 def _as_profile(profile: Any) -> Profile:
@@ -211,9 +202,7 @@ def _raw_keys(raw_subset: Any, keys: list[tuple[str, str, int]]) -> set[tuple[st
     if raw_subset is None:
         return set(keys)
     if isinstance(raw_subset, Integral) and not isinstance(raw_subset, bool):
-        if raw_subset < 0:
-            raise ValueError(f"raw_subset must be >= 0, got {raw_subset!r}")
-        return set(keys[: int(raw_subset)])
+        return set(keys[: check_number(raw_subset, "raw_subset", low=0, integer=True)])
     if isinstance(raw_subset, str | bytes) or not isinstance(raw_subset, Iterable):
         raise ValueError(
             "raw_subset must be None, a count or a list of (subject, adl, trial), "
@@ -291,19 +280,13 @@ def generate(
         For a bad argument (naming it), an unknown ADL, or a raw request above 4 GiB.
     """
     prof = _as_profile(profile)
-    n_subjects = _check_int("n_subjects", n_subjects, 1, 1000)
-    n_trials = _check_int("n_trials", n_trials, 1, 1000)
-    seed = _check_int("seed", seed, 0)
-    n_channels = _check_int("n_channels", n_channels, 1, 64)
-    segment_frames = _check_int("segment_frames", segment_frames, 20, 2000)
-    if (
-        isinstance(difficulty, bool)
-        or not isinstance(difficulty, Real)
-        or not math.isfinite(float(difficulty))
-        or not 0.0 <= float(difficulty) <= 5.0
-    ):
-        raise ValueError(f"difficulty must be a number in [0, 5], got {difficulty!r}")
-    d = float(difficulty)
+    n_subjects = check_number(n_subjects, "n_subjects", low=1, high=1000, integer=True)
+    n_trials = check_number(n_trials, "n_trials", low=1, high=1000, integer=True)
+    seed = check_number(seed, "seed", low=0, integer=True)
+    n_channels = check_number(n_channels, "n_channels", low=1, high=64, integer=True)
+    segment_frames = check_number(segment_frames, "segment_frames", low=20, high=2000,
+                                  integer=True)
+    d = check_number(difficulty, "difficulty", low=0.0, high=5.0)
     if not isinstance(raw, bool | np.bool_):
         raise ValueError(f"raw must be a bool, got {raw!r}")
     if adls is None:

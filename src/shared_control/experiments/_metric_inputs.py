@@ -9,6 +9,8 @@ from typing import Any
 
 import numpy as np
 
+from shared_control._numbers import check_number
+
 
 def _opt_str(value: Any, what: str, i: int) -> str | None:
     if value is None:
@@ -146,10 +148,7 @@ class TrialTruth:
             seg = tuple(int(s) for s in seg_arr)
         if len(seg) != n:
             raise ValueError(f"segment has {len(seg)} frames but subtask has {n}")
-        rate = self.frame_rate_hz
-        if isinstance(rate, bool) or not isinstance(rate, int | float) or not rate > 0 \
-                or not np.isfinite(rate):
-            raise ValueError(f"frame_rate_hz must be a positive number, got {rate!r}")
+        rate = check_number(self.frame_rate_hz, "frame_rate_hz", low=0.0, low_open=True)
         object.__setattr__(self, "subtask", sub)
         object.__setattr__(self, "force_state", fs)
         object.__setattr__(self, "segment", seg)

@@ -46,6 +46,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from matplotlib.ticker import PercentFormatter
 
+from shared_control._numbers import check_number
 from shared_control.recall import VARIANTS, ReactiveRecall
 from shared_control.recall import capacity as cap
 
@@ -134,16 +135,15 @@ def run(profile, dims: Sequence[int] = DEFAULT_DIMS, n_seeds: int = 20, n_jobs: 
     dict
         Plain JSON-serialisable results.
     """
-    dims = [int(d) for d in dims]
-    if not dims or any(d < 64 for d in dims):
-        raise ValueError(f"dims must be a non-empty list of integers >= 64, got {dims}")
-    if int(n_seeds) < 1:
-        raise ValueError(f"n_seeds must be >= 1, got {n_seeds}")
+    dims = [check_number(d, f"dims[{i}]", low=64, integer=True) for i, d in enumerate(dims)]
+    if not dims:
+        raise ValueError("dims must be a non-empty list of integers >= 64, got []")
+    n_seeds = check_number(n_seeds, "n_seeds", low=1, integer=True)
     bad = [v for v in variants if v not in VARIANTS]
     if bad:
         raise ValueError(f"unknown variants {bad}; choose from {', '.join(VARIANTS)}")
     t0 = time.perf_counter()
-    jobs = [(v, s) for v in variants for s in range(int(n_seeds))]
+    jobs = [(v, s) for v in variants for s in range(n_seeds)]
     if n_jobs == 1:
         outs = [_one_seed(profile, v, dims, s) for v, s in jobs]
     else:

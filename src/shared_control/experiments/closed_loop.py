@@ -36,6 +36,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Patch
 
+from shared_control._numbers import check_number
 from shared_control.control import SharedController
 from shared_control.data import FORCE_STATES, Dataset
 from shared_control.experiments import metrics
@@ -74,10 +75,8 @@ def _subjects(dataset, subjects) -> list[str]:
         raise ValueError("closed_loop.run: the dataset has no trials")
     if subjects is None:
         return names
-    if isinstance(subjects, int) and not isinstance(subjects, bool):
-        if subjects < 1:
-            raise ValueError(f"subjects must be >= 1 or a list of names, got {subjects!r}")
-        return names[:subjects]
+    if isinstance(subjects, int) and not isinstance(subjects, bool):  # a count, not names
+        return names[:check_number(subjects, "subjects", low=1, integer=True)]
     chosen = [str(s) for s in ([subjects] if isinstance(subjects, str) else subjects)]
     missing = [s for s in chosen if s not in names]
     if missing or not chosen:
@@ -87,10 +86,8 @@ def _subjects(dataset, subjects) -> list[str]:
 
 
 def _seeds(seeds) -> list[int]:
-    if isinstance(seeds, int) and not isinstance(seeds, bool):
-        if seeds < 1:
-            raise ValueError(f"seeds must be >= 1 or a list of seeds, got {seeds!r}")
-        return list(range(seeds))
+    if isinstance(seeds, int) and not isinstance(seeds, bool):  # a count, not the seeds
+        return list(range(check_number(seeds, "seeds", low=1, integer=True)))
     out = [int(s) for s in seeds]
     if not out:
         raise ValueError("seeds must not be empty")
@@ -206,10 +203,9 @@ def run(
         profile = getattr(dataset, "profile", None)
     if dataset is None or profile is None:
         raise ValueError("closed_loop.run needs a dataset and a profile")
-    if max_frames is not None and max_frames < 1:
-        raise ValueError(f"max_frames must be >= 1, got {max_frames!r}")
-    if trace_every < 1:
-        raise ValueError(f"trace_every must be >= 1, got {trace_every!r}")
+    if max_frames is not None:
+        max_frames = check_number(max_frames, "max_frames", low=1, integer=True)
+    trace_every = check_number(trace_every, "trace_every", low=1, integer=True)
     users = _subjects(dataset, subjects)
     seed_list = _seeds(seeds)
 

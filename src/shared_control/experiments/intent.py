@@ -64,6 +64,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from joblib import Parallel, delayed
 
+from shared_control._numbers import check_number
 from shared_control._rng import as_generator
 from shared_control.experiments._plotting import percent_axis
 from shared_control.intent import IntentModel
@@ -265,11 +266,8 @@ def run(
     dict
         Plain JSON-serialisable results; keys in the module docstring.
     """
-    if not 0.0 <= indicator_error <= 1.0:
-        raise ValueError(f"indicator_error must be in [0, 1], got {indicator_error!r}")
-    for e in errors:
-        if not 0.0 <= e <= 1.0:
-            raise ValueError(f"errors must each be in [0, 1], got {e!r}")
+    indicator_error = check_number(indicator_error, "indicator_error", low=0.0, high=1.0)
+    errors = [check_number(e, f"errors[{i}]", low=0.0, high=1.0) for i, e in enumerate(errors)]
     t0 = time.perf_counter()
     records = _records(dataset)
     if not records:

@@ -93,6 +93,7 @@ import numpy as np
 from joblib import Parallel, delayed
 from matplotlib.ticker import PercentFormatter
 
+from shared_control._numbers import check_number
 from shared_control.control import ADLHysteresis, SegmentTracker, SharedController, replay
 from shared_control.data import default_profile
 from shared_control.data.synthetic import generate
@@ -306,10 +307,7 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
     if len(stream) != n:
         raise ValueError(f"the decision stream has {len(stream)} frames but trial "
                          f"{truth.subject}/{truth.adl}/{truth.trial} has {n}")
-    cap = latency_cap_ms
-    if isinstance(cap, bool) or not isinstance(cap, int | float) or not cap > 0 \
-            or not np.isfinite(cap):
-        raise ValueError(f"latency_cap_ms must be a positive number, got {cap!r}")
+    cap = check_number(latency_cap_ms, "latency_cap_ms", low=0.0, low_open=True)
     want = true_actuations(profile, truth)
     sent = stream.actuation
     right = [a == w for a, w in zip(sent, want, strict=True)]

@@ -11,6 +11,7 @@ from typing import Any, Protocol
 
 import serial
 
+from shared_control._numbers import check_number
 from shared_control.data import FINGERS, HandPosture, HandState, resolve_postures
 from shared_control.errors import HardwareError, ProfileError, UnknownLabelError
 from shared_control.hardware._link import (
@@ -150,18 +151,13 @@ class Rob0142(_SerialExchange):
         connect: bool = True,
         safe_on_close: bool = True,
     ) -> None:
-        if timeout_s <= 0:
-            raise ValueError(f"timeout_s must be > 0, got {timeout_s}")
-        if retries < 0:
-            raise ValueError(f"retries must be >= 0, got {retries}")
-        if backoff_s < 0 or max_backoff_s < backoff_s:
-            raise ValueError("need 0 <= backoff_s <= max_backoff_s")
+        self.timeout_s = check_number(timeout_s, "timeout_s", low=0.0, low_open=True)
+        self.retries = check_number(retries, "retries", low=0, integer=True)
+        self.backoff_s = check_number(backoff_s, "backoff_s", low=0.0)
+        # at least backoff_s: the backoff doubles from backoff_s up to max_backoff_s
+        self.max_backoff_s = check_number(max_backoff_s, "max_backoff_s", low=self.backoff_s)
         self.port = os.fspath(port)
         self.baudrate = int(baudrate)
-        self.timeout_s = float(timeout_s)
-        self.retries = int(retries)
-        self.backoff_s = float(backoff_s)
-        self.max_backoff_s = float(max_backoff_s)
         self.boot_wait_s = float(boot_wait_s)
         self.safe_on_close = bool(safe_on_close)
 
@@ -473,14 +469,13 @@ class Rob0142(_SerialExchange):
 
 def _as_angles(angles: Sequence[float]) -> tuple[int, ...]:
     try:
-        values = [float(a) for a in angles]
-    except (TypeError, ValueError):
+        values = list(angles)
+    except TypeError:
         raise ValueError(f"angles must be {N_FINGERS} numbers, got {angles!r}") from None
     if len(values) != N_FINGERS:
         raise ValueError(
             f"need {N_FINGERS} angles (thumb, index, middle, ring, little), got {len(values)}"
         )
-    for i, a in enumerate(values):
-        if not 0.0 <= a <= ANGLE_MAX:  # also rejects NaN
-            raise ValueError(f"angle {i} is {a}; angles are 0-{ANGLE_MAX} degrees of flexion")
-    return tuple(round(a) for a in values)
+    # degrees of flexion
+    return tuple(round(check_number(a, f"angle {i}", low=0.0, high=ANGLE_MAX))
+                 for i, a in enumerate(values))

@@ -22,6 +22,7 @@ from collections import deque
 from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 
+from shared_control._numbers import check_number
 from shared_control.hardware._postures import DEFAULT_LIMITS, RELAX_ANGLES
 from shared_control.hardware._protocol import (
     DEVICE_ID,
@@ -67,8 +68,7 @@ class ManualClock:
 
     def advance(self, dt_s: float) -> None:
         """Move the clock forward by ``dt_s`` seconds (must be >= 0)."""
-        if dt_s < 0:
-            raise ValueError(f"dt_s must be >= 0, got {dt_s}")
+        dt_s = check_number(dt_s, "dt_s", low=0.0)
         with self._lock:
             self._t += dt_s
 
@@ -100,17 +100,13 @@ class FirmwareModel:
     ) -> None:
         if len(limits) != N_FINGERS or len(relax) != N_FINGERS:
             raise ValueError(f"limits and relax need {N_FINGERS} entries (thumb..little)")
-        for i, (lo, hi) in enumerate(limits):
-            if not 0 <= lo <= hi <= 180:
-                raise ValueError(f"limits[{i}] = ({lo}, {hi}) must satisfy 0 <= min <= max <= 180")
-        if step_deg < 1:
-            raise ValueError(f"step_deg must be >= 1, got {step_deg}")
-        if watchdog_ms < 1:
-            raise ValueError(f"watchdog_ms must be >= 1, got {watchdog_ms}")
+        for i, (lo, hi) in enumerate(limits):  # degrees, 0 <= min <= max <= 180
+            low = check_number(lo, f"limits[{i}] min", low=0, high=180)
+            check_number(hi, f"limits[{i}] max", low=low, high=180)
+        self.step_deg = check_number(step_deg, "step_deg", low=1, integer=True)
+        self.watchdog_ms = check_number(watchdog_ms, "watchdog_ms", low=1, integer=True)
         self.limits = tuple((int(lo), int(hi)) for lo, hi in limits)
         self.relax = tuple(self._clamp(i, int(a)) for i, a in enumerate(relax))
-        self.step_deg = int(step_deg)
-        self.watchdog_ms = int(watchdog_ms)
         self.positions = list(self.relax)
         self.targets = list(self.relax)
         self.relaxed = True
@@ -261,9 +257,7 @@ class Rob0142Emulator:
         watchdog_s: float = 0.5,
         reply_delay_s: float = 0.0,
     ) -> None:
-        if not reply_delay_s >= 0:  # also rejects NaN
-            raise ValueError(f"reply_delay_s must be >= 0, got {reply_delay_s}")
-        self.reply_delay_s = float(reply_delay_s)
+        self.reply_delay_s = check_number(reply_delay_s, "reply_delay_s", low=0.0)
         self.link = Path(link) if link is not None else None
         self.clock = clock if clock is not None else time.monotonic
         self._model_args = (limits, relax, step_deg, max(1, round(watchdog_s * 1000)))
@@ -392,9 +386,7 @@ class Rob0142Emulator:
         Replies leave in order, as on a serial line: one that is due earlier waits behind a
         later one still pending.
         """
-        values = [float(d) for d in delays_s]
-        if not all(d >= 0 for d in values):
-            raise ValueError(f"delays must be >= 0 seconds, got {values}")
+        values = [check_number(d, f"delays_s[{i}]", low=0.0) for i, d in enumerate(delays_s)]
         with self._lock:
             self._delays.extend(values)
 

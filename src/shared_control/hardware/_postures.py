@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from shared_control._numbers import check_number
 from shared_control.hardware._protocol import N_FINGERS
 
 __all__ = [
@@ -57,8 +58,7 @@ def flexion_to_angles(
         raise ValueError(f"need {N_FINGERS} flexions (thumb..little), got {len(values)}")
     out = []
     for i, (f, (lo, hi)) in enumerate(zip(values, limits, strict=True)):
-        if isinstance(f, bool) or not isinstance(f, int | float) or not 0.0 <= f <= 1.0:
-            raise ValueError(f"flexion {i} is {f!r}; flexion is a number in 0..1")
+        f = check_number(f, f"flexion {i}", low=0.0, high=1.0)
         out.append(math.floor(lo + f * (hi - lo) + 0.5))  # round half up, as C would
     return tuple(out)
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+from shared_control._numbers import check_number
 from shared_control.errors import HardwareError
 
 __all__ = [
@@ -312,16 +313,12 @@ def _check_angles(angles: Sequence[int]) -> tuple[int, ...]:
     values = tuple(angles)
     if len(values) != N_FINGERS:
         raise ValueError(f"need {N_FINGERS} angles (thumb..little), got {len(values)}")
-    for i, a in enumerate(values):
-        if isinstance(a, bool) or not isinstance(a, int) or not 0 <= a <= ANGLE_MAX:
-            raise ValueError(f"angle {i} is {a!r}; angles are integers 0-{ANGLE_MAX} degrees")
-    return values
+    return tuple(check_number(a, f"angle {i}", low=0, high=ANGLE_MAX, integer=True)
+                 for i, a in enumerate(values))
 
 
 def _check_seq(seq: int) -> int:
-    if isinstance(seq, bool) or not isinstance(seq, int) or not 0 <= seq < SEQ_MODULO:
-        raise ValueError(f"sequence number {seq!r} must be an integer 0-{SEQ_MODULO - 1}")
-    return seq
+    return check_number(seq, "seq", low=0, high=SEQ_MODULO - 1, integer=True)
 
 
 def encode_command(kind: str, seq: int, angles: Sequence[int] = ()) -> bytes:

@@ -6,6 +6,7 @@ from collections.abc import Hashable, Iterable, Mapping, Sequence
 
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control._rng import as_generator, name_seed
 from shared_control.errors import ModelFormatError
 from shared_control.hdc._ops import (
@@ -142,13 +143,12 @@ class LevelMemory:
 
     def __init__(self, n_levels: int, dim: int, low: float = 0.0, high: float = 1.0,
                  random_state=None) -> None:
-        if isinstance(n_levels, bool) or not isinstance(n_levels, int | np.integer) or n_levels < 2:
-            raise ValueError(f"n_levels must be an integer >= 2, got {n_levels!r}")
-        if not (np.isfinite(low) and np.isfinite(high)) or not high > low:
+        self.n_levels = check_number(n_levels, "n_levels", low=2, integer=True)
+        low, high = check_number(low, "low"), check_number(high, "high")
+        if not high > low:
             raise ValueError(f"need finite low < high, got low={low!r}, high={high!r}")
         self.dim = check_dim(dim)
-        self.n_levels = int(n_levels)
-        self.low, self.high = float(low), float(high)
+        self.low, self.high = low, high
         gen = as_generator(random_state)
         base = random(1, self.dim, gen)[0]
         order = gen.permutation(self.dim)[: self.dim // 2]

@@ -8,10 +8,9 @@ shape ``(*, n_words)``.
 
 from __future__ import annotations
 
-from numbers import Integral
-
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control._rng import as_generator
 from shared_control.hdc import _kernels
 
@@ -33,9 +32,7 @@ __all__ = [
 
 def check_dim(dim, name: str = "dim") -> int:
     """Validate a hypervector dimension (a positive integer) and return it as ``int``."""
-    if isinstance(dim, bool) or not isinstance(dim, Integral | np.integer) or int(dim) < 1:
-        raise ValueError(f"{name} must be a positive integer, got {dim!r}")
-    return int(dim)
+    return check_number(dim, name, low=1, integer=True)
 
 
 def n_words(dim: int) -> int:
@@ -94,11 +91,10 @@ def random(n: int, dim: int, rng=None) -> np.ndarray:
     -------
     (n, n_words) uint64
     """
-    if isinstance(n, bool) or not isinstance(n, Integral | np.integer) or int(n) < 0:
-        raise ValueError(f"n must be a non-negative integer, got {n!r}")
+    n = check_number(n, "n", low=0, integer=True)
     dim = check_dim(dim)
     gen = as_generator(rng)
-    out = gen.integers(0, np.iinfo(np.uint64).max, size=(int(n), n_words(dim)), dtype=np.uint64,
+    out = gen.integers(0, np.iinfo(np.uint64).max, size=(n, n_words(dim)), dtype=np.uint64,
                        endpoint=True)
     out[:, -1] &= tail_mask(dim)
     return out
@@ -182,11 +178,10 @@ def permute(v, shifts: int = 1, *, dim: int) -> np.ndarray:
     """
     dim = check_dim(dim)
     v = check_hv(v, "v", dim)
-    if isinstance(shifts, bool) or not isinstance(shifts, Integral | np.integer):
-        raise ValueError(f"shifts must be an integer, got {shifts!r}")
+    shifts = check_number(shifts, "shifts", integer=True)
     flat = np.ascontiguousarray(v.reshape(-1, v.shape[-1]))
     out = np.empty_like(flat)
-    _kernels.rotate_2d(flat, int(shifts) % dim, dim, out)
+    _kernels.rotate_2d(flat, shifts % dim, dim, out)
     return out.reshape(v.shape)
 
 

@@ -13,13 +13,13 @@ repetition of a recurrent sub-task is the last one"), ``i`` the previous sub-tas
 from __future__ import annotations
 
 from collections.abc import Iterable, Mapping, Sequence
-from numbers import Integral, Real
 from typing import Any
 
 import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
 
+from shared_control._numbers import check_number
 from shared_control.errors import UnknownLabelError
 from shared_control.intent._checks import (
     DURATION_MODELS,
@@ -158,12 +158,8 @@ class IntentModel(BaseEstimator):
 
     def _check_params(self) -> None:
         for name in ("alpha", "duration_penalty"):
-            v = getattr(self, name)
-            if not isinstance(v, Real) or not 0 <= v <= MAX_SMOOTHING:
-                raise ValueError(f"{name} must be a number in [0, {MAX_SMOOTHING:g}], got {v!r}")
-        noise = self.indicator_noise
-        if not isinstance(noise, Real) or not 0.0 <= noise < 0.5:
-            raise ValueError(f"indicator_noise must be a number in [0, 0.5), got {noise!r}")
+            check_number(getattr(self, name), name, low=0.0, high=MAX_SMOOTHING)
+        check_number(self.indicator_noise, "indicator_noise", low=0.0, high=0.5, high_open=True)
         if self.duration_model not in DURATION_MODELS:
             raise ValueError(
                 f"duration_model must be one of {DURATION_MODELS}, got {self.duration_model!r}"
@@ -435,11 +431,10 @@ class IntentModel(BaseEstimator):
         c = tab.index.get(subtask)
         if c is None:
             raise UnknownLabelError(f"ADL {adl!r} has no sub-task {subtask!r}")
-        if isinstance(n_visits, bool) or not isinstance(n_visits, Integral) or n_visits < 1:
-            raise ValueError(f"n_visits must be an integer >= 1, got {n_visits!r}")
+        n_visits = check_number(n_visits, "n_visits", low=1, integer=True)
         if not tab.hazard_fitted[c]:
             return None
-        return prior_hazard(tab, c, int(n_visits))
+        return prior_hazard(tab, c, n_visits)
 
     def predict_proba_sequence(
         self,

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
-from numbers import Integral
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +10,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 from sklearn.exceptions import NotFittedError
 
+from shared_control._numbers import check_number
 from shared_control._rng import as_generator
 from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
@@ -29,9 +29,7 @@ _MAX_CORRECTION_PASSES = 64
 
 
 def _check_dim(dim) -> int:
-    if isinstance(dim, bool) or not isinstance(dim, Integral | np.integer) or int(dim) < 64:
-        raise ValueError(f"dim must be an integer >= 64 (bits), got {dim!r}")
-    return int(dim)
+    return check_number(dim, "dim", low=64, integer=True)
 
 
 def _check_variant(variant) -> str:

@@ -27,11 +27,10 @@ accuracy on a real profile can therefore fall below this curve.
 
 from __future__ import annotations
 
-from numbers import Integral
-
 import numpy as np
 from scipy import special, stats
 
+from shared_control._numbers import check_number
 from shared_control._rng import as_generator
 from shared_control.hdc import bundle, hamming, random
 
@@ -46,11 +45,7 @@ __all__ = [
 
 
 def _check_int(value, name: str, minimum: int) -> int:
-    if isinstance(value, bool) or not isinstance(value, Integral | np.integer):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if int(value) < minimum:
-        raise ValueError(f"{name} must be >= {minimum}, got {value}")
-    return int(value)
+    return check_number(value, name, low=minimum, integer=True)
 
 
 def bit_agreement(n_items: int) -> float:
@@ -172,8 +167,7 @@ def min_dim(n_items: int, n_candidates: int, target: float, max_dim: int = 1 << 
     ValueError
         When ``target`` is not in (0, 1) or even ``max_dim`` bits do not reach it.
     """
-    if not 0.0 < float(target) < 1.0:
-        raise ValueError(f"target must be in (0, 1), got {target!r}")
+    target = check_number(target, "target", low=0.0, high=1.0, low_open=True, high_open=True)
     if recall_accuracy(n_items, max_dim, n_candidates) < target:
         raise ValueError(f"even dim={max_dim} does not reach accuracy {target}")
     lo, hi = 1, int(max_dim)

@@ -10,13 +10,12 @@ outnumber what a few trials can estimate). At run time it is a dot product per c
 
 from __future__ import annotations
 
-from numbers import Integral, Real
-
 import numpy as np
 from sklearn.base import BaseEstimator, ClassifierMixin
 from sklearn.discriminant_analysis import LinearDiscriminantAnalysis
 from sklearn.utils.validation import check_is_fitted
 
+from shared_control._numbers import check_number
 from shared_control.errors import ModelFormatError
 from shared_control.recognition._persist import labels_from_meta, labels_to_meta
 from shared_control.recognition._validation import check_panel
@@ -60,12 +59,8 @@ class EMGSubtaskClassifier(ClassifierMixin, BaseEstimator):
         self.floor = floor
 
     def _check_params(self) -> None:
-        f = self.frames
-        if isinstance(f, bool) or not isinstance(f, Integral) or not 1 <= f <= 10_000:
-            raise ValueError(f"frames must be an integer in [1, 10000], got {f!r}")
-        v = self.floor
-        if isinstance(v, bool) or not isinstance(v, Real) or not 0.0 < float(v) < 1e6:
-            raise ValueError(f"floor must be a positive number, got {v!r}")
+        check_number(self.frames, "frames", low=1, high=10_000, integer=True)
+        check_number(self.floor, "floor", low=0.0, high=1e6, low_open=True, high_open=True)
 
     def features(self, X) -> np.ndarray:
         """Mean log-MAV of the last ``frames`` frames, ``(n_cases, n_channels)``."""

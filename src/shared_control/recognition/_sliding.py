@@ -48,6 +48,7 @@ from typing import Any
 
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control.recognition._sliding_kernels import (
     _C0,
     _D,
@@ -124,13 +125,9 @@ class SubtaskStream:
 
     def __init__(self, compiled: Any, window_frames: int,
                  query_every: int = 1) -> None:
-        w = int(window_frames)
-        if isinstance(window_frames, bool) or w != window_frames or w < compiled.min_frames:
-            raise ValueError(f"window_frames must be an integer >= {compiled.min_frames} (the "
-                             f"kernels' span), got {window_frames!r}")
-        every = int(query_every)
-        if isinstance(query_every, bool) or every != query_every or every < 1:
-            raise ValueError(f"query_every must be an integer >= 1, got {query_every!r}")
+        # the shortest window is the kernels' span
+        w = check_number(window_frames, "window_frames", low=compiled.min_frames, integer=True)
+        every = check_number(query_every, "query_every", low=1, integer=True)
         self.compiled = compiled
         self.window_frames = w
         self.query_every = every
@@ -295,13 +292,11 @@ class SubtaskStream:
         if not np.isfinite(x).all():
             raise ValueError("frames contain NaN or infinite values")
         k = self.query_every
-        q = k if next_query_in is None else next_query_in
-        if isinstance(q, bool) or not isinstance(q, (int, np.integer)) or not 1 <= q <= k:
-            raise ValueError(f"next_query_in must be an integer in [1, {k}], got "
-                             f"{next_query_in!r}")
+        q = k if next_query_in is None else check_number(next_query_in, "next_query_in", low=1,
+                                                         high=k, integer=True)
         self.reset()
         self._frames(np.ascontiguousarray(x))
-        self._anchor = max(self._n + int(q) - k, self.window_frames - k)
+        self._anchor = max(self._n + q - k, self.window_frames - k)
         if q < k:
             self._prepare()
 

@@ -2,37 +2,24 @@
 
 from __future__ import annotations
 
-from numbers import Integral, Real
-
 import numpy as np
 from sklearn.utils.multiclass import check_classification_targets
 from sklearn.utils.validation import column_or_1d
+
+from shared_control._numbers import check_number
 
 __all__ = ["check_int", "check_labels", "check_panel", "check_real", "softmax"]
 
 
 def check_int(value, name: str, low: int | None = None) -> int:
     """An integer parameter (not bool) at least ``low``."""
-    if isinstance(value, bool) or not isinstance(value, Integral | np.integer):
-        raise ValueError(f"{name} must be an integer, got {value!r}")
-    if low is not None and int(value) < low:
-        raise ValueError(f"{name} must be >= {low}, got {value!r}")
-    return int(value)
+    return check_number(value, name, low=low, integer=True)
 
 
 def check_real(value, name: str, low: float | None = None, high: float | None = None,
                low_open: bool = False) -> float:
     """A finite real parameter within ``[low, high]`` (``(low, high]`` when ``low_open``)."""
-    if isinstance(value, bool) or not isinstance(value, Real | np.floating | np.integer):
-        raise ValueError(f"{name} must be a real number, got {value!r}")
-    v = float(value)
-    if not np.isfinite(v):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    if low is not None and (v < low or (low_open and v == low)):
-        raise ValueError(f"{name} must be {'>' if low_open else '>='} {low}, got {value!r}")
-    if high is not None and v > high:
-        raise ValueError(f"{name} must be <= {high}, got {value!r}")
-    return v
+    return check_number(value, name, low=low, high=high, low_open=low_open)
 
 
 def check_panel(X, name: str = "X", n_channels: int | None = None, min_frames: int = 1,

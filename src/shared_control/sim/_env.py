@@ -30,6 +30,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
+from shared_control._numbers import check_number
 from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
 from shared_control.sim._drive import PostureDriver
@@ -130,8 +131,8 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
             raise ValueError(f"render_mode must be None or 'rgb_array', got {render_mode!r}")
         if camera not in CAMERAS:
             raise ValueError(f"unknown camera {camera!r}; known: {', '.join(CAMERAS)}")
-        if int(width) < 16 or int(height) < 16:
-            raise ValueError(f"width and height must be at least 16 pixels, got {width}x{height}")
+        width = check_number(width, "width", low=16, integer=True)  # pixels
+        height = check_number(height, "height", low=16, integer=True)
         scene = _shared_scene(tuple(OBJECTS))
         # Each environment owns its model copy: friction and other options are edited per episode.
         self.scene = scene
@@ -140,18 +141,15 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         n_sub = round(control_dt_s / self.model.opt.timestep)
         if n_sub < 1 or not math.isclose(n_sub * self.model.opt.timestep, control_dt_s):
             raise ValueError(f"control_dt_s must be a multiple of 0.002 s, got {control_dt_s!r}")
-        if not ramp_s >= 0:
-            raise ValueError(f"ramp_s must be >= 0, got {ramp_s!r}")
         self.n_substeps = int(n_sub)
         self.control_dt_s = float(control_dt_s)
-        self.ramp_s = float(ramp_s)
+        self.ramp_s = check_number(ramp_s, "ramp_s", low=0.0)
         self.detector = detector or ForceStateDetector()
-        if not force_window_s >= 0:
-            raise ValueError(f"force_window_s must be >= 0, got {force_window_s!r}")
+        force_window_s = check_number(force_window_s, "force_window_s", low=0.0)
         self._window = max(1, round(force_window_s / control_dt_s))
         self.default_adl = adl or "open_jar"
         self.render_mode = render_mode
-        self.width, self.height, self.camera = int(width), int(height), camera
+        self.width, self.height, self.camera = width, height, camera
         self._renderer: mujoco.Renderer | None = None
 
         m = self.model
@@ -320,9 +318,7 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
                 m.geom_contype[self.scene.object_geoms[name]] = 0
                 m.geom_conaffinity[self.scene.object_geoms[name]] = 0
         if "friction" in options:
-            mu = float(options["friction"])
-            if not mu >= 0:
-                raise ValueError(f"friction must be >= 0, got {mu!r}")
+            mu = check_number(options["friction"], "friction", low=0.0)
             m.geom_friction[self.scene.object_geoms[self._object], 0] = mu
 
         # Hand open, wrist neutral, arm at the object's grasp height.
@@ -411,10 +407,9 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
             raise UnknownLabelError(
                 f"unknown actuation {name!r}; known: {', '.join(self._drive.table)}"
             )
-        if n_steps < 1:
-            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        n_steps = check_number(n_steps, "n_steps", low=1, integer=True)
         out = None
-        for _ in range(int(n_steps)):
+        for _ in range(n_steps):
             out = self.step(name)
         return out
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from shared_control._numbers import check_number
+
 __all__ = ["ForceReading", "ForceStateDetector"]
 
 
@@ -87,15 +89,13 @@ class ForceStateDetector:
         for name, value in (("touch_threshold_n", touch_threshold_n),
                             ("grip_threshold_n", grip_threshold_n),
                             ("slip_speed_m_s", slip_speed_m_s)):
-            if not (math.isfinite(value) and value > 0):
-                raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+            check_number(value, name, low=0.0, low_open=True)
         if grip_threshold_n <= touch_threshold_n:
             raise ValueError(
                 f"grip_threshold_n ({grip_threshold_n}) must exceed touch_threshold_n "
                 f"({touch_threshold_n})"
             )
-        if not 90.0 <= opposing_angle_deg <= 180.0:
-            raise ValueError(f"opposing_angle_deg must be in [90, 180], got {opposing_angle_deg!r}")
+        check_number(opposing_angle_deg, "opposing_angle_deg", low=90.0, high=180.0)
         self.touch_threshold_n = float(touch_threshold_n)
         self.grip_threshold_n = float(grip_threshold_n)
         self.slip_speed_m_s = float(slip_speed_m_s)

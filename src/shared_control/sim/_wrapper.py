@@ -5,6 +5,7 @@ from __future__ import annotations
 import gymnasium
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control.sim._env import ShadowHandADLEnv
 
 __all__ = ["ClosedLoopEnv"]
@@ -36,10 +37,9 @@ class ClosedLoopEnv(gymnasium.Wrapper):
         Stops early when a step terminates or truncates. Returns the last step's
         ``(observation, reward, terminated, truncated, info)``.
         """
-        if n_steps < 1:
-            raise ValueError(f"n_steps must be >= 1, got {n_steps!r}")
+        n_steps = check_number(n_steps, "n_steps", low=1, integer=True)
         out = None
-        for _ in range(int(n_steps)):
+        for _ in range(n_steps):
             out = self.env.step(name)
             if out[2] or out[3]:
                 break

@@ -42,6 +42,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from shared_control._numbers import check_number
 from shared_control.control import SharedController
 from shared_control.data import FORCE_STATES
 from shared_control.errors import UnknownLabelError
@@ -132,9 +133,7 @@ class EpisodePlan:
 
     def head(self, n_frames: int) -> EpisodePlan:
         """The first ``n_frames`` frames of the plan."""
-        if n_frames < 1:
-            raise ValueError(f"n_frames must be >= 1, got {n_frames!r}")
-        n = int(n_frames)
+        n = check_number(n_frames, "n_frames", low=1, integer=True)
         return EpisodePlan(self.adl, self.subtasks[:n],
                            None if self.emg is None else self.emg[:n],
                            None if self.acc is None else self.acc[:n], self.subject, self.trial)

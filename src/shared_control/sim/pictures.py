@@ -18,6 +18,7 @@ import mujoco
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from shared_control._numbers import check_number
 from shared_control.sim._env import ACTUATIONS, ShadowHandADLEnv
 from shared_control.sim.video import FrameRecorder, compose
 
@@ -76,10 +77,9 @@ def render_contact_sheet(
     RuntimeError
         When no renderer can be created (no OpenGL backend).
     """
-    width, height = int(tile[0]), int(tile[1])
-    if width < 32 or height < 32 or columns < 1:
-        raise ValueError(f"tile must be at least 32x32 pixels and columns >= 1, got {tile}, "
-                         f"{columns}")
+    width = check_number(tile[0], "tile width", low=32, integer=True)  # pixels
+    height = check_number(tile[1], "tile height", low=32, integer=True)
+    columns = check_number(columns, "columns", low=1, integer=True)
     label_h = 18
     rows = -(-len(ACTUATIONS) // columns)
     sheet = Image.new("RGB", (columns * width, rows * (height + label_h)), "white")
@@ -179,15 +179,14 @@ def render_filmstrip(path: str | Path, recording: FrameRecorder, n: int = 6,
     """
     if len(recording) == 0:
         raise ValueError("render_filmstrip: the recording has no frames")
-    if n < 1 or columns < 1 or not 0.05 <= scale <= 4:
-        raise ValueError(f"need n >= 1, columns >= 1 and 0.05 <= scale <= 4, got {n}, "
-                         f"{columns}, {scale}")
+    n = check_number(n, "n", low=1, integer=True)
+    columns = check_number(columns, "columns", low=1, integer=True)
+    scale = check_number(scale, "scale", low=0.05, high=4.0)
     if frames is None:
         frames = sorted({int(x) for x in np.rint(np.linspace(0, len(recording) - 1, n))})
     tiles = []
-    for k in frames:
-        if not 0 <= k < len(recording):
-            raise ValueError(f"frame {k} is outside the recording (0..{len(recording) - 1})")
+    for j, index in enumerate(frames):  # frames of the recording
+        k = check_number(index, f"frames[{j}]", low=0, high=len(recording) - 1, integer=True)
         tile = Image.fromarray(compose(recording.images[k], recording.captions[k]))
         tiles.append(tile.resize((max(1, round(tile.width * scale)),
                                   max(1, round(tile.height * scale))), Image.LANCZOS))

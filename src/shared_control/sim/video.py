@@ -24,6 +24,7 @@ import imageio_ffmpeg  # noqa: F401  (the plugin that ships the ffmpeg binary, f
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from shared_control._numbers import check_number
 from shared_control.sim._env import ENV_ID
 from shared_control.sim.episode import run_episode
 
@@ -140,9 +141,8 @@ class FrameRecorder:
 
     def __init__(self, camera: str | None = None, every: int = 1,
                  max_frames: int | None = None) -> None:
-        if int(every) < 1:
-            raise ValueError(f"every must be >= 1, got {every!r}")
-        self.camera, self.every, self.max_frames = camera, int(every), max_frames
+        every = check_number(every, "every", low=1, integer=True)
+        self.camera, self.every, self.max_frames = camera, every, max_frames
         self.images: list[np.ndarray] = []
         self.captions: list[dict[str, Any]] = []
 
@@ -192,14 +192,12 @@ class VideoRecorder:
 
     def __init__(self, path: str | Path, *, fps: float = 20.0, overlay: bool = True,
                  camera: str | None = None, every: int = 1) -> None:
-        if not fps > 0:
-            raise ValueError(f"fps must be positive, got {fps!r}")
-        if int(every) < 1:
-            raise ValueError(f"every must be >= 1, got {every!r}")
+        fps = check_number(fps, "fps", low=0.0, low_open=True)
+        every = check_number(every, "every", low=1, integer=True)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.overlay, self.camera, self.every = bool(overlay), camera, int(every)
-        self._writer = _writer(self.path, float(fps))
+        self.overlay, self.camera, self.every = bool(overlay), camera, every
+        self._writer = _writer(self.path, fps)
         self.n_frames = 0
 
     def add(self, image: np.ndarray, text: dict[str, Any] | None = None) -> None:
