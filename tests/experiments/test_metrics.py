@@ -88,7 +88,10 @@ def test_chattering_stream():
     assert (m.changes, m.true_changes) == (13, 4)  # 12, 14, 20..29 (10), 30
     assert m.causes == {"warmup": 0, "failsafe": 0, "policy": 0, "adl": 0, "lag": 3, "intent": 0,
                         "recall": 2}
-    assert m.latencies_ms.tolist() == [0.0, 0.0]
+    # the carry's wrist_flex is right on every other frame but never stays for SETTLE_FRAMES
+    # (5) frames before the segment ends: missed; the release is reached at once
+    assert m.latencies_ms.tolist() == [metrics.DEFAULT_LATENCY_CAP_MS, 0.0]
+    assert m.missed.tolist() == [True, False]
     assert m.harmful_frames == 0
     s = metrics.summarize([m])
     assert s["changes_ratio"] == 3.25
@@ -139,12 +142,13 @@ def test_drop_stream():
                                 "intent": 1, "recall": 0}
     assert m.n_correct == 26
     assert m.changes == 8  # 12, 14, 16, 17, 20, 24, 27, 30
-    # carry starts right (0 ms); the release never comes: missed, counted at the cap.
-    assert m.latencies_ms.tolist() == [0.0, metrics.DEFAULT_LATENCY_CAP_MS]
+    # carry starts right but the ADL is lost at frame 24: the right actuation stays from frame
+    # 27 to the segment's end (350 ms); the release never comes: missed, counted at the cap.
+    assert m.latencies_ms.tolist() == [350.0, metrics.DEFAULT_LATENCY_CAP_MS]
     assert m.missed.tolist() == [False, True]
     s = metrics.summarize([m])
     assert (s["n_missed"], s["harmful_frames"], s["harmful_events"]) == (1, 4, 2)
-    assert s["latency_ms_p50"] == pytest.approx(2500.0)
+    assert s["latency_ms_p50"] == pytest.approx(2675.0)  # of [350, 5000]
     assert s["wrong_frames"] == 14
     assert s["changes_ratio"] == 2.0
 

@@ -25,8 +25,10 @@ decision's ``actuation``, safe decisions included):
   ``changes_ratio = changes / true_changes`` (pooled: sums over trials).
 - **transition latency**: for every true sub-task boundary ``b`` (first frame of a segment,
   ``b > 0``) where the true actuation changes (``truth[b] != truth[b - 1]``), the time from
-  ``b`` to the first frame ``f >= b`` of the same segment with ``sent[f] == truth[f]``:
-  ``(f - b) / frame_rate_hz`` in ms (0 when the hand switches on the boundary frame). A
+  ``b`` to the first frame ``f >= b`` of the same segment from which the right actuation
+  stays (``sent == truth`` on the :data:`SETTLE_FRAMES` frames from ``f``, or to the segment's
+  end when fewer remain): ``(f - b) / frame_rate_hz`` in ms (0 when the hand switches on the
+  boundary frame and stays). A right frame that flickers away does not count. A
   transition is **missed** when no such frame comes before the segment ends or within
   ``latency_cap_ms``; it counts as ``latency_cap_ms`` in the percentiles (a pessimistic,
   right-censored value: p50 equal to the cap means half the transitions were missed) and in
@@ -103,6 +105,7 @@ __all__ = [
     "CAUSES",
     "HELD_FORCE_STATES",
     "OPENING_ACTUATIONS",
+    "SETTLE_FRAMES",
     "DecisionStream",
     "TrialMetrics",
     "TrialTruth",
@@ -143,6 +146,9 @@ def paper_params() -> dict[str, Any]:
     """
     return {"subtask_tracker": SegmentTracker(correction=False), "adl_tracker": ADLHysteresis(),
             "subtask_every_frames": 5}
+
+#: Frames the right actuation must stay for a transition to count as reached (250 ms).
+SETTLE_FRAMES = 5
 
 #: Default cap of a transition latency, ms (one 5 s window).
 DEFAULT_LATENCY_CAP_MS = 5000.0
@@ -326,7 +332,8 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
         if want[b] == want[b - 1]:
             continue
         letgo.append(want[b] in opening_set and truth.force_state[b - 1] in held_set)
-        first = next((f for f in range(b, e) if right[f]), None)
+        first = next((f for f in range(b, e)
+                      if all(right[f:min(f + SETTLE_FRAMES, e)])), None)
         ms = None if first is None else (first - b) * period_ms
         if ms is None or ms > cap:
             lat.append(float(cap))
