@@ -16,7 +16,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import subprocess
 import sys
@@ -25,19 +24,10 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
+from _provenance import commit, machine
+
 ROOT = Path(__file__).resolve().parents[1]
 RESULTS = ROOT / "benchmarks" / "results"
-
-
-def _commit() -> str:
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                              check=True, capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "src"],
-                               check=True, capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("+uncommitted src" if dirty else "")
 
 
 def main() -> None:
@@ -63,10 +53,9 @@ def main() -> None:
         "command": "shared-control demo --out DIR --n-jobs 2 --force"
                    + (" --full" if args.full else ""),
         "script": "benchmarks/demo_record.py" + (" --full" if args.full else ""),
-        "commit": _commit(),
+        "commit": commit(),
         "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(),
-                    "python": platform.python_version()},
+        "machine": machine(),
         "wall_s": round(wall, 1),
         "timings_s": metrics.get("timings_s", {}),
         "config": metrics.get("config", {}),

@@ -16,14 +16,12 @@ Last line: ``sets= auto_matches_best= auto_loss_pts_mean= rich_chosen=``.
 from __future__ import annotations
 
 import json
-import os
-import platform
-import subprocess
 import time
 from pathlib import Path
 
 import numpy as np
 
+from _provenance import commit, machine
 from shared_control.recognition import SubtaskClassifier
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -60,17 +58,6 @@ def _twin_sets():
             tr = [t for t in mine.trials if t.trial != 4]
             te = [t for t in mine.trials if t.trial == 4]
             yield f"twin/{subject}/{adl}", (*win(tr), *win(te))
-
-
-def _commit() -> str:
-    try:
-        head = subprocess.run(["git", "-C", str(ROOT), "rev-parse", "--short", "HEAD"],
-                              check=True, capture_output=True, text=True).stdout.strip()
-        dirty = subprocess.run(["git", "-C", str(ROOT), "status", "--porcelain", "src"],
-                               check=True, capture_output=True, text=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return head + ("+uncommitted src" if dirty else "")
 
 
 def main() -> None:
@@ -110,8 +97,8 @@ def main() -> None:
                 if rs else None,
                 "rich_chosen": sum(r["auto_chose"] == "+".join(RICH) for r in rs)}
 
-    record = {"script": "benchmarks/subtask_features.py", "commit": _commit(),
-              "machine": {"cpus": os.cpu_count(), "platform": platform.platform()},
+    record = {"script": "benchmarks/subtask_features.py", "commit": commit(),
+              "machine": machine(),
               "seconds": round(time.perf_counter() - t0, 1), "n_kernels": 2_000,
               "aeon": summary(aeon_rows), "twin": summary(twin_rows), "rows": rows}
     OUT.parent.mkdir(parents=True, exist_ok=True)

@@ -11,9 +11,12 @@ Exit codes: 0 success, 2 bad usage, bad input or an environment problem such as 
 with ``--debug``, which is accepted anywhere on the line). Every output path is checked before
 the work starts, and an existing output is replaced only with ``--force``.
 
-One module per sub-command, named after it (``cli.demo``, ``cli.fit``, ...), holds its options
-(``add_parser``) and its work (``cmd_<name>``); the helpers several of them use are in
-``cli._common``. This module wires them into one parser and maps errors to exit codes.
+One module per sub-command, named after it (``cli.demo``, ``cli.fit``, ...), holds its options,
+``add_parser(sub, common) -> ArgumentParser`` (``sub``: the sub-parsers of the
+``shared-control`` parser; ``common``: the parent parser of the options accepted anywhere on
+the line), and its work, ``cmd_<name>(args) -> int`` (the exit code); the helpers several of
+them use are in ``cli._common``. This module wires them into one parser and maps errors to
+exit codes.
 """
 
 from __future__ import annotations

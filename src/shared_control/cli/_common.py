@@ -183,76 +183,29 @@ def parse_names(text: str) -> tuple[str, ...]:
     return names
 
 
-def existing_file(text: str) -> Path:
-    """An argparse type for a file that exists.
-
-    Parameters
-    ----------
-    text : str
-        The option's value.
-
-    Returns
-    -------
-    Path
-        The file.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        When it is not a file.
-    """
+def _existing(text: str, test: Callable[[Path], bool], what: str) -> Path:
     p = Path(text)
-    if not p.is_file():
-        raise argparse.ArgumentTypeError(f"no such file: {text}")
+    if not test(p):
+        raise argparse.ArgumentTypeError(f"no such {what}: {text}")
     return p
+
+
+def existing_file(text: str) -> Path:
+    """An argparse type: ``text`` as the Path of a file that exists (else
+    ``argparse.ArgumentTypeError``)."""
+    return _existing(text, Path.is_file, "file")
 
 
 def existing_dir(text: str) -> Path:
-    """An argparse type for a folder that exists.
-
-    Parameters
-    ----------
-    text : str
-        The option's value.
-
-    Returns
-    -------
-    Path
-        The folder.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        When it is not a folder.
-    """
-    p = Path(text)
-    if not p.is_dir():
-        raise argparse.ArgumentTypeError(f"no such directory: {text}")
-    return p
+    """An argparse type: ``text`` as the Path of a folder that exists (else
+    ``argparse.ArgumentTypeError``)."""
+    return _existing(text, Path.is_dir, "directory")
 
 
 def existing_path(text: str) -> Path:
-    """An argparse type for a file or folder that exists.
-
-    Parameters
-    ----------
-    text : str
-        The option's value.
-
-    Returns
-    -------
-    Path
-        The file or folder.
-
-    Raises
-    ------
-    argparse.ArgumentTypeError
-        When nothing exists there.
-    """
-    p = Path(text)
-    if not p.exists():
-        raise argparse.ArgumentTypeError(f"no such file or directory: {text}")
-    return p
+    """An argparse type: ``text`` as the Path of a file or folder that exists (else
+    ``argparse.ArgumentTypeError``)."""
+    return _existing(text, Path.exists, "file or directory")
 
 
 # ---------------------------------------------------------------------------- option groups

@@ -24,20 +24,8 @@ __all__ = ["add_parser", "cmd_adapt"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``adapt`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``adapt``.
-    """
+    """Add the ``adapt`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "adapt",
                        "recalibrate a saved controller on a few trials of a new session",
                        "shared-control adapt --model model --data today.h5 --out model-today",
@@ -54,17 +42,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
 
 def cmd_adapt(args: argparse.Namespace) -> int:
     """``shared-control adapt``: recalibrate a saved controller on a new session's trials.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     from shared_control import state
     from shared_control.control import SharedController
     from shared_control.experiments import pipeline

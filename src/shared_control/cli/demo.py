@@ -21,20 +21,8 @@ __all__ = ["add_parser", "cmd_demo"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``demo`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``demo``.
-    """
+    """Add the ``demo`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "demo", "generate the synthetic twin, fit every layer, evaluate, "
                        "and write a report beside the paper's figures",
                        "shared-control demo --out demo-out --n-jobs 2", common)
@@ -48,17 +36,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """``shared-control demo``: the whole evaluation on a freshly generated synthetic twin.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     from shared_control.data import synthetic
     from shared_control.experiments import pipeline
 

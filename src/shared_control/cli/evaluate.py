@@ -18,20 +18,8 @@ __all__ = ["add_parser", "cmd_evaluate"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``evaluate`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``evaluate``.
-    """
+    """Add the ``evaluate`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "evaluate", "run every evaluation on your own recordings",
                        "shared-control evaluate --data my.h5 --profile my.toml --out my-report",
                        common)
@@ -45,17 +33,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
     """``shared-control evaluate``: the whole evaluation on a dataset file.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     from shared_control.experiments import pipeline
 
     check_output_dir(args.out, force=args.force, what="report folder")

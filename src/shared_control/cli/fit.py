@@ -33,20 +33,8 @@ __all__ = ["add_parser", "cmd_fit", "provenance_for"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``fit`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``fit``.
-    """
+    """Add the ``fit`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "fit", "fit a shared controller and save it to a folder",
                        "shared-control fit --data twin.h5 --subject S1 --trials 0,1 --out model",
                        common)
@@ -132,17 +120,7 @@ def _select(dataset, args: argparse.Namespace):
 
 def cmd_fit(args: argparse.Namespace) -> int:
     """``shared-control fit``: fit a controller on a dataset file and save it.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     from shared_control.control import SharedController
     from shared_control.experiments import pipeline
 

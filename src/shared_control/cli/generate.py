@@ -21,20 +21,8 @@ __all__ = ["add_parser", "cmd_generate"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``generate`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``generate``.
-    """
+    """Add the ``generate`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "generate", "write the synthetic twin to a dataset file",
                        "shared-control generate --out twin.h5 --n-subjects 1 --n-trials 3",
                        common)
@@ -50,17 +38,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
 
 def cmd_generate(args: argparse.Namespace) -> int:
     """``shared-control generate``: generate the synthetic twin and save it.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     from shared_control.data import synthetic
     from shared_control.experiments import pipeline
 

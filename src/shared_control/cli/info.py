@@ -13,20 +13,8 @@ __all__ = ["add_parser", "cmd_info"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``info`` sub-command and its argument.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``info``.
-    """
+    """Add the ``info`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "info", "list what a dataset file or a saved controller holds",
                        "shared-control info twin.h5", common)
     p.add_argument("path", type=existing_path, metavar="FILE_OR_MODEL_DIR",

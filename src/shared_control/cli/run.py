@@ -21,20 +21,8 @@ __all__ = ["add_parser", "cmd_run"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``run`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``run``.
-    """
+    """Add the ``run`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "run", "stream a stored trial through a saved controller",
                        "shared-control run --model model --replay twin.h5 --trial 2 --every 20",
                        common)
@@ -71,17 +59,7 @@ def _line(i: int, t: float, d, true_sub: str, true_act: str | None) -> str:
 
 def cmd_run(args: argparse.Namespace) -> int:
     """``shared-control run``: stream a stored trial through a saved controller.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     from tqdm import tqdm
 
     from shared_control.control import replay

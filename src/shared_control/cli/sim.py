@@ -26,20 +26,8 @@ __all__ = ["add_parser", "cmd_sim"]
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                common: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """Add the ``sim`` sub-command and its options.
-
-    Parameters
-    ----------
-    sub : argparse._SubParsersAction
-        The sub-parsers of the ``shared-control`` parser.
-    common : argparse.ArgumentParser
-        The parent parser of the options accepted anywhere on the line.
-
-    Returns
-    -------
-    argparse.ArgumentParser
-        The parser of ``sim``.
-    """
+    """Add the ``sim`` sub-command to ``sub`` and return its parser (every command
+    module has this, see :mod:`shared_control.cli`)."""
     p = command_parser(sub, "sim", "play a stored trial through a saved controller in the "
                        "simulated Shadow hand and record a video",
                        "shared-control sim --model model --replay twin.h5 --trial 2 "
@@ -57,17 +45,7 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
 
 def cmd_sim(args: argparse.Namespace) -> int:
     """``shared-control sim``: play a trial in the simulated hand and write a video.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        The parsed command line.
-
-    Returns
-    -------
-    int
-        The exit code (0).
-    """
+    Returns the exit code."""
     if args.video.suffix.lower() not in (".mp4", ".gif"):
         raise UsageError(f"--video {args.video}: expected a .mp4 or .gif file name")
     check_output_file(args.video, force=args.force, what="video file")
