@@ -28,23 +28,19 @@ N_KERNELS = 168
 
 
 @pytest.fixture(scope="module")
-def profile():
-    from shared_control.data import default_profile
-
-    return default_profile()
+def profile(tiny_profile):
+    return tiny_profile
 
 
 @pytest.fixture(scope="module")
-def dataset(profile):
-    from shared_control.data.synthetic import generate
-
-    return generate(profile, n_subjects=1, n_trials=3, seed=0, adls=ADLS)
+def dataset(tiny_twin):
+    return tiny_twin
 
 
 @pytest.fixture(scope="module")
-def fitted(profile, dataset):
-    train = dataset.select(trials=[0, 1])
-    return SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0).fit(train)
+def fitted(tiny_controller):
+    # the session's controller (tests/conftest.py): fitted once for every module that uses it
+    return tiny_controller
 
 
 @pytest.fixture(scope="module")

@@ -21,14 +21,9 @@ DATA = Path(__file__).parent / "data"
 
 
 @pytest.mark.slow
-def test_a_model_saved_before_the_redesign_decides_as_it_did():
-    from shared_control.data import default_profile
-    from shared_control.data.synthetic import generate
-
+def test_a_model_saved_before_the_redesign_decides_as_it_did(tiny_twin):
     ctrl = SharedController.load(DATA / "model_a2f0904")
-    data = generate(default_profile(), n_subjects=1, n_trials=3, seed=0,
-                    adls=["open_jar", "drink_from_cup"])
-    trial = data.select(trials=[2], adl="open_jar").trials[0]
+    trial = tiny_twin.select(trials=[2], adl="open_jar").trials[0]
     want = json.loads(gzip.decompress((DATA / "model_a2f0904_decisions.json.gz").read_bytes()))
     got = [d.to_dict() for d in replay(ctrl, trial)]
     assert len(got) == len(want) == trial.n_frames
