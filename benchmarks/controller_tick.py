@@ -342,6 +342,8 @@ def main() -> None:
     ap.add_argument("--against-rev", help="also time the code of this git revision")
     ap.add_argument("--no-profile", action="store_true", help="skip the cProfile breakdown")
     ap.add_argument("--top", type=int, default=8, help="functions in the cProfile breakdown")
+    ap.add_argument("--results", type=Path, default=None,
+                    help="also write the figures (and the command, commit, machine) here")
     ap.add_argument("--label", default="this tree", help=argparse.SUPPRESS)
     ap.add_argument("--json-last", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -363,6 +365,17 @@ def main() -> None:
           f"max_ms={new['cpu_max_ms']:.3f}" + ("" if old is None else
           f" old_p50_ms={old['cpu_p50_ms']:.3f} old_p99_ms={old['cpu_p99_ms']:.3f} "
           f"old_max_ms={old['cpu_max_ms']:.3f}"))
+    if args.results is not None:
+        from _provenance import commit, machine
+
+        args.results.parent.mkdir(parents=True, exist_ok=True)
+        args.results.write_text(json.dumps({
+            "script": "benchmarks/controller_tick.py", "argv": sys.argv[1:],
+            "commit": commit(), "machine": machine(), "this_tree": new,
+            "against_rev": args.against_rev, "old_tree": old,
+            "p99_ratio_old_over_new": None if old is None else old["p99_ms"] / new["p99_ms"]},
+            indent=1) + "\n")
+        print(f"wrote {args.results}")
     print(line)
 
 
