@@ -308,12 +308,28 @@ def test_timestamps_stale_missing_and_bad():
 
 
 def test_long_gap_restarts_the_windows():
+    # A jump of a window or more is taken once the next frame follows it: the first frame
+    # after a 60 s pause is a bad timestamp, the second restarts the windows.
     ctrl = make()
     e, a, _ = stream(0)
     run(ctrl, e[:160], a[:160])
-    d = ctrl.step(e[160], a[160], "touch", timestamp_s=160 * 0.05 + 60.0)
+    t = 160 * 0.05 + 60.0
+    assert ctrl.step(e[160], a[160], "touch", timestamp_s=t).reason == "bad_timestamp"
+    d = ctrl.step(e[161], a[161], "touch", timestamp_s=t + 0.05)
     assert d.reasons == ("missing_frames", "warming_up")
     assert d.adl is None and d.subtask is None
+
+
+@pytest.mark.parametrize("glitch", [3600.0, 1e9, 1e12])
+def test_one_forward_timestamp_glitch_costs_one_frame(glitch):
+    ctrl = make()
+    e, a, _ = stream(0)
+    out = run(ctrl, e[:100], a[:100])
+    d = ctrl.step(e[100], a[100], "touch", timestamp_s=glitch)
+    assert d.reason == "bad_timestamp" and d.adl == out[-1].adl
+    later = [ctrl.step(e[i], a[i], "touch", timestamp_s=i * 0.05) for i in range(101, 160)]
+    assert not any("stale_frame" in d.reasons or "missing_frames" in d.reasons for d in later)
+    assert not later[-1].safe
 
 
 def test_many_held_frames_degrade_the_window():

@@ -24,7 +24,8 @@ REASONS: dict[str, str] = {
     "implausible_acc": "accelerometer beyond max(8 g, 3x the training range) or a frame-to-frame "
                        "jump beyond 3x the largest training one (SensorCheck)",
     "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
-    "bad_timestamp": "timestamp is not a finite number (or beyond 1e12 s)",
+    "bad_timestamp": "timestamp is not a finite number (or beyond 1e12 s), or jumps forward by a "
+                     "window or more without the next frame following it",
     "stale_frame": "timestamp does not increase (repeated or out-of-order frame)",
     "missing_frames": "gap between timestamps longer than 2 frame periods",
     "degraded_window": "too many held (substituted) frames inside the current window",

@@ -147,6 +147,7 @@ class ControllerSession:
         self._frame = 0
         self._force: int | None = None
         self._last_ts: float | None = None
+        self._jump: float | None = None  # a forward jump of the clock not yet confirmed
         # The hand's grip since the stream started (kept through a restart of the windows).
         self._hold_frames = 0
         self._held_ever = False
@@ -236,9 +237,17 @@ class ControllerSession:
         if self._last_ts is not None:
             gap = ts - self._last_ts
             period = self._plan.period_s
+            jump, self._jump = self._jump, None
             if gap <= 0.0:
                 faults.append("stale_frame")
                 return ts, True
+            if gap >= (self._plan.window_frames + 1) * period and (
+                    jump is None or abs(ts - jump - period) > period):
+                # A jump of a whole window or more counts only once the next frame follows
+                # it: one bad timestamp costs one frame, not every frame until a reset.
+                self._jump = ts
+                faults.append("bad_timestamp")
+                return None, False
             if gap > 2.0 * period * (1.0 + 1e-6):  # float slack, not jitter
                 faults.append("missing_frames")
                 missing = round(gap / period) - 1
