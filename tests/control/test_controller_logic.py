@@ -467,3 +467,50 @@ def test_implausible_acc_jump_and_range():
     assert all("implausible_acc" in d.reasons for d in far)
     good = [ctrl.step(e[i], a[i], "touch") for i in range(260, 520)]
     assert not any(d.safe for d in good[110:])
+
+
+class _Raises:
+    """An input whose conversion throws something other than the usual errors."""
+
+    def __float__(self):
+        raise RuntimeError("no float")
+
+    def __array__(self, dtype=None, copy=None):
+        raise RuntimeError("no array")
+
+    def __len__(self):
+        return N_CH
+
+
+class _HugeList(list):
+    """A frame of 10 million values: refused on its length, never converted."""
+
+    def __len__(self):
+        return 10_000_000
+
+    def __array__(self, dtype=None, copy=None):
+        raise AssertionError("converted a frame of the wrong length")
+
+
+class _BadHash(str):
+    def __hash__(self):
+        raise RuntimeError("no hash")
+
+    def __eq__(self, other):
+        raise RuntimeError("no eq")
+
+
+def test_a_frame_whose_reading_throws_is_a_bad_frame_never_an_exception():
+    ctrl = make()
+    e, a, _ = stream(0)
+    run(ctrl, e[:130], a[:130])
+    assert ctrl.step(_Raises(), a[130], "touch", timestamp_s=6.5).reason == "bad_emg"
+    assert ctrl.step([_Raises()] * N_CH, a[131], "touch", timestamp_s=6.55).reason == "bad_emg"
+    assert ctrl.step(e[132], _Raises(), "touch", timestamp_s=6.6).reason == "bad_acc"
+    assert ctrl.step(e[133], a[133], "touch", timestamp_s=_Raises()).reason == "bad_timestamp"
+    assert ctrl.step(_HugeList(), a[134], "touch", timestamp_s=6.7).reason == "bad_emg"
+    # a str subclass is read as the plain string it holds, whatever its own methods do
+    d = ctrl.step(e[135], a[135], _BadHash("touch"), timestamp_s=6.75)
+    assert d.force_state == "touch" and "unknown_force_state" not in d.reasons
+    d = ctrl.step(e[136], a[136], _BadHash("squeeze"), timestamp_s=6.8)
+    assert "unknown_force_state" in d.reasons

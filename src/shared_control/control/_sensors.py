@@ -67,7 +67,7 @@ def as_timestamp(value) -> float | None:
     number, not finite, or beyond 1e12 s: 30,000 years is not a clock)."""
     try:
         ts = float(value)
-    except (TypeError, ValueError, OverflowError):
+    except Exception:  # any failure to read a timestamp makes it a bad one
         return None
     return ts if math.isfinite(ts) and abs(ts) <= 1e12 else None
 
@@ -81,13 +81,18 @@ def as_frame(x, n: int) -> tuple[np.ndarray | None, str]:
     if isinstance(x, np.ma.MaskedArray):
         return None, "bad"
     try:
+        if len(x) != n:  # before converting: a list of millions is refused at once
+            return None, "bad"
+    except Exception:  # no usable length (a scalar): the conversion decides
+        pass
+    try:
         raw = np.asarray(x)
         if raw.dtype.kind not in "biuf":  # complex, object (ragged, huge ints), strings
             raw = np.asarray(raw, dtype=np.float64) if raw.dtype.kind == "O" else None
         if raw is None:
             return None, "bad"
         v = np.asarray(raw, dtype=np.float64)
-    except (TypeError, ValueError, OverflowError):
+    except Exception:  # any failure to read a frame makes it a bad frame
         return None, "bad"
     if v.shape != (n,):
         return None, "bad"

@@ -275,7 +275,8 @@ class ControllerSession:
         elif not stale and (why := self._sensors.acc(acc)):
             faults.append(why)
             acc = None
-        fs = force_state if isinstance(force_state, str) else None
+        # str.__str__ gives a plain str of any str subclass without calling its own methods
+        fs = str.__str__(force_state) if isinstance(force_state, str) else None
         if fs not in c.force_states:
             faults.append("unknown_force_state")
             fs = None
