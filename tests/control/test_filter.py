@@ -8,15 +8,87 @@ import numpy as np
 import pytest
 
 from shared_control.control._filter import (
-    ForwardFilter,
+    _PROB_FLOOR,
     HabitContext,
     LoopHazard,
-    filter_predictions,
+    _normalise,
     filter_sequence,
     indicator_posterior,
     mixed_transition,
     scaled_likelihood,
 )
+
+
+# ------------------------------------------------------------------ the reference filter
+class ForwardFilter:
+    """The plain first-order forward filter over segments: the reference that
+    :func:`filter_sequence` must equal where it has no loops (written out here, the product
+    has only ``filter_sequence``).
+
+    Parameters
+    ----------
+    initial : (n_states,) array_like
+        Distribution of the first segment of a trial.
+    """
+
+    def __init__(self, initial) -> None:
+        self.initial = _normalise(np.clip(np.asarray(initial, dtype=np.float64), 0.0, None))
+        self.belief = self.initial.copy()
+
+    def reset(self) -> None:
+        """Start a new trial: the current segment is the first one."""
+        self.belief = self.initial.copy()
+
+    def update(self, likelihood) -> np.ndarray:
+        """Fold the evidence (scaled likelihood) of the current segment into the belief."""
+        lik = np.asarray(likelihood, dtype=np.float64)
+        self.belief = _normalise(np.clip(lik, _PROB_FLOOR, None) * self.belief)
+        return self.belief
+
+    def predict(self, transition) -> np.ndarray:
+        """Move to the next segment: belief becomes ``T.T @ belief`` and is returned."""
+        t = np.asarray(transition, dtype=np.float64)
+        self.belief = _normalise(self.belief @ t)
+        return self.belief
+
+
+def filter_predictions(posteriors, transitions, initial, class_prior,
+                       weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+    """Offline forward filter over one trial's segments.
+
+    Parameters
+    ----------
+    posteriors : (n_segments - 1, n_states) array_like
+        Classifier posterior of the window of each segment ``t-1`` used to predict ``t``.
+    transitions : (n_segments - 1, n_states, n_states) array_like
+        Transition matrix used to go from segment ``t-1`` to ``t`` (chosen by the indicator of
+        segment ``t-1``).
+    initial : (n_states,) array_like
+        Distribution of the first segment.
+    class_prior : (n_states,) array_like
+        Classifier training class prior.
+    weight : float
+        Evidence weight, see :func:`scaled_likelihood`.
+
+    Returns
+    -------
+    predicted : (n_segments - 1,) int
+        ``argmax prior_t`` for ``t = 1 .. n_segments - 1``.
+    corrected_previous : (n_segments - 1,) int
+        ``argmax belief_{t-1}``, the corrected recognition of segment ``t-1``.
+    """
+    posteriors = np.asarray(posteriors, dtype=np.float64)
+    transitions = np.asarray(transitions, dtype=np.float64)
+    f = ForwardFilter(initial)
+    n = posteriors.shape[0]
+    predicted = np.empty(n, dtype=np.intp)
+    corrected = np.empty(n, dtype=np.intp)
+    for t in range(n):
+        belief = f.update(scaled_likelihood(posteriors[t], class_prior, weight))
+        corrected[t] = int(np.argmax(belief))
+        predicted[t] = int(np.argmax(f.predict(transitions[t])))
+    return predicted, corrected
+
 
 # A 3-state chain 0 -> 1 -> 2 -> 0, almost deterministic.
 T = np.array([[0.05, 0.9, 0.05], [0.05, 0.05, 0.9], [0.9, 0.05, 0.05]])
@@ -141,20 +213,3 @@ def test_habit_context_resolves_a_personal_swap():
         HabitContext(labels, seqs, kappa=0.0)
 
 
-def test_habit_next_rows_condition_each_row_on_its_predecessor():
-    labels = ["a", "b", "c", "d"]
-    seqs = [list("abcd"), list("acbd"), list("abcd"), list("acbd")]
-    ctx = HabitContext(labels, seqs, kappa=1.0)
-    dbn = np.full((4, 4), 0.05)
-    dbn[0, 1] = dbn[1, 2] = dbn[2, 3] = dbn[3, 3] = 0.85
-    # row c after a (the swap) -> b; row c after b -> d; row b after a -> c; row d: no data
-    m = ctx.next_rows(np.array([4, 0, 0, 2]), dbn)
-    assert int(np.argmax(m[2])) == 1
-    assert int(np.argmax(ctx.next_rows(np.array([4, 0, 1, 2]), dbn)[2])) == 3
-    assert int(np.argmax(m[1])) == 2
-    np.testing.assert_allclose(m[3], dbn[3])  # (c, d) never followed by anything: the DBN
-    # each row equals predict() of a joint with all mass on (prev, row)
-    for b, a in enumerate([4, 0, 0, 2]):
-        joint = np.zeros((5, 4))
-        joint[a, b] = 1.0
-        np.testing.assert_allclose(m[b], ctx.predict(joint, dbn).sum(axis=0))

@@ -20,10 +20,8 @@ from __future__ import annotations
 import numpy as np
 
 __all__ = [
-    "ForwardFilter",
     "HabitContext",
     "LoopHazard",
-    "filter_predictions",
     "filter_sequence",
     "indicator_posterior",
     "mixed_transition",
@@ -92,75 +90,6 @@ def mixed_transition(t0, t1, q) -> np.ndarray:
     """Rows ``(1 - q_i) T0[i] + q_i T1[i]``: the DBN with a soft, per-state indicator."""
     q = np.asarray(q, dtype=np.float64)[:, None]
     return (1.0 - q) * np.asarray(t0, dtype=np.float64) + q * np.asarray(t1, dtype=np.float64)
-
-
-class ForwardFilter:
-    """Belief over the sub-task of the current segment of one ADL.
-
-    Parameters
-    ----------
-    initial : (n_states,) array_like
-        Distribution of the first segment of a trial.
-    """
-
-    def __init__(self, initial) -> None:
-        self.initial = _normalise(np.clip(np.asarray(initial, dtype=np.float64), 0.0, None))
-        self.belief = self.initial.copy()
-
-    def reset(self) -> None:
-        """Start a new trial: the current segment is the first one."""
-        self.belief = self.initial.copy()
-
-    def update(self, likelihood) -> np.ndarray:
-        """Fold the evidence (scaled likelihood) of the current segment into the belief."""
-        lik = np.asarray(likelihood, dtype=np.float64)
-        self.belief = _normalise(np.clip(lik, _PROB_FLOOR, None) * self.belief)
-        return self.belief
-
-    def predict(self, transition) -> np.ndarray:
-        """Move to the next segment: belief becomes ``T.T @ belief`` and is returned."""
-        t = np.asarray(transition, dtype=np.float64)
-        self.belief = _normalise(self.belief @ t)
-        return self.belief
-
-
-def filter_predictions(posteriors, transitions, initial, class_prior,
-                       weight: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
-    """Offline forward filter over one trial's segments.
-
-    Parameters
-    ----------
-    posteriors : (n_segments - 1, n_states) array_like
-        Classifier posterior of the window of each segment ``t-1`` used to predict ``t``.
-    transitions : (n_segments - 1, n_states, n_states) array_like
-        Transition matrix used to go from segment ``t-1`` to ``t`` (chosen by the indicator of
-        segment ``t-1``).
-    initial : (n_states,) array_like
-        Distribution of the first segment.
-    class_prior : (n_states,) array_like
-        Classifier training class prior.
-    weight : float
-        Evidence weight, see :func:`scaled_likelihood`.
-
-    Returns
-    -------
-    predicted : (n_segments - 1,) int
-        ``argmax prior_t`` for ``t = 1 .. n_segments - 1``.
-    corrected_previous : (n_segments - 1,) int
-        ``argmax belief_{t-1}``, the corrected recognition of segment ``t-1``.
-    """
-    posteriors = np.asarray(posteriors, dtype=np.float64)
-    transitions = np.asarray(transitions, dtype=np.float64)
-    f = ForwardFilter(initial)
-    n = posteriors.shape[0]
-    predicted = np.empty(n, dtype=np.intp)
-    corrected = np.empty(n, dtype=np.intp)
-    for t in range(n):
-        belief = f.update(scaled_likelihood(posteriors[t], class_prior, weight))
-        corrected[t] = int(np.argmax(belief))
-        predicted[t] = int(np.argmax(f.predict(transitions[t])))
-    return predicted, corrected
-
 
 
 class LoopHazard:
@@ -268,17 +197,6 @@ class HabitContext:
                          where=pair[:, :, None] > 0)
         self._data = lam[:, :, None] * freq
 
-    def next_rows(self, prev: np.ndarray, transition: np.ndarray) -> np.ndarray:
-        """``M[b, c] = P(c | prev[b], b)``: each row's next sub-task given its own predecessor.
-
-        ``prev`` holds, per current state ``b``, the index of the sub-task before it
-        (``n_states``: none, the start of a trial); ``transition`` is the first-order matrix
-        the counts are shrunk to.
-        """
-        b = np.arange(self.lam.shape[1])
-        lam = self.lam[prev, b]
-        return self._data[prev, b] + (1.0 - lam)[:, None] * np.asarray(transition)
-
     def predict(self, joint, transition) -> np.ndarray:
         """Next pair belief ``B'[b, c] = sum_a B[a, b] P(c | a, b)`` from ``B[a, b]``.
 
@@ -311,8 +229,12 @@ def filter_sequence(posteriors, t0, t1, indicator, indicator_prior, initial, cla
         Per-state EMG indicator of each segment (``P(last | segment is state i, EMG)``).
     indicator_prior : (n_states,)
         The DBN's ``P(E = 1 | S)``.
-    initial, class_prior, weight
-        As in :func:`filter_predictions`.
+    initial : (n_states,)
+        Distribution of the first segment.
+    class_prior : (n_states,)
+        The classifier's training class prior.
+    weight : float
+        Evidence weight, see :func:`scaled_likelihood`.
     hazard : LoopHazard, optional
         Count-dependent indicator prior of the loops.
     indicator_weight : float
@@ -330,7 +252,7 @@ def filter_sequence(posteriors, t0, t1, indicator, indicator_prior, initial, cla
     t1 = np.asarray(t1, dtype=np.float64)
     indicator = np.asarray(indicator, dtype=np.float64)
     n = t0.shape[0]
-    init = ForwardFilter(initial).initial
+    init = _normalise(np.clip(np.asarray(initial, dtype=np.float64), 0.0, None))
     tables = {} if hazard is None else dict(hazard.tables)
     loops = sorted(tables)
     slot = {s: k for k, s in enumerate(loops)}
