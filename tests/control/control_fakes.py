@@ -21,6 +21,7 @@ ACTUATIONS = ("open_hand", "power_grasp", "wrist_flex", "hold", "relax")
 class FakeProfile:
     name = "fake"
     safe_actuation = "hold"
+    rest_actuation = "hold"
     actuations = ACTUATIONS
     adls = ADLS
 

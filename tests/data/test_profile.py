@@ -430,3 +430,17 @@ def test_open_ended_loop_stays_allowed():
     p = Profile.from_dict(d)
     assert p.loops("open_jar")[0].max_repeats is None
     assert p.habitual_order("open_jar", {0: 150}).count("untwist") == 150
+
+
+def test_rest_actuation_defaults_to_the_safe_one_and_round_trips(paper):
+    assert paper.rest_actuation == "relax"
+    small = Profile.from_dict(small_dict())
+    assert small.rest_actuation == small.safe_actuation == "hold"
+    assert "rest_actuation" not in small.to_dict()  # the file stays as written
+    d = small_dict() | {"rest_actuation": "open_hand"}
+    p = Profile.from_dict(d)
+    assert p.rest_actuation == "open_hand"
+    assert Profile.from_dict(p.to_dict()) == p and p.to_dict()["rest_actuation"] == "open_hand"
+    for bad, why in (("clench", "not in the actuation vocabulary"), (3, "must be an actuation")):
+        with pytest.raises(ProfileError, match=f"rest_actuation.*{why}"):
+            Profile.from_dict(small_dict() | {"rest_actuation": bad})

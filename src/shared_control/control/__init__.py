@@ -8,7 +8,8 @@
 - Nested parameter objects of the controller: :class:`FrameTracker` and
   :class:`SegmentTracker` follow the current sub-task, :class:`ADLFilter` and
   :class:`ADLHysteresis` the ADL, :class:`SensorCheck` sets the plausibility limits,
-  :class:`ActuationPolicy` stands between the recall and the hand.
+  :class:`ActuationPolicy` stands between the recall and the hand, :class:`RestWatch` finds
+  when the user rests between activities.
 - :func:`fit_layers` and :class:`FittedLayers`: layers 1-3 fitted and composed through the
   public API of ``recognition``, ``intent`` and ``recall`` (:class:`Layers` is the surface the
   controller reads), shared by controllers that differ only in streaming parameters.
@@ -26,6 +27,7 @@ from shared_control.control._fit import fit_layers
 from shared_control.control._layers import FittedLayers, Layers
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._replay import replay
+from shared_control.control._rest import RestWatch
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck
 from shared_control.control._session import ControllerSession
@@ -41,6 +43,7 @@ __all__ = [
     "FittedLayers",
     "FrameTracker",
     "Layers",
+    "RestWatch",
     "SegmentTracker",
     "SensorCheck",
     "SharedController",

@@ -15,6 +15,7 @@ from shared_control.control._fit import (
 )
 from shared_control.control._params import DEFAULT_THRESHOLDS, check_scalars
 from shared_control.control._policy import ActuationPolicy
+from shared_control.control._rest import RestWatch
 from shared_control.control._sensors import SensorCheck
 from shared_control.control._session import ControllerSession, StreamPlan
 from shared_control.control._trackers import FrameTracker
@@ -67,6 +68,10 @@ class SharedController(BaseEstimator):
     actuation_policy : ActuationPolicy or None
         Grip protection and the start actuation between the recall and the hand (None:
         ``ActuationPolicy()``).
+    rest_watch : RestWatch or None
+        When the user rests between activities: the hand gets the profile's
+        ``rest_actuation`` and the next activity starts from empty windows (None:
+        ``RestWatch()``; ``RestWatch(level_ratio=0)`` never rests).
     max_held_frames : int
         Substituted frames (a bad or missing frame replaced by the last good one) tolerated
         inside one window before decisions become safe.
@@ -89,14 +94,15 @@ class SharedController(BaseEstimator):
                  subtask_every_frames: int = 3, adl_every_frames: int = 40,
                  window_frames: int = 100, warmup_frames: int | None = 20,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
-                 actuation_policy=None, max_held_frames: int = 10, n_kernels: int = 10_000,
-                 random_state=None) -> None:
+                 actuation_policy=None, rest_watch=None, max_held_frames: int = 10,
+                 n_kernels: int = 10_000, random_state=None) -> None:
         self.profile, self.dim = profile, dim
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
         self.window_frames, self.warmup_frames = window_frames, warmup_frames
         self.adl_tracker, self.subtask_tracker = adl_tracker, subtask_tracker
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
+        self.rest_watch = rest_watch
         self.max_held_frames, self.n_kernels = max_held_frames, n_kernels
         self.random_state = random_state
 
@@ -183,6 +189,7 @@ class SharedController(BaseEstimator):
         self.sensor_check_ = self._part("sensor_check", SensorCheck, ("SensorCheck",))
         self.actuation_policy_ = self._part("actuation_policy", ActuationPolicy,
                                             ("ActuationPolicy",))
+        self.rest_watch_ = self._part("rest_watch", RestWatch, ("RestWatch",))
 
     def _part(self, name: str, default, kinds: tuple[str, ...], **context):
         value = getattr(self, name)

@@ -13,6 +13,7 @@ from shared_control import state
 from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
 from shared_control.control._layers import FittedLayers
 from shared_control.control._policy import ActuationPolicy
+from shared_control.control._rest import RestWatch
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck
 from shared_control.control._trackers import FrameTracker
@@ -22,7 +23,9 @@ from shared_control.errors import ModelFormatError, ProfileError
 __all__ = ["FIT_ONLY", "PARTS", "REMOVED", "load_controller", "save_controller"]
 
 #: The parameter objects of the controller (saved by type name and parameters).
-PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy")
+PARTS = ("adl_tracker", "subtask_tracker", "sensor_check", "actuation_policy", "rest_watch")
+#: Parts that files saved before them lack (they load at the default; see each part).
+_NEWER_PARTS = ("rest_watch",)
 
 #: Options that earlier versions saved and this one no longer has, each with the value it now
 #: always has: a file saved with that value loads as fitted; any other value is refused (the
@@ -87,7 +90,7 @@ def load_controller(cls: type, directory) -> Any:
         raise ModelFormatError(f"{where}: missing {exc}") from None
     params = state.check_field(meta, "params", dict)
     parts = {c.__name__: c for c in (ADLFilter, ADLHysteresis, FrameTracker, SegmentTracker,
-                                      SensorCheck, ActuationPolicy)}
+                                      SensorCheck, ActuationPolicy, RestWatch)}
     params = _drop_removed("SharedController", params, where,
                            {"subtask_window_frames": params.get("window_frames")})
     for name in FIT_ONLY:
@@ -105,6 +108,8 @@ def load_controller(cls: type, directory) -> Any:
     try:
         for name in PARTS:
             spec = params.get(name)
+            if spec is None and name in _NEWER_PARTS:
+                continue
             if not isinstance(spec, dict) or spec.get("type") not in parts or not isinstance(
                     spec.get("params"), dict):
                 raise ModelFormatError(f"{where}: params.{name} is malformed")

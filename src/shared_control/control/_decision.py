@@ -75,6 +75,9 @@ class Decision:
         Layers (names in :data:`LAYERS`) whose confidence is below their threshold.
     timestamp_s : float or None
         The timestamp passed to ``step`` (seconds), if any.
+    resting : bool
+        The user rests between activities (``RestWatch``): the profile's ``rest_actuation``
+        is sent and no ADL is tracked.
     """
 
     frame: int
@@ -93,6 +96,7 @@ class Decision:
     confidence: float = 0.0
     unsure: tuple[str, ...] = ()
     timestamp_s: float | None = None
+    resting: bool = False
 
     @property
     def reasons(self) -> tuple[str, ...]:

@@ -555,8 +555,10 @@ class FittedLayers:
         if ranges is not None:
             r = np.asarray(ranges, dtype=np.float64) if all(
                 isinstance(x, int | float) and not isinstance(x, bool) for x in ranges) else None
-            if r is None or r.shape != (3,) or not np.isfinite(r).all() or (r < 0).any():
-                raise ModelFormatError("state field 'ranges': expected 3 finite numbers >= 0")
+            if r is None or r.shape not in ((3,), (4,)) or not np.isfinite(r).all() or (
+                    r < 0).any():
+                raise ModelFormatError("state field 'ranges': expected 3 or 4 finite numbers "
+                                       ">= 0")
             ranges = SensorRanges(*map(float, r))
         acc_adl = (CompiledSubtask.from_state(*state.unnest("acc_adl", meta, arrays))
                    if meta.get("acc_adl") is not None else None)

@@ -157,7 +157,8 @@ class ActuationPolicy(BaseEstimator):
         if initial is not None:
             first = start_actuation(profile, {a: initial[a] for a in adls}, opening)[0]
         return _PolicyRun(self, profile.safe_actuation, frozenset(opening), release, first,
-                          dict.fromkeys(LAYERS, 0.0) if thresholds is None else thresholds)
+                          dict.fromkeys(LAYERS, 0.0) if thresholds is None else thresholds,
+                          profile.rest_actuation)
 
 
 class _PolicyRun:
@@ -165,7 +166,7 @@ class _PolicyRun:
 
     def __init__(self, policy: ActuationPolicy, safe: str, opening: frozenset[str],
                  release: dict[str, frozenset[str]], first: str | None,
-                 thresholds: dict[str, float]) -> None:
+                 thresholds: dict[str, float], rest: str) -> None:
         self.protect = bool(policy.protect_grip)
         self.release_conf = float(policy.release_confidence)
         self.safe = safe
@@ -173,6 +174,7 @@ class _PolicyRun:
         self.release = release
         self.first = first  # the start actuation (None: the safe one while warming up)
         self.thresholds = {k: float(thresholds[k]) for k in LAYERS}
+        self.rest_actuation = rest
 
     def decide(self, frame: int, faults: list[str], force_state: str | None,
                timestamp_s: float | None, adl: str | None, subtask: str | None,
@@ -222,6 +224,12 @@ class _PolicyRun:
             recall_confidence=confs["recall"],
             confidence=confs["adl"] * confs["subtask"] * confs["intent"] * confs["recall"],
             unsure=unsure, timestamp_s=timestamp_s)
+
+    def rest(self, frame: int, force_state: str | None,
+             timestamp_s: float | None) -> Decision:
+        """The decision of a frame at rest between activities: the rest actuation."""
+        return Decision(frame=frame, actuation=self.rest_actuation, safe=False,
+                        force_state=force_state, timestamp_s=timestamp_s, resting=True)
 
     def send(self, recalled: str | None, safe: bool, adl: str | None, subtask: str | None,
              force_state: str | None, sub_conf: float,

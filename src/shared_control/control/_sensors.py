@@ -23,6 +23,7 @@ import numpy as np
 from sklearn.base import BaseEstimator
 
 from shared_control._numbers import check_number
+from shared_control.control._rest import rest_level
 
 __all__ = ["ACC_LIMIT_G", "SensorCheck", "SensorRanges", "as_frame", "as_timestamp"]
 
@@ -43,11 +44,15 @@ class SensorRanges:
         Largest absolute accelerometer value (any axis), g.
     acc_step_max : float
         Largest change of an accelerometer axis between consecutive frames, g.
+    emg_rest_level : float or None
+        The user's low EMG level in activity (``control._rest.rest_level``), mV; None for a
+        model fitted before it was kept.
     """
 
     emg_max: float
     acc_abs_max: float
     acc_step_max: float
+    emg_rest_level: float | None = None
 
     @classmethod
     def of(cls, trials) -> SensorRanges:
@@ -56,10 +61,11 @@ class SensorRanges:
         acc = max(float(np.max(np.abs(t.acc))) for t in trials)
         step = max((float(np.max(np.abs(np.diff(t.acc, axis=0)))) for t in trials
                     if t.n_frames > 1), default=0.0)
-        return cls(emg, acc, step)
+        return cls(emg, acc, step, rest_level(trials))
 
     def to_list(self) -> list[float]:
-        return [self.emg_max, self.acc_abs_max, self.acc_step_max]
+        out = [self.emg_max, self.acc_abs_max, self.acc_step_max]
+        return out if self.emg_rest_level is None else [*out, self.emg_rest_level]
 
 
 def as_timestamp(value) -> float | None:

@@ -73,6 +73,9 @@ class StreamPlan:
         self.policy = self.actuation_policy.start(prof, self.adls, self.initial,
                                                   self.thresholds)
         self.opening = self.policy.opening
+        ranges = layers.sensor_ranges()
+        self.rest_level = None if ranges is None else ranges.emg_rest_level
+        self.rest_watch = c.rest_watch_
         k = layers.emg_subtask_frames()
         self.newest_frames = int(k or 0)
         self.has_emg_subtask = bool(k)
@@ -135,6 +138,7 @@ class ControllerSession:
         # The accelerometer ADL classifier runs on every full window's ADL frame: fed every
         # frame too, so that frame pays only for the newest positions.
         self._acc_adl_stream = layers.acc_adl_stream(p.adl_every)
+        self._rest = p.rest_watch.start(p.rest_level)
         self.reset()
 
     @property
@@ -152,6 +156,8 @@ class ControllerSession:
         self._hold_frames = 0
         self._held_ever = False
         self._sensors.reset()
+        if self._rest is not None:
+            self._rest.reset()
         self._restart_windows()
 
     def _restart_windows(self) -> None:
@@ -214,6 +220,11 @@ class ControllerSession:
             self._observe_grip(fs)
             if ts is not None:
                 self._last_ts = ts
+            if self._rest is not None:
+                if self._rest.update(emg, fs not in (None, "no_contact")):
+                    self._restart_windows()  # what the windows hold was the last activity
+                if self._rest.resting and not faults:
+                    return self._plan.policy.rest(frame, fs, ts)
             # 2-4. push, schedule, recognise and track
             if emg is not None and acc is not None:
                 self._good_emg, self._good_acc = emg, acc

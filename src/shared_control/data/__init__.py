@@ -3,6 +3,7 @@
 - :class:`Profile` — ADLs, sub-tasks, loops and the actuation mapping (``profiles/README.md``).
 - The shared vocabulary: :data:`FORCE_STATES`, :data:`RELATIVE_ACTUATIONS`, :data:`LABEL_SEP`.
 - :class:`Trial`, :class:`Dataset`, :func:`mav` — recordings as 20 Hz frames.
+- :class:`Session` — a continuous stream of several activities with rest between them.
 - :meth:`Dataset.save` / :meth:`Dataset.load` — the HDF5 format (``docs/data-format.md``).
 - :func:`load_sequences` — sequence corpora in JSON Lines.
 - :func:`load_flexemg`, :func:`flexemg_windows`, :func:`load_flexemg_arraymap` — the flexemg
@@ -40,6 +41,7 @@ from shared_control.data._profile import (
     SubtaskSpec,
     default_profile,
 )
+from shared_control.data._session import Session
 from shared_control.data._vocabulary import (
     FORCE_STATES,
     HINT_MOTIONS,
@@ -71,6 +73,7 @@ __all__ = [
     "PostureTable",
     "Profile",
     "Segment",
+    "Session",
     "SubtaskSpec",
     "Trial",
     "default_profile",

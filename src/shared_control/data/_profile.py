@@ -53,13 +53,14 @@ class Profile:
     """
 
     def __init__(self, data: Mapping[str, Any], source: str | None = None) -> None:
-        name, description, actuations, safe, adls, problems = parse(data)
+        name, description, actuations, safe, rest, adls, problems = parse(data)
         if problems:
             raise ProfileError(problems, source=source)
         self._name = name
         self._description = description
         self._actuations = actuations
         self._safe = safe
+        self._rest = rest
         self._adls = adls
         self.source = source
 
@@ -124,6 +125,8 @@ class Profile:
             out["description"] = self._description
         out["actuations"] = list(self._actuations)
         out["safe_actuation"] = self._safe
+        if self._rest is not None:
+            out["rest_actuation"] = self._rest
         adls = []
         for adl in self._adls.values():
             entry: dict[str, Any] = {"name": adl.name}
@@ -196,6 +199,15 @@ class Profile:
     def safe_actuation(self) -> str:
         """The actuation used on faults and low confidence (one of :attr:`actuations`)."""
         return self._safe
+
+    @property
+    def rest_actuation(self) -> str:
+        """What the hand does between activities, empty and at rest (one of :attr:`actuations`).
+
+        The file's ``rest_actuation``; a profile without one rests in its
+        :attr:`safe_actuation`.
+        """
+        return self._safe if self._rest is None else self._rest
 
     @property
     def adls(self) -> tuple[str, ...]:

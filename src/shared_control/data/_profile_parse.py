@@ -36,7 +36,7 @@ PROFILE_LIMITS: Mapping[str, int] = MappingProxyType({
 })
 
 _NAME_RE = re.compile(r"^[a-z][a-z0-9_]*$")
-_TOP_KEYS = {"name", "description", "actuations", "safe_actuation", "adl"}
+_TOP_KEYS = {"name", "description", "actuations", "safe_actuation", "rest_actuation", "adl"}
 _ADL_KEYS = {"name", "description", "subtask", "loop"}
 _SUBTASK_KEYS = {"name", "description", "force_independent", "actuation", "hints"}
 _LOOP_KEYS = {"first", "last", "min_repeats", "max_repeats"}
@@ -394,11 +394,13 @@ def _check_loops(chk: _Checker, where: str, raw: object, order: list[str]) -> tu
     return tuple(kept)
 
 
-def parse(data: object) -> tuple[str, str, tuple[str, ...], str, dict[str, AdlSpec], list[str]]:
+def parse(
+    data: object,
+) -> tuple[str, str, tuple[str, ...], str, str | None, dict[str, AdlSpec], list[str]]:
     chk = _Checker()
     if not isinstance(data, Mapping):
         chk.add("profile", f"must be a table, got {type_name(data)}")
-        return "", "", (), "", {}, chk.problems
+        return "", "", (), "", None, {}, chk.problems
     chk.unknown_keys("profile", data, _TOP_KEYS)
     name = data.get("name")
     if not isinstance(name, str) or not name.strip():
@@ -433,6 +435,15 @@ def parse(data: object) -> tuple[str, str, tuple[str, ...], str, dict[str, AdlSp
         safe = ""
     elif vocabulary is not None and safe not in vocabulary:
         chk.add("safe_actuation", f"{safe!r} is not in the actuation vocabulary")
+
+    # Optional: what the hand does between activities (empty hand, at rest).
+    rest = data.get("rest_actuation")
+    if rest is not None:
+        if not isinstance(rest, str):
+            chk.add("rest_actuation", f"must be an actuation name, got {_fmt(rest)}")
+            rest = None
+        elif vocabulary is not None and rest not in vocabulary:
+            chk.add("rest_actuation", f"{rest!r} is not in the actuation vocabulary")
 
     adls: dict[str, AdlSpec] = {}
     raw_adls = data.get("adl")
@@ -496,4 +507,4 @@ def parse(data: object) -> tuple[str, str, tuple[str, ...], str, dict[str, AdlSp
                 loops=loops,
                 index=MappingProxyType({s.name: k for k, s in enumerate(specs)}),
             )
-    return name, description, tuple(actuations), safe, adls, chk.problems
+    return name, description, tuple(actuations), safe, rest, adls, chk.problems

@@ -37,6 +37,7 @@ __all__ = [
     "SubjectParams",
     "draw_subject",
     "raw_signals",
+    "render_rest",
     "render_trial",
     "spatial_smoother",
 ]
@@ -489,6 +490,112 @@ def render_trial(
         "lengths": lengths,
         "band": band,
     }
+
+
+#: Idle movements at rest: mean rate (per s) and kinds (a posture shift held a while, a small
+#: arm gesture, a short scratch-like oscillation).
+IDLE_RATE_HZ = 0.2
+_IDLE_KINDS = ("shift", "gesture", "scratch")
+
+
+def render_rest(
+    rng: np.random.Generator,
+    subject: SubjectParams,
+    n_frames: int,
+    n_channels: int,
+    d: float,
+    nz: Nuisance,
+    smoother: np.ndarray,
+) -> dict:
+    """Render ``n_frames`` of rest between activities: the forearm on the table, empty hand.
+
+    The arm rests in the trials' start posture (plus the subject's offsets) with the slow
+    wobble and irregular acceleration of the trials; idle movements arrive as a Poisson process
+    (:data:`IDLE_RATE_HZ`): a posture shift of up to 0.35 rad held 1-3 s, a small arm gesture
+    (5-15 cm), or a 2.5-4 Hz scratch-like oscillation for about a second. Each recruits a weak
+    random mix of the muscle synergies (up to 0.3 of a full activation). The EMG adds the
+    postural components of the held posture and the noise floor; MAV and sensor noise as in a
+    trial. The force state is ``no_contact`` throughout.
+
+    Returns
+    -------
+    dict
+        ``emg`` (n, C) mV, ``acc`` (n, 3) g, ``acc_sub`` (n * SUB, 3), ``acc_noise``, ``idle``
+        (n,) bool (frames inside an idle movement), ``band`` (n,) Hz.
+    """
+    n_sub = n_frames * SUB
+    fs_sub = FRAME_RATE_HZ * SUB
+    t = (np.arange(n_sub) + 0.5) / fs_sub
+    pitch = np.full(n_sub, _REST_POSTURE[0] + subject.pitch_offset)
+    roll = np.full(n_sub, _REST_POSTURE[1] + subject.roll_offset)
+    acc_w = np.zeros((n_sub, 3))
+    act = np.zeros((n_frames, N_SYNERGIES))
+    tf = (np.arange(n_frames) + 0.5) / FRAME_RATE_HZ
+    idle = np.zeros(n_frames, dtype=bool)
+    dur_s = n_frames / FRAME_RATE_HZ
+    start = float(rng.exponential(1.0 / IDLE_RATE_HZ))
+    while start < dur_s - 0.5:
+        kind = _IDLE_KINDS[int(rng.integers(len(_IDLE_KINDS)))]
+        mix = rng.uniform(0.0, 0.3, N_SYNERGIES) * (rng.random(N_SYNERGIES) < 0.5)
+        if kind == "shift":
+            length = float(rng.uniform(1.0, 3.0))
+            up = _mj((t - start) / 0.6) - _mj((t - start - length) / 0.6)
+            pitch += rng.uniform(-0.35, 0.35) * up
+            roll += rng.uniform(-0.35, 0.35) * up
+            length += 0.6
+        elif kind == "gesture":
+            length = float(rng.uniform(0.6, 1.2))
+            direction = rng.normal(0.0, 1.0, 3)
+            direction /= max(float(np.linalg.norm(direction)), 1e-9)
+            amp = float(rng.uniform(0.05, 0.15))
+            x = (t - start) / length
+            # out and back: two minimum-jerk halves of opposite sign
+            a = amp * (_mj_acc(2 * x) - _mj_acc(2 * x - 1)) / (0.5 * length) ** 2
+            acc_w += a[:, None] * direction
+        else:
+            length = float(rng.uniform(0.7, 1.4))
+            freq = float(rng.uniform(2.5, 4.0))
+            win = _window(t, start, length, edge=0.15)
+            w = 2 * np.pi * freq
+            direction = rng.normal(0.0, 1.0, 3)
+            direction /= max(float(np.linalg.norm(direction)), 1e-9)
+            acc_w += (-0.004 * w * w * np.sin(w * (t - start)) * win)[:, None] * direction
+        inside = (tf >= start) & (tf < start + length)
+        idle |= inside
+        act += np.outer(_window(tf, start, length, edge=0.2), mix)
+        start += length + float(rng.exponential(1.0 / IDLE_RATE_HZ))
+    pitch += _lowpass_noise(rng, n_sub, 1, nz.wobble_rad * d, 0.8, fs_sub)[:, 0]
+    roll += _lowpass_noise(rng, n_sub, 1, nz.wobble_rad * d, 0.8, fs_sub)[:, 0]
+    acc_w += _lowpass_noise(rng, n_sub, 3, nz.irregular_ms2 * d, 0.25, fs_sub)
+    acc_sub = _sensor_reading(pitch, roll, acc_w)
+    acc_noise = ACC_NOISE_G * nz.acc_noise * d
+    acc = np.abs(acc_sub).reshape(n_frames, SUB, 3).mean(axis=1)
+    acc = np.abs(acc + rng.normal(0.0, acc_noise / np.sqrt(_RAW_PER_FRAME), acc.shape))
+
+    act *= np.clip(1.0 + _lowpass_noise(rng, n_frames, N_SYNERGIES, nz.effort * d, 0.6,
+                                        FRAME_RATE_HZ), 0.0, None)
+    act = lfilter([1 - np.exp(-0.5)], [1.0, -np.exp(-0.5)], act, axis=0,
+                  zi=np.exp(-0.5) * act[:1])[0]
+    fp = pitch.reshape(n_frames, SUB).mean(axis=1)
+    fr = roll.reshape(n_frames, SUB).mean(axis=1)
+    cp, cr, sr = np.cos(fp), np.cos(fr), np.abs(np.sin(fr))
+    post = np.empty((n_frames, N_POSTURAL))
+    # the forearm lies on the table: the postural muscles carry a fraction of a held posture
+    post[:, 0] = 0.4 * (0.35 * np.clip(cp, 0, None) * (0.6 + 0.4 * sr) + 0.08)
+    post[:, 1] = 0.4 * 0.3 * np.clip(cp * cr, 0, None)
+    post[:, 2] = 0.4 * 0.3 * np.clip(-cp * cr, 0, None)
+    chan_rng = np.random.default_rng(rng.integers(0, 2**63))
+    chan_gain = subject.chan_gain * np.exp(
+        chan_rng.normal(0.0, nz.trial_channel_gain * d, n_channels))
+    maps = source_maps(n_channels, subject.angle_shift, subject.axial_shift)
+    x = np.concatenate([act, post], axis=1)
+    env = (x @ maps) * (UNIT_MV * subject.gain) * chan_gain + subject.floor
+    band = np.full(n_frames, EMG_BAND_HZ)
+    sigma = nz.mav_fluct * d * np.sqrt(np.pi / 2 - 1) / np.sqrt(2.0 * band * 0.05)
+    eps = chan_rng.standard_normal((n_frames, n_channels)) @ smoother
+    emg = env * np.exp(sigma[:, None] * eps - 0.5 * sigma[:, None] ** 2)
+    return {"emg": emg, "acc": acc, "acc_sub": acc_sub, "acc_noise": acc_noise, "idle": idle,
+            "band": band}
 
 
 def raw_signals(rng: np.random.Generator, out: dict, emg: np.ndarray) -> tuple[np.ndarray,

@@ -45,6 +45,7 @@ import numpy as np
 from shared_control._numbers import check_number
 from shared_control.data._dataset import Dataset, Trial
 from shared_control.data._profile import Profile, default_profile
+from shared_control.data._session import Session
 from shared_control.data._synthetic_anatomy import N_SYNERGIES
 from shared_control.data._synthetic_render import (
     FRAME_RATE_HZ,
@@ -53,14 +54,15 @@ from shared_control.data._synthetic_render import (
     SegmentPlan,
     draw_subject,
     raw_signals,
+    render_rest,
     render_trial,
     spatial_smoother,
 )
 from shared_control.data._synthetic_tasks import ADLModel, build_models, name_words
 from shared_control.data._vocabulary import FORCE_STATES
 
-__all__ = ["GENERATOR_VERSION", "HABIT_PERSONAL", "HABIT_SLIP", "UNBOUNDED_EXTRA_REPEATS",
-           "generate"]
+__all__ = ["GENERATOR_VERSION", "HABIT_PERSONAL", "HABIT_SLIP", "REST_S", "UNBOUNDED_EXTRA_REPEATS",
+           "generate", "generate_sessions"]
 
 #: Bumped whenever the same arguments would give different signals.
 GENERATOR_VERSION = "1.1"
@@ -236,6 +238,7 @@ def generate(
     *,
     adls: Sequence[str] | None = None,
     segment_frames: int = 100,
+    trials: Sequence[int] | None = None,
 ) -> Dataset:
     """Generate the synthetic twin of the paper's dataset.
 
@@ -268,6 +271,9 @@ def generate(
     segment_frames : int, default 100
         Nominal segment length in frames (the paper's 5 s window); each segment is jittered by
         up to +-20 % x difficulty and by the subject's speed.
+    trials : sequence of int, optional
+        Render only these trial numbers (each identical to the same trial of a larger
+        ``n_trials``); default ``0 .. n_trials - 1``, and ``n_trials`` is then ignored.
 
     Returns
     -------
@@ -301,8 +307,15 @@ def generate(
                 f"adls must be ADLs of profile {prof.name!r}; unknown: {unknown} "
                 f"(known: {', '.join(prof.adls)})"
             )
+    if trials is None:
+        trial_nos = list(range(n_trials))
+    else:
+        trial_nos = [check_number(t, "trials[]", low=0, high=100_000, integer=True)
+                     for t in trials]
+        if not trial_nos or len(set(trial_nos)) != len(trial_nos):
+            raise ValueError(f"trials must be distinct trial numbers, got {list(trials)!r}")
     subjects = [f"S{i + 1}" for i in range(n_subjects)]
-    keys = [(s, a, t) for s in subjects for a in adl_list for t in range(n_trials)]
+    keys = [(s, a, t) for s in subjects for a in adl_list for t in trial_nos]
     raw_keys = _raw_keys(raw_subset, keys) if raw else set()
 
     nz = Nuisance()
@@ -329,7 +342,7 @@ def generate(
             movable = set(_movable(prof, adl))
             contact = {n: _contact(prof, adl, n) for n in prof.subtasks(adl)}
             personal = _personal_habit(prof, adl, _stream(seed, 6, si, *name_words(adl)))
-            for ti in range(n_trials):
+            for ti in trial_nos:
                 rng = _stream(seed, 3, si, *name_words(adl), ti)
                 plan = _loop_plan(prof, adl, model, rng)
                 plan = _habit_deviations(plan, movable, personal, contact, d,
@@ -375,7 +388,8 @@ def generate(
         "seed": seed,
         "difficulty": d,
         "n_subjects": n_subjects,
-        "n_trials": n_trials,
+        "n_trials": len(trial_nos),
+        "trials": trial_nos,
         "n_channels": n_channels,
         "segment_frames": segment_frames,
         "adls": adl_list,
@@ -383,3 +397,148 @@ def generate(
         "raw": bool(raw),
     }
     return Dataset(trials, profile=prof, meta=meta)
+
+
+#: Rest between two activities of a session, uniform in this range (s); the session also
+#: starts and ends with a rest of the same length.
+REST_S = (4.0, 10.0)
+#: Time over which the arm settles into rest after an activity, and leaves it for the next (s).
+_BLEND_S = (1.0, 0.4)
+
+
+def _blend(rest: np.ndarray, before: np.ndarray | None, after: np.ndarray | None,
+           n_out: int, n_in: int) -> np.ndarray:
+    """Join a rest to its neighbours: a smooth cross-fade from the frame before it and into
+    the frame after it, so the signals do not jump at an activity's edge."""
+    out = rest.copy()
+    n = len(out)
+    if before is not None and n_out:
+        w = np.clip(1.0 - (np.arange(n) + 0.5) / n_out, 0.0, 1.0)
+        w = w * w * (3.0 - 2.0 * w)
+        out = w[:, None] * before[None, :] + (1.0 - w[:, None]) * out
+    if after is not None and n_in:
+        w = np.clip(1.0 - (n - 0.5 - np.arange(n)) / n_in, 0.0, 1.0)
+        w = w * w * (3.0 - 2.0 * w)
+        out = w[:, None] * after[None, :] + (1.0 - w[:, None]) * out
+    return out
+
+
+def generate_sessions(
+    profile: Profile | str | Path | None = None,
+    n_subjects: int = 4,
+    n_sessions: int = 5,
+    seed: int = 0,
+    difficulty: float = 1.0,
+    n_channels: int = 59,
+    *,
+    first_trial: int = 0,
+    adls: Sequence[str] | None = None,
+    rest_s: tuple[float, float] = REST_S,
+    segment_frames: int = 100,
+) -> list[Session]:
+    """Continuous sessions of the twin: each user does every ADL once, in a random order, with
+    rest and idle movement between activities, without a break in the stream.
+
+    Session ``k`` of a subject is made of trial ``first_trial + k`` of each ADL (the same
+    frames :func:`generate` gives for that trial, so a controller fitted on trials
+    ``0 .. first_trial - 1`` of :func:`generate` has seen none of them), in an order drawn for
+    the session. Before, between and after the activities the user rests
+    (:func:`~shared_control.data._synthetic_render.render_rest`: forearm on the table, empty
+    hand, idle movements) for a time drawn uniformly from ``rest_s``; the signals cross-fade
+    over 1 s out of an activity and 0.4 s into the next one.
+
+    Parameters
+    ----------
+    profile, n_subjects, seed, difficulty, n_channels, adls, segment_frames
+        As for :func:`generate`.
+    n_sessions : int, default 5
+        Sessions per subject.
+    first_trial : int, default 0
+        Trial number of the activities of session 0.
+    rest_s : (float, float), default :data:`REST_S`
+        Range of every rest, s (``0 < low <= high <= 600``).
+
+    Returns
+    -------
+    list of Session
+        Ordered by subject, then session.
+
+    Raises
+    ------
+    ValueError
+        For a bad argument (naming it).
+    """
+    prof = _as_profile(profile)
+    n_subjects = check_number(n_subjects, "n_subjects", low=1, high=1000, integer=True)
+    n_sessions = check_number(n_sessions, "n_sessions", low=1, high=1000, integer=True)
+    first_trial = check_number(first_trial, "first_trial", low=0, high=100_000, integer=True)
+    seed = check_number(seed, "seed", low=0, integer=True)
+    d = check_number(difficulty, "difficulty", low=0.0, high=5.0)
+    try:
+        lo, hi = (float(x) for x in rest_s)
+    except (TypeError, ValueError):
+        raise ValueError(f"rest_s must be (low, high) in seconds, got {rest_s!r}") from None
+    if not (0.0 < lo <= hi <= 600.0):
+        raise ValueError(f"rest_s must satisfy 0 < low <= high <= 600 s, got {rest_s!r}")
+    data = generate(prof, n_subjects=n_subjects, seed=seed, difficulty=d,
+                    n_channels=n_channels, adls=adls, segment_frames=segment_frames,
+                    trials=range(first_trial, first_trial + n_sessions))
+    by_key = {(str(t.subject), t.adl, int(t.trial)): t for t in data.trials}
+    adl_list = list(data.meta["adls"])
+    nz = Nuisance()
+    smoother = spatial_smoother(n_channels)
+    n_out, n_in = (round(x * FRAME_RATE_HZ) for x in _BLEND_S)
+    sessions = []
+    for si in range(n_subjects):
+        subject = f"S{si + 1}"
+        params = draw_subject(_stream(seed, 1, si), si, n_channels, d, nz)
+        for k in range(n_sessions):
+            rng = _stream(seed, 7, si, k)
+            order = [adl_list[i] for i in rng.permutation(len(adl_list))]
+            acts = [by_key[(subject, a, first_trial + k)] for a in order]
+            parts: list[tuple[Trial | None, dict]] = []
+            for j in range(len(acts) + 1):
+                n_rest = max(1, round(float(rng.uniform(lo, hi)) * FRAME_RATE_HZ))
+                rest = render_rest(_stream(seed, 8, si, k, j), params, n_rest, n_channels, d,
+                                   nz, smoother)
+                before = acts[j - 1] if j > 0 else None
+                after = acts[j] if j < len(acts) else None
+                for key in ("emg", "acc"):
+                    rest[key] = _blend(
+                        rest[key], None if before is None else getattr(before, key)[-1],
+                        None if after is None else getattr(after, key)[0], n_out, n_in)
+                parts.append((None, rest))
+                if after is not None:
+                    parts.append((after, {}))
+            emg, acc, fs, adl, sub, seg, act = [], [], [], [], [], [], []
+            seg0, a_k = 0, 0
+            for trial, rest in parts:
+                if trial is None:
+                    n = len(rest["emg"])
+                    emg.append(rest["emg"])
+                    acc.append(rest["acc"])
+                    fs.append(np.full(n, FORCE_STATES[0]))
+                    adl.append(np.full(n, ""))
+                    sub.append(np.full(n, ""))
+                    seg.append(np.full(n, seg0))
+                    act.append(np.full(n, -1))
+                    seg0 += 1
+                    continue
+                n = len(trial.subtask)
+                emg.append(trial.emg)
+                acc.append(trial.acc)
+                fs.append(np.asarray(trial.force_state).astype(str))
+                adl.append(np.full(n, trial.adl))
+                sub.append(np.asarray(trial.subtask).astype(str))
+                g = np.asarray(trial.segment, dtype=np.int64)
+                seg.append(seg0 + g - g[0])
+                seg0 += int(g[-1] - g[0]) + 1
+                act.append(np.full(n, a_k))
+                a_k += 1
+            sessions.append(Session(
+                subject=subject, session=k, emg=np.concatenate(emg), acc=np.concatenate(acc),
+                force_state=np.concatenate(fs).astype(str),
+                adl=np.concatenate(adl).astype(str), subtask=np.concatenate(sub).astype(str),
+                segment=np.concatenate(seg), activity=np.concatenate(act),
+                activities=tuple(acts), frame_rate_hz=FRAME_RATE_HZ))
+    return sessions

@@ -118,6 +118,11 @@ class TrialTruth:
         Subject name (for :func:`by_subject`).
     trial : int
         Trial number.
+    frame_adl : sequence of str or None, shape (n_frames,), optional
+        The true ADL of every frame when it changes within the stream (a continuous
+        session); None marks a frame at rest between activities, whose true actuation is the
+        profile's ``rest_actuation`` (its ``subtask`` entry is ignored). Default: ``adl`` on
+        every frame.
 
     Raises
     ------
@@ -132,6 +137,7 @@ class TrialTruth:
     frame_rate_hz: float = 20.0
     subject: str = ""
     trial: int = 0
+    frame_adl: tuple[str | None, ...] = ()
 
     def __post_init__(self) -> None:
         sub = tuple(str(s) for s in self.subtask)
@@ -149,6 +155,12 @@ class TrialTruth:
         if len(seg) != n:
             raise ValueError(f"segment has {len(seg)} frames but subtask has {n}")
         rate = check_number(self.frame_rate_hz, "frame_rate_hz", low=0.0, low_open=True)
+        frame_adl = tuple(_opt_str(a, "frame_adl", i) for i, a in enumerate(self.frame_adl))
+        if not frame_adl:
+            frame_adl = (str(self.adl),) * n
+        if len(frame_adl) != n:
+            raise ValueError(f"frame_adl has {len(frame_adl)} frames but subtask has {n}")
+        object.__setattr__(self, "frame_adl", frame_adl)
         object.__setattr__(self, "subtask", sub)
         object.__setattr__(self, "force_state", fs)
         object.__setattr__(self, "segment", seg)
@@ -165,3 +177,16 @@ class TrialTruth:
                    segment=tuple(int(s) for s in trial.segment),
                    frame_rate_hz=float(trial.frame_rate_hz), subject=str(trial.subject),
                    trial=int(trial.trial))
+
+    @classmethod
+    def from_session(cls, session: Any, force_state: Any = None) -> TrialTruth:
+        """The truth of a :class:`~shared_control.data.Session` (``adl`` = ``"session"``,
+        ``trial`` = the session number), with its recorded force state or ``force_state``
+        (per frame, e.g. the simulated hand's)."""
+        fs = session.force_state if force_state is None else force_state
+        return cls(adl="session", subtask=tuple(str(s) for s in session.subtask),
+                   force_state=tuple(str(s) for s in fs),
+                   segment=tuple(int(s) for s in session.segment),
+                   frame_rate_hz=float(session.frame_rate_hz), subject=str(session.subject),
+                   trial=int(session.session),
+                   frame_adl=tuple(str(a) or None for a in session.adl))

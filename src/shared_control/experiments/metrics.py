@@ -61,7 +61,8 @@ decision's ``actuation``, safe decisions included):
   3. ``policy``: the decision is not safe, its recalled actuation was the true one, yet another
      actuation was sent (the controller's actuation policy, e.g. a dwell still holding the
      previous actuation);
-  4. ``adl``: the decided ADL is not the trial's (None counts as wrong);
+  4. ``adl``: the decided ADL is not the trial's (None counts as wrong); at rest between
+     activities (a continuous session), every wrong frame not counted above;
   5. ``lag``: the ADL is right and the decided sub-task is the true *previous* sub-task (the
      label of the latest earlier segment whose label differs from the current one): the tracker
      has not followed the boundary yet;
@@ -72,6 +73,11 @@ decision's ``actuation``, safe decisions included):
   The seven counts add up to the wrong frames. The decided sub-task of the frame tracker is the
   fused layer 1 + 2 belief, so ``lag`` and ``intent`` split the sub-task errors by their kind
   rather than by layer.
+
+**Continuous sessions** (:meth:`TrialTruth.from_session`): the truth names the ADL of every
+frame, None at rest, where the true actuation is the profile's ``rest_actuation``; rest and
+activity segments are segments like any other, so the start of an activity (rest to its first
+sub-task) and its end are transitions with a latency.
 
 Aggregation (:func:`summarize`, :func:`by_subject`) pools the per-trial counts (frames,
 changes, transitions, causes), so pooled figures are exact sums, never means of means.
@@ -183,13 +189,17 @@ def true_actuations(profile: Any, truth: TrialTruth) -> tuple[str, ...]:
     UnknownLabelError
         For an ADL, sub-task or force state the profile does not know.
     """
-    cache: dict[tuple[str, str], str] = {}
+    cache: dict[tuple[str | None, str, str], str] = {}
     out = []
-    for s, fs in zip(truth.subtask, truth.force_state, strict=True):
-        key = (s, fs)
+    rest = profile.rest_actuation
+    for adl, s, fs in zip(truth.frame_adl, truth.subtask, truth.force_state, strict=True):
+        if adl is None:  # at rest between activities
+            out.append(rest)
+            continue
+        key = (adl, s, fs)
         a = cache.get(key)
         if a is None:
-            a = cache[key] = profile.actuation(truth.adl, s, fs)
+            a = cache[key] = profile.actuation(adl, s, fs)
         out.append(a)
     return tuple(out)
 
@@ -343,9 +353,11 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
             miss.append(False)
 
     # Harmful frames: opening while held outside a release sub-task.
-    releases = release_subtasks(profile, truth.adl, opening_set)
+    releases = {a: release_subtasks(profile, a, opening_set)
+                for a in set(truth.frame_adl) if a is not None}
     harmful = [sent[f] in opening_set and truth.force_state[f] in held_set
-               and truth.subtask[f] not in releases for f in range(n)]
+               and truth.frame_adl[f] is not None
+               and truth.subtask[f] not in releases[truth.frame_adl[f]] for f in range(n)]
     events = sum(h and (f == 0 or not harmful[f - 1]) for f, h in enumerate(harmful))
 
     # Cause of every wrong frame, first rule that applies.
@@ -365,7 +377,7 @@ def evaluate(decisions: DecisionStream | Iterable[Any], truth: TrialTruth, profi
             c = "failsafe"
         elif not safe and recalled == want[f]:
             c = "policy"
-        elif stream.adl[f] != truth.adl:
+        elif truth.frame_adl[f] is None or stream.adl[f] != truth.frame_adl[f]:
             c = "adl"
         elif stream.subtask[f] != truth.subtask[f]:
             c = "lag" if prev[f] is not None and stream.subtask[f] == prev[f] else "intent"
