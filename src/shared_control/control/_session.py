@@ -223,8 +223,9 @@ class ControllerSession:
             if self._rest is not None:
                 if self._rest.update(emg, fs not in (None, "no_contact")):
                     self._restart_windows()  # what the windows hold was the last activity
-                if self._rest.resting and not faults:
-                    return self._plan.policy.rest(frame, fs, ts)
+                if self._rest.resting:  # nothing is pushed; a fault still gets the fail-safe
+                    return (self._decide(frame, faults, fs, ts) if faults
+                            else self._plan.policy.rest(frame, fs, ts))
             # 2-4. push, schedule, recognise and track
             if emg is not None and acc is not None:
                 self._good_emg, self._good_acc = emg, acc
