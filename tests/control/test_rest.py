@@ -85,3 +85,17 @@ def test_the_rest_level_is_saved_with_the_model(tiny_controller, tiny_twin, tmp_
 def test_bad_parameters_are_named(kw):
     with pytest.raises(ValueError, match=next(iter(kw))):
         RestWatch(**kw).check()
+
+
+def test_a_faulty_frame_at_rest_gets_the_fail_safe_and_the_rest_goes_on(tiny_controller,
+                                                                        tiny_twin):
+    trial = tiny_twin.trials[0]
+    emg, acc = _quiet(trial, 40)
+    run = tiny_controller.session()
+    out = [run.step(e, a, "no_contact") for e, a in zip(emg[:20], acc[:20], strict=True)]
+    assert out[-1].resting
+    bad = run.step(np.full_like(emg[0], np.nan), acc[0], "no_contact")
+    assert bad.safe and "nan_emg" in bad.reasons and not bad.resting
+    assert bad.actuation == tiny_controller.profile.safe_actuation
+    after = [run.step(e, a, "no_contact") for e, a in zip(emg[20:], acc[20:], strict=True)]
+    assert all(d.resting for d in after)
