@@ -52,6 +52,8 @@ __all__ = [
     "LIFT_HEIGHT_M",
     "MAX_EPISODE_STEPS",
     "REACH_GAP_M",
+    "SOCKET_CAPTURE_M",
+    "SOCKET_RISE_M",
     "ShadowHandADLEnv",
 ]
 
@@ -74,6 +76,16 @@ CAMERAS: dict[str, str] = {
 ACTUATIONS: tuple[str, ...] = tuple(POSTURE_DOCS)
 #: Gap between the palm and the object's near face after reset (m).
 REACH_GAP_M = 0.02
+#: The bulb's socket: its thread point (where the bulb's base must reach) stands this high
+#: above the base of the bulb as it stood after reset (m): 4 cm above the 8 cm lift of the
+#: carry, so that only ``insert_bulb``'s push, which aims the bulb at it, brings the base
+#: there.
+SOCKET_RISE_M = 0.12
+#: The socket's thread catches the bulb when its base comes this close to the thread point (m).
+#: The tilt is not checked: the wrist extension of ``raise_to_socket`` tilts the upright bulb
+#: by up to about 45 degrees, and the user's arm in the scene, which would align it with the
+#: socket, has no rotation.
+SOCKET_CAPTURE_M = 0.015
 _SETTLE_S = 0.1
 
 
@@ -213,6 +225,10 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         self._state = "no_contact"
         self._lifted_since: float | None = None
         self._on_support = False
+        self._fixture_pos: np.ndarray | None = None
+        self._caught = False
+        self._start_pos = np.zeros(3)
+        self._start_grasp = np.zeros(3)
 
     @property
     def time_s(self) -> float:
@@ -344,11 +360,14 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
                 TABLE_TOP_Z + 0.0005,
             )
             d.qpos[adr + 3 : adr + 7] = (math.cos(yaw / 2), 0, 0, math.sin(yaw / 2))
+        self._place_fixture(spec if obj != "none" else None)
         self._update_targets()
         mujoco.mj_forward(m, d)
         for _ in range(round(_SETTLE_S / m.opt.timestep)):
             mujoco.mj_step(m, d)
         d.time = 0.0
+        self._start_pos = self.object_position.copy()
+        self._start_grasp = self.grasp_point.copy()
         self._last_rel = None
         self._observe_contacts(first=True)
         return self._obs(), self._info()
@@ -467,11 +486,116 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         self.data.xfrc_applied[:] = 0.0
         self.data.xfrc_applied[self.scene.object_bodies[self._object], :3] = f
 
+    # ------------------------------------------------------------------ the object's fixture
+    def _place_fixture(self, spec) -> None:
+        """Put the object's fixture (the bulb's socket) above its spot, its thread off."""
+        scene, m, d = self.scene, self.model, self.data
+        self._caught = False
+        self._fixture_pos = None
+        if scene.thread_eq >= 0:
+            d.eq_active[scene.thread_eq] = 0
+        if scene.socket_body < 0:
+            return
+        if spec is not None and spec.fixture == "socket":
+            adr = scene.object_qpos[self._object]
+            self._fixture_pos = d.qpos[adr : adr + 3].copy()
+            self._fixture_pos[2] = TABLE_TOP_Z + SOCKET_RISE_M
+            m.body_pos[scene.socket_body] = self._fixture_pos
+        else:
+            m.body_pos[scene.socket_body] = (1.5, -0.5, 0.0)  # out of sight, out of the way
+
+    def _catch(self) -> None:
+        """Engage the socket's thread once the bulb's base reaches its thread point.
+
+        The weld keeps the bulb where it was caught (its pose relative to the fitting then), so
+        engaging it moves nothing; from then on the bulb stays in the socket whatever the hand
+        does (unscrewing is not modelled).
+        """
+        if self._caught or self._fixture_pos is None:
+            return
+        if np.linalg.norm(self.object_position - self._fixture_pos) > SOCKET_CAPTURE_M:
+            return
+        scene, m, d = self.scene, self.model, self.data
+        b1, b2 = scene.socket_body, scene.object_bodies[self._object]
+        qinv = np.empty(4)
+        mujoco.mju_negQuat(qinv, d.xquat[b1])
+        rel = np.empty(3)
+        mujoco.mju_rotVecQuat(rel, d.xpos[b2] - d.xpos[b1], qinv)
+        qrel = np.empty(4)
+        mujoco.mju_mulQuat(qrel, qinv, d.xquat[b2])
+        # Weld data: anchor (3), then body2's pose in body1's frame (position 3, quaternion 4).
+        m.eq_data[scene.thread_eq, 0:3] = 0.0
+        m.eq_data[scene.thread_eq, 3:6] = rel
+        m.eq_data[scene.thread_eq, 6:10] = qrel
+        d.eq_active[scene.thread_eq] = 1
+        self._caught = True
+
+    def align_fixture(self) -> None:
+        """Slide the fixture along world x (the fingers' direction) to the object's base.
+
+        The user's arm in the scene moves only in y (reach) and z (lift), and a bulb can slide
+        along the fingers in the hand by several centimetres. A user aims along x too; instead
+        of an x slide for the arm (an extra compliant degree of freedom that changes every
+        grasp), the socket, which nothing touches, stands where the arm's x brings the bulb.
+        Called when the user starts pushing the bulb into it; a no-op once it holds the bulb.
+        """
+        if self._fixture_pos is None or self._caught:
+            return
+        self._fixture_pos[0] = self.object_position[0]
+        self.model.body_pos[self.scene.socket_body] = self._fixture_pos
+
+    @property
+    def fixture_position(self) -> np.ndarray | None:
+        """World position of the object's fixture point (the socket's thread), or None (m)."""
+        return None if self._fixture_pos is None else self._fixture_pos.copy()
+
+    @property
+    def object_fixed(self) -> bool:
+        """Whether the object is held by its fixture (the bulb caught by the socket's thread)."""
+        return self._caught
+
+    @property
+    def object_position(self) -> np.ndarray:
+        """World position of the object's body origin, the centre of its base (m)."""
+        adr = self.scene.object_qpos[self._object]
+        return self.data.qpos[adr : adr + 3].copy()
+
+    @property
+    def object_start(self) -> np.ndarray:
+        """Where the object's base stood after reset (world, m): where the activity found it."""
+        return self._start_pos.copy()
+
+    @property
+    def grasp_point(self) -> np.ndarray:
+        """World position of the object's grasp point, where the hand takes it (m)."""
+        return self.data.site_xpos[self._grasp_site].copy()
+
+    @property
+    def grasp_point_start(self) -> np.ndarray:
+        """Where the object's grasp point was after reset (world, m)."""
+        return self._start_grasp.copy()
+
+    @property
+    def object_tilt_rad(self) -> float:
+        """Angle between the object's axis and the vertical (rad; 0 = standing upright)."""
+        adr = self.scene.object_qpos[self._object]
+        q = self.data.qpos[adr + 3 : adr + 7]
+        # The z component of the body's z axis in the world: 1 - 2(x^2 + y^2) / |q|^2.
+        cos_t = 1.0 - 2.0 * (q[1] ** 2 + q[2] ** 2) / max(float(q @ q), 1e-12)
+        return float(math.acos(min(1.0, max(-1.0, cos_t))))
+
+    @property
+    def object_speed_m_s(self) -> float:
+        """Linear speed of the object's body origin (m/s)."""
+        dof = self.scene.object_dof[self._object]
+        return float(np.linalg.norm(self.data.qvel[dof : dof + 3]))
+
     def _advance(self):
         m, d = self.model, self.data
         for _ in range(self.n_substeps):
             self._update_targets()
             mujoco.mj_step(m, d)
+        self._catch()
         self._observe_contacts()
         obs, info = self._obs(), self._info()
         height = info["object_height_m"]

@@ -86,6 +86,15 @@ class ObjectSpec:
     spin_friction_m : float
         Torsional friction of its contacts (m): the radius of the soft contact patch times the
         sliding friction. It resists the object turning about the contact normal.
+    fixture : str or None
+        A fixed body the activity puts the object into (``"socket"`` for the bulb), or None.
+    unmodelled_parts : tuple of str
+        Parts of the object the activity handles on their own but the stand-in lacks (the
+        jar's cap is part of the jar). A carry stretch whose first sub-task names one of them
+        carries nothing in the scene and is not scored (see :mod:`shared_control.sim.episode`).
+    placed_upright : bool
+        Whether putting the object down means standing it on its base (a mug, a jar); a comb,
+        a toothbrush or a lace end laid on the table is put down too.
     """
 
     name: str
@@ -96,6 +105,9 @@ class ObjectSpec:
     friction: float = 1.0
     spin_friction_m: float = 0.01
     description: str = ""
+    fixture: str | None = None
+    unmodelled_parts: tuple[str, ...] = ()
+    placed_upright: bool = False
 
 
 def _geom(kind: str, size, pos, mass: float, rgba) -> dict:
@@ -136,6 +148,9 @@ OBJECTS: dict[str, ObjectSpec] = {
             # 24 (4 seeds).
             spin_friction_m=0.06,
             description="jar (cylinder r 35 mm, 11 cm tall, 100 g) with a red cap",
+            # The cap is part of the jar: place_cap's stretch carries nothing in the scene.
+            unmodelled_parts=("cap",),
+            placed_upright=True,
         ),
         ObjectSpec(
             "cup",
@@ -154,12 +169,14 @@ OBJECTS: dict[str, ObjectSpec] = {
             near_face_m=0.104,
             description="mug (cylinder r 34 mm, 11 cm tall, 140 g) with a large handle facing "
             "the palm (bar 64 mm out from the wall, broad top strut)",
+            placed_upright=True,
         ),
         # Positional: name, geoms, grasp height, grasp x, near face (m).
         ObjectSpec("bulb", (_cyl(0.014, 0.016, 0.016, 0.04, (0.7, 0.7, 0.7, 1.0)),
                             _geom("sphere", (0.03, 0, 0), (0, 0, 0.058), 0.02, _GLASS)),
                    0.058, 0.035, 0.03,
-                   description="light bulb (glass sphere r 30 mm on a metal base)"),
+                   description="light bulb (glass sphere r 30 mm on a metal base)",
+                   fixture="socket"),
         ObjectSpec("comb", (_cyl(0.03, 0.004, 0.004, 0.03, _GREY),
                             _geom("box", (0.012, 0.004, 0.06), (0, 0, 0.068), 0.02, _BLACK),
                             _geom("box", (0.03, 0.003, 0.015), (0, 0, 0.143), 0.01, _BLACK)),
@@ -332,6 +349,8 @@ class SceneModel:
     palm_body: int
     table_geom: int
     park_pos: dict[str, np.ndarray] = field(default_factory=dict)
+    socket_body: int = -1
+    thread_eq: int = -1
 
 
 #: Hand parts used to group contacts and touch sensors ("th" opposes the others).
@@ -424,8 +443,39 @@ def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
                           priority=1)
         body.add_site(name=f"{name}:grasp", pos=[0, 0, o.grasp_height_m], size=[0.004, 0, 0],
                       group=3)
+    if "bulb" in names:
+        _add_socket(spec)
     model = spec.compile()
     return _index(model, names, park)
+
+
+#: Drawn size of the socket's fitting around the bulb's base (m): radius, half-height.
+_SOCKET_SHELL = (0.019, 0.017)
+
+
+def _add_socket(spec: mujoco.MjSpec) -> None:
+    """The bulb's socket: a fixed fitting and the thread that holds a bulb put into it.
+
+    The fitting is drawn only (no contacts): its origin is the point the bulb's base must reach
+    (the environment moves it above the bulb's spot at every reset). The thread is a weld
+    between the fitting and the bulb, off until the environment engages it.
+    """
+    body = spec.worldbody.add_body(name="socket", pos=[_PARK_X0, -0.5, 0.0])
+    brass, white = (0.75, 0.6, 0.3, 0.6), (0.9, 0.9, 0.85, 1.0)
+    # A collar around the base and a stem down to the table behind the bulb's path (world +y,
+    # beyond the glass): a desk-lamp fitting. Drawn translucent so the base stays visible.
+    for kind, size, pos, rgba in (
+            (mujoco.mjtGeom.mjGEOM_CYLINDER, [*_SOCKET_SHELL, 0], [0, 0, _SOCKET_SHELL[1]],
+             brass),
+            (mujoco.mjtGeom.mjGEOM_BOX, [0.004, 0.025, 0.004], [0, 0.04, 0.03], white),
+            (mujoco.mjtGeom.mjGEOM_CYLINDER, [0.004, 0.06, 0], [0, 0.065, -0.03], white)):
+        body.add_geom(type=kind, size=size, pos=pos, rgba=list(rgba), contype=0,
+                      conaffinity=0, mass=0.01)
+    # Stiffer than the default weld (time constant 0.02 s): a thread does not give way to the
+    # twisting fingers.
+    spec.add_equality(name="bulb:thread", type=mujoco.mjtEq.mjEQ_WELD, name1="socket",
+                      name2="bulb", objtype=mujoco.mjtObj.mjOBJ_BODY, active=False,
+                      solref=[0.005, 1.0])
 
 
 def _index(model: mujoco.MjModel, names: tuple[str, ...], park: dict) -> SceneModel:
@@ -467,4 +517,6 @@ def _index(model: mujoco.MjModel, names: tuple[str, ...], park: dict) -> SceneMo
         palm_body=model.body("robot0:palm").id,
         table_geom=model.geom("table").id,
         park_pos=park,
+        socket_body=(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "socket")),
+        thread_eq=(mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_EQUALITY, "bulb:thread")),
     )

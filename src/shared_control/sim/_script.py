@@ -3,13 +3,26 @@
 The prosthesis moves the fingers and the wrist; the user moves the arm. :class:`UserArm` plays
 the arm as the user would during each (true) sub-task, from the profile's ``motion`` hint:
 
-* ``reach``: toward the object, stopping :data:`REACH_PRESS_M` past the first contact;
+* ``reach``: toward the object, stopping :data:`REACH_PRESS_M` past the first contact (when
+  the hand is up and the object is not in it, the user first backs off and goes down to the
+  object's height, over :data:`RETAKE_S`);
 * ``lift``, ``carry``, ``pull``: up by :data:`LIFT_M`, once the hand holds the object
   (:func:`hand_holds`), over the rest of the segment;
 * ``lower``: the put-down. With the object in the hand and in the air, down until it stands on
   the table (at most to :data:`LOWER_MIN_M` below the start height, within
-  :data:`PUT_DOWN_S`), else back to the start height;
-* ``retract``: back away; any other motion leaves the arm still.
+  :data:`PUT_DOWN_S`); else back to the start height (from the bulb left in its socket, the
+  hand first backs away by :data:`WITHDRAW_BACK_M`);
+* ``retract``: back away;
+* ``push`` in a contact sub-task (``insert_bulb``): with the object in the hand and a fixture
+  to put it into (the bulb's socket), the user aims: the arm moves so that the object's base
+  meets the fixture's point (in y and z, at most :data:`PUSH_MAX_M` each, within
+  :data:`PUSH_S`; along x the socket stands where the arm brings the bulb, see
+  :meth:`ShadowHandADLEnv.align_fixture`);
+* any other motion leaves the arm still; but when a contact sub-task follows a let-go (a
+  sub-task whose answer to a gripped object opens the hand) with the object out of the hand,
+  and the hand is up or the object is in its socket, the user takes hold of it again: the
+  hand goes back down to the start height when the object lies on the table, then reaches as
+  in ``reach`` (``grab_loop`` after ``push_through``, ``screw_in`` after ``regrip_bulb``).
 
 :func:`carry_plan` reads from the profile where the object is carried: a *carry stretch* starts
 at a sub-task whose motion lifts, and lasts until a sub-task whose actuation for a gripped object
@@ -28,13 +41,18 @@ from shared_control.sim._env import REACH_GAP_M
 
 __all__ = [
     "LIFTS",
+    "LIFT_EPS_M",
     "LIFT_M",
     "LOWER_MIN_M",
     "OPENING",
+    "PUSH_MAX_M",
+    "PUSH_S",
     "PUT_DOWN_S",
     "REACH_M",
     "REACH_MAX_M",
     "REACH_PRESS_M",
+    "RETAKE_S",
+    "WITHDRAW_BACK_M",
     "CarryPlan",
     "UserArm",
     "arm_motion",
@@ -61,6 +79,16 @@ MOTION_FRACTION = 0.7
 #: the air 2-3 s longer and slid out of the power grasp before it reached the table in 7 of 12
 #: whole-trial oracle episodes; with 1 s, 0 of 12.)
 PUT_DOWN_S = 1.0
+#: Longest aim of a ``push`` into a fixture (s).
+PUSH_S = 0.8
+#: Longest correction the user makes when aiming into a fixture, per axis (m).
+PUSH_MAX_M = 0.10
+#: Time the user takes to bring the hand back down to an object let go of (s).
+RETAKE_S = 0.5
+#: How far the user backs the hand away from the bulb in its socket before lowering it (m).
+WITHDRAW_BACK_M = 0.05
+#: The arm counts as raised above the object's grasp height beyond this lift (m).
+LIFT_EPS_M = 0.01
 #: Arm motions that raise the hand (and wait for the grip).
 LIFTS = ("lift", "carry", "pull")
 #: Actuations that let go of an object: a sub-task whose actuation for a gripped object is one of
@@ -180,29 +208,52 @@ class UserArm:
         self.labels = [str(x) for x in labels]
         self.seg_len = segment_lengths(self.labels)
         self._motion = {s: arm_motion(profile, adl, s) for s in set(self.labels)}
+        self._contact = {s: _contact_hint(profile, adl, s) for s in set(self.labels)}
+        self._opening = {s: _opens(profile, adl, s) for s in set(self.labels)}
         self._prev: str | None = None
         self._reaching = self._lowering = False
         self._lift_due = 0
+        self._reach_due = -1
+        self._then: tuple[int, dict] | None = None
 
     def before_frame(self, i: int) -> None:
         """Move the arm for frame ``i`` (call before the frame's hand actuation)."""
         env, sub = self.env, self.labels[i]
         if sub != self._prev:
+            let_go = self._prev is not None and self._opening[self._prev]
             self._prev = sub
             motion = self._motion[sub]
             self._lift_due = 0
+            self._reach_due = -1
+            self._then = None
             duration = max(0.2, MOTION_FRACTION * self.seg_len[i] * self.frame_s)
             self._reaching = motion == "reach"
             self._lowering = False
+            if (let_go and self._contact[sub] and motion not in (*LIFTS, "reach", "lower",
+                                                                   "retract")
+                    and not env.object_in_hand
+                    and (env.arm_target[1] > LIFT_EPS_M or getattr(env, "object_fixed", False))):
+                # Let go of up in the air (the lace end falls back to the table, the bulb
+                # stays in its socket): the user takes hold of it again. At the table the
+                # object is still at the fingers, and reaching again would only push it away.
+                self._retake(i)
             if motion in LIFTS:
                 if hand_holds(env) or env.arm_target[1] >= LIFT_M:
                     env.move_arm(lift_m=LIFT_M, duration_s=duration)
                 else:
                     self._lift_due = i + int(self.seg_len[i])  # wait for the grip, in this segment
             elif motion == "reach":
-                env.move_arm(reach_m=REACH_MAX_M, duration_s=duration)
+                if (env.arm_target[1] > LIFT_EPS_M and not env.object_in_hand
+                        and not getattr(env, "object_fixed", False)):
+                    # The hand is up (a carry lifted it, or it let go in the air) and the
+                    # object stands below: the user goes back down to it before reaching.
+                    self._reaching = False
+                    self._retake(i)
+                else:
+                    env.move_arm(reach_m=REACH_MAX_M, duration_s=duration)
             elif motion == "lower":
-                if (env.object_in_hand and not env.object_supported
+                fixed = bool(getattr(env, "object_fixed", False))
+                if (env.object_in_hand and not env.object_supported and not fixed
                         and env.object_height_m > 0):
                     # Lower by the object's height above the table, plus 5 mm of press, and
                     # stop when it stands on the table.
@@ -210,10 +261,33 @@ class UserArm:
                     env.move_arm(lift_m=max(LOWER_MIN_M, goal),
                                  duration_s=min(duration, PUT_DOWN_S))
                     self._lowering = True
+                elif fixed:
+                    # Away from the bulb left in its socket: first back (the bulb's base stands
+                    # in the hand's opening, above the opposed thumb, and lowering at once
+                    # catches the thumb under it), then down to the start height.
+                    back = min(RETAKE_S, duration / 2)
+                    env.move_arm(reach_m=env.arm_target[0] - WITHDRAW_BACK_M, duration_s=back)
+                    self._then = (i + max(1, round(back / self.frame_s)),
+                                  {"lift_m": 0.0, "duration_s": duration - back})
                 else:
                     env.move_arm(lift_m=0.0, duration_s=duration)
             elif motion == "retract":
                 env.move_arm(reach_m=0.0, duration_s=duration)
+            elif motion == "push" and self._contact[sub]:
+                self._aim(duration)
+        if self._then is not None and self._then[0] == i:
+            env.move_arm(**self._then[1])
+            self._then = None
+        if self._reach_due == i:
+            # As far as the object has been pushed away since the start, beyond the usual
+            # reach: the user reaches for where the object is now.
+            moved = 0.0
+            if hasattr(env, "object_position") and hasattr(env, "object_start"):
+                moved = max(0.0, float(env.object_position[1] - env.object_start[1]))
+            env.move_arm(reach_m=REACH_MAX_M + moved, duration_s=max(0.2, MOTION_FRACTION * (
+                self.seg_len[i] - (i - self._seg_start(i))) * self.frame_s))
+            self._reaching = True
+            self._reach_due = -1
         if self._lift_due and hand_holds(env):
             env.move_arm(lift_m=LIFT_M, duration_s=max(0.2, MOTION_FRACTION * (
                 self._lift_due - i) * self.frame_s))
@@ -221,13 +295,55 @@ class UserArm:
         if self._reaching and env.force_state != "no_contact":
             # The user stops the reach on contact, keeping a light press so that the contact
             # lasts, instead of shoving the object away.
-            env.move_arm(reach_m=min(env.arm_position[0] + REACH_PRESS_M, REACH_MAX_M),
-                         duration_s=0.1)
+            env.move_arm(reach_m=min(env.arm_position[0] + REACH_PRESS_M,
+                                     max(REACH_MAX_M, env.arm_target[0])), duration_s=0.1)
             self._reaching = False
         if self._lowering and env.object_supported:
             # The object stands on the table: the put-down is done.
             env.move_arm(lift_m=env.arm_position[1], duration_s=0.05)
             self._lowering = False
+
+
+    def _seg_start(self, i: int) -> int:
+        j = i
+        while j > 0 and self.labels[j - 1] == self.labels[i]:
+            j -= 1
+        return j
+
+    def _retake(self, i: int) -> None:
+        """Take hold of the object again after a let-go: down to it if it lies on the table,
+        then reach (the reach stops at the first contact, as in ``reach``)."""
+        env = self.env
+        fixed = bool(getattr(env, "object_fixed", False))
+        if not fixed and env.arm_target[1] > LIFT_EPS_M:
+            # Back to where the hand started, clear of the object's top, then reach again.
+            env.move_arm(reach_m=0.0, lift_m=0.0, duration_s=RETAKE_S)
+            self._reach_due = i + max(1, round(RETAKE_S / self.frame_s))
+        else:
+            self._reach_due = i
+        if self._reach_due >= i + int(self.seg_len[i]):
+            self._reach_due = -1  # no time left in the segment
+
+    def _aim(self, duration: float) -> None:
+        """Move the held object's base onto its fixture's point (the bulb into its socket)."""
+        env = self.env
+        goal = getattr(env, "fixture_position", None)
+        if goal is None or not env.object_in_hand or getattr(env, "object_fixed", False):
+            return
+        if hasattr(env, "align_fixture"):
+            env.align_fixture()  # the x aim: the arm has no x slide (see align_fixture)
+            goal = env.fixture_position
+        dy, dz = np.clip((np.asarray(goal) - env.object_position)[1:], -PUSH_MAX_M, PUSH_MAX_M)
+        reach, lift = env.arm_target
+        env.move_arm(reach_m=reach + float(dy), lift_m=lift + float(dz),
+                     duration_s=min(duration, PUSH_S))
+
+
+def _contact_hint(profile, adl: str, subtask: str) -> bool:
+    try:
+        return bool(profile.subtask_spec(adl, subtask).hints.get("contact", False))
+    except (UnknownLabelError, AttributeError):
+        return False
 
 
 #: The canonical grasp of each scene object (used by :func:`grasp_and_lift`).

@@ -166,6 +166,7 @@ class ContactSensing:
             "object_height_m": height,
             "lifted": self._is_lifted(),
             "lifted_for_s": lifted_s,
+            "object_fixed": bool(getattr(self, "_caught", False)),
             "actuation": self._drive.actuation,
             "time_s": self.time_s,
         }

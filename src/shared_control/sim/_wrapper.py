@@ -7,6 +7,7 @@ import numpy as np
 
 from shared_control._numbers import check_number
 from shared_control.sim._env import ShadowHandADLEnv
+from shared_control.sim._scene import OBJECTS
 
 __all__ = ["ClosedLoopEnv"]
 
@@ -49,6 +50,10 @@ class ClosedLoopEnv(gymnasium.Wrapper):
                  duration_s: float = 0.5) -> None:
         """Move the user's arm (see :meth:`ShadowHandADLEnv.move_arm`)."""
         self._sim.move_arm(reach_m=reach_m, lift_m=lift_m, duration_s=duration_s)
+
+    def align_fixture(self) -> None:
+        """Slide the fixture along x to the object (see :meth:`ShadowHandADLEnv.align_fixture`)."""
+        self._sim.align_fixture()
 
     def render_image(self, camera=None) -> np.ndarray:
         """An RGB image (H, W, 3) of the scene from ``camera`` (default: the env's camera)."""
@@ -108,3 +113,48 @@ class ClosedLoopEnv(gymnasium.Wrapper):
     def object_height_m(self) -> float:
         """Height of the object's base above the table top (m)."""
         return self._sim.object_height_m
+
+    @property
+    def object_fixed(self) -> bool:
+        """Whether the object is held by its fixture (the bulb in the socket's thread)."""
+        return self._sim.object_fixed
+
+    @property
+    def fixture_position(self) -> np.ndarray | None:
+        """World position of the object's fixture point, or None when it has none (m)."""
+        return self._sim.fixture_position
+
+    @property
+    def object_position(self) -> np.ndarray:
+        """World position of the centre of the object's base (m)."""
+        return self._sim.object_position
+
+    @property
+    def object_start(self) -> np.ndarray:
+        """Where the object's base stood after reset (world, m)."""
+        return self._sim.object_start
+
+    @property
+    def grasp_point(self) -> np.ndarray:
+        """World position of the object's grasp point (m)."""
+        return self._sim.grasp_point
+
+    @property
+    def grasp_point_start(self) -> np.ndarray:
+        """Where the object's grasp point was after reset (world, m)."""
+        return self._sim.grasp_point_start
+
+    @property
+    def object_tilt_rad(self) -> float:
+        """Angle between the object's axis and the vertical (rad)."""
+        return self._sim.object_tilt_rad
+
+    @property
+    def object_speed_m_s(self) -> float:
+        """Linear speed of the object (m/s)."""
+        return self._sim.object_speed_m_s
+
+    @property
+    def object_spec(self):
+        """The :class:`~shared_control.sim._scene.ObjectSpec` of the episode's object."""
+        return OBJECTS[self._sim.object_name]

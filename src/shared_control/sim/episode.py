@@ -21,15 +21,51 @@ the user's arm. Every controller frame (50 ms at 20 Hz) it
 The episode ends with the plan, or earlier when the environment terminates (the object fell off
 the table) or truncates (its time limit).
 
-**Success.** The profile carries the object in *carry stretches*
-(:func:`carry_plan`): from a sub-task whose motion lifts until a
-sub-task whose actuation for a gripped object opens the hand. An episode succeeds when the
-object is held up (base > 3 cm above the table, touching the hand and nothing else) during the
-first stretch and never dropped: once held up in a stretch, it must stay in the hand until the
-stretch ends. Out of the hand for :data:`DROP_S` (or, during the put-down, its ``lower``
-sub-tasks, out of the hand and off the table more than :data:`PUT_DOWN_M` above it) is a drop.
-Releases the profile makes (the end of a stretch) are never drops. A plan without a carry
-stretch (nothing to hold) does not succeed.
+**Carry stretches and drops.** The profile carries the object in *carry stretches*
+(:func:`carry_plan`): from a sub-task whose motion lifts until a sub-task whose actuation for a
+gripped object opens the hand. Once held up in a stretch (base > 3 cm above the table,
+touching the hand and nothing else), the object must stay in the hand until the stretch ends.
+Out of the hand for :data:`DROP_S` (or, during the put-down, its ``lower`` sub-tasks, out of
+the hand and off the table more than :data:`PUT_DOWN_M` above it for :data:`FALL_S`) is a
+drop; a bulb that the socket holds is never dropped. Releases the profile makes (the end of a
+stretch) are never drops.
+
+**Success (lenient), ``success``.** Held up during the first carry stretch and never dropped.
+A plan without a carry stretch does not succeed. This is the figure of the earlier reports.
+
+**Strict success, ``strict_success``.** All of:
+
+1. the whole plan played (not ended by the environment: no fall off the table, no time limit);
+2. every *scored* carry stretch picked up (held up) and held to its end (``held_to_end``: at
+   its last frame held up in the hand, in its fixture, or in the put-down set down on the
+   table), no drop anywhere in the episode. A stretch is not scored when its first sub-task
+   names a part the scene does not model (:attr:`ObjectSpec.unmodelled_parts`:
+   ``place_cap``, the jar's cap being part of the jar); a plan without a scored stretch does
+   not succeed;
+3. ``placed``: the object ends where the activity leaves it (``place_kind``, read from the
+   profile's sub-tasks by the last one played):
+
+   * ``"hand"``, the plan ends inside a carry stretch or with a contact sub-task that keeps a
+     gripped object in the hand (``open_jar`` ends pouring): at the last frame the object
+     touches the hand and is not below the table top by more than :data:`PLACE_REST_M`;
+   * ``"socket"``, the object has a fixture (``screw_lightbulb``): the bulb is held by the
+     socket's thread and no longer touches the hand;
+   * ``"table"``, otherwise (``comb_hair``, ``drink_from_cup``, ``brush_teeth`` put it down,
+     ``tie_shoelaces`` lets the lace end go): the object rests on the table (touching it; for
+     an object put down upright, :attr:`ObjectSpec.placed_upright`, the mug, its base within
+     :data:`PLACE_REST_M` of the table top and tilted at most :data:`PLACE_TILT_DEG`), at
+     rest (slower than :data:`PLACE_SPEED_M_S`), not touching the hand, and its grasp point
+     within :data:`PLACE_DIST_M` (horizontally) of where it was taken from: its grasp point
+     when it last stood on the table before it was first held up.
+
+   Before ``socket`` and ``table`` are judged the user takes the hand away (after the last
+   frame, no more decisions): the arm backs off by :data:`WITHDRAW_M` (and moves as much up
+   from the table, or down from the socket) over :data:`WITHDRAW_S`, the hand keeping its
+   last actuation, and the object is left :data:`SETTLE_S` to settle. A hand that never
+   opened carries the object away; an object leaning on the hand falls.
+
+``place_error_m`` is the distance behind ``near`` (``table``) or of the bulb's base from the
+socket's thread point (``socket``); ``place_checks`` holds each fact.
 """
 
 from __future__ import annotations
@@ -50,6 +86,7 @@ from shared_control.sim._script import (
     LIFT_M,
     CarryPlan,
     UserArm,
+    _opens,
     carry_plan,
     grasp_and_lift,
     hand_holds,
@@ -60,7 +97,14 @@ __all__ = [
     "DROP_S",
     "FALL_S",
     "LIFT_M",
+    "PLACE_DIST_M",
+    "PLACE_REST_M",
+    "PLACE_SPEED_M_S",
+    "PLACE_TILT_DEG",
     "PUT_DOWN_M",
+    "SETTLE_S",
+    "WITHDRAW_M",
+    "WITHDRAW_S",
     "CarryPlan",
     "ClosedLoopEnv",
     "EpisodePlan",
@@ -85,6 +129,23 @@ DROP_S = 0.25
 FALL_S = 0.05
 #: See :data:`FALL_S` (m).
 PUT_DOWN_M = 0.02
+#: Strict placing on the table: the object's grasp point within this horizontal distance of
+#: where the activity took it from (its grasp point when it last stood on the table before it
+#: was first held up), m ...
+PLACE_DIST_M = 0.05
+#: ... standing within this tilt of upright when the activity sets it down (degrees).
+PLACE_TILT_DEG = 15.0
+#: ... resting on the table: its base at most this far above the table top (m) ...
+PLACE_REST_M = 0.005
+#: ... and at rest: moving slower than this (m/s).
+PLACE_SPEED_M_S = 0.05
+#: Before placing is judged, the user takes the hand away: back by this much (m), and as much up
+#: from an object on the table, or down from the bulb's socket (above the hand) ...
+WITHDRAW_M = 0.05
+#: ... over this long (s) ...
+WITHDRAW_S = 0.5
+#: ... then the object is left to settle for this long (s).
+SETTLE_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -268,7 +329,26 @@ class EpisodeResult:
     subject, trial, seed
         Where the plan came from and the placement seed.
     success : bool
-        Held up during the first carry stretch and no drop (see the module docstring).
+        Lenient: held up during the first carry stretch and no drop (see the module
+        docstring).
+    strict_success : bool
+        Strict: the whole plan played, every scored carry stretch picked up and held to its
+        end, no drop, and the object placed where the activity leaves it (``placed``).
+    placed : bool or None
+        Whether the object ends where the activity leaves it (``place_kind``); None when the
+        plan carries nothing in the scene (no scored stretch).
+    place_kind : str or None
+        ``"table"`` (let go on the table where it was taken from; standing on its base for
+        the mug), ``"socket"`` (left in its fixture) or ``"hand"`` (the activity ends with
+        the object in the hand).
+    place_error_m : float or None
+        At the end: horizontal distance of the grasp point from where it was after reset
+        (``table``), or distance of the base from the socket's thread point (m).
+    place_tilt_deg : float or None
+        At the end: the object's tilt from upright (degrees).
+    place_checks : dict
+        The facts behind ``placed``, each a bool (``in_hand``, ``on_table``, ``at_rest``,
+        ``upright``, ``near``, ``in_fixture``, as the kind needs).
     picked_up : bool
         Whether the object was held up during the first carry stretch.
     drops : int
@@ -277,7 +357,9 @@ class EpisodeResult:
         First frame of each drop.
     stretches : list of dict
         Per carry stretch: ``first_subtask``, ``start``, ``end`` (frames), ``picked_up``,
-        ``drops``.
+        ``drops``, ``held_to_end`` (held up in the hand, or set down or in its fixture, at
+        the stretch's last frame) and ``scored`` (False for a stretch that carries a part the
+        scene does not model, such as the jar's cap).
     lifted, held, carried : ndarray of bool, (n_frames,)
         Per frame: the object held up; the object touching the hand; the frame in a carry
         stretch of the profile.
@@ -308,6 +390,12 @@ class EpisodeResult:
     trial: int | None
     seed: int | None
     success: bool
+    strict_success: bool
+    placed: bool | None
+    place_kind: str | None
+    place_error_m: float | None
+    place_tilt_deg: float | None
+    place_checks: dict[str, bool]
     picked_up: bool
     drops: int
     drop_frames: list[int]
@@ -342,7 +430,8 @@ class EpisodeResult:
     def to_dict(self, with_trace: bool = True) -> dict[str, Any]:
         """Plain JSON-serialisable data (per-frame arrays as lists)."""
         d = {k: getattr(self, k) for k in (
-            "adl", "object", "subject", "trial", "seed", "success", "picked_up", "drops",
+            "adl", "object", "subject", "trial", "seed", "success", "strict_success", "placed",
+            "place_kind", "place_error_m", "place_tilt_deg", "place_checks", "picked_up", "drops",
             "drop_frames", "stretches", "n_frames", "n_plan_frames", "terminated", "truncated",
             "sim_time_s", "wall_time_s", "max_lifted_s", "max_height_m", "actuation_agreement",
             "force_state_counts")}
@@ -375,6 +464,99 @@ def _decide(controller, emg, acc, force_state: str, safe_actuation: str,
     return FrameDecision(str(act), adl, sub, safe, reasons, "", raw)
 
 
+def _carries_the_object(first_subtask: str, spec) -> bool:
+    """Whether a carry stretch carries something the scene models.
+
+    A stretch whose first sub-task names a part the stand-in lacks (``place_cap``: the jar's
+    cap is part of the jar) carries nothing in the scene: it cannot be picked up, so it is
+    reported but not scored.
+    """
+    words = set(first_subtask.split("_"))
+    return not any(part in words for part in getattr(spec, "unmodelled_parts", ()))
+
+
+def _place_kind(profile, adl: str, labels, stretch: np.ndarray, spec) -> str | None:
+    """Where the played plan leaves the object, read from the profile's sub-tasks.
+
+    * ``"hand"``: the plan ends inside a carry stretch, or its last sub-task is a contact
+      sub-task (``contact`` hint) whose answer to a gripped object keeps the hand closed
+      (``pour_contents`` of ``open_jar``): the activity ends with the object in the hand;
+    * ``"socket"``: the object has a fixture (the bulb): it is left in it;
+    * ``"table"``: otherwise the object is let go over the table (put down, or released
+      where it hangs, as the lace end is): it must rest on the table where it was taken
+      from, standing on its base if it is an object put down upright (the mug).
+    """
+    if not len(labels):
+        return None
+    last = labels[-1]
+    try:
+        contact = bool(profile.subtask_spec(adl, last).hints.get("contact", False))
+    except (UnknownLabelError, AttributeError):
+        contact = False
+    if stretch[-1] >= 0 or (contact and not _opens(profile, adl, last)):
+        return "hand"
+    if getattr(spec, "fixture", None):
+        return "socket"
+    return "table"
+
+
+def _withdraw(loop: ClosedLoopEnv, actuation: str, up: bool) -> tuple[bool, bool]:
+    """After the plan, the user takes the hand away from an object let go of.
+
+    The arm backs off by :data:`WITHDRAW_M` and moves as much up from an object on the table
+    (``up``), or down from the bulb in its socket above the hand, over :data:`WITHDRAW_S`,
+    the hand keeping the last actuation driven (no further decisions), then waits
+    :data:`SETTLE_S`. An object put down stays; one still gripped
+    comes away with the hand; one leaning on the hand falls. Returns the last step's
+    ``(terminated, truncated)``.
+    """
+    # From where the arm is, not from its target: a put-down that ended pressing on the table
+    # leaves the target below the hand.
+    reach, lift = loop.arm_position
+    loop.move_arm(reach_m=reach - WITHDRAW_M, lift_m=lift + (WITHDRAW_M if up else -WITHDRAW_M),
+                  duration_s=WITHDRAW_S)
+    n = max(1, round((WITHDRAW_S + SETTLE_S) / loop.control_dt_s))
+    out = loop.actuate(actuation, n)
+    return bool(out[2]), bool(out[3])
+
+
+def _placement(loop: ClosedLoopEnv, kind: str | None, terminated: bool,
+               pickup: np.ndarray | None = None) -> dict[str, Any]:
+    """Whether the object is where ``kind`` says, at the end of the episode (the facts)."""
+    height = float(loop.object_height_m)
+    tilt = float(np.degrees(loop.object_tilt_rad))
+    in_hand = bool(loop.object_in_hand)
+    checks: dict[str, bool] = {}
+    error: float | None = None
+    if kind == "hand":
+        checks["in_hand"] = in_hand
+        checks["on_or_above_table"] = height > -PLACE_REST_M and not terminated
+    elif kind == "socket":
+        fixture = loop.fixture_position
+        checks["in_fixture"] = bool(loop.object_fixed)
+        checks["released"] = not in_hand
+        if fixture is not None:
+            error = float(np.linalg.norm(loop.object_position - fixture))
+    elif kind == "table":
+        # The grasp point, where the hand held it, lands under the hand whatever the object's
+        # tilt: the distance does not grow with the length of a comb laid down.
+        ref = loop.grasp_point_start if pickup is None else pickup
+        error = float(np.hypot(*(loop.grasp_point[:2] - ref[:2])))
+        supported = bool(loop.object_supported) and not terminated
+        if getattr(loop.object_spec, "placed_upright", False):
+            checks["on_table"] = supported and abs(height) <= PLACE_REST_M
+            checks["upright"] = tilt <= PLACE_TILT_DEG
+        else:
+            checks["on_table"] = supported and height > -PLACE_REST_M
+        checks["at_rest"] = float(loop.object_speed_m_s) < PLACE_SPEED_M_S
+        checks["released"] = not in_hand
+        checks["near"] = error <= PLACE_DIST_M
+    placed = bool(checks) and all(checks.values())
+    return {"placed": placed if kind else None,
+            "error_m": None if error is None else round(error, 4),
+            "tilt_deg": round(tilt, 2), "checks": checks}
+
+
 def run_episode(
     env: gymnasium.Env,
     controller,
@@ -387,6 +569,7 @@ def run_episode(
     frame_s: float = 0.05,
     max_frames: int | None = None,
     safe_actuation: str | None = None,
+    reset_driver: bool = True,
 ) -> EpisodeResult:
     """Run ``controller`` in closed loop with the simulated hand for one trial or plan.
 
@@ -399,7 +582,8 @@ def run_episode(
         A fitted controller (streamed in a new session), or any driver whose
         ``step(emg_frame, acc_frame, force_state)`` returns an object with an ``actuation``
         attribute (and optionally ``adl``, ``subtask``, ``safe``, and ``reasons`` or
-        ``reason``); its ``reset()`` is called first when it exists.
+        ``reason``); its ``reset()`` is called first when it exists, unless
+        ``reset_driver`` is False.
     trial_or_plan : Trial or EpisodePlan
         The ADL, the true sub-task of every frame and the sensor frames.
     profile : Profile
@@ -417,6 +601,12 @@ def run_episode(
         Play only the first ``max_frames`` frames.
     safe_actuation : str, optional
         Driven on a fault; default the profile's.
+    reset_driver : bool, default True
+        Start the driver afresh: ``controller.reset()`` when it has one (a fitted
+        ``SharedController`` always gets a new session). With False the driver is stepped as
+        it is, so one stream (a ``ControllerSession``) continues across several episodes,
+        as a hand worn through a session of activities would; the environment is reset
+        either way.
 
     Returns
     -------
@@ -425,7 +615,9 @@ def run_episode(
     Raises
     ------
     ValueError
-        For a frame period that is not a multiple of the step, or an empty plan.
+        For a frame period that is not a multiple of the step, or an empty plan; for
+        ``reset_driver=False`` with a fitted ``SharedController``, which has no stream of
+        its own to continue (pass its session).
     UnknownLabelError
         For a safe actuation the hand does not know.
     """
@@ -449,10 +641,14 @@ def run_episode(
                 for s in set(labels) for f in FORCE_STATES}
     zeros_emg, zeros_acc = np.zeros(1), np.zeros(3)
 
+    if isinstance(controller, SharedController) and not reset_driver:
+        raise ValueError("reset_driver=False continues a stream, and a fitted "
+                         "SharedController has none: pass controller.session() and keep "
+                         "passing that session")
     loop.reset(seed=seed, options={"adl": adl, **(reset_options or {})})
     if isinstance(controller, SharedController):
         controller = controller.session()
-    elif hasattr(controller, "reset"):
+    elif reset_driver and hasattr(controller, "reset"):
         controller.reset()
     arm = UserArm(loop, profile, adl, labels, frame_s)
     drop_frames_carry = max(1, round(DROP_S / frame_s))
@@ -463,12 +659,16 @@ def run_episode(
     safe_reasons: Counter = Counter()
     faults: Counter = Counter()
     counts = dict.fromkeys(FORCE_STATES, 0)
-    stretches = [{"first_subtask": s, "start": None, "end": None, "picked_up": False, "drops": 0}
+    spec = loop.object_spec
+    stretches = [{"first_subtask": s, "start": None, "end": None, "picked_up": False, "drops": 0,
+                  "held_to_end": False, "scored": _carries_the_object(s, spec)}
                  for s in carry.first_subtask]
     drops: list[int] = []
     agree = n_truth = 0
     run_s = max_lifted = max_height = 0.0
     current, up, miss = -1, False, 0
+    pickup: np.ndarray | None = None
+    taken = False
     terminated = truncated = False
     t0 = time.perf_counter()
     for i in range(n):
@@ -495,6 +695,10 @@ def run_episode(
         run_s = run_s + frame_s if lifted[i] else 0.0
         max_lifted = max(max_lifted, run_s)
 
+        if not taken and loop.object_supported:
+            # Where the activity took the object from: its grasp point when it last stood on
+            # the table before it was first held up in a scored stretch.
+            pickup = loop.grasp_point
         # Drops: once held up in a carry stretch, the object must stay in the hand (or, during
         # the put-down, in the hand or on the table) until the stretch ends.
         k = int(carry.stretch[i])
@@ -505,15 +709,25 @@ def run_episode(
         if k >= 0:
             stretches[k]["end"] = i + 1
             if carry.lowering[i]:
-                bad = not (held[i] or loop.object_supported) and height > PUT_DOWN_M
+                bad = (not (held[i] or loop.object_supported or loop.object_fixed)
+                       and height > PUT_DOWN_M)
                 limit = drop_frames_fall
             else:
                 if i and carry.lowering[i - 1]:
                     up = False  # lifting again after a put-down: held up once more first
-                bad, limit = not held[i], drop_frames_carry
+                # A bulb the socket holds is not falling when the hand lets go of it.
+                bad, limit = not (held[i] or loop.object_fixed), drop_frames_carry
             if lifted[i]:
                 up = True
+                if stretches[k]["scored"]:
+                    taken = True
                 stretches[k]["picked_up"] = True
+            # Where the object is at the stretch's last frame decides held_to_end: held up in
+            # the hand (touching it is not enough: a lace end fallen back onto the table still
+            # touches the fingertips above it), in its fixture, or set down in the put-down.
+            stretches[k]["held_to_end"] = bool(
+                lifted[i] or loop.object_fixed
+                or (carry.lowering[i] and loop.object_supported and height <= PUT_DOWN_M))
             if up and bad:
                 miss += 1
                 if miss >= limit:
@@ -546,10 +760,25 @@ def run_episode(
     wall = time.perf_counter() - t0
     m = len(trace)
     picked = bool(stretches and stretches[0]["picked_up"])  # nothing to carry: no success
+    scored = [st for st in stretches if st["scored"]]
+    kind = _place_kind(profile, adl, labels[:m], carry.stretch[:m], spec)
+    fell = bool(terminated)
+    if scored and kind in ("table", "socket") and m == n and not (terminated or truncated):
+        # The episode's own terminated / truncated stay those of the plan's frames.
+        fell = _withdraw(loop, trace[-1]["actuation"], kind == "table")[0]
+    place = _placement(loop, kind, fell, pickup) if scored else {
+        "placed": None, "error_m": None, "tilt_deg": None, "checks": {}}
+    strict = bool(
+        m == n and not terminated and not truncated and scored and not drops
+        and all(st["picked_up"] and st["held_to_end"] and not st["drops"] for st in scored)
+        and place["placed"] is True)
     return EpisodeResult(
         adl=adl, object=loop.object_name, subject=None if plan.subject is None else
         str(plan.subject), trial=None if plan.trial is None else int(plan.trial), seed=seed,
-        success=bool(picked and not drops), picked_up=picked, drops=len(drops),
+        success=bool(picked and not drops), strict_success=strict, placed=place["placed"],
+        place_kind=kind if scored else None, place_error_m=place["error_m"],
+        place_tilt_deg=place["tilt_deg"], place_checks=place["checks"],
+        picked_up=picked, drops=len(drops),
         drop_frames=drops, stretches=stretches, lifted=lifted[:m], held=held[:m],
         carried=carry.stretch[:m] >= 0, safe_reasons=safe_reasons, fault_kinds=faults,
         n_frames=m, n_plan_frames=n, terminated=bool(terminated), truncated=bool(truncated),
