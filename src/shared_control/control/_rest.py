@@ -64,7 +64,7 @@ class RestWatch(BaseEstimator):
         Frames whose mean level at or above the threshold end the rest.
     """
 
-    def __init__(self, level_ratio: float = 0.6, enter_frames: int = 10,
+    def __init__(self, level_ratio: float = 0.8, enter_frames: int = 10,
                  exit_frames: int = 2) -> None:
         self.level_ratio = level_ratio
         self.enter_frames = enter_frames
