@@ -37,9 +37,8 @@ from joblib import Parallel, delayed
 from _provenance import commit, machine  # this directory
 from shared_control.control import RestWatch, SharedController
 from shared_control.data import default_profile
-from shared_control.data.synthetic import generate, generate_sessions
 from shared_control.experiments import metrics
-from shared_control.experiments.scoreboard import replay_session
+from shared_control.experiments.scoreboard import replay_session, user_data
 
 _HERE = Path(__file__).resolve().parent
 SEED = 0  # the tuning seed: never a reported figure
@@ -57,12 +56,8 @@ CANDIDATES = [
 
 
 def _user(profile, subject, difficulty, n_subjects, n_sessions, kernels):
-    train = generate(profile, n_subjects=n_subjects, seed=SEED, difficulty=difficulty,
-                     trials=range(4)).select(subject=subject)
-    sessions = [s for s in generate_sessions(profile, n_subjects=n_subjects,
-                                             n_sessions=n_sessions, seed=SEED,
-                                             difficulty=difficulty, first_trial=4)
-                if s.subject == subject]
+    train, sessions = user_data(profile, subject, seed=SEED, difficulty=difficulty,
+                                n_subjects=n_subjects, n_sessions=n_sessions)
     base = SharedController(profile, n_kernels=kernels, random_state=0).fit(train)
     params = base.get_params(deep=False)
     params.pop("profile")

@@ -41,7 +41,7 @@ from shared_control.data.synthetic import generate, generate_sessions
 from shared_control.experiments._metric_inputs import DecisionStream, TrialTruth
 from shared_control.experiments.metrics import TrialMetrics, evaluate, summarize
 
-__all__ = ["closed_loop_session", "replay_session", "run", "wilson"]
+__all__ = ["closed_loop_session", "replay_session", "run", "user_data", "wilson"]
 
 _NO_CONTACT = FORCE_STATES[0]
 
@@ -191,17 +191,27 @@ def closed_loop_session(env, controller, session: Session, profile, *, seed: int
             "sim_wall_s": wall, "n_stepped": run.n_frames}
 
 
-def _subject(profile, subject: str, *, seed: int, difficulty: float, n_subjects: int,
-             n_train: int, n_sessions: int, params: dict, closed_loop: bool,
-             max_sessions_closed: int | None) -> dict[str, Any]:
-    """Fit one user's controller and run all of that user's sessions (one worker)."""
-    t0 = time.perf_counter()
+def user_data(profile, subject: str, *, seed: int, difficulty: float, n_subjects: int,
+              n_train: int = 4, n_sessions: int = 5):
+    """One user's data of the protocol: ``(train, sessions)``, the training trials
+    ``0 .. n_train - 1`` of every ADL (a Dataset) and the user's continuous sessions (trials
+    ``n_train ..``)."""
     train = generate(profile, n_subjects=n_subjects, seed=seed, difficulty=difficulty,
                      trials=range(n_train)).select(subject=subject)
     sessions = [s for s in generate_sessions(profile, n_subjects=n_subjects,
                                              n_sessions=n_sessions, seed=seed,
                                              difficulty=difficulty, first_trial=n_train)
                 if s.subject == subject]
+    return train, sessions
+
+
+def _subject(profile, subject: str, *, seed: int, difficulty: float, n_subjects: int,
+             n_train: int, n_sessions: int, params: dict, closed_loop: bool,
+             max_sessions_closed: int | None) -> dict[str, Any]:
+    """Fit one user's controller and run all of that user's sessions (one worker)."""
+    t0 = time.perf_counter()
+    train, sessions = user_data(profile, subject, seed=seed, difficulty=difficulty,
+                                n_subjects=n_subjects, n_train=n_train, n_sessions=n_sessions)
     ctrl = SharedController(profile, **params).fit(train)
     fit_s = time.perf_counter() - t0
     out: dict[str, Any] = {"subject": subject, "fit_s": fit_s, "continuous": [], "reset": [],
