@@ -25,6 +25,8 @@ ALLOWED = {
     "control": {"hdc", "data", "recognition", "intent", "recall"},
     "sim": {"hdc", "data", "control"},
     "hardware": {"hdc", "data"},
+    "live": {"hdc", "data", "control", "sim", "hardware"},
+    "device": {"hdc", "data", "recognition", "intent", "recall", "control"},
     "experiments": {"hdc", "data", "recognition", "intent", "recall", "control", "sim",
                     "hardware"},
 }

@@ -29,19 +29,20 @@ import traceback
 from collections.abc import Callable, Sequence
 
 from shared_control import __version__
-from shared_control.cli import adapt, demo, evaluate, fit, generate, info, run, sim
+from shared_control.cli import adapt, demo, evaluate, fit, generate, info, live, run, sim, stream
 from shared_control.cli._common import EXIT_BAD_INPUT, EXIT_INTERNAL, Help, UsageError
 from shared_control.errors import SharedControlError
 
 __all__ = ["main"]
 
 #: The sub-command modules, in the order of ``shared-control --help``.
-_MODULES = (demo, evaluate, generate, fit, adapt, run, sim, info)
+_MODULES = (demo, evaluate, generate, fit, adapt, run, sim, stream, live, info)
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "demo": demo.cmd_demo, "evaluate": evaluate.cmd_evaluate, "generate": generate.cmd_generate,
     "fit": fit.cmd_fit, "adapt": adapt.cmd_adapt, "run": run.cmd_run, "sim": sim.cmd_sim,
-    "info": info.cmd_info}
+    "info": info.cmd_info, "stream": stream.cmd_stream,
+    "live": live.cmd_live}
 
 #: OSError numbers that come from the environment (disk, permissions, limits), not from a bug.
 _ENVIRONMENT_ERRNOS = frozenset(getattr(errno, n) for n in (
