@@ -62,3 +62,61 @@ def test_no_hand_prints_every_nth_decision():
 def test_unknown_hands_are_refused(spec, tiny_profile):
     with pytest.raises(ValueError, match="none, sim or rob0142:PORT"):
         make_hand(spec, tiny_profile, 0.05, "open_jar")
+
+
+class _FakeViewer:
+    def __init__(self):
+        self.syncs = 0
+        self.closed = False
+
+    def is_running(self):
+        return not self.closed
+
+    def sync(self):
+        self.syncs += 1
+
+    def close(self):
+        self.closed = True
+
+
+def test_the_sim_hand_opens_a_window_only_with_a_display(monkeypatch):
+    import mujoco.viewer
+
+    from shared_control.live._hands import SimHand
+
+    opened = []
+
+    def launch(model, data):
+        opened.append((model, data))
+        return _FakeViewer()
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", launch)
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    hand = SimHand("open_jar")
+    try:
+        assert hand.window is None and not opened  # offscreen without a display
+        hand.send("open_hand")
+    finally:
+        hand.close()
+    monkeypatch.setenv("DISPLAY", ":0")
+    hand = SimHand("open_jar")
+    try:
+        assert len(opened) == 1 and opened[0][0] is hand.env.unwrapped.model
+        hand.send("power_grasp")
+        hand.send("hold")
+        assert hand.window.syncs == 2  # the window follows every frame
+    finally:
+        hand.close()
+    assert hand.window.closed
+
+    def broken(model, data):
+        raise RuntimeError("no OpenGL")
+
+    monkeypatch.setattr(mujoco.viewer, "launch_passive", broken)
+    hand = SimHand("open_jar")  # a window that cannot open: offscreen, the hand still works
+    try:
+        assert hand.window is None
+        hand.send("open_hand")
+    finally:
+        hand.close()

@@ -9,6 +9,7 @@ relax posture after a lost link).
 
 from __future__ import annotations
 
+import os
 import sys
 import threading
 import time
@@ -163,10 +164,31 @@ class Rob0142Hand:
             pass
 
 
-class SimHand:
-    """The simulated Shadow hand (MuJoCo), offscreen; its contacts give the force state.
+def _open_window(env: Any) -> Any:
+    """MuJoCo's passive viewer on the scene when there is a display, else None (offscreen).
 
-    Every frame drives the actuation for one 50 ms frame (5 steps of 10 ms).
+    A viewer that cannot open (no OpenGL, a headless backend) is said once on standard error;
+    the session goes on offscreen.
+    """
+    if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        return None
+    try:
+        import mujoco.viewer
+
+        base = env.unwrapped
+        return mujoco.viewer.launch_passive(base.model, base.data)
+    except Exception as exc:  # any failure to open a window leaves the hand offscreen
+        print(f"live: no simulator window ({type(exc).__name__}: {exc}); offscreen",
+              file=sys.stderr)
+        return None
+
+
+class SimHand:
+    """The simulated Shadow hand (MuJoCo); its contacts give the force state.
+
+    Every frame drives the actuation for one 50 ms frame (5 steps of 10 ms). With a display
+    (``DISPLAY`` or ``WAYLAND_DISPLAY`` set) the scene is shown in MuJoCo's viewer window,
+    updated every frame; without one it runs offscreen.
 
     Parameters
     ----------
@@ -174,11 +196,13 @@ class SimHand:
         The ADL whose object is on the table.
     period_s : float
         The frame period, seconds.
+    window : bool
+        Open the viewer window when there is a display.
     """
 
     name = "sim"
 
-    def __init__(self, adl: str, period_s: float = 0.05) -> None:
+    def __init__(self, adl: str, period_s: float = 0.05, window: bool = True) -> None:
         import gymnasium
 
         from shared_control.sim import ENV_ID, ClosedLoopEnv
@@ -189,12 +213,15 @@ class SimHand:
         self.n_steps = max(1, round(period_s / self.env.control_dt_s))
         self.errors = 0
         self.last_command_s: float | None = None
+        self.window = _open_window(self.env) if window else None
 
     def send(self, actuation: str, decision: Any = None) -> None:
         """Drive ``actuation`` for one frame."""
         name = actuation if actuation in self.env.actuations else "hold"
         self.env.actuate(name, n_steps=self.n_steps)
         self.last_command_s = time.perf_counter()
+        if self.window is not None and self.window.is_running():
+            self.window.sync()
 
     def safe(self, actuation: str) -> None:
         """Drive the safe actuation for one frame."""
@@ -209,7 +236,9 @@ class SimHand:
         return self.env.render_image()
 
     def close(self) -> None:
-        """Close the simulation."""
+        """Close the window and the simulation."""
+        if self.window is not None:
+            self.window.close()
         self.env.close()
 
 
