@@ -30,18 +30,19 @@ from collections.abc import Callable, Sequence
 
 from shared_control import __version__
 from shared_control.cli import adapt, demo, evaluate, fit, generate, info, live, run, sim, stream
+from shared_control.cli import export as export_cmd
 from shared_control.cli._common import EXIT_BAD_INPUT, EXIT_INTERNAL, Help, UsageError
 from shared_control.errors import SharedControlError
 
 __all__ = ["main"]
 
 #: The sub-command modules, in the order of ``shared-control --help``.
-_MODULES = (demo, evaluate, generate, fit, adapt, run, sim, stream, live, info)
+_MODULES = (demo, evaluate, generate, fit, adapt, run, sim, stream, live, info, export_cmd)
 
 _COMMANDS: dict[str, Callable[[argparse.Namespace], int]] = {
     "demo": demo.cmd_demo, "evaluate": evaluate.cmd_evaluate, "generate": generate.cmd_generate,
     "fit": fit.cmd_fit, "adapt": adapt.cmd_adapt, "run": run.cmd_run, "sim": sim.cmd_sim,
-    "info": info.cmd_info, "stream": stream.cmd_stream,
+    "info": info.cmd_info, "export": export_cmd.cmd_export, "stream": stream.cmd_stream,
     "live": live.cmd_live}
 
 #: OSError numbers that come from the environment (disk, permissions, limits), not from a bug.

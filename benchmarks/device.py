@@ -1,0 +1,235 @@
+"""The exported C library against the Python controller: sizes, instructions, host speed.
+
+For the ``full`` model (D = 10,000, 10,000 MiniRocket kernels) and the ``device`` preset (the
+``dim`` / ``n_kernels`` that ``benchmarks/device_preset.py`` chose, read from
+``benchmarks/results/device_preset.json``): fits a controller on trials 0-3 of one synthetic
+twin subject, exports it (``shared-control export``), and measures
+
+- flash and RAM: ``arm-none-eabi-size`` of the library's objects built for the Cortex-M4
+  (Thumb-2, hard float, ``-Os`` and ``-O2``; flash = code + tables), RAM = ``sizeof(sc_state)``;
+- instructions per decision: the harness runs the first ``--frames`` frames of a held-out
+  trial through ``sc_step`` on QEMU's ``mps2-an386`` with ``-icount shift=0`` and counts
+  each frame's instructions with SysTick; the figure is the heaviest frame (the frames of a
+  sub-task classification); ``est_ms_at_168mhz`` = instructions x CPI / 168 MHz with
+  ``--cpi`` (default 1.3, stated in the output and in docs/device.md);
+- host speed, side by side in one run: ``sc_step`` (ctypes call included) and
+  ``ControllerSession.step`` over the same held-out frames, alternating trial by trial, in
+  microseconds per frame (mean);
+- accuracies: the per-frame actuation accuracy of both fits on the held-out twin trials, from
+  ``benchmarks/results/device_preset.json`` (the Python controller with those parameters).
+
+Run::
+
+    NUMBA_CACHE_DIR=.numba-cache nice -n 10 .venv/bin/python benchmarks/device.py \\
+        --results benchmarks/results/device.json
+
+The last two lines are, for ``full`` and then ``device``:
+``flash_kb= ram_kb= insns_per_decision= est_ms_at_168mhz= host_us_per_step_c=
+host_us_per_step_py= acc_full= acc_device=``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from _provenance import ROOT, commit, machine
+from shared_control import device as cross
+from shared_control.control import SharedController
+from shared_control.data import FORCE_STATES, default_profile
+from shared_control.data.synthetic import generate
+from shared_control.device import HostLibrary, export_controller
+
+PRESET_RESULTS = ROOT / "benchmarks" / "results" / "device_preset.json"
+MHZ = 168.0
+
+
+def _time_py(ctl, trial) -> tuple[float, list]:
+    s = ctl.session()
+    clock = time.perf_counter
+    out = []
+    t0 = clock()
+    for t in range(trial.n_frames):
+        out.append(s.step(trial.emg[t], trial.acc[t], trial.force_state[t]).actuation)
+    return clock() - t0, out
+
+
+def _time_c(lib, trial) -> tuple[float, list]:
+    force = [FORCE_STATES.index(f) for f in trial.force_state]
+    lib.reset()
+    clock = time.perf_counter
+    out = []
+    t0 = clock()
+    for t in range(trial.n_frames):
+        out.append(int(lib.step(trial.emg[t], trial.acc[t], force[t])[1][3]))
+    return clock() - t0, out
+
+
+def _model(layers, name: str):
+    if name == "acc_adl":
+        return layers.acc_adl_model
+    kind, adl = name.split("/")
+    m = layers.per_adl[adl]
+    return m.subtask if kind == "subtask" else m.recent
+
+
+def score_errors(ctl, lib, trials, step: int = 9) -> dict:
+    """Largest relative error (to the largest |score| of the window) of the linear scores of
+    every classifier: the C library's fixed-point map, and float32 weights (the folded
+    ``coef / scale`` and offset rounded to float32, summed in float64: the best float32
+    weights can do)."""
+    out = {}
+    for mi, info in enumerate(lib.manifest["rockets"]):
+        m = _model(ctl.layers_, info["name"])
+        w = info["window"]
+        wins = np.stack([t.acc[e - w: e].T for t in trials
+                         for e in range(w, t.n_frames + 1, step)])
+        feats, ref = m.transform(wins), m.decision(wins)
+        coef_t = m.coef.T / m.scale[:, None]
+        off = m.intercept - (m.mean / m.scale) @ m.coef.T
+        f32 = feats.astype(np.float64) @ coef_t.astype(np.float32).astype(np.float64) \
+            + off.astype(np.float32)
+        c = np.stack([lib.rocket_window(mi, x)[1][: ref.shape[1]] for x in wins])
+        scale = np.abs(ref).max(axis=1)
+        out[info["name"]] = {
+            "windows": int(wins.shape[0]),
+            "fixed_point_max_rel": float((np.abs(c - ref).max(axis=1) / scale).max()),
+            "float32_weights_max_rel": float((np.abs(f32 - ref).max(axis=1) / scale).max()),
+            "same_labels": bool(np.array_equal(c.argmax(1), ref.argmax(1)))
+            if ref.shape[1] > 1 else bool(np.array_equal(c[:, 0] > 0, ref[:, 0] > 0))}
+    return out
+
+
+def tiny_score_errors(tmp: Path) -> dict:
+    """:func:`score_errors` of the tests' tiny controller (``tests/conftest.py``: D = 1024,
+    168 kernels, ``open_jar`` and ``drink_from_cup``, fitted on trials 0 and 1, scored on
+    trial 2), whose binary accelerometer ADL classifier is the hardest case for float32."""
+    profile = default_profile()
+    data = generate(profile, n_subjects=1, n_trials=3, seed=0,
+                    adls=["open_jar", "drink_from_cup"])
+    ctl = SharedController(profile, dim=1024, n_kernels=168, random_state=0)
+    ctl.fit(data.select(trials=[0, 1]))
+    export_controller(ctl, tmp / "tiny" / "c")
+    lib = HostLibrary(tmp / "tiny" / "c", tmp / "tiny" / "host")
+    return score_errors(ctl, lib, data.select(trials=[2]).trials)
+
+
+def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
+    """Every figure of one preset."""
+    profile = default_profile()
+    t0 = time.perf_counter()
+    ctl = SharedController(profile, random_state=0, **params)
+    ctl.fit(data.select(trials=[0, 1, 2, 3]))
+    fit_s = time.perf_counter() - t0
+    ctl.warm_up()
+    report = export_controller(ctl, tmp / name / "c")
+    lib = HostLibrary(tmp / name / "c", tmp / name / "host")
+    held = data.select(trials=[4]).trials
+    py_s = c_s = 0.0
+    n = same = 0
+    names = lib.manifest["actuations"]
+    for trial in held:  # alternating, so both see the same machine load
+        dt, py_act = _time_py(ctl, trial)
+        py_s += dt
+        dt, c_act = _time_c(lib, trial)
+        c_s += dt
+        n += trial.n_frames
+        # sc_step has no trackers or policy yet: how often its pipeline decision is what the
+        # session sends (docs/device.md)
+        same += sum(a == (names[c] if c >= 0 else None) for a, c in zip(py_act, c_act,
+                                                                          strict=True))
+    row = {"preset": name, "params": params, "fit_s": fit_s, "table_bytes": report.table_bytes,
+           "state_bytes": report.state_bytes, "n_features": report.n_features,
+           "host_frames": n, "host_us_per_step_py": 1e6 * py_s / n,
+           "host_us_per_step_c": 1e6 * c_s / n, "same_actuation_as_session": same / n,
+           "table_parts": report.parts, "score_errors": score_errors(ctl, lib, held),
+           "cortex_m4": {}}
+    trial = held[0]
+    k = min(args.frames, trial.n_frames)
+    force = np.array([FORCE_STATES.index(f) for f in trial.force_state[:k]])
+    vec = tmp / name / "vectors.h"
+    cross.write_vectors(vec, trial.emg[:k], trial.acc[:k], force)
+    lib.reset()
+    want = np.array([[r, *d] for r, d in (lib.step(trial.emg[t], trial.acc[t], int(force[t]))
+                                         for t in range(k))])
+    for opt in ("-Os", "-O2"):
+        b = cross.cross_build(tmp / name / "c", vec, tmp / name / f"arm{opt}", opt)
+        entry = {"library_text": b.library_text, "library_data": b.library_data,
+                 "library_bss": b.library_bss, "flash_bytes": b.flash_bytes}
+        try:
+            run = cross.parse_run(cross.run_qemu(b.elf, timeout_s=args.qemu_timeout))
+        except RuntimeError as exc:
+            entry["qemu_error"] = str(exc)[:500]
+        else:
+            insns = run.step_insns()
+            work = run.decisions[:, 7]
+            entry.update({
+                "same_decisions_as_host": bool(np.array_equal(run.decisions[:, :8], want[:, :8])),
+                "insns_per_decision": int(insns.max()),
+                "insns_emg_only_frame": int(np.median(insns[work == 0])) if (work == 0).any()
+                else None,
+                "insns_by_work": {str(int(w)): int(insns[work == w].max())
+                                  for w in sorted(set(work.tolist()))},
+                "insns_every_kernel_once": run.full_decision_insns,
+                "state_bytes_on_device": run.state_bytes})
+        row["cortex_m4"][opt] = entry
+        print(f"{name} {opt}: {entry}", flush=True)
+    return row
+
+
+def _line(row: dict, acc: dict, cpi: float) -> str:
+    m4 = row["cortex_m4"]["-O2"]
+    insns = m4.get("insns_per_decision")
+    est = "nan" if insns is None else f"{insns * cpi / (MHZ * 1e3):.2f}"
+    return (f"flash_kb={m4['flash_bytes'] / 1024:.1f} ram_kb={row['state_bytes'] / 1024:.1f} "
+            f"insns_per_decision={insns} est_ms_at_168mhz={est} "
+            f"host_us_per_step_c={row['host_us_per_step_c']:.1f} "
+            f"host_us_per_step_py={row['host_us_per_step_py']:.1f} "
+            f"acc_full={acc['full']:.4f} acc_device={acc['device']:.4f}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--results", type=Path, help="write the JSON results here")
+    ap.add_argument("--frames", type=int, default=160, help="frames run on QEMU")
+    ap.add_argument("--cpi", type=float, default=1.3,
+                    help="cycles per instruction assumed for the Cortex-M4 estimate")
+    ap.add_argument("--qemu-timeout", type=float, default=900.0)
+    args = ap.parse_args(argv)
+    why = cross.cross_tools()
+    if why is not None:
+        print(f"Cortex-M4 tools: {why}")
+        return 2
+    chosen = json.loads(PRESET_RESULTS.read_text())
+    preset = chosen["preset"]
+    rows_by = {(r["dim"], r["n_kernels"]): r for r in chosen["rows"]}
+    acc = {"full": rows_by[(10_000, 10_000)]["accuracy"],
+           "device": rows_by[(preset["dim"], preset["n_kernels"])]["accuracy"]}
+    data = generate(default_profile(), n_subjects=1, n_trials=5, seed=0)
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        tiny = tiny_score_errors(Path(tmp))
+        for name, params in (("full", {"dim": 10_000, "n_kernels": 10_000}),
+                             ("device", {"dim": preset["dim"],
+                                         "n_kernels": preset["n_kernels"]})):
+            rows.append(measure(name, params, data, Path(tmp), args))
+    result = {"script": "benchmarks/device.py", "argv": sys.argv[1:], "commit": commit(),
+              "machine": machine(), "cpi": args.cpi, "mhz": MHZ, "accuracy": acc,
+              "accuracy_source": "benchmarks/results/device_preset.json", "rows": rows,
+              "tiny_score_errors": tiny}
+    if args.results:
+        args.results.write_text(json.dumps(result, indent=1) + "\n")
+    print(f"CPI assumed: {args.cpi}; est_ms_at_168mhz = insns_per_decision x CPI / 168 MHz")
+    for row in rows:
+        print(_line(row, acc, args.cpi))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
