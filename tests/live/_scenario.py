@@ -107,15 +107,16 @@ def main() -> int:
     result: dict = {"name": name, "n_frames": trial.n_frames}
     n = trial.n_frames
 
-    if name == "equivalence":
+    if name in ("equivalence", "markers"):
         sc = [sys.executable, "-m", "shared_control.cli"]
+        labels = ["--truth", "eqTruth"] if name == "equivalence" else ["--markers", "eqTruth"]
         stream = subprocess.Popen([*sc, "stream", "--replay", trial_file, "--trial", "0",
                                    "--emg", "mav", "--prefix", "eq", "--wait-s", "30"],
                                   stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
         live = subprocess.run([*sc, "live", "--model", model, "--emg", "eqEMG", "--acc",
                                "eqACC", "--force", "eqForceState", "--hand", "none",
                                "--record", str(work / "rec.h5"), "--idle-exit-s", "1.5",
-                               "--adl", "open_jar", "--max-lag-s", "2", "--truth", "eqTruth",
+                               "--adl", "open_jar", "--max-lag-s", "2", *labels,
                                "--wait-s", "20"], capture_output=True, text=True, timeout=100)
         _out, err = stream.communicate(timeout=60)
         result |= {"live_rc": live.returncode, "live_stderr": live.stderr,

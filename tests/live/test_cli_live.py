@@ -53,3 +53,13 @@ def test_stream_refuses_a_trial_out_of_range(live_files, capsys):
     _, trial = live_files
     assert main(["stream", "--replay", str(trial), "--trial", "3"]) == 2
     assert "--trial 3 out of range" in _last_line(capsys)
+
+
+def test_markers_need_a_recording_and_one_label_stream(live_files, tmp_path, capsys):
+    model, _ = live_files
+    base = ["live", "--model", str(model), "--emg", "e", "--acc", "a"]
+    assert main([*base, "--markers", "m"]) == 2
+    assert "--markers labels a recording: give --record FILE.h5" in _last_line(capsys)
+    assert main([*base, "--markers", "m", "--truth", "t", "--record",
+                 str(tmp_path / "r.h5")]) == 2
+    assert "name different streams" in _last_line(capsys)

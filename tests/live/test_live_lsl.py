@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 
 import h5py
+import numpy as np
 import pytest
 
 from shared_control.cli import main
@@ -63,6 +64,26 @@ def test_stream_then_live_decides_frame_by_frame_as_run_replay(scenario, live_fi
     # the raw streams are there with their LSL timestamps
     x, t = rec.streams["emg"]
     assert x.shape == (trial.n_frames, trial.emg.shape[1]) and (t[1:] > t[:-1]).all()
+
+
+def test_markers_label_the_recording_so_adapt_takes_it(scenario, live_files):
+    p, work = scenario("markers")
+    r = _ran(p, work)
+    assert r["stream_rc"] == 0, r["stream_stderr"][-2000:]
+    assert r["live_rc"] == 0, r["live_stderr"][-2000:]
+    trial = Dataset.load(live_files[1]).trials[0]
+    ds = Dataset.load(work / "rec.h5")
+    got = ds.trials[0]
+    assert ds.meta["labels"] == "markers" and got.adl == trial.adl
+    # each frame carries the label its marker gave (published at the frame's timestamp)
+    assert list(got.subtask) == list(trial.subtask)
+    assert (np.diff(got.segment) >= 0).all()
+    # labelled, the recording recalibrates a saved model as any trial would
+    from shared_control.control import SharedController
+
+    ctrl = SharedController.load(live_files[0])
+    ctrl.adapt(ds)
+    assert ctrl.session().step(got.emg[0], got.acc[0], "no_contact").frame == 0
 
 
 def test_wrong_channel_count_exits_2_naming_the_stream_and_both_counts(scenario,

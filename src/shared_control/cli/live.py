@@ -58,6 +58,10 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
     p.add_argument("--truth", metavar="NAME", default=None,
                    help="LSL text stream of the frames' labels (stream publishes PREFIXTruth), "
                    "shown in the view and printed beside the decisions")
+    p.add_argument("--markers", metavar="NAME", default=None,
+                   help="LSL text stream of labels (\"SUBTASK\" or \"ADL SUBTASK\", each until "
+                   "the next) that label the recorded frames, so fit and adapt take the "
+                   "recording; shown as the truth when --truth is not given")
     p.add_argument("--hand", type=_hand, default="none",
                    help="rob0142:PORT (the ROB0142 on a serial port), sim (the MuJoCo hand) or "
                    "none (decisions printed)")
@@ -82,7 +86,8 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                    "the table (default: the model's first ADL)")
     p.add_argument("--subject", default="live", help="subject name of the recorded trial")
     p.add_argument("--adl", default=None, help="the ADL the recorded session is of (default: "
-                   "the model's first ADL); its sub-task labels are the controller's decisions")
+                   "the model's first ADL); its sub-task labels are the controller's decisions "
+                   "unless --markers gives them")
     p.add_argument("--wait-s", type=_seconds, default=10.0,
                    help="seconds to wait for each stream to appear")
     p.add_argument("--max-lag-s", type=_seconds, default=0.25,
@@ -163,6 +168,11 @@ def cmd_live(args: argparse.Namespace) -> int:
         raise UsageError("--calibrate-force needs --force NAME (the pressure stream)")
     if not args.calibrate_force and (not args.emg or not args.acc):
         raise UsageError("--emg NAME and --acc NAME are required")
+    if args.markers and args.truth and args.markers != args.truth:
+        raise UsageError(f"--markers {args.markers} and --truth {args.truth} name different "
+                         "streams: the marker stream is shown as the truth; give one")
+    if args.markers and args.record is None:
+        raise UsageError("--markers labels a recording: give --record FILE.h5")
     if args.record is not None:
         for p in (args.record, sidecar_path(args.record)):
             if p.is_file() and not p.is_symlink() and not args.overwrite:
@@ -190,7 +200,10 @@ def cmd_live(args: argparse.Namespace) -> int:
                "acc": open_stream("acc", "--acc", args.acc, wait_s=args.wait_s, n_channels=3,
                                   frame_rate_hz=rate)}
     # (the force inlet opens last: `stream` waits for it before the first frame goes out)
-    truth = (open_markers("--truth", args.truth, wait_s=args.wait_s) if args.truth else None)
+    truth = None
+    if args.markers or args.truth:
+        opt = "--markers" if args.markers else "--truth"
+        truth = open_markers(opt, args.markers or args.truth, wait_s=args.wait_s)
     estimator = None
     if args.force:
         streams["force"] = open_stream("force", "--force", args.force, wait_s=args.wait_s,
@@ -227,7 +240,8 @@ def cmd_live(args: argparse.Namespace) -> int:
                                 {r: (s.description.n_channels, s.description.__dict__)
                                  for r, s in streams.items()}, meta, adl=rec_adl,
                                 subtasks=ctl.profile.subtasks(rec_adl), subject=args.subject,
-                                overwrite=args.overwrite)
+                                overwrite=args.overwrite,
+                                labels="markers" if args.markers else "controller")
         if args.view:
             view = LiveView(ctl, save=args.view_save, hand=hand)
     except BaseException:

@@ -155,6 +155,7 @@ class LiveRunner:
         self.truth = truth
         self._truth_early: list[tuple[str, float]] = []
         self._truth_at: dict[int, str] = {}
+        self.marker: str | None = None  # the latest label of the truth / marker stream
         self.summary = LiveSummary()
         self._decide: list[float] = []
         self._step: list[float] = []
@@ -181,6 +182,8 @@ class LiveRunner:
         label = None
         if self.truth is not None:
             label = self._truth_at.pop(fr.index, None)
+            if label is not None:
+                self.marker = label  # a marker labels the frames until the next one
             for k in [k for k in self._truth_at if k < fr.index]:
                 del self._truth_at[k]
             if hasattr(self.hand, "truth"):
@@ -194,7 +197,7 @@ class LiveRunner:
         if self.keep:
             s.decisions.append(d)
         if self.recorder is not None:
-            self.recorder.add_frame(fr, fr.emg, fr.acc, fs, ts, d)
+            self.recorder.add_frame(fr, fr.emg, fr.acc, fs, ts, d, marker=self.marker)
         if self.view is not None:
             self.view.frame(fr, d, fs, truth=label)
         return d

@@ -6,10 +6,13 @@ last flush period and both files still load:
 
 - ``FILE.h5``, a dataset file of the project's format (``docs/data-format.md``) holding one
   trial: the frames given to the controller (EMG MAV, accelerometer, the force state). Its ADL
-  is the one named when recording, its sub-task labels the controller's own decisions (the
-  decided current sub-task when it belongs to that ADL, else the label before it; the meta
-  says ``"labels": "controller"``): valid labels, so that ``run --replay`` reads the file, but
-  not the truth; relabel it before ``fit`` or ``adapt``. Frames with non-finite values are
+  is the one named when recording. Its sub-task labels are, with ``labels="markers"``
+  (``live --markers NAME``), those of an LSL marker stream: each marker (``"SUBTASK"`` or
+  ``"ADL SUBTASK"``) labels the frames from its timestamp until the next one, so ``fit`` and
+  ``adapt`` take the file as it is; otherwise the controller's own decisions (the decided
+  current sub-task when it belongs to that ADL, else the label before it): valid labels, so
+  that ``run --replay`` reads the file, but not the truth. The meta says which
+  (``"labels": "markers"`` or ``"controller"``). Frames with non-finite values are
   stored with the last finite frame in their place (the format holds finite numbers only). A
   clean stop rewrites the file once through :meth:`Dataset.save`, adding the checksums.
 - ``FILE.live.h5`` (:data:`LIVE_FORMAT`), everything else: each input stream's samples with
@@ -112,6 +115,8 @@ class Recorder:
         Subject of the recorded trial.
     overwrite : bool
         Replace existing files.
+    labels : {"controller", "markers"}
+        Where the sub-task labels come from (see the module docstring).
     flush_every_s : float
         Seconds between flushes (at most 1).
 
@@ -125,7 +130,10 @@ class Recorder:
                  streams: dict[str, tuple[int, dict[str, Any]]], meta: dict[str, Any],
                  adl: str = UNLABELLED, subtasks: Sequence[str] = (UNLABELLED,),
                  subject: str = "live", overwrite: bool = False,
-                 flush_every_s: float = 0.5) -> None:
+                 flush_every_s: float = 0.5, labels: str = "controller") -> None:
+        if labels not in ("controller", "markers"):
+            raise ValueError(f"labels must be 'controller' or 'markers', got {labels!r}")
+        self.labels = labels
         self.path, self.live_path = Path(path), sidecar_path(path)
         for p in (self.path, self.live_path):
             if p.is_symlink() or p.is_dir():
@@ -142,7 +150,7 @@ class Recorder:
         self._label = self.subtasks[0]
         self._segment = 0
         self.closed = False
-        meta_json = json.dumps({"live": self.meta, "labels": "controller"}, allow_nan=False)
+        meta_json = json.dumps({"live": self.meta, "labels": labels}, allow_nan=False)
 
         f = self.data_file = h5py.File(self.path, "w")
         f.attrs["format"] = FORMAT_NAME
@@ -212,8 +220,10 @@ class Recorder:
         cols["time_s"].rows.extend(np.asarray(times, dtype=np.float64))
 
     def add_frame(self, frame: Any, emg: np.ndarray, acc: np.ndarray, force_state: str,
-                  timestamp_s: float, decision: Decision) -> None:
-        """Record one stepped frame (exactly as given to ``step``) and its decision."""
+                  timestamp_s: float, decision: Decision, marker: str | None = None) -> None:
+        """Record one stepped frame (exactly as given to ``step``) and its decision;
+        ``marker`` is the latest label of the marker stream (used with
+        ``labels="markers"``)."""
         emg = np.asarray(emg, dtype=np.float64).ravel()
         acc = np.asarray(acc, dtype=np.float64).ravel()
         fc = self.frame_cols
@@ -247,7 +257,11 @@ class Recorder:
         tc = self.trial_cols
         tc["emg"].rows.append(self._held_emg)
         tc["acc"].rows.append(self._held_acc)
-        label = decision.subtask if decision.subtask in self.subtasks else self._label
+        if self.labels == "markers":
+            named = marker.split()[-1] if marker and marker.split() else None
+            label = named if named in self.subtasks else self._label
+        else:
+            label = decision.subtask if decision.subtask in self.subtasks else self._label
         if label != self._label:
             self._label = label
             self._segment += 1
