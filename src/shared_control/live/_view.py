@@ -12,7 +12,9 @@ What is sent, on the timeline ``time`` (seconds on the frame grid) and ``frame``
 - ``hand``: a picture of the simulated hand every ``image_every`` frames (``--hand sim``).
 
 Numbers are buffered and sent as columns (``rerun.send_columns``) every ``chunk_frames``
-frames, not one call per sample.
+frames, not one call per sample. The layout is sent first (:func:`layout`): the EMG envelopes,
+the accelerometer, the confidences and the safe flag as time series on the left; the text
+timelines (ADL, sub-task, actuation, force state, truth) and the hand on the right.
 """
 
 from __future__ import annotations
@@ -28,6 +30,28 @@ from shared_control.errors import SharedControlError
 __all__ = ["LiveView", "check_rerun"]
 
 GROUP = 8  # EMG channels per envelope line
+
+
+def layout() -> Any:
+    """The viewer's layout of a live session (a rerun blueprint)."""
+    import rerun.blueprint as rrb
+
+    return rrb.Blueprint(
+        rrb.Horizontal(
+            rrb.Vertical(
+                rrb.TimeSeriesView(origin="/emg", name="EMG envelope, mV (groups of 8)"),
+                rrb.TimeSeriesView(origin="/acc", name="accelerometer, g"),
+                rrb.TimeSeriesView(origin="/confidence", name="confidence per layer"),
+                rrb.TimeSeriesView(origin="/safe", name="safe decision"),
+            ),
+            rrb.Vertical(
+                rrb.TextLogView(origin="/", name="ADL, sub-task, actuation, force, truth"),
+                rrb.Spatial2DView(origin="/hand", name="hand"),
+            ),
+            column_shares=[2, 1],
+        ),
+        collapse_panels=True,
+    )
 
 
 def check_rerun() -> None:
@@ -76,6 +100,7 @@ class LiveView:
                 raise SharedControlError(f"--view: could not start the rerun viewer "
                                          f"({str(exc).splitlines()[0]}); write the view to a "
                                          f"file with --view-save FILE.rrd") from None
+        rr.send_blueprint(layout())
         self.n_groups = max(1, -(-int(controller.n_emg_channels_) // GROUP))
         self.hand = hand if hasattr(hand, "image") else None
         self.chunk, self.image_every = max(1, int(chunk_frames)), max(1, int(image_every))
