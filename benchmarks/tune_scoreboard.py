@@ -58,8 +58,9 @@ def _user(profile, subject, difficulty, n_subjects, n_sessions, kernels, candida
             ctrl = SharedController.from_layers(profile, base.layers_,
                                                 **params | settings(json.dumps(text)))
             closed, rec, eps = [], [], []
+            first = name == candidates[0][0]  # the oracle plays once: it is the same for all
             for s in sessions:
-                r = closed_loop_session(env, ctrl, s, profile, seed=SEED)
+                r = closed_loop_session(env, ctrl, s, profile, seed=SEED, oracle=first)
                 closed.append(r["metrics"])
                 eps.extend(r["episodes"])
                 rec.append(metrics.evaluate(
@@ -99,6 +100,9 @@ def main(argv: list[str] | None = None) -> None:
             closed = metrics.summarize([m for u in users for m in u[name]["closed"]])
             rec = metrics.summarize([m for u in users for m in u[name]["recorded"]])
             eps = [e for u in users for e in u[name]["episodes"]]
+            oracle = [e for u in users for e in u[candidates[0][0]]["episodes"]]
+            eps = [e | {k: o[k] for k in o if k.startswith("oracle_")}
+                   for e, o in zip(eps, oracle, strict=True)]
             n = len(eps)
             row = {"closed_loop_acc": closed["accuracy"],
                    "strict_success": sum(e["strict_success"] for e in eps) / n,

@@ -261,7 +261,7 @@ class FrameTracker(BaseEstimator):
     ``exp(-period / duration)`` instead of the gamma durations.
     """
 
-    def __init__(self, force_weight: float = 1.0, emg_weight: float = 0.35,
+    def __init__(self, force_weight: float = 0.5, emg_weight: float = 0.35,
                  held_weight: float = 1.0, recent_weight: float = 0.7,
                  own_grip: float = 0.5, onset_frames: int = 3) -> None:
         self.force_weight = force_weight
