@@ -72,6 +72,29 @@ def _describe(info: Any) -> StreamDescription:
                              info.hostname(), unit, content)
 
 
+#: Seconds between two readings of a source's clock offset (``time_correction``): liblsl keeps
+#: the estimate up to date in the background, so a long session follows the source's drift.
+RESYNC_S = 5.0
+#: A new offset estimate further than this from the last one is taken for a bad estimate and
+#: ignored (s); a real drift moves by microseconds per second.
+MAX_OFFSET_STEP_S = 0.5
+
+
+def _resync(stream: Any) -> None:
+    """Read the source's clock offset again once :data:`RESYNC_S` have passed (best effort: a
+    failed or implausible reading keeps the last one)."""
+    now = time.perf_counter()
+    if now - stream._synced_s < RESYNC_S:
+        return
+    stream._synced_s = now
+    try:
+        offset = float(stream.inlet.time_correction(timeout=0.01))
+    except Exception:  # no fresh estimate within the timeout: keep the last one
+        return
+    if np.isfinite(offset) and abs(offset - stream.offset_s) <= MAX_OFFSET_STEP_S:
+        stream.offset_s = offset
+
+
 class InputStream:
     """One opened input stream: its description, its inlet and its clock offset.
 
@@ -86,8 +109,8 @@ class InputStream:
     description : StreamDescription
         What the stream declares.
     offset_s : float
-        The LSL clock offset of its source (``time_correction``) measured when it was opened,
-        added to every timestamp.
+        The LSL clock offset of its source (``time_correction``), added to every timestamp:
+        measured when it was opened and read again every :data:`RESYNC_S` seconds.
     scale : float
         Factor applied to every sample (the accelerometer's unit to g).
     """
@@ -97,6 +120,7 @@ class InputStream:
         self.role, self.option = role, option
         self.inlet, self.description = inlet, description
         self.offset_s, self.scale = float(offset_s), float(scale)
+        self._synced_s = time.perf_counter()
         self.force_role: str | None = None
         dtype = {"float32": np.float32, "int32": np.int32, "int16": np.int16, "int8": np.int8,
                  "int64": np.int64}.get(description.channel_format, np.float64)
@@ -110,6 +134,7 @@ class InputStream:
 
     def pull(self) -> tuple[np.ndarray, np.ndarray]:
         """Every sample available now (no waiting): ``(samples (n, n_channels), times (n,))``."""
+        _resync(self)
         _, ts = self.inlet.pull_chunk(timeout=0.0, max_samples=self._buf.shape[0],
                                       dest_obj=self._buf)
         n = len(ts)
@@ -234,9 +259,11 @@ class MarkerStream:
                  offset_s: float) -> None:
         self.option, self.inlet, self.description = option, inlet, description
         self.offset_s = float(offset_s)
+        self._synced_s = time.perf_counter()
 
     def pull(self) -> list[tuple[str, float]]:
         """Every marker available now: ``(text, LSL time)`` pairs."""
+        _resync(self)
         data, ts = self.inlet.pull_chunk(timeout=0.0, max_samples=1024)
         return [(str(d[0])[:200], float(t) + self.offset_s)
                 for d, t in zip(data or [], ts or [], strict=False) if d]
