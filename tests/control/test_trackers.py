@@ -54,7 +54,7 @@ RELEASE = np.array([0.02, 0.02, 0.06, 0.9])  # "release", 15 times more likely t
 def _release_belief(own_grip: float, start: int = 2, v: AdlView | None = None) -> float:
     """Belief in release after the classifier has said "release" for 4 ticks while the hand
     still grips, after one tick that made ``start`` (place) the tracked sub-task."""
-    run = FrameTracker(own_grip=own_grip).start(
+    run = FrameTracker(force_weight=1.0, own_grip=own_grip).start(
         view() if v is None else v, Timing(3, 100, 100, 40))
     onehot = np.full(4, 0.001)
     onehot[start] = 1.0
@@ -76,7 +76,7 @@ def test_own_grip_lets_a_gripping_hand_move_on_to_the_release():
 
 
 def _from_reach(v: AdlView) -> float:
-    run = FrameTracker(own_grip=0.5).start(
+    run = FrameTracker(force_weight=1.0, own_grip=0.5).start(
         v, Timing(3, 100, 100, 40))
     onehot = np.array([1.0, 0.001, 0.001, 0.001])
     run.belief = onehot / onehot.sum()
@@ -115,7 +115,7 @@ def test_own_grip_changes_only_the_held_states_of_the_letgo_subtasks():
 @pytest.mark.parametrize("bad", [-0.1, 1.5, True, "half"])
 def test_own_grip_is_checked(bad):
     with pytest.raises(ValueError, match="own_grip"):
-        FrameTracker(own_grip=bad).check()
+        FrameTracker(force_weight=1.0, own_grip=bad).check()
 
 
 @pytest.mark.parametrize("spread", [None, 6.0])  # memoryless, or gamma durations

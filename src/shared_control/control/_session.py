@@ -222,7 +222,10 @@ class ControllerSession:
                 self._last_ts = ts
             if self._rest is not None:
                 if self._rest.update(emg, fs not in (None, "no_contact")):
-                    self._restart_windows()  # what the windows hold was the last activity
+                    # what the windows hold was the last activity, and the empty hand at rest
+                    # holds nothing: the next activity starts as a stream does
+                    self._restart_windows()
+                    self._hold_frames, self._held_ever = 0, False
                 if self._rest.resting:  # nothing is pushed; a fault still gets the fail-safe
                     return (self._decide(frame, faults, fs, ts) if faults
                             else self._plan.policy.rest(frame, fs, ts))
