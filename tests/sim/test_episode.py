@@ -6,7 +6,6 @@ import gymnasium
 import numpy as np
 import pytest
 
-from shared_control.data import default_profile
 from shared_control.errors import SharedControlError, UnknownLabelError
 from shared_control.sim import (
     ENV_ID,
@@ -20,18 +19,6 @@ from shared_control.sim import (
 )
 from shared_control.sim._script import carry_plan, grasp_and_lift
 from shared_control.sim.episode import habitual_plan, scripted_episode
-
-
-@pytest.fixture(scope="module")
-def env():
-    e = gymnasium.make(ENV_ID)
-    yield e
-    e.close()
-
-
-@pytest.fixture(scope="module")
-def profile():
-    return default_profile()
 
 
 def _head(plan, first_subtask_after_lift):

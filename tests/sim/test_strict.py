@@ -4,12 +4,10 @@ Also the bulb's socket (the ``screw_in`` loops with the bulb at the hand) and a 
 continued across episodes (``reset_driver=False``).
 """
 
-import gymnasium
 import numpy as np
 import pytest
 
-from shared_control.data import default_profile
-from shared_control.sim import ENV_ID, EpisodePlan, OracleController, run_episode
+from shared_control.sim import EpisodePlan, OracleController, run_episode
 from shared_control.sim._scene import OBJECTS, object_for_adl
 from shared_control.sim._script import carry_plan
 from shared_control.sim.episode import (
@@ -18,18 +16,6 @@ from shared_control.sim.episode import (
     _place_kind,
     habitual_plan,
 )
-
-
-@pytest.fixture(scope="module")
-def env():
-    e = gymnasium.make(ENV_ID)
-    yield e
-    e.close()
-
-
-@pytest.fixture(scope="module")
-def profile():
-    return default_profile()
 
 
 class _Override:

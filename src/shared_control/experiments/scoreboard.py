@@ -31,6 +31,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import gymnasium
 import numpy as np
 from joblib import Parallel, delayed
 
@@ -40,6 +41,7 @@ from shared_control.data import FORCE_STATES, Session, default_profile
 from shared_control.data.synthetic import generate, generate_sessions
 from shared_control.experiments._metric_inputs import DecisionStream, TrialTruth
 from shared_control.experiments.metrics import TrialMetrics, evaluate, summarize
+from shared_control.sim import ENV_ID, OracleController, run_episode
 
 __all__ = ["closed_loop_session", "replay_session", "run", "user_data", "wilson"]
 
@@ -144,8 +146,6 @@ def closed_loop_session(env, controller, session: Session, profile, *, seed: int
         ``oracle_drops``), ``sim_wall_s``, ``n_stepped`` (frames the one controller session
         stepped: the whole session).
     """
-    from shared_control.sim import OracleController, run_episode  # the sim is heavy to import
-
     run = controller.session()
     driver = _Continuing(run)
     n = session.n_frames
@@ -225,10 +225,6 @@ def _subject(profile, subject: str, *, seed: int, difficulty: float, n_subjects:
                                          TrialTruth.from_trial(trial), profile))
     out["replay_s"] = time.perf_counter() - t1
     if closed_loop:
-        import gymnasium
-
-        from shared_control.sim import ENV_ID
-
         env = gymnasium.make(ENV_ID)
         t2 = time.perf_counter()
         try:

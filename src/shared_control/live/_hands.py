@@ -16,6 +16,11 @@ import time
 from collections.abc import Callable
 from typing import Any, TextIO
 
+import gymnasium
+
+from shared_control.hardware import Rob0142
+from shared_control.sim import ENV_ID, ClosedLoopEnv
+
 __all__ = ["NoHand", "Rob0142Hand", "SimHand", "make_hand"]
 
 
@@ -92,8 +97,6 @@ class Rob0142Hand:
     def __init__(self, port: str, profile: Any, period_s: float = 0.05,
                  on_error: Callable[[str], None] | None = None, driver: Any = None,
                  timeout_s: float = 0.05) -> None:
-        from shared_control.hardware import Rob0142
-
         self.driver = driver if driver is not None else Rob0142(
             port, profile=profile, timeout_s=timeout_s, retries=1)
         self.safe_actuation = profile.safe_actuation
@@ -203,10 +206,6 @@ class SimHand:
     name = "sim"
 
     def __init__(self, adl: str, period_s: float = 0.05, window: bool = True) -> None:
-        import gymnasium
-
-        from shared_control.sim import ENV_ID, ClosedLoopEnv
-
         self.env = ClosedLoopEnv(gymnasium.make(ENV_ID, adl=adl, render_mode="rgb_array",
                                                 max_episode_steps=10**9))
         self.env.reset(seed=0, options={"adl": adl})
