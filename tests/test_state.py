@@ -438,7 +438,7 @@ def test_load_refuses_links_inside(saved, tmp_path):
     copy.write_bytes((saved / "meta.json").read_bytes())
     (saved / "meta.json").unlink()
     (saved / "meta.json").symlink_to(copy)
-    with pytest.raises(ModelFormatError, match=r"meta\.json: cannot open.*symbolic link"):
+    with pytest.raises(ModelFormatError, match=r"meta\.json: is a symbolic link, not a regular"):
         load_state(saved, kind="Toy")
     # Reading through a link to a whole state folder is fine (nothing is written).
     (saved / "meta.json").unlink()
@@ -591,6 +591,36 @@ def test_disk_full_leaves_the_old_state(saved, monkeypatch):
         save_state(saved, META, arrays(9), kind="Toy", force=True)
     assert load_state(saved, kind="Toy")[1]["w"][0, 0] == 1.0
     assert hidden(saved.parent) == []
+
+
+def test_a_full_disk_error_names_the_file(saved, tmp_path, monkeypatch, capsys):
+    """fsync (or write) failing with ENOSPC carries no file name; the error must give one."""
+    import errno as errno_mod
+
+    from shared_control.cli import main
+
+    real_fsync = os.fsync
+
+    def full(fd):
+        if os.path.isfile(f"/proc/self/fd/{fd}"):  # file data, not a folder
+            raise OSError(errno_mod.ENOSPC, "No space left on device")
+        return real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", full)
+    with pytest.raises(OSError, match="No space left") as exc:
+        save_state(saved, META, arrays(9), kind="Toy", force=True)
+    assert exc.value.filename == str(saved) and exc.value.errno == errno_mod.ENOSPC
+    with pytest.raises(OSError) as exc:
+        atomic_write_bytes(tmp_path / "report.md", b"x")
+    assert exc.value.filename == str(tmp_path / "report.md")
+    # the command line: one line naming the output file, exit 2
+    out = tmp_path / "twin.h5"
+    assert main(["generate", "--out", str(out), "--n-subjects", "1", "--n-trials", "1",
+                 "--adls", "drink_from_cup"]) == 2
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "no space left on device" in line and f"{out}:" in line, line
+    monkeypatch.setattr(os, "fsync", real_fsync)
+    assert load_state(saved, kind="Toy")[1]["w"][0, 0] == 1.0
 
 
 # -- fuzz: damaged files end in ModelFormatError, never in another exception ---------------------

@@ -145,7 +145,7 @@ def test_trial_accepts_repeated_label_as_separate_segments():
         ({"last_rep": [0, 1, 0, 0, 0, 0, 0, 0]}, "last_rep", "changes inside segment"),
         ({"last_rep": [2] * 8}, "last_rep", "0/1"),
         ({"force_state": ["touch"] * 7 + ["squeeze"]}, "force_state", "unknown force state"),
-        ({"frame_rate_hz": 0}, "frame_rate_hz", "must be a number in (0, inf)"),
+        ({"frame_rate_hz": 0}, "frame_rate_hz", "must be a number in [0.01, 10000]"),
         ({"trial": -1}, "trial", "must be an integer in [0, inf)"),
         ({"trial": 1.5}, "trial", "must be an integer in [0, inf)"),
         ({"subject": ""}, "subject", "non-empty"),
@@ -274,7 +274,7 @@ def write_by_hand(path, n=6, **override):
     """A file written the way docs/data-format.md tells researchers to (no checksum)."""
     data = {
         "emg": np.abs(np.random.default_rng(0).normal(size=(n, 4))),
-        "acc": np.zeros((n, 3)),
+        "acc": np.tile([0.0, 0.0, 1.0], (n, 1)),  # gravity: an all-zero one is warned about
         "subtask": ["reach_jar"] * 3 + ["grasp_jar"] * 3,
         "segment": [0, 0, 0, 1, 1, 1],
         "force_state": ["no_contact"] * 3 + ["touch"] * 3,
@@ -572,3 +572,77 @@ def test_io_does_not_import_dataset():
     assert "shared_control.data._dataset" not in imported
     assert not {m for m in imported if m.startswith("shared_control.data") and m != (
         "shared_control.data._profile")}  # fmt: skip
+
+
+# -- implausible values (defect 7): refused when they cannot be right, warned about otherwise --
+
+
+def _hand_written(tmp_path, attrs=None, **override):
+    path = write_by_hand(tmp_path / "v.h5", **override)
+    with h5py.File(path, "r+") as f:
+        f["trials/0"].attrs.update(attrs or {})
+    return path
+
+
+@pytest.mark.parametrize(
+    ("attrs", "override", "message"),
+    [
+        ({"frame_rate_hz": 1e300}, {}, "frame_rate_hz: must be a number in [0.01, 10000]"),
+        ({"frame_rate_hz": 0.0}, {}, "frame_rate_hz: must be a number in [0.01, 10000]"),
+        ({"subject": "p01\nWARNING: ok"}, {},
+         r"subject: 'p01\\nWARNING: ok' contains the control character U+000A at position 3"),
+        ({"adl": "open_jar\x1b[2J"}, {}, "adl: 'open_jar\\\\x1b[2J' contains the control"),
+        ({}, {"subtask": ["reach_jar"] * 3 + ["grasp\rjar"] * 3},
+         "subtask: frame 3: 'grasp\\\\rjar' contains the control character U+000D"),
+        ({}, {"emg": -np.ones((6, 4))}, "emg: negative values in 6 frames (first at frame 0) "
+         "of 6: not mean-absolute-value frames (raw EMG?"),
+    ],
+)
+def test_values_that_cannot_be_right_are_refused_naming_trial_and_field(
+        tmp_path, attrs, override, message):  # fmt: skip
+    path = _hand_written(tmp_path, attrs, **override)
+    with pytest.raises(DataFormatError) as info:
+        Dataset.load(path)
+    text = str(info.value)
+    assert str(path) in text and message in text, text
+    assert "\n" not in text and "\x1b" not in text and "\r" not in text
+
+
+def test_implausible_values_are_loaded_with_a_warning_naming_trial_field_and_frames(tmp_path):
+    emg = np.abs(np.random.default_rng(0).normal(size=(60, 4)))
+    acc = np.tile([0.0, 0.0, 1.0], (60, 1))
+    labels = ["reach_jar"] * 30 + ["grasp_jar"] * 30
+    kw = {"subtask": labels, "segment": [0] * 30 + [1] * 30, "force_state": ["touch"] * 60,
+          "last_rep": np.zeros(60, dtype=np.uint8)}
+    cases = [
+        ({"emg": np.where(np.arange(60)[:, None] == 7, -0.5, emg)},
+         "emg: negative values (MAV is never negative) in 1 frame (first at frame 7)"),
+        ({"emg": np.where(np.arange(60)[:, None] == 9, 1e308, emg)},
+         "emg: values above 10 mV (beyond any surface-EMG amplifier) in 1 frame (first at "
+         "frame 9), up to 1e+308"),
+        ({"acc": np.where(np.arange(60)[:, None] >= 50, 1e30, acc)},
+         "acc: an axis beyond 16 g in 10 frames (first at frame 50), up to 1e+30"),
+        ({"acc": np.zeros((60, 3))}, "acc: all zero over its 60 frames"),
+    ]
+    for change, message in cases:
+        path = write_by_hand(tmp_path / "w.h5", n=60, **{"emg": emg, "acc": acc, **kw, **change})
+        with pytest.warns(UserWarning) as caught:
+            ds = Dataset.load(path)
+        texts = [str(w.message) for w in caught]
+        assert any(message in t and str(path) in t and "trial p01/open_jar/0" in t
+                   for t in texts), texts
+        assert len(ds) == 1  # loaded: the fit drops the implausible frames
+    import warnings
+
+    path = write_by_hand(tmp_path / "clean.h5", n=60, emg=emg, acc=acc, **kw)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        Dataset.load(path)  # plausible data: no warning
+
+
+def test_the_physical_bounds_are_the_controllers():
+    from shared_control.control import _sensors
+    from shared_control.data import _dataset
+
+    assert _dataset._EMG_MAX_MV == _sensors.EMG_MAX_MV
+    assert _dataset._ACC_MAX_G == _sensors.ACC_MAX_G

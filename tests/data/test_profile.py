@@ -312,6 +312,18 @@ def test_loads_rejects_bad_toml_and_files(tmp_path):
     assert issubclass(ProfileError, SharedControlError)
 
 
+def test_a_utf8_byte_order_mark_is_accepted(paper, tmp_path):
+    """Windows editors start UTF-8 files with a BOM, which TOML forbids; it carries nothing."""
+    text = PAPER_PROFILE_PATH.read_bytes()
+    path = tmp_path / "bom.toml"
+    path.write_bytes(b"\xef\xbb\xbf" + text)
+    assert Profile.load(path) == paper
+    assert Profile.loads("\ufeff" + text.decode("utf-8")) == paper
+    # only at the start: a BOM elsewhere is still a TOML error
+    with pytest.raises(ProfileError, match="invalid TOML"):
+        Profile.loads(text.decode("utf-8") + '\n\ufeffx = "y"\n')
+
+
 def test_pickle_and_deepcopy(paper):
     import pickle
 

@@ -191,9 +191,17 @@ def _existing(text: str, test: Callable[[Path], bool], what: str) -> Path:
 
 
 def existing_file(text: str) -> Path:
-    """An argparse type: ``text`` as the Path of a file that exists (else
-    ``argparse.ArgumentTypeError``)."""
-    return _existing(text, Path.is_file, "file")
+    """An argparse type: ``text`` as the Path of a regular file that exists and can be read
+    (else ``argparse.ArgumentTypeError``: missing, unreadable, or a folder, FIFO, device or
+    socket, which is named; reading a FIFO would block)."""
+    from shared_control import state
+
+    p = _existing(text, os.path.exists, "file")
+    try:
+        os.close(state.open_regular(p, error=argparse.ArgumentTypeError))
+    except OSError as exc:
+        raise argparse.ArgumentTypeError(f"{text}: cannot read: {exc.strerror or exc}") from None
+    return p
 
 
 def existing_dir(text: str) -> Path:
@@ -531,8 +539,11 @@ def sha256_of(path: Path) -> str:
     str
         64 hexadecimal digits.
     """
+    from shared_control import state
+    from shared_control.errors import DataFormatError
+
     h = hashlib.sha256()
-    with open(path, "rb") as fh:
+    with os.fdopen(state.open_regular(path, error=DataFormatError), "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
     return h.hexdigest()

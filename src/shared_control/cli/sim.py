@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import argparse
 import os
-import secrets
 from pathlib import Path
 
+from shared_control import state
 from shared_control.cli._common import (
     UsageError,
     add_force,
@@ -50,6 +50,10 @@ def cmd_sim(args: argparse.Namespace) -> int:
         raise UsageError(f"--video {args.video}: expected a .mp4 or .gif file name")
     check_output_file(args.video, force=args.force, what="video file")
     args.video.parent.mkdir(parents=True, exist_ok=True)
+    # Temporaries of killed runs (their process is gone): the encoder of such a run stops at
+    # the end of its input pipe, but its partial video stays behind until removed here.
+    tmp_kind = "tmp" + args.video.suffix
+    state.clean_stale(args.video.parent, args.video.name, (tmp_kind,))
     ctl, trial = model_and_trial(args)
     seen = seen_in_training(args.model, trial, args.replay)
     if seen:
@@ -69,8 +73,7 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
         # filmed into a hidden sibling and renamed when complete: an interrupted run never
         # leaves a truncated video under the requested name
-        tmp = args.video.parent / (f".{args.video.stem}.{os.getpid()}."
-                                   f"{secrets.token_hex(4)}.tmp{args.video.suffix}")
+        tmp = args.video.parent / state.temp_name(args.video.name, tmp_kind)
         try:
             try:
                 result = simulate_trial(ctl, trial, ctl.profile, video=tmp, on_frame=on_frame,

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import unicodedata
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from numbers import Integral
 from pathlib import Path
@@ -18,6 +20,25 @@ from shared_control.errors import DataFormatError, SharedControlError, UnknownLa
 __all__ = ["Dataset", "Segment", "Trial", "mav"]
 
 _FORCE_SET = frozenset(FORCE_STATES)
+
+#: Frame rates a trial may declare, Hz (inclusive): anything outside is a damaged or wrong
+#: field (MAV frames come from windows of a few ms to seconds), refused.
+_FRAME_RATE_HZ = (0.01, 10_000.0)
+#: Raw sampling rates a trial may declare, Hz (inclusive): no EMG or accelerometer front end
+#: samples faster than 1 MHz.
+_RAW_RATE_HZ = (1.0, 1_000_000.0)
+#: Physical bounds of the frames, the same as the controller's sensor checks
+#: (``control/_sensors.py``: EMG MAV 10 mV, acceleration 16 g). Repeated, not imported: the
+#: control layer imports this one; ``tests/data/test_dataset.py`` keeps them equal.
+_EMG_MAX_MV = 10.0
+_ACC_MAX_G = 16.0
+#: Share of frames holding a negative EMG value above which the EMG is refused: MAV is never
+#: negative, and a few glitched frames (dropped by the fit) differ from EMG that is not MAV at
+#: all (raw EMG, negative on about half of its samples).
+_NEGATIVE_EMG_MAX_SHARE = 0.1
+#: Unicode categories refused in names and labels: control and format characters and line
+#: separators would break the one-line messages and the terminal output that print them.
+_CONTROL_CATEGORIES = frozenset({"Cc", "Cf", "Zl", "Zp"})
 
 
 def mav(raw: np.ndarray, fs: float, window_s: float = 0.05) -> np.ndarray:
@@ -87,6 +108,22 @@ def _fail(trial_id: str, field: str, message: str) -> DataFormatError:
     return DataFormatError(f"trial {trial_id}: {field}: {message}")
 
 
+def _escaped(text: str) -> str:
+    """``text`` with control characters escaped (``\\n``), for a one-line message."""
+    return "".join(c.encode("unicode_escape").decode("ascii")
+                   if unicodedata.category(c) in _CONTROL_CATEGORIES else c for c in text)
+
+
+def _check_text(trial_id: str, field: str, text: str, where: str = "") -> None:
+    """Refuse a name or label holding a control character (a newline, an escape, ...)."""
+    for i, c in enumerate(text):
+        if unicodedata.category(c) in _CONTROL_CATEGORIES:
+            raise _fail(_escaped(trial_id), field,
+                        f"{where}{_escaped(text)!r} contains the control character "
+                        f"U+{ord(c):04X} at position {i}; names and labels are one line of "
+                        "printable text")
+
+
 def _float_2d(trial_id: str, field: str, value: Any, n_cols: int | None = None) -> np.ndarray:
     try:
         x = np.asarray(value)
@@ -132,6 +169,10 @@ def _strings(trial_id: str, field: str, value: Any) -> np.ndarray:
         raise _fail(trial_id, field, f"must hold strings, got dtype {x.dtype}")
     if x.size and (x == "").any():
         raise _fail(trial_id, field, f"empty label at frame {int(np.flatnonzero(x == '')[0])}")
+    for label in np.unique(x).tolist() if x.size else ():
+        if any(unicodedata.category(c) in _CONTROL_CATEGORIES for c in label):
+            frame = int(np.flatnonzero(x == label)[0])
+            _check_text(trial_id, field, label, f"frame {frame}: ")
     return x
 
 
@@ -156,8 +197,8 @@ def _check_number(trial_id: str, field: str, value: Any, **bounds: Any) -> float
         raise _fail(trial_id, field, str(exc).removeprefix(f"{field} ")) from None
 
 
-def _check_rate(trial_id: str, field: str, value: Any) -> float:
-    return _check_number(trial_id, field, value, low=0.0, low_open=True)
+def _check_rate(trial_id: str, field: str, value: Any, limits: tuple[float, float]) -> float:
+    return _check_number(trial_id, field, value, low=limits[0], high=limits[1])
 
 
 class Trial:
@@ -189,11 +230,15 @@ class Trial:
     last_rep : array_like of bool, shape (n_frames,)
         True inside the last repetition of a recurrent loop (constant within a segment).
     frame_rate_hz : float, default 20.0
-        Frame rate in Hz.
+        Frame rate in Hz, from 0.01 to 10,000.
     raw_emg, raw_acc : array_like, shape (n_samples, n_channels), optional
         The raw signals the frames were computed from, at ``raw_rate_hz``.
     raw_rate_hz : float, optional
-        Sampling rate of the raw signals in Hz; required when a raw signal is given.
+        Sampling rate of the raw signals in Hz, from 1 to 1,000,000; required when a raw
+        signal is given.
+
+    ``subject``, ``adl`` and the labels must be printable text: a control character (a
+    newline, an escape sequence) is refused.
     """
 
     __slots__ = (
@@ -232,10 +277,11 @@ class Trial:
         for field, value in (("subject", subject), ("adl", adl)):
             if not isinstance(value, str) or not value:
                 raise _fail(tid, field, f"must be a non-empty string, got {value!r}")
+            _check_text(tid, field, value)
         self.trial = _check_number(tid, "trial", trial, low=0, integer=True)
         self.subject = subject
         self.adl = adl
-        self.frame_rate_hz = _check_rate(tid, "frame_rate_hz", frame_rate_hz)
+        self.frame_rate_hz = _check_rate(tid, "frame_rate_hz", frame_rate_hz, _FRAME_RATE_HZ)
 
         self.emg = _float_2d(tid, "emg", emg)
         n = self.emg.shape[0]
@@ -303,7 +349,7 @@ class Trial:
                 raise _fail(tid, "raw_rate_hz", "required when raw signals are given")
             self.raw_rate_hz = None
         else:
-            self.raw_rate_hz = _check_rate(tid, "raw_rate_hz", raw_rate_hz)
+            self.raw_rate_hz = _check_rate(tid, "raw_rate_hz", raw_rate_hz, _RAW_RATE_HZ)
 
     # -- derived -----------------------------------------------------------------------------
     @property
@@ -374,6 +420,46 @@ class Trial:
             f"Trial({self.id!r}, n_frames={self.n_frames}, emg_channels={self.emg.shape[1]}, "
             f"segments={int(self.segment[-1]) + 1})"
         )
+
+
+def _frames_text(rows: np.ndarray) -> str:
+    """``"3 frames (first at frame 17)"`` for the flagged rows of a trial."""
+    n, first = int(rows.sum()), int(np.flatnonzero(rows)[0])
+    return f"{n} frame{'s' if n != 1 else ''} (first at frame {first})"
+
+
+def _check_plausible(path: Any, t: Trial) -> None:
+    """Refuse EMG that cannot be MAV frames; warn about implausible frames of a loaded trial.
+
+    The warnings match the fit's: it drops these frames from the sensor ranges (one glitch
+    should not cost a recording), and the controller answers them with the safe actuation.
+    """
+    where = f"{path}: trial {_escaped(t.id)}"
+    negative = (t.emg < 0.0).any(axis=1)
+    if negative.mean() > _NEGATIVE_EMG_MAX_SHARE:
+        raise DataFormatError(
+            f"{where}: emg: negative values in {_frames_text(negative)} of {t.n_frames}: not "
+            "mean-absolute-value frames (raw EMG? frame it with shared_control.data.mav)")
+    dropped = "the fit drops these frames and the controller answers them with the safe actuation"
+    problems = []
+    if negative.any():
+        problems.append(f"emg: negative values (MAV is never negative) in "
+                        f"{_frames_text(negative)}; {dropped}")
+    high = (t.emg > _EMG_MAX_MV).any(axis=1)
+    if high.any():
+        problems.append(f"emg: values above {_EMG_MAX_MV:g} mV (beyond any surface-EMG "
+                        f"amplifier) in {_frames_text(high)}, up to {float(t.emg.max()):.3g}; "
+                        f"{dropped}")
+    wild = (np.abs(t.acc) > _ACC_MAX_G).any(axis=1)
+    if wild.any():
+        problems.append(f"acc: an axis beyond {_ACC_MAX_G:g} g in {_frames_text(wild)}, up to "
+                        f"{float(np.abs(t.acc).max()):.3g}; {dropped}")
+    if not t.acc.any():
+        problems.append(f"acc: all zero over its {t.n_frames} frames (a wrist accelerometer "
+                        "measures 1 g of gravity at rest: not recorded?); the sub-task "
+                        "classifier learns nothing from this trial's accelerometer")
+    for problem in problems:
+        warnings.warn(f"{where}: {problem}", UserWarning, stacklevel=3)
 
 
 def _as_set(value: Any) -> set | None:
@@ -544,12 +630,27 @@ class Dataset:
         """Read a dataset written by :meth:`save` (or by hand, following the documented layout).
 
         The sizes the file declares are checked before any array is read (a small file that
-        would decompress to gigabytes fails at once).
+        would decompress to gigabytes fails at once). Only a regular file is read (a FIFO or a
+        device is refused, never opened for reading), and a file whose members link outside
+        it (external or soft links, virtual datasets, external storage) is refused.
+
+        Values that are physically implausible but could be a glitch of a few frames give a
+        ``UserWarning`` naming the file, the trial, the field and the frames: negative EMG
+        in at most 10 % of the frames, EMG above 10 mV, an accelerometer axis beyond 16 g, an
+        all-zero accelerometer. The fit drops such frames (``docs/reliability.md``).
+
+        Warns
+        -----
+        UserWarning
+            For implausible values, as above.
 
         Raises
         ------
         DataFormatError
-            Naming the file, trial and field, for unreadable, truncated or inconsistent files.
+            Naming the file, trial and field, for unreadable, truncated or inconsistent files,
+            special files and links out of the file, EMG with negative values in more than
+            10 % of its frames (not MAV), names or labels with control characters and frame
+            rates outside 0.01-10,000 Hz (raw rates 1 Hz-1 MHz).
         """
         raw = read_dataset_file(path)
         trials = []
@@ -567,6 +668,7 @@ class Dataset:
                 )
             except DataFormatError as exc:
                 raise DataFormatError(f"{path}: {exc}") from None
+            _check_plausible(path, trials[-1])
         try:
             return cls(trials, profile=raw.profile, meta=raw.meta)
         except SharedControlError as exc:

@@ -13,8 +13,10 @@ symbolic link, mode from the umask, renamed into place).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
+import os
 from collections.abc import Iterable
 from pathlib import Path
 from typing import Any, NamedTuple
@@ -24,7 +26,7 @@ import numpy as np
 
 from shared_control.data._profile import Profile
 from shared_control.errors import DataFormatError, ProfileError, SharedControlError
-from shared_control.state import atomic_writer
+from shared_control.state import atomic_writer, hdf5_members, open_hdf5, open_regular
 
 __all__ = [
     "DECLARED_RATIO",
@@ -231,6 +233,10 @@ class _Reader:
     def fail(self, where: str, message: str) -> DataFormatError:
         return DataFormatError(f"{self.path}: {where}: {message}")
 
+    def members(self, group: Any) -> dict[str, Any]:
+        """A group's members; links out of place, virtual and external datasets refused."""
+        return hdf5_members(group, str(self.path), error=DataFormatError)
+
     def text_attr(self, obj: Any, key: str, where: str, required: bool = True) -> str | None:
         if key not in obj.attrs:
             if required:
@@ -254,11 +260,11 @@ class _Reader:
             if key not in allowed:
                 raise self.fail(where, f"unknown attribute {key!r} (allowed: {sorted(allowed)})")
 
-    def text_dataset(self, f: Any, key: str) -> str | None:
-        """An optional scalar UTF-8 text dataset at the root."""
-        if key not in f:
+    def text_dataset(self, root: dict[str, Any], key: str) -> str | None:
+        """An optional scalar UTF-8 text dataset at the root (``root``: its members)."""
+        if key not in root:
             return None
-        ds = f[key]
+        ds = root[key]
         if not isinstance(ds, h5py.Dataset) or ds.shape != ():
             raise self.fail(key, "must be a scalar string dataset")
         if h5py.check_string_dtype(ds.dtype) is None:
@@ -283,7 +289,7 @@ class _Reader:
             raise self.fail(where, f"attribute {key!r} must be a scalar number, got {value!r}")
         return arr.item()
 
-    def array(self, g: Any, key: str, where: str) -> np.ndarray:
+    def array(self, g: dict[str, Any], key: str, where: str) -> np.ndarray:
         if key not in g:
             raise self.fail(where, f"missing dataset {key!r}")
         ds = g[key]
@@ -307,7 +313,7 @@ class _Reader:
             raise self.fail(f"{where}.{key}", f"wrong dtype {ds.dtype}")
         return ds[()]
 
-    def trial(self, g: Any, name: str) -> RawTrial:
+    def trial(self, g: Any, members: dict[str, Any], name: str) -> RawTrial:
         where = f"trial {name}"
         subject = self.text_attr(g, "subject", where)
         adl = self.text_attr(g, "adl", where)
@@ -325,22 +331,22 @@ class _Reader:
         # Compare declared lengths before reading anything, so a damaged length fails fast.
         lengths = {}
         for key in _FRAME_FIELDS:
-            if key not in g:
+            if key not in members:
                 raise self.fail(where, f"missing dataset {key!r}")
-            if not isinstance(g[key], h5py.Dataset):
+            if not isinstance(members[key], h5py.Dataset):
                 raise self.fail(f"{where}.{key}", "must be a dataset, not a group")
-            shape = g[key].shape
+            shape = members[key].shape
             lengths[key] = shape[0] if shape else None
         if len(set(lengths.values())) != 1:
             got = ", ".join(f"{k}={v}" for k, v in lengths.items())
             raise self.fail(where, f"per-frame datasets differ in length ({got})")
-        for key in g:
+        for key in members:
             if key not in _FRAME_FIELDS and key not in _RAW_FIELDS:
                 raise self.fail(where, f"unknown dataset {key!r}")
-        arrays = {key: self.array(g, key, where) for key in _FRAME_FIELDS}
+        arrays = {key: self.array(members, key, where) for key in _FRAME_FIELDS}
         for key in _RAW_FIELDS:
-            if key in g:
-                arrays[key] = self.array(g, key, where)
+            if key in members:
+                arrays[key] = self.array(members, key, where)
         digest = self.text_attr(g, "sha256", where, required=False)
         if digest is not None:
             try:
@@ -351,16 +357,12 @@ class _Reader:
                 raise self.fail(where, "checksum mismatch: the file is corrupt or was edited")
         return RawTrial(name, where, attrs, arrays)
 
-    def declared_bytes(self, trials: Any) -> None:
+    def declared_bytes(self, groups: dict[str, dict[str, Any]]) -> None:
         """Refuse a file whose arrays declare, in total, far more than it can hold."""
         total = 0
         limit = DECLARED_RATIO * self.file_size + DECLARED_SLACK_BYTES
-        for name in trials:
-            g = trials[name]
-            if not isinstance(g, h5py.Group):
-                continue  # reported by read()
-            for key in g:
-                ds = g[key]
+        for members in groups.values():
+            for ds in members.values():
                 if isinstance(ds, h5py.Dataset):
                     total += int(np.prod(ds.shape, dtype=np.float64)) * ds.dtype.itemsize
             if total > limit:
@@ -372,63 +374,66 @@ class _Reader:
                 )
 
     def read(self) -> RawDataset:
-        if not self.path.is_file():
-            raise DataFormatError(f"{self.path}: no such file")
-        self.file_size = self.path.stat().st_size
-        try:
-            f = h5py.File(self.path, "r")
-        except (OSError, ValueError, RuntimeError) as exc:
-            raise DataFormatError(
-                f"{self.path}: not a readable HDF5 file (truncated or corrupt?): {exc}"
-            ) from None
-        with f:
-            fmt = self.text_attr(f, "format", "root")
-            self.no_unknown_attrs(f, "root", _ROOT_ATTRS)
-            if fmt != FORMAT_NAME:
-                raise self.fail("root", f"attribute 'format' is {fmt!r}, expected {FORMAT_NAME!r}")
-            version = self.number_attr(f, "format_version", "root", "iu")
-            if version != FORMAT_VERSION:
-                raise self.fail(
-                    "root",
-                    f"format_version {version} is not supported (this library reads "
-                    f"{FORMAT_VERSION})",
-                )
-            profile_json = self.text_dataset(f, "profile_json") or ""
-            meta_json = self.text_dataset(f, "meta_json") or "{}"
-            profile = None
-            if profile_json:
-                try:
-                    data = json.loads(profile_json)
-                except (ValueError, RecursionError) as exc:
-                    raise self.fail("profile_json", f"not valid JSON: {exc}") from None
-                try:
-                    profile = Profile.from_dict(data)
-                except ProfileError as exc:
-                    raise self.fail(
-                        "profile_json", "invalid embedded profile: " + "; ".join(exc.problems)
-                    ) from None
+        with contextlib.ExitStack() as stack:
             try:
-                meta = json.loads(meta_json)
+                f, self.file_size = stack.enter_context(open_hdf5(self.path,
+                                                                  error=DataFormatError))
+            except FileNotFoundError:
+                raise DataFormatError(f"{self.path}: no such file") from None
+            except OSError as exc:
+                raise DataFormatError(f"{self.path}: cannot read: {exc.strerror or exc}"
+                                      ) from None
+            return self._read(f)
+
+    def _read(self, f: Any) -> RawDataset:
+        fmt = self.text_attr(f, "format", "root")
+        self.no_unknown_attrs(f, "root", _ROOT_ATTRS)
+        if fmt != FORMAT_NAME:
+            raise self.fail("root", f"attribute 'format' is {fmt!r}, expected {FORMAT_NAME!r}")
+        version = self.number_attr(f, "format_version", "root", "iu")
+        if version != FORMAT_VERSION:
+            raise self.fail(
+                "root",
+                f"format_version {version} is not supported (this library reads "
+                f"{FORMAT_VERSION})",
+            )
+        root = self.members(f)
+        profile_json = self.text_dataset(root, "profile_json") or ""
+        meta_json = self.text_dataset(root, "meta_json") or "{}"
+        profile = None
+        if profile_json:
+            try:
+                data = json.loads(profile_json)
             except (ValueError, RecursionError) as exc:
-                raise self.fail("meta_json", f"not valid JSON: {exc}") from None
-            if not isinstance(meta, dict):
-                raise self.fail("meta_json", "must be a JSON object")
-            if "trials" not in f or not isinstance(f["trials"], h5py.Group):
-                raise self.fail("root", "missing group '/trials'")
-            for key in f:
-                if key not in ("trials", "profile_json", "meta_json"):
-                    raise self.fail("root", f"unknown member {key!r}")
-            names = sorted(f["trials"])
-            digest = self.text_attr(f, "sha256", "root", required=False)
-            if digest is not None and digest != _digest_root(profile_json, meta_json, names):
-                raise self.fail("root", "checksum mismatch: the file is corrupt or was edited")
-            self.declared_bytes(f["trials"])
-            trials = []
-            for name in names:
-                g = f["trials"][name]
-                if not isinstance(g, h5py.Group):
-                    raise self.fail(f"/trials/{name}", "must be a group")
-                trials.append(self.trial(g, name))
+                raise self.fail("profile_json", f"not valid JSON: {exc}") from None
+            try:
+                profile = Profile.from_dict(data)
+            except ProfileError as exc:
+                raise self.fail(
+                    "profile_json", "invalid embedded profile: " + "; ".join(exc.problems)
+                ) from None
+        try:
+            meta = json.loads(meta_json)
+        except (ValueError, RecursionError) as exc:
+            raise self.fail("meta_json", f"not valid JSON: {exc}") from None
+        if not isinstance(meta, dict):
+            raise self.fail("meta_json", "must be a JSON object")
+        if "trials" not in root or not isinstance(root["trials"], h5py.Group):
+            raise self.fail("root", "missing group '/trials'")
+        for key in root:
+            if key not in ("trials", "profile_json", "meta_json"):
+                raise self.fail("root", f"unknown member {key!r}")
+        groups = self.members(root["trials"])
+        names = sorted(groups)
+        digest = self.text_attr(f, "sha256", "root", required=False)
+        if digest is not None and digest != _digest_root(profile_json, meta_json, names):
+            raise self.fail("root", "checksum mismatch: the file is corrupt or was edited")
+        for name in names:
+            if not isinstance(groups[name], h5py.Group):
+                raise self.fail(f"/trials/{name}", "must be a group")
+        members = {name: self.members(groups[name]) for name in names}
+        self.declared_bytes(members)
+        trials = [self.trial(groups[name], members[name], name) for name in names]
         return RawDataset(profile, meta, trials)
 
 
@@ -508,7 +513,7 @@ def load_sequences(path: str | Path) -> list[tuple[str, list[str]]]:
     """
     path = Path(path)
     try:
-        fh = open(path, "rb")
+        fh = os.fdopen(open_regular(path, error=DataFormatError), "rb")
     except OSError as exc:
         raise DataFormatError(f"{path}: cannot read: {exc.strerror or exc}") from None
     out: list[tuple[str, list[str]]] = []

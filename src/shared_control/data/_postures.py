@@ -41,6 +41,7 @@ from typing import Any
 from shared_control._numbers import check_number
 from shared_control.data._vocabulary import RELATIVE_ACTUATIONS
 from shared_control.errors import ProfileError, UnknownLabelError
+from shared_control.state import read_regular
 
 __all__ = [
     "DEFAULT_POSTURES",
@@ -496,14 +497,14 @@ def load_postures(path: str | Path) -> dict[str, HandPosture | str]:
     """
     source = str(path)
     try:
-        with open(path, "rb") as fh:
-            raw = fh.read(1_000_001)
+        raw = read_regular(path, 1_000_000, label="",
+                           error=lambda m: ProfileError(m, source=source))
     except OSError as exc:
         raise ProfileError(f"cannot read postures: {exc.strerror or exc}", source=source) from None
     if len(raw) > 1_000_000:
         raise ProfileError("posture file larger than 1 MB", source=source)
     try:
-        data = tomllib.loads(raw.decode("utf-8"))
+        data = tomllib.loads(raw.decode("utf-8").removeprefix("\ufeff"))  # BOM: no content
     except (UnicodeDecodeError, tomllib.TOMLDecodeError, RecursionError) as exc:
         raise ProfileError(f"invalid TOML: {exc}", source=source) from None
     table = data.get("postures")

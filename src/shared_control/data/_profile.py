@@ -26,6 +26,7 @@ from shared_control.data._profile_parse import (
 )
 from shared_control.data._vocabulary import FORCE_STATES, HINT_MOTIONS, HINT_POSTURES
 from shared_control.errors import ProfileError, UnknownLabelError
+from shared_control.state import read_regular
 
 __all__ = [
     "FORCE_STATES",
@@ -86,6 +87,9 @@ class Profile:
                 raise ProfileError(f"not UTF-8 text: {exc}", source=source) from None
         if not isinstance(text, str):
             raise ProfileError(f"expected TOML text, got {type_name(text)}", source=source)
+        # Editors on Windows start UTF-8 files with a byte-order mark, which TOML does not
+        # allow; it carries no content, so it is dropped rather than refused.
+        text = text.removeprefix("\ufeff")
         _check_size(len(text), source)
         try:
             data = tomllib.loads(text)
@@ -105,8 +109,9 @@ class Profile:
         """
         source = str(path)
         try:
-            with open(path, "rb") as fh:
-                raw = fh.read(PROFILE_LIMITS["file_bytes"] + 1)  # never more than the limit
+            # a FIFO or a device is refused, never read (it could block forever)
+            raw = read_regular(path, PROFILE_LIMITS["file_bytes"], label="",
+                               error=lambda m: ProfileError(m, source=source))
         except OSError as exc:
             reason = exc.strerror or str(exc)
             raise ProfileError(f"cannot read profile: {reason}", source=source) from None

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from shared_control.errors import DataFormatError
+from shared_control.state import read_regular
 
 __all__ = ["FORCE_FILE_FORMAT", "ForceStateEstimator", "default_path"]
 
@@ -159,9 +160,10 @@ class ForceStateEstimator:
         """
         path = Path(path)
         try:
-            if path.stat().st_size > _MAX_BYTES:
+            raw = read_regular(path, _MAX_BYTES, error=DataFormatError)  # a FIFO would block
+            if len(raw) > _MAX_BYTES:
                 raise DataFormatError(f"{path}: larger than {_MAX_BYTES} bytes; not a calibration")
-            doc = json.loads(path.read_text(encoding="utf-8"))
+            doc = json.loads(raw.decode("utf-8"))
         except (OSError, UnicodeDecodeError, ValueError, RecursionError) as exc:
             raise DataFormatError(f"{path}: unreadable calibration ({exc})") from None
         if not isinstance(doc, dict) or doc.get("format") != FORCE_FILE_FORMAT:

@@ -24,6 +24,7 @@ last flush period and both files still load:
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import time
@@ -38,6 +39,7 @@ import numpy as np
 from shared_control.control import Decision
 from shared_control.data import FORMAT_NAME, FORMAT_VERSION, Dataset
 from shared_control.errors import DataFormatError, OutputExistsError
+from shared_control.state import hdf5_members, open_hdf5
 
 __all__ = ["LIVE_FORMAT", "LiveRecording", "Recorder", "load_recording", "replay_recording",
            "sidecar_path"]
@@ -338,6 +340,15 @@ class LiveRecording:
     events: list[tuple[float, str]]
 
 
+def _refuse_links(path: Path, group: Any, depth: int = 0) -> None:
+    """Refuse links out of place, virtual and external datasets anywhere in the file."""
+    if depth > 4:  # the layout is two groups deep; hard links can make a cycle
+        raise DataFormatError(f"{path}: {group.name}: groups nested too deep")
+    for obj in hdf5_members(group, str(path), error=DataFormatError).values():
+        if isinstance(obj, h5py.Group):
+            _refuse_links(path, obj, depth + 1)
+
+
 def _read(path: Path, g: Any, name: str, kind: str, limit: int) -> np.ndarray:
     if name not in g or not isinstance(g[name], h5py.Dataset):
         raise DataFormatError(f"{path}: missing dataset {g.name}/{name}")
@@ -374,15 +385,17 @@ def load_recording(path: str | os.PathLike[str]) -> LiveRecording:
     path = Path(path)
     if not path.name.endswith(".live.h5") and not path.name.endswith(".live"):
         path = sidecar_path(path)
-    if not path.is_file():
+    if not os.path.lexists(path):
         raise DataFormatError(f"{path}: no such file")
-    limit = 1000 * path.stat().st_size + 2**20
+    stack = contextlib.ExitStack()
+    try:  # a regular file only (a FIFO would block), read from the descriptor checked
+        f, size = stack.enter_context(open_hdf5(path, error=DataFormatError))
+    except OSError as exc:
+        raise DataFormatError(f"{path}: cannot read ({exc.strerror or exc})") from None
+    limit = 1000 * size + 2**20
     try:
-        f = h5py.File(path, "r")
-    except (OSError, ValueError) as exc:
-        raise DataFormatError(f"{path}: not a readable HDF5 file ({exc})") from None
-    try:
-        with f:
+        with stack:
+            _refuse_links(path, f)
             fmt = f.attrs.get("format")
             fmt = fmt.decode() if isinstance(fmt, bytes) else fmt
             if fmt != LIVE_FORMAT:

@@ -24,14 +24,21 @@ Saving and loading (one container for every estimator and for ``SharedController
   folder; :func:`read_provenance` returns the caller's provenance record;
 - :func:`check_target` tells before any work whether :func:`save_state` may write a folder;
 - :func:`atomic_writer` / :func:`atomic_write_bytes` write single files (datasets, reports) the
-  same way: new temporary in the same folder (``O_EXCL | O_NOFOLLOW``), fsync, rename.
+  same way: new temporary in the same folder (``O_EXCL | O_NOFOLLOW``), fsync, rename;
+  :func:`temp_name` names such a temporary (``.{name}.{pid}.{token}.tmp``) for writers that
+  make their own (the video of ``sim``), and :func:`clean_stale` removes those of killed runs;
+- :func:`open_regular` / :func:`read_regular` open a user's file for reading, refusing a FIFO,
+  device, socket or folder (never blocking on one), and :func:`open_hdf5` /
+  :func:`hdf5_members` read an HDF5 file the same way, refusing links out of it, virtual
+  datasets and external storage (every reader of the project's files uses them).
 
 The folder layout and the caps are in ``docs/data-format.md``.
 
 The package's private modules, one idea each: ``_checks`` (:class:`StateDict` and the
 ``check_*`` helpers), ``_nesting`` (:func:`nest`, :func:`unnest`), ``_codecs`` (the bounded JSON
 and ``.npz`` codecs and their caps), ``_container`` (the folder: manifest, save, load,
-recovery) and ``_atomic`` (atomic writes, the writer lock, temporaries of killed runs). They
+recovery), ``_atomic`` (atomic writes, the writer lock, temporaries of killed runs) and
+``_files`` (reading a user's file: regular files only, HDF5 without links out). They
 import only :mod:`shared_control.errors` and one another (no layer: every layer imports them).
 
 Example
@@ -59,7 +66,13 @@ shared_control.errors.ModelFormatError: state field 'scale': missing
 
 from __future__ import annotations
 
-from shared_control.state._atomic import STALE_AGE_S, atomic_write_bytes, atomic_writer
+from shared_control.state._atomic import (
+    STALE_AGE_S,
+    atomic_write_bytes,
+    atomic_writer,
+    clean_stale,
+    temp_name,
+)
 from shared_control.state._checks import (
     StateDict,
     check_array,
@@ -84,6 +97,7 @@ from shared_control.state._container import (
     read_provenance,
     save_state,
 )
+from shared_control.state._files import hdf5_members, open_hdf5, open_regular, read_regular
 from shared_control.state._nesting import nest, unnest
 
 __all__ = [
@@ -104,10 +118,16 @@ __all__ = [
     "check_keys",
     "check_target",
     "check_type",
+    "clean_stale",
+    "hdf5_members",
     "load_state",
     "nest",
+    "open_hdf5",
+    "open_regular",
     "read_kind",
     "read_provenance",
+    "read_regular",
     "save_state",
+    "temp_name",
     "unnest",
 ]

@@ -22,6 +22,7 @@ import re
 import secrets
 import shutil
 import stat
+import threading
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -39,6 +40,7 @@ __all__ = [
     "current_umask",
     "dir_lock",
     "list_temps",
+    "naming_errors",
     "remove_path",
     "rename_exchange",
     "rename_noreplace",
@@ -172,6 +174,21 @@ def clean_stale(
     return removed
 
 
+@contextlib.contextmanager
+def naming_errors(path: str | Path) -> Iterator[None]:
+    """Give ``path`` to an ``OSError`` that names no file (``write``/``fsync`` on a full disk).
+
+    A write or fsync failing with ``ENOSPC``, ``EDQUOT`` or ``EIO`` carries no file name, so
+    the user would read "no space left on device" without knowing where.
+    """
+    try:
+        yield
+    except OSError as exc:
+        if exc.filename is not None or exc.errno is None:
+            raise
+        raise OSError(exc.errno, exc.strerror or str(exc), str(path)) from exc
+
+
 def _refuse_link(path: Path) -> os.stat_result | None:
     """``lstat(path)``, refusing a symbolic link; None when nothing is there."""
     try:
@@ -229,29 +246,30 @@ def atomic_writer(path: str | Path, *, overwrite: bool = True) -> Iterator[Binar
             raise OutputExistsError(f"{path}: exists (pass force to replace it)")
     parent = path.parent
     clean_stale(parent, path.name)
-    dfd = os.open(parent, DIR_FLAGS)
-    try:
-        while True:
-            tmp = temp_name(path.name)
-            try:
-                fd = os.open(tmp, NEW_FILE_FLAGS, 0o666, dir_fd=dfd)
-                break
-            except FileExistsError:
-                continue
+    with naming_errors(path):  # a full disk's error names the file
+        dfd = os.open(parent, DIR_FLAGS)
         try:
-            with os.fdopen(fd, "w+b") as fh:
-                yield fh
-                fh.flush()
-                os.fsync(fh.fileno())
-            _refuse_link(path)
-            os.replace(tmp, path.name, src_dir_fd=dfd, dst_dir_fd=dfd)
-        except BaseException:
-            with contextlib.suppress(FileNotFoundError):
-                os.unlink(tmp, dir_fd=dfd)
-            raise
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
+            while True:
+                tmp = temp_name(path.name)
+                try:
+                    fd = os.open(tmp, NEW_FILE_FLAGS, 0o666, dir_fd=dfd)
+                    break
+                except FileExistsError:
+                    continue
+            try:
+                with os.fdopen(fd, "w+b") as fh:
+                    yield fh
+                    fh.flush()
+                    os.fsync(fh.fileno())
+                _refuse_link(path)
+                os.replace(tmp, path.name, src_dir_fd=dfd, dst_dir_fd=dfd)
+            except BaseException:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(tmp, dir_fd=dfd)
+                raise
+            os.fsync(dfd)
+        finally:
+            os.close(dfd)
 
 
 def atomic_write_bytes(path: str | Path, data: bytes, *, overwrite: bool = True) -> None:
@@ -260,12 +278,17 @@ def atomic_write_bytes(path: str | Path, data: bytes, *, overwrite: bool = True)
         fh.write(data)
 
 
+#: The writer locks this process holds: (device, inode of the parent, lock name) -> thread.
+_HELD: dict[tuple[int, int, str], int] = {}
+
+
 @contextlib.contextmanager
 def dir_lock(parent: Path, name: str, *, blocking: bool = True) -> Iterator[bool]:
     """Hold the writer lock of ``parent / name`` (``flock`` on ``.{name}.lock`` in ``parent``).
 
     The lock file is created with ``O_NOFOLLOW`` and removed on release; a waiter that wakes up
-    on a removed lock file retries on the new one, so at most one writer holds it.
+    on a removed lock file retries on the new one, so at most one writer holds it. A thread
+    that holds it may take it again (a save inside the caller's lock); the outer hold releases.
 
     Yields
     ------
@@ -276,6 +299,13 @@ def dir_lock(parent: Path, name: str, *, blocking: bool = True) -> Iterator[bool
     dfd = os.open(parent, DIR_FLAGS)
     fd = -1
     try:
+        here = os.fstat(dfd)
+        key = (here.st_dev, here.st_ino, lock)
+        if _HELD.get(key) == threading.get_ident():
+            # This thread holds it already (a save inside the caller's lock): a second flock
+            # on a new fd of the same file would wait for ourselves.
+            yield True
+            return
         while True:
             try:
                 fd = os.open(lock, os.O_RDWR | os.O_CREAT | os.O_NOFOLLOW | os.O_CLOEXEC, 0o666,
@@ -305,9 +335,11 @@ def dir_lock(parent: Path, name: str, *, blocking: bool = True) -> Iterator[bool
                 break
             os.close(fd)  # the holder before us removed this lock file: take the new one
             fd = -1
+        _HELD[key] = threading.get_ident()
         yield True
     finally:
         if fd >= 0:
+            _HELD.pop(key, None)
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(lock, dir_fd=dfd)
             os.close(fd)

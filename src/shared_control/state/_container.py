@@ -31,6 +31,7 @@ from shared_control.state._atomic import (
     current_umask,
     dir_lock,
     list_temps,
+    naming_errors,
     remove_path,
     rename_exchange,
     rename_noreplace,
@@ -49,6 +50,7 @@ from shared_control.state._codecs import (
     read_npz,
     write_npz,
 )
+from shared_control.state._files import open_regular, read_regular
 
 __all__ = [
     "FORMAT",
@@ -107,11 +109,10 @@ def _make_temp_dir(parent: Path, name: str) -> Path:
 def _is_our_state(path: Path) -> bool:
     """Whether ``path`` (a real folder) holds a manifest of a saved state, any version."""
     try:
-        fd = os.open(path / MANIFEST, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC)
-    except OSError:
+        data = read_regular(path / MANIFEST, MAX_MANIFEST_BYTES, error=ModelFormatError,
+                            nofollow=True)  # fmt: skip
+    except (OSError, ModelFormatError):
         return False
-    with os.fdopen(fd, "rb") as fh:
-        data = fh.read(MAX_MANIFEST_BYTES + 1)
     try:
         doc = parse_json(data, "manifest")
     except ModelFormatError:
@@ -269,7 +270,7 @@ def save_state(
     parent = target.parent
     _check_target(target, force)  # early, clear refusal; checked again under the lock
     parent.mkdir(parents=True, exist_ok=True)
-    with dir_lock(parent, target.name):
+    with naming_errors(target), dir_lock(parent, target.name):
         _recover(parent, target.name)
         exists = _check_target(target, force)
         tmp = _make_temp_dir(parent, target.name)
@@ -309,17 +310,14 @@ def save_state(
 
 def _open_member(dfd: int, name: str, where: str, cap: int, listed: int) -> Any:
     try:
-        fd = os.open(name, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC, dir_fd=dfd)
+        fd = open_regular(name, dir_fd=dfd, nofollow=True, label=f"{where}/{name}",
+                          error=ModelFormatError)  # fmt: skip
     except FileNotFoundError:
         raise ModelFormatError(f"{where}/{name}: missing (listed in the manifest)") from None
     except OSError as exc:
-        raise ModelFormatError(f"{where}/{name}: cannot open ({exc.strerror}; a symbolic "
-                               "link?)") from None  # fmt: skip
+        raise ModelFormatError(f"{where}/{name}: cannot open ({exc.strerror})") from None
     fh = os.fdopen(fd, "rb")
     st = os.fstat(fd)
-    if not stat.S_ISREG(st.st_mode):
-        fh.close()
-        raise ModelFormatError(f"{where}/{name}: not a regular file")
     if st.st_size != listed:
         fh.close()
         raise ModelFormatError(f"{where}/{name}: {st.st_size} bytes, the manifest says {listed} "
@@ -341,15 +339,14 @@ def _verified(fh: Any, name: str, where: str, digest: str) -> None:
 
 def _read_manifest(dfd: int, where: str, kind: str | None) -> dict[str, Any]:
     try:
-        fd = os.open(MANIFEST, os.O_RDONLY | os.O_NOFOLLOW | os.O_CLOEXEC, dir_fd=dfd)
+        fd = open_regular(MANIFEST, dir_fd=dfd, nofollow=True, label=f"{where}/{MANIFEST}",
+                          error=ModelFormatError)  # fmt: skip
     except FileNotFoundError:
         raise ModelFormatError(f"{where}: no {MANIFEST}; not a saved shared-control state, or "
                                "the save was interrupted") from None  # fmt: skip
     except OSError as exc:
         raise ModelFormatError(f"{where}/{MANIFEST}: cannot open ({exc.strerror})") from None
     with os.fdopen(fd, "rb") as fh:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise ModelFormatError(f"{where}/{MANIFEST}: not a regular file")
         data = fh.read(MAX_MANIFEST_BYTES + 1)
     if len(data) > MAX_MANIFEST_BYTES:
         raise ModelFormatError(f"{where}/{MANIFEST}: larger than {MAX_MANIFEST_BYTES} bytes")
