@@ -571,3 +571,84 @@ def test_plain_progress_shows_a_stage_without_folds_is_alive():
     with StageProgress(Console(file=buf, width=200), 1, interval_s=0.2) as p, p.stage("Fig. 4b"):
         time.sleep(0.7)
     assert re.search(r"\[1/1\] Fig\. 4b: \d+ s elapsed$", buf.getvalue(), flags=re.M)
+
+
+# ------------------------------------------------------------- fit: refused before the work
+@pytest.fixture
+def no_fit(monkeypatch):
+    """Make any fit an internal error (exit 1): a refusal must come before the work."""
+    from shared_control.control import SharedController
+
+    def fit(self, *a, **k):
+        raise AssertionError("the fit ran")
+
+    monkeypatch.setattr(SharedController, "fit", fit)
+
+
+def test_fit_refuses_the_root_folder_and_a_huge_provenance_before_fitting(
+        twin, tmp_path, no_fit, monkeypatch, capsys):
+    import shared_control.cli.fit as fit_cmd
+    from shared_control.data import Dataset
+
+    assert main(["fit", "--data", str(twin), "--out", "/", *MODEL]) == 2
+    assert "/: is the root folder" in _err_line(capsys)
+    # A subject name of 10 MB (an HDF5 attribute cannot hold it: read from any other source),
+    # recorded in the provenance (subjects, --subject, every trial id): past its 1 MiB cap.
+    ds = _dataset(twin).select(subject="S1")
+    name = "p" * 10_000_000
+    long = Dataset([_trial(t, subject=name) for t in ds.trials], profile=ds.profile)
+    monkeypatch.setattr(fit_cmd, "dataset_and_profile", lambda data, prof: (long, ds.profile))
+    assert main(["fit", "--data", str(twin), "--subject", name, "--out", str(tmp_path / "m"),
+                 *MODEL]) == 2
+    line = _err_line(capsys)
+    assert "provenance record would be" in line and "the cap of 1048576" in line
+    assert len(line) < 400 and not (tmp_path / "m").exists()
+    assert main(["fit", "--data", str(twin), "--subject", "q" * 10_000,
+                 "--out", str(tmp_path / "m"), *MODEL]) == 2
+    assert "(10000 characters)" in (line := _err_line(capsys)) and len(line) < 400
+
+
+def test_fit_holds_an_absurd_training_sample_and_warns_on_one_line(twin, tmp_path, capsys):
+    ds = _dataset(twin).select(subject="S1", trials=[0, 1])
+    ts = list(ds.trials)
+    emg = np.array(ts[0].emg)
+    emg[5, 0] = 1e300
+    ts[0] = _trial(ts[0], emg=emg)
+    path = _save(tmp_path, "spike.h5", ts, ds.profile)
+    assert main(["fit", "--data", str(path), "--out", str(tmp_path / "m"), *MODEL]) == 0
+    err = capsys.readouterr().err
+    assert "RuntimeWarning" not in err and "Traceback" not in err
+    held = [x for x in err.splitlines() if "last plausible frame" in x]
+    assert len(held) == 1 and held[0].startswith("warning: trial S1/open_jar/0:")
+    assert "frame 5;" in held[0]
+
+
+def test_fit_takes_the_folder_lock_before_fitting(twin, tmp_path, no_fit, capsys):
+    import threading
+
+    from shared_control.state._atomic import dir_lock
+
+    # a lock planted as a symbolic link beside --out: refused at once, never followed
+    target = tmp_path / "elsewhere"
+    target.write_text("mine")
+    (tmp_path / ".m.lock").symlink_to(target)
+    assert main(["fit", "--data", str(twin), "--out", str(tmp_path / "m"), *MODEL]) == 2
+    assert ".m.lock: is a symbolic link" in _err_line(capsys)
+    assert target.read_text() == "mine"
+    # another run holds the lock (here a thread of ours): the second fit is refused at once
+    taken, release = threading.Event(), threading.Event()
+
+    def other_run():
+        with dir_lock(tmp_path, "n"):
+            taken.set()
+            release.wait(30)
+
+    th = threading.Thread(target=other_run)
+    th.start()
+    try:
+        assert taken.wait(30)
+        assert main(["fit", "--data", str(twin), "--out", str(tmp_path / "n"), *MODEL]) == 2
+        assert "another run is writing this model folder now" in _err_line(capsys)
+    finally:
+        release.set()
+        th.join()

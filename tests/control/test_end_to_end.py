@@ -646,3 +646,37 @@ def test_a_session_of_an_earlier_fit_refuses_to_step(fitted, dataset):
     with pytest.raises(RuntimeError, match="start a new one"):
         old.step(trial.emg[1], trial.acc[1], "no_contact")
     assert ctrl.session().step(trial.emg[0], trial.acc[0], "no_contact").frame == 0
+
+
+def test_implausible_training_frames_are_held_for_every_layer(profile, dataset):
+    # One sample of 1e300 in the EMG and one in the acc of a training trial: before, MiniRocket
+    # refused the whole fit ("missing values", after RuntimeWarnings) and the EMG encoder's
+    # channel range stretched to 1e300. Now the frames are held, as a live session holds them.
+    import warnings
+
+    from shared_control.data import Dataset, Trial
+
+    ts = list(dataset.select(trials=[0]).trials)
+    t = ts[0]
+    emg, acc = np.array(t.emg), np.array(t.acc)
+    emg[7, 3], acc[11, 1] = 1e300, -1e300
+    ts[0] = Trial(t.subject, t.adl, t.trial, emg, acc, t.subtask, t.segment, t.force_state,
+                  t.last_rep, t.frame_rate_hz)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.simplefilter("error", RuntimeWarning)
+        ctrl = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0).fit(
+            Dataset(ts, profile=profile))
+    held = [str(w.message) for w in caught if "last plausible frame" in str(w.message)]
+    assert len(held) == 1 and f"trial {t.id}:" in held[0] and "frame 7, 11" in held[0]
+    assert ctrl.layers_.adl_recognizer.classifier_.channel_high_.max() < 10.0
+    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
+    assert sum(not d.safe for d in replay(ctrl, trial)) > 0
+
+    ts[0] = Trial(t.subject, t.adl, t.trial, np.full_like(emg, 50.0), acc, t.subtask,
+                  t.segment, t.force_state, t.last_rep, t.frame_rate_hz)
+    with pytest.raises(DataFormatError, match=f"trial {t.id}: no plausible frame"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)
+            SharedController(profile, dim=DIM, n_kernels=N_KERNELS).fit(
+                Dataset(ts, profile=profile))

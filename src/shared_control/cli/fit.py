@@ -5,8 +5,10 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 import platform
 import time
+import warnings
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -23,6 +25,7 @@ from shared_control.cli._common import (
     parse_names,
     save_controller,
     sha256_of,
+    warn,
 )
 
 if TYPE_CHECKING:
@@ -96,11 +99,16 @@ def provenance_for(command: str, data: Path, dataset: Dataset, profile: Profile,
     }
 
 
+def _short(text: str, n: int = 60) -> str:
+    """``text`` for a one-line message: at most ``n`` characters of it."""
+    return repr(text) if len(text) <= n else f"{text[:n]!r}... ({len(text)} characters)"
+
+
 def _select(dataset, args: argparse.Namespace):
     if args.subject is not None:
         if args.subject not in dataset.subjects:
-            raise UsageError(f"--subject {args.subject!r} not in {args.data} "
-                             f"(subjects: {', '.join(dataset.subjects)})")
+            raise UsageError(f"--subject {_short(args.subject)} not in {args.data} "
+                             f"(subjects: {', '.join(map(_short, dataset.subjects))})")
         dataset = dataset.select(subject=args.subject)
     if args.trials is not None:
         try:
@@ -118,25 +126,70 @@ def _select(dataset, args: argparse.Namespace):
     return dataset
 
 
+def _check_provenance(prov: dict[str, Any]) -> None:
+    """Refuse, before fitting, a provenance record the model folder could not hold (a 10 MB
+    subject name), naming its largest field."""
+    from shared_control import state
+
+    cap = state.MAX_PROVENANCE_BYTES
+    size = len(json.dumps(prov, indent=1, sort_keys=True).encode("utf-8"))
+    if size > cap:
+        big = max(prov, key=lambda k: len(json.dumps(prov[k]).encode("utf-8")))
+        raise UsageError(f"the model's provenance record would be {size} bytes, more than the "
+                         f"cap of {cap}; most of it is {big!r} (subject names and trial ids "
+                         "are recorded there): shorten them in the dataset")
+
+
+def _out_folder(out: Path) -> tuple[Path, str]:
+    """The parent folder and name of ``--out``; the root folder is refused."""
+    target = Path(os.path.abspath(out))
+    if not target.name:
+        raise UsageError(f"{out}: is the root folder; give a new folder for the model "
+                         "(e.g. models/p01)")
+    return target.parent, target.name
+
+
 def cmd_fit(args: argparse.Namespace) -> int:
     """``shared-control fit``: fit a controller on a dataset file and save it.
-    Returns the exit code."""
+
+    Everything a user can get wrong is checked before fitting: the output folder (not the
+    root, not a file, a saved model only with ``--force``, writable), the writer lock of the
+    folder (taken now, without waiting, and held until the save: a second ``fit`` on the same
+    folder is refused at once, as is a planted lock link), the data and the size of the
+    provenance record. Returns the exit code."""
     from shared_control.control import SharedController
     from shared_control.experiments import pipeline
+    from shared_control.state import dir_lock
 
+    parent, name = _out_folder(args.out)
     check_output_dir(args.out, force=args.force, what="model folder", model=True)
-    dataset, profile = dataset_and_profile(args.data, args.profile)
-    dataset = _select(dataset, args)
-    pipeline.check_dataset(dataset, str(args.data))
-    data_warnings(dataset, ("one_adl", "constant_acc", "constant_emg"))
-    params = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": args.seed}
-    ctl = SharedController(profile, **params)
-    console = pipeline.progress_console()
-    with pipeline.step_progress(console, f"fitting on {len(dataset)} trials") as progress:
-        ctl.fit(dataset, progress=progress)
-    prov = provenance_for("fit", args.data, dataset, profile,
-                          params | {"subject": args.subject,
-                                    "trials": None if args.trials is None else list(args.trials)})
-    save_controller(ctl, args.out, args.force, prov)
+    parent.mkdir(parents=True, exist_ok=True)
+    with dir_lock(parent, name, blocking=False) as held:
+        if not held:
+            raise UsageError(f"{args.out}: another run is writing this model folder now (lock "
+                             f"{parent / f'.{name}.lock'}); wait for it, then pass --force "
+                             "to replace its model")
+        # under the lock: a run that finished just before us has saved its model there
+        check_output_dir(args.out, force=args.force, what="model folder", model=True)
+        dataset, profile = dataset_and_profile(args.data, args.profile)
+        dataset = _select(dataset, args)
+        pipeline.check_dataset(dataset, str(args.data))
+        data_warnings(dataset, ("one_adl", "constant_acc", "constant_emg"))
+        params = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": args.seed}
+        prov = provenance_for("fit", args.data, dataset, profile,
+                              params | {"subject": args.subject,
+                                        "trials": None if args.trials is None
+                                        else list(args.trials)})
+        _check_provenance(prov)
+        ctl = SharedController(profile, **params)
+        console = pipeline.progress_console()
+        with warnings.catch_warnings(record=True) as caught:  # the filters stay as they are
+            with pipeline.step_progress(console, f"fitting on {len(dataset)} trials") as progress:
+                ctl.fit(dataset, progress=progress)
+        for w in caught:  # one line each (a held glitch of a training trial, ...)
+            warn(str(w.message))
+        prov["created_utc"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+        # the save takes the same lock again: this thread holds it, so it goes straight on
+        save_controller(ctl, args.out, args.force, prov)
     print(f"fitted on {len(dataset)} trials of {', '.join(dataset.subjects)}; saved to {args.out}")
     return 0

@@ -11,6 +11,7 @@ from typing import Any
 
 from shared_control import state
 from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
+from shared_control.control._consistency import check_controller
 from shared_control.control._layers import FittedLayers
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._rest import RestWatch
@@ -120,9 +121,10 @@ def load_controller(cls: type, directory) -> Any:
             layer_meta["frame_rate_hz"] = rate
         layers = FittedLayers.from_state(profile, layer_meta, arrays)
         ctrl = cls.from_layers(profile, layers, **params)
+        check_controller(ctrl, where)
+        ctrl.warm_up()
     except ModelFormatError:
         raise
     except (TypeError, ValueError) as exc:
         raise ModelFormatError(f"{where}: bad parameters: {exc}") from None
-    ctrl.warm_up()
     return ctrl

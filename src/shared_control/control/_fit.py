@@ -9,6 +9,7 @@ import numpy as np
 from shared_control._numbers import check_number
 from shared_control._rng import as_generator
 from shared_control.control._checks import check_trials
+from shared_control.control._implausible import hold_implausible
 from shared_control.control._layers import AdlModels, FittedLayers
 from shared_control.control._sensors import SensorRanges
 from shared_control.control._windows import (
@@ -127,8 +128,14 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
     UnknownLabelError
         A trial's ADL or sub-task is not in the profile.
     DataFormatError
-        No trials, a trial shorter than the window, mixed channel counts, or an ADL with
-        fewer than two sub-tasks in training.
+        No trials, a trial shorter than the window, mixed channel counts, an ADL with
+        fewer than two sub-tasks in training, or a trial without a plausible frame.
+
+    Warns
+    -----
+    UserWarning
+        For each trial with physically implausible frames: they are dropped from the sensor
+        ranges and held (the last plausible frame) for the layers (:func:`hold_implausible`).
     """
     for name, cv in (("subtask_cv", subtask_cv), ("acc_adl_cv", acc_adl_cv)):
         if cv not in ("trials", "windows"):
@@ -144,6 +151,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                          f"got {rw}")
     check_number(subtask_onset_frames, "subtask_onset_frames", low=0, high=w, integer=True)
     check_trials(trials, profile, w)
+    # The ranges drop implausible frames (and warn); the layers see them held.
+    ranges = SensorRanges.of(trials)
+    trials = hold_implausible(trials)
     by_adl: dict[str, list] = {}
     for t in trials:
         by_adl.setdefault(t.adl, []).append(t)
@@ -272,6 +282,6 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         recent=recent.get(adl), recent_prior=recent_priors.get(adl),
         emg_subtask=emg_subtask.get(adl)) for adl in by_adl}
     return FittedLayers(profile, adl_recognizer, intent, recall_model, per_adl,
-                        subtask_window_frames=ws, ranges=SensorRanges.of(trials),
+                        subtask_window_frames=ws, ranges=ranges,
                         acc_adl_model=acc_adl, recent_window_frames=rw,
                         frame_rate_hz=float(trials[0].frame_rate_hz))

@@ -35,7 +35,9 @@ from shared_control.control._checks import (
     float_list,
     nested_models,
 )
+from shared_control.control._consistency import check_layers
 from shared_control.control._filter import LoopHazard
+from shared_control.control._implausible import hold_implausible
 from shared_control.control._sensors import SensorRanges
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
@@ -462,7 +464,8 @@ class FittedLayers:
         if unknown:
             raise UnknownLabelError(f"ADLs {unknown} were not in the training data of this "
                                     f"model ({list(self.adls)})")
-        self.adl_recognizer.adapt(trials, weight=weight)
+        # A glitch of 1e300 would stretch the encoder's channel ranges: held, as in fit.
+        self.adl_recognizer.adapt(hold_implausible(trials), weight=weight)
 
     # ------------------------------------------------------------------ state
     def to_state(self) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
@@ -594,8 +597,12 @@ class FittedLayers:
                 force_counts=fcounts.get(a), held_counts=hcounts.get(a),
                 sequences=seqs.get(a, []), recent=recent.get(a), recent_prior=rpriors.get(a),
                 emg_subtask=emg_sub.get(a)) for a in adls}
-            return cls(profile, rec, intent, recall, per_adl, subtask_window_frames=window,
-                       ranges=ranges, acc_adl_model=acc_adl, recent_window_frames=rwin,
-                       frame_rate_hz=rate)
+            layers = cls(profile, rec, intent, recall, per_adl, subtask_window_frames=window,
+                         ranges=ranges, acc_adl_model=acc_adl, recent_window_frames=rwin,
+                         frame_rate_hz=rate)
         except (UnknownLabelError, ValueError, KeyError) as exc:
             raise ModelFormatError(f"saved layers do not fit the profile: {exc}") from None
+        # Parts valid each on its own can still disagree (axes, windows, the recall's table).
+        check_layers(layers, profile, {"subtask": dict(keys),
+                                       "recent": dict(meta.get("recent") or {})})
+        return layers

@@ -431,8 +431,9 @@ def _frames_text(rows: np.ndarray) -> str:
 def _check_plausible(path: Any, t: Trial) -> None:
     """Refuse EMG that cannot be MAV frames; warn about implausible frames of a loaded trial.
 
-    The warnings match the fit's: it drops these frames from the sensor ranges (one glitch
-    should not cost a recording), and the controller answers them with the safe actuation.
+    The warnings match the fit's: it holds the last plausible frame in place of each for the
+    layers and leaves them out of the sensor ranges (one glitch should not cost a recording),
+    and the controller answers them with the safe actuation.
     """
     where = f"{path}: trial {_escaped(t.id)}"
     negative = (t.emg < 0.0).any(axis=1)
@@ -440,7 +441,8 @@ def _check_plausible(path: Any, t: Trial) -> None:
         raise DataFormatError(
             f"{where}: emg: negative values in {_frames_text(negative)} of {t.n_frames}: not "
             "mean-absolute-value frames (raw EMG? frame it with shared_control.data.mav)")
-    dropped = "the fit drops these frames and the controller answers them with the safe actuation"
+    dropped = ("the fit holds the last plausible frame in their place, and the controller "
+               "answers them with the safe actuation")
     problems = []
     if negative.any():
         problems.append(f"emg: negative values (MAV is never negative) in "
@@ -637,7 +639,8 @@ class Dataset:
         Values that are physically implausible but could be a glitch of a few frames give a
         ``UserWarning`` naming the file, the trial, the field and the frames: negative EMG
         in at most 10 % of the frames, EMG above 10 mV, an accelerometer axis beyond 16 g, an
-        all-zero accelerometer. The fit drops such frames (``docs/reliability.md``).
+        all-zero accelerometer. The fit holds the last plausible frame in place of a frame beyond
+        those bounds (``docs/reliability.md``).
 
         Warns
         -----

@@ -71,6 +71,7 @@ from shared_control.state._atomic import (
     atomic_write_bytes,
     atomic_writer,
     clean_stale,
+    dir_lock,
     temp_name,
 )
 from shared_control.state._checks import (
@@ -119,6 +120,7 @@ __all__ = [
     "check_target",
     "check_type",
     "clean_stale",
+    "dir_lock",
     "hdf5_members",
     "load_state",
     "nest",

@@ -319,6 +319,7 @@ def dir_lock(parent: Path, name: str, *, blocking: bool = True) -> Iterator[bool
             mine = os.fstat(fd)
             if not stat.S_ISREG(mine.st_mode):
                 os.close(fd)
+                fd = -1  # not ours to unlink or close again
                 raise OutputExistsError(f"{parent / lock}: is not a regular file")
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | (0 if blocking else fcntl.LOCK_NB))
