@@ -25,7 +25,10 @@ Run::
 
 The last two lines are, for ``full`` and then ``device``:
 ``flash_kb= ram_kb= insns_per_decision= est_ms_at_168mhz= host_us_per_step_c=
-host_us_per_step_py= acc_full= acc_device=``.
+host_us_per_step_py= same_decision= acc_full= acc_device=`` (``same_decision``: the share
+of held-out frames on which ``sc_step``'s decision, actuation, safe flag, ADL, sub-tasks,
+reasons and rest, equals ``ControllerSession.step``'s; the differing frames are listed in the
+results file).
 """
 
 from __future__ import annotations
@@ -45,6 +48,7 @@ from shared_control.control import SharedController
 from shared_control.data import FORCE_STATES, default_profile
 from shared_control.data.synthetic import generate
 from shared_control.device import HostLibrary, export_controller
+from shared_control.device._host import reason_names
 
 PRESET_RESULTS = ROOT / "benchmarks" / "results" / "device_preset.json"
 MHZ = 168.0
@@ -56,7 +60,7 @@ def _time_py(ctl, trial) -> tuple[float, list]:
     out = []
     t0 = clock()
     for t in range(trial.n_frames):
-        out.append(s.step(trial.emg[t], trial.acc[t], trial.force_state[t]).actuation)
+        out.append(s.step(trial.emg[t], trial.acc[t], trial.force_state[t]))
     return clock() - t0, out
 
 
@@ -67,8 +71,24 @@ def _time_c(lib, trial) -> tuple[float, list]:
     out = []
     t0 = clock()
     for t in range(trial.n_frames):
-        out.append(int(lib.step(trial.emg[t], trial.acc[t], force[t])[1][3]))
+        out.append(lib.step(trial.emg[t], trial.acc[t], force[t])[1])
     return clock() - t0, out
+
+
+def _fields_py(d) -> tuple:
+    """What both decisions hold: actuation, safe, ADL, sub-task, last sub-task, reasons,
+    resting."""
+    return (d.actuation, d.safe, d.adl, d.subtask, d.last_subtask, sorted(d.reasons),
+            d.resting)
+
+
+def _fields_c(lib, d) -> tuple:
+    m = lib.manifest
+    sub = m["subtasks"][d.adl] if d.adl >= 0 else []
+    return (m["actuations"][d.actuation], bool(d.safe), m["adls"][d.adl] if d.adl >= 0 else None,
+            sub[d.subtask] if d.subtask >= 0 else None,
+            sub[d.last_subtask] if d.last_subtask >= 0 else None,
+            sorted(reason_names(d.reasons)), bool(d.resting))
 
 
 def _model(layers, name: str):
@@ -132,22 +152,30 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
     lib = HostLibrary(tmp / name / "c", tmp / name / "host")
     held = data.select(trials=[4]).trials
     py_s = c_s = 0.0
-    n = same = 0
-    names = lib.manifest["actuations"]
+    n = same = same_act = 0
+    differ = []
     for trial in held:  # alternating, so both see the same machine load
-        dt, py_act = _time_py(ctl, trial)
+        dt, py_d = _time_py(ctl, trial)
         py_s += dt
-        dt, c_act = _time_c(lib, trial)
+        dt, c_d = _time_c(lib, trial)
         c_s += dt
         n += trial.n_frames
-        # sc_step has no trackers or policy yet: how often its pipeline decision is what the
-        # session sends (docs/device.md)
-        same += sum(a == (names[c] if c >= 0 else None) for a, c in zip(py_act, c_act,
-                                                                          strict=True))
+        for t, (a, b) in enumerate(zip(py_d, c_d, strict=True)):
+            fa, fb = _fields_py(a), _fields_c(lib, b)
+            same += fa == fb
+            same_act += fa[0] == fb[0]
+            if fa != fb:
+                differ.append({"trial": trial.id, "frame": t, "python": list(fa),
+                               "c": list(fb), "python_confidences": [
+                                   a.adl_confidence, a.subtask_confidence,
+                                   a.intent_confidence],
+                               "c_confidences": [b.adl_confidence, b.subtask_confidence,
+                                                 b.intent_confidence]})
     row = {"preset": name, "params": params, "fit_s": fit_s, "table_bytes": report.table_bytes,
            "state_bytes": report.state_bytes, "n_features": report.n_features,
            "host_frames": n, "host_us_per_step_py": 1e6 * py_s / n,
-           "host_us_per_step_c": 1e6 * c_s / n, "same_actuation_as_session": same / n,
+           "host_us_per_step_c": 1e6 * c_s / n, "same_decision_as_session": same / n,
+           "same_actuation_as_session": same_act / n, "differing_frames": differ[:50],
            "table_parts": report.parts, "score_errors": score_errors(ctl, lib, held),
            "cortex_m4": {}}
     trial = held[0]
@@ -156,8 +184,12 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
     vec = tmp / name / "vectors.h"
     cross.write_vectors(vec, trial.emg[:k], trial.acc[:k], force)
     lib.reset()
-    want = np.array([[r, *d] for r, d in (lib.step(trial.emg[t], trial.acc[t], int(force[t]))
-                                         for t in range(k))])
+    want = []
+    for t in range(k):
+        r, d = lib.step(trial.emg[t], trial.acc[t], int(force[t]))
+        want.append([r, d.adl, d.subtask, d.last_subtask, d.actuation, d.safe, d.reasons,
+                     d.resting, d.recalled, d.work])
+    want = np.array(want)
     for opt in ("-Os", "-O2"):
         b = cross.cross_build(tmp / name / "c", vec, tmp / name / f"arm{opt}", opt)
         entry = {"library_text": b.library_text, "library_data": b.library_data,
@@ -168,9 +200,9 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
             entry["qemu_error"] = str(exc)[:500]
         else:
             insns = run.step_insns()
-            work = run.decisions[:, 7]
+            work = run.decisions[:, 9]
             entry.update({
-                "same_decisions_as_host": bool(np.array_equal(run.decisions[:, :8], want[:, :8])),
+                "same_decisions_as_host": bool(np.array_equal(run.decisions[:, :10], want)),
                 "insns_per_decision": int(insns.max()),
                 "insns_emg_only_frame": int(np.median(insns[work == 0])) if (work == 0).any()
                 else None,
@@ -191,6 +223,7 @@ def _line(row: dict, acc: dict, cpi: float) -> str:
             f"insns_per_decision={insns} est_ms_at_168mhz={est} "
             f"host_us_per_step_c={row['host_us_per_step_c']:.1f} "
             f"host_us_per_step_py={row['host_us_per_step_py']:.1f} "
+            f"same_decision={row['same_decision_as_session']:.4f} "
             f"acc_full={acc['full']:.4f} acc_device={acc['device']:.4f}")
 
 
@@ -201,6 +234,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cpi", type=float, default=1.3,
                     help="cycles per instruction assumed for the Cortex-M4 estimate")
     ap.add_argument("--qemu-timeout", type=float, default=900.0)
+    ap.add_argument("--presets", default="full,device",
+                    help="comma-separated presets to measure (full, device)")
     args = ap.parse_args(argv)
     why = cross.cross_tools()
     if why is not None:
@@ -218,7 +253,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, params in (("full", {"dim": 10_000, "n_kernels": 10_000}),
                              ("device", {"dim": preset["dim"],
                                          "n_kernels": preset["n_kernels"]})):
-            rows.append(measure(name, params, data, Path(tmp), args))
+            if name in args.presets.split(","):
+                rows.append(measure(name, params, data, Path(tmp), args))
     result = {"script": "benchmarks/device.py", "argv": sys.argv[1:], "commit": commit(),
               "machine": machine(), "cpi": args.cpi, "mhz": MHZ, "accuracy": acc,
               "accuracy_source": "benchmarks/results/device_preset.json", "rows": rows,

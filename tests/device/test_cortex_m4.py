@@ -37,12 +37,15 @@ def test_device_decides_as_the_host(arm_run, host_lib, vectors):
     _, run = arm_run
     _, emg, acc, force = vectors
     host_lib.reset()
-    want = np.array([[r, *d] for r, d in (host_lib.step(emg[t], acc[t], int(force[t]))
-                                         for t in range(N_FRAMES))])
-    assert run.decisions.shape == (N_FRAMES, 9)
-    np.testing.assert_array_equal(run.decisions[:, :8], want[:, :8])
-    assert (run.decisions[-1, 1:5] >= 0).all()  # the last frames decided
-    assert set(run.decisions[:, 7]) >= {1, 2, 4}  # every kind of work ran
+    want = []
+    for t in range(N_FRAMES):
+        r, d = host_lib.step(emg[t], acc[t], int(force[t]))
+        want.append([r, d.adl, d.subtask, d.last_subtask, d.actuation, d.safe, d.reasons,
+                     d.resting, d.recalled, d.work])
+    assert run.decisions.shape == (N_FRAMES, 11)
+    np.testing.assert_array_equal(run.decisions[:, :10], np.array(want))
+    assert (run.decisions[-1, [1, 2, 4, 8]] >= 0).all()  # the last frames decided
+    assert set(run.decisions[:, 9]) >= {1, 4}  # recognitions and classifications ran
 
 
 def test_sizes_and_instruction_counts(arm_run, tiny_export):

@@ -123,7 +123,7 @@ def test_bad_input_gives_error_codes(host_lib, held_out):
     with pytest.raises(ValueError, match="shape"):
         host_lib.emg_push(np.zeros(3))
     r, d = host_lib.step(held_out[0].emg[0], held_out[0].acc[0], 7)
-    assert r == -2 and d[0] == -1
+    assert r == -2 and d.safe and d.force_state == -1 and d.adl == -1
 
 
 def test_state_size_is_the_printed_constant(tiny_export, host_lib):

@@ -49,52 +49,72 @@ def test_ring_window_equals_explicit_window(tiny_controller, host_lib, held_out)
         np.testing.assert_array_equal(s_ring, s_win)
 
 
-def _reference_steps(ctl, trial, force):
-    """What sc_step decides, from the Python layers' public pieces: the session's schedule
-    (control/_schedule.py) restated, the ADL of the latest recognition, the arg max of the
-    latest sub-task classification and the recall of the two."""
-    layers = ctl.layers_
-    rec = layers.adl_recognizer
-    w, every, adl_every = ctl.window_frames, ctl.subtask_every_frames, ctl.adl_every_frames
-    enc = rec.classifier_.streaming_encoder(w)
-    min_emg = rec.stream(w).min_frames
-    warmup = max(w if ctl.warmup_frames is None else ctl.warmup_frames, min_emg)
-    sub_w = min(layers.subtask_window_frames, w)
-    adl = sub = None
-    out = []
-    for t in range(trial.n_frames):
-        enc.push(trial.emg[t])
-        n = t + 1
-        if n < warmup:
-            out.append((-3, -1, -1, -1))
-            continue
-        adl_frame = (n - warmup) % every == 0 if n < w else (n - w) % adl_every == 0
-        if adl_frame and n >= min_emg:
-            adl = int(np.argmax(rec.proba_encoded(enc.partial_vector()[None])[0]))
-        elif n >= w and adl is not None and (n - w) % every == every // 2:
-            model = layers.per_adl[layers.adls[adl]].subtask
-            sub = int(np.argmax(model.predict_proba(trial.acc[n - sub_w: n].T[None])[0]))
-        act = -1
-        if adl is not None and sub is not None:
-            name = layers.adls[adl]
-            a, _ = layers.recall(name, ctl.profile.subtasks(name)[sub], force[t])
-            act = list(layers.recall_model.actuations_).index(a)
-        out.append((0, -1 if adl is None else adl, -1 if sub is None else sub, act))
-    return np.array(out)
+def test_double_posterior_matches_python(tiny_controller, host_lib, held_out):
+    """``sc_rocket_proba`` (what the trackers read): float64 posteriors from the fixed-point
+    scores, within 1e-5 of ``predict_proba``."""
+    layers = tiny_controller.layers_
+    acc = held_out[1].acc
+    host_lib.reset()
+    for f in acc[:180]:
+        host_lib.acc_push(f)
+    for mi, info in enumerate(host_lib.manifest["rockets"]):
+        w = info["window"]
+        want = _model(layers, info["name"]).predict_proba(acc[180 - w: 180].T[None])[0]
+        got = host_lib.rocket_proba(mi)
+        assert got.dtype == np.float64
+        np.testing.assert_allclose(got, want, atol=1e-5)
+        assert int(np.argmax(got)) == int(np.argmax(want))
 
 
-def test_step_follows_the_schedule_and_decides_as_python(tiny_controller, host_lib,
-                                                          held_out):
+def _stream_checks(lib, emg, acc, force):
+    """Step ``sc_step`` over the frames and compare, after every frame, each stream's
+    incremental features with the whole-window transform of the same newest frames; returns
+    (windows compared, frames recounted)."""
+    names = [r["name"] for r in lib.manifest["rockets"]]
+    adls = lib.manifest["adls"]
+    n_cmp = n_dirty = 0
+    lib.reset()
+    for t in range(emg.shape[0]):
+        _, d = lib.step(emg[t], acc[t], force[t])
+        models = [("acc_adl", 2)]
+        if d.adl >= 0:
+            models += [(f"subtask/{adls[d.adl]}", 0), (f"recent/{adls[d.adl]}", 1)]
+        for name, slot in models:
+            if name not in names:
+                continue
+            mi = names.index(name)
+            info = lib.manifest["rockets"][mi]
+            got, r = lib.stream_features(slot, info["n_features"])
+            if got is None:
+                continue
+            want = lib.rocket(mi)[0]
+            np.testing.assert_array_equal(got, want, err_msg=f"{name} frame {t}")
+            n_cmp += 1
+            n_dirty += r
+    return n_cmp, n_dirty
+
+
+def test_incremental_features_are_the_whole_window_ones(host_lib, held_out):
     from shared_control.data import FORCE_STATES
 
-    n_sub = 0
-    for trial in held_out:
-        force = list(trial.force_state)
-        want = _reference_steps(tiny_controller, trial, force)
-        host_lib.reset()
-        got = np.array([(r, d[0], d[2], d[3]) for r, d in (
-            host_lib.step(trial.emg[t], trial.acc[t], FORCE_STATES.index(force[t]))
-            for t in range(trial.n_frames))])
-        np.testing.assert_array_equal(got, want, err_msg=trial.id)
-        n_sub += int((got[:, 2] >= 0).sum())
-    assert n_sub > 1000
+    trial = held_out[0]
+    force = [FORCE_STATES.index(s) for s in trial.force_state]
+    n_cmp, _ = _stream_checks(host_lib, trial.emg[:400], trial.acc[:400], force[:400])
+    assert n_cmp > 600
+
+
+def test_incremental_features_recount_differing_moving_stds(tiny_controller, host_lib,
+                                                            held_out):
+    """An axis near 7.9 g with micro-g motion: the window's moving std (running sums from
+    the window's start) differs from the stream's, so the recount is exercised; the
+    features stay the whole-window ones."""
+    from shared_control.data import FORCE_STATES
+
+    per_adl = tiny_controller.layers_.per_adl
+    trial = next(t for t in held_out if "mstd" in per_adl[t.adl].subtask.features)
+    rng = np.random.default_rng(3)
+    acc = np.array(trial.acc[:260], dtype=np.float64)
+    acc[:, 0] = 7.9 + 1e-6 * rng.standard_normal(acc.shape[0])
+    force = [FORCE_STATES.index(s) for s in trial.force_state[:260]]
+    n_cmp, n_dirty = _stream_checks(host_lib, trial.emg[:260], acc, force)
+    assert n_cmp > 300 and n_dirty > 0

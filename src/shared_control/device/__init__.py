@@ -1,11 +1,12 @@
-"""The fitted controller in a device: a self-contained C99 library of its kernels.
+"""The fitted controller in a device: a self-contained C99 library of its session.
 
 :func:`export_controller` writes the library of a fitted
 :class:`~shared_control.control.SharedController` (constant tables + ``sc_step`` /
-``sc_reset``); :class:`HostLibrary` compiles it with the system C compiler and calls it from
-Python, which is how the tests check it against the Python layers; :func:`cross_build` and
-:func:`run_qemu` build it for a Cortex-M4 and run it on QEMU's ``mps2-an386``. See
-``docs/device.md``.
+``sc_reset``: ``ControllerSession.step`` in C, trackers, sensor checks, rest watch and
+actuation policy included); :class:`HostLibrary` compiles it with the system C compiler and
+calls it from Python, which is how the tests check it against the Python session;
+:func:`cross_build` and :func:`run_qemu` build it for a Cortex-M4 and run it on QEMU's
+``mps2-an386``. See ``docs/device.md``.
 """
 
 from shared_control.device._cross import (

@@ -144,10 +144,11 @@ class QemuRun:
 
     Attributes
     ----------
-    decisions : (n, 9) int64
-        Per frame: return code, ADL, ADL distance, sub-task, actuation, recall distances
-        (best, second), the work it ran (bits: 1 ADL, 2 indicator, 4 sub-task) and the
-        SysTick ticks of ``sc_step``.
+    decisions : (n, 11) int64
+        Per frame: return code, ADL, sub-task, last sub-task, actuation, safe, reasons,
+        resting, recalled actuation (the fields of ``sc_decision``), the work it ran (bits:
+        1 ADL recognition, 2 change watch, 4 sub-task classification) and the SysTick ticks
+        of ``sc_step``.
     insns_per_tick : float
         From the calibration loop of a known instruction count.
     full_decision_ticks : int
@@ -168,7 +169,7 @@ class QemuRun:
 
     def step_insns(self) -> np.ndarray:
         """Instructions of ``sc_step`` on every frame."""
-        return np.round(self.decisions[:, 8] * self.insns_per_tick).astype(np.int64)
+        return np.round(self.decisions[:, 10] * self.insns_per_tick).astype(np.int64)
 
 
 def run_qemu(elf, timeout_s: float = 300.0) -> str:
@@ -203,7 +204,7 @@ def parse_run(text: str) -> QemuRun:
         if not parts:
             continue
         if parts[0] == "frame":
-            rows.append([int(v) for v in parts[2:11]])
+            rows.append([int(v) for v in parts[2:13]])
         elif parts[0] == "calibration":
             cal = int(parts[1]) / max(int(parts[2]), 1)
         elif parts[0] == "full_decision":
@@ -212,5 +213,5 @@ def parse_run(text: str) -> QemuRun:
             sb = int(parts[1])
     if cal is None or full is None or sb is None:
         raise RuntimeError(f"the harness output is incomplete:\n{text[-2000:]}")
-    return QemuRun(decisions=np.array(rows, dtype=np.int64).reshape(-1, 9),
+    return QemuRun(decisions=np.array(rows, dtype=np.int64).reshape(-1, 11),
                    insns_per_tick=cal, full_decision_ticks=full, state_bytes=sb)

@@ -57,6 +57,8 @@ def _decl(name: str, a: np.ndarray) -> str:
 
 def _scalar(k: str, v) -> str:
     if isinstance(v, float):
+        if v == float("inf"):  # no limit (a model without sensor ranges)
+            return f"#define SC_{k} HUGE_VAL"
         return f"#define SC_{k} ({v.hex()})"
     return f"#define SC_{k} {int(v)}"
 
@@ -64,16 +66,25 @@ def _scalar(k: str, v) -> str:
 def state_bytes(s: dict) -> int:
     """``sizeof(sc_state)`` for the scalars ``s`` (natural alignment, as on x86-64 and the
     Cortex-M AAPCS: ``double`` aligned to 8)."""
+    count = 1 if s["N_NGRAMS"] <= 255 else 2
+    sub_ticks = s["MAX_SUB"] * s["N_TICKS"]
     fields = [  # (size, alignment), in the order of sc.h
-        (4, 4), (4, 4), (4, 4), (4, 4), (4, 4),
+        (4 * 29, 4),  # the int32 counters and flags of the stream, the watches, the run
+        # and the last recall
+        (8 * 4, 8), (8 * s["N_ADL"], 8), (8 * sub_ticks, 8), (8 * s["N_TICKS"], 8),
+        (8 * s["N_CH"], 8), (8 * 3, 8), (8 * s["N_CH"], 8), (8 * 3, 8),
+        (8 * s["REST_RING"], 8), (8 * s["EMG_RING"] * s["N_CH"], 8),
+        (8 * 3 * s["ACC_RING"], 8), (8 * 3 * s["ACC_RING"], 8),
+        (8 * 2 * (s["ACC_RING"] + 1), 8),
         (4 * s["SPATIAL_RING"] * s["NW"], 4), (4 * s["N_NGRAMS"] * s["NW"], 4),
-        ((1 if s["N_NGRAMS"] <= 255 else 2) * s["DIM"], 1 if s["N_NGRAMS"] <= 255 else 2),
-        (8 * 3 * s["ACC_RING"], 8),
-        (4 * s["PLANES"] * s["NW"], 4), (4 * s["PLANES"] * s["NW"], 4), (s["PLANES"], 1),
-        (4 * 2 * s["NW"], 4), (8 * 3 * s["ACC_RING"], 8),
-        (8 * 2 * (s["ACC_RING"] + 1), 8), (4 * s["MAX_IN"] * s["ACC_RING"], 4),
-        (4 * s["MAX_IN"] * s["ACC_RING"], 4), (4 * s["MAX_IN"] * s["G_LEN"], 4),
-        (4 * s["ACC_RING"], 4), (4 * s["MAX_FEATURES"], 4)]
+        (4 * s["PLANES"] * s["NW"], 4), (4 * s["PLANES"] * s["NW"], 4), (4 * 2 * s["NW"], 4),
+        (4 * s["MAX_IN"] * s["ACC_RING"], 4), (4 * 9 * s["ACC_RING"], 4),
+        (4 * s["MAX_FEATURES"], 4), (4 * 6, 4),
+        (4 * s["S0_RING"] * s["S0_FW"], 4), (4 * s["S1_RING"] * s["S1_FW"], 4),
+        (4 * s["S2_RING"] * s["S2_FW"], 4),
+        (2 * s["S0_F"], 2), (2 * s["S1_F"], 2), (2 * s["S2_F"], 2),
+        (count * s["DIM"], count), (s["PLANES"], 1), (s["MAX_SUB"], 1), (s["WINDOW"], 1),
+        (s["ACC_RING"], 1)]
     off, align = 0, 1
     for size, a in fields:
         off = (off + a - 1) // a * a + size
@@ -107,7 +118,7 @@ def model_header(t: Tables) -> str:
               "    double unit;",
               "    const int16_t *cols;",
               "    int32_t n_classes, n_labels, kind;",
-              "    float temperature;",
+              "    double temperature;",
               "} sc_rocket_model;", ""]
     lines += [f"extern {_decl(k, a)};" for k, a in t.arrays.items()]
     lines += [f"extern const sc_rocket_model sc_rockets[{len(t.rockets)}];",
@@ -134,7 +145,7 @@ def _rocket_struct(i: int, r: RocketTable) -> str:
             f"{r.std_frames}, {r.dilations.size}, r{i}_dil, r{i}_nfpd, r{i}_ncpc, r{i}_cidx, "
             f"r{i}_bias, {r.n_features}, {r.n_out}, r{i}_weight, r{i}_offset, "
             f"{r.unit.hex()}, r{i}_cols, "
-            f"{r.cols.size}, {r.n_labels}, {r.kind}, {float(np.float32(r.temperature)).hex()}f}}"
+            f"{r.cols.size}, {r.n_labels}, {r.kind}, {float(r.temperature).hex()}}}"
             f"  /* {r.name} */")
 
 

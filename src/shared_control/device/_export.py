@@ -76,6 +76,8 @@ _PARTS = {"channel_low": "encoder", "inv_span": "encoder", "channel_vectors": "e
           "proto_present": "adl_prototypes", "ind_start": "indicators",
           "ind_protos": "indicators", "ind_sub": "indicators", "ind_last": "indicators",
           "ind_present": "indicators"}
+#: ... and the parts of the tables named by a prefix.
+_PREFIXES = {"r_": "recall", "t_": "trackers", "e_": "emg_subtask", "p_": "policy"}
 
 
 def table_parts(t: Tables) -> dict[str, int]:
@@ -85,7 +87,7 @@ def table_parts(t: Tables) -> dict[str, int]:
     (dilations, channel combinations, biases, fixed-point weights)."""
     parts: dict[str, int] = {}
     for k, a in t.arrays.items():
-        part = _PARTS.get(k, "recall" if k.startswith("r_") else "other")
+        part = _PARTS.get(k) or _PREFIXES.get(k[:2], "other")
         parts[part] = parts.get(part, 0) + int(a.nbytes)
     for r in t.rockets:
         parts[f"minirocket/{r.name}"] = 96 + sum(int(np.asarray(a).nbytes) for a in (

@@ -10,15 +10,43 @@ from pathlib import Path
 
 import numpy as np
 
-__all__ = ["CFLAGS", "HostLibrary", "build_host"]
+__all__ = ["CFLAGS", "REASON_BITS", "Decision", "HostLibrary", "build_host", "reason_names"]
 
 #: Flags of the host build: strict C99, warnings as errors, no contraction of a * b + c into
-#: a fused multiply-add (the Python side rounds every product).
-CFLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra",
+#: a fused multiply-add (the Python side rounds every product); -O3 vectorises the word loops
+#: of the bit-sliced counters (floating point is not reassociated without -ffast-math).
+CFLAGS = ("-std=c99", "-O3", "-fPIC", "-shared", "-ffp-contract=off", "-Wall", "-Wextra",
           "-pedantic", "-Werror")
 
 _I32 = ctypes.c_int32
 _P = ctypes.c_void_p
+
+
+class Decision(ctypes.Structure):
+    """``sc_decision`` (sc.h): what ``sc_step`` decided for one frame."""
+
+    _fields_ = [(name, ctypes.c_int32) for name in (
+        "actuation", "safe", "reasons", "resting", "adl", "subtask", "last_subtask",
+        "recalled", "force_state", "work")] + [
+        (name, ctypes.c_double) for name in (
+            "adl_confidence", "subtask_confidence", "intent_confidence", "recall_confidence")]
+
+    def as_dict(self) -> dict:
+        """The fields by name."""
+        return {name: getattr(self, name) for name, _ in self._fields_}
+
+
+#: The fail-safe reasons of ``control.REASONS`` that ``sc_step`` finds, by their bit in
+#: ``sc_decision.reasons`` (the clock's reasons need timestamps, which the device has not).
+REASON_BITS = {"warming_up": 0x1, "nan_emg": 0x2, "implausible_emg": 0x4, "stuck_emg": 0x8,
+               "nan_acc": 0x10, "implausible_acc": 0x20, "unknown_force_state": 0x40,
+               "degraded_window": 0x80, "no_subtask": 0x100, "protect_grip": 0x200,
+               "low_confidence": 0x400}
+
+
+def reason_names(bits: int) -> frozenset[str]:
+    """The reasons of a ``sc_decision.reasons`` bit set."""
+    return frozenset(k for k, b in REASON_BITS.items() if bits & b)
 
 
 def build_host(export_dir, build_dir=None, compiler: str | None = None) -> Path:
@@ -71,7 +99,8 @@ class HostLibrary:
                "sc_adl_distances": [_P, _P, _P], "sc_adl_proba": [_P, _P],
                "sc_indicator": [_P, _I32, _P, _P],
                "sc_rocket_window": [_P, _I32, _P, _I32, _P, _P, _P],
-               "sc_rocket": [_P, _I32, _P, _P, _P],
+               "sc_rocket": [_P, _I32, _P, _P, _P], "sc_rocket_proba": [_P, _I32, _P],
+               "sc_stream_features": [_P, _I32, _P],
                "sc_recall": [_I32, _I32, _I32, _P, _P], "sc_state_bytes": []}
         for name, args in sig.items():
             getattr(lib, name).argtypes = args
@@ -195,10 +224,25 @@ class HostLibrary:
             raise ValueError(f"sc_recall: error {best}")
         return best, int(d1.value), int(d2.value)
 
-    def step(self, emg, acc, force_state: int) -> tuple[int, np.ndarray]:
-        """``sc_step``: its return code and the decision ``(adl, adl_distance, subtask,
-        actuation, recall_d1, recall_d2, work)``."""
-        out = np.zeros(7, dtype=np.int32)
+    def rocket_proba(self, model: int) -> np.ndarray:
+        """``sc_rocket_proba``: the label posterior (float64) of the newest frames pushed."""
+        p = np.zeros(self.manifest["rockets"][model]["n_labels"], dtype=np.float64)
+        r = self.lib.sc_rocket_proba(self._state, int(model), _ptr(p))
+        if r < 0:
+            raise ValueError(f"sc_rocket_proba: error {r}")
+        return p
+
+    def stream_features(self, slot: int, n_features: int) -> tuple[np.ndarray | None, int]:
+        """The incremental MiniRocket features of stream ``slot`` (0 the current ADL's
+        sub-task classifier, 1 its recent-motion one, 2 the ADL one) and how many frames of
+        its window it recounted; ``(None, code)`` when it has no full window."""
+        f = np.zeros(n_features, dtype=np.float32)
+        r = int(self.lib.sc_stream_features(self._state, int(slot), _ptr(f)))
+        return (f if r >= 0 else None), r
+
+    def step(self, emg, acc, force_state: int) -> tuple[int, Decision]:
+        """``sc_step``: its return code and the frame's :class:`Decision`."""
+        out = Decision()
         r = self.lib.sc_step(self._state, _ptr(self._frame(emg, self.scalars["N_CH"])),
-                             _ptr(self._frame(acc, 3)), int(force_state), _ptr(out))
+                             _ptr(self._frame(acc, 3)), int(force_state), ctypes.byref(out))
         return int(r), out

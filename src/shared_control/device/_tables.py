@@ -12,6 +12,16 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from shared_control.control import (
+    ActuationPolicy,
+    ADLFilter,
+    FrameTracker,
+    RestWatch,
+    SensorCheck,
+)
+from shared_control.control._filter import _PROB_FLOOR
+from shared_control.control._policy import HELD_FORCE_STATES
+from shared_control.control._windows import HELD_STATES, HOLD_CONFIRM_FRAMES
 from shared_control.data import FORCE_STATES
 from shared_control.errors import ModelFormatError
 
@@ -263,11 +273,23 @@ def collect(controller) -> Tables:
         "MAX_IN": max(r.n_in for r in rockets),
         "MAX_FEATURES": max(r.n_features for r in rockets),
         "MAX_OUTPUTS": max(max(r.n_out, len(r.cols)) for r in rockets),
-        "G_LEN": max(r.window + 8 * int(r.dilations.max()) for r in rockets),
     }
+    # the three MiniRocket streams (sub-task, recent motion, ADL): the window and features
+    # of the largest model each may hold
+    for k, idx in enumerate((sub_model, recent_model, [acc_adl])):
+        held = [rockets[i] for i in idx if i >= 0]
+        t.scalars[f"S{k}_RING"] = max([r.window for r in held], default=1)
+        t.scalars[f"S{k}_F"] = max([r.n_features for r in held], default=1)
+        t.scalars[f"S{k}_FW"] = (t.scalars[f"S{k}_F"] + 31) // 32
+    stds = {r.std_frames for r in rockets if GROUP_CODES["mstd"] in r.groups}
+    if len(stds) > 1:
+        raise ModelFormatError(f"the MiniRocket classifiers use moving stds over different "
+                               f"frame counts {sorted(stds)}; the C library shares one")
+    t.scalars["STD_FRAMES"] = min(stds.pop() if stds else 1, t.scalars["ACC_RING"])
     # bit-sliced counters: enough planes for the largest total weight of one bundle
     most = int(clf.n_channels_) * ((int(clf.n_levels_) - 1) if clf.encoder == "weighted" else 1)
-    most = max(most + int(arr["anchor_weight"]), int(rec.indicator_frames), 1)
+    watch = getattr(controller.adl_tracker_, "change_frames", None) or 0
+    most = max(most + int(arr["anchor_weight"]), int(rec.indicator_frames), int(watch), 1)
     t.scalars["PLANES"] = most.bit_length() + 1  # one more: the carry-save top carry
     rc = _recall(layers.recall_model, adls, subtasks, dim)
     rdim = rc.pop("r_dim")
@@ -293,4 +315,150 @@ def collect(controller) -> Tables:
         "recent_model": np.asarray(recent_model, dtype=np.int16),
         **rc,
     }
+    _session(controller, t)
     return t
+
+
+def _check_parts(controller) -> None:
+    # The C library ports the default trackers only; anything else is refused by name.
+    for name, kind in (("adl_tracker_", ADLFilter), ("subtask_tracker_", FrameTracker),
+                       ("sensor_check_", SensorCheck), ("actuation_policy_", ActuationPolicy),
+                       ("rest_watch_", RestWatch)):
+        part = getattr(controller, name, None)
+        if type(part) is not kind:
+            raise ModelFormatError(f"the C library runs {kind.__name__} as "
+                                   f"{name.rstrip('_')}, the controller has "
+                                   f"{type(part).__name__}")
+
+
+def _session(controller, t: Tables) -> None:
+    # The stream constants of ControllerSession.step: the ADL filter, the frame tracker of
+    # every ADL (gamma-duration hazards, DBN moves, evidence tables), the EMG sub-task models,
+    # the sensor limits, the rest watch and the actuation policy. They are read from the
+    # objects a session is built from (the controller's stream plan and the runs it starts),
+    # so the C tables hold exactly what the Python session computes with.
+    _check_parts(controller)
+    plan = controller.session()._plan
+    layers = plan.layers
+    adls = t.adl_names
+    n_adl, max_sub = len(adls), int(t.scalars["MAX_SUB"])
+    acts = t.actuation_names
+    index = {a: i for i, a in enumerate(acts)}
+
+    def act(name, what):
+        if name is None:
+            return -1
+        if name not in index:
+            raise ModelFormatError(f"the {what} actuation {name!r} is not one layer 3 recalls")
+        return index[name]
+
+    filt = plan.adl_tracker.start(n_adl)
+    runs = []
+    for a in adls:
+        run = plan.subtask_tracker.start(plan.view(a), plan.timing)
+        if not hasattr(run, "hazard"):
+            raise ModelFormatError(f"ADL {a!r}: the C library tracks sub-tasks with learned "
+                                   "duration spreads (Layers.duration_std); this model has none")
+        runs.append(run)
+    n_ticks = [int(r.hazard.shape[1]) for r in runs]
+    big_t = max(n_ticks)
+    f8 = np.float64
+    initial = np.zeros((n_adl, max_sub), f8)
+    cprior = np.ones((n_adl, max_sub), f8)
+    rprior = np.ones((n_adl, max_sub), f8)
+    weights = np.zeros((n_adl, 4), f8)
+    force = np.ones((n_adl, max_sub, len(FORCE_STATES)), f8)
+    own = np.ones((n_adl, max_sub, len(FORCE_STATES)), f8)
+    held = np.ones((n_adl, max_sub, 2), f8)
+    hazard = np.zeros((n_adl, max_sub * big_t), f8)
+    move = np.zeros((n_adl, max_sub, max_sub), f8)
+    letgo = np.full((n_adl, max_sub), -1, np.int16)
+    armed_on = np.zeros(n_adl, np.uint8)
+    n_ch = int(t.scalars["N_CH"])
+    e_ncls = np.zeros(n_adl, np.int16)
+    e_cols = np.full((n_adl, max_sub), -1, np.int16)
+    e_coef = np.zeros((n_adl, max_sub, n_ch), f8)
+    e_icpt = np.zeros((n_adl, max_sub), f8)
+    e_prior = np.ones((n_adl, max_sub), f8)
+    release = np.zeros((n_adl, max_sub), np.uint8)
+    floors = set()
+    for a, (adl, run) in enumerate(zip(adls, runs, strict=True)):
+        v, n = run.view, len(run.view.labels)
+        initial[a, :n] = v.initial
+        cprior[a, :n] = run._class_prior
+        if run._recent_prior is not None:
+            rprior[a, :n] = run._recent_prior
+        weights[a] = (run.force_weight, run.emg_weight, run.held_weight, run.recent_weight)
+        # the force and hold terms raised to their weights here, with numpy's power as the
+        # session raises them (so the device does no pow for them)
+        if run.force is not None:
+            force[a, :n] = np.asarray(run.force, f8) ** run.force_weight
+            own[a, :n] = np.asarray(run._own, f8) ** run.force_weight
+        if run._armed is not None:
+            armed_on[a] = 1
+            letgo[a, :n] = v.letgo_after
+        if v.held is not None:
+            held[a, :n] = np.asarray(v.held, f8) ** run.held_weight
+        hazard[a, : n * n_ticks[a]] = run.hazard.ravel()
+        move[a, :n, :n] = run._move
+        em = layers.per_adl[adl].emg_subtask
+        if em is not None and run.emg_weight > 0.0:
+            cols, prior, _ = layers._emg_cols[adl]
+            k = len(cols)
+            e_ncls[a] = k
+            e_cols[a, :k] = cols
+            e_coef[a, :k] = em.coef_
+            e_icpt[a, :k] = em.intercept_
+            e_prior[a, :k] = prior
+            floors.add(float(em.floor))
+        rel = plan.policy.release.get(adl, frozenset())
+        for s, name in enumerate(v.labels):
+            release[a, s] = name in rel
+    if len(floors) > 1:
+        raise ModelFormatError(f"the EMG sub-task models use different floors {sorted(floors)}")
+    emg_frames = int(plan.newest_frames) if floors else 0
+    window = int(t.scalars["WINDOW"])
+    longest = max([emg_frames] + [r.window for r in t.rockets])
+    if longest > window:
+        raise ModelFormatError(f"a classifier reads {longest} frames, more than the "
+                               f"controller's window of {window}")
+    sensors = plan.sensor_check.start(layers.sensor_ranges())
+    rest = plan.rest_watch.start(plan.rest_level)
+    pol = plan.policy
+    watch = filt.watch
+    opening = np.array([a in pol.opening for a in acts], np.uint8)
+    t.scalars.update({
+        "N_TICKS": big_t, "FLOOR": float(runs[0].floor), "PROB_FLOOR": float(_PROB_FLOOR),
+        "PERIOD": int(plan.timing.period), "ADL_PERIOD": int(plan.timing.adl_period),
+        "SWITCH": float(filt.switch), "HELD_SWITCH": float(filt.held_switch),
+        "HOLD_RULE": int(filt.hold_rule), "ACC_WEIGHT": float(filt.acc_weight),
+        "WATCH_FRAMES": 0 if watch is None else int(watch[0]),
+        "WATCH_CONFIDENCE": 1.0 if watch is None else float(watch[1]),
+        "EMG_FRAMES": emg_frames, "EMG_RING": max(emg_frames, 1),
+        "EMG_FLOOR": floors.pop() if floors else 1.0,
+        "EMG_HI": float(sensors.emg_hi), "ACC_HI": float(sensors.acc_hi),
+        "ACC_STEP": float(sensors.acc_step), "STUCK_FRAMES": int(sensors.stuck_frames),
+        "REST_ON": int(rest is not None),
+        "REST_THRESHOLD": 0.0 if rest is None else float(rest.threshold),
+        "REST_ENTER": 1 if rest is None else int(rest._enter),
+        "REST_EXIT": 1 if rest is None else int(rest._exit),
+        "REST_RING": 1 if rest is None else max(int(rest._enter), int(rest._exit)),
+        "MAX_HELD": int(plan.max_held_frames), "HOLD_CONFIRM": int(HOLD_CONFIRM_FRAMES),
+        "SAFE_ACT": act(pol.safe, "safe"), "REST_ACT": act(pol.rest_actuation, "rest"),
+        "FIRST_ACT": act(pol.first, "start"), "PROTECT": int(pol.protect),
+        "RELEASE_CONF": float(pol.release_conf),
+        "TH_ADL": float(pol.thresholds["adl"]), "TH_SUB": float(pol.thresholds["subtask"]),
+        "TH_INT": float(pol.thresholds["intent"]), "TH_REC": float(pol.thresholds["recall"]),
+    })
+    for states in (HELD_STATES, HELD_FORCE_STATES):
+        if [FORCE_STATES.index(x) for x in states] != [2, 3]:
+            raise ModelFormatError("the C library holds an object in force states 2 and 3 "
+                                   f"(slipping, gripping), this build in {states}")
+    t.arrays.update({
+        "t_nticks": np.asarray(n_ticks, np.int16), "t_initial": initial, "t_cprior": cprior,
+        "t_rprior": rprior, "t_weights": weights, "t_force": force, "t_own": own,
+        "t_held": held, "t_hazard": hazard, "t_move": move, "t_letgo": letgo,
+        "t_armed_on": armed_on, "e_ncls": e_ncls, "e_cols": e_cols, "e_coef": e_coef,
+        "e_icpt": e_icpt, "e_prior": e_prior, "p_opening": opening, "p_release": release,
+    })
+

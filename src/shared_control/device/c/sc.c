@@ -237,14 +237,14 @@ int sc_adl_vector(const sc_state *s, uint32_t *out)
     return SC_OK;
 }
 
-int sc_adl_distances(sc_state *s, int32_t *proto_dist, int32_t *adl_dist)
+/* Distances of the window vector v to every prototype and the best of each ADL; the best ADL. */
+static int32_t adl_of_vector(const uint32_t *v, int32_t *proto_dist, int32_t *adl_dist)
 {
-    int32_t p, a, best = -1, r = sc_adl_vector(s, s->tmp[0]);
+    int32_t p, a, best = -1;
     int32_t mins[SC_N_ADL];
-    if (r != SC_OK) return r;
     for (a = 0; a < SC_N_ADL; ++a) mins[a] = SC_DIM + 1;
     for (p = 0; p < SC_N_PROTO; ++p) {
-        int32_t d = sc_proto_present[p] ? sc_hamming(s->tmp[0], sc_protos[p], SC_NW) : SC_DIM;
+        int32_t d = sc_proto_present[p] ? sc_hamming(v, sc_protos[p], SC_NW) : SC_DIM;
         if (proto_dist) proto_dist[p] = d;
         if (d < mins[sc_proto_adl[p]]) mins[sc_proto_adl[p]] = d;
     }
@@ -255,18 +255,32 @@ int sc_adl_distances(sc_state *s, int32_t *proto_dist, int32_t *adl_dist)
     return best;
 }
 
-int sc_adl_proba(sc_state *s, double *proba)
+/* The ADL probabilities of per-ADL best distances: the softmax of similarity / temperature. */
+static void adl_softmax(const int32_t *d, double *proba)
 {
-    int32_t a, d[SC_N_ADL];
+    int32_t a;
     double zmax = -1e300, tot = 0.0;
-    int r = sc_adl_distances(s, 0, d);
-    if (r < 0) return r;
     for (a = 0; a < SC_N_ADL; ++a) {
         proba[a] = (1.0 - (double)d[a] / (double)SC_DIM) / SC_ADL_TEMPERATURE;
         if (proba[a] > zmax) zmax = proba[a];
     }
     for (a = 0; a < SC_N_ADL; ++a) { proba[a] = exp(proba[a] - zmax); tot += proba[a]; }
     for (a = 0; a < SC_N_ADL; ++a) proba[a] /= tot;
+}
+
+int sc_adl_distances(sc_state *s, int32_t *proto_dist, int32_t *adl_dist)
+{
+    int r = sc_adl_vector(s, s->tmp[0]);
+    if (r != SC_OK) return r;
+    return adl_of_vector(s->tmp[0], proto_dist, adl_dist);
+}
+
+int sc_adl_proba(sc_state *s, double *proba)
+{
+    int32_t d[SC_N_ADL];
+    int r = sc_adl_distances(s, 0, d);
+    if (r < 0) return r;
+    adl_softmax(d, proba);
     return r;
 }
 
@@ -358,114 +372,202 @@ static void derive(sc_state *s, const sc_rocket_model *m, const double *win, int
     }
 }
 
+/* A position's convolution output C = sum over the combination's channels of
+ * ((alpha + G0) + G1) + G2, in the order of the whole-window kernel above (so bit-identical):
+ * alpha = -x[p] + the -x of the taps at -4d .. -d, then +d .. +4d; G = 3x at the kernel's
+ * three weight-2 taps, 0 outside the window. prep_* fill, per input channel, alpha and the
+ * nine 3x values (0.0f for a tap outside). */
+typedef struct {
+    float alpha[SC_MAX_IN];
+    float g3[SC_MAX_IN][9];
+} sc_taps;
+
+/* The zr column of a model's input channel (its group's code, then the axis). */
+static int32_t zr_col(const sc_rocket_model *m, int32_t ch)
+{
+    return m->groups[ch / m->n_axes] * 3 + ch % m->n_axes;
+}
+
+/* Taps of the position centred on stream frame c (every tap inside: the stream's values). */
+static void prep_stream(const sc_state *s, const sc_rocket_model *m, int32_t c, int32_t d,
+                        sc_taps *tp)
+{
+    int32_t ch, g;
+    for (ch = 0; ch < m->n_in; ++ch) {
+        const int32_t col = zr_col(m, ch);
+        float v[9], a;
+        for (g = 0; g < 9; ++g) v[g] = s->zr[(c + (g - 4) * d) % SC_ACC_RING][col];
+        a = -v[4];
+        for (g = 4; g >= 1; --g) a = a + -v[4 - g];
+        for (g = 1; g <= 4; ++g) a = a + -v[4 + g];
+        tp->alpha[ch] = a;
+        for (g = 0; g < 9; ++g) tp->g3[ch][g] = 3.0f * v[g];
+    }
+}
+
+/* Taps of window position p of the window's own derived channels s->x (n frames). */
+static void prep_window(const sc_state *s, const sc_rocket_model *m, int32_t p, int32_t d,
+                        int32_t n, sc_taps *tp)
+{
+    int32_t ch, g;
+    for (ch = 0; ch < m->n_in; ++ch) {
+        const float *x = s->x[ch];
+        float a = -x[p];
+        for (g = 4; g >= 1; --g) if (p - g * d >= 0) a = a + -x[p - g * d];
+        for (g = 1; g <= 4; ++g) if (p + g * d < n) a = a + -x[p + g * d];
+        tp->alpha[ch] = a;
+        for (g = 0; g < 9; ++g) {
+            int32_t t = p + (g - 4) * d;
+            tp->g3[ch][g] = t >= 0 && t < n ? 3.0f * x[t] : 0.0f;
+        }
+    }
+}
+
+static float conv_of(const sc_taps *tp, const int32_t *chs, int32_t nc, int32_t k)
+{
+    const int32_t i0 = sc_kernel_idx[k][0], i1 = sc_kernel_idx[k][1], i2 = sc_kernel_idx[k][2];
+    int32_t ch;
+    float c = 0.0f;
+    for (ch = 0; ch < nc; ++ch) {
+        const int32_t q = chs[ch];
+        float v = ((tp->alpha[q] + tp->g3[q][i0]) + tp->g3[q][i1]) + tp->g3[q][i2];
+        c = ch == 0 ? v : c + v;
+    }
+    return c;
+}
+
+/* Counts in s->fixed to features: float32(cnt / len) as numpy's mean gives it (a float32
+ * division of these small integers rounds the same, checked for every len <= 4096), kept as
+ * the exact integer F of F 2^-30 for the linear map. */
+static void counts_to_features(sc_state *s, const sc_rocket_model *m, int32_t n,
+                               float *features)
+{
+    int32_t j, k, f, fstart = 0;
+    for (j = 0; j < m->n_dil; ++j) {
+        const int32_t d = m->dil[j], nf = m->nfpd[j];
+        for (k = 0; k < 84; ++k) {
+            const int32_t len = ((j % 2) + k) % 2 == 0 ? n : n - 8 * d;
+            for (f = fstart; f < fstart + nf; ++f) {
+                float v = (float)s->fixed[f] / (float)len;
+                s->fixed[f] = (int32_t)(v * 1073741824.0f);
+                if (features) features[f] = v;
+            }
+            fstart += nf;
+        }
+    }
+}
+
+/* MiniRocket features of one window into s->fixed (and `features`, when given): every
+ * position of every (dilation, kernel), its output compared with the kernel's biases. */
+static void rocket_features(sc_state *s, const sc_rocket_model *m, const double *win,
+                            int32_t n, float *features)
+{
+    int32_t j, k, p, comb = 0, cstart = 0, fstart = 0;
+    int32_t cs[84];
+    sc_taps tp;
+    derive(s, m, win, n);
+    for (j = 0; j < m->n_dil; ++j) {
+        const int32_t d = m->dil[j], nf = m->nfpd[j];
+        for (k = 0; k < 84; ++k) {
+            int32_t f;
+            cs[k] = cstart;
+            cstart += m->ncpc[comb + k];
+            for (f = 0; f < nf; ++f) s->fixed[fstart + k * nf + f] = 0;
+        }
+        for (p = 0; p < n; ++p) {
+            prep_window(s, m, p, d, n, &tp);
+            for (k = 0; k < 84; ++k) {
+                /* aeon pads every other (dilation, kernel): the others count the positions
+                 * whose taps all lie inside the window */
+                int32_t f, f0 = fstart + k * nf, p1 = ((j % 2) + k) % 2;
+                float cv;
+                if (p1 == 1 && (p < 4 * d || p >= n - 4 * d)) continue;
+                cv = conv_of(&tp, m->cidx + cs[k], m->ncpc[comb + k], k);
+                for (f = f0; f < f0 + nf; ++f) s->fixed[f] += cv > m->bias[f];
+            }
+        }
+        comb += 84;
+        fstart += 84 * nf;
+    }
+    counts_to_features(s, m, n, features);
+}
+
+/* The linear map (standardisation folded in) in fixed point: feature f = F 2^-30 exactly
+ * (a float32 in [0, 1]), weight w = W 2^-t, accumulated in int64 units of 2^-(30+t-16). */
+static void rocket_scores(const sc_state *s, const sc_rocket_model *m, double *z)
+{
+    int32_t o, k;
+    for (o = 0; o < m->n_out; ++o) {
+        int64_t acc = m->offset[o];
+        const int32_t *w = m->weight + o;
+        for (k = 0; k < m->n_feat; ++k)
+            acc += ((int64_t)s->fixed[k] * (int64_t)w[k * m->n_out]) >> 16;
+        z[o] = (double)acc * m->unit;
+    }
+}
+
 int sc_rocket_window(sc_state *s, int32_t model, const double *win, int32_t n,
                      float *features, float *scores, float *proba)
 {
     const sc_rocket_model *m;
-    int32_t j, k, ch, t, comb = 0, cstart = 0, fstart = 0, o, n_in;
+    double zd[SC_MAX_OUTPUTS + 1];
+    float z[SC_MAX_OUTPUTS + 1], zmax, tot = 0.0f, temp;
+    int32_t o, nz;
     if (model < 0 || model >= SC_N_ROCKET) return SC_E_RANGE;
     m = &sc_rockets[model];
     if (n != m->window || n > SC_ACC_RING) return SC_E_RANGE;
     if (!finite3(win, m->n_axes * n)) return SC_E_NONFINITE;
-    derive(s, m, win, n);
-    n_in = m->n_in;
-    for (j = 0; j < m->n_dil; ++j) {
-        int32_t d = m->dil[j], pad = (8 * d) / 2, nf = m->nfpd[j];
-        /* C_alpha = -X summed over the 9 taps (in Python's order: -4d..-1d, then +1d..+4d),
-         * and G = 3X with 4d zeros either side (a tap outside the window adds 0) */
-        for (ch = 0; ch < n_in; ++ch) {
-            const float *x = s->x[ch];
-            float *ca = s->ca[ch], *gp = s->g[ch];
-            int32_t g;
-            for (t = 0; t < n; ++t) ca[t] = -x[t];
-            for (g = 4; g >= 1; --g)
-                for (t = g * d; t < n; ++t) ca[t] = ca[t] + -x[t - g * d];
-            for (g = 1; g <= 4; ++g)
-                for (t = 0; t < n - g * d; ++t) ca[t] = ca[t] + -x[t + g * d];
-            for (t = 0; t < 4 * d; ++t) gp[t] = gp[n + 4 * d + t] = 0.0f;
-            for (t = 0; t < n; ++t) gp[4 * d + t] = 3.0f * x[t];
-        }
-        for (k = 0; k < 84; ++k) {
-            int32_t nc = m->ncpc[comb], p1 = ((j % 2) + k) % 2, lo, hi, f;
-            const int32_t *chs = m->cidx + cstart;
-            const int32_t o0 = sc_kernel_idx[k][0] * d, o1 = sc_kernel_idx[k][1] * d,
-                          o2 = sc_kernel_idx[k][2] * d;
-            for (ch = 0; ch < nc; ++ch) {
-                const float *ca = s->ca[chs[ch]], *gp = s->g[chs[ch]];
-                const float *g0 = gp + o0, *g1 = gp + o1, *g2 = gp + o2;
-                float *c = s->c;
-                if (ch == 0)
-                    for (t = 0; t < n; ++t) c[t] = ((ca[t] + g0[t]) + g1[t]) + g2[t];
-                else
-                    for (t = 0; t < n; ++t) c[t] = c[t] + (((ca[t] + g0[t]) + g1[t]) + g2[t]);
-            }
-            lo = p1 == 0 ? 0 : pad;
-            hi = p1 == 0 ? n : n - pad;
-            for (f = 0; f < nf; ++f) {
-                float b = m->bias[fstart + f], v;
-                int32_t cnt = 0;
-                for (t = lo; t < hi; ++t) cnt += s->c[t] > b;
-                /* float32(cnt / len) as numpy's mean gives it: a float32 division of these
-                 * small integers rounds the same (checked for every len <= 4096); kept as
-                 * the exact integer F of F 2^-30 for the linear map */
-                v = (float)cnt / (float)(hi - lo);
-                s->fixed[fstart + f] = (int32_t)(v * 1073741824.0f);
-                if (features) features[fstart + f] = v;
-            }
-            fstart += nf;
-            cstart += nc;
-            ++comb;
-        }
+    rocket_features(s, m, win, n, features);
+    rocket_scores(s, m, zd);
+    for (o = 0; o < m->n_out; ++o) {
+        z[o] = (float)zd[o];
+        if (scores) scores[o] = z[o];
     }
-    /* the linear map (standardisation folded in) in fixed point: feature f = F 2^-30 exactly
-     * (a float32 in [0, 1]), weight w = W 2^-t, accumulated in int64 units of 2^-(30+t-16) */
-    {
-        float z[SC_MAX_OUTPUTS + 1], zmax, tot = 0.0f;
-        int32_t nz;
-        for (o = 0; o < m->n_out; ++o) {
-            int64_t acc = m->offset[o];
-            const int32_t *w = m->weight + o;
-            for (k = 0; k < m->n_feat; ++k)
-                acc += ((int64_t)s->fixed[k] * (int64_t)w[k * m->n_out]) >> 16;
-            z[o] = (float)((double)acc * m->unit);
-            if (scores) scores[o] = z[o];
-        }
-        if (!proba) return SC_OK;
-        if (m->n_out == 1) {
-            z[1] = z[0];
-            z[0] = m->kind == 0 ? -z[1] : 0.0f;
-            nz = 2;
-        } else {
-            nz = m->n_out;
-        }
-        zmax = z[0] / m->temperature;
-        for (o = 0; o < nz; ++o) { z[o] = z[o] / m->temperature; if (z[o] > zmax) zmax = z[o]; }
-        for (o = 0; o < nz; ++o) { z[o] = expf(z[o] - zmax); tot += z[o]; }
-        for (o = 0; o < m->n_labels; ++o) proba[o] = 0.0f;
-        for (o = 0; o < nz; ++o) proba[m->cols[o]] = z[o] / tot;
+    if (!proba) return SC_OK;
+    if (m->n_out == 1) {
+        z[1] = z[0];
+        z[0] = m->kind == 0 ? -z[1] : 0.0f;
+        nz = 2;
+    } else {
+        nz = m->n_out;
     }
+    temp = (float)m->temperature;
+    zmax = z[0] / temp;
+    for (o = 0; o < nz; ++o) { z[o] = z[o] / temp; if (z[o] > zmax) zmax = z[o]; }
+    for (o = 0; o < nz; ++o) { z[o] = expf(z[o] - zmax); tot += z[o]; }
+    for (o = 0; o < m->n_labels; ++o) proba[o] = 0.0f;
+    for (o = 0; o < nz; ++o) proba[m->cols[o]] = z[o] / tot;
+    return SC_OK;
+}
+
+/* The newest window of a model's frames into s->win (axes x frames). */
+static int rocket_gather(sc_state *s, const sc_rocket_model *m)
+{
+    int32_t n = m->window, a, t, f0;
+    if (s->n_acc < n) return SC_E_NOT_READY;
+    f0 = s->n_acc - n;
+    for (a = 0; a < 3; ++a)
+        for (t = 0; t < n; ++t) s->win[a * n + t] = s->acc[(f0 + t) % SC_ACC_RING][a];
     return SC_OK;
 }
 
 int sc_rocket(sc_state *s, int32_t model, float *features, float *scores, float *proba)
 {
-    const sc_rocket_model *m;
-    int32_t n, a, t, f0;
+    int r;
     if (model < 0 || model >= SC_N_ROCKET) return SC_E_RANGE;
-    m = &sc_rockets[model];
-    n = m->window;
-    if (s->n_acc < n) return SC_E_NOT_READY;
-    f0 = s->n_acc - n;
-    for (a = 0; a < 3; ++a)
-        for (t = 0; t < n; ++t) s->win[a * n + t] = s->acc[(f0 + t) % SC_ACC_RING][a];
-    return sc_rocket_window(s, model, s->win, n, features, scores, proba);
+    r = rocket_gather(s, &sc_rockets[model]);
+    if (r != SC_OK) return r;
+    return sc_rocket_window(s, model, s->win, sc_rockets[model].window, features, scores, proba);
 }
+
+static void derive_newest(sc_state *s);
 
 int sc_acc_push(sc_state *s, const double *acc)
 {
     if (!finite3(acc, 3)) return SC_E_NONFINITE;
     memcpy(s->acc[s->n_acc % SC_ACC_RING], acc, sizeof(double) * 3);
     s->n_acc += 1;
+    derive_newest(s);
     return SC_OK;
 }
 
@@ -491,7 +593,326 @@ int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, in
     return best;
 }
 
-/* ------------------------------------------------------------------ the frame */
+/* ------------------------------------------------------------------ numpy's arithmetic */
+
+/* The sum numpy's add.reduce gives a contiguous float64 array: pairwise, blocks of eight
+ * accumulators up to 128 values (so the trackers round as the Python session does). */
+static double np_sum(const double *a, int32_t n)
+{
+    int32_t i, j;
+    if (n < 8) {
+        double r = 0.0;
+        for (i = 0; i < n; ++i) r += a[i];
+        return r;
+    }
+    if (n <= 128) {
+        double r[8], res;
+        for (j = 0; j < 8; ++j) r[j] = a[j];
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (j = 0; j < 8; ++j) r[j] += a[i + j];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i) res += a[i];
+        return res;
+    }
+    i = n / 2;
+    i -= i % 8;
+    return np_sum(a, i) + np_sum(a + i, n - i);
+}
+
+/* np_sum of the products a[k] * w[k / nt] over k in [k0, k0 + n), without storing them. */
+static double np_sum_rows(const double *a, const double *w, int32_t nt, int32_t k0, int32_t n)
+{
+    int32_t i, j;
+    if (n < 8) {
+        double r = 0.0;
+        for (i = 0; i < n; ++i) r += a[k0 + i] * w[(k0 + i) / nt];
+        return r;
+    }
+    if (n <= 128) {
+        double r[8], res;
+        for (j = 0; j < 8; ++j) r[j] = a[k0 + j] * w[(k0 + j) / nt];
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (j = 0; j < 8; ++j) r[j] += a[k0 + i + j] * w[(k0 + i + j) / nt];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i) res += a[k0 + i] * w[(k0 + i) / nt];
+        return res;
+    }
+    i = n / 2;
+    i -= i % 8;
+    return np_sum_rows(a, w, nt, k0, i) + np_sum_rows(a, w, nt, k0 + i, n - i);
+}
+
+/* x ** e as numpy computes an array to a scalar power (its exact special cases first). */
+static double np_pow(double x, double e)
+{
+    if (e == 1.0) return x;
+    if (e == 0.5) return sqrt(x);
+    if (e == 2.0) return x * x;
+    if (e == 0.0) return 1.0;
+    if (e == -1.0) return 1.0 / x;
+    return pow(x, e);
+}
+
+/* z = softmax(z) in place: exp(z - max) / sum. */
+static void np_softmax(double *z, int32_t n)
+{
+    int32_t i;
+    double zmax = z[0], tot;
+    for (i = 1; i < n; ++i) if (z[i] > zmax) zmax = z[i];
+    for (i = 0; i < n; ++i) z[i] = exp(z[i] - zmax);
+    tot = np_sum(z, n);
+    for (i = 0; i < n; ++i) z[i] = z[i] / tot;
+}
+
+/* The first index of the largest value (numpy's argmax). */
+static int32_t argmax_d(const double *p, int32_t n)
+{
+    int32_t i, best = 0;
+    for (i = 1; i < n; ++i) if (p[i] > p[best]) best = i;
+    return best;
+}
+
+/* Posterior of a classifier over its labels, in double from the fixed-point scores, as
+ * CompiledSubtask.predict_proba. */
+static void rocket_posterior(const sc_state *s, const sc_rocket_model *m, double *proba)
+{
+    double z[SC_MAX_OUTPUTS + 1];
+    int32_t o, nz;
+    rocket_scores(s, m, z);
+    if (m->n_out == 1) {
+        z[1] = z[0];
+        z[0] = m->kind == 0 ? -z[1] : 0.0;
+        nz = 2;
+    } else {
+        nz = m->n_out;
+    }
+    for (o = 0; o < nz; ++o) z[o] = z[o] / m->temperature;
+    np_softmax(z, nz);
+    for (o = 0; o < m->n_labels; ++o) proba[o] = 0.0;
+    for (o = 0; o < nz; ++o) proba[m->cols[o]] = z[o];
+}
+
+int sc_rocket_proba(sc_state *s, int32_t model, double *proba)
+{
+    const sc_rocket_model *m;
+    int r;
+    if (model < 0 || model >= SC_N_ROCKET) return SC_E_RANGE;
+    m = &sc_rockets[model];
+    r = rocket_gather(s, m);
+    if (r != SC_OK) return r;
+    rocket_features(s, m, s->win, m->window, 0);
+    rocket_posterior(s, m, proba);
+    return SC_OK;
+}
+
+/* ------------------------------------------------------------------ MiniRocket, incremental */
+
+/* Frames at a window's start whose derived values are the window's own: the jerk's first
+ * frame, the moving std's first std_frames - 1. */
+static int32_t left_frames(const sc_rocket_model *m)
+{
+    int32_t g, l = 0;
+    for (g = 0; g < m->n_groups; ++g) {
+        int32_t v = m->groups[g] == 2 ? 1 : m->groups[g] == 1 ? m->std_frames - 1 : 0;
+        if (v > l) l = v;
+    }
+    return l;
+}
+
+/* The stream's derived values of the newest accelerometer frame T (into zr): raw, the
+ * moving std over STD_FRAMES frames (two passes, the correctly rounded value a window almost
+ * always gets too; a query checks) and the jerk. */
+static void derive_newest(sc_state *s)
+{
+    const int32_t T = s->n_acc - 1, r = T % SC_ACC_RING;
+    const int32_t w = SC_STD_FRAMES < T + 1 ? SC_STD_FRAMES : T + 1;
+    int32_t a, i;
+    for (a = 0; a < 3; ++a) {
+        double mean = 0.0, ss = 0.0;
+        for (i = 0; i < w; ++i) mean += s->acc[(T - i) % SC_ACC_RING][a];
+        mean /= (double)w;
+        for (i = 0; i < w; ++i) {
+            double e = s->acc[(T - i) % SC_ACC_RING][a] - mean;
+            ss += e * e;
+        }
+        s->zr[r][a] = (float)s->acc[r][a];
+        s->zr[r][3 + a] = (float)sqrt(ss / (double)w);
+        s->zr[r][6 + a] = T > 0 ? (float)(s->acc[r][a] - s->acc[(T - 1) % SC_ACC_RING][a])
+                                : 0.0f;
+    }
+}
+
+/* The three streams: the current ADL's sub-task and recent-motion classifiers, and the
+ * accelerometer ADL classifier. Each keeps, for every position whose kernels lie inside its
+ * window and clear of the window-local derived frames, the comparison bits (one per feature,
+ * by the position's centre frame) and their sums over the newest window. */
+static uint32_t *slot_bits(sc_state *s, int32_t k)
+{
+    return k == 0 ? s->bits0 : k == 1 ? s->bits1 : s->bits2;
+}
+
+static uint16_t *slot_cnt(sc_state *s, int32_t k)
+{
+    return k == 0 ? s->cnt0 : k == 1 ? s->cnt1 : s->cnt2;
+}
+
+static const int32_t sc_slot_fw[3] = {SC_S0_FW, SC_S1_FW, SC_S2_FW};
+
+/* Fold the newest frame into slot k: the position it completes comes in, the one that
+ * leaves the window's cached range goes out. */
+static void slot_push(sc_state *s, int32_t k)
+{
+    const int32_t mi = s->slot_model[k], T = s->n_acc - 1;
+    const sc_rocket_model *m;
+    uint32_t *bits = slot_bits(s, k);
+    uint16_t *cnt = slot_cnt(s, k);
+    int32_t n, L, rel, j, kk, comb = 0, cstart = 0, fstart = 0, fw = sc_slot_fw[k];
+    sc_taps tp;
+    if (mi < 0) return;
+    m = &sc_rockets[mi];
+    n = m->window;
+    L = left_frames(m);
+    rel = T - s->slot_start[k];
+    for (j = 0; j < m->n_dil; ++j) {
+        const int32_t d = m->dil[j], nf = m->nfpd[j], c = T - 4 * d, c_old = T - n + 4 * d + L;
+        const int in = n - 1 >= 8 * d + L && c - 4 * d - s->slot_start[k] >= L;
+        const int out = n - 1 >= 8 * d + L && rel >= n;
+        if (in) prep_stream(s, m, c, d, &tp);
+        for (kk = 0; kk < 84; ++kk, ++comb) {
+            const int32_t nc = m->ncpc[comb];
+            int32_t f;
+            if (in) {
+                float cv = conv_of(&tp, m->cidx + cstart, nc, kk);
+                uint32_t *row = bits + (c % n) * fw;
+                for (f = fstart; f < fstart + nf; ++f) {
+                    uint32_t bit = cv > m->bias[f];
+                    row[f >> 5] = (row[f >> 5] & ~(1u << (f & 31))) | (bit << (f & 31));
+                    cnt[f] = (uint16_t)(cnt[f] + bit);
+                }
+            }
+            if (out) {
+                const uint32_t *row = bits + (c_old % n) * fw;
+                for (f = fstart; f < fstart + nf; ++f)
+                    cnt[f] = (uint16_t)(cnt[f] - ((row[f >> 5] >> (f & 31)) & 1u));
+            }
+            cstart += nc;
+            fstart += nf;
+        }
+    }
+}
+
+/* Slot k starts over on model mi with the newest `frames` frames already pushed. */
+static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
+{
+    const int32_t newest = s->n_acc;
+    s->slot_model[k] = mi;
+    s->slot_start[k] = newest - frames;
+    memset(slot_cnt(s, k), 0, k == 0 ? sizeof s->cnt0 : k == 1 ? sizeof s->cnt1
+                                                                : sizeof s->cnt2);
+    if (mi < 0) return;
+    for (s->n_acc = s->slot_start[k] + 1; s->n_acc <= newest; ++s->n_acc) slot_push(s, k);
+    s->n_acc = newest;
+}
+
+/* Features of slot k's newest window into s->fixed (F of F 2^-30) and `features`: the cached
+ * sums, plus the positions the cache does not hold, computed from the window's own derived
+ * channels; a cached position that sees a frame whose window value differs from the
+ * stream's (a last-place difference of the moving std) is recounted. Bit-identical to
+ * rocket_features of the same window. */
+static int slot_features(sc_state *s, int32_t k, float *features)
+{
+    const int32_t mi = s->slot_model[k];
+    const sc_rocket_model *m;
+    const uint32_t *bits = slot_bits(s, k);
+    const uint16_t *cnt = slot_cnt(s, k);
+    int32_t n, L, s0, j, kk, p, t, ch, comb = 0, cstart = 0, fstart = 0, any = 0,
+            fw = sc_slot_fw[k];
+    int32_t cs[84], fs[84], lo[84], hi[84];
+    sc_taps tp;
+    if (mi < 0) return SC_E_RANGE;
+    m = &sc_rockets[mi];
+    n = m->window;
+    if (s->n_acc - s->slot_start[k] < n) return SC_E_NOT_READY;
+    L = left_frames(m);
+    s0 = s->n_acc - n;
+    rocket_gather(s, m);
+    derive(s, m, s->win, n);
+    for (t = 0; t < n; ++t) {
+        s->dirty[t] = 0;
+        if (t < L) continue;
+        for (ch = 0; ch < m->n_in; ++ch)
+            if (s->x[ch][t] != s->zr[(s0 + t) % SC_ACC_RING][zr_col(m, ch)]) s->dirty[t] = 1;
+        any |= s->dirty[t];
+    }
+    for (j = 0; j < m->n_dil; ++j) {
+        const int32_t d = m->dil[j], nf = m->nfpd[j], a0 = 4 * d + L, a1 = n - 4 * d;
+        const int inter = n - 1 >= 8 * d + L;
+        for (kk = 0; kk < 84; ++kk, ++comb) {
+            int32_t f, p1 = ((j % 2) + kk) % 2;
+            cs[kk] = cstart;
+            fs[kk] = fstart;
+            lo[kk] = p1 == 0 ? 0 : 4 * d;
+            hi[kk] = p1 == 0 ? n : n - 4 * d;
+            for (f = fstart; f < fstart + nf; ++f) s->fixed[f] = inter ? cnt[f] : 0;
+            cstart += m->ncpc[comb];
+            fstart += nf;
+        }
+        for (p = 0; p < n; ++p) {
+            const int cached = inter && p >= a0 && p < a1;
+            int seen_dirty = 0, g;
+            if (cached) {
+                if (!any) { p = a1 - 1; continue; }  /* the whole cached range */
+                for (g = -4; g <= 4; ++g) seen_dirty |= s->dirty[p + g * d];
+                if (!seen_dirty) continue;
+            }
+            prep_window(s, m, p, d, n, &tp);
+            for (kk = 0; kk < 84; ++kk) {
+                const int32_t cb = j * 84 + kk;
+                float cv;
+                int32_t f;
+                if (p < lo[kk] || p >= hi[kk]) continue;
+                cv = conv_of(&tp, m->cidx + cs[kk], m->ncpc[cb], kk);
+                for (f = fs[kk]; f < fs[kk] + nf; ++f) {
+                    int32_t bit = cv > m->bias[f];
+                    if (cached)
+                        bit -= (int32_t)((bits[((s0 + p) % n) * fw + (f >> 5)] >> (f & 31)) & 1u);
+                    s->fixed[f] += bit;
+                }
+            }
+        }
+    }
+    counts_to_features(s, m, n, features);
+    return SC_OK;
+}
+
+/* The posterior of slot k's newest window, as sc_rocket_proba of its model. */
+static int slot_proba(sc_state *s, int32_t k, double *proba)
+{
+    int r = slot_features(s, k, 0);
+    if (r != SC_OK) return r;
+    rocket_posterior(s, &sc_rockets[s->slot_model[k]], proba);
+    return SC_OK;
+}
+
+/* For tests: the features of stream `slot` (0 sub-task, 1 recent motion, 2 ADL) and the
+ * number of its window's frames whose moving std differed from the stream's (recounted). */
+int sc_stream_features(sc_state *s, int32_t slot, float *features)
+{
+    int32_t t, n = 0;
+    int r;
+    if (slot < 0 || slot > 2) return SC_E_RANGE;
+    r = slot_features(s, slot, features);
+    if (r != SC_OK) return r;
+    for (t = 0; t < sc_rockets[s->slot_model[slot]].window; ++t) n += s->dirty[t];
+    return n;
+}
+
+
+/* ------------------------------------------------------------------ the session */
+
+static void slot_push(sc_state *s, int32_t k);
+static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames);
+static int slot_proba(sc_state *s, int32_t k, double *proba);
 
 void sc_emg_reset(sc_state *s)
 {
@@ -499,13 +920,282 @@ void sc_emg_reset(sc_state *s)
     memset(s->counts, 0, sizeof s->counts);
 }
 
+/* What ControllerSession._restart_windows forgets: the windows, the ADL and its run. */
+static void restart_windows(sc_state *s)
+{
+    int32_t a;
+    s->n_pushed = s->n_held = s->have_good = 0;
+    memset(s->held_flags, 0, sizeof s->held_flags);
+    sc_emg_reset(s);
+    s->adl = -1;
+    s->adl_conf = 0.0;
+    for (a = 0; a < SC_N_ADL; ++a) s->adl_belief[a] = 1.0 / (double)SC_N_ADL;
+    s->run = 0;
+    s->current = s->last = -1;
+    slot_fill(s, 0, -1, 0);
+    slot_fill(s, 1, -1, 0);
+    slot_fill(s, 2, SC_ACC_ADL_MODEL, 0);
+}
+
 void sc_reset(sc_state *s)
 {
     memset(s, 0, sizeof *s);
-    s->adl = s->subtask = s->adl_distance = -1;
+    s->force = s->rc_adl = -1;
+    restart_windows(s);
 }
 
-/* The session's schedule (control/_schedule.py) over n, the frames pushed since the start. */
+static int holding(const sc_state *s) { return s->hold_frames >= SC_HOLD_CONFIRM; }
+
+/* The sensor checks (SensorCheck: range, stuck, jump); 0 or the reason bit. */
+static int32_t check_emg(sc_state *s, const double *v)
+{
+    int32_t i, same = s->have_prev_emg, any = 0;
+    double lo = v[0], hi = v[0];
+    for (i = 0; i < SC_N_CH && same; ++i) same = v[i] == s->prev_emg[i];
+    if (same) {
+        if (s->repeats < SC_STUCK_FRAMES) s->repeats += 1;
+    } else {
+        s->repeats = 1;
+        memcpy(s->prev_emg, v, sizeof s->prev_emg);
+        s->have_prev_emg = 1;
+    }
+    for (i = 0; i < SC_N_CH; ++i) {
+        any |= v[i] != 0.0;
+        if (v[i] < lo) lo = v[i];
+        if (v[i] > hi) hi = v[i];
+    }
+    if (s->repeats >= SC_STUCK_FRAMES || !any) return SC_R_STUCK_EMG;
+    if (lo < 0.0 || hi > SC_EMG_HI) return SC_R_IMPLAUSIBLE_EMG;
+    return 0;
+}
+
+static int32_t check_acc(sc_state *s, const double *v)
+{
+    int32_t i;
+    double top = 0.0, step = 0.0;
+    for (i = 0; i < 3; ++i) {
+        double a = fabs(v[i]), d = fabs(v[i] - s->prev_acc[i]);
+        if (a > top) top = a;
+        if (d > step) step = d;
+    }
+    if (top > SC_ACC_HI) return SC_R_IMPLAUSIBLE_ACC;
+    i = s->have_prev_acc && step > SC_ACC_STEP;
+    memcpy(s->prev_acc, v, sizeof s->prev_acc);  /* a real jump is followed by the same level */
+    s->have_prev_acc = 1;
+    return i ? SC_R_IMPLAUSIBLE_ACC : 0;
+}
+
+/* RestWatch: fold in one frame's checked EMG (0 when bad); 1 on the frame a rest begins. */
+static int rest_update(sc_state *s, const double *emg, int contact)
+{
+    int32_t i, k;
+    double sum = 0.0;
+    if (!emg) return 0;
+    s->rest_levels[s->rest_pos] = np_sum(emg, SC_N_CH) / (double)SC_N_CH;
+    s->rest_pos = (s->rest_pos + 1) % SC_REST_RING;
+    if (s->rest_n < SC_REST_RING) s->rest_n += 1;
+    s->rest_contact = contact ? 0 : (s->rest_contact < SC_REST_ENTER ? s->rest_contact + 1
+                                                                      : SC_REST_ENTER);
+    k = s->resting ? SC_REST_EXIT : SC_REST_ENTER;
+    if (s->rest_n < k || (!s->resting && s->rest_contact < SC_REST_ENTER)) return 0;
+    for (i = 0; i < k; ++i)  /* the newest k levels, oldest first, as Python's sum */
+        sum += s->rest_levels[(s->rest_pos - k + i + SC_REST_RING) % SC_REST_RING];
+    if (s->resting) {
+        if (sum / (double)k >= SC_REST_THRESHOLD) {
+            s->resting = 0;
+            s->rest_n = 0;  /* a new rest needs enter_frames quiet frames of its own */
+        }
+        return 0;
+    }
+    if (sum / (double)k < SC_REST_THRESHOLD) {
+        s->resting = 1;
+        return 1;
+    }
+    return 0;
+}
+
+/* ADLFilter: fold in one recognition (and the accelerometer's posterior); the ADL. */
+static int32_t filter_update(sc_state *s, const double *proba, const double *acc)
+{
+    int32_t a;
+    double b[SC_N_ADL], sw = holding(s) && s->adl >= 0 ? SC_HELD_SWITCH : SC_SWITCH, tot;
+    for (a = 0; a < SC_N_ADL; ++a) {
+        double lik = proba[a] > 1e-6 ? proba[a] : 1e-6;
+        if (SC_ACC_WEIGHT != 0.0 && acc)
+            lik = lik * np_pow(acc[a] > 1e-6 ? acc[a] : 1e-6, SC_ACC_WEIGHT);
+        b[a] = ((1.0 - sw) * s->adl_belief[a] + sw / (double)SC_N_ADL) * lik;
+    }
+    tot = np_sum(b, SC_N_ADL);
+    for (a = 0; a < SC_N_ADL; ++a) s->adl_belief[a] = b[a] / tot;
+    return argmax_d(s->adl_belief, SC_N_ADL);
+}
+
+/* The change watch: the newest WATCH_FRAMES EMG frames alone give another ADL with at least
+ * WATCH_CONFIDENCE (never while holding, under the hold rule). */
+static int change_seen(sc_state *s)
+{
+    int32_t m = SC_WATCH_FRAMES - SC_NGRAM + 1, newest = s->n_emg - SC_NGRAM, i, j;
+    int32_t d[SC_N_ADL];
+    double p[SC_N_ADL];
+    if (SC_WATCH_FRAMES <= 0 || (SC_HOLD_RULE && holding(s))) return 0;
+    planes_clear(s);
+    for (i = newest - m + 1; i <= newest; ++i) planes_add(s, s->grams[i % SC_N_NGRAMS], 1u);
+    planes_threshold(s, m, sc_window_tie, s->tmp[0]);
+    adl_of_vector(s->tmp[0], 0, d);
+    adl_softmax(d, p);
+    j = argmax_d(p, SC_N_ADL);
+    return j != s->adl && p[j] >= SC_WATCH_CONFIDENCE;
+}
+
+/* A new ADL: FrameTracker.start, with what is known of a hold since the activity began. */
+static void start_adl(sc_state *s, int32_t adl)
+{
+    s->adl = adl;
+    s->run = 1;
+    s->started = s->has_joint = 0;
+    s->current = s->last = -1;
+    s->sub_conf = s->int_conf = s->last_conf = 0.0;
+    memset(s->armed, 0, sizeof s->armed);
+    s->held = holding(s) ? 1 : (s->held_ever ? -1 : 0);
+    /* the new ADL's streams, refilled with the newest frames since the windows started */
+    slot_fill(s, 0, sc_subtask_model[adl], s->n_pushed < SC_S0_RING ? s->n_pushed : SC_S0_RING);
+    slot_fill(s, 1, sc_recent_model[adl], s->n_pushed < SC_S1_RING ? s->n_pushed : SC_S1_RING);
+}
+
+/* Predict: the duration model one period on; `prior` gets P(sub-task). */
+static void run_prior(sc_state *s, int32_t n_pushed, double *prior)
+{
+    const int32_t a = s->adl, n = sc_n_subtasks[a], nt = sc_t_nticks[a];
+    const double *h = sc_t_hazard[a];
+    double *j = s->joint, *row = s->row;
+    double leave[SC_MAX_SUB];
+    int32_t i, k, d;
+    if (!s->has_joint) {
+        /* the stream has been in its first sub-task since it started, as far as it knows */
+        int32_t col = n_pushed / SC_PERIOD;
+        int changed = n_pushed - SC_WINDOW >= SC_ADL_PERIOD;  /* the ADL changed mid-stream */
+        if (col > nt) col = nt;
+        if (col < 1) col = 1;
+        memset(j, 0, sizeof(double) * (size_t)(n * nt));
+        for (i = 0; i < n; ++i) {
+            double p = sc_t_initial[a][i];
+            j[i * nt + col - 1] = changed ? 0.5 * p + 0.5 / (double)n : p;
+        }
+        s->has_joint = 1;
+    } else {
+        for (i = 0; i < n; ++i) {
+            for (d = 0; d < nt; ++d) row[d] = j[i * nt + d] * h[i * nt + d];
+            leave[i] = np_sum(row, nt);
+        }
+        for (i = 0; i < n; ++i) {
+            double *r = j + i * nt, arrive = 0.0;
+            for (k = 0; k < n; ++k) arrive += leave[k] * sc_t_move[a][k][i];
+            for (d = 0; d < nt; ++d) row[d] = r[d] - r[d] * h[i * nt + d];  /* stay */
+            r[0] = 0.0;
+            for (d = 1; d < nt; ++d) r[d] = row[d - 1];
+            r[nt - 1] = r[nt - 1] + row[nt - 1];
+            r[0] = r[0] + arrive;
+            for (d = 0; d < nt; ++d) r[d] = (1.0 - SC_FLOOR) * r[d];
+            r[0] = r[0] + SC_FLOOR / (double)n;
+        }
+    }
+    for (i = 0; i < n; ++i) prior[i] = np_sum(j + i * nt, nt);
+}
+
+/* The EMG sub-task model's scaled likelihood of the newest frames (1 where it has no class). */
+static void emg_likelihood(const sc_state *s, double *out)
+{
+    const int32_t a = s->adl, nc = sc_e_ncls[a], k = SC_EMG_RING;
+    double f[SC_N_CH], z[SC_MAX_SUB];
+    int32_t c, ch, i;
+    for (ch = 0; ch < SC_N_CH; ++ch) {
+        double m = 0.0;
+        for (i = 0; i < k; ++i) m += s->newest[(s->n_pushed + i) % k][ch];  /* oldest first */
+        f[ch] = m / (double)k;
+    }
+    for (c = 0; c < nc; ++c) {
+        double v = 0.0;
+        for (ch = 0; ch < SC_N_CH; ++ch) v += f[ch] * sc_e_coef[a][c][ch];
+        z[c] = v + sc_e_icpt[a][c];
+    }
+    np_softmax(z, nc);
+    for (i = 0; i < sc_n_subtasks[a]; ++i) out[i] = 1.0;
+    for (c = 0; c < nc; ++c) out[sc_e_cols[a][c]] = z[c] / sc_e_prior[a][c];
+}
+
+/* FrameTracker: predict, then update with the classification and the evidence terms. */
+static void run_tick(sc_state *s, int32_t n_pushed, const double *post, const double *emg,
+                     const double *recent)
+{
+    const int32_t a = s->adl, n = sc_n_subtasks[a], nt = sc_t_nticks[a];
+    const double *w = sc_t_weights[a];
+    double prior[SC_MAX_SUB], lik[SC_MAX_SUB], belief[SC_MAX_SUB], tot;
+    int32_t i, cur;
+    run_prior(s, n_pushed, prior);
+    for (i = 0; i < n; ++i) {
+        double l = (post[i] > SC_PROB_FLOOR ? post[i] : SC_PROB_FLOOR) / sc_t_cprior[a][i];
+        if (w[0] != 0.0 && s->force >= 0) {
+            /* the tables hold P(force state | sub-task) ** weight */
+            l = l * (sc_t_armed_on[a] && s->armed[i] ? sc_t_own[a][i][s->force]
+                                                      : sc_t_force[a][i][s->force]);
+        }
+        if (w[1] != 0.0 && emg) l = l * np_pow(emg[i], w[1]);
+        if (w[2] != 0.0 && s->held >= 0) l = l * sc_t_held[a][i][s->held];  /* ** weight */
+        if (w[3] != 0.0 && recent)
+            l = l * np_pow((recent[i] > SC_PROB_FLOOR ? recent[i] : SC_PROB_FLOOR)
+                           / sc_t_rprior[a][i], w[3]);
+        lik[i] = l;
+    }
+    tot = np_sum_rows(s->joint, lik, nt, 0, n * nt);
+    if (tot > 0.0 && isfinite(tot))
+        for (i = 0; i < n * nt; ++i) s->joint[i] = (s->joint[i] * lik[i / nt]) / tot;
+    for (i = 0; i < n; ++i) belief[i] = np_sum(s->joint + i * nt, nt);
+    cur = argmax_d(belief, n);
+    if (s->current >= 0 && cur != s->current && s->started) {
+        s->last = s->current;  /* the tracked sub-task changed: the one before is the last */
+        s->last_conf = s->sub_conf;
+    }
+    s->started = 1;
+    s->current = cur;
+    if (sc_t_armed_on[a])
+        for (i = 0; i < n; ++i) if (sc_t_letgo[a][i] == cur) s->armed[i] = 1;
+    s->sub_conf = belief[cur];
+    s->int_conf = prior[cur];
+}
+
+static void recognise_adl(sc_state *s)
+{
+    double p[SC_N_ADL], pa[SC_N_ADL];
+    const double *acc = 0;
+    int32_t i;
+    sc_adl_proba(s, p);
+    if (SC_ACC_ADL_MODEL >= 0 && s->n_emg >= SC_WINDOW && slot_proba(s, 2, pa) == SC_OK)
+        acc = pa;
+    i = filter_update(s, p, acc);
+    if (i != s->adl) start_adl(s, i);
+    s->adl_conf = s->adl_belief[i];
+    if (!s->started) {
+        /* no classification yet in this ADL: it is in its first sub-task (the DBN's initial) */
+        const double *init = sc_t_initial[i];
+        s->current = argmax_d(init, sc_n_subtasks[i]);
+        s->sub_conf = s->int_conf = init[s->current];
+    }
+}
+
+static void track_subtask(sc_state *s, int32_t n)
+{
+    const int32_t a = s->adl, r = sc_recent_model[a];
+    double post[SC_MAX_SUB], emg[SC_MAX_SUB], recent[SC_MAX_SUB];
+    int have_emg = SC_EMG_FRAMES > 0 && sc_e_ncls[a] > 0;
+    int have_recent = r >= 0 && sc_t_weights[a][3] != 0.0;
+    slot_proba(s, 0, post);
+    if (have_emg) emg_likelihood(s, emg);
+    if (have_recent) slot_proba(s, 1, recent);
+    run_tick(s, n, post, have_emg ? emg : 0, have_recent ? recent : 0);
+}
+
+/* The session's schedule (control/_schedule.py) over n, the frames pushed since the windows
+ * (re)started. */
 static int adl_frame(int32_t n)
 {
     if (n < SC_WARMUP) return 0;
@@ -518,56 +1208,163 @@ static int classifier_phase(int32_t n)
     return n >= SC_WINDOW && (n - SC_WINDOW) % SC_EVERY == SC_EVERY / 2;
 }
 
-static int32_t argmax_f(const float *p, int32_t n)
+/* One pushed frame: the windows, then the heavy work the schedule gives it. */
+static void advance(sc_state *s, const double *emg, const double *acc, int substituted,
+                    int32_t *work)
 {
-    int32_t i, best = 0;
-    for (i = 1; i < n; ++i) if (p[i] > p[best]) best = i;
-    return best;
+    int32_t n, m, p = s->n_pushed % SC_WINDOW, ch, on_period;
+    sc_emg_push(s, emg);
+    sc_acc_push(s, acc);
+    for (ch = 0; ch < 3; ++ch) slot_push(s, ch);
+    s->n_held += substituted - s->held_flags[p];
+    s->held_flags[p] = (uint8_t)substituted;
+    if (SC_EMG_FRAMES > 0)
+        for (ch = 0; ch < SC_N_CH; ++ch)
+            s->newest[s->n_pushed % SC_EMG_RING][ch] = log(emg[ch] > SC_EMG_FLOOR ? emg[ch]
+                                                                                 : SC_EMG_FLOOR);
+    n = ++s->n_pushed;
+    m = s->n_emg;
+    if (n < SC_WARMUP || s->n_held > SC_MAX_HELD) return;
+    on_period = (n - SC_WINDOW) % SC_EVERY == 0;
+    /* the ADL on its frames and on the partial windows after the change watch restarted the
+     * EMG window; between them the watch looks at the newest frames for another ADL */
+    if ((adl_frame(n) && m >= SC_EMG_MIN_FRAMES)
+        || (SC_WINDOW <= n && 2 * SC_EMG_MIN_FRAMES <= m && m < SC_WINDOW && on_period)) {
+        recognise_adl(s);
+        *work |= 1;
+    } else if (SC_WATCH_FRAMES > 0 && SC_WINDOW <= m && on_period) {
+        *work |= 2;
+        if (change_seen(s)) sc_emg_reset(s);
+    }
+    if (n < SC_WINDOW || !s->run) return;
+    if (classifier_phase(n) && !adl_frame(n)) {
+        track_subtask(s, n);
+        *work |= 4;
+    } else if (classifier_phase(n) && s->started) {
+        double prior[SC_MAX_SUB];
+        run_prior(s, n, prior);  /* a skipped period: the clock of the durations keeps time */
+    }
+}
+
+/* ActuationPolicy.decide: what is sent, and why when it is the safe actuation. */
+static void decide(sc_state *s, int32_t faults, int32_t fs, sc_decision *out)
+{
+    int32_t adl = s->adl, cur = s->run ? s->current : -1, recalled = -1, safe, act;
+    double rec_conf = 0.0;
+    if (s->n_pushed < SC_WARMUP) faults |= SC_R_WARMING_UP;
+    else if (s->n_held > SC_MAX_HELD) faults |= SC_R_DEGRADED_WINDOW;
+    out->adl = adl;
+    out->subtask = cur;
+    out->last_subtask = s->run ? s->last : -1;
+    out->adl_confidence = adl >= 0 ? s->adl_conf : 0.0;
+    out->subtask_confidence = cur >= 0 ? s->sub_conf : 0.0;
+    out->intent_confidence = cur >= 0 ? s->int_conf : 0.0;
+    if (cur < 0 && !(faults & SC_R_WARMING_UP)) faults |= SC_R_NO_SUBTASK;
+    if (cur >= 0 && fs >= 0) {
+        /* recall is a pure function of (ADL, sub-task, force state): the query of the frame
+         * before is not asked again */
+        if (adl != s->rc_adl || cur != s->rc_sub || fs != s->rc_fs) {
+            s->rc_act = sc_recall(adl, cur, fs, &s->rc_d1, &s->rc_d2);
+            s->rc_adl = adl;
+            s->rc_sub = cur;
+            s->rc_fs = fs;
+        }
+        recalled = s->rc_act;
+        rec_conf = (double)((s->rc_d2 < SC_R_DIM ? s->rc_d2 : SC_R_DIM) - s->rc_d1)
+                   / (double)SC_R_DIM;
+        if (!faults && (out->adl_confidence < SC_TH_ADL || out->subtask_confidence < SC_TH_SUB
+                        || out->intent_confidence < SC_TH_INT || rec_conf < SC_TH_REC))
+            faults |= SC_R_LOW_CONFIDENCE;
+    }
+    safe = faults != 0 || recalled < 0;
+    if (safe) {
+        /* warming up is the only fault and the hand touches nothing: the start actuation */
+        act = faults == SC_R_WARMING_UP && SC_FIRST_ACT >= 0 && fs == 0 ? SC_FIRST_ACT
+                                                                        : SC_SAFE_ACT;
+    } else if (SC_PROTECT && (fs == 2 || fs == 3) && sc_p_opening[recalled]
+               && (!sc_p_release[adl][cur] || out->subtask_confidence < SC_RELEASE_CONF)) {
+        act = SC_SAFE_ACT;  /* never open a holding hand outside a confident release */
+        faults |= SC_R_PROTECT_GRIP;
+        safe = 1;
+    } else {
+        act = recalled;
+    }
+    out->actuation = act;
+    out->safe = safe;
+    out->reasons = faults;
+    out->resting = 0;
+    out->recalled = recalled;
+    out->force_state = fs;
+    out->recall_confidence = rec_conf;
 }
 
 int sc_step(sc_state *s, const double *emg, const double *acc, int32_t force_state,
             sc_decision *out)
 {
-    int32_t n;
-    out->adl = out->subtask = out->actuation = -1;
-    out->adl_distance = out->recall_d1 = out->recall_d2 = -1;
+    int32_t faults = 0, fs = force_state, why;
+    int emg_ok, acc_ok, rc = SC_OK;
     out->work = 0;
-    if (force_state < 0 || force_state >= 4) return SC_E_RANGE;
-    if (!finite3(emg, SC_N_CH) || !finite3(acc, 3)) return SC_E_NONFINITE;
-    sc_emg_push(s, emg);
-    sc_acc_push(s, acc);
-    n = s->n_acc;
-    if (n < SC_WARMUP) return SC_E_NOT_READY;
-    /* the heavy work of this frame, one thing at a time as in the Python session */
-    if (adl_frame(n) && s->n_emg >= SC_EMG_MIN_FRAMES) {
-        int32_t d[SC_N_ADL];
-        float p[SC_N_ADL];
-        s->adl = sc_adl_distances(s, 0, d);
-        s->adl_distance = d[s->adl];
-        if (SC_ACC_ADL_MODEL >= 0 && s->n_emg >= SC_WINDOW)
-            sc_rocket(s, SC_ACC_ADL_MODEL, 0, 0, p);
-        out->work |= 1;
-    } else if (n >= SC_WINDOW && s->adl >= 0) {
-        if ((n - SC_WINDOW) % SC_EVERY == 0 && s->n_emg >= SC_EMG_MIN_FRAMES) {
-            double p_last[SC_MAX_SUB];
-            sc_indicator(s, s->adl, 0, p_last);
-            out->work |= 2;
+    if (s->frame < 0x7FFFFFFF) s->frame += 1;
+    /* 1. ingest: a bad sensor frame is not pushed (the last good one stands in for it) */
+    emg_ok = finite3(emg, SC_N_CH);
+    if (!emg_ok) {
+        faults |= SC_R_NAN_EMG;
+        rc = SC_E_NONFINITE;
+    } else if ((why = check_emg(s, emg)) != 0) {
+        faults |= why;
+        emg_ok = 0;
+    }
+    acc_ok = finite3(acc, 3);
+    if (!acc_ok) {
+        faults |= SC_R_NAN_ACC;
+        rc = SC_E_NONFINITE;
+    } else if ((why = check_acc(s, acc)) != 0) {
+        faults |= why;
+        acc_ok = 0;
+    }
+    if (fs < 0 || fs >= 4) {
+        faults |= SC_R_UNKNOWN_FORCE_STATE;
+        fs = -1;
+        if (rc == SC_OK) rc = SC_E_RANGE;
+    }
+    s->force = fs;
+    s->hold_frames = fs == 2 || fs == 3 ? s->hold_frames + (s->hold_frames < SC_HOLD_CONFIRM)
+                                        : 0;
+    if (holding(s)) {
+        s->held_ever = 1;
+        if (s->run) s->held = 1;
+    }
+    if (SC_REST_ON) {
+        if (rest_update(s, emg_ok ? emg : 0, fs > 0)) {
+            /* the windows held the activity that ended; the empty hand at rest holds nothing */
+            restart_windows(s);
+            s->hold_frames = s->held_ever = 0;
         }
-        if (classifier_phase(n)) {
-            float p[SC_MAX_SUB];
-            int32_t r = sc_recent_model[s->adl];
-            sc_rocket(s, sc_subtask_model[s->adl], 0, 0, p);
-            s->subtask = argmax_f(p, sc_n_subtasks[s->adl]);
-            if (r >= 0) sc_rocket(s, r, 0, 0, p);
-            out->work |= 4;
+        if (s->resting) {
+            if (faults) {
+                decide(s, faults, fs, out);
+            } else {
+                out->actuation = SC_REST_ACT;
+                out->safe = out->reasons = 0;
+                out->resting = 1;
+                out->adl = out->subtask = out->last_subtask = out->recalled = -1;
+                out->force_state = fs;
+                out->adl_confidence = out->subtask_confidence = 0.0;
+                out->intent_confidence = out->recall_confidence = 0.0;
+            }
+            return rc;
         }
     }
-    out->adl = s->adl;
-    out->adl_distance = s->adl_distance;
-    if (s->adl >= 0 && s->subtask >= 0 && s->subtask < sc_n_subtasks[s->adl]) {
-        out->subtask = s->subtask;
-        out->actuation = sc_recall(s->adl, s->subtask, force_state, &out->recall_d1,
-                                   &out->recall_d2);
+    /* 2-4. push, schedule, recognise and track */
+    if (emg_ok && acc_ok) {
+        memcpy(s->good_emg, emg, sizeof s->good_emg);
+        memcpy(s->good_acc, acc, sizeof s->good_acc);
+        s->have_good = 1;
+        advance(s, emg, acc, 0, &out->work);
+    } else if (s->have_good) {
+        advance(s, emg_ok ? emg : s->good_emg, acc_ok ? acc : s->good_acc, 1, &out->work);
     }
-    return SC_OK;
+    /* 5. decide */
+    decide(s, faults, fs, out);
+    return rc;
 }

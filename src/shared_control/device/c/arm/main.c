@@ -76,9 +76,9 @@ int main(void)
         r = sc_step(&state, scv_emg[f], scv_acc[f], scv_force[f], &d);
         t_step = ticks_since(t0);
         put_str("frame");
-        put_int(f); put_int(r); put_int(d.adl); put_int(d.adl_distance); put_int(d.subtask);
-        put_int(d.actuation); put_int(d.recall_d1); put_int(d.recall_d2); put_int(d.work);
-        put_int((int64_t)t_step);
+        put_int(f); put_int(r); put_int(d.adl); put_int(d.subtask); put_int(d.last_subtask);
+        put_int(d.actuation); put_int(d.safe); put_int(d.reasons); put_int(d.resting);
+        put_int(d.recalled); put_int(d.work); put_int((int64_t)t_step);
         flush();
     }
     t0 = tick_now();
