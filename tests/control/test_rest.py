@@ -11,11 +11,15 @@ from shared_control.control import RestWatch, SharedController, replay
 _FIELDS = ("actuation", "safe", "reason", "adl", "subtask", "recalled_actuation")
 
 
-def _quiet(trial, n, scale=0.05):
-    """``n`` frames of a nearly silent arm at rest: the trial's first frames, scaled down."""
+def _quiet(trial, n, scale=0.2):
+    """``n`` frames of a nearly silent arm at rest: the trial's first frames, scaled down,
+    with a live sensor's noise (frame-to-frame MAV fluctuation; a bit-identical
+    accelerometer would be a frozen one)."""
+    rng = np.random.default_rng(0)
     emg = np.tile(trial.emg[:1] * scale, (n, 1))
-    emg = emg * (1 + 0.01 * np.random.default_rng(0).standard_normal(emg.shape))
-    return emg, np.tile(trial.acc[:1], (n, 1))
+    emg = emg * np.exp(0.15 * rng.standard_normal(emg.shape))
+    acc = np.tile(trial.acc[:1], (n, 1)) + 0.005 * rng.standard_normal((n, 3))
+    return emg, acc
 
 
 def _with(ctrl, **rest):

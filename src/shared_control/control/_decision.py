@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-__all__ = ["LAYERS", "REASONS", "Decision"]
+__all__ = ["LAYERS", "REASONS", "WARNINGS", "Decision"]
 
 #: Layers whose confidence is checked against a threshold, in pipeline order.
 LAYERS = ("adl", "subtask", "intent", "recall")
@@ -17,12 +17,25 @@ REASONS: dict[str, str] = {
     "bad_emg": "EMG frame is not a real 1-D array of the trained channel count (wrong length, "
                "complex, masked, text, overflowing numbers)",
     "nan_emg": "EMG frame contains NaN or infinity",
-    "implausible_emg": "EMG below zero or above 5x the largest training value (SensorCheck)",
-    "stuck_emg": "EMG frozen (4 bit-identical frames in a row) or exactly zero (SensorCheck)",
+    "implausible_emg": "EMG below zero or above 5x the fitted EMG value, or a channel whose 0.5 s "
+                       "mean is above 2x its fitted top (SensorCheck)",
+    "stuck_emg": "EMG frozen (4 bit-identical frames in a row), exactly zero, or a channel "
+                 "whose spread over 0.5 s is below 0.05 of its fitted one (SensorCheck)",
+    "dead_channel": "1 or 2 EMG channels dead (0.5 s mean below 0.1 of the channel's fitted "
+                    "floor): a warning, the controller acts without them (not safe)",
+    "dead_emg": "more than 2 EMG channels dead",
+    "saturated_emg": "an EMG channel pinned at or above its fitted top with little spread",
+    "emg_pattern": "the 0.5 s EMG pattern over the channels is far from every training "
+                   "window's (a permuted, reversed or shifted array, noise in place of EMG)",
     "bad_acc": "accelerometer frame is not a real 1-D array of 3 axes",
     "nan_acc": "accelerometer frame contains NaN or infinity",
     "implausible_acc": "accelerometer beyond max(8 g, 3x the training range) or a frame-to-frame "
                        "jump beyond 3x the largest training one (SensorCheck)",
+    "acc_gravity": "the 0.5 s mean acceleration magnitude outside the training span (no "
+                   "gravity, or a gain fault)",
+    "stuck_acc": "an accelerometer axis frozen over 0.5 s",
+    "acc_posture": "the 0.5 s mean acceleration points more than 30 degrees from every "
+                   "training posture (a flipped axis)",
     "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
     "bad_timestamp": "timestamp is not a finite number (or beyond 1e12 s), or jumps forward by a "
                      "window or more without the next frame following it",
@@ -34,6 +47,11 @@ REASONS: dict[str, str] = {
                     "would open it outside a confident release sub-task (ActuationPolicy)",
     "low_confidence": "a layer's confidence is below its threshold (see Decision.unsure)",
 }
+
+
+#: Reasons that flag a degraded sensor the controller acts through: a decision with only
+#: these is not ``safe``.
+WARNINGS = ("dead_channel",)
 
 
 @dataclass(frozen=True, slots=True)
@@ -52,8 +70,9 @@ class Decision:
     safe : bool
         True when the safe actuation was chosen instead of the recalled one.
     reason : str
-        Empty when not ``safe``; otherwise one key of :data:`REASONS` (several joined by ``+``
-        when more than one fault applies to the frame).
+        Keys of :data:`REASONS` joined by ``+``: why the safe actuation was sent when
+        ``safe``; when not ``safe``, empty or only warnings (``WARNINGS``: a degraded sensor
+        the controller acts through, ``dead_channel``).
     adl : str or None
         The recognised ADL (None before the first recognition).
     last_subtask : str or None

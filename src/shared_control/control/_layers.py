@@ -38,7 +38,7 @@ from shared_control.control._checks import (
 from shared_control.control._consistency import check_layers
 from shared_control.control._filter import LoopHazard
 from shared_control.control._implausible import hold_implausible
-from shared_control.control._sensors import SensorRanges
+from shared_control.control._sensors import SensorRanges, SignalStats
 from shared_control.data import FORCE_STATES
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
 from shared_control.intent import IntentModel
@@ -498,6 +498,10 @@ class FittedLayers:
             m, a = state.nest(name, *part.to_state())
             meta.update(m)
             arrays.update(a)
+        if self.ranges is not None and self.ranges.signals is not None:
+            m, a = state.nest("signals", *self.ranges.signals.to_state())
+            meta.update(m)
+            arrays.update(a)
         if self.acc_adl_model is not None:
             m, a = state.nest("acc_adl", *self.acc_adl_model.to_state())
             meta.update(m)
@@ -562,7 +566,13 @@ class FittedLayers:
                     r < 0).any():
                 raise ModelFormatError("state field 'ranges': expected 3 or 4 finite numbers "
                                        ">= 0")
-            ranges = SensorRanges(*map(float, r))
+            # a model saved before the windowed checks has no statistics: they are off
+            signals = (SignalStats.from_state(*state.unnest("signals", meta, arrays))
+                       if meta.get("signals") is not None else None)
+            if signals is not None and signals.n_channels != int(rec.n_channels_):
+                raise ModelFormatError("state field 'signals': channel count differs from the "
+                                       "ADL recognizer's")
+            ranges = SensorRanges(*map(float, r), signals=signals)
         acc_adl = (CompiledSubtask.from_state(*state.unnest("acc_adl", meta, arrays))
                    if meta.get("acc_adl") is not None else None)
         fcounts = count_tables(meta, "force_counts", adls)

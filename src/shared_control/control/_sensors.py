@@ -19,6 +19,33 @@ physical bound:
   value))``, or a change between consecutive frames beyond ``max(ACC_LIMIT_G / 4, acc_ratio x
   the fitted change)``; up to :data:`ACC_LIMIT_G` (8 g) is always plausible for a wrist, and
   beyond :data:`ACC_MAX_G` (16 g) never.
+
+Windowed checks (issue 32), on the last :data:`SIGNAL_WINDOW_FRAMES` (10) frames against the
+per-channel and per-axis statistics of the training windows (:class:`SignalStats`, fitted with
+the ranges; a model saved without them runs the frame checks only):
+
+- ``dead_channel`` / ``dead_emg``: a channel whose window mean is below :data:`DEAD_RATIO` x
+  its fitted floor (the 0.1th percentile of its window means), scaled down by the array's own
+  level when the whole arm is quieter than in training (a resting arm is not dead), or the
+  whole array below :data:`NEAR_ZERO_RATIO` x the fitted rest level. Up to
+  :data:`DEAD_TOLERATED` such channels are a warning: the frame goes on without them
+  (``dead_channel``, not safe); more are ``dead_emg`` (safe);
+- ``stuck_emg``: a channel whose log-MAV spread over the window is below :data:`STUCK_RATIO`
+  x its fitted typical spread (frozen, also with a tiny dither);
+- ``saturated_emg``: a channel pinned at or above its fitted top (99.9th percentile of its
+  window means) with a spread below :data:`SATURATED_RATIO` x its typical one;
+- ``implausible_emg`` (also): more than a quarter of the channels (:data:`HIGH_SHARE`) with
+  a window mean above :data:`HIGH_RATIO` x their fitted top;
+- ``emg_pattern``: the window's per-channel log level far from the training windows'
+  (a Mahalanobis distance per channel above :data:`PATTERN_MARGIN` x the training windows'
+  99.9th percentile): a permuted or reversed array, noise in place of EMG. Not checked
+  below half the fitted rest level (at rest the pattern is the noise floor's);
+- ``acc_gravity``: the window's mean acceleration magnitude outside the training windows'
+  span widened by :data:`GRAVITY_MARGIN` (no gravity: a dead sensor; twice it: a gain fault);
+- ``stuck_acc``: an axis whose spread over the window is below :data:`STUCK_RATIO` x the
+  smallest spread of that axis in training (frozen);
+- ``acc_posture``: the direction of the window's mean acceleration more than
+  :data:`POSTURE_LIMIT_DEG` from every training window's (a flipped axis).
 """
 
 from __future__ import annotations
@@ -31,11 +58,35 @@ from types import SimpleNamespace
 import numpy as np
 from sklearn.base import BaseEstimator
 
+from shared_control import state
 from shared_control._numbers import check_number
+from shared_control.control._decision import WARNINGS
 from shared_control.control._rest import rest_level
+from shared_control.errors import ModelFormatError
 
-__all__ = ["ACC_LIMIT_G", "ACC_MAX_G", "EMG_MAX_MV", "RANGE_MARGIN", "RANGE_QUANTILE",
-           "SensorCheck", "SensorRanges", "as_frame", "as_timestamp"]
+__all__ = [
+    "ACC_LIMIT_G",
+    "ACC_MAX_G",
+    "DEAD_RATIO",
+    "DEAD_TOLERATED",
+    "EMG_MAX_MV",
+    "GRAVITY_MARGIN",
+    "HIGH_RATIO",
+    "HIGH_SHARE",
+    "NEAR_ZERO_RATIO",
+    "PATTERN_MARGIN",
+    "POSTURE_LIMIT_DEG",
+    "RANGE_MARGIN",
+    "RANGE_QUANTILE",
+    "SATURATED_RATIO",
+    "SIGNAL_WINDOW_FRAMES",
+    "STUCK_RATIO",
+    "SensorCheck",
+    "SensorRanges",
+    "SignalStats",
+    "as_frame",
+    "as_timestamp",
+]
 
 #: Accelerometer values (and a quarter of it as a frame-to-frame change) up to this many g are
 #: always plausible: a wrist in daily activities stays well inside it.
@@ -54,6 +105,63 @@ RANGE_QUANTILE = 99.9
 RANGE_MARGIN = 1.5
 #: Frame indices a warning about dropped training frames lists.
 _WARN_FRAMES = 5
+
+#: Frames of the windowed checks (0.5 s at 20 Hz): a sustained fault is flagged from its
+#: 10th frame at the latest, well inside the 1 s target.
+SIGNAL_WINDOW_FRAMES = 10
+#: A channel whose window mean is below this share of its fitted floor, times the array's
+#: own level when the whole array is quieter than in training (at rest), is dead: the
+#: threshold follows the array so that a resting arm, all of whose channels fall together,
+#: is never dead, while one silent channel among live ones is. The array's level is the 75th
+#: percentile of the channels' mean / floor (a few dead channels cannot lower it). Clean
+#: held-out twin windows stay above 0.58 of the floor in activity, and in the twin's rests
+#: above 0.096 of the array's level (0.1th percentile of every window of its sessions).
+DEAD_RATIO = 0.03
+#: The whole array is dead (``dead_emg``) when its window mean level is below this share of
+#: the fitted rest level (``SensorRanges.emg_rest_level``): the twin's rests stay above 0.23
+#: of it, EMG at 1% of its activity falls below.
+NEAR_ZERO_RATIO = 0.08
+#: Dead channels the controller decides without (left out of the encoding) before it fails
+#: safe: the largest count whose every draw on twin seed 0 keeps the per-frame accuracy within
+#: 1 point of the clean stream's and the harmful frames at most twice its; with 3 dead the
+#: harmful frames reach 2.3x (``benchmarks/results/dead_channels.json``, docs/reliability.md).
+DEAD_TOLERATED = 2
+#: A channel (axis) whose spread over the window is below this share of its fitted one is
+#: stuck (clean windows stay above 0.19 of the typical log-MAV spread on the twin).
+STUCK_RATIO = 0.05
+#: A channel at or above its fitted top with a spread below this share of its typical one
+#: is saturated (clean windows stay above 0.19 of it).
+SATURATED_RATIO = 0.15
+#: A quarter of the channels (:data:`HIGH_SHARE`) with a window mean above this multiple of
+#: their fitted top is out of the fitted distribution (``implausible_emg``): a gain fault
+#: raises every channel, while single real channels reach 26x their top on flexemg sessions
+#: of other days (a loose electrode).
+HIGH_RATIO = 2.0
+HIGH_SHARE = 0.25
+#: Multiple of the training windows' 99.9th percentile pattern distance that is
+#: ``emg_pattern`` (on the flexemg recordings, sessions of other days reach 2.9x).
+PATTERN_MARGIN = 3.5
+#: Shrinkage of the EMG pattern covariance towards its diagonal (keeps the distance of
+#: held-out windows near the training ones').
+_PATTERN_SHRINK = 0.2
+#: The pattern check runs on windows whose mean level is at least this share of the fitted
+#: rest level (below it, rest: the pattern is the noise floor's).
+_PATTERN_FROM_REST = 0.5
+#: Once ``emg_pattern``, the pattern stays wrong until its distance falls below this share of
+#: the limit (clean held-out twin windows stay below 0.5 of it).
+_PATTERN_EXIT = 0.6
+#: The gravity span is the training windows' [0.1th, 99.9th] percentile of the mean
+#: magnitude, divided / multiplied by this.
+GRAVITY_MARGIN = 1.3
+#: Largest angle, degrees, between a window's mean acceleration and the nearest training
+#: window's before ``acc_posture`` (clean held-out twin windows stay within 12 degrees).
+POSTURE_LIMIT_DEG = 30.0
+#: Training directions kept for the posture check (every k-th window up to this many).
+_MAX_POSTURES = 512
+#: Fewest training windows the windowed statistics are fitted on (else: none).
+_MIN_WINDOWS = 50
+#: Floor of a MAV before its logarithm, mV (a dead channel reads 0).
+_TINY_MV = 1e-9
 
 
 def _plausible_frames(emg: np.ndarray, acc: np.ndarray) -> np.ndarray:
@@ -98,6 +206,150 @@ def _robust(values: list[np.ndarray], bound: float) -> float:
     return float(min(bound, RANGE_MARGIN * float(np.max(q))))
 
 
+def _windows(x: np.ndarray, w: int) -> np.ndarray:
+    """Means of every run of ``w`` consecutive rows of ``x``, ``(n - w + 1, cols)``."""
+    c = np.cumsum(np.r_[np.zeros((1, x.shape[1])), x], axis=0)
+    return (c[w:] - c[:-w]) / w
+
+
+def _window_std(x: np.ndarray, w: int) -> np.ndarray:
+    m = _windows(x, w)
+    return np.sqrt(np.maximum(_windows(x * x, w) - m * m, 0.0))
+
+
+class SignalStats:
+    """Per-channel and per-axis statistics of the training windows for the windowed checks.
+
+    Every statistic is taken over the windows of :data:`SIGNAL_WINDOW_FRAMES` frames of the
+    plausible training frames (``SensorRanges.of``); see the module docstring for the checks.
+
+    Attributes
+    ----------
+    emg_floor, emg_top : (n_channels,) float
+        The 0.1th and 99.9th percentile of each channel's window means, mV.
+    emg_spread : (n_channels,) float
+        Each channel's median standard deviation of log MAV within a window.
+    emg_log_mean : (n_channels,) float
+        Each channel's mean log window mean (log mV).
+    emg_precision : (n_channels, n_channels) float
+        Inverse of the (shrunk) covariance of the log window means.
+    pattern_limit : float
+        The ``emg_pattern`` limit of the distance (:meth:`pattern_distance`).
+    gravity : (2,) float
+        The span of a window's mean acceleration magnitude, g.
+    acc_spread : (3,) float
+        Each axis's smallest standard deviation within a training window (0.1th pct), g.
+    postures : (m, 3) float
+        Unit directions of training windows' mean acceleration.
+    """
+
+    _ARRAYS = ("emg_floor", "emg_top", "emg_spread", "emg_log_mean", "emg_precision",
+               "gravity", "acc_spread", "postures")
+
+    def __init__(self, emg_floor, emg_top, emg_spread, emg_log_mean, emg_precision,
+                 pattern_limit: float, gravity, acc_spread, postures) -> None:
+        f = np.float64
+        self.emg_floor = np.asarray(emg_floor, dtype=f)
+        self.emg_top = np.asarray(emg_top, dtype=f)
+        self.emg_spread = np.asarray(emg_spread, dtype=f)
+        self.emg_log_mean = np.asarray(emg_log_mean, dtype=f)
+        self.emg_precision = np.asarray(emg_precision, dtype=f)
+        self.pattern_limit = float(pattern_limit)
+        self.gravity = np.asarray(gravity, dtype=f)
+        self.acc_spread = np.asarray(acc_spread, dtype=f)
+        self.postures = np.asarray(postures, dtype=f)
+        n = self.emg_floor.shape
+        if not (len(n) == 1 and n[0] >= 1 and self.emg_top.shape == n
+                and self.emg_spread.shape == n and self.emg_log_mean.shape == n
+                and self.emg_precision.shape == (n[0], n[0]) and self.gravity.shape == (2,)
+                and self.acc_spread.shape == (3,) and self.postures.ndim == 2
+                and self.postures.shape[1] == 3 and len(self.postures) >= 1):
+            raise ValueError("signal statistics: inconsistent shapes")
+        if not all(np.isfinite(getattr(self, k)).all() for k in self._ARRAYS) or not (
+                np.isfinite(self.pattern_limit) and self.pattern_limit > 0):
+            raise ValueError("signal statistics: non-finite values")
+        if ((self.emg_floor < 0).any() or (self.emg_top < self.emg_floor).any()
+                or (self.emg_spread < 0).any() or (self.acc_spread < 0).any()
+                or not 0 <= self.gravity[0] <= self.gravity[1]):
+            raise ValueError("signal statistics: negative spreads or crossed spans")
+
+    @property
+    def n_channels(self) -> int:
+        return int(self.emg_floor.size)
+
+    def __eq__(self, other) -> bool:
+        if not isinstance(other, SignalStats):
+            return NotImplemented
+        return self.pattern_limit == other.pattern_limit and all(
+            np.array_equal(getattr(self, k), getattr(other, k)) for k in self._ARRAYS)
+
+    __hash__ = None  # mutable arrays inside
+
+    def pattern_distance(self, log_level: np.ndarray) -> float:
+        """The distance of a window's log window means from the training windows': the
+        Mahalanobis distance divided by the square root of the channel count (about 1 for a
+        training window)."""
+        x = log_level - self.emg_log_mean
+        return float(math.sqrt(max(float(x @ self.emg_precision @ x), 0.0) / x.size))
+
+    @classmethod
+    def of(cls, segments, w: int = SIGNAL_WINDOW_FRAMES) -> SignalStats | None:
+        """The statistics of the plausible runs of training frames (``emg``, ``acc``); None
+        with fewer than 50 windows (too few to fit them)."""
+        segs = [s for s in segments if s.n_frames >= w]
+        if sum(s.n_frames - w + 1 for s in segs) < _MIN_WINDOWS:
+            return None
+        means = np.concatenate([_windows(s.emg, w) for s in segs])
+        spread = np.concatenate([_window_std(np.log(np.maximum(s.emg, _TINY_MV)), w)
+                                 for s in segs])
+        logs = np.log(np.maximum(means, _TINY_MV))
+        mu = logs.mean(axis=0)
+        cov = np.atleast_2d(np.cov(logs.T))
+        cov = (1.0 - _PATTERN_SHRINK) * cov + _PATTERN_SHRINK * np.diag(np.diag(cov))
+        # a channel constant in training (never in real EMG) must not make the matrix singular
+        cov += np.eye(len(cov)) * max(1e-12, 1e-9 * float(np.trace(cov)) / len(cov))
+        precision = np.linalg.inv(cov)
+        x = logs - mu
+        dist = np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", x, precision, x), 0.0) / x.shape[1])
+        acc = np.concatenate([_windows(s.acc, w) for s in segs])
+        mag = np.concatenate([_windows(np.linalg.norm(s.acc, axis=1)[:, None], w)[:, 0]
+                              for s in segs])
+        acc_spread = np.percentile(np.concatenate([_window_std(s.acc, w) for s in segs]),
+                                   0.1, axis=0)
+        norm = np.linalg.norm(acc, axis=1)
+        dirs = acc[norm > 0.1] / norm[norm > 0.1, None]
+        if not len(dirs):
+            return None
+        dirs = dirs[::max(1, -(-len(dirs) // _MAX_POSTURES))]
+        lo, hi = np.percentile(mag, [0.1, 99.9])
+        try:
+            return cls(np.percentile(means, 0.1, axis=0), np.percentile(means, 99.9, axis=0),
+                       np.median(spread, axis=0), mu, precision,
+                       PATTERN_MARGIN * float(np.percentile(dist, 99.9)),
+                       [lo / GRAVITY_MARGIN, hi * GRAVITY_MARGIN], acc_spread, dirs)
+        except ValueError:  # degenerate training data (e.g. a constant pattern): no checks
+            return None
+
+    def to_state(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """A small JSON part and the named arrays."""
+        meta = {"type": "SignalStats", "version": 1, "window_frames": SIGNAL_WINDOW_FRAMES,
+                "pattern_limit": self.pattern_limit}
+        return meta, {k: getattr(self, k) for k in self._ARRAYS}
+
+    @classmethod
+    def from_state(cls, meta, arrays) -> SignalStats:
+        """Rebuild :meth:`to_state`'s statistics; ModelFormatError naming any bad field."""
+        state.check_type(meta, "SignalStats")
+        state.check_field(meta, "window_frames", int, choices=[SIGNAL_WINDOW_FRAMES])
+        limit = state.check_field(meta, "pattern_limit", float, low=1e-12, high=1e12)
+        got = {k: state.check_array(arrays, k, dtype="f", finite=True, low=-1e12, high=1e12)
+               for k in cls._ARRAYS}
+        try:
+            return cls(pattern_limit=limit, **got)
+        except ValueError as exc:
+            raise ModelFormatError(f"state field 'signals': {exc}") from None
+
+
 @dataclass(frozen=True)
 class SensorRanges:
     """What the training recordings spanned.
@@ -116,12 +368,16 @@ class SensorRanges:
     emg_rest_level : float or None
         The user's low EMG level in activity (``control._rest.rest_level``), mV; None for a
         model fitted before it was kept.
+    signals : SignalStats or None
+        The statistics of the windowed checks; None for a model fitted before them (or on too
+        few frames): those checks are off.
     """
 
     emg_max: float
     acc_abs_max: float
     acc_step_max: float
     emg_rest_level: float | None = None
+    signals: SignalStats | None = None
 
     @classmethod
     def of(cls, trials) -> SensorRanges:
@@ -141,7 +397,7 @@ class SensorRanges:
         acc = _robust([np.abs(s.acc) for s in segs], ACC_MAX_G)
         step = _robust([np.abs(np.diff(s.acc, axis=0)) for s in segs if s.n_frames > 1],
                        2.0 * ACC_MAX_G)
-        return cls(emg, acc, step, rest_level(segs))
+        return cls(emg, acc, step, rest_level(segs), SignalStats.of(segs))
 
     def to_list(self) -> list[float]:
         out = [self.emg_max, self.acc_abs_max, self.acc_step_max]
@@ -232,15 +488,49 @@ class _SensorRun:
                                              ranges.acc_abs_max))
             self.acc_step = max(ACC_LIMIT_G / 4.0, float(check.acc_ratio) *
                                 ranges.acc_step_max)
+        self.stats = None if ranges is None else ranges.signals
+        rest = None if ranges is None else ranges.emg_rest_level
+        self.near_zero = (NEAR_ZERO_RATIO * rest if rest is not None and math.isfinite(rest)
+                          else 0.0)
+        # at rest the EMG pattern is the noise floor's: the pattern check waits for activity
+        self.pattern_from = (_PATTERN_FROM_REST * rest if rest is not None
+                             and math.isfinite(rest) else 0.0)
+        w = SIGNAL_WINDOW_FRAMES
+        if self.stats is not None:
+            st = self.stats
+            self._emg_ring = np.zeros((w, st.n_channels))
+            self._log_ring = np.zeros((w, st.n_channels))
+            self._acc_ring = np.zeros((w, 3))
+            self._floor = np.maximum(st.emg_floor, _TINY_MV)
+            self._dead_level = DEAD_RATIO * st.emg_floor
+            self._stuck_spread = STUCK_RATIO * st.emg_spread
+            self._sat_spread = SATURATED_RATIO * st.emg_spread
+            self._high = HIGH_RATIO * st.emg_top
+            self._acc_stuck = STUCK_RATIO * st.acc_spread
+            self._posture_cos = math.cos(math.radians(POSTURE_LIMIT_DEG))
+            # the typical level of each channel, in place of a dead one for the layers that
+            # read levels (the EMG sub-task model, the rest watch)
+            self.typical = np.exp(st.emg_log_mean)
         self.reset()
 
     def reset(self) -> None:
         self.prev_emg: np.ndarray | None = None
         self.repeats = 0
         self.prev_acc: np.ndarray | None = None
+        self._n_emg = self._n_acc = 0
+        self._pattern_bad = False
+        #: The channels the windowed checks found dead at the last EMG frame (or None).
+        self.dead: np.ndarray | None = None
 
     def emg(self, v: np.ndarray) -> str:
-        """'' when plausible, else the reason."""
+        """'' when plausible, else the reasons (joined by ``+``); ``dead`` is updated."""
+        why = self._emg_frame(v)
+        if self.stats is None:
+            return why
+        win = self._emg_window(v)
+        return "+".join(r for r in (why, win) if r)
+
+    def _emg_frame(self, v: np.ndarray) -> str:
         if self.prev_emg is not None and np.array_equal(v, self.prev_emg):
             self.repeats += 1
         else:
@@ -252,8 +542,57 @@ class _SensorRun:
             return "implausible_emg"
         return ""
 
+    def _emg_window(self, v: np.ndarray) -> str:
+        """The windowed EMG checks over the last SIGNAL_WINDOW_FRAMES frames."""
+        st, w = self.stats, SIGNAL_WINDOW_FRAMES
+        i = self._n_emg % w
+        self._emg_ring[i] = v
+        # the floor keeps a dead (zero) channel's logarithm finite
+        self._log_ring[i] = np.log(np.maximum(v, _TINY_MV))
+        self._n_emg += 1
+        self.dead = None
+        if self._n_emg < w:
+            return ""
+        mean = self._emg_ring.mean(axis=0)
+        spread = self._log_ring.std(axis=0)
+        # the array's level against its floor: below 1 the whole arm is quiet (at rest)
+        ref = min(1.0, float(np.percentile(mean / self._floor, 75.0)))
+        dead = mean < self._dead_level * ref
+        if mean.mean() < self.near_zero:  # the whole array near zero: nothing left to read
+            dead[:] = True
+        out = []
+        n_dead = int(dead.sum())
+        if n_dead:
+            out.append("dead_channel" if n_dead <= DEAD_TOLERATED else "dead_emg")
+            self.dead = dead
+        saturated = (mean >= st.emg_top) & (spread < self._sat_spread)
+        if saturated.any():
+            out.append("saturated_emg")
+        elif ((spread < self._stuck_spread) & ~dead).any():
+            out.append("stuck_emg")
+        if (mean > self._high).mean() > HIGH_SHARE:
+            out.append("implausible_emg")
+        faulty = [r for r in out if r not in WARNINGS]
+        if not faulty and mean.mean() >= self.pattern_from:
+            level = np.log(np.maximum(mean, _TINY_MV))
+            if n_dead:  # a dropped channel is read at its mean: no evidence either way
+                level = np.where(dead, st.emg_log_mean, level)
+            # hysteresis: a pattern found wrong stays wrong until well inside the limit
+            limit = st.pattern_limit * (_PATTERN_EXIT if self._pattern_bad else 1.0)
+            self._pattern_bad = st.pattern_distance(level) > limit
+            if self._pattern_bad:
+                out.append("emg_pattern")
+        return "+".join(out)
+
     def acc(self, v: np.ndarray) -> str:
-        """'' when plausible, else the reason (a rejected frame is not the next reference)."""
+        """'' when plausible, else the reasons (a rejected frame is not the next reference)."""
+        why = self._acc_frame(v)
+        if self.stats is None:
+            return why
+        win = self._acc_window(v)
+        return "+".join(r for r in (why, win) if r)
+
+    def _acc_frame(self, v: np.ndarray) -> str:
         if np.abs(v).max() > self.acc_hi:
             return "implausible_acc"
         if self.prev_acc is not None and np.abs(v - self.prev_acc).max() > self.acc_step:
@@ -262,3 +601,24 @@ class _SensorRun:
             return "implausible_acc"
         self.prev_acc = v
         return ""
+
+    def _acc_window(self, v: np.ndarray) -> str:
+        st, w = self.stats, SIGNAL_WINDOW_FRAMES
+        self._acc_ring[self._n_acc % w] = v
+        self._n_acc += 1
+        if self._n_acc < w:
+            return ""
+        ring = self._acc_ring
+        out = []
+        g = float(np.sqrt((ring * ring).sum(axis=1)).mean())
+        lo, hi = st.gravity
+        if not lo <= g <= hi:
+            out.append("acc_gravity")
+        if (ring.std(axis=0) < self._acc_stuck).any():
+            out.append("stuck_acc")
+        mean = ring.mean(axis=0)
+        norm = float(np.sqrt(mean @ mean))
+        if not out and norm > 0.0 and float((st.postures @ mean).max()) < (
+                self._posture_cos * norm):
+            out.append("acc_posture")
+        return "+".join(out)

@@ -20,10 +20,12 @@ other. One frame goes through :meth:`ControllerSession.step` in order:
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from shared_control.control._buffer import RingBuffer
-from shared_control.control._decision import Decision
+from shared_control.control._decision import WARNINGS, Decision
 from shared_control.control._schedule import Schedule
 from shared_control.control._sensors import as_frame, as_timestamp
 from shared_control.control._streams import AdlStreams
@@ -155,6 +157,9 @@ class ControllerSession:
         # The hand's grip since the stream started (kept through a restart of the windows).
         self._hold_frames = 0
         self._held_ever = False
+        self._warnings: list[str] = []
+        self._dead: np.ndarray | None = None
+        self._levels: np.ndarray | None = None
         self._sensors.reset()
         if self._rest is not None:
             self._rest.reset()
@@ -212,23 +217,28 @@ class ControllerSession:
         frame = self._frame
         self._frame += 1
         faults: list[str] = []
+        self._warnings: list[str] = []
         # 1. ingest (a gap is filled before this frame's force state is taken)
         ts, stale = self._clock(timestamp_s, faults)
         emg, acc, fs = self._read(emg_frame, acc_frame, force_state, stale, faults)
+        # the levels the rest watch and the EMG sub-task model read: a dropped (dead) channel
+        # at its typical level, not at the zero that leaves it out of the HDC encoding
+        self._levels = emg if emg is None or self._dead is None else np.where(
+            self._dead, self._sensors.typical, emg)
         self._force = None if fs is None else FORCE_STATES.index(fs)
         if not stale:
             self._observe_grip(fs)
             if ts is not None:
                 self._last_ts = ts
             if self._rest is not None:
-                if self._rest.update(emg, fs not in (None, "no_contact")):
+                if self._rest.update(self._levels, fs not in (None, "no_contact")):
                     # what the windows hold was the last activity, and the empty hand at rest
                     # holds nothing: the next activity starts as a stream does
                     self._restart_windows()
                     self._hold_frames, self._held_ever = 0, False
                 if self._rest.resting:  # nothing is pushed; a fault still gets the fail-safe
                     return (self._decide(frame, faults, fs, ts) if faults
-                            else self._plan.policy.rest(frame, fs, ts))
+                            else self._warn(self._plan.policy.rest(frame, fs, ts)))
             # 2-4. push, schedule, recognise and track
             if emg is not None and acc is not None:
                 self._good_emg, self._good_acc = emg, acc
@@ -279,11 +289,21 @@ class ControllerSession:
         """The sensor frames that passed their checks (None where not) and the force state."""
         c = self._plan
         emg, problem = as_frame(emg_frame, c.n_emg_channels)
+        self._dead = None
         if emg is None:
             faults.append(f"{problem}_emg")
         elif not stale and (why := self._sensors.emg(emg)):
-            faults.append(why)
-            emg = None
+            found = why.split("+")
+            bad = [r for r in found if r not in WARNINGS]
+            if bad:
+                faults.extend(bad)
+                emg = None
+            else:
+                # a few dead channels: the frame goes on without them (0.0 is the
+                # recognizer's missing value, left out of its encoding)
+                self._warnings.extend(found)
+                self._dead = self._sensors.dead
+                emg = np.where(self._dead, 0.0, emg)
         acc, problem = as_frame(acc_frame, _N_ACC)
         if acc is None:
             faults.append(f"{problem}_acc")
@@ -314,7 +334,8 @@ class ControllerSession:
         self._acc.push(acc, substituted)
         if self._newest is not None:
             f = self._newest_frame
-            f[:_N_ACC], f[_N_ACC:-1] = acc, emg
+            f[:_N_ACC] = acc
+            f[_N_ACC:-1] = emg if substituted or self._levels is None else self._levels
             f[-1] = -1.0 if self._force is None else self._force
             self._newest.push(f, substituted)
         # An ADL frame does its recognition; the streams prepare their next query later.
@@ -393,6 +414,13 @@ class ControllerSession:
         run.tick(streams.sub.predict_proba(), n, self._force, **extra)
 
     # ------------------------------------------------------------------ 5. decide
+    def _warn(self, d: Decision) -> Decision:
+        """``d`` with this frame's warnings (a degraded sensor the controller acts through)
+        added to its reason; ``safe`` is unchanged."""
+        if not self._warnings:
+            return d
+        return replace(d, reason="+".join(r for r in (d.reason, *self._warnings) if r))
+
     def _decide(self, frame: int, faults: list[str], fs: str | None,
                 ts: float | None) -> Decision:
         c = self._plan
@@ -407,4 +435,5 @@ class ControllerSession:
         confs = {"adl": self._adl_conf if adl is not None else 0.0,
                  "subtask": run.sub_conf if current is not None else 0.0,
                  "intent": run.int_conf if current is not None else 0.0}
-        return c.policy.decide(frame, faults, fs, ts, adl, current, last, confs, c.recall)
+        return self._warn(c.policy.decide(frame, faults, fs, ts, adl, current, last, confs,
+                                          c.recall))
