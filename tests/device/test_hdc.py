@@ -198,3 +198,37 @@ def test_level_encoder_is_bit_exact(level_model, held_out):
                 np.testing.assert_array_equal(lib.adl_vector(), words32(v, dim))
                 np.testing.assert_array_equal(lib.adl_distances()[1],
                                               hdc.hamming(v[None, :], protos))
+
+
+def test_weighted_encoder_is_exact_at_the_extreme_levels(tiny_controller, host_lib):
+    # the table sums reach their largest total with every channel at its top level; a frame
+    # at the lowest levels leaves the anchor alone, and random frames cross the ranges
+    _, clf, dim = _parts(tiny_controller)
+    _, arr = clf.to_state()
+    low, high = arr["channel_low"], arr["channel_high"]
+    rng = np.random.default_rng(3)
+    frames = np.vstack([high + 1.0, low, (low + high) / 2,
+                        low + rng.random((40, low.size)) * (high - low) * 1.2])
+    frames = np.maximum(frames, 1e-6)  # not the missing value (0.0)
+    want = words32(clf.encode_frames(frames), dim)
+    got = np.stack([host_lib.encode_frame(f) for f in frames])
+    np.testing.assert_array_equal(got, want)
+
+
+@pytest.mark.parametrize("n_words", [1, 2, 3, 29, 30, 31, 32, 61, 256, 313])
+def test_hamming_counts_every_bit(host_lib, n_words):
+    # the SWAR count folds its byte sums every 30 words and takes an odd last word alone
+    import ctypes
+
+    rng = np.random.default_rng(n_words)
+    a = rng.integers(0, 2**32, n_words, dtype=np.uint64).astype(np.uint32)
+    b = rng.integers(0, 2**32, n_words, dtype=np.uint64).astype(np.uint32)
+    b[0] = ~a[0]  # a word of 32 differing bits
+    fn = host_lib.lib.sc_hamming
+    fn.argtypes = [ctypes.c_void_p, ctypes.c_void_p, ctypes.c_int32]
+    fn.restype = ctypes.c_int32
+    want = int(np.unpackbits((a ^ b).view(np.uint8)).sum())
+    assert fn(a.ctypes.data, b.ctypes.data, n_words) == want
+    ones = np.full(n_words, 0xFFFFFFFF, dtype=np.uint32)
+    zeros = np.zeros(n_words, dtype=np.uint32)
+    assert fn(ones.ctypes.data, zeros.ctypes.data, n_words) == 32 * n_words

@@ -17,7 +17,8 @@ __all__ = ["model_header", "model_source", "state_bytes"]
 _CTYPES = {np.dtype(np.float64): "double", np.dtype(np.float32): "float",
            np.dtype(np.uint32): "uint32_t", np.dtype(np.int32): "int32_t",
            np.dtype(np.int64): "int64_t",
-           np.dtype(np.int16): "int16_t", np.dtype(np.uint8): "uint8_t"}
+           np.dtype(np.int16): "int16_t", np.dtype(np.uint16): "uint16_t",
+           np.dtype(np.uint8): "uint8_t"}
 _NAME = re.compile(r"^[A-Za-z0-9_]{1,64}$")
 _PER_LINE = 8
 
@@ -67,11 +68,12 @@ def state_bytes(s: dict) -> int:
     """``sizeof(sc_state)`` for the scalars ``s`` (natural alignment, as on x86-64 and the
     Cortex-M AAPCS: ``double`` aligned to 8)."""
     count = 1 if s["N_NGRAMS"] <= 255 else 2
+    wsum = 4 if s["WB_WIDE"] else 2
     sub_ticks = s["MAX_SUB"] * s["N_TICKS"]
     fields = [  # (size, alignment), in the order of sc.h
         (4 * 29, 4),  # the int32 counters and flags of the stream, the watches, the run
         # and the last recall
-        (8 * 4, 8), (8 * s["N_ADL"], 8), (8 * sub_ticks, 8), (8 * s["N_TICKS"], 8),
+        (8 * 4, 8), (8 * s["N_ADL"], 8), (4 * sub_ticks, 4), (4 * s["N_TICKS"], 4),
         (8 * s["N_CH"], 8), (8 * 3, 8), (8 * s["N_CH"], 8), (8 * 3, 8),
         (8 * s["REST_RING"], 8), (8 * s["EMG_RING"] * s["N_CH"], 8),
         (8 * 3 * s["ACC_RING"], 8), (8 * 3 * s["ACC_RING"], 8),
@@ -83,6 +85,7 @@ def state_bytes(s: dict) -> int:
         (4 * s["S0_RING"] * s["S0_FW"], 4), (4 * s["S1_RING"] * s["S1_FW"], 4),
         (4 * s["S2_RING"] * s["S2_FW"], 4),
         (2 * s["S0_F"], 2), (2 * s["S1_F"], 2), (2 * s["S2_F"], 2),
+        (wsum * (s["WB_BLOCKS"] << s["WB_BITS"]), wsum),
         (count * s["DIM"], count), (s["PLANES"], 1), (s["MAX_SUB"], 1), (s["WINDOW"], 1),
         (s["ACC_RING"], 1)]
     off, align = 0, 1

@@ -71,7 +71,8 @@ class ExportReport:
 
 #: Which part of the model each table belongs to (the memory map of docs/device.md).
 _PARTS = {"channel_low": "encoder", "inv_span": "encoder", "channel_vectors": "encoder",
-          "level_vectors": "encoder", "anchor": "encoder", "spatial_tie": "encoder",
+          "level_vectors": "encoder", "anchor": "encoder", "spatial_pattern": "encoder",
+          "spatial_tie": "encoder",
           "window_tie": "encoder", "protos": "adl_prototypes", "proto_adl": "adl_prototypes",
           "proto_present": "adl_prototypes", "ind_start": "indicators",
           "ind_protos": "indicators", "ind_sub": "indicators", "ind_last": "indicators",

@@ -286,11 +286,31 @@ def collect(controller) -> Tables:
         raise ModelFormatError(f"the MiniRocket classifiers use moving stds over different "
                                f"frame counts {sorted(stds)}; the C library shares one")
     t.scalars["STD_FRAMES"] = min(stds.pop() if stds else 1, t.scalars["ACC_RING"])
-    # bit-sliced counters: enough planes for the largest total weight of one bundle
-    most = int(clf.n_channels_) * ((int(clf.n_levels_) - 1) if clf.encoder == "weighted" else 1)
+    # bit-sliced counters: enough planes for the largest count of one unweighted bundle (the
+    # level encoder's channels, the indicator's and the change watch's n-grams)
     watch = getattr(controller.adl_tracker_, "change_frames", None) or 0
-    most = max(most + int(arr["anchor_weight"]), int(rec.indicator_frames), int(watch), 1)
+    most = int(clf.n_channels_) if clf.encoder != "weighted" else 0
+    most = max(most, int(rec.indicator_frames), int(watch), 1)
     t.scalars["PLANES"] = most.bit_length() + 1  # one more: the carry-save top carry
+    # the weighted spatial encoder sums the levels by table: per dimension, which inputs
+    # (channels, then the anchor) have the bit set, in blocks of WB_BITS inputs, each as
+    # its index into the frame's table of subset sums (block * 2^WB_BITS + the block's bits)
+    weighted = clf.encoder == "weighted"
+    wb = 10
+    n_in = int(clf.n_channels_) + 1
+    nb = -(-n_in // wb) if weighted else 1
+    wmax = int(clf.n_channels_) * (int(clf.n_levels_) - 1) + int(arr["anchor_weight"])
+    t.scalars.update({"WB_BITS": wb, "WB_BLOCKS": nb, "WB_WIDE": int(wmax > 65535)})
+    if weighted:
+        rows = np.concatenate([words32(arr["channel_vectors"], dim),
+                               words32(arr["anchor_vector"], dim)[None, :]])
+        bits = np.unpackbits(rows.view(np.uint8), axis=1, bitorder="little")  # (n_in, NW*32)
+        bits = np.concatenate([bits, np.zeros((nb * wb - n_in, bits.shape[1]), np.uint8)])
+        weights = (1 << np.arange(wb)).astype(np.int64)
+        idx = np.einsum("bki,k->ib", bits.reshape(nb, wb, -1).astype(np.int64), weights)
+        spatial_pattern = (idx + (np.arange(nb) << wb)).astype(np.uint16)  # (NW*32, nb)
+    else:
+        spatial_pattern = np.zeros((1, 1), dtype=np.uint16)
     rc = _recall(layers.recall_model, adls, subtasks, dim)
     rdim = rc.pop("r_dim")
     t.scalars.update({"R_DIM": rdim, "R_NW": (rdim + 31) // 32,
@@ -299,9 +319,12 @@ def collect(controller) -> Tables:
     t.arrays = {
         "channel_low": np.asarray(low, dtype=np.float64),
         "inv_span": np.asarray(inv_span, dtype=np.float64),
-        "channel_vectors": words32(arr["channel_vectors"], dim),
+        # the weighted encoder reads its channel vectors from spatial_pattern
+        "channel_vectors": words32(arr["channel_vectors"], dim) if not weighted
+        else np.zeros((1, 1), dtype=np.uint32),
         "level_vectors": words32(levels, dim),
         "anchor": words32(arr["anchor_vector"], dim),
+        "spatial_pattern": spatial_pattern,
         "spatial_tie": words32(arr["spatial_tie"], dim),
         "window_tie": words32(arr["window_tie"], dim),
         "protos": words32(protos, dim), "proto_adl": proto_adl, "proto_present": present,
@@ -370,8 +393,9 @@ def _session(controller, t: Tables) -> None:
     force = np.ones((n_adl, max_sub, len(FORCE_STATES)), f8)
     own = np.ones((n_adl, max_sub, len(FORCE_STATES)), f8)
     held = np.ones((n_adl, max_sub, 2), f8)
-    hazard = np.zeros((n_adl, max_sub * big_t), f8)
-    move = np.zeros((n_adl, max_sub, max_sub), f8)
+    # the frame tracker's joint belief runs in float (the Cortex-M4's FPU)
+    hazard = np.zeros((n_adl, max_sub * big_t), np.float32)
+    move = np.zeros((n_adl, max_sub, max_sub), np.float32)
     letgo = np.full((n_adl, max_sub), -1, np.int16)
     armed_on = np.zeros(n_adl, np.uint8)
     n_ch = int(t.scalars["N_CH"])

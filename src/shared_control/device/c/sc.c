@@ -23,10 +23,27 @@ static int32_t popcount32(uint32_t v)
     return (int32_t)((v * 0x01010101u) >> 24);
 }
 
+/* The Cortex-M4 has no popcount instruction: bit counts in SWAR steps, where two words'
+ * 2-bit counts share one 4-bit step and byte counts add up over up to 30 words (each byte
+ * holds at most 8 x 30 = 240) before they are folded into the distance. */
 int32_t sc_hamming(const uint32_t *a, const uint32_t *b, int32_t n_words)
 {
-    int32_t d = 0, w;
-    for (w = 0; w < n_words; ++w) d += popcount32(a[w] ^ b[w]);
+    const uint32_t m1 = 0x55555555u, m2 = 0x33333333u, m4 = 0x0F0F0F0Fu;
+    int32_t d = 0, w = 0;
+    while (w + 1 < n_words) {
+        uint32_t bytes = 0u;
+        const int32_t end = w + 30 < n_words ? w + 30 : n_words - (n_words - w) % 2;
+        for (; w < end; w += 2) {
+            uint32_t x = a[w] ^ b[w], y = a[w + 1] ^ b[w + 1];
+            x = x - ((x >> 1) & m1);
+            y = y - ((y >> 1) & m1);
+            x = ((x & m2) + ((x >> 2) & m2)) + ((y & m2) + ((y >> 2) & m2));  /* nibbles <= 8 */
+            bytes += (x & m4) + ((x >> 4) & m4);                            /* bytes <= 16 */
+        }
+        bytes = (bytes & 0x00FF00FFu) + ((bytes >> 8) & 0x00FF00FFu);  /* halves <= 480 */
+        d += (int32_t)((bytes & 0xFFFFu) + (bytes >> 16));
+    }
+    if (w < n_words) d += popcount32(a[w] ^ b[w]);
     return d;
 }
 
@@ -140,9 +157,61 @@ static void planes_threshold(sc_state *s, int32_t total, const uint32_t *tie, ui
     if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
 }
 
+#if SC_ENCODER == 0
+#define SC_WB_AT(b) ((b) < SC_WB_BLOCKS ? (int32_t)t[pat[(b) < SC_WB_BLOCKS ? (b) : 0]] : 0)
+/* The weighted spatial vector: per dimension the sum S of the levels of the channels whose
+ * vector has the bit set (and the anchor's weight where its vector has), thresholded as
+ * Python's bundle (2 S > total, the tie vector where 2 S == total). The sums are exact
+ * integers, so any order gives them: per block of SC_WB_BITS inputs the frame's subset sums
+ * (s->wsum), then per dimension one look-up per block (sc_spatial_pattern: the index of the
+ * dimension's bits of the block's inputs in s->wsum). */
 void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
 {
-    int32_t j, total = 0;
+    int32_t j, b, k, w, i, total = 0;
+    const int32_t top = SC_N_LEVELS - 1;
+    int32_t q[SC_WB_BLOCKS * SC_WB_BITS];
+    const uint16_t *pat = sc_spatial_pattern[0];
+    const sc_wsum_t *t = s->wsum;
+    for (j = 0; j < SC_WB_BLOCKS * SC_WB_BITS; ++j) q[j] = 0;
+    for (j = 0; j < SC_N_CH; ++j) {
+        double v = emg[j];
+        if (SC_USE_MISSING && v == SC_MISSING) continue;
+        q[j] = level_of(v, sc_channel_low[j], sc_inv_span[j], top);
+        total += q[j];
+    }
+    q[SC_N_CH] = SC_ANCHOR_Q;
+    total += SC_ANCHOR_Q;
+    for (b = 0; b < SC_WB_BLOCKS; ++b) {
+        sc_wsum_t *tb = s->wsum + (b << SC_WB_BITS);
+        tb[0] = 0;
+        for (k = 0; k < SC_WB_BITS; ++k) {
+            const int32_t h = 1 << k;
+            const sc_wsum_t v = (sc_wsum_t)q[SC_WB_BITS * b + k];
+            for (j = 0; j < h; ++j) tb[h + j] = (sc_wsum_t)(tb[j] + v);
+        }
+    }
+    for (w = 0; w < SC_NW; ++w) {
+        uint32_t gt = 0u, eq = 0u;
+        for (i = 0; i < 32; ++i, pat += SC_WB_BLOCKS) {
+            /* the first eight blocks written out (the compiler keeps the ones that exist) */
+            int32_t sum = SC_WB_AT(0) + SC_WB_AT(1) + SC_WB_AT(2) + SC_WB_AT(3) + SC_WB_AT(4)
+                          + SC_WB_AT(5) + SC_WB_AT(6) + SC_WB_AT(7), d;
+            for (b = 8; b < SC_WB_BLOCKS; ++b) sum += t[pat[b]];
+            /* d = total - 2 S: the bit is set where d < 0 (its sign bit, shifted in from the
+             * top so that dimension i ends in bit i), the tie decides where d == 0 */
+            d = total - 2 * sum;
+            gt = (gt >> 1) | ((uint32_t)d & 0x80000000u);
+            if (d == 0) eq |= 1u << i;
+        }
+        out[w] = gt | (eq & sc_spatial_tie[w]);
+    }
+    if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
+}
+#else
+/* The level encoder: the majority of channel ^ level vectors (bit-sliced counters). */
+void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
+{
+    int32_t j, w, total = 0;
     const int32_t top = SC_N_LEVELS - 1;
     planes_clear(s);
     for (j = 0; j < SC_N_CH; ++j) {
@@ -150,28 +219,13 @@ void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
         int32_t q;
         if (SC_USE_MISSING && v == SC_MISSING) continue;
         q = level_of(v, sc_channel_low[j], sc_inv_span[j], top);
-#if SC_ENCODER == 0
-        if (q > 0) {
-            planes_add(s, sc_channel_vectors[j], (uint32_t)q);
-            total += q;
-        }
-#else
-        {
-            int32_t w;
-            for (w = 0; w < SC_NW; ++w) s->tmp[1][w] = sc_channel_vectors[j][w] ^ sc_level_vectors[q][w];
-            planes_add(s, s->tmp[1], 1u);
-            total += 1;
-        }
-#endif
+        for (w = 0; w < SC_NW; ++w) s->tmp[1][w] = sc_channel_vectors[j][w] ^ sc_level_vectors[q][w];
+        planes_add(s, s->tmp[1], 1u);
+        total += 1;
     }
-#if SC_ENCODER == 0
-    if (SC_ANCHOR_Q > 0) {
-        planes_add(s, sc_anchor, (uint32_t)SC_ANCHOR_Q);
-        total += SC_ANCHOR_Q;
-    }
-#endif
     planes_threshold(s, total, sc_spatial_tie, out);
 }
+#endif
 
 /* The n-gram of the n spatial vectors of frames f0 .. f0 + n - 1 (all still in the ring). */
 static void ngram_of(sc_state *s, int32_t f0, int32_t n, uint32_t *out)
@@ -619,29 +673,6 @@ static double np_sum(const double *a, int32_t n)
     return np_sum(a, i) + np_sum(a + i, n - i);
 }
 
-/* np_sum of the products a[k] * w[k / nt] over k in [k0, k0 + n), without storing them. */
-static double np_sum_rows(const double *a, const double *w, int32_t nt, int32_t k0, int32_t n)
-{
-    int32_t i, j;
-    if (n < 8) {
-        double r = 0.0;
-        for (i = 0; i < n; ++i) r += a[k0 + i] * w[(k0 + i) / nt];
-        return r;
-    }
-    if (n <= 128) {
-        double r[8], res;
-        for (j = 0; j < 8; ++j) r[j] = a[k0 + j] * w[(k0 + j) / nt];
-        for (i = 8; i < n - (n % 8); i += 8)
-            for (j = 0; j < 8; ++j) r[j] += a[k0 + i + j] * w[(k0 + i + j) / nt];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; ++i) res += a[k0 + i] * w[(k0 + i) / nt];
-        return res;
-    }
-    i = n / 2;
-    i -= i % 8;
-    return np_sum_rows(a, w, nt, k0, i) + np_sum_rows(a, w, nt, k0 + i, n - i);
-}
-
 /* x ** e as numpy computes an array to a scalar power (its exact special cases first). */
 static double np_pow(double x, double e)
 {
@@ -1062,13 +1093,40 @@ static void start_adl(sc_state *s, int32_t adl)
     slot_fill(s, 1, sc_recent_model[adl], s->n_pushed < SC_S1_RING ? s->n_pushed : SC_S1_RING);
 }
 
-/* Predict: the duration model one period on; `prior` gets P(sub-task). */
+/* A float sum with numpy's pairwise structure (eight accumulators per block of up to 128
+ * values), for the frame tracker's joint belief: single precision runs on the Cortex-M4's
+ * FPU, where double is software. */
+static float sum_f(const float *a, int32_t n)
+{
+    int32_t i, j;
+    if (n < 8) {
+        float r = 0.0f;
+        for (i = 0; i < n; ++i) r += a[i];
+        return r;
+    }
+    if (n <= 128) {
+        float r[8], res;
+        for (j = 0; j < 8; ++j) r[j] = a[j];
+        for (i = 8; i < n - (n % 8); i += 8)
+            for (j = 0; j < 8; ++j) r[j] += a[i + j];
+        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
+        for (; i < n; ++i) res += a[i];
+        return res;
+    }
+    i = n / 2;
+    i -= i % 8;
+    return sum_f(a, i) + sum_f(a + i, n - i);
+}
+
+/* Predict: the duration model one period on; `prior` gets P(sub-task). In float (the joint
+ * belief, the hazards and the moves): see docs/device.md, Numeric formats. */
 static void run_prior(sc_state *s, int32_t n_pushed, double *prior)
 {
     const int32_t a = s->adl, n = sc_n_subtasks[a], nt = sc_t_nticks[a];
-    const double *h = sc_t_hazard[a];
-    double *j = s->joint, *row = s->row;
-    double leave[SC_MAX_SUB];
+    const float *h = sc_t_hazard[a];
+    const float keep = (float)(1.0 - SC_FLOOR), spread = (float)(SC_FLOOR / (double)n);
+    float *j = s->joint, *row = s->row;
+    float leave[SC_MAX_SUB];
     int32_t i, k, d;
     if (!s->has_joint) {
         /* the stream has been in its first sub-task since it started, as far as it knows */
@@ -1076,30 +1134,43 @@ static void run_prior(sc_state *s, int32_t n_pushed, double *prior)
         int changed = n_pushed - SC_WINDOW >= SC_ADL_PERIOD;  /* the ADL changed mid-stream */
         if (col > nt) col = nt;
         if (col < 1) col = 1;
-        memset(j, 0, sizeof(double) * (size_t)(n * nt));
+        memset(j, 0, sizeof(float) * (size_t)(n * nt));
         for (i = 0; i < n; ++i) {
             double p = sc_t_initial[a][i];
-            j[i * nt + col - 1] = changed ? 0.5 * p + 0.5 / (double)n : p;
+            j[i * nt + col - 1] = (float)(changed ? 0.5 * p + 0.5 / (double)n : p);
         }
         s->has_joint = 1;
     } else {
         for (i = 0; i < n; ++i) {
-            for (d = 0; d < nt; ++d) row[d] = j[i * nt + d] * h[i * nt + d];
-            leave[i] = np_sum(row, nt);
+            const float *r = j + i * nt, *hi = h + i * nt;
+            for (d = 0; d < nt; ++d) row[d] = r[d] * hi[d];
+            leave[i] = sum_f(row, nt);
         }
         for (i = 0; i < n; ++i) {
-            double *r = j + i * nt, arrive = 0.0;
+            float *r = j + i * nt, arrive = 0.0f;
+            const float *hi = h + i * nt;
             for (k = 0; k < n; ++k) arrive += leave[k] * sc_t_move[a][k][i];
-            for (d = 0; d < nt; ++d) row[d] = r[d] - r[d] * h[i * nt + d];  /* stay */
-            r[0] = 0.0;
+            for (d = 0; d < nt; ++d) row[d] = r[d] - r[d] * hi[d];  /* stay */
+            r[0] = 0.0f;
             for (d = 1; d < nt; ++d) r[d] = row[d - 1];
             r[nt - 1] = r[nt - 1] + row[nt - 1];
             r[0] = r[0] + arrive;
-            for (d = 0; d < nt; ++d) r[d] = (1.0 - SC_FLOOR) * r[d];
-            r[0] = r[0] + SC_FLOOR / (double)n;
+            for (d = 0; d < nt; ++d) r[d] = keep * r[d];
+            r[0] = r[0] + spread;
         }
     }
-    for (i = 0; i < n; ++i) prior[i] = np_sum(j + i * nt, nt);
+    for (i = 0; i < n; ++i) prior[i] = (double)sum_f(j + i * nt, nt);
+}
+
+/* x ** e in single precision (numpy's exact special cases first). */
+static float pow_f(double x, double e)
+{
+    if (e == 1.0) return (float)x;
+    if (e == 0.5) return sqrtf((float)x);
+    if (e == 2.0) return (float)(x * x);
+    if (e == 0.0) return 1.0f;
+    if (e == -1.0) return (float)(1.0 / x);
+    return powf((float)x, (float)e);
 }
 
 /* The EMG sub-task model's scaled likelihood of the newest frames (1 where it has no class). */
@@ -1123,33 +1194,49 @@ static void emg_likelihood(const sc_state *s, double *out)
     for (c = 0; c < nc; ++c) out[sc_e_cols[a][c]] = z[c] / sc_e_prior[a][c];
 }
 
-/* FrameTracker: predict, then update with the classification and the evidence terms. */
+/* FrameTracker: predict, then update with the classification and the evidence terms (in
+ * float, as run_prior; the likelihood is scaled by its largest term, which the
+ * normalisation takes out again, so that no product of the joint belief underflows). */
 static void run_tick(sc_state *s, int32_t n_pushed, const double *post, const double *emg,
                      const double *recent)
 {
     const int32_t a = s->adl, n = sc_n_subtasks[a], nt = sc_t_nticks[a];
     const double *w = sc_t_weights[a];
-    double prior[SC_MAX_SUB], lik[SC_MAX_SUB], belief[SC_MAX_SUB], tot;
-    int32_t i, cur;
+    double prior[SC_MAX_SUB], belief[SC_MAX_SUB];
+    float lik[SC_MAX_SUB], rows[SC_MAX_SUB], top = 0.0f, tot = 0.0f;
+    int32_t i, d, cur;
     run_prior(s, n_pushed, prior);
     for (i = 0; i < n; ++i) {
-        double l = (post[i] > SC_PROB_FLOOR ? post[i] : SC_PROB_FLOOR) / sc_t_cprior[a][i];
+        float l = (float)((post[i] > SC_PROB_FLOOR ? post[i] : SC_PROB_FLOOR) / sc_t_cprior[a][i]);
         if (w[0] != 0.0 && s->force >= 0) {
             /* the tables hold P(force state | sub-task) ** weight */
-            l = l * (sc_t_armed_on[a] && s->armed[i] ? sc_t_own[a][i][s->force]
-                                                      : sc_t_force[a][i][s->force]);
+            l = l * (float)(sc_t_armed_on[a] && s->armed[i] ? sc_t_own[a][i][s->force]
+                                                           : sc_t_force[a][i][s->force]);
         }
-        if (w[1] != 0.0 && emg) l = l * np_pow(emg[i], w[1]);
-        if (w[2] != 0.0 && s->held >= 0) l = l * sc_t_held[a][i][s->held];  /* ** weight */
+        if (w[1] != 0.0 && emg) l = l * pow_f(emg[i], w[1]);
+        if (w[2] != 0.0 && s->held >= 0) l = l * (float)sc_t_held[a][i][s->held];  /* ** weight */
         if (w[3] != 0.0 && recent)
-            l = l * np_pow((recent[i] > SC_PROB_FLOOR ? recent[i] : SC_PROB_FLOOR)
-                           / sc_t_rprior[a][i], w[3]);
+            l = l * pow_f((recent[i] > SC_PROB_FLOOR ? recent[i] : SC_PROB_FLOOR)
+                          / sc_t_rprior[a][i], w[3]);
         lik[i] = l;
+        if (l > top) top = l;
     }
-    tot = np_sum_rows(s->joint, lik, nt, 0, n * nt);
-    if (tot > 0.0 && isfinite(tot))
-        for (i = 0; i < n * nt; ++i) s->joint[i] = (s->joint[i] * lik[i / nt]) / tot;
-    for (i = 0; i < n; ++i) belief[i] = np_sum(s->joint + i * nt, nt);
+    if (top > 0.0f && isfinite(top)) {
+        for (i = 0; i < n; ++i) {
+            lik[i] = lik[i] / top;
+            rows[i] = sum_f(s->joint + i * nt, nt);
+            tot += rows[i] * lik[i];
+        }
+        if (tot > 0.0f) {
+            const float inv = 1.0f / tot;
+            for (i = 0; i < n; ++i) {
+                float *r = s->joint + i * nt;
+                const float li = lik[i];
+                for (d = 0; d < nt; ++d) r[d] = (r[d] * li) * inv;
+            }
+        }
+    }
+    for (i = 0; i < n; ++i) belief[i] = (double)sum_f(s->joint + i * nt, nt);
     cur = argmax_d(belief, n);
     if (s->current >= 0 && cur != s->current && s->started) {
         s->last = s->current;  /* the tracked sub-task changed: the one before is the last */
@@ -1220,8 +1307,9 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     s->held_flags[p] = (uint8_t)substituted;
     if (SC_EMG_FRAMES > 0)
         for (ch = 0; ch < SC_N_CH; ++ch)
-            s->newest[s->n_pushed % SC_EMG_RING][ch] = log(emg[ch] > SC_EMG_FLOOR ? emg[ch]
-                                                                                 : SC_EMG_FLOOR);
+            /* logf: the FPU's single precision (a double log is software on the M4) */
+            s->newest[s->n_pushed % SC_EMG_RING][ch] = (double)logf(
+                (float)(emg[ch] > SC_EMG_FLOOR ? emg[ch] : SC_EMG_FLOOR));
     n = ++s->n_pushed;
     m = s->n_emg;
     if (n < SC_WARMUP || s->n_held > SC_MAX_HELD) return;

@@ -18,6 +18,11 @@ typedef uint8_t sc_count_t;
 #else
 typedef uint16_t sc_count_t;
 #endif
+#if SC_WB_WIDE
+typedef uint32_t sc_wsum_t;
+#else
+typedef uint16_t sc_wsum_t;
+#endif
 
 /* Everything that changes from frame to frame: one struct, its size a compile-time constant
  * (SC_STATE_BYTES in sc_model.h is sizeof(sc_state) as the export computed it for the host).
@@ -43,8 +48,8 @@ typedef struct {
     int32_t rc_adl, rc_sub, rc_fs, rc_act, rc_d1, rc_d2; /* the last recall (a pure function) */
     double adl_conf, sub_conf, int_conf, last_conf;
     double adl_belief[SC_N_ADL];                   /* the ADL filter's belief */
-    double joint[SC_MAX_SUB * SC_N_TICKS];         /* P(sub-task, ticks spent in it), row-major */
-    double row[SC_N_TICKS];                        /* scratch of the duration model */
+    float joint[SC_MAX_SUB * SC_N_TICKS];          /* P(sub-task, ticks spent in it), row-major */
+    float row[SC_N_TICKS];                         /* scratch of the duration model */
     double good_emg[SC_N_CH], good_acc[3];         /* the last frame whose sensors were good */
     double prev_emg[SC_N_CH], prev_acc[3];         /* the sensor checks' references */
     double rest_levels[SC_REST_RING];              /* mean EMG levels of the newest frames */
@@ -67,6 +72,7 @@ typedef struct {
     uint32_t bits1[SC_S1_RING * SC_S1_FW];
     uint32_t bits2[SC_S2_RING * SC_S2_FW];
     uint16_t cnt0[SC_S0_F], cnt1[SC_S1_F], cnt2[SC_S2_F];   /* their sums over the window */
+    sc_wsum_t wsum[SC_WB_BLOCKS << SC_WB_BITS];    /* scratch: a frame's level sums of every block of inputs */
     sc_count_t counts[SC_DIM];                     /* per bit: n-grams of the window with it set */
     uint8_t full[SC_PLANES];
     uint8_t armed[SC_MAX_SUB];                     /* let-go sub-tasks whose grip no longer counts */
