@@ -6,13 +6,19 @@ fitted on the training frames, measured on the windows at or above half the fitt
 
 - ``pattern``: the shipped ``emg_pattern`` distance (``SignalStats.pattern_distance`` over its
   ``pattern_limit``, which is 3.5x the training windows' 99.9th percentile);
-- ``shape_knn``: the RMS distance of the window's log level minus its mean over the channels
-  (blind to a common gain) to the nearest training window's, over the 99.9th percentile of the
-  training windows' leave-one-trial-out distance;
+- ``shape_knn``: the shipped ``emg_placement`` statistic (``SignalStats.shape_distance`` over
+  its ``shape_limit``): the RMS distance of the window's log level minus its mean over the
+  channels (blind to a common gain) to the nearest training window's (at most 2,000 kept),
+  over the 99.9th percentile of the training windows' leave-one-trial-out distance;
 - ``fluctuation``: the mean over the window's frames of ``d' P d / n_channels``, ``d`` the
   frame's log MAV minus the window's mean (blind to any per-channel gain) and ``P`` the inverse
   of the pooled training deviations' covariance (shrunk 0.2 to its diagonal), over the
   training windows' 99.9th percentile.
+
+and ``placement``, the shipped persistence rule on it: the share of frames the sensor
+checks (``SensorCheck().start(ranges)``, windowed EMG checks) flag ``emg_placement``, over
+the active frames (window at or above the gate) and over every counted frame, each trial
+streamed from its start.
 
 On twin seed 0 (the tuning seed), user S1, fitted on trials 0-3 of every ADL and run on the
 held-out trial 4 of every ADL; and on the real flexemg recordings (``../shared/data/flexemg``,
@@ -20,7 +26,7 @@ subject 001, fitted on the gesture frames of ``001-Session1Train``, run on the u
 the three test sessions, other days among them). Faults: none, channels reversed, shifted by
 one electrode, permuted (one seeded draw).
 
-Run (writes ``benchmarks/results/pattern_checks.json``; about 3 minutes)::
+Run (writes ``benchmarks/results/pattern_checks.json``; about 2 minutes)::
 
     NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/pattern_checks.py
 """
@@ -37,8 +43,12 @@ from types import SimpleNamespace
 import numpy as np
 
 from _provenance import commit, machine  # this directory
-from shared_control.control._rest import rest_level
-from shared_control.control._sensors import SIGNAL_WINDOW_FRAMES, SignalStats, _windows
+from shared_control.control._sensors import (
+    SIGNAL_WINDOW_FRAMES,
+    SensorCheck,
+    SensorRanges,
+    _windows,
+)
 from shared_control.data import default_profile, load_flexemg
 from shared_control.data.synthetic import generate
 
@@ -48,27 +58,11 @@ _FLEX_TEST = ("001-Session1Test", "001-Session2Test", "001-Session3Test")
 SEED = 0
 W = SIGNAL_WINDOW_FRAMES
 _SHRINK = 0.2
-_REF_EVERY = 5  # training windows kept as nearest-neighbour references
 _PCTS = (0.1, 5.0, 50.0, 99.9, 100.0)
 
 
 def _log(x):
     return np.log(np.maximum(x, 1e-9))
-
-
-def _shapes(emg):
-    lv = _log(_windows(emg, W))
-    return lv - lv.mean(axis=1, keepdims=True)
-
-
-def _nearest(x, ref):
-    """Each row's RMS distance to its nearest row of ``ref``."""
-    if not len(x):
-        return np.zeros(0)
-    r2 = (ref * ref).sum(axis=1)
-    d2 = [((x[i:i + 512] ** 2).sum(axis=1)[:, None] + r2 - 2.0 * x[i:i + 512] @ ref.T).min(axis=1)
-          for i in range(0, len(x), 512)]
-    return np.sqrt(np.maximum(np.concatenate(d2), 0.0) / x.shape[1])
 
 
 def _deviations(emg):
@@ -81,15 +75,12 @@ def _deviations(emg):
 class _Fitted:
     def __init__(self, train):
         rng = np.random.default_rng(SEED)
-        self.gate = 0.5 * rest_level([SimpleNamespace(emg=e) for e in train])
-        self.stats = SignalStats.of([SimpleNamespace(
-            emg=e, acc=[0.0, 0.0, 1.0] + 0.01 * rng.standard_normal((len(e), 3)),
-            n_frames=len(e)) for e in train])
-        shapes = [_shapes(e)[::_REF_EVERY] for e in train]
-        self.ref = np.concatenate(shapes)
-        loo = [_nearest(s, np.concatenate([t for j, t in enumerate(shapes) if j != i]))
-               for i, s in enumerate(shapes)]
-        self.knn_limit = float(np.percentile(np.concatenate(loo), 99.9))
+        # no accelerometer in flexemg: gravity with sensor noise (the same for the twin)
+        self.ranges = SensorRanges.of([SimpleNamespace(
+            emg=e, acc=[0.0, 0.0, 1.0] + 0.01 * rng.standard_normal((len(e), 3)))
+            for e in train])
+        self.stats = self.ranges.signals
+        self.gate = SensorCheck().start(self.ranges).pattern_from
         dev = np.concatenate([_deviations(e).reshape(-1, e.shape[1]) for e in train])
         cov = np.cov(dev.T)
         cov = (1 - _SHRINK) * cov + _SHRINK * np.diag(np.diag(cov))
@@ -105,10 +96,26 @@ class _Fitted:
         """Per active window: each statistic over its limit."""
         active = _windows(emg, W).mean(axis=1) >= self.gate
         means = _windows(emg, W)[active]
-        return {"pattern": np.array([self.stats.pattern_distance(_log(m)) for m in means])
-                / self.stats.pattern_limit,
-                "shape_knn": _nearest(_shapes(emg)[active], self.ref) / self.knn_limit,
+        st = self.stats
+        return {"pattern": np.array([st.pattern_distance(_log(m)) for m in means])
+                / st.pattern_limit,
+                "shape_knn": np.array([st.shape_distance(_log(m)) for m in means])
+                / st.shape_limit,
                 "fluctuation": self._fluct(emg)[active] / self.fluct_limit}
+
+    def placement(self, emg, used):
+        """Frames flagged ``emg_placement`` by the shipped checks streaming ``emg`` from its
+        start: (active counted frames, of them flagged, counted frames, of them flagged)."""
+        run = SensorCheck().start(self.ranges)
+        means = np.r_[np.zeros(W - 1), _windows(emg, W).mean(axis=1)]
+        out = np.zeros(4, dtype=int)
+        for i, v in enumerate(emg):
+            run._emg_frame(v)
+            flagged = "emg_placement" in run._emg_window(v)
+            if used[i]:
+                active = i >= W - 1 and means[i] >= self.gate
+                out += (active, active and flagged, 1, flagged)
+        return out
 
 
 def _faults(n):
@@ -118,17 +125,24 @@ def _faults(n):
 
 
 def _table(fitted, tests):
+    """``tests``: name -> list of (EMG frames, counted-frame mask) per trial. The window
+    statistics are taken over the counted frames joined; the rule streams every frame."""
     out = {}
-    for name, emgs in tests.items():
-        for fault, f in _faults(emgs[0].shape[1]).items():
-            got = [fitted.measure(f(e)) for e in emgs]
-            out.setdefault(name, {})[fault] = {
+    for name, trials in tests.items():
+        for fault, f in _faults(trials[0][0].shape[1]).items():
+            got = [fitted.measure(f(e[used])) for e, used in trials]
+            row = out.setdefault(name, {})[fault] = {
                 k: {"n_windows": int(sum(len(g[k]) for g in got)),
                     "percentiles": dict(zip(map(str, _PCTS), np.percentile(
                         np.concatenate([g[k] for g in got]), _PCTS).round(3).tolist(),
                         strict=True)),
                     "share_above_1": float(np.mean(np.concatenate([g[k] for g in got]) > 1.0))}
                 for k in got[0]}
+            n = sum(fitted.placement(f(e), used) for e, used in trials)
+            row["placement"] = {"active_frames": int(n[0]), "active_flagged": int(n[1]),
+                                "active_share": float(n[1] / max(n[0], 1)),
+                                "frames": int(n[2]), "flagged": int(n[3]),
+                                "share": float(n[3] / max(n[2], 1))}
     return out
 
 
@@ -137,20 +151,25 @@ def main() -> None:
     data = generate(default_profile(), n_subjects=2, seed=SEED, trials=range(5)).select(
         subject="S1")
     twin = _Fitted([t.emg for t in data.trials if t.trial < 4])
-    table = {"twin": _table(twin, {"S1 trial 4": [t.emg for t in data.trials
-                                                  if t.trial == 4]})}
+    table = {"twin": _table(twin, {"S1 trial 4": [
+        (t.emg, np.ones(t.n_frames, dtype=bool)) for t in data.trials if t.trial == 4]})}
     if _FLEX.is_dir():
         train = load_flexemg(_FLEX / "001-Session1Train", normalization="none")
         flex = _Fitted([t.emg[t.labels != "rest"] for t in train.trials])
-        table["flexemg"] = _table(flex, {n: [t.emg[t.used] for t in load_flexemg(
-            _FLEX / n, normalization="none").trials] for n in _FLEX_TEST})
+        table["flexemg"] = _table(flex, {n: [
+            (np.asarray(t.emg, dtype=np.float64), np.asarray(t.used, dtype=bool))
+            for t in load_flexemg(_FLEX / n, normalization="none").trials]
+            for n in _FLEX_TEST})
     for ds, rows in table.items():
         for name, faults in rows.items():
             for fault, stats in faults.items():
                 cells = "  ".join(f"{k} p5 {v['percentiles']['5.0']:5.2f} p50 "
                                   f"{v['percentiles']['50.0']:5.2f} max "
-                                  f"{v['percentiles']['100.0']:5.2f}" for k, v in stats.items())
-                print(f"{ds:8s} {name:17s} {fault:9s} {cells}")
+                                  f"{v['percentiles']['100.0']:5.2f}" for k, v in stats.items()
+                                  if k != "placement")
+                p = stats["placement"]
+                print(f"{ds:8s} {name:17s} {fault:9s} {cells}  emg_placement "
+                      f"{p['active_share']:.3f} of active, {p['share']:.3f} of all")
     path = _HERE / "results" / "pattern_checks.json"
     out = {"command": "python benchmarks/pattern_checks.py " + " ".join(sys.argv[1:]),
            "commit": commit(), "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),

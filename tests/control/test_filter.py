@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from shared_control.control._filter import (
-    _PROB_FLOOR,
+    PROB_FLOOR,
     HabitContext,
     LoopHazard,
     _normalise,
@@ -42,7 +42,7 @@ class ForwardFilter:
     def update(self, likelihood) -> np.ndarray:
         """Fold the evidence (scaled likelihood) of the current segment into the belief."""
         lik = np.asarray(likelihood, dtype=np.float64)
-        self.belief = _normalise(np.clip(lik, _PROB_FLOOR, None) * self.belief)
+        self.belief = _normalise(np.clip(lik, PROB_FLOOR, None) * self.belief)
         return self.belief
 
     def predict(self, transition) -> np.ndarray:

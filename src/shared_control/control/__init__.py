@@ -15,6 +15,8 @@
   controller reads), shared by controllers that differ only in streaming parameters.
 - :func:`replay` streams a recorded trial through a controller or a session.
 - :mod:`shared_control.control.offline`: the error correction of a whole recorded trial.
+- Constants an export of the streaming rules needs (``shared_control.device``):
+  :data:`PROB_FLOOR`, :data:`HELD_FORCE_STATES`, :data:`HOLD_CONFIRM_FRAMES`.
 
 See ``docs/control.md``.
 """
@@ -23,17 +25,22 @@ from shared_control.control import offline
 from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
 from shared_control.control._controller import SharedController
 from shared_control.control._decision import REASONS, Decision
+from shared_control.control._filter import PROB_FLOOR
 from shared_control.control._fit import fit_layers
 from shared_control.control._layers import FittedLayers, Layers
-from shared_control.control._policy import ActuationPolicy
+from shared_control.control._policy import HELD_FORCE_STATES, ActuationPolicy
 from shared_control.control._replay import replay
 from shared_control.control._rest import RestWatch
 from shared_control.control._segment_tracker import SegmentTracker
 from shared_control.control._sensors import SensorCheck
 from shared_control.control._session import ControllerSession
 from shared_control.control._trackers import FrameTracker
+from shared_control.control._windows import HOLD_CONFIRM_FRAMES
 
 __all__ = [
+    "HELD_FORCE_STATES",
+    "HOLD_CONFIRM_FRAMES",
+    "PROB_FLOOR",
     "REASONS",
     "ADLFilter",
     "ADLHysteresis",

@@ -26,7 +26,11 @@ REASONS: dict[str, str] = {
     "dead_emg": "more than 2 EMG channels dead",
     "saturated_emg": "an EMG channel pinned at or above its fitted top with little spread",
     "emg_pattern": "the 0.5 s EMG pattern over the channels is far from every training "
-                   "window's (a permuted, reversed or shifted array, noise in place of EMG)",
+                   "window's (noise in place of EMG, a permuted array)",
+    "emg_placement": "the EMG array sits elsewhere on the arm (reversed, shifted, permuted, or "
+                     "put on in another place): the median over 1 s of the 0.5 s windows' "
+                     "shape distance to the nearest training window's is above its limit "
+                     "(until it falls below 0.8 of it); adapt or refit on the new placement",
     "bad_acc": "accelerometer frame is not a real 1-D array of 3 axes",
     "nan_acc": "accelerometer frame contains NaN or infinity",
     "implausible_acc": "accelerometer beyond max(8 g, 3x the training range) or a frame-to-frame "

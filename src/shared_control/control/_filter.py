@@ -28,8 +28,9 @@ __all__ = [
     "scaled_likelihood",
 ]
 
-# Floors keep one over-confident zero from vetoing a state for ever.
-_PROB_FLOOR = 1e-4
+#: Floor of a posterior or prior probability: one over-confident zero must not veto a
+#: state for ever.
+PROB_FLOOR = 1e-4
 
 
 def _normalise(p: np.ndarray) -> np.ndarray:
@@ -52,8 +53,8 @@ def scaled_likelihood(posterior, class_prior, weight: float = 1.0) -> np.ndarray
         Exponent applied to the likelihood (evidence weight; 1 = plain Bayes, < 1 tempers an
         over-confident classifier).
     """
-    post = np.clip(np.asarray(posterior, dtype=np.float64), _PROB_FLOOR, None)
-    prior = np.clip(np.asarray(class_prior, dtype=np.float64), _PROB_FLOOR, None)
+    post = np.clip(np.asarray(posterior, dtype=np.float64), PROB_FLOOR, None)
+    prior = np.clip(np.asarray(class_prior, dtype=np.float64), PROB_FLOOR, None)
     lik = (post / prior) ** float(weight)
     return _normalise(lik)
 
@@ -79,7 +80,7 @@ def indicator_posterior(evidence, prior, weight: float = 1.0) -> np.ndarray:
     else:
         # Tempered ratio; p is kept off 0 and 1 so that 0 ** w and 1 ** w stay decisive only
         # as far as the floor allows.
-        pc = np.clip(p, _PROB_FLOOR, 1.0 - _PROB_FLOOR)
+        pc = np.clip(p, PROB_FLOOR, 1.0 - PROB_FLOOR)
         a, b = pc ** w, (1.0 - pc) ** w
     num = pi * a
     den = num + (1.0 - pi) * b
@@ -265,7 +266,7 @@ def filter_sequence(posteriors, t0, t1, indicator, indicator_prior, initial, cla
     belief = {tuple(0 for _ in loops): start}
     out = np.empty(posteriors.shape[0], dtype=np.intp)
     for t in range(posteriors.shape[0]):
-        lik = np.clip(scaled_likelihood(posteriors[t], class_prior, weight), _PROB_FLOOR, None)
+        lik = np.clip(scaled_likelihood(posteriors[t], class_prior, weight), PROB_FLOOR, None)
         total = 0.0
         for key in belief:
             belief[key] = belief[key] * lik[None, :]

@@ -29,6 +29,7 @@ from sklearn.base import BaseEstimator
 
 from shared_control._numbers import check_number
 from shared_control.control._decision import LAYERS, Decision
+from shared_control.control._windows import HELD_STATES
 from shared_control.data import resolve_postures
 
 __all__ = ["HELD_FORCE_STATES", "OPEN_FLEXION", "ActuationPolicy", "opening_actuations",
@@ -38,8 +39,8 @@ __all__ = ["HELD_FORCE_STATES", "OPEN_FLEXION", "ActuationPolicy", "opening_actu
 #: hand (the posture truth, ``data.resolve_postures``): ``open_hand`` 0, ``relax`` 0.08-0.27.
 OPEN_FLEXION = 0.3
 
-#: Force states in which the hand holds an object.
-HELD_FORCE_STATES: tuple[str, ...] = ("slipping", "gripping")
+#: Force states in which the hand holds an object (the windows' :data:`HELD_STATES`).
+HELD_FORCE_STATES: tuple[str, ...] = HELD_STATES
 
 _CONTACT = ("touch", "slipping", "gripping")
 

@@ -30,7 +30,7 @@ from scipy.stats import gamma
 from sklearn.base import BaseEstimator
 
 from shared_control._numbers import check_number
-from shared_control.control._filter import _PROB_FLOOR, LoopHazard
+from shared_control.control._filter import PROB_FLOOR, LoopHazard
 from shared_control.control._letgo import letgo_predecessors, own_grip_force
 
 __all__ = [
@@ -317,9 +317,9 @@ class _FrameRun(_Run):
                               else 0.0)
         self.needs_recent = self.recent_weight > 0.0
         self._class_prior = np.maximum(np.asarray(view.class_prior, dtype=np.float64),
-                                       _PROB_FLOOR)
+                                       PROB_FLOOR)
         self._recent_prior = None if view.recent_prior is None else np.maximum(
-            np.asarray(view.recent_prior, dtype=np.float64), _PROB_FLOOR)
+            np.asarray(view.recent_prior, dtype=np.float64), PROB_FLOOR)
         self.needs_emg = self.emg_weight > 0.0
         self.belief: np.ndarray | None = None
 
@@ -341,7 +341,7 @@ class _FrameRun(_Run):
         # Unnormalised scaled likelihoods (the update normalises the belief): the
         # ``scaled_likelihood`` arithmetic without its per-call normalisation and clipping.
         v = self.view
-        lik = np.maximum(np.asarray(post, dtype=np.float64), _PROB_FLOOR) / self._class_prior
+        lik = np.maximum(np.asarray(post, dtype=np.float64), PROB_FLOOR) / self._class_prior
         if self.force_weight and force is not None:
             col = self.force[:, force]
             if self._armed is not None and self._armed.any():
@@ -352,7 +352,7 @@ class _FrameRun(_Run):
         if self.held_weight and self.held is not None:
             lik = lik * v.held[:, int(self.held)] ** self.held_weight
         if self.recent_weight and recent is not None:
-            lik = lik * (np.maximum(np.asarray(recent, dtype=np.float64), _PROB_FLOOR)
+            lik = lik * (np.maximum(np.asarray(recent, dtype=np.float64), PROB_FLOOR)
                          / self._recent_prior) ** self.recent_weight
         return lik
 

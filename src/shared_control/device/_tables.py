@@ -13,15 +13,15 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from shared_control.control import (
+    HELD_FORCE_STATES,
+    HOLD_CONFIRM_FRAMES,
+    PROB_FLOOR,
     ActuationPolicy,
     ADLFilter,
     FrameTracker,
     RestWatch,
     SensorCheck,
 )
-from shared_control.control._filter import _PROB_FLOOR
-from shared_control.control._policy import HELD_FORCE_STATES
-from shared_control.control._windows import HELD_STATES, HOLD_CONFIRM_FRAMES
 from shared_control.data import FORCE_STATES
 from shared_control.errors import ModelFormatError
 
@@ -452,7 +452,7 @@ def _session(controller, t: Tables) -> None:
     watch = filt.watch
     opening = np.array([a in pol.opening for a in acts], np.uint8)
     t.scalars.update({
-        "N_TICKS": big_t, "FLOOR": float(runs[0].floor), "PROB_FLOOR": float(_PROB_FLOOR),
+        "N_TICKS": big_t, "FLOOR": float(runs[0].floor), "PROB_FLOOR": float(PROB_FLOOR),
         "PERIOD": int(plan.timing.period), "ADL_PERIOD": int(plan.timing.adl_period),
         "SWITCH": float(filt.switch), "HELD_SWITCH": float(filt.held_switch),
         "HOLD_RULE": int(filt.hold_rule), "ACC_WEIGHT": float(filt.acc_weight),
@@ -474,10 +474,9 @@ def _session(controller, t: Tables) -> None:
         "TH_ADL": float(pol.thresholds["adl"]), "TH_SUB": float(pol.thresholds["subtask"]),
         "TH_INT": float(pol.thresholds["intent"]), "TH_REC": float(pol.thresholds["recall"]),
     })
-    for states in (HELD_STATES, HELD_FORCE_STATES):
-        if [FORCE_STATES.index(x) for x in states] != [2, 3]:
-            raise ModelFormatError("the C library holds an object in force states 2 and 3 "
-                                   f"(slipping, gripping), this build in {states}")
+    if [FORCE_STATES.index(x) for x in HELD_FORCE_STATES] != [2, 3]:
+        raise ModelFormatError("the C library holds an object in force states 2 and 3 "
+                               f"(slipping, gripping), this build in {HELD_FORCE_STATES}")
     t.arrays.update({
         "t_nticks": np.asarray(n_ticks, np.int16), "t_initial": initial, "t_cprior": cprior,
         "t_rprior": rprior, "t_weights": weights, "t_force": force, "t_own": own,
