@@ -75,7 +75,7 @@ def state_bytes(s: dict) -> int:
         # and the last recall
         (8 * 4, 8), (8 * s["N_ADL"], 8), (4 * sub_ticks, 4), (4 * s["N_TICKS"], 4),
         (8 * s["N_CH"], 8), (8 * 3, 8), (8 * s["N_CH"], 8), (8 * 3, 8),
-        (8 * s["REST_RING"], 8), (8 * s["EMG_RING"] * s["N_CH"], 8),
+        (8 * s["REST_RING"], 8), (4 * s["EMG_RING"] * s["N_CH"], 4),
         (8 * 3 * s["ACC_RING"], 8), (8 * 3 * s["ACC_RING"], 8),
         (8 * 2 * (s["ACC_RING"] + 1), 8),
         (4 * s["SPATIAL_RING"] * s["NW"], 4), (4 * s["N_NGRAMS"] * s["NW"], 4),

@@ -264,11 +264,15 @@ int sc_emg_push(sc_state *s, const double *emg)
     g = k % SC_N_NGRAMS;
     ngram_of(s, k, SC_NGRAM, s->tmp[0]);
     for (w = 0; w < SC_NW; ++w) {
-        uint32_t xn = s->tmp[0][w], xo = k >= SC_N_NGRAMS ? s->grams[g][w] : 0u;
-        int32_t base = w << 5;
-        if (xn == xo) continue;
-        for (b = 0; b < 32 && base + b < SC_DIM; ++b)
-            s->counts[base + b] = (sc_count_t)(s->counts[base + b] + ((xn >> b) & 1u) - ((xo >> b) & 1u));
+        uint32_t xn = s->tmp[0][w], ch = xn ^ (k >= SC_N_NGRAMS ? s->grams[g][w] : 0u);
+        sc_count_t *c = s->counts + (w << 5);
+        /* only the bits that differ move a count (about half of them): one per set bit */
+        if (w == SC_NW - 1 && (SC_DIM & 31)) ch &= (1u << (SC_DIM & 31)) - 1u;
+        while (ch) {
+            b = __builtin_ctz(ch);
+            ch &= ch - 1u;
+            c[b] = (sc_count_t)((xn >> b) & 1u ? c[b] + 1 : c[b] - 1);
+        }
     }
     memcpy(s->grams[g], s->tmp[0], sizeof(uint32_t) * SC_NW);
     return SC_OK;
@@ -1179,9 +1183,11 @@ static void emg_likelihood(const sc_state *s, double *out)
     const int32_t a = s->adl, nc = sc_e_ncls[a], k = SC_EMG_RING;
     double f[SC_N_CH], z[SC_MAX_SUB];
     int32_t c, ch, i;
+    /* double: the discriminant's terms cancel (float moves the confidences by ~3e-4) */
     for (ch = 0; ch < SC_N_CH; ++ch) {
         double m = 0.0;
-        for (i = 0; i < k; ++i) m += s->newest[(s->n_pushed + i) % k][ch];  /* oldest first */
+        for (i = 0; i < k; ++i)  /* oldest first */
+            m += (double)s->newest[(s->n_pushed + i) % k][ch];
         f[ch] = m / (double)k;
     }
     for (c = 0; c < nc; ++c) {
@@ -1308,7 +1314,7 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     if (SC_EMG_FRAMES > 0)
         for (ch = 0; ch < SC_N_CH; ++ch)
             /* logf: the FPU's single precision (a double log is software on the M4) */
-            s->newest[s->n_pushed % SC_EMG_RING][ch] = (double)logf(
+            s->newest[s->n_pushed % SC_EMG_RING][ch] = logf(
                 (float)(emg[ch] > SC_EMG_FLOOR ? emg[ch] : SC_EMG_FLOOR));
     n = ++s->n_pushed;
     m = s->n_emg;

@@ -53,7 +53,7 @@ typedef struct {
     double good_emg[SC_N_CH], good_acc[3];         /* the last frame whose sensors were good */
     double prev_emg[SC_N_CH], prev_acc[3];         /* the sensor checks' references */
     double rest_levels[SC_REST_RING];              /* mean EMG levels of the newest frames */
-    double newest[SC_EMG_RING][SC_N_CH];           /* log(max(emg, floor)) of the newest frames */
+    float newest[SC_EMG_RING][SC_N_CH];            /* log(max(emg, floor)) of the newest frames (logf) */
     double acc[SC_ACC_RING][3];                    /* the newest accelerometer frames, frame f in slot f % ring */
     /* scratch (kept in the state so the library holds no static data) */
     double win[3 * SC_ACC_RING];
