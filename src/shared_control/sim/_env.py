@@ -180,6 +180,9 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         self._reach_q = int(m.jnt_qposadr[m.joint("arm:reach").id])
         self._lift_q = int(m.jnt_qposadr[m.joint("arm:lift").id])
         self._arm_act = np.array([scene.arm_actuators["reach"], scene.arm_actuators["lift"]])
+        self._turn_act = int(scene.arm_actuators["turn"])
+        self._turn_q = int(m.jnt_qposadr[m.joint("arm:turn").id])
+        self._roll_q = int(m.jnt_qposadr[m.joint("arm:roll").id])
         self._geom_object = np.full(m.ngeom, -1, dtype=np.int64)
         for k, name in enumerate(scene.object_names):
             self._geom_object[scene.object_geoms[name]] = k
@@ -218,6 +221,7 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         self._arm_to = np.zeros(2)
         self._arm_t0 = 0.0
         self._arm_dur = 0.0
+        self._turn = (0.0, 0.0, 0.0, 0.0)  # from, to (rad), start time, duration (s)
         self._arm_dirty = True
         self._last_rel: np.ndarray | None = None
         self._reading = ForceReading("no_contact", 0.0, 0, False, 0.0)
@@ -273,7 +277,8 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
 
     def _update_targets(self) -> None:
         drive = self._drive
-        if not (drive.dirty or drive.ramping or self._arm_dur > 0 or self._arm_dirty):
+        if not (drive.dirty or drive.ramping or self._arm_dur > 0 or self._arm_dirty
+                or self._turn[3] > 0):
             return  # ctrl already holds the targets
         self._arm_dirty = False
         drive.advance(self.time_s)
@@ -286,6 +291,51 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
             arm = self._arm_to
         self.data.ctrl[self._act] = drive.targets
         self.data.ctrl[self._arm_act] = self._arm_home + arm
+        self.data.ctrl[self._turn_act] = self._turn_now()
+        if self._turn[3] > 0 and self.time_s >= self._turn[2] + self._turn[3]:
+            self._turn = (self._turn[1], self._turn[1], self._turn[2], 0.0)
+
+    def _turn_now(self) -> float:
+        start, goal, t0, dur = self._turn
+        if dur <= 0:
+            return goal
+        return start + min(1.0, (self.time_s - t0) / dur) * (goal - start)
+
+    def turn_arm(self, turn_rad: float, duration_s: float = 0.5) -> None:
+        """Turn the user's arm about the forearm axis (not the prosthesis's roll).
+
+        Parameters
+        ----------
+        turn_rad : float
+            The turn from the reset orientation (rad, the sign of the forearm roll:
+            supination positive); clipped to +-1.6 rad, the joint's range.
+        duration_s : float
+            Time to get there (s, linear interpolation; 0 sets the target at once).
+
+        Raises
+        ------
+        ValueError
+            ``turn_rad`` or ``duration_s`` is not a finite number, or ``duration_s`` < 0.
+        """
+        goal = float(np.clip(check_number(turn_rad, "turn_rad"), -1.6, 1.6))
+        duration = float(check_number(duration_s, "duration_s", low=0.0))
+        self._turn = (self._turn_now(), goal, self.time_s, duration)
+        self._arm_dirty = True
+
+    @property
+    def arm_turning(self) -> bool:
+        """Whether a turn of the user's arm (:meth:`turn_arm`) is under way."""
+        return self._turn[3] > 0 and self.time_s < self._turn[2] + self._turn[3]
+
+    @property
+    def arm_turn_rad(self) -> float:
+        """The user's arm turn about the forearm axis (rad), as it is."""
+        return float(self.data.qpos[self._turn_q])
+
+    @property
+    def forearm_roll_rad(self) -> float:
+        """The prosthesis's forearm roll (rad, supination positive), as it is."""
+        return float(self.data.qpos[self._roll_q])
 
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

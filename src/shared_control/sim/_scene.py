@@ -12,9 +12,10 @@ not work with current MuJoCo). The hand files are included into a scene of our o
   forearm rotation of its own) with a position actuator, which the environment treats as the 21st
   prosthesis actuator;
 * the hand mount sits on two slide joints of an ``arm`` body, ``arm:reach`` (world y, toward
-  the object) and ``arm:lift`` (world z). They stand for the user's own arm, moved by the episode
-  script, not by the prosthesis. Every hand body is gravity-compensated (``gravcomp=1``) so
-  the stiff arm servos only carry the object.
+  the object) and ``arm:lift`` (world z), and turns about the forearm axis on ``arm:turn`` too.
+  They stand for the user's own arm, moved by the episode script, not by the prosthesis.
+  Every hand body is gravity-compensated (``gravcomp=1``) so the stiff arm servos only carry
+  the object.
 
 World frame: z up, the table top at :data:`TABLE_TOP_Z` metres. Objects are freejoint bodies
 built from primitives, standing upright with their body origin at the centre of their base; the
@@ -52,6 +53,15 @@ TABLE_TOP_Z = 0.40
 #: hand-object contacts (MuJoCo otherwise takes the larger of the two geoms' values, so an
 #: object's friction below the hand's 1.0 had no effect).
 TABLE_FRICTION = 1.0
+#: Stiffness of the user's arm turn ``arm:turn`` (N*m/rad). It is in series with the
+#: prosthesis's forearm roll (15 N*m/rad) and stands for the user's arm, which the reach and
+#: lift servos hold stiff too (3000 N/m): the hand should give at the prosthesis's wrist, not
+#: at the shoulder. At 40 N*m/rad the pair yielded under the grasp and contact loads and the
+#: oracle lost a jar and a bulb episode that it wins without the joint.
+USER_TURN_KP = 1000.0
+#: Damping of ``arm:turn`` (N*m*s/rad); with :data:`USER_TURN_KP` and the hand's 0.02 kg*m^2
+#: about the forearm axis the turn settles in about 0.05 s, slightly underdamped.
+USER_TURN_DAMPING = 5.0
 #: Height of the arm body (and palm centre, at lift 0) above the table top (m).
 _ARM_BASE_Z = TABLE_TOP_Z
 #: World position of the hand mount relative to the arm body; puts the palm centre near x = 0.
@@ -318,7 +328,8 @@ class SceneModel:
     hand_actuators : ndarray of int
         The 20 Shadow hand actuators followed by ``arm:A_roll`` (21 prosthesis actuators).
     arm_actuators : dict
-        ``{"reach": id, "lift": id}``: the user's-arm servos (not part of the action).
+        ``{"reach": id, "lift": id, "turn": id}``: the user's-arm servos (not part of the
+        action).
     object_bodies, object_qpos, object_dof : dict
         Per object name: body id, address of its 7 freejoint qpos, address of its 6 dofs.
     object_geoms : dict
@@ -400,6 +411,10 @@ def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
     # Pronation/supination about the forearm axis (the mount's local z).
     mount.add_joint(name="arm:roll", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
                     range=[-1.6, 1.6], damping=2.0, armature=0.01)
+    # The user's own turn of the arm about the same axis (shoulder rotation with the elbow
+    # extended), in series with the prosthesis's roll: not part of the action.
+    mount.add_joint(name="arm:turn", type=mujoco.mjtJoint.mjJNT_HINGE, axis=[0, 0, 1],
+                    range=[-1.6, 1.6], damping=USER_TURN_DAMPING, armature=0.01)
     for body in spec.bodies:
         if body.name.startswith("robot0:"):
             body.gravcomp = 1.0
@@ -413,6 +428,11 @@ def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
                       forcerange=[-6, 6], forcelimited=1, gaintype=mujoco.mjtGain.mjGAIN_FIXED,
                       biastype=mujoco.mjtBias.mjBIAS_AFFINE, gainprm=[15] + [0] * 9,
                       biasprm=[0, -15, -1.0] + [0] * 7)
+    spec.add_actuator(name="arm:A_turn", target="arm:turn",
+                      trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-1.6, 1.6], ctrllimited=1,
+                      gaintype=mujoco.mjtGain.mjGAIN_FIXED,
+                      biastype=mujoco.mjtBias.mjBIAS_AFFINE, gainprm=[USER_TURN_KP] + [0] * 9,
+                      biasprm=[0, -USER_TURN_KP, 0] + [0] * 7)
     for joint, kp in (("arm:reach", 3000.0), ("arm:lift", 3000.0)):
         spec.add_actuator(name=joint.replace(":", ":A_"), target=joint,
                           trntype=mujoco.mjtTrn.mjTRN_JOINT, ctrlrange=[-0.1, 0.4], ctrllimited=1,
@@ -504,7 +524,8 @@ def _index(model: mujoco.MjModel, names: tuple[str, ...], park: dict) -> SceneMo
     return SceneModel(
         model=model,
         hand_actuators=np.array(hand_act, dtype=np.int64),
-        arm_actuators={"reach": aid("arm:A_reach"), "lift": aid("arm:A_lift")},
+        arm_actuators={"reach": aid("arm:A_reach"), "lift": aid("arm:A_lift"),
+                       "turn": aid("arm:A_turn")},
         object_names=names,
         object_bodies=bodies,
         object_qpos=qpos,

@@ -10,8 +10,10 @@ the arm as the user would during each (true) sub-task, from the profile's ``moti
   (:func:`hand_holds`), over the rest of the segment;
 * ``lower``: the put-down. With the object in the hand and in the air, down until it stands on
   the table (at most to :data:`LOWER_MIN_M` below the start height, within
-  :data:`PUT_DOWN_S`); else back to the start height (from the bulb left in its socket, the
-  hand first backs away by :data:`WITHDRAW_BACK_M`);
+  :data:`PUT_DOWN_S`), the arm turning against the prosthesis's forearm roll so that the hand
+  comes down as it took the object (held so until the next ``reach``); else back to the start
+  height (from the bulb left in its socket, the hand first backs away by
+  :data:`WITHDRAW_BACK_M`);
 * ``retract``: back away;
 * ``push`` in a contact sub-task (``insert_bulb``): with the object in the hand and a fixture
   to put it into (the bulb's socket), the user aims: the arm moves so that the object's base
@@ -215,6 +217,7 @@ class UserArm:
         self._lift_due = 0
         self._reach_due = -1
         self._then: tuple[int, dict] | None = None
+        self._level = False
 
     def before_frame(self, i: int) -> None:
         """Move the arm for frame ``i`` (call before the frame's hand actuation)."""
@@ -251,6 +254,7 @@ class UserArm:
                     self._retake(i)
                 else:
                     env.move_arm(reach_m=REACH_MAX_M, duration_s=duration)
+                    self._untwist(duration)
             elif motion == "lower":
                 fixed = bool(getattr(env, "object_fixed", False))
                 if (env.object_in_hand and not env.object_supported and not fixed
@@ -261,6 +265,12 @@ class UserArm:
                     env.move_arm(lift_m=max(LOWER_MIN_M, goal),
                                  duration_s=min(duration, PUT_DOWN_S))
                     self._lowering = True
+                    if hasattr(env, "turn_arm"):
+                        # The user sets the object down the way the hand took it, turning
+                        # the arm against whatever roll the prosthesis's wrist keeps, and
+                        # keeps the hand so until reaching for something again.
+                        env.turn_arm(-env.forearm_roll_rad, min(duration, PUT_DOWN_S))
+                        self._level = True
                 elif fixed:
                     # Away from the bulb left in its socket: first back (the bulb's base stands
                     # in the hand's opening, above the opposed thumb, and lowering at once
@@ -275,6 +285,10 @@ class UserArm:
                 env.move_arm(reach_m=0.0, duration_s=duration)
             elif motion == "push" and self._contact[sub]:
                 self._aim(duration)
+        if self._level and not env.arm_turning:
+            # Holding the hand level: the user's arm follows the prosthesis's roll (a frame
+            # behind, as a user reacting to what they see).
+            env.turn_arm(-env.forearm_roll_rad, self.frame_s)
         if self._then is not None and self._then[0] == i:
             env.move_arm(**self._then[1])
             self._then = None
@@ -304,6 +318,12 @@ class UserArm:
             self._lowering = False
 
 
+    def _untwist(self, duration: float) -> None:
+        """The user's arm turns back to its reset orientation (reaching for the object)."""
+        self._level = False
+        if hasattr(self.env, "turn_arm"):
+            self.env.turn_arm(0.0, duration)
+
     def _seg_start(self, i: int) -> int:
         j = i
         while j > 0 and self.labels[j - 1] == self.labels[i]:
@@ -318,6 +338,7 @@ class UserArm:
         if not fixed and env.arm_target[1] > LIFT_EPS_M:
             # Back to where the hand started, clear of the object's top, then reach again.
             env.move_arm(reach_m=0.0, lift_m=0.0, duration_s=RETAKE_S)
+            self._untwist(RETAKE_S)
             self._reach_due = i + max(1, round(RETAKE_S / self.frame_s))
         else:
             self._reach_due = i

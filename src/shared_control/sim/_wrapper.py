@@ -51,6 +51,25 @@ class ClosedLoopEnv(gymnasium.Wrapper):
         """Move the user's arm (see :meth:`ShadowHandADLEnv.move_arm`)."""
         self._sim.move_arm(reach_m=reach_m, lift_m=lift_m, duration_s=duration_s)
 
+    def turn_arm(self, turn_rad: float, duration_s: float = 0.5) -> None:
+        """Turn the user's arm about the forearm axis (see :meth:`ShadowHandADLEnv.turn_arm`)."""
+        self._sim.turn_arm(turn_rad, duration_s)
+
+    @property
+    def arm_turning(self) -> bool:
+        """Whether a turn of the user's arm is under way."""
+        return self._sim.arm_turning
+
+    @property
+    def arm_turn_rad(self) -> float:
+        """The user's arm turn about the forearm axis (rad)."""
+        return self._sim.arm_turn_rad
+
+    @property
+    def forearm_roll_rad(self) -> float:
+        """The prosthesis's forearm roll (rad, supination positive)."""
+        return self._sim.forearm_roll_rad
+
     def align_fixture(self) -> None:
         """Slide the fixture along x to the object (see :meth:`ShadowHandADLEnv.align_fixture`)."""
         self._sim.align_fixture()
