@@ -5,9 +5,12 @@ frames, then 400 faulty ones. A fault counts as flagged on a frame when the fram
 hold the expected code; from the 21st faulty frame on, at least 95% of the frames must be.
 A moved array (reversed, shifted, permuted) is ``emg_placement``, which waits for three
 quarters of 2 s of far windows: it is flagged from about the 30th faulty frame, inside the
-5% the rule leaves. The faults the checks do not reliably tell from the user's own signals
-(the accelerometer's x and z axes swapped, EMG at 4x) only have to pass without an exception
-here; docs/reliability.md gives what they cost (``benchmarks/results/dead_channels.json``).
+5% the rule leaves. EMG at 6x is ``emg_gain``, whose statistic spans 2 s (40 frames) and waits
+for 10 frames above its limit: it is asserted from the 41st faulty frame (``LATE``). The faults
+the checks do not reliably tell from the user's own signals (the accelerometer's x and z axes
+swapped, EMG at 4x: ``emg_gain`` on part of its frames) only have to pass without an exception
+here; docs/reliability.md gives what they cost (``benchmarks/results/dead_channels.json``) and
+why (``benchmarks/results/pattern_checks.json``).
 """
 
 from __future__ import annotations
@@ -30,6 +33,8 @@ from shared_control.control._sensors import (
 from shared_control.errors import ModelFormatError
 
 N_CLEAN, N_FAULT, GRACE = 60, 400, 20
+#: Faults asserted from a later faulty frame than GRACE: their check reads a longer window.
+LATE = {"EMG at 6x": 2 * GRACE}
 
 
 def _ch(e, cols, value):
@@ -75,6 +80,7 @@ FAULTS = {
                           {"emg_placement"}),
     "array shifted by one electrode": (lambda e, a, r, g: (np.roll(e, 1, axis=1), a),
                                        {"emg_placement"}),
+    "EMG at 6x": (lambda e, a, r, g: (6.0 * e, a), {"emg_gain"}),
 }
 
 # Measured, not asserted (see the module docstring and docs/reliability.md).
@@ -85,6 +91,7 @@ MEASURED = {
 
 #: The reasons of the windowed checks: none may fire on a clean stream.
 WINDOWED = {"dead_channel", "dead_emg", "saturated_emg", "emg_pattern", "emg_placement",
+            "emg_gain",
             "stuck_acc", "acc_gravity", "acc_posture", "stuck_emg", "implausible_emg",
             "implausible_acc"}
 
@@ -116,7 +123,7 @@ def test_a_sustained_fault_is_flagged_within_one_second(tiny_controller, held_ou
     fault, reasons = FAULTS[name]
     for trial in held_out:
         ds = _stream(tiny_controller, trial, fault)
-        late = ds[N_CLEAN + GRACE:]
+        late = ds[N_CLEAN + LATE.get(name, GRACE):]
         assert len(late) >= 300
         share = _share(late, reasons)
         assert share >= 0.95, (name, trial.adl, share)
@@ -245,6 +252,33 @@ def test_the_statistics_are_saved_and_an_old_model_runs_without_them(
                for k in range(20))
 
 
+def test_the_gain_check_is_saved_kept_through_a_rest_and_cleared_by_reset(
+        tiny_controller, held_out, tmp_path):
+    r = tiny_controller.layers_.sensor_ranges()
+    assert r.signals.gain_limit is not None
+    meta, arrays = r.signals.to_state()
+    assert meta["version"] == 3 and SignalStats.from_state(meta, arrays) == r.signals
+    # statistics saved before the gain limit (version 2): emg_gain is off
+    old = SignalStats.from_state({k: v for k, v in meta.items() if k != "gain_limit"}
+                                 | {"version": 2}, arrays)
+    assert old.gain_limit is None and old.shapes is not None
+    trial = held_out[0]
+    emg = 6.0 * np.asarray(trial.emg, float)
+    run = SensorCheck().start(SensorRanges(r.emg_max, r.acc_abs_max, r.acc_step_max,
+                                           r.emg_rest_level, old))
+    assert not any("emg_gain" in run.emg(e) for e in emg[:200])
+    run = SensorCheck().start(r)
+    out = [run.emg(e) for e in emg[:200]]
+    assert "emg_gain" in out[-1]
+    # a rest (below the level the gain is read at) does not set the gain right
+    assert all("emg_gain" in run.emg(e * 0.01) for e in emg[200:240])
+    run.reset()
+    assert not any("emg_gain" in run.emg(e) for e in np.asarray(trial.emg, float)[:200])
+    for bad in (float("nan"), "1", None):
+        with pytest.raises(ModelFormatError, match="gain_limit"):
+            SignalStats.from_state({**meta, "gain_limit": bad}, arrays)
+
+
 def test_bad_placement_fields_are_refused_naming_them(tiny_controller):
     meta, arrays = tiny_controller.layers_.sensor_ranges().signals.to_state()
     bad = {
@@ -309,10 +343,11 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
     """The windowed EMG checks fitted on the gesture frames of 001-Session1Train (as ``fit``
     sees activities) flag at most 0.2% of the used frames (rest included) of its test
     sessions 1 and 2 (measured 3 of 3,000, rest frames, ``implausible_emg``), and
-    ``emg_placement`` on none of them; on Session 3, recorded with the array elsewhere on
-    the arm, ``emg_placement`` on most of the active frames (measured 70%): rightly, the
-    Session 1 model is right on only 32.4% of Session 3 (``s1_to_s3`` in
-    benchmarks/results/flexemg.json; 97.8% on Session 2)."""
+    ``emg_placement`` or ``emg_gain`` on none of them (nor ``emg_gain`` on Session 3); on
+    Session 3, recorded with the array elsewhere on the arm, ``emg_placement`` on most of the
+    active frames (measured 70%): rightly, the Session 1 model is right on only 32.4% of Session
+    3 (``s1_to_s3`` in benchmarks/results/flexemg.json; 97.8% on Session 2).
+    """
     from shared_control.data import load_flexemg
 
     train = load_flexemg(_FLEX / "001-Session1Train", normalization="none")
@@ -327,7 +362,7 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
     assert ranges.signals is not None and ranges.signals.shapes is not None
     got = {}
     for name in ("001-Session1Test", "001-Session2Test", "001-Session3Test"):
-        flagged = placed = total = active = active_placed = 0
+        flagged = placed = gained = total = active = active_placed = 0
         for t in load_flexemg(_FLEX / name, normalization="none").trials:
             run = SensorCheck().start(ranges)
             emg = np.asarray(t.emg, dtype=np.float64)
@@ -338,15 +373,17 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
                     total += 1
                     flagged += bool(why)
                     placed += "emg_placement" in why
+                    gained += "emg_gain" in why
                     if i >= 9 and emg[i - 9:i + 1].mean() >= run.pattern_from:
                         active += 1
                         active_placed += "emg_placement" in why
-        got[name] = (flagged, placed, total, active, active_placed)
+        got[name] = (flagged, placed, total, active, active_placed, gained)
     s12 = [got["001-Session1Test"], got["001-Session2Test"]]
     total = sum(g[2] for g in s12)
     assert total > 1000
     assert sum(g[0] for g in s12) <= 0.002 * total, got
     assert sum(g[1] for g in s12) == 0, got
-    _, _, _, active, active_placed = got["001-Session3Test"]
+    assert all(g[5] == 0 for g in got.values()), got
+    _, _, _, active, active_placed, _ = got["001-Session3Test"]
     assert active > 500
     assert active_placed > 0.5 * active, got  # a true detection: 32.4% right (see above)

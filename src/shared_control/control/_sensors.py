@@ -49,6 +49,12 @@ the ranges; a model saved without them runs the frame checks only):
   limit, until it falls below :data:`PLACEMENT_EXIT` (0.8) of it; evaluated on the windows
   the pattern check runs on, and kept through rests (the array does not move back by
   itself);
+- ``emg_gain``: every channel louder than in training for good (an amplifier gain set too
+  high): the median over the channels of the log of the channel's mean over the last
+  :data:`GAIN_FRAMES` (40) frames minus its typical training log level above the training
+  windows' 99.9th percentile plus :data:`GAIN_MARGIN`, for :data:`GAIN_PERSIST` (10)
+  evaluated frames in a row, until it falls :data:`GAIN_EXIT` below the limit; evaluated on
+  the windows the pattern check runs on and kept through rests;
 - ``acc_gravity``: the window's mean acceleration magnitude outside the training windows'
   span widened by :data:`GRAVITY_MARGIN` (no gravity: a dead sensor; twice it: a gain fault);
 - ``stuck_acc``: an axis whose spread over the window is below :data:`STUCK_RATIO` x the
@@ -79,6 +85,10 @@ __all__ = [
     "DEAD_RATIO",
     "DEAD_TOLERATED",
     "EMG_MAX_MV",
+    "GAIN_EXIT",
+    "GAIN_FRAMES",
+    "GAIN_MARGIN",
+    "GAIN_PERSIST",
     "GRAVITY_MARGIN",
     "HIGH_RATIO",
     "HIGH_SHARE",
@@ -191,6 +201,23 @@ GRAVITY_MARGIN = 1.3
 POSTURE_LIMIT_DEG = 30.0
 #: Training directions kept for the posture check (every k-th window up to this many).
 _MAX_POSTURES = 512
+#: Frames (2 s) of the ``emg_gain`` statistic: the median over the channels of the log of
+#: each channel's mean over them minus its typical training log level. Longer than the 10
+#: frames of the other checks because a user's effort moves every channel together for a
+#: moment; a gain fault moves them for good.
+GAIN_FRAMES = 40
+#: Margin, log units, on the training windows' 99.9th percentile of that statistic that is
+#: the ``emg_gain`` limit (x1.1 of the level). Chosen on twin seed 0 and flexemg 001: no
+#: clean frame of the twin's held-out trials and sessions or of flexemg Sessions 1-3 is
+#: flagged; a gain of 6 is flagged from 2 s on. A gain of 4 overlaps a quiet stretch's
+#: level with a strong one's and is flagged on part of the frames only (docs/reliability.md).
+GAIN_MARGIN = 0.1
+#: Consecutive evaluated frames above the limit before ``emg_gain``: a strong contraction of
+#: a real user can lift the statistic beyond it for a few frames (flexemg 001-Session1Test).
+GAIN_PERSIST = 10
+#: Once ``emg_gain``, the gain stays wrong until the statistic falls this far (log units)
+#: below the limit (a factor of 2.7).
+GAIN_EXIT = 1.0
 #: Fewest training windows the windowed statistics are fitted on (else: none).
 _MIN_WINDOWS = 50
 #: Floor of a MAV before its logarithm, mV (a dead channel reads 0).
@@ -313,6 +340,11 @@ class SignalStats:
     shape_limit : float or None
         The ``emg_placement`` limit of the RMS distance to the nearest reference
         (:meth:`shape_distance`), log mV; None with ``shapes``.
+    gain_limit : float or None
+        The ``emg_gain`` limit of :meth:`gain_level` over :data:`GAIN_FRAMES` frames, log
+        units: the training windows' 99.9th percentile plus :data:`GAIN_MARGIN`; None for a
+        model saved before it, or trained on no run of :data:`GAIN_FRAMES` frames (the check
+        is off).
     """
 
     _ARRAYS = ("emg_floor", "emg_top", "emg_spread", "emg_log_mean", "emg_precision",
@@ -320,7 +352,7 @@ class SignalStats:
 
     def __init__(self, emg_floor, emg_top, emg_spread, emg_log_mean, emg_precision,
                  pattern_limit: float, gravity, acc_spread, postures, shapes=None,
-                 shape_limit: float | None = None) -> None:
+                 shape_limit: float | None = None, gain_limit: float | None = None) -> None:
         f = np.float64
         self.emg_floor = np.asarray(emg_floor, dtype=f)
         self.emg_top = np.asarray(emg_top, dtype=f)
@@ -358,6 +390,9 @@ class SignalStats:
             if not (np.isfinite(self.shapes).all() and math.isfinite(self.shape_limit)
                     and self.shape_limit > 0):
                 raise ValueError("signal statistics: non-finite shape references or limit")
+        self.gain_limit = None if gain_limit is None else float(gain_limit)
+        if self.gain_limit is not None and not math.isfinite(self.gain_limit):
+            raise ValueError("signal statistics: non-finite gain limit")
 
     @property
     def n_channels(self) -> int:
@@ -369,7 +404,8 @@ class SignalStats:
         same_shapes = (self.shape_limit == other.shape_limit and (
             self.shapes is None if other.shapes is None
             else self.shapes is not None and np.array_equal(self.shapes, other.shapes)))
-        return same_shapes and self.pattern_limit == other.pattern_limit and all(
+        return same_shapes and self.pattern_limit == other.pattern_limit and (
+            self.gain_limit == other.gain_limit) and all(
             np.array_equal(getattr(self, k), getattr(other, k)) for k in self._ARRAYS)
 
     __hash__ = None  # mutable arrays inside
@@ -380,6 +416,12 @@ class SignalStats:
         training window)."""
         x = log_level - self.emg_log_mean
         return float(math.sqrt(max(float(x @ self.emg_precision @ x), 0.0) / x.size))
+
+    def gain_level(self, mean: np.ndarray) -> float:
+        """The ``emg_gain`` statistic of a window's per-channel mean MAV (mV): the median over
+        the channels of its log minus the channel's typical training log level, log units
+        (about 0 for a typical window; ``log 4`` higher for the same window at gain 4)."""
+        return float(np.median(np.log(np.maximum(mean, _TINY_MV)) - self.emg_log_mean))
 
     def shape_distance(self, log_level: np.ndarray) -> float:
         """The RMS distance, log mV, of a window's shape (its log window means minus their
@@ -424,12 +466,18 @@ class SignalStats:
         dirs = dirs[::max(1, -(-len(dirs) // _MAX_POSTURES))]
         lo, hi = np.percentile(mag, [0.1, 99.9])
         shapes, shape_limit = _shape_references(logs, groups) or (None, None)
+        long = [s.emg for s in segs if s.n_frames >= GAIN_FRAMES]
+        gain_limit = None
+        if long:
+            g = np.concatenate([np.median(np.log(np.maximum(_windows(e, GAIN_FRAMES), _TINY_MV))
+                                          - mu, axis=1) for e in long])
+            gain_limit = float(np.percentile(g, 99.9)) + GAIN_MARGIN
         try:
             return cls(np.percentile(means, 0.1, axis=0), np.percentile(means, 99.9, axis=0),
                        np.median(spread, axis=0), mu, precision,
                        PATTERN_MARGIN * float(np.percentile(dist, 99.9)),
                        [lo / GRAVITY_MARGIN, hi * GRAVITY_MARGIN], acc_spread, dirs,
-                       shapes, shape_limit)
+                       shapes, shape_limit, gain_limit)
         except ValueError:  # degenerate training data (e.g. a constant pattern): no checks
             return None
 
@@ -441,6 +489,8 @@ class SignalStats:
         if self.shapes is not None:  # version 2: with the emg_placement references
             meta |= {"version": 2, "shape_limit": self.shape_limit}
             arrays["shapes"] = self.shapes.astype(np.float32)
+        if self.gain_limit is not None:  # version 3: with the emg_gain limit
+            meta |= {"version": 3, "gain_limit": self.gain_limit}
         return meta, arrays
 
     @classmethod
@@ -448,19 +498,23 @@ class SignalStats:
         """Rebuild :meth:`to_state`'s statistics; ModelFormatError naming any bad field.
 
         A version-1 state (saved before the ``emg_placement`` references) loads with that
-        check off."""
-        version = state.check_type(meta, "SignalStats", supported_versions=(1, 2))
+        check off, a version-1 or 2 state (saved before the ``emg_gain`` limit) with
+        ``emg_gain`` off. From version 3, the references are there when ``shape_limit`` is."""
+        version = state.check_type(meta, "SignalStats", supported_versions=(1, 2, 3))
         state.check_field(meta, "window_frames", int, choices=[SIGNAL_WINDOW_FRAMES])
         limit = state.check_field(meta, "pattern_limit", float, low=1e-12, high=1e12)
         got = {k: state.check_array(arrays, k, dtype="f", finite=True, low=-1e12, high=1e12)
                for k in cls._ARRAYS}
-        if version >= 2:
+        if version == 2 or (version >= 3 and ("shape_limit" in meta or "shapes" in arrays)):
             n = got["emg_floor"].shape[-1] if got["emg_floor"].ndim == 1 else None
             got["shape_limit"] = state.check_field(meta, "shape_limit", float, low=1e-12,
                                                    high=1e12)
             got["shapes"] = state.check_array(arrays, "shapes", dtype=np.float32,
                                               shape=(None, n), finite=True, low=-1e6,
                                               high=1e6)
+        if version >= 3:
+            got["gain_limit"] = state.check_field(meta, "gain_limit", float, low=-1e3,
+                                                  high=1e3)
         try:
             return cls(pattern_limit=limit, **got)
         except ValueError as exc:
@@ -635,6 +689,8 @@ class _SensorRun:
                 self._shape_ref = ref
                 self._shape_r2 = (ref.astype(np.float64) ** 2).sum(axis=1)
                 self._shape_scale = 1.0 / (st.shape_limit * math.sqrt(st.n_channels))
+            if st.gain_limit is not None:
+                self._gain_ring = np.zeros((GAIN_FRAMES, st.n_channels))
         self.reset()
 
     def reset(self) -> None:
@@ -647,6 +703,9 @@ class _SensorRun:
         self._placement = np.zeros(PLACEMENT_FRAMES)
         self._n_placement = 0
         self._placement_bad = False
+        # emg_gain: consecutive evaluated frames above the limit, and the verdict
+        self._gain_above = 0
+        self._gain_bad = False
         #: The channels the windowed checks found dead at the last EMG frame (or None).
         self.dead: np.ndarray | None = None
 
@@ -677,6 +736,8 @@ class _SensorRun:
         self._emg_ring[i] = v
         # the floor keeps a dead (zero) channel's logarithm finite
         self._log_ring[i] = np.log(np.maximum(v, _TINY_MV))
+        if st.gain_limit is not None:
+            self._gain_ring[self._n_emg % GAIN_FRAMES] = v
         self._n_emg += 1
         self.dead = None
         if self._n_emg < w:
@@ -716,7 +777,22 @@ class _SensorRun:
         # evaluated windows say otherwise
         if self._placement_bad:
             out.append("emg_placement")
+        if st.gain_limit is not None:
+            if self._n_emg >= GAIN_FRAMES and mean.mean() >= self.pattern_from:
+                self._observe_gain(st.gain_level(self._gain_ring.mean(axis=0)))
+            # read in activity only: a rest does not reset the amplifier's gain
+            if self._gain_bad:
+                out.append("emg_gain")
         return "+".join(out)
+
+    def _observe_gain(self, level: float) -> None:
+        """Update ``emg_gain`` from the statistic of the last GAIN_FRAMES frames."""
+        limit = self.stats.gain_limit
+        self._gain_above = self._gain_above + 1 if level > limit else 0
+        if self._gain_bad:
+            self._gain_bad = level > limit - GAIN_EXIT
+        else:
+            self._gain_bad = self._gain_above >= GAIN_PERSIST
 
     def _observe_placement(self, level: np.ndarray) -> None:
         """Add the window's shape distance over its limit; update ``emg_placement``."""
