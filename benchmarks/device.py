@@ -208,6 +208,10 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
                 else None,
                 "insns_by_work": {str(int(w)): int(insns[work == w].max())
                                   for w in sorted(set(work.tolist()))},
+                # the typical frame of each kind (the heaviest can be a one-off: a stream's
+                # first query of a full window computes its edges, later pushes keep them)
+                "insns_median_by_work": {str(int(w)): int(np.median(insns[work == w]))
+                                         for w in sorted(set(work.tolist()))},
                 "insns_every_kernel_once": run.full_decision_insns,
                 "state_bytes_on_device": run.state_bytes})
         row["cortex_m4"][opt] = entry

@@ -118,3 +118,39 @@ def test_incremental_features_recount_differing_moving_stds(tiny_controller, hos
     force = [FORCE_STATES.index(s) for s in trial.force_state[:260]]
     n_cmp, n_dirty = _stream_checks(host_lib, trial.emg[:260], acc, force)
     assert n_cmp > 300 and n_dirty > 0
+
+
+def test_incremental_features_with_a_jerk_channel(tiny_controller, tiny_twin, held_out,
+                                                  tmp_path):
+    """A sub-task classifier on raw + jerk (no moving std): its kept edge positions see the
+    window's own jerk of the first frame (0); the features stay the whole-window ones."""
+    import copy
+    import shutil
+
+    import pytest
+
+    from shared_control.data import FORCE_STATES
+    from shared_control.device import HostLibrary, export_controller
+    from shared_control.recognition import SubtaskClassifier
+
+    if shutil.which("cc") is None and shutil.which("gcc") is None:
+        pytest.skip("no C compiler (cc) on PATH")
+    ctl = copy.deepcopy(tiny_controller)
+    models = ctl.layers_.per_adl
+    adl = next(a for a in models if models[a].subtask.features == ("raw",))
+    old = models[adl].subtask
+    w = 100
+    acc = np.concatenate([t.acc for t in tiny_twin.select(trials=[0, 1]).trials if t.adl == adl])
+    wins = np.stack([acc[e - w: e].T for e in range(w, acc.shape[0] + 1, 7)])
+    labels = list(old.labels)
+    y = np.array([labels[i] for i in np.argmax(old.predict_proba(wins), axis=1)])
+    models[adl].subtask = SubtaskClassifier(features=("raw", "jerk"), n_kernels=168,
+                                            random_state=0).fit(wins, y).compile(labels)
+    export_controller(ctl, tmp_path / "c")
+    lib = HostLibrary(tmp_path / "c", tmp_path / "host")
+    info = next(r for r in lib.manifest["rockets"] if r["name"] == f"subtask/{adl}")
+    assert info["window"] == w
+    trial = next(t for t in held_out if t.adl == adl)
+    force = [FORCE_STATES.index(s) for s in trial.force_state[:300]]
+    n_cmp, _ = _stream_checks(lib, trial.emg[:300], trial.acc[:300], force)
+    assert n_cmp > 300

@@ -780,7 +780,10 @@ static void derive_newest(sc_state *s)
 /* The three streams: the current ADL's sub-task and recent-motion classifiers, and the
  * accelerometer ADL classifier. Each keeps, for every position whose kernels lie inside its
  * window and clear of the window-local derived frames, the comparison bits (one per feature,
- * by the position's centre frame) and their sums over the newest window. */
+ * by the position's centre frame) and their sums over the newest window. For a model
+ * without moving std, the padded kernels' positions near either end of the window (edge
+ * dilations: below) are kept too, in the same rows: such a position's output changes only
+ * when the window's end or start passes one of its taps. */
 static uint32_t *slot_bits(sc_state *s, int32_t k)
 {
     return k == 0 ? s->bits0 : k == 1 ? s->bits1 : s->bits2;
@@ -793,8 +796,103 @@ static uint16_t *slot_cnt(sc_state *s, int32_t k)
 
 static const int32_t sc_slot_fw[3] = {SC_S0_FW, SC_S1_FW, SC_S2_FW};
 
+/* Smallest dilation whose edges the stream keeps: at dilation d a push moves 8 edge
+ * positions and a query would compute 8d, so at d = 1 keeping them only moves the work
+ * from the query frames to every frame. */
+#define SC_EDGE_MIN_DIL 2
+
+static int has_group(const sc_rocket_model *m, int32_t code)
+{
+    int32_t g;
+    for (g = 0; g < m->n_groups; ++g) if (m->groups[g] == code) return 1;
+    return 0;
+}
+
+/* Whether dilation j's edge positions are kept: the model has no moving std (whose window
+ * values differ from the stream's in the last place), the dilation is large enough, and the
+ * window has cached positions between its two edges. */
+static int edge_dil(const sc_rocket_model *m, int32_t j, int32_t L, int mstd)
+{
+    const int32_t d = m->dil[j];
+    return !mstd && d >= SC_EDGE_MIN_DIL && m->window - 1 >= 8 * d + L;
+}
+
+/* Taps of the position centred on stream frame c in the window of frames s0 .. T, from the
+ * stream's values: a tap outside the window is padding (0), the jerk of frame s0 is the
+ * window's own 0. The same values and order as prep_window of that window (for the raw
+ * and jerk channels the stream's values are the window's, bit for bit). */
+static void prep_edge(const sc_state *s, const sc_rocket_model *m, int32_t c, int32_t d,
+                      int32_t s0, int32_t T, sc_taps *tp)
+{
+    int32_t ch, g;
+    for (ch = 0; ch < m->n_in; ++ch) {
+        const int32_t col = zr_col(m, ch), jerk = m->groups[ch / m->n_axes] == 2;
+        float v[9], a;
+        int in[9];
+        for (g = 0; g < 9; ++g) {
+            const int32_t t = c + (g - 4) * d;
+            in[g] = t >= s0 && t <= T;
+            v[g] = !in[g] || (jerk && t == s0) ? 0.0f : s->zr[t % SC_ACC_RING][col];
+        }
+        a = -v[4];
+        for (g = 4; g >= 1; --g) if (in[4 - g]) a = a + -v[4 - g];
+        for (g = 1; g <= 4; ++g) if (in[4 + g]) a = a + -v[4 + g];
+        tp->alpha[ch] = a;
+        for (g = 0; g < 9; ++g) tp->g3[ch][g] = in[g] ? 3.0f * v[g] : 0.0f;
+    }
+}
+
+/* The padded kernels' bits of dilation j at the edge position centred on frame c (window
+ * s0 .. T) into c's row and the sums; `sub`: take the row's previous bits out first. cs and
+ * fs: each kernel's first combination index and feature. */
+static void edge_set(sc_state *s, const sc_rocket_model *m, int32_t k, int32_t j, int32_t c,
+                     int32_t s0, int32_t T, int sub, const int32_t *cs, const int32_t *fs)
+{
+    const int32_t nf = m->nfpd[j], fw = sc_slot_fw[k];
+    const int32_t *ncpc = m->ncpc + j * 84;
+    uint32_t *row = slot_bits(s, k) + (c % m->window) * fw;
+    uint16_t *cnt = slot_cnt(s, k);
+    int32_t kk, f;
+    sc_taps tp;
+    prep_edge(s, m, c, m->dil[j], s0, T, &tp);
+    for (kk = j % 2; kk < 84; kk += 2) {  /* the padded kernels */
+        const float cv = conv_of(&tp, m->cidx + cs[kk], ncpc[kk], kk);
+        for (f = fs[kk]; f < fs[kk] + nf; ++f) {
+            const uint32_t w = row[f >> 5], bit = cv > m->bias[f];
+            if (sub) cnt[f] = (uint16_t)(cnt[f] - ((w >> (f & 31)) & 1u));
+            row[f >> 5] = (w & ~(1u << (f & 31))) | (bit << (f & 31));
+            cnt[f] = (uint16_t)(cnt[f] + bit);
+        }
+    }
+}
+
+/* The padded kernels' bits of dilation j in c's row out of the sums (c left the window). */
+static void edge_drop(sc_state *s, const sc_rocket_model *m, int32_t k, int32_t j, int32_t c,
+                      const int32_t *fs)
+{
+    const int32_t nf = m->nfpd[j], fw = sc_slot_fw[k];
+    const uint32_t *row = slot_bits(s, k) + (c % m->window) * fw;
+    uint16_t *cnt = slot_cnt(s, k);
+    int32_t kk, f;
+    for (kk = j % 2; kk < 84; kk += 2)
+        for (f = fs[kk]; f < fs[kk] + nf; ++f)
+            cnt[f] = (uint16_t)(cnt[f] - ((row[f >> 5] >> (f & 31)) & 1u));
+}
+
+/* Whether left-edge position p (0 <= p < 4d) sees other taps than p + 1 did a frame before:
+ * the taps inside the window are those at or after -(p / d) d, and with a jerk channel the
+ * tap on the window's first frame (p % d == 0) reads the window's own 0. p = 4d - 1 comes
+ * from the cached range or the window-local frames, so it is always new. */
+static int left_moves(int32_t p, int32_t d, int jerk)
+{
+    if (p == 4 * d - 1 || (p + 1) % d == 0) return 1;
+    return jerk && (p % d == 0 || (p + 1) % d == 0);
+}
+
 /* Fold the newest frame into slot k: the position it completes comes in, the one that
- * leaves the window's cached range goes out. */
+ * leaves the window's cached range goes out; once the edges are kept (slot_edges), the edge
+ * positions whose taps in the window changed are computed again and the one that left the
+ * window goes out. */
 static void slot_push(sc_state *s, int32_t k)
 {
     const int32_t mi = s->slot_model[k], T = s->n_acc - 1;
@@ -802,16 +900,33 @@ static void slot_push(sc_state *s, int32_t k)
     uint32_t *bits = slot_bits(s, k);
     uint16_t *cnt = slot_cnt(s, k);
     int32_t n, L, rel, j, kk, comb = 0, cstart = 0, fstart = 0, fw = sc_slot_fw[k];
+    int32_t cs[84], fs[84];
+    int jerk, kept;
     sc_taps tp;
     if (mi < 0) return;
     m = &sc_rockets[mi];
     n = m->window;
     L = left_frames(m);
+    jerk = has_group(m, 2);
+    kept = s->slot_edges[k] && !has_group(m, 1);
     rel = T - s->slot_start[k];
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j], c = T - 4 * d, c_old = T - n + 4 * d + L;
+        const int32_t s0 = T - n + 1;
         const int in = n - 1 >= 8 * d + L && c - 4 * d - s->slot_start[k] >= L;
         const int out = n - 1 >= 8 * d + L && rel >= n;
+        const int edges = kept && edge_dil(m, j, L, 0);
+        int32_t q, p;
+        if (edges) {
+            for (kk = 0, q = cstart, p = fstart; kk < 84; ++kk) {
+                cs[kk] = q;
+                fs[kk] = p;
+                q += m->ncpc[comb + kk];
+                p += nf;
+            }
+            /* c leaves the right edge: its edge bits out before its full ones come in */
+            edge_drop(s, m, k, j, c, fs);
+        }
         if (in) prep_stream(s, m, c, d, &tp);
         for (kk = 0; kk < 84; ++kk, ++comb) {
             const int32_t nc = m->ncpc[comb];
@@ -833,15 +948,23 @@ static void slot_push(sc_state *s, int32_t k)
             cstart += nc;
             fstart += nf;
         }
+        if (!edges) continue;
+        /* the frame that left the window (its row is the newest frame's: first out) */
+        edge_drop(s, m, k, j, T - n, fs);
+        for (q = 0; q < 4 * d; q += d) edge_set(s, m, k, j, T - q, s0, T, q != 0, cs, fs);
+        for (p = 0; p < 4 * d; ++p)
+            if (left_moves(p, d, jerk)) edge_set(s, m, k, j, s0 + p, s0, T, p != 4 * d - 1, cs, fs);
     }
 }
 
-/* Slot k starts over on model mi with the newest `frames` frames already pushed. */
+/* Slot k starts over on model mi with the newest `frames` frames already pushed (the edges
+ * are kept from the first query of a full window on). */
 static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
 {
     const int32_t newest = s->n_acc;
     s->slot_model[k] = mi;
     s->slot_start[k] = newest - frames;
+    s->slot_edges[k] = 0;
     memset(slot_cnt(s, k), 0, k == 0 ? sizeof s->cnt0 : k == 1 ? sizeof s->cnt1
                                                                 : sizeof s->cnt2);
     if (mi < 0) return;
@@ -852,8 +975,9 @@ static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
 /* Features of slot k's newest window into s->fixed (F of F 2^-30) and `features`: the cached
  * sums, plus the positions the cache does not hold, computed from the window's own derived
  * channels; a cached position that sees a frame whose window value differs from the
- * stream's (a last-place difference of the moving std) is recounted. Bit-identical to
- * rocket_features of the same window. */
+ * stream's (a last-place difference of the moving std) is recounted. The first query of a
+ * full window puts the edge positions of the edge dilations into the cache. Bit-identical
+ * to rocket_features of the same window. */
 static int slot_features(sc_state *s, int32_t k, float *features)
 {
     const int32_t mi = s->slot_model[k];
@@ -863,12 +987,14 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     int32_t n, L, s0, j, kk, p, t, ch, comb = 0, cstart = 0, fstart = 0, any = 0,
             fw = sc_slot_fw[k];
     int32_t cs[84], fs[84], lo[84], hi[84];
+    int mstd;
     sc_taps tp;
     if (mi < 0) return SC_E_RANGE;
     m = &sc_rockets[mi];
     n = m->window;
     if (s->n_acc - s->slot_start[k] < n) return SC_E_NOT_READY;
     L = left_frames(m);
+    mstd = has_group(m, 1);
     s0 = s->n_acc - n;
     rocket_gather(s, m);
     derive(s, m, s->win, n);
@@ -879,9 +1005,36 @@ static int slot_features(sc_state *s, int32_t k, float *features)
             if (s->x[ch][t] != s->zr[(s0 + t) % SC_ACC_RING][zr_col(m, ch)]) s->dirty[t] = 1;
         any |= s->dirty[t];
     }
+    if (any && !mstd) {
+        /* never met (raw and jerk are the stream's values bit for bit); the kept edges
+         * assume it, so a window that broke it is counted whole */
+        rocket_features(s, m, s->win, n, features);
+        return SC_OK;
+    }
+    if (!s->slot_edges[k]) {
+        for (j = 0; j < m->n_dil; ++j) {
+            const int32_t d = m->dil[j];
+            for (kk = 0; kk < 84; ++kk, ++comb) {
+                cs[kk] = cstart;
+                fs[kk] = fstart;
+                cstart += m->ncpc[comb];
+                fstart += m->nfpd[j];
+            }
+            if (edge_dil(m, j, L, mstd))
+                for (p = 0; p < 4 * d; ++p) {
+                    edge_set(s, m, k, j, s0 + p, s0, s0 + n - 1, 0, cs, fs);
+                    edge_set(s, m, k, j, s0 + n - 1 - p, s0, s0 + n - 1, 0, cs, fs);
+                }
+        }
+        s->slot_edges[k] = 1;
+        comb = cstart = fstart = 0;
+    }
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j], a0 = 4 * d + L, a1 = n - 4 * d;
         const int inter = n - 1 >= 8 * d + L;
+        /* kept edges: only the window-local frames' positions are left to compute */
+        const int edges = edge_dil(m, j, L, mstd);
+        const int32_t p_lo = edges ? 4 * d : 0, p_hi = edges ? a0 : n;
         for (kk = 0; kk < 84; ++kk, ++comb) {
             int32_t f, p1 = ((j % 2) + kk) % 2;
             cs[kk] = cstart;
@@ -892,7 +1045,7 @@ static int slot_features(sc_state *s, int32_t k, float *features)
             cstart += m->ncpc[comb];
             fstart += nf;
         }
-        for (p = 0; p < n; ++p) {
+        for (p = p_lo; p < p_hi; ++p) {
             const int cached = inter && p >= a0 && p < a1;
             int seen_dirty = 0, g;
             if (cached) {
@@ -1305,10 +1458,12 @@ static int classifier_phase(int32_t n)
 static void advance(sc_state *s, const double *emg, const double *acc, int substituted,
                     int32_t *work)
 {
-    int32_t n, m, p = s->n_pushed % SC_WINDOW, ch, on_period;
+    int32_t n, m, p = s->n_pushed % SC_WINDOW, ch, on_period, adl = s->adl;
     sc_emg_push(s, emg);
     sc_acc_push(s, acc);
-    for (ch = 0; ch < 3; ++ch) slot_push(s, ch);
+    /* the ADL stream now (the ADL recognition reads it); the current ADL's two after the
+     * recognition, unless a new ADL refilled them with this frame already */
+    slot_push(s, 2);
     s->n_held += substituted - s->held_flags[p];
     s->held_flags[p] = (uint8_t)substituted;
     if (SC_EMG_FRAMES > 0)
@@ -1318,7 +1473,11 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
                 (float)(emg[ch] > SC_EMG_FLOOR ? emg[ch] : SC_EMG_FLOOR));
     n = ++s->n_pushed;
     m = s->n_emg;
-    if (n < SC_WARMUP || s->n_held > SC_MAX_HELD) return;
+    if (n < SC_WARMUP || s->n_held > SC_MAX_HELD) {
+        slot_push(s, 0);
+        slot_push(s, 1);
+        return;
+    }
     on_period = (n - SC_WINDOW) % SC_EVERY == 0;
     /* the ADL on its frames and on the partial windows after the change watch restarted the
      * EMG window; between them the watch looks at the newest frames for another ADL */
@@ -1329,6 +1488,10 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     } else if (SC_WATCH_FRAMES > 0 && SC_WINDOW <= m && on_period) {
         *work |= 2;
         if (change_seen(s)) sc_emg_reset(s);
+    }
+    if (s->adl == adl) {
+        slot_push(s, 0);
+        slot_push(s, 1);
     }
     if (n < SC_WINDOW || !s->run) return;
     if (classifier_phase(n) && !adl_frame(n)) {

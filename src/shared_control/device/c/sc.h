@@ -68,6 +68,7 @@ typedef struct {
     int32_t fixed[SC_MAX_FEATURES];
     /* the three MiniRocket streams: sub-task, recent motion (the current ADL's), ADL */
     int32_t slot_model[3], slot_start[3];
+    int32_t slot_edges[3];  /* 1: the cache also holds the padded kernels' edge positions */
     uint32_t bits0[SC_S0_RING * SC_S0_FW];         /* per cached position: its comparison bits */
     uint32_t bits1[SC_S1_RING * SC_S1_FW];
     uint32_t bits2[SC_S2_RING * SC_S2_FW];
