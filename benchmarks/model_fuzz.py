@@ -24,16 +24,14 @@ It writes ``benchmarks/results/model_fuzz.json``; the last line is
 from __future__ import annotations
 
 import argparse
-import copy
 import json
 import shutil
+import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
-
-from _provenance import commit, machine
+from _provenance import commit, machine  # this directory
 from shared_control import state
 from shared_control.control import SharedController
 from shared_control.data import default_profile
@@ -41,35 +39,9 @@ from shared_control.data.synthetic import generate
 from shared_control.errors import ModelFormatError
 
 OUT = Path(__file__).parent / "results" / "model_fuzz.json"
-
-
-def _leaves(meta, path=()):
-    if isinstance(meta, dict):
-        for k, v in meta.items():
-            yield from _leaves(v, (*path, k))
-    elif isinstance(meta, list):
-        for i, v in enumerate(meta):
-            yield from _leaves(v, (*path, i))
-    else:
-        yield path, meta
-
-
-def _variants(v) -> list:
-    if isinstance(v, bool):
-        return [not v, None, 0, "x"]
-    if isinstance(v, int | float):
-        return [v + 1, v - 1, v * 2, 0, -1, 1e300, "x", None]
-    return ["x", None, 0, f"{v}x"]
-
-
-def _reshaped(v: np.ndarray, how: str) -> np.ndarray:
-    if how == "drop":
-        return v[:-1] if v.ndim and len(v) > 1 else np.zeros((2, *v.shape[1:]), v.dtype)
-    if how == "grow":
-        return np.concatenate([v, v[:1]]) if v.ndim and len(v) else np.zeros(2, v.dtype)
-    if how == "flat":
-        return v.reshape(-1)
-    return v.T.copy() if v.ndim >= 2 else v.reshape(-1, 1)
+# the edits are the model tests' own (tests/control/model_edits.py)
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests" / "control"))
+import model_edits  # noqa: E402
 
 
 def main() -> None:
@@ -91,20 +63,9 @@ def main() -> None:
         ctrl.save(Path(tmp) / "base")
         meta, arrays = state.load_state(Path(tmp) / "base", kind="SharedController")
         meta, arrays = json.loads(json.dumps(meta)), dict(arrays)
-        edits = [("meta", p, b) for p, v in _leaves(meta) for b in _variants(v)]
-        edits += [("array", (k,), how) for k in sorted(arrays)
-                  for how in ("drop", "grow", "flat", "transpose")]
+        edits = model_edits.edits(meta, arrays)
         for i, (kind, path, how) in enumerate(edits):
-            m, a = meta, arrays
-            if kind == "meta":
-                m = copy.deepcopy(meta)
-                node = m
-                for k in path[:-1]:
-                    node = node[k]
-                node[path[-1]] = how
-            else:
-                a = dict(arrays)
-                a[path[0]] = _reshaped(np.asarray(a[path[0]]), how)
+            m, a = model_edits.apply(meta, arrays, (kind, path, how))
             d = Path(tmp) / f"e{i}"
             try:
                 state.save_state(d, m, a, kind="SharedController")

@@ -12,6 +12,7 @@ import json
 import numpy as np
 import pytest
 from control_fakes import WindowStream
+from model_edits import leaves as state_leaves
 
 from shared_control.control import ADLFilter, FrameTracker, SegmentTracker, SharedController, replay
 from shared_control.control._windows import (
@@ -118,17 +119,6 @@ def test_tampered_or_truncated_directory_is_a_model_format_error(tmp_path, fitte
         SharedController.load(tmp_path / "does-not-exist")
 
 
-def _leaves(meta, path=()):
-    if isinstance(meta, dict):
-        for k, v in meta.items():
-            yield from _leaves(v, (*path, k))
-    elif isinstance(meta, list):
-        for i, v in enumerate(meta):
-            yield from _leaves(v, (*path, i))
-    else:
-        yield path, meta
-
-
 def _set(meta, path, value):
     for k in path[:-1]:
         meta = meta[k]
@@ -145,7 +135,7 @@ def test_whatever_loads_steps(tmp_path, fitted, decisions):
     trial, _ = decisions
     d = _saved(tmp_path, fitted, "edit")
     meta, arrays = state.load_state(d, kind="SharedController")
-    leaves = [p for p, v in _leaves(meta) if not isinstance(v, str)]
+    leaves = [p for p, v in state_leaves(meta) if not isinstance(v, str)]
     rng = np.random.default_rng(0)
     picks = [leaves[i] for i in rng.choice(len(leaves), size=min(40, len(leaves)),
                                             replace=False)]
@@ -430,7 +420,7 @@ def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fi
     loaded = SharedController.load(d)
     np.testing.assert_array_equal(loaded.layers_.held_likelihood("open_jar"), lik)
     meta, arrays = state.load_state(d, kind="SharedController")
-    key = next(p for p, _ in _leaves(meta) if "held_counts" in p)[:-2]
+    key = next(p for p, _ in state_leaves(meta) if "held_counts" in p)[:-2]
     for i, bad in enumerate(([[1.0, 2.0, 3.0]] * len(names), [[-1.0, 1.0]] * len(names),
                              "x")):
         m = copy.deepcopy(meta)
@@ -464,7 +454,7 @@ def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profil
     np.testing.assert_array_equal(loaded.recent_class_prior("open_jar"),
                                   layers.recent_class_prior("open_jar"))
     meta, arrays = state.load_state(d, kind="SharedController")
-    key = next(p for p, _ in _leaves(meta) if "recent_priors" in p)[:-1]
+    key = next(p for p, _ in state_leaves(meta) if "recent_priors" in p)[:-1]
     for i, bad in enumerate(([0.5, 0.5], "x")):
         m = copy.deepcopy(meta)
         _set(m, key, bad)
@@ -472,7 +462,7 @@ def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profil
         with pytest.raises(ModelFormatError, match="recent_priors"):
             SharedController.load(tmp_path / f"bad{i}")
     m = copy.deepcopy(meta)
-    _set(m, next(p for p, _ in _leaves(meta) if p[-1] == "recent_window_frames"), 4)
+    _set(m, next(p for p, _ in state_leaves(meta) if p[-1] == "recent_window_frames"), 4)
     state.save_state(tmp_path / "badw", m, arrays, kind="SharedController")
     with pytest.raises(ModelFormatError, match="recent_window_frames"):
         SharedController.load(tmp_path / "badw")

@@ -4,9 +4,9 @@ raising. ``benchmarks/model_fuzz.py`` runs every edit of the same kinds; this ru
 
 from __future__ import annotations
 
-import copy
 import json
 
+import model_edits
 import numpy as np
 import pytest
 
@@ -31,57 +31,6 @@ def saved(tmp_path_factory, tiny_controller):
 @pytest.fixture(scope="module")
 def trial(tiny_twin):
     return tiny_twin.select(trials=[2], adl="open_jar").trials[0]
-
-
-def _leaves(meta, path=()):
-    if isinstance(meta, dict):
-        for k, v in meta.items():
-            yield from _leaves(v, (*path, k))
-    elif isinstance(meta, list):
-        for i, v in enumerate(meta):
-            yield from _leaves(v, (*path, i))
-    else:
-        yield path, meta
-
-
-def _variants(v) -> list:
-    if isinstance(v, bool):
-        return [not v, None, 0, "x"]
-    if isinstance(v, int | float):
-        return [v + 1, v - 1, v * 2, 0, -1, 1e300, "x", None]
-    return ["x", None, 0, f"{v}x"]
-
-
-def _edits(meta, arrays) -> list[tuple[str, tuple, object]]:
-    """Every scalar field with each of its variants, every array with four shape edits."""
-    out = [("meta", path, bad) for path, v in _leaves(meta) for bad in _variants(v)]
-    out += [("array", (key,), how) for key in sorted(arrays)
-            for how in ("drop", "grow", "flat", "transpose")]
-    return out
-
-
-def _reshaped(v: np.ndarray, how: str) -> np.ndarray:
-    if how == "drop":
-        return v[:-1] if v.ndim and len(v) > 1 else np.zeros((2, *v.shape[1:]), v.dtype)
-    if how == "grow":
-        return np.concatenate([v, v[:1]]) if v.ndim and len(v) else np.zeros(2, v.dtype)
-    if how == "flat":
-        return v.reshape(-1)
-    return v.T.copy() if v.ndim >= 2 else v.reshape(-1, 1)
-
-
-def _apply(meta, arrays, edit):
-    kind, path, how = edit
-    if kind == "array":
-        a = dict(arrays)
-        a[path[0]] = _reshaped(np.asarray(a[path[0]]), how)
-        return meta, a
-    m = copy.deepcopy(meta)
-    node = m
-    for k in path[:-1]:
-        node = node[k]
-    node[path[-1]] = how
-    return m, arrays
 
 
 def _load_and_step(directory, trial) -> str:
@@ -114,7 +63,7 @@ KNOWN = [
 @pytest.mark.parametrize(("path", "value", "field"), KNOWN,
                          ids=[f"{'/'.join(map(str, p))}={v}" for p, v, _ in KNOWN])
 def test_inconsistent_parts_are_refused_naming_the_field(tmp_path, saved, path, value, field):
-    meta, arrays = _apply(*saved, ("meta", path, value))
+    meta, arrays = model_edits.apply(*saved, ("meta", path, value))
     state.save_state(tmp_path / "m", meta, arrays, kind="SharedController")
     with pytest.raises(ModelFormatError, match=field):
         SharedController.load(tmp_path / "m")
@@ -122,20 +71,20 @@ def test_inconsistent_parts_are_refused_naming_the_field(tmp_path, saved, path, 
 
 def test_a_longer_controller_window_than_the_layers_loads_and_steps(tmp_path, saved, trial):
     # The windows hold the layers' 100 frames: a consistent, if unusual, model.
-    meta, arrays = _apply(*saved, ("meta", ("params", "window_frames"), 120))
+    meta, arrays = model_edits.apply(*saved, ("meta", ("params", "window_frames"), 120))
     state.save_state(tmp_path / "m", meta, arrays, kind="SharedController")
     assert _load_and_step(tmp_path / "m", trial) == "stepped"
 
 
 def test_whatever_loads_steps_over_random_edits(tmp_path, saved, trial, capsys):
     meta, arrays = saved
-    edits = _edits(meta, arrays)
+    edits = model_edits.edits(meta, arrays)
     rng = np.random.default_rng(0)
     picks = [edits[i] for i in rng.choice(len(edits), size=N_EDITS, replace=False)]
     picks += [("meta", p, v) for p, v, _ in KNOWN]
     counts = {"refused": 0, "stepped": 0, "unsavable": 0}
     for i, edit in enumerate(picks):
-        m, a = _apply(meta, arrays, edit)
+        m, a = model_edits.apply(meta, arrays, edit)
         d = tmp_path / f"e{i}"
         try:
             state.save_state(d, m, a, kind="SharedController")
