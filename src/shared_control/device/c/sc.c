@@ -653,29 +653,34 @@ int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, in
 
 /* ------------------------------------------------------------------ numpy's arithmetic */
 
-/* The sum numpy's add.reduce gives a contiguous float64 array: pairwise, blocks of eight
- * accumulators up to 128 values (so the trackers round as the Python session does). */
-static double np_sum(const double *a, int32_t n)
-{
-    int32_t i, j;
-    if (n < 8) {
-        double r = 0.0;
-        for (i = 0; i < n; ++i) r += a[i];
-        return r;
+/* The sum numpy's add.reduce gives a contiguous array: pairwise, blocks of eight
+ * accumulators up to 128 values (so the trackers round as the Python session does). One
+ * definition for both types: np_sum in double, sum_f in float for the frame tracker's joint
+ * belief (single precision runs on the Cortex-M4's FPU, where double is software). */
+#define SC_PAIRWISE_SUM(NAME, T)                                                           \
+    static T NAME(const T *a, int32_t n)                                                   \
+    {                                                                                      \
+        int32_t i, j;                                                                      \
+        if (n < 8) {                                                                       \
+            T r = 0;                                                                       \
+            for (i = 0; i < n; ++i) r += a[i];                                             \
+            return r;                                                                      \
+        }                                                                                  \
+        if (n <= 128) {                                                                    \
+            T r[8], res;                                                                   \
+            for (j = 0; j < 8; ++j) r[j] = a[j];                                           \
+            for (i = 8; i < n - (n % 8); i += 8)                                           \
+                for (j = 0; j < 8; ++j) r[j] += a[i + j];                                  \
+            res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));       \
+            for (; i < n; ++i) res += a[i];                                                \
+            return res;                                                                    \
+        }                                                                                  \
+        i = n / 2;                                                                         \
+        i -= i % 8;                                                                        \
+        return NAME(a, i) + NAME(a + i, n - i);                                            \
     }
-    if (n <= 128) {
-        double r[8], res;
-        for (j = 0; j < 8; ++j) r[j] = a[j];
-        for (i = 8; i < n - (n % 8); i += 8)
-            for (j = 0; j < 8; ++j) r[j] += a[i + j];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; ++i) res += a[i];
-        return res;
-    }
-    i = n / 2;
-    i -= i % 8;
-    return np_sum(a, i) + np_sum(a + i, n - i);
-}
+SC_PAIRWISE_SUM(np_sum, double)
+SC_PAIRWISE_SUM(sum_f, float)
 
 /* x ** e as numpy computes an array to a scalar power (its exact special cases first). */
 static double np_pow(double x, double e)
@@ -1248,31 +1253,6 @@ static void start_adl(sc_state *s, int32_t adl)
     /* the new ADL's streams, refilled with the newest frames since the windows started */
     slot_fill(s, 0, sc_subtask_model[adl], s->n_pushed < SC_S0_RING ? s->n_pushed : SC_S0_RING);
     slot_fill(s, 1, sc_recent_model[adl], s->n_pushed < SC_S1_RING ? s->n_pushed : SC_S1_RING);
-}
-
-/* A float sum with numpy's pairwise structure (eight accumulators per block of up to 128
- * values), for the frame tracker's joint belief: single precision runs on the Cortex-M4's
- * FPU, where double is software. */
-static float sum_f(const float *a, int32_t n)
-{
-    int32_t i, j;
-    if (n < 8) {
-        float r = 0.0f;
-        for (i = 0; i < n; ++i) r += a[i];
-        return r;
-    }
-    if (n <= 128) {
-        float r[8], res;
-        for (j = 0; j < 8; ++j) r[j] = a[j];
-        for (i = 8; i < n - (n % 8); i += 8)
-            for (j = 0; j < 8; ++j) r[j] += a[i + j];
-        res = ((r[0] + r[1]) + (r[2] + r[3])) + ((r[4] + r[5]) + (r[6] + r[7]));
-        for (; i < n; ++i) res += a[i];
-        return res;
-    }
-    i = n / 2;
-    i -= i % 8;
-    return sum_f(a, i) + sum_f(a + i, n - i);
 }
 
 /* Predict: the duration model one period on; `prior` gets P(sub-task). In float (the joint
