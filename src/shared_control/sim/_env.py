@@ -337,6 +337,12 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         """The prosthesis's forearm roll (rad, supination positive), as it is."""
         return float(self.data.qpos[self._roll_q])
 
+    @property
+    def forearm_roll_target_rad(self) -> float:
+        """The prosthesis's commanded forearm roll (rad, supination positive): the current,
+        ramped target of its roll servo, which the roll itself follows under load."""
+        return float(self._drive.targets[-1])
+
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """Start an episode with the ADL's object in front of the open hand.

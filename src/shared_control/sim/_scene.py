@@ -105,6 +105,10 @@ class ObjectSpec:
     placed_upright : bool
         Whether putting the object down means standing it on its base (a mug, a jar); a comb,
         a toothbrush or a lace end laid on the table is put down too.
+    kept_level : bool
+        Whether the user carries the object as the hand took it, their own arm turning
+        against the prosthesis's forearm roll while the forearm should be thumb up (a mug,
+        which holds a drink; see :class:`shared_control.sim.UserArm`).
     """
 
     name: str
@@ -118,6 +122,7 @@ class ObjectSpec:
     fixture: str | None = None
     unmodelled_parts: tuple[str, ...] = ()
     placed_upright: bool = False
+    kept_level: bool = False
 
 
 def _geom(kind: str, size, pos, mass: float, rgba) -> dict:
@@ -180,6 +185,8 @@ OBJECTS: dict[str, ObjectSpec] = {
             description="mug (cylinder r 34 mm, 11 cm tall, 140 g) with a large handle facing "
             "the palm (bar 64 mm out from the wall, broad top strut)",
             placed_upright=True,
+            # A mug holds a drink: the user keeps it upright whatever the wrist's roll.
+            kept_level=True,
         ),
         # Positional: name, geoms, grasp height, grasp x, near face (m).
         ObjectSpec("bulb", (_cyl(0.014, 0.016, 0.016, 0.04, (0.7, 0.7, 0.7, 1.0)),

@@ -93,6 +93,14 @@ WITHDRAW_BACK_M = 0.05
 LIFT_EPS_M = 0.01
 #: Arm motions that raise the hand (and wait for the grip).
 LIFTS = ("lift", "carry", "pull")
+#: Sub-task postures (the profile's ``posture`` hint) in which the user's forearm is thumb up,
+#: as at the grasp (the twin's forearm roll: neutral 1.45, raised 1.2 rad; pronated 0.35,
+#: supinated 2.55, low 0.7). In them the user keeps a held object that is carried level
+#: (:attr:`ObjectSpec.kept_level`, the mug) as the hand took it, turning the arm against the
+#: prosthesis's forearm roll (see :class:`UserArm`).
+LEVEL_POSTURES = ("neutral", "raised")
+#: Time the user takes to turn the arm to a new orientation of the hand (s).
+LEVEL_S = 0.5
 #: Actuations that let go of an object: a sub-task whose actuation for a gripped object is one of
 #: these ends a carry stretch. The postures keep no finger closed on the object.
 OPENING = frozenset({"release", "open_hand", "relax", "open_pinch", "finger_point", "l_grip"})
@@ -212,12 +220,19 @@ class UserArm:
         self._motion = {s: arm_motion(profile, adl, s) for s in set(self.labels)}
         self._contact = {s: _contact_hint(profile, adl, s) for s in set(self.labels)}
         self._opening = {s: _opens(profile, adl, s) for s in set(self.labels)}
+        self._steady = {s: _posture_hint(profile, adl, s) in LEVEL_POSTURES
+                        for s in set(self.labels)}
         self._prev: str | None = None
         self._reaching = self._lowering = False
         self._lift_due = 0
         self._reach_due = -1
         self._then: tuple[int, dict] | None = None
         self._level = False
+        self._keep = False
+        self._turn_goal = 0.0
+        # Objects the user carries level (the mug): see LEVEL_POSTURES.
+        self._kept_level = bool(getattr(getattr(env, "object_spec", None), "kept_level",
+                                        False))
 
     def before_frame(self, i: int) -> None:
         """Move the arm for frame ``i`` (call before the frame's hand actuation)."""
@@ -232,6 +247,11 @@ class UserArm:
             duration = max(0.2, MOTION_FRACTION * self.seg_len[i] * self.frame_s)
             self._reaching = motion == "reach"
             self._lowering = False
+            if self._keep and not self._steady[sub]:
+                # The sub-task turns the forearm (pronated, supinated, low): the user lets the
+                # prosthesis's roll turn the hand and brings the arm back.
+                self._keep = False
+                self._turn(0.0, LEVEL_S)
             if (let_go and self._contact[sub] and motion not in (*LIFTS, "reach", "lower",
                                                                    "retract")
                     and not env.object_in_hand
@@ -269,8 +289,9 @@ class UserArm:
                         # The user sets the object down the way the hand took it, turning
                         # the arm against whatever roll the prosthesis's wrist keeps, and
                         # keeps the hand so until reaching for something again.
-                        env.turn_arm(-env.forearm_roll_rad, min(duration, PUT_DOWN_S))
+                        self._turn(-env.forearm_roll_rad, min(duration, PUT_DOWN_S), True)
                         self._level = True
+                        self._keep = False
                 elif fixed:
                     # Away from the bulb left in its socket: first back (the bulb's base stands
                     # in the hand's opening, above the opposed thumb, and lowering at once
@@ -288,7 +309,19 @@ class UserArm:
         if self._level and not env.arm_turning:
             # Holding the hand level: the user's arm follows the prosthesis's roll (a frame
             # behind, as a user reacting to what they see).
-            env.turn_arm(-env.forearm_roll_rad, self.frame_s)
+            self._turn(-env.forearm_roll_rad, self.frame_s, True)
+        elif (self._kept_level and not self._level and self._steady[sub]
+              and hasattr(env, "turn_arm")
+              and hand_holds(env) and not getattr(env, "object_fixed", False)):
+            # Holding the object with the forearm thumb up: the user keeps it as the hand
+            # took it (a mug upright), turning the arm against the roll the prosthesis is
+            # commanded to (a frame behind); a roll already there is undone over LEVEL_S.
+            goal = -env.forearm_roll_target_rad
+            if not self._keep:
+                self._keep = True
+                self._turn(goal, LEVEL_S)
+            elif not env.arm_turning:
+                self._turn(goal, self.frame_s)
         if self._then is not None and self._then[0] == i:
             env.move_arm(**self._then[1])
             self._then = None
@@ -320,9 +353,15 @@ class UserArm:
 
     def _untwist(self, duration: float) -> None:
         """The user's arm turns back to its reset orientation (reaching for the object)."""
-        self._level = False
-        if hasattr(self.env, "turn_arm"):
-            self.env.turn_arm(0.0, duration)
+        self._level = self._keep = False
+        self._turn(0.0, duration, True)
+
+    def _turn(self, goal: float, duration: float, always: bool = False) -> None:
+        """Turn the user's arm to ``goal`` (rad), unless it is already going there and not
+        ``always``."""
+        if hasattr(self.env, "turn_arm") and (always or goal != self._turn_goal):
+            self.env.turn_arm(goal, duration)
+            self._turn_goal = goal
 
     def _seg_start(self, i: int) -> int:
         j = i
@@ -358,6 +397,13 @@ class UserArm:
         reach, lift = env.arm_target
         env.move_arm(reach_m=reach + float(dy), lift_m=lift + float(dz),
                      duration_s=min(duration, PUSH_S))
+
+
+def _posture_hint(profile, adl: str, subtask: str) -> str | None:
+    try:
+        return profile.subtask_spec(adl, subtask).hints.get("posture")
+    except (UnknownLabelError, AttributeError):
+        return None
 
 
 def _contact_hint(profile, adl: str, subtask: str) -> bool:

@@ -70,6 +70,11 @@ class ClosedLoopEnv(gymnasium.Wrapper):
         """The prosthesis's forearm roll (rad, supination positive)."""
         return self._sim.forearm_roll_rad
 
+    @property
+    def forearm_roll_target_rad(self) -> float:
+        """The prosthesis's commanded forearm roll (rad, supination positive)."""
+        return self._sim.forearm_roll_target_rad
+
     def align_fixture(self) -> None:
         """Slide the fixture along x to the object (see :meth:`ShadowHandADLEnv.align_fixture`)."""
         self._sim.align_fixture()
