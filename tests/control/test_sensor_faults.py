@@ -3,11 +3,17 @@
 Every stream is a held-out twin trial (trial 2, not seen by ``tiny_controller``): 60 clean
 frames, then 400 faulty ones. A fault counts as flagged on a frame when the frame's reasons
 hold the expected code; from the 21st faulty frame on, at least 95% of the frames must be.
+A moved array (reversed, shifted, permuted) is ``emg_placement`` and EMG at 6x is
+``emg_gain``; both read only windows of clear activity (``ACTIVITY_FROM_REST`` x the rest
+level), the first waits for ``PLACEMENT_FRAMES`` (30) of them, the second for a 2 s statistic
+and 10 frames above its limit. They are asserted from the frame by which the faulty stream has
+given them that much clear activity, plus the grace (``_ready``): a gentle stretch of an
+activity, too quiet to read, delays them (the held-out drink_from_cup trial by about 6 s).
 The faults the checks do not reliably tell from the user's own signals (the accelerometer's
-x and z axes swapped, the array shifted, reversed or permuted, EMG at 4x) only have to pass
-without an exception here; docs/reliability.md gives what they cost
-(``benchmarks/results/dead_channels.json``) and why no check of the window catches them
-without false alarms on real recordings (``benchmarks/results/pattern_checks.json``).
+x and z axes swapped, EMG at 4x: ``emg_gain`` on part of its frames) only have to pass without
+an exception here; docs/reliability.md gives what they cost
+(``benchmarks/results/dead_channels.json``) and how often the activity checks flag them in
+continuous sessions (``benchmarks/results/placement_limits.json``).
 """
 
 from __future__ import annotations
@@ -20,9 +26,35 @@ import numpy as np
 import pytest
 
 from shared_control.control import SharedController
-from shared_control.control._sensors import DEAD_TOLERATED, SensorCheck, SensorRanges
+from shared_control.control._sensors import (
+    ACTIVITY_FROM_REST,
+    DEAD_TOLERATED,
+    GAIN_FRAMES,
+    GAIN_PERSIST,
+    PLACEMENT_FRAMES,
+    SensorCheck,
+    SensorRanges,
+    SignalStats,
+)
+from shared_control.errors import ModelFormatError
 
 N_CLEAN, N_FAULT, GRACE = 60, 400, 20
+#: Faults whose check reads only clear activity: the clear-activity frames it needs first.
+NEEDS_ACTIVITY = {"channels reversed": PLACEMENT_FRAMES, "channels permuted": PLACEMENT_FRAMES,
+                  "array shifted by one electrode": PLACEMENT_FRAMES,
+                  "EMG at 6x": GAIN_FRAMES + GAIN_PERSIST}
+
+
+def _ready(ctrl, trial, need):
+    """The first faulty frame by which ``need`` frames of the fault's stream had a 10-frame
+    mean level of clear activity (the level is the clean one's: a gain fault reaches it
+    sooner), plus GRACE."""
+    emg = np.asarray(trial.emg, float)[:N_CLEAN + N_FAULT]
+    c = np.cumsum(np.r_[0.0, emg.mean(axis=1)])
+    level = np.r_[np.zeros(9), (c[10:] - c[:-10]) / 10]
+    clear = np.flatnonzero(level[N_CLEAN:] >= ACTIVITY_FROM_REST
+                           * ctrl.layers_.sensor_ranges().emg_rest_level)
+    return int(clear[need - 1]) + GRACE if len(clear) >= need else N_FAULT
 
 
 def _ch(e, cols, value):
@@ -63,16 +95,25 @@ FAULTS = {
     "accelerometer all zero": (lambda e, a, r, g: (e, np.zeros_like(a)), {"acc_gravity"}),
     "accelerometer at 2x": (lambda e, a, r, g: (e, 2.0 * a), {"acc_gravity"}),
     "accelerometer sign flipped": (lambda e, a, r, g: (e, -a), {"acc_posture"}),
+    "channels reversed": (lambda e, a, r, g: (e[:, ::-1], a), {"emg_placement"}),
+    "channels permuted": (lambda e, a, r, g: (e[:, g.permutation(e.shape[1])], a),
+                          {"emg_placement"}),
+    "array shifted by one electrode": (lambda e, a, r, g: (np.roll(e, 1, axis=1), a),
+                                       {"emg_placement"}),
+    "EMG at 6x": (lambda e, a, r, g: (6.0 * e, a), {"emg_gain"}),
 }
 
 # Measured, not asserted (see the module docstring and docs/reliability.md).
 MEASURED = {
-    "channels reversed": lambda e, a, r, g: (e[:, ::-1], a),
-    "channels permuted": lambda e, a, r, g: (e[:, g.permutation(e.shape[1])], a),
     "EMG at 4x": lambda e, a, r, g: (4.0 * e, a),
     "accelerometer x and z swapped": lambda e, a, r, g: (e, a[:, [2, 1, 0]]),
-    "array shifted by one electrode": lambda e, a, r, g: (np.roll(e, 1, axis=1), a),
 }
+
+#: The reasons of the windowed checks: none may fire on a clean stream.
+WINDOWED = {"dead_channel", "dead_emg", "saturated_emg", "emg_pattern", "emg_placement",
+            "emg_gain",
+            "stuck_acc", "acc_gravity", "acc_posture", "stuck_emg", "implausible_emg",
+            "implausible_acc"}
 
 
 def _stream(ctrl, trial, fault=None, seed=0):
@@ -102,8 +143,10 @@ def test_a_sustained_fault_is_flagged_within_one_second(tiny_controller, held_ou
     fault, reasons = FAULTS[name]
     for trial in held_out:
         ds = _stream(tiny_controller, trial, fault)
-        late = ds[N_CLEAN + GRACE:]
-        assert len(late) >= 300
+        start = (_ready(tiny_controller, trial, NEEDS_ACTIVITY[name])
+                 if name in NEEDS_ACTIVITY else GRACE)
+        late = ds[N_CLEAN + start:]
+        assert len(late) >= 200, (name, trial.adl, start)
         share = _share(late, reasons)
         assert share >= 0.95, (name, trial.adl, share)
         if reasons == {"dead_channel"}:
@@ -122,8 +165,7 @@ def test_the_faults_the_checks_cannot_tell_never_raise(tiny_controller, held_out
 
 
 def test_a_clean_held_out_trial_is_never_flagged(tiny_controller, held_out):
-    new = {"dead_channel", "dead_emg", "saturated_emg", "emg_pattern", "stuck_acc",
-           "acc_gravity", "acc_posture", "stuck_emg", "implausible_emg", "implausible_acc"}
+    new = WINDOWED
     for trial in held_out:
         s = tiny_controller.session()
         flagged = [i for i in range(trial.n_frames)
@@ -138,8 +180,7 @@ def test_a_resting_arm_between_activities_is_never_flagged(tiny_controller):
     # arm must not read as dead, stuck or misplaced channels (it rests, docs/control.md).
     from shared_control.data.synthetic import generate_sessions
 
-    new = {"dead_channel", "dead_emg", "saturated_emg", "emg_pattern", "stuck_acc",
-           "acc_gravity", "acc_posture", "stuck_emg", "implausible_emg", "implausible_acc"}
+    new = WINDOWED
     session = generate_sessions(tiny_controller.profile, n_subjects=1, n_sessions=1, seed=0,
                                 first_trial=2, adls=["open_jar", "drink_from_cup"])[0]
     s = tiny_controller.session()
@@ -177,19 +218,116 @@ def test_reset_forgets_the_windows(tiny_controller, held_out):
     assert not any({"dead_emg", "stuck_emg"} & set(d.reasons) for d in ds)
 
 
+def test_a_moved_array_stays_flagged_through_a_rest_and_reset_clears_it(
+        tiny_controller, held_out):
+    trial = held_out[0]
+    emg, acc = np.asarray(trial.emg, float), np.asarray(trial.acc, float)
+    s = tiny_controller.session()
+    out = [s.step(emg[i, ::-1], acc[i], "no_contact", timestamp_s=i * 0.05)
+           for i in range(200)]
+    assert "emg_placement" in out[-1].reasons
+    # a rest (below the level the shape is read at) does not move the array back
+    quiet = [s.step(emg[i, ::-1] * 0.02, acc[i], "no_contact", timestamp_s=(200 + i) * 0.05)
+             for i in range(40)]
+    assert all("emg_placement" in d.reasons for d in quiet[5:])
+    s.reset()
+    after = [s.step(emg[i], acc[i], "no_contact", timestamp_s=i * 0.05)
+             for i in range(3 * PLACEMENT_FRAMES)]
+    assert not any("emg_placement" in d.reasons for d in after)
+
+
+def test_the_placement_check_recovers_once_the_array_is_back(tiny_controller, held_out):
+    trial = held_out[0]
+    emg, acc = np.asarray(trial.emg, float), np.asarray(trial.acc, float)
+    n = min(trial.n_frames, 460)
+    s = tiny_controller.session()
+    out = [s.step(emg[i, ::-1] if 60 <= i < 260 else emg[i], acc[i],
+                  str(trial.force_state[i]), timestamp_s=i * 0.05) for i in range(n)]
+    assert all("emg_placement" in d.reasons for d in out[120:260])
+    assert not any("emg_placement" in d.reasons for d in out[300:])
+
+
 def test_the_statistics_are_saved_and_an_old_model_runs_without_them(
         tiny_controller, held_out, tmp_path):
     tiny_controller.save(tmp_path / "m")
     back = SharedController.load(tmp_path / "m")
     r = back.layers_.sensor_ranges()
-    assert r.signals is not None
+    assert r.signals is not None and r.signals.shapes is not None
+    assert r.signals.shapes.dtype == np.float32 and len(r.signals.shapes) <= 2000
     assert r == tiny_controller.layers_.sensor_ranges()
+    # statistics saved before the placement references (version 1): that check is off
+    meta, arrays = r.signals.to_state()
+    old_meta = {k: v for k, v in meta.items() if k != "shape_limit"} | {"version": 1}
+    old_arrays = {k: v for k, v in arrays.items() if k != "shapes"}
+    v1 = SignalStats.from_state(old_meta, old_arrays)
+    assert v1.shapes is None and v1.shape_limit is None
+    trial = held_out[0]
+    run = SensorCheck().start(SensorRanges(r.emg_max, r.acc_abs_max, r.acc_step_max,
+                                           r.emg_rest_level, v1))
+    assert not any("emg_placement" in run.emg(np.asarray(e[::-1], float))
+                   for e in trial.emg[:300])
     # the model of tests/control/data, saved before the windowed checks: frame checks only
     old = SharedController.load(Path(__file__).parent / "data" / "model_a2f0904")
     assert old.layers_.sensor_ranges().signals is None
     run = SensorCheck().start(old.layers_.sensor_ranges())
     assert all(run.emg(np.full(old.layers_.n_emg_channels, 0.02) * (1 + 0.1 * k)) == ""
                for k in range(20))
+
+
+def test_the_gain_check_is_saved_kept_through_a_rest_and_cleared_by_reset(
+        tiny_controller, held_out, tmp_path):
+    r = tiny_controller.layers_.sensor_ranges()
+    assert r.signals.gain_limit is not None
+    meta, arrays = r.signals.to_state()
+    assert meta["version"] == 3 and SignalStats.from_state(meta, arrays) == r.signals
+    # statistics saved before the gain limit (version 2): emg_gain is off
+    old = SignalStats.from_state({k: v for k, v in meta.items() if k != "gain_limit"}
+                                 | {"version": 2}, arrays)
+    assert old.gain_limit is None and old.shapes is not None
+    trial = held_out[0]
+    emg = 6.0 * np.asarray(trial.emg, float)
+    run = SensorCheck().start(SensorRanges(r.emg_max, r.acc_abs_max, r.acc_step_max,
+                                           r.emg_rest_level, old))
+    assert not any("emg_gain" in run.emg(e) for e in emg[:200])
+    run = SensorCheck().start(r)
+    out = [run.emg(e) for e in emg[:200]]
+    assert "emg_gain" in out[-1]
+    # a rest (below the level the gain is read at) does not set the gain right
+    assert all("emg_gain" in run.emg(e * 0.01) for e in emg[200:240])
+    run.reset()
+    assert not any("emg_gain" in run.emg(e) for e in np.asarray(trial.emg, float)[:200])
+    for bad in (float("nan"), "1", None):
+        with pytest.raises(ModelFormatError, match="gain_limit"):
+            SignalStats.from_state({**meta, "gain_limit": bad}, arrays)
+
+
+def test_bad_placement_fields_are_refused_naming_them(tiny_controller):
+    meta, arrays = tiny_controller.layers_.sensor_ranges().signals.to_state()
+    bad = {
+        "shape_limit": ({**meta, "shape_limit": -1.0}, arrays),
+        "shape_limit missing": ({k: v for k, v in meta.items() if k != "shape_limit"},
+                                arrays),
+        "shapes": (meta, {**arrays, "shapes": arrays["shapes"][:, :3]}),
+        "shapes missing": (meta, {k: v for k, v in arrays.items() if k != "shapes"}),
+        "shapes NaN": (meta, {**arrays, "shapes": np.full_like(arrays["shapes"], np.nan)}),
+        "shapes float64": (meta, {**arrays, "shapes": arrays["shapes"].astype(np.float64)}),
+    }
+    for case, (m, a) in bad.items():
+        with pytest.raises(ModelFormatError, match="shape"):
+            SignalStats.from_state(m, a)
+        assert case  # the case that did not raise is named by pytest's traceback
+
+
+def test_one_training_trial_still_gives_a_placement_limit(held_out):
+    # no other trial to leave out: contiguous blocks of the one trial stand in for trials
+    t = held_out[0]
+    seg = SimpleNamespace(emg=np.asarray(t.emg, float), acc=np.asarray(t.acc, float),
+                          n_frames=t.n_frames)
+    st = SignalStats.of([seg])
+    assert st is not None and st.shapes is not None
+    assert 0 < st.shape_limit < 1.0  # log mV: a distance, not the fallback of no limit
+    level = np.log(np.maximum(np.asarray(t.emg[100:110], float).mean(axis=0), 1e-9))
+    assert st.shape_distance(level) <= st.shape_limit < st.shape_distance(level[::-1])
 
 
 _RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "dead_channels.json"
@@ -225,9 +363,13 @@ _FLEX = Path(__file__).resolve().parents[3] / "shared" / "data" / "flexemg"
 @pytest.mark.skipif(not _FLEX.is_dir(), reason="no flexemg recordings")
 def test_no_false_alarm_on_the_real_flexemg_recordings():
     """The windowed EMG checks fitted on the gesture frames of 001-Session1Train (as ``fit``
-    sees activities) flag at most 0.2% of the used frames (rest included) of its three test
-    sessions: measured 8 of 4,500, all rest frames (``implausible_emg``, a quarter of the
-    channels above twice their top), none from the pattern or dead / stuck checks."""
+    sees activities) flag at most 0.2% of the used frames (rest included) of its test
+    sessions 1 and 2 (measured 3 of 3,000, rest frames, ``implausible_emg``), and
+    ``emg_placement`` or ``emg_gain`` on none of them (nor ``emg_gain`` on Session 3); on
+    Session 3, recorded with the array elsewhere on the arm, ``emg_placement`` on most of the
+    active frames (measured 70%): rightly, the Session 1 model is right on only 32.4% of Session
+    3 (``s1_to_s3`` in benchmarks/results/flexemg.json; 97.8% on Session 2).
+    """
     from shared_control.data import load_flexemg
 
     train = load_flexemg(_FLEX / "001-Session1Train", normalization="none")
@@ -239,17 +381,31 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
         segs.append(SimpleNamespace(emg=e, acc=[0, 0, 1] + 0.01 * rng.standard_normal(
             (len(e), 3)), n_frames=len(e)))
     ranges = SensorRanges.of(segs)
-    assert ranges.signals is not None
-    flagged = total = 0
+    assert ranges.signals is not None and ranges.signals.shapes is not None
+    got = {}
     for name in ("001-Session1Test", "001-Session2Test", "001-Session3Test"):
+        flagged = placed = gained = total = active = active_placed = 0
         for t in load_flexemg(_FLEX / name, normalization="none").trials:
             run = SensorCheck().start(ranges)
-            for e, used in zip(t.emg, t.used, strict=True):
-                v = np.asarray(e, dtype=np.float64)
+            emg = np.asarray(t.emg, dtype=np.float64)
+            for i, (v, used) in enumerate(zip(emg, t.used, strict=True)):
                 run._emg_frame(v)  # the frame checks of round one are not measured here
                 why = run._emg_window(v)
                 if used:
                     total += 1
                     flagged += bool(why)
+                    placed += "emg_placement" in why
+                    gained += "emg_gain" in why
+                    if i >= 9 and emg[i - 9:i + 1].mean() >= run.pattern_from:
+                        active += 1
+                        active_placed += "emg_placement" in why
+        got[name] = (flagged, placed, total, active, active_placed, gained)
+    s12 = [got["001-Session1Test"], got["001-Session2Test"]]
+    total = sum(g[2] for g in s12)
     assert total > 1000
-    assert flagged <= 0.002 * total, f"{flagged} of {total} real frames flagged"
+    assert sum(g[0] for g in s12) <= 0.002 * total, got
+    assert sum(g[1] for g in s12) == 0, got
+    assert all(g[5] == 0 for g in got.values()), got
+    _, _, _, active, active_placed, _ = got["001-Session3Test"]
+    assert active > 500
+    assert active_placed > 0.5 * active, got  # a true detection: 32.4% right (see above)

@@ -26,7 +26,15 @@ REASONS: dict[str, str] = {
     "dead_emg": "more than 2 EMG channels dead",
     "saturated_emg": "an EMG channel pinned at or above its fitted top with little spread",
     "emg_pattern": "the 0.5 s EMG pattern over the channels is far from every training "
-                   "window's (a permuted, reversed or shifted array, noise in place of EMG)",
+                   "window's (noise in place of EMG, a permuted array)",
+    "emg_placement": "the EMG array sits elsewhere on the arm (reversed, shifted, permuted, or "
+                     "put on in another place): 28 of the last 30 0.5 s windows of clear "
+                     "activity have a shape far from every training window's (until 3 are "
+                     "back within 0.8 of the limit); refit on the new placement",
+    "emg_gain": "every EMG channel louder than in training for good (an amplifier gain set "
+                "too high): the median over the channels of the 2 s level over the typical "
+                "one above its fitted limit for 10 frames of clear activity in a row; "
+                "calibrate the gain or refit",
     "bad_acc": "accelerometer frame is not a real 1-D array of 3 axes",
     "nan_acc": "accelerometer frame contains NaN or infinity",
     "implausible_acc": "accelerometer beyond max(8 g, 3x the training range) or a frame-to-frame "

@@ -38,8 +38,23 @@ the ranges; a model saved without them runs the frame checks only):
   a window mean above :data:`HIGH_RATIO` x their fitted top;
 - ``emg_pattern``: the window's per-channel log level far from the training windows'
   (a Mahalanobis distance per channel above :data:`PATTERN_MARGIN` x the training windows'
-  99.9th percentile): a permuted or reversed array, noise in place of EMG. Not checked
+  99.9th percentile): noise in place of EMG, a permuted array. Not checked
   below half the fitted rest level (at rest the pattern is the noise floor's);
+- ``emg_placement``: the array sits elsewhere on the arm (reversed, shifted, permuted, or
+  put on another day in another place): the window's shape (log level minus its mean over
+  the channels, blind to a common gain) is far from the nearest training window's (RMS
+  distance over the 99.9th percentile of the training windows' leave-one-trial-out nearest
+  distances), and stays far: flagged when the :data:`PLACEMENT_QUANTILE` (10th percentile)
+  of the last :data:`PLACEMENT_FRAMES` (30) evaluated windows' distances is above the
+  limit, until it falls below :data:`PLACEMENT_EXIT` (0.8) of it. Evaluated on windows of
+  clear activity (mean level at least :data:`ACTIVITY_FROM_REST` x the fitted rest level)
+  and kept through rests (the array does not move back by itself);
+- ``emg_gain``: every channel louder than in training for good (an amplifier gain set too
+  high): the median over the channels of the log of the channel's mean over the last
+  :data:`GAIN_FRAMES` (40) frames minus its typical training log level above the training
+  windows' 99.9th percentile plus :data:`GAIN_MARGIN`, for :data:`GAIN_PERSIST` (10)
+  evaluated frames in a row, until it falls :data:`GAIN_EXIT` below the limit; evaluated on
+  the same windows of clear activity and kept through rests;
 - ``acc_gravity``: the window's mean acceleration magnitude outside the training windows'
   span widened by :data:`GRAVITY_MARGIN` (no gravity: a dead sensor; twice it: a gain fault);
 - ``stuck_acc``: an axis whose spread over the window is below :data:`STUCK_RATIO` x the
@@ -67,14 +82,22 @@ from shared_control.errors import ModelFormatError
 __all__ = [
     "ACC_LIMIT_G",
     "ACC_MAX_G",
+    "ACTIVITY_FROM_REST",
     "DEAD_RATIO",
     "DEAD_TOLERATED",
     "EMG_MAX_MV",
+    "GAIN_EXIT",
+    "GAIN_FRAMES",
+    "GAIN_MARGIN",
+    "GAIN_PERSIST",
     "GRAVITY_MARGIN",
     "HIGH_RATIO",
     "HIGH_SHARE",
     "NEAR_ZERO_RATIO",
     "PATTERN_MARGIN",
+    "PLACEMENT_EXIT",
+    "PLACEMENT_FRAMES",
+    "PLACEMENT_QUANTILE",
     "POSTURE_LIMIT_DEG",
     "RANGE_MARGIN",
     "RANGE_QUANTILE",
@@ -150,6 +173,34 @@ _PATTERN_FROM_REST = 0.5
 #: Once ``emg_pattern``, the pattern stays wrong until its distance falls below this share of
 #: the limit (clean held-out twin windows stay below 0.5 of it).
 _PATTERN_EXIT = 0.6
+#: Evaluated windows (1.5 s when every frame is active) whose low quantile decides
+#: ``emg_placement``: flagged when the :data:`PLACEMENT_QUANTILE` quantile of their shape
+#: distances is above the limit (28 of 30 beyond it). Chosen on twin seed 0 (every user's
+#: five continuous sessions) and flexemg 001 (``benchmarks/placement_limits.py``): no clean
+#: frame of either is flagged (the largest quantile of a clean stream is 0.85 of the limit on
+#: the twin, 0.71 on flexemg Sessions 1-2), a moved twin array is flagged on at least 98.9%
+#: of its activity frames; 20 windows or a median false-alarmed on flexemg Session 2.
+PLACEMENT_FRAMES = 30
+#: See :data:`PLACEMENT_FRAMES`.
+PLACEMENT_QUANTILE = 0.1
+#: Once ``emg_placement``, the array stays moved until that quantile falls below this share
+#: of the limit.
+PLACEMENT_EXIT = 0.8
+#: ``emg_placement`` and ``emg_gain`` read only windows whose mean level is at least this
+#: multiple of the fitted rest level (clear activity): the idle movements of a rest, weak
+#: and of shapes no training window has, put the quantile above the limit in clean twin
+#: sessions (1,132 false-alarm frames on seed 0 from 0.5 x the rest level, 260 from 1 x);
+#: from 1.5 x, none. A gentle stretch of an activity below it is not read either.
+ACTIVITY_FROM_REST = 1.5
+# the quantile's index among the PLACEMENT_FRAMES distances (the 3rd smallest)
+_PLACEMENT_K = max(0, round(PLACEMENT_QUANTILE * PLACEMENT_FRAMES) - 1)
+#: Training windows kept as the shape references (every k-th window up to this many): the
+#: nearest-neighbour search is this many x n_channels per evaluated frame.
+_MAX_SHAPES = 2000
+#: Contiguous blocks one training trial is cut into when the model has only one trial, so
+#: that the limit is still taken against references of other stretches of the recording
+#: (not a window's overlapping neighbours).
+_SHAPE_BLOCKS = 5
 #: The gravity span is the training windows' [0.1th, 99.9th] percentile of the mean
 #: magnitude, divided / multiplied by this.
 GRAVITY_MARGIN = 1.3
@@ -158,6 +209,25 @@ GRAVITY_MARGIN = 1.3
 POSTURE_LIMIT_DEG = 30.0
 #: Training directions kept for the posture check (every k-th window up to this many).
 _MAX_POSTURES = 512
+#: Frames (2 s) of the ``emg_gain`` statistic: the median over the channels of the log of
+#: each channel's mean over them minus its typical training log level. Longer than the 10
+#: frames of the other checks because a user's effort moves every channel together for a
+#: moment; a gain fault moves them for good.
+GAIN_FRAMES = 40
+#: Margin, log units, on the training windows' 99.9th percentile of that statistic that is
+#: the ``emg_gain`` limit (x1.5 of the level). Chosen on twin seed 0 (every user's five
+#: continuous sessions) and flexemg 001 (``benchmarks/placement_limits.py``): a clean stream
+#: stays at most 0.27 above the percentile for 10 frames in a row (twin user S3), so 0.3
+#: leaves no room and 0.2 false-alarmed (732 frames); at 0.4 a gain of 4 is flagged on at
+#: least 92.6% of a twin session's activity frames, a gain of 3 on 77.0%.
+GAIN_MARGIN = 0.4
+#: Consecutive evaluated frames above the limit before ``emg_gain``: a strong contraction of
+#: a real user can lift the statistic beyond it for a few frames (flexemg 001-Session1Test).
+GAIN_PERSIST = 10
+#: Once ``emg_gain``, the gain stays wrong until the statistic falls this far (log units)
+#: below the limit (a factor of 7.4): in a session at gain 4 the quiet stretches of activity
+#: fall 1.0 below it (flagged 83.3% of the activity frames with 1.0, 92.6% with 2.0).
+GAIN_EXIT = 2.0
 #: Fewest training windows the windowed statistics are fitted on (else: none).
 _MIN_WINDOWS = 50
 #: Floor of a MAV before its logarithm, mV (a dead channel reads 0).
@@ -177,7 +247,7 @@ def _segments(trials) -> list[SimpleNamespace]:
     """The runs of plausible frames of ``trials`` (``emg``, ``acc``, ``n_frames``); warns once
     per trial that has implausible frames, naming the trial and the first frames."""
     out = []
-    for t in trials:
+    for k, t in enumerate(trials):
         emg = np.asarray(t.emg, dtype=np.float64)
         acc = np.asarray(t.acc, dtype=np.float64)
         ok = _plausible_frames(emg, acc)
@@ -193,7 +263,7 @@ def _segments(trials) -> list[SimpleNamespace]:
         edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
         for start, stop in zip(edges[::2], edges[1::2], strict=True):
             out.append(SimpleNamespace(emg=emg[start:stop], acc=acc[start:stop],
-                                       n_frames=int(stop - start)))
+                                       n_frames=int(stop - start), trial=k))
     return out
 
 
@@ -215,6 +285,39 @@ def _windows(x: np.ndarray, w: int) -> np.ndarray:
 def _window_std(x: np.ndarray, w: int) -> np.ndarray:
     m = _windows(x, w)
     return np.sqrt(np.maximum(_windows(x * x, w) - m * m, 0.0))
+
+
+def _shape(log_level: np.ndarray) -> np.ndarray:
+    """Log levels minus their mean over the channels (the last axis): blind to a common gain."""
+    return log_level - log_level.mean(axis=-1, keepdims=True)
+
+
+def _nearest(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
+    """Each row's RMS (over the channels) distance to its nearest row of ``ref``."""
+    r2 = (ref * ref).sum(axis=1)
+    out = [((x[i:i + 512] ** 2).sum(axis=1)[:, None] + r2 - 2.0 * x[i:i + 512] @ ref.T)
+           .min(axis=1) for i in range(0, len(x), 512)]
+    return np.sqrt(np.maximum(np.concatenate(out), 0.0) / x.shape[1])
+
+
+def _shape_references(logs: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The ``emg_placement`` references and limit from the training windows' log levels.
+
+    ``groups`` is each window's training trial. The references are every k-th window's shape
+    (at most :data:`_MAX_SHAPES`); the limit is the 99.9th percentile of each reference's
+    distance to the nearest reference of the other trials (a held-out trial is as far from
+    the training ones as another day's, not as a window from its overlapping neighbours).
+    With one trial, its :data:`_SHAPE_BLOCKS` contiguous blocks stand in for trials.
+    """
+    keep = np.arange(0, len(logs), max(1, -(-len(logs) // _MAX_SHAPES)))
+    ref, grp = _shape(logs[keep]), groups[keep]
+    if len(np.unique(grp)) < 2:
+        grp = np.arange(len(ref)) * _SHAPE_BLOCKS // len(ref)
+    loo = [_nearest(ref[grp == g], ref[grp != g]) for g in np.unique(grp)]
+    limit = float(np.percentile(np.concatenate(loo), 99.9))
+    if not (math.isfinite(limit) and limit > 0):
+        return None
+    return ref, limit
 
 
 class SignalStats:
@@ -241,13 +344,25 @@ class SignalStats:
         Each axis's smallest standard deviation within a training window (0.1th pct), g.
     postures : (m, 3) float
         Unit directions of training windows' mean acceleration.
+    shapes : (k, n_channels) float32 or None
+        The ``emg_placement`` references: training windows' log window means minus their mean
+        over the channels (log mV); None for a model saved before them (the check is off).
+    shape_limit : float or None
+        The ``emg_placement`` limit of the RMS distance to the nearest reference
+        (:meth:`shape_distance`), log mV; None with ``shapes``.
+    gain_limit : float or None
+        The ``emg_gain`` limit of :meth:`gain_level` over :data:`GAIN_FRAMES` frames, log
+        units: the training windows' 99.9th percentile plus :data:`GAIN_MARGIN`; None for a
+        model saved before it, or trained on no run of :data:`GAIN_FRAMES` frames (the check
+        is off).
     """
 
     _ARRAYS = ("emg_floor", "emg_top", "emg_spread", "emg_log_mean", "emg_precision",
                "gravity", "acc_spread", "postures")
 
     def __init__(self, emg_floor, emg_top, emg_spread, emg_log_mean, emg_precision,
-                 pattern_limit: float, gravity, acc_spread, postures) -> None:
+                 pattern_limit: float, gravity, acc_spread, postures, shapes=None,
+                 shape_limit: float | None = None, gain_limit: float | None = None) -> None:
         f = np.float64
         self.emg_floor = np.asarray(emg_floor, dtype=f)
         self.emg_top = np.asarray(emg_top, dtype=f)
@@ -272,6 +387,22 @@ class SignalStats:
                 or (self.emg_spread < 0).any() or (self.acc_spread < 0).any()
                 or not 0 <= self.gravity[0] <= self.gravity[1]):
             raise ValueError("signal statistics: negative spreads or crossed spans")
+        if (shapes is None) != (shape_limit is None):
+            raise ValueError("signal statistics: shape references without their limit, or "
+                             "a limit without references")
+        self.shapes = None if shapes is None else np.asarray(shapes, dtype=np.float32)
+        self.shape_limit = None if shape_limit is None else float(shape_limit)
+        if self.shapes is not None:
+            if not (self.shapes.ndim == 2 and self.shapes.shape[1] == n[0]
+                    and 1 <= len(self.shapes) <= _MAX_SHAPES):
+                raise ValueError("signal statistics: shape references of shape "
+                                 f"{self.shapes.shape}, expected (1 to {_MAX_SHAPES}, {n[0]})")
+            if not (np.isfinite(self.shapes).all() and math.isfinite(self.shape_limit)
+                    and self.shape_limit > 0):
+                raise ValueError("signal statistics: non-finite shape references or limit")
+        self.gain_limit = None if gain_limit is None else float(gain_limit)
+        if self.gain_limit is not None and not math.isfinite(self.gain_limit):
+            raise ValueError("signal statistics: non-finite gain limit")
 
     @property
     def n_channels(self) -> int:
@@ -280,7 +411,11 @@ class SignalStats:
     def __eq__(self, other) -> bool:
         if not isinstance(other, SignalStats):
             return NotImplemented
-        return self.pattern_limit == other.pattern_limit and all(
+        same_shapes = (self.shape_limit == other.shape_limit and (
+            self.shapes is None if other.shapes is None
+            else self.shapes is not None and np.array_equal(self.shapes, other.shapes)))
+        return same_shapes and self.pattern_limit == other.pattern_limit and (
+            self.gain_limit == other.gain_limit) and all(
             np.array_equal(getattr(self, k), getattr(other, k)) for k in self._ARRAYS)
 
     __hash__ = None  # mutable arrays inside
@@ -291,6 +426,20 @@ class SignalStats:
         training window)."""
         x = log_level - self.emg_log_mean
         return float(math.sqrt(max(float(x @ self.emg_precision @ x), 0.0) / x.size))
+
+    def gain_level(self, mean: np.ndarray) -> float:
+        """The ``emg_gain`` statistic of a window's per-channel mean MAV (mV): the median over
+        the channels of its log minus the channel's typical training log level, log units
+        (about 0 for a typical window; ``log 4`` higher for the same window at gain 4)."""
+        return float(np.median(np.log(np.maximum(mean, _TINY_MV)) - self.emg_log_mean))
+
+    def shape_distance(self, log_level: np.ndarray) -> float:
+        """The RMS distance, log mV, of a window's shape (its log window means minus their
+        mean over the channels) to the nearest training window's (``shapes``); 0 when the
+        model has no references."""
+        if self.shapes is None:
+            return 0.0
+        return float(_nearest(_shape(log_level)[None, :], self.shapes.astype(np.float64))[0])
 
     @classmethod
     def of(cls, segments, w: int = SIGNAL_WINDOW_FRAMES) -> SignalStats | None:
@@ -303,6 +452,10 @@ class SignalStats:
         spread = np.concatenate([_window_std(np.log(np.maximum(s.emg, _TINY_MV)), w)
                                  for s in segs])
         logs = np.log(np.maximum(means, _TINY_MV))
+        # each window's training trial (segments of one trial share it; without a trial
+        # index, a segment is its own)
+        groups = np.concatenate([np.full(s.n_frames - w + 1, getattr(s, "trial", i))
+                                 for i, s in enumerate(segs)])
         mu = logs.mean(axis=0)
         cov = np.atleast_2d(np.cov(logs.T))
         cov = (1.0 - _PATTERN_SHRINK) * cov + _PATTERN_SHRINK * np.diag(np.diag(cov))
@@ -322,11 +475,19 @@ class SignalStats:
             return None
         dirs = dirs[::max(1, -(-len(dirs) // _MAX_POSTURES))]
         lo, hi = np.percentile(mag, [0.1, 99.9])
+        shapes, shape_limit = _shape_references(logs, groups) or (None, None)
+        long = [s.emg for s in segs if s.n_frames >= GAIN_FRAMES]
+        gain_limit = None
+        if long:
+            g = np.concatenate([np.median(np.log(np.maximum(_windows(e, GAIN_FRAMES), _TINY_MV))
+                                          - mu, axis=1) for e in long])
+            gain_limit = float(np.percentile(g, 99.9)) + GAIN_MARGIN
         try:
             return cls(np.percentile(means, 0.1, axis=0), np.percentile(means, 99.9, axis=0),
                        np.median(spread, axis=0), mu, precision,
                        PATTERN_MARGIN * float(np.percentile(dist, 99.9)),
-                       [lo / GRAVITY_MARGIN, hi * GRAVITY_MARGIN], acc_spread, dirs)
+                       [lo / GRAVITY_MARGIN, hi * GRAVITY_MARGIN], acc_spread, dirs,
+                       shapes, shape_limit, gain_limit)
         except ValueError:  # degenerate training data (e.g. a constant pattern): no checks
             return None
 
@@ -334,16 +495,36 @@ class SignalStats:
         """A small JSON part and the named arrays."""
         meta = {"type": "SignalStats", "version": 1, "window_frames": SIGNAL_WINDOW_FRAMES,
                 "pattern_limit": self.pattern_limit}
-        return meta, {k: getattr(self, k) for k in self._ARRAYS}
+        arrays = {k: getattr(self, k) for k in self._ARRAYS}
+        if self.shapes is not None:  # version 2: with the emg_placement references
+            meta |= {"version": 2, "shape_limit": self.shape_limit}
+            arrays["shapes"] = self.shapes.astype(np.float32)
+        if self.gain_limit is not None:  # version 3: with the emg_gain limit
+            meta |= {"version": 3, "gain_limit": self.gain_limit}
+        return meta, arrays
 
     @classmethod
     def from_state(cls, meta, arrays) -> SignalStats:
-        """Rebuild :meth:`to_state`'s statistics; ModelFormatError naming any bad field."""
-        state.check_type(meta, "SignalStats")
+        """Rebuild :meth:`to_state`'s statistics; ModelFormatError naming any bad field.
+
+        A version-1 state (saved before the ``emg_placement`` references) loads with that
+        check off, a version-1 or 2 state (saved before the ``emg_gain`` limit) with
+        ``emg_gain`` off. From version 3, the references are there when ``shape_limit`` is."""
+        version = state.check_type(meta, "SignalStats", supported_versions=(1, 2, 3))
         state.check_field(meta, "window_frames", int, choices=[SIGNAL_WINDOW_FRAMES])
         limit = state.check_field(meta, "pattern_limit", float, low=1e-12, high=1e12)
         got = {k: state.check_array(arrays, k, dtype="f", finite=True, low=-1e12, high=1e12)
                for k in cls._ARRAYS}
+        if version == 2 or (version >= 3 and ("shape_limit" in meta or "shapes" in arrays)):
+            n = got["emg_floor"].shape[-1] if got["emg_floor"].ndim == 1 else None
+            got["shape_limit"] = state.check_field(meta, "shape_limit", float, low=1e-12,
+                                                   high=1e12)
+            got["shapes"] = state.check_array(arrays, "shapes", dtype=np.float32,
+                                              shape=(None, n), finite=True, low=-1e6,
+                                              high=1e6)
+        if version >= 3:
+            got["gain_limit"] = state.check_field(meta, "gain_limit", float, low=-1e3,
+                                                  high=1e3)
         try:
             return cls(pattern_limit=limit, **got)
         except ValueError as exc:
@@ -495,6 +676,8 @@ class _SensorRun:
         # at rest the EMG pattern is the noise floor's: the pattern check waits for activity
         self.pattern_from = (_PATTERN_FROM_REST * rest if rest is not None
                              and math.isfinite(rest) else 0.0)
+        self.activity_from = (ACTIVITY_FROM_REST * rest if rest is not None
+                              and math.isfinite(rest) else 0.0)
         w = SIGNAL_WINDOW_FRAMES
         if self.stats is not None:
             st = self.stats
@@ -511,6 +694,15 @@ class _SensorRun:
             # the typical level of each channel, in place of a dead one for the layers that
             # read levels (the EMG sub-task model, the rest watch)
             self.typical = np.exp(st.emg_log_mean)
+            if st.shapes is not None:
+                # the product in float32 (half the time of float64); its rounding, 1e-7 of
+                # the squared norms, is far below any distance near the limit
+                ref = st.shapes
+                self._shape_ref = ref
+                self._shape_r2 = (ref.astype(np.float64) ** 2).sum(axis=1)
+                self._shape_scale = 1.0 / (st.shape_limit * math.sqrt(st.n_channels))
+            if st.gain_limit is not None:
+                self._gain_ring = np.zeros((GAIN_FRAMES, st.n_channels))
         self.reset()
 
     def reset(self) -> None:
@@ -519,6 +711,13 @@ class _SensorRun:
         self.prev_acc: np.ndarray | None = None
         self._n_emg = self._n_acc = 0
         self._pattern_bad = False
+        # the last PLACEMENT_FRAMES evaluated shape distances over their limit
+        self._placement = np.zeros(PLACEMENT_FRAMES)
+        self._n_placement = 0
+        self._placement_bad = False
+        # emg_gain: consecutive evaluated frames above the limit, and the verdict
+        self._gain_above = 0
+        self._gain_bad = False
         #: The channels the windowed checks found dead at the last EMG frame (or None).
         self.dead: np.ndarray | None = None
 
@@ -549,6 +748,8 @@ class _SensorRun:
         self._emg_ring[i] = v
         # the floor keeps a dead (zero) channel's logarithm finite
         self._log_ring[i] = np.log(np.maximum(v, _TINY_MV))
+        if st.gain_limit is not None:
+            self._gain_ring[self._n_emg % GAIN_FRAMES] = v
         self._n_emg += 1
         self.dead = None
         if self._n_emg < w:
@@ -582,7 +783,42 @@ class _SensorRun:
             self._pattern_bad = st.pattern_distance(level) > limit
             if self._pattern_bad:
                 out.append("emg_pattern")
+            if st.shapes is not None and mean.mean() >= self.activity_from:
+                self._observe_placement(level)
+        # a moved array stays moved through rests and other faults: flagged until the
+        # evaluated windows say otherwise
+        if self._placement_bad:
+            out.append("emg_placement")
+        if st.gain_limit is not None:
+            if self._n_emg >= GAIN_FRAMES and mean.mean() >= self.activity_from:
+                self._observe_gain(st.gain_level(self._gain_ring.mean(axis=0)))
+            # read in activity only: a rest does not reset the amplifier's gain
+            if self._gain_bad:
+                out.append("emg_gain")
         return "+".join(out)
+
+    def _observe_gain(self, level: float) -> None:
+        """Update ``emg_gain`` from the statistic of the last GAIN_FRAMES frames."""
+        limit = self.stats.gain_limit
+        self._gain_above = self._gain_above + 1 if level > limit else 0
+        if self._gain_bad:
+            self._gain_bad = level > limit - GAIN_EXIT
+        else:
+            self._gain_bad = self._gain_above >= GAIN_PERSIST
+
+    def _observe_placement(self, level: np.ndarray) -> None:
+        """Add the window's shape distance over its limit; update ``emg_placement``."""
+        x = _shape(level)
+        d2 = float(x @ x) + self._shape_r2 - 2.0 * (self._shape_ref @ x.astype(np.float32))
+        self._placement[self._n_placement % PLACEMENT_FRAMES] = (
+            math.sqrt(max(float(d2.min()), 0.0)) * self._shape_scale)
+        self._n_placement += 1
+        if self._n_placement < PLACEMENT_FRAMES:
+            return
+        # a low quantile: the runs of far windows of a clean session of another day never
+        # fill three quarters of 2 s, a moved array's do
+        low = float(np.partition(self._placement, _PLACEMENT_K)[_PLACEMENT_K])
+        self._placement_bad = low > (PLACEMENT_EXIT if self._placement_bad else 1.0)
 
     def acc(self, v: np.ndarray) -> str:
         """'' when plausible, else the reasons (a rejected frame is not the next reference)."""

@@ -1,0 +1,319 @@
+"""The moved-array and gain statistics on every user of the tuning seed and on flexemg.
+
+On twin seed 0 only (the tuning seed; never a reported figure). For each user, the sensor
+statistics are fitted as ``SharedController.fit`` fits them (``SensorRanges.of`` on trials
+0-3 of every ADL). The user's five continuous sessions (trials 4-8, rests and idle movement
+between the activities) are then read window by window as ``ControllerSession.step`` reads
+them, clean, with the array moved for the whole session (reversed, shifted by one electrode,
+permuted: seeded draws) and at a gain of 3 and 4. The same for flexemg subject 001 (fitted on
+Session 1's gesture frames, its three test sessions streamed back to back).
+
+``emg_placement``: for every window read (mean level at least a multiple of the fitted rest
+level: the gate), its distance to the nearest training shape over the fitted limit; the
+sustained rule of ``control._sensors`` (a low quantile of the last evaluated distances above
+the limit, held until it falls below an exit share of it) is replayed for a grid of frames,
+quantile, exit and gate (``table``, key ``frames/quantile/exit/from_rest``). ``emg_gain``:
+the 40-frame median log level over the typical one against the training windows' 99.9th
+percentile plus a margin, for a grid of margin, persistence, exit and gate (``gain``). Per
+setting: the frames flagged in clean streams (false alarms: any is too many; flexemg Session
+3, recorded with the array elsewhere, is listed apart) and the share of activity frames
+flagged in the faulty streams from the 21st frame of the first activity on. The row the
+package ships (its constants) is marked ``shipped``.
+
+Run (writes ``benchmarks/results/placement_limits.json``; about a minute on 2 cores)::
+
+    NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/placement_limits.py
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from datetime import UTC, datetime
+from itertools import product
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+from joblib import Parallel, delayed
+
+import shared_control.control._sensors as sensors
+from _provenance import commit, machine  # this directory
+from shared_control.control._sensors import SIGNAL_WINDOW_FRAMES, SensorRanges
+from shared_control.data import default_profile, load_flexemg
+from shared_control.experiments.scoreboard import user_data
+
+_HERE = Path(__file__).resolve().parent
+SEED = 0  # the tuning seed: never a reported figure
+N_SUBJECTS = 4
+_FLEX = _HERE.parents[1] / "shared" / "data" / "flexemg"
+_FLEX_TEST = ("001-Session1Test", "001-Session2Test", "001-Session3Test")
+N_CHANNELS = 59
+PERMUTATIONS = 3
+#: The grid of the sustained rule: frames, quantile, exit share.
+GRID_FRAMES = (20, 30, 40)
+GRID_QUANTILE = (0.1, 0.25, 0.5)
+GRID_EXIT = (0.8,)
+#: Gates on the window's level (multiples of the fitted rest level) below which a window is
+#: not evaluated.
+GRID_FROM = (0.5, 1.0, 1.5, 2.0)
+
+
+def _moves(rng, n_channels: int = N_CHANNELS) -> dict:
+    out = {"clean": None, "reversed": lambda e: e[:, ::-1],
+           "shifted": lambda e: np.roll(e, 1, axis=1)}
+    for d in range(PERMUTATIONS):
+        order = rng.permutation(n_channels)
+        out[f"permuted {d}"] = (lambda o: lambda e: e[:, o])(order)
+    return out
+
+
+def _distances(stats, emg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame: the window's mean level and its shape distance over the limit (nan for the
+    first frames, before a full window)."""
+    w = SIGNAL_WINDOW_FRAMES
+    c = np.cumsum(np.r_[np.zeros((1, emg.shape[1])), emg], axis=0)
+    means = (c[w:] - c[:-w]) / w
+    level = np.full(len(emg), np.nan)
+    dist = np.full(len(emg), np.nan)
+    level[w - 1:] = means.mean(axis=1)
+    logs = np.log(np.maximum(means, sensors._TINY_MV))
+    dist[w - 1:] = sensors._nearest(sensors._shape(logs), stats.shapes.astype(np.float64)) / (
+        stats.shape_limit)
+    return level, dist
+
+
+def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest):
+    """Flags per frame of the sustained rule over the evaluated windows."""
+    k = max(1, round(quantile * frames))
+    ring: list[float] = []
+    bad = False
+    peak = 0.0
+    flags = np.zeros(len(level), bool)
+    for i in range(len(level)):
+        if np.isfinite(level[i]) and level[i] >= from_rest * rest:
+            ring.append(dist[i])
+            if len(ring) > frames:
+                ring.pop(0)
+            if len(ring) == frames:
+                low = np.partition(np.asarray(ring), k - 1)[k - 1]
+                peak = max(peak, float(low))
+                bad = low > (exit_share if bad else 1.0)
+        flags[i] = bad
+    return flags, peak
+
+
+def _user(profile, subject: str) -> dict:
+    train, sessions = user_data(profile, subject, seed=SEED, difficulty=1.0,
+                                n_subjects=N_SUBJECTS)
+    streams = [(np.asarray(s.emg, float), np.asarray(s.activity) >= 0) for s in sessions]
+    return {"subject": subject} | _evaluate(list(train.trials), streams)
+
+
+def _flexemg(name: str) -> dict:
+    """Subject 001 of flexemg: ranges fitted on the gesture frames of Session 1's training
+    recording (as ``fit`` sees activities), each test session's trials streamed back to back
+    (their used frames, rest included); the accelerometer, which the recordings lack, is a
+    still arm (1 g on z, 0.01 g noise)."""
+    rng = np.random.default_rng(SEED)
+
+    def still(n):
+        return np.c_[0.01 * rng.standard_normal((n, 2)), 1.0 + 0.01 * rng.standard_normal(n)]
+
+    train = [SimpleNamespace(emg=t.emg[t.labels != "rest"],
+                             acc=still(int((t.labels != "rest").sum())))
+             for t in load_flexemg(_FLEX / "001-Session1Train", normalization="none").trials]
+    test = load_flexemg(_FLEX / name, normalization="none").trials
+    emg = np.concatenate([t.emg[t.used] for t in test])
+    active = np.concatenate([t.labels[t.used] != "rest" for t in test])
+    return {"subject": f"flexemg {name}"} | _evaluate(train, [(emg, active)])
+
+
+GAIN_MARGINS = (0.2, 0.3, 0.4, 0.5)
+GAIN_PERSISTS = (10, 20)
+GAIN_EXITS = (1.0, 2.0, 3.0)
+GAINS = (3.0, 4.0)
+
+
+def _gain_stat(stats, emg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame: the 10-frame mean level (the gate) and the gain statistic of the last
+    GAIN_FRAMES frames (nan before)."""
+    w, g = SIGNAL_WINDOW_FRAMES, sensors.GAIN_FRAMES
+    c = np.cumsum(np.r_[np.zeros((1, emg.shape[1])), emg], axis=0)
+    level = np.full(len(emg), np.nan)
+    level[w - 1:] = ((c[w:] - c[:-w]) / w).mean(axis=1)
+    stat = np.full(len(emg), np.nan)
+    stat[g - 1:] = np.median(np.log(np.maximum((c[g:] - c[:-g]) / g, sensors._TINY_MV))
+                             - stats.emg_log_mean, axis=1)
+    return level, stat
+
+
+def _gain_rows(ranges, streams) -> dict:
+    """The emg_gain rule's false alarms and flagged shares over its grid."""
+    stats = ranges.signals
+    base = stats.gain_limit - sensors.GAIN_MARGIN  # the training windows' 99.9th percentile
+    cases = {"clean": 1.0} | {f"gain {x:g}": x for x in GAINS}
+    rows: dict = {}
+    peaks: dict = {}
+    for name, gain in cases.items():
+        per = [(_gain_stat(stats, gain * emg), active) for emg, active in streams]
+        if name == "clean":
+            # how far above the training percentile a clean stream stays for `persist`
+            # evaluated frames in a row (the margin a limit needs), per gate
+            for persist, fr in product(GAIN_PERSISTS, GRID_FROM):
+                top = -np.inf
+                for (level, stat), _ in per:
+                    ev = stat[np.isfinite(stat) & (level >= fr * ranges.emg_rest_level)]
+                    if len(ev) >= persist:
+                        run = np.lib.stride_tricks.sliding_window_view(ev, persist).min(axis=1)
+                        top = max(top, float(run.max()))
+                peaks[f"{persist}/{fr}"] = round(top - base, 3)
+        for margin, persist, ex, fr in product(GAIN_MARGINS, GAIN_PERSISTS, GAIN_EXITS,
+                                               GRID_FROM):
+            limit = base + margin
+            n_flag = n_act = 0
+            for (level, stat), active in per:
+                bad, above = False, 0
+                flags = np.zeros(len(level), bool)
+                for i in range(len(level)):
+                    if np.isfinite(stat[i]) and level[i] >= fr * ranges.emg_rest_level:
+                        above = above + 1 if stat[i] > limit else 0
+                        bad = (stat[i] > limit - ex) if bad else (
+                            above >= persist)
+                    flags[i] = bad
+                judged = active.copy()
+                judged[:int(np.flatnonzero(active)[0]) + 20] = False
+                n_flag += int(flags.sum()) if name == "clean" else int(flags[judged].sum())
+                n_act += int(judged.sum())
+            rows.setdefault(f"{margin}/{persist}/{ex}/{fr}", {})[name] = (
+                n_flag if name == "clean" else round(n_flag / max(n_act, 1), 4))
+    return {"clean_peak_above_percentile": peaks, "rows": rows}
+
+
+def _evaluate(train, streams) -> dict:
+    ranges = SensorRanges.of(train)
+    stats = ranges.signals
+    rng = np.random.default_rng(SEED)
+    moves = _moves(rng, stats.n_channels)
+    rows: dict = {}
+    percentiles: dict = {}
+    for name, move in moves.items():
+        per = []
+        for emg, active in streams:
+            if move is not None:
+                emg = move(emg)
+            level, dist = _distances(stats, emg)
+            per.append((level, dist, active))
+        percentiles[name] = {}
+        for fr in GRID_FROM:
+            ev = np.concatenate([d[(lv >= fr * ranges.emg_rest_level) & np.isfinite(d)]
+                                 for lv, d, _ in per])
+            percentiles[name][f"from {fr}"] = {
+                "share_evaluated": round(len(ev) / sum(len(d) for _, d, _ in per), 3),
+                "percentiles_1_25_50_75_99.9": [round(float(x), 3) for x in np.percentile(
+                    ev, [1, 25, 50, 75, 99.9])] if len(ev) else []}
+        for frames, q, ex, fr in product(GRID_FRAMES, GRID_QUANTILE, GRID_EXIT, GRID_FROM):
+            n_flag = n_act = 0
+            firsts = []
+            peak = 0.0
+            for lv, d, a in per:
+                f, p = _replay(lv, d, a, ranges.emg_rest_level, frames, q, ex, fr)
+                peak = max(peak, p)
+                start = int(np.flatnonzero(a)[0]) + 20
+                judged = a.copy()
+                judged[:start] = False
+                n_flag += int(f.sum()) if move is None else int(f[judged].sum())
+                n_act += int(judged.sum())
+                hit = np.flatnonzero(f)
+                firsts.append(int(hit[0]) - start + 20 if len(hit) else -1)
+            key = f"{frames}/{q}/{ex}/{fr}"
+            rows.setdefault(key, {})[name] = (
+                {"false_alarm_frames": n_flag, "peak": round(peak, 3)} if move is None else
+                {"flagged_share": round(n_flag / max(n_act, 1), 4),
+                 "first_flag_median": float(np.median(firsts))})
+    return {"rest_level": ranges.emg_rest_level, "shape_limit": stats.shape_limit,
+            "percentiles": percentiles, "rows": rows, "gain": _gain_rows(ranges, streams)}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--results", type=Path, default=_HERE / "results" / "placement_limits.json")
+    ap.add_argument("--jobs", type=int, default=2)
+    args = ap.parse_args(argv)
+    t0 = time.perf_counter()
+    profile = default_profile()
+    subjects = [f"S{i + 1}" for i in range(N_SUBJECTS)]
+    jobs = [delayed(_user)(profile, s) for s in subjects]
+    if _FLEX.is_dir():
+        jobs += [delayed(_flexemg)(n) for n in _FLEX_TEST]
+    users = Parallel(n_jobs=args.jobs)(jobs)
+    shipped = (f"{sensors.PLACEMENT_FRAMES}/{sensors.PLACEMENT_QUANTILE}/"
+               f"{sensors.PLACEMENT_EXIT}/{sensors.ACTIVITY_FROM_REST}")
+    shipped_gain = (f"{sensors.GAIN_MARGIN}/{sensors.GAIN_PERSIST}/{sensors.GAIN_EXIT}/"
+                    f"{sensors.ACTIVITY_FROM_REST}")
+    table = {}
+    for key in users[0]["rows"]:
+        row: dict = {"false_alarm_frames": 0}
+        moved: dict = {}
+        for u in users:
+            if u["subject"].startswith("flexemg"):
+                v = u["rows"][key]["clean"]["false_alarm_frames"]
+                row[u["subject"] + " clean flagged"] = v
+                row[u["subject"] + " clean peak"] = u["rows"][key]["clean"]["peak"]
+                if not u["subject"].endswith("Session3Test"):
+                    row["flexemg_false_alarm_frames"] = row.get(
+                        "flexemg_false_alarm_frames", 0) + v
+                    for name, m in u["rows"][key].items():
+                        if name != "clean":
+                            fm = row.setdefault("flexemg_flagged_share_min", {})
+                            fm[name] = min(fm.get(name, 1.0), m["flagged_share"])
+                continue
+            for name, v in u["rows"][key].items():
+                if name == "clean":
+                    row["false_alarm_frames"] += v["false_alarm_frames"]
+                    row["clean_peak"] = max(row.get("clean_peak", 0.0), v["peak"])
+                else:
+                    moved.setdefault(name, []).append(v["flagged_share"])
+        row["flagged_share_min"] = {n: min(v) for n, v in moved.items()}
+        row["shipped"] = key == shipped
+        table[key] = row
+    gain = {key: {u["subject"]: u["gain"]["rows"][key] for u in users}
+            for key in users[0]["gain"]["rows"]}
+    out = {"command": "python benchmarks/placement_limits.py " + " ".join(argv or sys.argv[1:]),
+           "commit": commit(), "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
+           "machine": machine(), "wall_s": round(time.perf_counter() - t0, 1), "seed": SEED,
+           "grid_key": "frames/quantile/exit/from_rest", "table": table,
+           "gain_key": "margin/persist/exit/from_rest", "gain": gain,
+           "shipped": {"placement": shipped, "gain": shipped_gain}, "users": users}
+    args.results.parent.mkdir(parents=True, exist_ok=True)
+    args.results.write_text(json.dumps(out, indent=1) + "\n")
+    for key, row in table.items():
+        worst = min(row["flagged_share_min"].values())
+        s3 = row.get("flexemg 001-Session3Test clean flagged", -1)
+        fpk = max(row.get(f"flexemg {n} clean peak", 0.0) for n in _FLEX_TEST[:2])
+        print(f"{key:>18}  false_alarms={row['false_alarm_frames']:5d}  "
+              f"peak={row['clean_peak']:.2f} flexemg_peak={fpk:.2f}  "
+              f"flexemg_s12={row.get('flexemg_false_alarm_frames', -1):5d}  "
+              f"flexemg_s3={s3:5d}  "
+              f"moved_min={worst:.3f}  flexemg_moved_min="
+              f"{min(row.get('flexemg_flagged_share_min', {'-': -1}).values()):.3f}  "
+              f"{'shipped' if row['shipped'] else ''}")
+    for key, per in gain.items():
+        twin = [v for k, v in per.items() if not k.startswith("flexemg")]
+        fa = sum(v["clean"] for v in twin)
+        ffa = sum(v["clean"] for k, v in per.items() if k.startswith("flexemg")
+                  and not k.endswith("Session3Test"))
+        if key.endswith("/1.0/0.5"):
+            continue
+        print(f"gain {key:>12}  false_alarms={fa:5d} flexemg_s12={ffa:5d}  " + "  ".join(
+            f"{g}: min {min(v[g] for v in twin):.3f}" for g in twin[0] if g != "clean")
+              + ("  shipped" if key == shipped_gain else ""))
+    print("gain: clean peak above the training percentile (persist/from_rest): " + "; ".join(
+        f"{u['subject']} {u['gain']['clean_peak_above_percentile']}" for u in users))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
