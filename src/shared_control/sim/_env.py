@@ -222,6 +222,7 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         self._arm_t0 = 0.0
         self._arm_dur = 0.0
         self._turn = (0.0, 0.0, 0.0, 0.0)  # from, to (rad), start time, duration (s)
+        self._hold: tuple[float, float, float, float] | None = None  # as _turn, hand's roll
         self._arm_dirty = True
         self._last_rel: np.ndarray | None = None
         self._reading = ForceReading("no_contact", 0.0, 0, False, 0.0)
@@ -279,7 +280,9 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         drive = self._drive
         if not (drive.dirty or drive.ramping or self._arm_dur > 0 or self._arm_dirty
                 or self._turn[3] > 0):
-            return  # ctrl already holds the targets
+            if self._hold is not None:
+                self.data.ctrl[self._turn_act] = self._turn_now()  # follows the roll
+            return  # ctrl already holds the other targets
         self._arm_dirty = False
         drive.advance(self.time_s)
         if self._arm_dur > 0:
@@ -296,10 +299,49 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
             self._turn = (self._turn[1], self._turn[1], self._turn[2], 0.0)
 
     def _turn_now(self) -> float:
+        if self._hold is not None:
+            # The turn that keeps the hand's roll (prosthesis roll + arm turn) where the user
+            # holds it, against the roll as it is at this step.
+            start, goal, t0, dur = self._hold
+            a = 1.0 if dur <= 0 else min(1.0, (self.time_s - t0) / dur)
+            net = start + a * (goal - start)
+            return float(np.clip(net - self.data.qpos[self._roll_q], -1.6, 1.6))
         start, goal, t0, dur = self._turn
         if dur <= 0:
             return goal
         return start + min(1.0, (self.time_s - t0) / dur) * (goal - start)
+
+    def hold_hand_roll(self, roll_rad: float = 0.0, duration_s: float = 0.5) -> None:
+        """Keep the hand's orientation about the forearm axis, whatever the prosthesis's roll.
+
+        From now on the user's arm turn follows the prosthesis's forearm roll at every physics
+        step, so that the hand's roll in space (forearm roll plus arm turn) moves from where it
+        is to ``roll_rad`` over ``duration_s`` and stays there, until :meth:`turn_arm` is
+        called or the episode is reset. A user carrying a mug of drink keeps it so while the
+        wrist turns. Limited by the arm turn's range (+-1.6 rad).
+
+        Parameters
+        ----------
+        roll_rad : float
+            The hand's roll to hold (rad, from the reset orientation; supination positive).
+        duration_s : float
+            Time to get there (s, linear interpolation; 0 at once).
+
+        Raises
+        ------
+        ValueError
+            ``roll_rad`` or ``duration_s`` is not a finite number, or ``duration_s`` < 0.
+        """
+        goal = float(check_number(roll_rad, "roll_rad"))
+        duration = float(check_number(duration_s, "duration_s", low=0.0))
+        now = float(self.data.qpos[self._roll_q] + self.data.qpos[self._turn_q])
+        self._hold = (now, goal, self.time_s, duration)
+        self._arm_dirty = True
+
+    @property
+    def holding_hand_roll(self) -> bool:
+        """Whether the user's arm keeps the hand's roll (:meth:`hold_hand_roll`)."""
+        return self._hold is not None
 
     def turn_arm(self, turn_rad: float, duration_s: float = 0.5) -> None:
         """Turn the user's arm about the forearm axis (not the prosthesis's roll).
@@ -320,6 +362,7 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         goal = float(np.clip(check_number(turn_rad, "turn_rad"), -1.6, 1.6))
         duration = float(check_number(duration_s, "duration_s", low=0.0))
         self._turn = (self._turn_now(), goal, self.time_s, duration)
+        self._hold = None  # a turn of its own ends a hold of the hand's roll
         self._arm_dirty = True
 
     @property

@@ -310,18 +310,17 @@ class UserArm:
             # Holding the hand level: the user's arm follows the prosthesis's roll (a frame
             # behind, as a user reacting to what they see).
             self._turn(-env.forearm_roll_rad, self.frame_s, True)
-        elif (self._kept_level and not self._level and self._steady[sub]
-              and hasattr(env, "turn_arm")
+        elif (self._kept_level and not self._level and not self._keep and self._steady[sub]
+              and hasattr(env, "hold_hand_roll")
               and hand_holds(env) and not getattr(env, "object_fixed", False)):
             # Holding the object with the forearm thumb up: the user keeps it as the hand
-            # took it (a mug upright), turning the arm against the roll the prosthesis is
-            # commanded to (a frame behind); a roll already there is undone over LEVEL_S.
-            goal = -env.forearm_roll_target_rad
-            if not self._keep:
-                self._keep = True
-                self._turn(goal, LEVEL_S)
-            elif not env.arm_turning:
-                self._turn(goal, self.frame_s)
+            # took it (a mug upright), the arm turning against the prosthesis's roll as it
+            # is, every physics step (following the commanded ramp instead, which the loaded
+            # roll lags by up to a second, turned the hand up to 1 rad and tipped the mug
+            # 55-60 degrees in level_cup); a roll already there is undone over LEVEL_S.
+            self._keep = True
+            env.hold_hand_roll(0.0, LEVEL_S)
+            self._turn_goal = float("nan")  # the next turn of the arm's own is sent
         if self._then is not None and self._then[0] == i:
             env.move_arm(**self._then[1])
             self._then = None

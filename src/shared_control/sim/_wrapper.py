@@ -55,6 +55,16 @@ class ClosedLoopEnv(gymnasium.Wrapper):
         """Turn the user's arm about the forearm axis (see :meth:`ShadowHandADLEnv.turn_arm`)."""
         self._sim.turn_arm(turn_rad, duration_s)
 
+    def hold_hand_roll(self, roll_rad: float = 0.0, duration_s: float = 0.5) -> None:
+        """Keep the hand's roll against the prosthesis's (see
+        :meth:`ShadowHandADLEnv.hold_hand_roll`)."""
+        self._sim.hold_hand_roll(roll_rad, duration_s)
+
+    @property
+    def holding_hand_roll(self) -> bool:
+        """Whether the user's arm keeps the hand's roll."""
+        return self._sim.holding_hand_roll
+
     @property
     def arm_turning(self) -> bool:
         """Whether a turn of the user's arm is under way."""
