@@ -215,9 +215,10 @@ def test_weighted_encoder_is_exact_at_the_extreme_levels(tiny_controller, host_l
     np.testing.assert_array_equal(got, want)
 
 
-@pytest.mark.parametrize("n_words", [1, 2, 3, 29, 30, 31, 32, 61, 256, 313])
+@pytest.mark.parametrize("n_words", [1, 2, 3, 7, 8, 9, 15, 16, 17, 31, 32, 61, 256, 313])
 def test_hamming_counts_every_bit(host_lib, n_words):
-    # the SWAR count folds its byte sums every 30 words and takes an odd last word alone
+    # the carry-save tree takes eight words at a time and the words after the last eight
+    # one by one
     import ctypes
 
     rng = np.random.default_rng(n_words)

@@ -122,8 +122,8 @@ def test_incremental_features_recount_differing_moving_stds(tiny_controller, hos
 
 def test_incremental_features_with_a_jerk_channel(tiny_controller, tiny_twin, held_out,
                                                   tmp_path):
-    """A sub-task classifier on raw + jerk (no moving std): its kept edge positions see the
-    window's own jerk of the first frame (0); the features stay the whole-window ones."""
+    """A sub-task classifier on raw + jerk (no moving std): the window's own jerk of its
+    first frame (0) against the stream's; the features stay the whole-window ones."""
     import copy
     import shutil
 

@@ -151,3 +151,19 @@ def test_export_refuses_trackers_it_does_not_run(tiny_controller, tmp_path, part
     setattr(ctl, part + "_", getattr(control, value)())
     with pytest.raises(ModelFormatError, match=value):
         export_controller(ctl, tmp_path / "x")
+
+
+def test_step_refuses_a_frame_of_the_wrong_shape(host_lib, held_out):
+    """``HostLibrary.step`` copies the frames into its buffers: a scalar or a frame of the
+    wrong length is an error, not a value broadcast over the channels."""
+    trial = held_out[0]
+    emg, acc = trial.emg[30], trial.acc[30]
+    host_lib.reset()
+    for bad in (1.0, emg[:-1], emg[None, :]):
+        with pytest.raises(ValueError, match="shape"):
+            host_lib.step(bad, acc, 0)
+    with pytest.raises(ValueError, match="shape"):
+        host_lib.step(emg, acc[:2], 0)
+    # a list and float32 values are frames too
+    rc, d = host_lib.step(list(emg), acc.astype(np.float32), 0)
+    assert rc == 0 and d.actuation >= 0

@@ -79,9 +79,13 @@ def state_bytes(s: dict) -> int:
         (8 * 3 * s["ACC_RING"], 8), (8 * 3 * s["ACC_RING"], 8),
         (8 * 2 * (s["ACC_RING"] + 1), 8),
         (4 * s["SPATIAL_RING"] * s["NW"], 4), (4 * s["N_NGRAMS"] * s["NW"], 4),
-        (4 * s["PLANES"] * s["NW"], 4), (4 * s["PLANES"] * s["NW"], 4), (4 * 2 * s["NW"], 4),
+        # the union of the bit-sliced counters and the MiniRocket block scratch
+        (max(8 * s["PLANES"] * s["NW"],
+             4 * (s["MAX_IN"] * (s["ACC_RING"] + 8 * s["MAX_DIL"] + s["ACC_RING"])
+                  + s["ACC_RING"])), 4),
+        (4 * 2 * s["NW"], 4),
         (4 * s["MAX_IN"] * s["ACC_RING"], 4), (4 * 9 * s["ACC_RING"], 4),
-        (4 * s["MAX_FEATURES"], 4), (4 * 9, 4),  # the streams' model, start, edges flag
+        (4 * s["MAX_FEATURES"], 4), (4 * 6, 4),  # the streams' model and start
         (4 * s["S0_RING"] * s["S0_FW"], 4), (4 * s["S1_RING"] * s["S1_FW"], 4),
         (4 * s["S2_RING"] * s["S2_FW"], 4),
         (2 * s["S0_F"], 2), (2 * s["S1_F"], 2), (2 * s["S2_F"], 2),

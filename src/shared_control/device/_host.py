@@ -110,6 +110,12 @@ class HostLibrary:
         self.state_bytes = int(lib.sc_state_bytes())
         self._state = ctypes.create_string_buffer(self.state_bytes)
         self.nw = int(s["NW"])
+        # step's frames go through these buffers: numpy's .ctypes of a new array costs
+        # more per call (about 1.7 us) than copying 59 values
+        self._emg = np.zeros(int(s["N_CH"]), dtype=np.float64)
+        self._acc = np.zeros(3, dtype=np.float64)
+        self._emg_p, self._acc_p = _P(self._emg.ctypes.data), _P(self._acc.ctypes.data)
+        self._step = lib.sc_step
         self.reset()
 
     # ----------------------------------------------------------------- stream
@@ -241,8 +247,21 @@ class HostLibrary:
         return (f if r >= 0 else None), r
 
     def step(self, emg, acc, force_state: int) -> tuple[int, Decision]:
-        """``sc_step``: its return code and the frame's :class:`Decision`."""
+        """``sc_step``: its return code and the frame's :class:`Decision`.
+
+        Raises
+        ------
+        ValueError
+            When ``emg`` or ``acc`` is not one frame (shapes ``(N_CH,)`` and ``(3,)``).
+        """
+        # the shape check first: a copy into the buffer would broadcast a scalar silently
+        if getattr(emg, "shape", None) != self._emg.shape:
+            emg = self._frame(emg, self._emg.shape[0])
+        if getattr(acc, "shape", None) != (3,):
+            acc = self._frame(acc, 3)
+        self._emg[:] = emg
+        self._acc[:] = acc
         out = Decision()
-        r = self.lib.sc_step(self._state, _ptr(self._frame(emg, self.scalars["N_CH"])),
-                             _ptr(self._frame(acc, 3)), int(force_state), ctypes.byref(out))
+        r = self._step(self._state, self._emg_p, self._acc_p, int(force_state),
+                       ctypes.byref(out))
         return int(r), out

@@ -271,6 +271,7 @@ def collect(controller) -> Tables:
         "ACC_ADL_MODEL": acc_adl, "MAX_SUB": max(len(s) for s in subtasks),
         "ACC_RING": max(r.window for r in rockets),
         "MAX_IN": max(r.n_in for r in rockets),
+        "MAX_DIL": max(int(np.max(r.dilations)) for r in rockets),
         "MAX_FEATURES": max(r.n_features for r in rockets),
         "MAX_OUTPUTS": max(max(r.n_out, len(r.cols)) for r in rockets),
     }
@@ -294,7 +295,9 @@ def collect(controller) -> Tables:
     t.scalars["PLANES"] = most.bit_length() + 1  # one more: the carry-save top carry
     # the weighted spatial encoder sums the levels by table: per dimension, which inputs
     # (channels, then the anchor) have the bit set, in blocks of WB_BITS inputs, each as
-    # its index into the frame's table of subset sums (block * 2^WB_BITS + the block's bits)
+    # its index into the frame's table of subset sums (block * 2^WB_BITS + the block's bits),
+    # two blocks' indices to a uint32 (low half first; index 0, the empty subset, pads): one
+    # load gives two indices
     weighted = clf.encoder == "weighted"
     wb = 10
     n_in = int(clf.n_channels_) + 1
@@ -308,9 +311,11 @@ def collect(controller) -> Tables:
         bits = np.concatenate([bits, np.zeros((nb * wb - n_in, bits.shape[1]), np.uint8)])
         weights = (1 << np.arange(wb)).astype(np.int64)
         idx = np.einsum("bki,k->ib", bits.reshape(nb, wb, -1).astype(np.int64), weights)
-        spatial_pattern = (idx + (np.arange(nb) << wb)).astype(np.uint16)  # (NW*32, nb)
+        idx = idx + (np.arange(nb) << wb)  # (NW*32, nb)
+        idx = np.concatenate([idx, np.zeros((idx.shape[0], nb % 2), np.int64)], axis=1)
+        spatial_pattern = (idx[:, 0::2] | (idx[:, 1::2] << 16)).astype(np.uint32)
     else:
-        spatial_pattern = np.zeros((1, 1), dtype=np.uint16)
+        spatial_pattern = np.zeros((1, 1), dtype=np.uint32)
     rc = _recall(layers.recall_model, adls, subtasks, dim)
     rdim = rc.pop("r_dim")
     t.scalars.update({"R_DIM": rdim, "R_NW": (rdim + 31) // 32,
@@ -441,12 +446,32 @@ def _session(controller, t: Tables) -> None:
     if len(floors) > 1:
         raise ModelFormatError(f"the EMG sub-task models use different floors {sorted(floors)}")
     emg_frames = int(plan.newest_frames) if floors else 0
+    sensors = plan.sensor_check.start(layers.sensor_ranges())
+    emg_floor = floors.pop() if floors else 1.0
+    # the EMG sub-task model in fixed point (integer multiply-adds on the Cortex-M4, where
+    # double is software): a frame's log level v (logf) is the integer trunc(v 2^S), its
+    # channel's sum over the newest frames fits int32 (S from the largest |log| a checked
+    # frame can give), and the discriminant's coefficients over the frame count are int32
+    # W = round(c 2^t / frames), t putting the largest of the class at 2^30; z = sum((F W) >> 16)
+    # 2^-(S + t - 16) + intercept. The truncation (2^-S) is below logf's own rounding.
+    emg_shift = 0
+    e_weight = np.zeros(e_coef.shape, np.int32)
+    e_unit = np.ones((n_adl, max_sub), f8)
+    if emg_frames:
+        top = min(float(sensors.emg_hi), float(np.finfo(np.float32).max))
+        bound = max(abs(np.log(emg_floor)), abs(np.log(top))) * (1 + 1e-6)
+        emg_shift = int(np.floor(np.log2((2.0 ** 31 - 1) / (emg_frames * bound))))
+        for a, c in np.ndindex(e_coef.shape[:2]):
+            w = e_coef[a, c] / emg_frames
+            wmax = float(np.abs(w).max())
+            t_ac = int(np.floor(np.log2(2.0 ** 30 / wmax))) if wmax > 0 else 0
+            e_weight[a, c] = np.round(w * 2.0 ** t_ac).astype(np.int32)
+            e_unit[a, c] = 2.0 ** -(emg_shift + t_ac - 16)
     window = int(t.scalars["WINDOW"])
     longest = max([emg_frames] + [r.window for r in t.rockets])
     if longest > window:
         raise ModelFormatError(f"a classifier reads {longest} frames, more than the "
                                f"controller's window of {window}")
-    sensors = plan.sensor_check.start(layers.sensor_ranges())
     rest = plan.rest_watch.start(plan.rest_level)
     pol = plan.policy
     watch = filt.watch
@@ -459,7 +484,7 @@ def _session(controller, t: Tables) -> None:
         "WATCH_FRAMES": 0 if watch is None else int(watch[0]),
         "WATCH_CONFIDENCE": 1.0 if watch is None else float(watch[1]),
         "EMG_FRAMES": emg_frames, "EMG_RING": max(emg_frames, 1),
-        "EMG_FLOOR": floors.pop() if floors else 1.0,
+        "EMG_FLOOR": emg_floor, "EMG_SCALE": float(2.0 ** emg_shift),
         "EMG_HI": float(sensors.emg_hi), "ACC_HI": float(sensors.acc_hi),
         "ACC_STEP": float(sensors.acc_step), "STUCK_FRAMES": int(sensors.stuck_frames),
         "REST_ON": int(rest is not None),
@@ -481,7 +506,8 @@ def _session(controller, t: Tables) -> None:
         "t_nticks": np.asarray(n_ticks, np.int16), "t_initial": initial, "t_cprior": cprior,
         "t_rprior": rprior, "t_weights": weights, "t_force": force, "t_own": own,
         "t_held": held, "t_hazard": hazard, "t_move": move, "t_letgo": letgo,
-        "t_armed_on": armed_on, "e_ncls": e_ncls, "e_cols": e_cols, "e_coef": e_coef,
-        "e_icpt": e_icpt, "e_prior": e_prior, "p_opening": opening, "p_release": release,
+        "t_armed_on": armed_on, "e_ncls": e_ncls, "e_cols": e_cols, "e_weight": e_weight,
+        "e_unit": e_unit, "e_icpt": e_icpt, "e_prior": e_prior, "p_opening": opening,
+        "p_release": release,
     })
 

@@ -23,31 +23,48 @@ static int32_t popcount32(uint32_t v)
     return (int32_t)((v * 0x01010101u) >> 24);
 }
 
-/* The Cortex-M4 has no popcount instruction: bit counts in SWAR steps, where two words'
- * 2-bit counts share one 4-bit step and byte counts add up over up to 30 words (each byte
- * holds at most 8 x 30 = 240) before they are folded into the distance. */
+/* A carry-save adder of three words: per bit, h gets the carry and l the sum bit. */
+#define SC_CSA(h, l, a, b, c)                                                              \
+    do {                                                                                   \
+        const uint32_t u_ = (a) ^ (b), c_ = (c);                                           \
+        h = ((a) & (b)) | (u_ & c_);                                                       \
+        l = u_ ^ c_;                                                                       \
+    } while (0)
+#define SC_X(i) (a[w + (i)] ^ b[w + (i)])
+
+/* The Cortex-M4 has no popcount instruction: the bits of eight words at a time go through
+ * a tree of carry-save adders (Harley and Seal) into words of weight 1, 2, 4 and 8, so that
+ * only the weight-8 word of each eight is counted (SWAR steps) and the others once at the
+ * end: about nine instructions a word instead of fifteen. */
 int32_t sc_hamming(const uint32_t *a, const uint32_t *b, int32_t n_words)
 {
-    const uint32_t m1 = 0x55555555u, m2 = 0x33333333u, m4 = 0x0F0F0F0Fu;
-    int32_t d = 0, w = 0;
-    while (w + 1 < n_words) {
-        uint32_t bytes = 0u;
-        const int32_t end = w + 30 < n_words ? w + 30 : n_words - (n_words - w) % 2;
-        for (; w < end; w += 2) {
-            uint32_t x = a[w] ^ b[w], y = a[w + 1] ^ b[w + 1];
-            x = x - ((x >> 1) & m1);
-            y = y - ((y >> 1) & m1);
-            x = ((x & m2) + ((x >> 2) & m2)) + ((y & m2) + ((y >> 2) & m2));  /* nibbles <= 8 */
-            bytes += (x & m4) + ((x >> 4) & m4);                            /* bytes <= 16 */
-        }
-        bytes = (bytes & 0x00FF00FFu) + ((bytes >> 8) & 0x00FF00FFu);  /* halves <= 480 */
-        d += (int32_t)((bytes & 0xFFFFu) + (bytes >> 16));
+    uint32_t ones = 0u, twos = 0u, fours = 0u, eights, t2a, t2b, t4a, t4b;
+    int32_t d = 0, w;
+    for (w = 0; w + 8 <= n_words; w += 8) {
+        SC_CSA(t2a, ones, ones, SC_X(0), SC_X(1));
+        SC_CSA(t2b, ones, ones, SC_X(2), SC_X(3));
+        SC_CSA(t4a, twos, twos, t2a, t2b);
+        SC_CSA(t2a, ones, ones, SC_X(4), SC_X(5));
+        SC_CSA(t2b, ones, ones, SC_X(6), SC_X(7));
+        SC_CSA(t4b, twos, twos, t2a, t2b);
+        SC_CSA(eights, fours, fours, t4a, t4b);
+        d += popcount32(eights);
     }
-    if (w < n_words) d += popcount32(a[w] ^ b[w]);
+    d = 8 * d + 4 * popcount32(fours) + 2 * popcount32(twos) + popcount32(ones);
+    for (; w < n_words; ++w) d += popcount32(SC_X(0));
     return d;
 }
+#undef SC_X
 
 int32_t sc_state_bytes(void) { return (int32_t)sizeof(sc_state); }
+
+#if SC_N_NGRAMS <= 255
+/* A nibble's bits as four bytes of 0 or 1 (bit k in byte k of memory, whatever the
+ * machine's byte order: the counts are added through the same byte layout). */
+static const uint8_t sc_nibble_bytes[16][4] = {
+    {0,0,0,0},{1,0,0,0},{0,1,0,0},{1,1,0,0},{0,0,1,0},{1,0,1,0},{0,1,1,0},{1,1,1,0},
+    {0,0,0,1},{1,0,0,1},{0,1,0,1},{1,1,0,1},{0,0,1,1},{1,0,1,1},{0,1,1,1},{1,1,1,1}};
+#endif
 
 /* ------------------------------------------------------------------ HDC encoding */
 
@@ -78,7 +95,7 @@ static int32_t level_of(double v, double low, double inv_span, int32_t top)
  * of rows); planes_finish resolves the buffers into a plain binary count. */
 static void planes_clear(sc_state *s)
 {
-    memset(s->planes, 0, sizeof s->planes);
+    memset(s->u.hv.planes, 0, sizeof s->u.hv.planes);
     memset(s->full, 0, sizeof s->full);
 }
 
@@ -87,25 +104,25 @@ static void planes_push_at(sc_state *s, const uint32_t *x, int32_t k)
     int32_t w;
     uint32_t *cy = s->tmp[1];
     if (!s->full[k]) {
-        memcpy(s->buf[k], x, sizeof(uint32_t) * SC_NW);
+        memcpy(s->u.hv.buf[k], x, sizeof(uint32_t) * SC_NW);
         s->full[k] = 1;
         return;
     }
     for (w = 0; w < SC_NW; ++w) {
-        uint32_t a = s->planes[k][w], b = s->buf[k][w], c = x[w], t = a ^ b;
-        s->planes[k][w] = t ^ c;
+        uint32_t a = s->u.hv.planes[k][w], b = s->u.hv.buf[k][w], c = x[w], t = a ^ b;
+        s->u.hv.planes[k][w] = t ^ c;
         cy[w] = (a & b) | (c & t);
     }
     s->full[k] = 0;
     for (++k; k < SC_PLANES; ++k) {
         if (!s->full[k]) {
-            memcpy(s->buf[k], cy, sizeof(uint32_t) * SC_NW);
+            memcpy(s->u.hv.buf[k], cy, sizeof(uint32_t) * SC_NW);
             s->full[k] = 1;
             return;
         }
         for (w = 0; w < SC_NW; ++w) {
-            uint32_t a = s->planes[k][w], b = s->buf[k][w], c = cy[w], t = a ^ b;
-            s->planes[k][w] = t ^ c;
+            uint32_t a = s->u.hv.planes[k][w], b = s->u.hv.buf[k][w], c = cy[w], t = a ^ b;
+            s->u.hv.planes[k][w] = t ^ c;
             cy[w] = (a & b) | (c & t);
         }
         s->full[k] = 0;
@@ -127,13 +144,13 @@ static void planes_finish(sc_state *s)
     memset(cy, 0, sizeof(uint32_t) * SC_NW);
     for (k = 0; k < SC_PLANES; ++k) {
         for (w = 0; w < SC_NW; ++w) {
-            uint32_t a = s->planes[k][w], c = cy[w];
+            uint32_t a = s->u.hv.planes[k][w], c = cy[w];
             if (s->full[k]) {
-                uint32_t b = s->buf[k][w], t = a ^ b;
-                s->planes[k][w] = t ^ c;
+                uint32_t b = s->u.hv.buf[k][w], t = a ^ b;
+                s->u.hv.planes[k][w] = t ^ c;
                 cy[w] = (a & b) | (c & t);
             } else {
-                s->planes[k][w] = a ^ c;
+                s->u.hv.planes[k][w] = a ^ c;
                 cy[w] = a & c;
             }
         }
@@ -148,7 +165,7 @@ static void planes_threshold(sc_state *s, int32_t total, const uint32_t *tie, ui
     for (w = 0; w < SC_NW; ++w) {
         uint32_t gt = 0u, eq = 0xFFFFFFFFu;
         for (p = SC_PLANES - 1; p >= 0; --p) {
-            uint32_t pw = s->planes[p][w];
+            uint32_t pw = s->u.hv.planes[p][w];
             if ((k >> p) & 1) eq &= pw;
             else { gt |= eq & pw; eq &= ~pw; }
         }
@@ -158,19 +175,22 @@ static void planes_threshold(sc_state *s, int32_t total, const uint32_t *tie, ui
 }
 
 #if SC_ENCODER == 0
-#define SC_WB_AT(b) ((b) < SC_WB_BLOCKS ? (int32_t)t[pat[(b) < SC_WB_BLOCKS ? (b) : 0]] : 0)
+#define SC_WB_PAIRS ((SC_WB_BLOCKS + 1) / 2)
+/* the sum of the two blocks' subset sums that pattern word b indexes (index 0 pads: 0) */
+#define SC_WB_AT(b) ((b) < SC_WB_PAIRS ? (int32_t)t[pat[(b) < SC_WB_PAIRS ? (b) : 0] & 0xFFFFu] \
+                                         + (int32_t)t[pat[(b) < SC_WB_PAIRS ? (b) : 0] >> 16] : 0)
 /* The weighted spatial vector: per dimension the sum S of the levels of the channels whose
  * vector has the bit set (and the anchor's weight where its vector has), thresholded as
  * Python's bundle (2 S > total, the tie vector where 2 S == total). The sums are exact
  * integers, so any order gives them: per block of SC_WB_BITS inputs the frame's subset sums
- * (s->wsum), then per dimension one look-up per block (sc_spatial_pattern: the index of the
- * dimension's bits of the block's inputs in s->wsum). */
+ * (s->wsum), then per dimension one look-up per block (sc_spatial_pattern: the indices of
+ * the dimension's bits of two blocks' inputs in s->wsum, one uint32 per pair). */
 void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
 {
     int32_t j, b, k, w, i, total = 0;
     const int32_t top = SC_N_LEVELS - 1;
     int32_t q[SC_WB_BLOCKS * SC_WB_BITS];
-    const uint16_t *pat = sc_spatial_pattern[0];
+    const uint32_t *pat = sc_spatial_pattern[0];
     const sc_wsum_t *t = s->wsum;
     for (j = 0; j < SC_WB_BLOCKS * SC_WB_BITS; ++j) q[j] = 0;
     for (j = 0; j < SC_N_CH; ++j) {
@@ -191,19 +211,19 @@ void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
         }
     }
     for (w = 0; w < SC_NW; ++w) {
-        uint32_t gt = 0u, eq = 0u;
-        for (i = 0; i < 32; ++i, pat += SC_WB_BLOCKS) {
-            /* the first eight blocks written out (the compiler keeps the ones that exist) */
-            int32_t sum = SC_WB_AT(0) + SC_WB_AT(1) + SC_WB_AT(2) + SC_WB_AT(3) + SC_WB_AT(4)
-                          + SC_WB_AT(5) + SC_WB_AT(6) + SC_WB_AT(7), d;
-            for (b = 8; b < SC_WB_BLOCKS; ++b) sum += t[pat[b]];
-            /* d = total - 2 S: the bit is set where d < 0 (its sign bit, shifted in from the
-             * top so that dimension i ends in bit i), the tie decides where d == 0 */
-            d = total - 2 * sum;
+        uint32_t gt = 0u, tie = sc_spatial_tie[w];
+        for (i = 0; i < 32; ++i, pat += SC_WB_PAIRS, tie >>= 1) {
+            /* the first four pairs written out (the compiler keeps the ones that exist) */
+            int32_t sum = SC_WB_AT(0) + SC_WB_AT(1) + SC_WB_AT(2) + SC_WB_AT(3), d;
+            for (b = 4; b < SC_WB_PAIRS; ++b)
+                sum += (int32_t)t[pat[b] & 0xFFFFu] + (int32_t)t[pat[b] >> 16];
+            /* the bit is set where 2 S > total, or 2 S == total and the tie bit is: where
+             * d = total - tie - 2 S < 0 (its sign bit, shifted in from the top so that
+             * dimension i ends in bit i) */
+            d = total - (int32_t)(tie & 1u) - 2 * sum;
             gt = (gt >> 1) | ((uint32_t)d & 0x80000000u);
-            if (d == 0) eq |= 1u << i;
         }
-        out[w] = gt | (eq & sc_spatial_tie[w]);
+        out[w] = gt;
     }
     if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
 }
@@ -264,15 +284,33 @@ int sc_emg_push(sc_state *s, const double *emg)
     g = k % SC_N_NGRAMS;
     ngram_of(s, k, SC_NGRAM, s->tmp[0]);
     for (w = 0; w < SC_NW; ++w) {
-        uint32_t xn = s->tmp[0][w], ch = xn ^ (k >= SC_N_NGRAMS ? s->grams[g][w] : 0u);
+        uint32_t xn = s->tmp[0][w], old = k >= SC_N_NGRAMS ? s->grams[g][w] : 0u;
+        uint32_t up = xn & ~old, dn = old & ~xn;  /* the counts that go up, and down, by one */
         sc_count_t *c = s->counts + (w << 5);
-        /* only the bits that differ move a count (about half of them): one per set bit */
-        if (w == SC_NW - 1 && (SC_DIM & 31)) ch &= (1u << (SC_DIM & 31)) - 1u;
-        while (ch) {
-            b = __builtin_ctz(ch);
-            ch &= ch - 1u;
+        if (w == SC_NW - 1 && (SC_DIM & 31)) {
+            up &= (1u << (SC_DIM & 31)) - 1u;
+            dn &= (1u << (SC_DIM & 31)) - 1u;
+        }
+#if SC_N_NGRAMS <= 255
+        /* four byte counts at once, a nibble of up and dn spread to one 0/1 per byte: no
+         * byte carries into the next (a count is at most SC_N_NGRAMS - 1 before it goes up)
+         * or borrows (one that goes down counts the n-gram leaving) */
+        for (b = 0; b < 32; b += 4, up >>= 4, dn >>= 4) {
+            uint32_t cw, inc, dec;
+            memcpy(&cw, c + b, 4);
+            memcpy(&inc, sc_nibble_bytes[up & 15u], 4);
+            memcpy(&dec, sc_nibble_bytes[dn & 15u], 4);
+            cw = cw + inc - dec;
+            memcpy(c + b, &cw, 4);
+        }
+#else
+        up |= dn;  /* the bits that differ: one count moves per set bit */
+        while (up) {
+            b = __builtin_ctz(up);
+            up &= up - 1u;
             c[b] = (sc_count_t)((xn >> b) & 1u ? c[b] + 1 : c[b] - 1);
         }
+#endif
     }
     memcpy(s->grams[g], s->tmp[0], sizeof(uint32_t) * SC_NW);
     return SC_OK;
@@ -515,35 +553,91 @@ static void counts_to_features(sc_state *s, const sc_rocket_model *m, int32_t n,
     }
 }
 
+/* The window's derived channels s->x (n frames) times 3, padded with 0 for the taps of
+ * dilations up to SC_MAX_DIL beyond either end (what prep_window gives such a tap). */
+#define SC_XPAD (4 * SC_MAX_DIL)
+static void block_prep(sc_state *s, const sc_rocket_model *m, int32_t n)
+{
+    int32_t ch, t;
+    for (ch = 0; ch < m->n_in; ++ch) {
+        float *x3 = s->u.mr.x3[ch];
+        for (t = 0; t < SC_XPAD; ++t) x3[t] = x3[SC_XPAD + n + t] = 0.0f;
+        for (t = 0; t < n; ++t) x3[SC_XPAD + t] = 3.0f * s->x[ch][t];
+    }
+}
+
+/* Adds to s->fixed, for every kernel of dilation j, how many of the positions pa <= p < pb
+ * in its range [lo, hi) have an output above each of its biases. The outputs are those of
+ * prep_window and conv_of, the same additions in the same order, but a kernel at a time
+ * over the block of positions (so that the compiler can compute positions side by side);
+ * needs block_prep. cs, fs: each kernel's first combination index and feature. */
+static void block_counts(sc_state *s, const sc_rocket_model *m, int32_t j, int32_t n,
+                         int32_t pa, int32_t pb, const int32_t *cs, const int32_t *fs,
+                         const int32_t *lo, const int32_t *hi)
+{
+    const int32_t d = m->dil[j], nf = m->nfpd[j];
+    const int32_t *ncpc = m->ncpc + j * 84;
+    float *out = s->u.mr.out;
+    int32_t ch, p, g, kk, f;
+    if (pa >= pb) return;
+    for (ch = 0; ch < m->n_in; ++ch) {  /* alpha, as prep_window */
+        const float *x = s->x[ch];
+        float *al = s->u.mr.alpha[ch];
+        for (p = pa; p < pb; ++p) {
+            float a = -x[p];
+            for (g = 4; g >= 1; --g) if (p - g * d >= 0) a = a + -x[p - g * d];
+            for (g = 1; g <= 4; ++g) if (p + g * d < n) a = a + -x[p + g * d];
+            al[p] = a;
+        }
+    }
+    for (kk = 0; kk < 84; ++kk) {
+        const int32_t a = pa > lo[kk] ? pa : lo[kk], b = pb < hi[kk] ? pb : hi[kk];
+        const int32_t o0 = SC_XPAD + (sc_kernel_idx[kk][0] - 4) * d;
+        const int32_t o1 = SC_XPAD + (sc_kernel_idx[kk][1] - 4) * d;
+        const int32_t o2 = SC_XPAD + (sc_kernel_idx[kk][2] - 4) * d;
+        const int32_t *chs = m->cidx + cs[kk];
+        if (a >= b) continue;
+        for (ch = 0; ch < ncpc[kk]; ++ch) {
+            const float *al = s->u.mr.alpha[chs[ch]], *x3 = s->u.mr.x3[chs[ch]];
+            if (ch == 0)
+                for (p = a; p < b; ++p) out[p] = ((al[p] + x3[p + o0]) + x3[p + o1]) + x3[p + o2];
+            else
+                for (p = a; p < b; ++p)
+                    out[p] = out[p] + (((al[p] + x3[p + o0]) + x3[p + o1]) + x3[p + o2]);
+        }
+        for (f = fs[kk]; f < fs[kk] + nf; ++f) {
+            const float bias = m->bias[f];
+            int32_t c = 0;
+            for (p = a; p < b; ++p) c += out[p] > bias;
+            s->fixed[f] += c;
+        }
+    }
+}
+
 /* MiniRocket features of one window into s->fixed (and `features`, when given): every
  * position of every (dilation, kernel), its output compared with the kernel's biases. */
 static void rocket_features(sc_state *s, const sc_rocket_model *m, const double *win,
                             int32_t n, float *features)
 {
-    int32_t j, k, p, comb = 0, cstart = 0, fstart = 0;
-    int32_t cs[84];
-    sc_taps tp;
+    int32_t j, k, comb = 0, cstart = 0, fstart = 0;
+    int32_t cs[84], fs[84], lo[84], hi[84];
     derive(s, m, win, n);
+    block_prep(s, m, n);
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j];
         for (k = 0; k < 84; ++k) {
+            /* aeon pads every other (dilation, kernel): the others count the positions
+             * whose taps all lie inside the window */
+            const int32_t p1 = ((j % 2) + k) % 2;
             int32_t f;
             cs[k] = cstart;
+            fs[k] = fstart + k * nf;
+            lo[k] = p1 == 0 ? 0 : 4 * d;
+            hi[k] = p1 == 0 ? n : n - 4 * d;
             cstart += m->ncpc[comb + k];
             for (f = 0; f < nf; ++f) s->fixed[fstart + k * nf + f] = 0;
         }
-        for (p = 0; p < n; ++p) {
-            prep_window(s, m, p, d, n, &tp);
-            for (k = 0; k < 84; ++k) {
-                /* aeon pads every other (dilation, kernel): the others count the positions
-                 * whose taps all lie inside the window */
-                int32_t f, f0 = fstart + k * nf, p1 = ((j % 2) + k) % 2;
-                float cv;
-                if (p1 == 1 && (p < 4 * d || p >= n - 4 * d)) continue;
-                cv = conv_of(&tp, m->cidx + cs[k], m->ncpc[comb + k], k);
-                for (f = f0; f < f0 + nf; ++f) s->fixed[f] += cv > m->bias[f];
-            }
-        }
+        block_counts(s, m, j, n, 0, n, cs, fs, lo, hi);
         comb += 84;
         fstart += 84 * nf;
     }
@@ -555,13 +649,15 @@ static void rocket_features(sc_state *s, const sc_rocket_model *m, const double 
 static void rocket_scores(const sc_state *s, const sc_rocket_model *m, double *z)
 {
     int32_t o, k;
-    for (o = 0; o < m->n_out; ++o) {
-        int64_t acc = m->offset[o];
-        const int32_t *w = m->weight + o;
-        for (k = 0; k < m->n_feat; ++k)
-            acc += ((int64_t)s->fixed[k] * (int64_t)w[k * m->n_out]) >> 16;
-        z[o] = (double)acc * m->unit;
+    int64_t acc[SC_MAX_OUTPUTS];
+    const int32_t *w = m->weight;
+    for (o = 0; o < m->n_out; ++o) acc[o] = m->offset[o];
+    /* feature by feature: the weights in their order in memory (integer sums: any order) */
+    for (k = 0; k < m->n_feat; ++k, w += m->n_out) {
+        const int64_t f = s->fixed[k];
+        for (o = 0; o < m->n_out; ++o) acc[o] += (f * (int64_t)w[o]) >> 16;
     }
+    for (o = 0; o < m->n_out; ++o) z[o] = (double)acc[o] * m->unit;
 }
 
 int sc_rocket_window(sc_state *s, int32_t model, const double *win, int32_t n,
@@ -785,10 +881,7 @@ static void derive_newest(sc_state *s)
 /* The three streams: the current ADL's sub-task and recent-motion classifiers, and the
  * accelerometer ADL classifier. Each keeps, for every position whose kernels lie inside its
  * window and clear of the window-local derived frames, the comparison bits (one per feature,
- * by the position's centre frame) and their sums over the newest window. For a model
- * without moving std, the padded kernels' positions near either end of the window (edge
- * dilations: below) are kept too, in the same rows: such a position's output changes only
- * when the window's end or start passes one of its taps. */
+ * by the position's centre frame) and their sums over the newest window. */
 static uint32_t *slot_bits(sc_state *s, int32_t k)
 {
     return k == 0 ? s->bits0 : k == 1 ? s->bits1 : s->bits2;
@@ -801,11 +894,6 @@ static uint16_t *slot_cnt(sc_state *s, int32_t k)
 
 static const int32_t sc_slot_fw[3] = {SC_S0_FW, SC_S1_FW, SC_S2_FW};
 
-/* Smallest dilation whose edges the stream keeps: at dilation d a push moves 8 edge
- * positions and a query would compute 8d, so at d = 1 keeping them only moves the work
- * from the query frames to every frame. */
-#define SC_EDGE_MIN_DIL 2
-
 static int has_group(const sc_rocket_model *m, int32_t code)
 {
     int32_t g;
@@ -813,91 +901,8 @@ static int has_group(const sc_rocket_model *m, int32_t code)
     return 0;
 }
 
-/* Whether dilation j's edge positions are kept: the model has no moving std (whose window
- * values differ from the stream's in the last place), the dilation is large enough, and the
- * window has cached positions between its two edges. */
-static int edge_dil(const sc_rocket_model *m, int32_t j, int32_t L, int mstd)
-{
-    const int32_t d = m->dil[j];
-    return !mstd && d >= SC_EDGE_MIN_DIL && m->window - 1 >= 8 * d + L;
-}
-
-/* Taps of the position centred on stream frame c in the window of frames s0 .. T, from the
- * stream's values: a tap outside the window is padding (0), the jerk of frame s0 is the
- * window's own 0. The same values and order as prep_window of that window (for the raw
- * and jerk channels the stream's values are the window's, bit for bit). */
-static void prep_edge(const sc_state *s, const sc_rocket_model *m, int32_t c, int32_t d,
-                      int32_t s0, int32_t T, sc_taps *tp)
-{
-    int32_t ch, g;
-    for (ch = 0; ch < m->n_in; ++ch) {
-        const int32_t col = zr_col(m, ch), jerk = m->groups[ch / m->n_axes] == 2;
-        float v[9], a;
-        int in[9];
-        for (g = 0; g < 9; ++g) {
-            const int32_t t = c + (g - 4) * d;
-            in[g] = t >= s0 && t <= T;
-            v[g] = !in[g] || (jerk && t == s0) ? 0.0f : s->zr[t % SC_ACC_RING][col];
-        }
-        a = -v[4];
-        for (g = 4; g >= 1; --g) if (in[4 - g]) a = a + -v[4 - g];
-        for (g = 1; g <= 4; ++g) if (in[4 + g]) a = a + -v[4 + g];
-        tp->alpha[ch] = a;
-        for (g = 0; g < 9; ++g) tp->g3[ch][g] = in[g] ? 3.0f * v[g] : 0.0f;
-    }
-}
-
-/* The padded kernels' bits of dilation j at the edge position centred on frame c (window
- * s0 .. T) into c's row and the sums; `sub`: take the row's previous bits out first. cs and
- * fs: each kernel's first combination index and feature. */
-static void edge_set(sc_state *s, const sc_rocket_model *m, int32_t k, int32_t j, int32_t c,
-                     int32_t s0, int32_t T, int sub, const int32_t *cs, const int32_t *fs)
-{
-    const int32_t nf = m->nfpd[j], fw = sc_slot_fw[k];
-    const int32_t *ncpc = m->ncpc + j * 84;
-    uint32_t *row = slot_bits(s, k) + (c % m->window) * fw;
-    uint16_t *cnt = slot_cnt(s, k);
-    int32_t kk, f;
-    sc_taps tp;
-    prep_edge(s, m, c, m->dil[j], s0, T, &tp);
-    for (kk = j % 2; kk < 84; kk += 2) {  /* the padded kernels */
-        const float cv = conv_of(&tp, m->cidx + cs[kk], ncpc[kk], kk);
-        for (f = fs[kk]; f < fs[kk] + nf; ++f) {
-            const uint32_t w = row[f >> 5], bit = cv > m->bias[f];
-            if (sub) cnt[f] = (uint16_t)(cnt[f] - ((w >> (f & 31)) & 1u));
-            row[f >> 5] = (w & ~(1u << (f & 31))) | (bit << (f & 31));
-            cnt[f] = (uint16_t)(cnt[f] + bit);
-        }
-    }
-}
-
-/* The padded kernels' bits of dilation j in c's row out of the sums (c left the window). */
-static void edge_drop(sc_state *s, const sc_rocket_model *m, int32_t k, int32_t j, int32_t c,
-                      const int32_t *fs)
-{
-    const int32_t nf = m->nfpd[j], fw = sc_slot_fw[k];
-    const uint32_t *row = slot_bits(s, k) + (c % m->window) * fw;
-    uint16_t *cnt = slot_cnt(s, k);
-    int32_t kk, f;
-    for (kk = j % 2; kk < 84; kk += 2)
-        for (f = fs[kk]; f < fs[kk] + nf; ++f)
-            cnt[f] = (uint16_t)(cnt[f] - ((row[f >> 5] >> (f & 31)) & 1u));
-}
-
-/* Whether left-edge position p (0 <= p < 4d) sees other taps than p + 1 did a frame before:
- * the taps inside the window are those at or after -(p / d) d, and with a jerk channel the
- * tap on the window's first frame (p % d == 0) reads the window's own 0. p = 4d - 1 comes
- * from the cached range or the window-local frames, so it is always new. */
-static int left_moves(int32_t p, int32_t d, int jerk)
-{
-    if (p == 4 * d - 1 || (p + 1) % d == 0) return 1;
-    return jerk && (p % d == 0 || (p + 1) % d == 0);
-}
-
 /* Fold the newest frame into slot k: the position it completes comes in, the one that
- * leaves the window's cached range goes out; once the edges are kept (slot_edges), the edge
- * positions whose taps in the window changed are computed again and the one that left the
- * window goes out. */
+ * leaves the window's cached range goes out. */
 static void slot_push(sc_state *s, int32_t k)
 {
     const int32_t mi = s->slot_model[k], T = s->n_acc - 1;
@@ -905,33 +910,16 @@ static void slot_push(sc_state *s, int32_t k)
     uint32_t *bits = slot_bits(s, k);
     uint16_t *cnt = slot_cnt(s, k);
     int32_t n, L, rel, j, kk, comb = 0, cstart = 0, fstart = 0, fw = sc_slot_fw[k];
-    int32_t cs[84], fs[84];
-    int jerk, kept;
     sc_taps tp;
     if (mi < 0) return;
     m = &sc_rockets[mi];
     n = m->window;
     L = left_frames(m);
-    jerk = has_group(m, 2);
-    kept = s->slot_edges[k] && !has_group(m, 1);
     rel = T - s->slot_start[k];
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j], c = T - 4 * d, c_old = T - n + 4 * d + L;
-        const int32_t s0 = T - n + 1;
         const int in = n - 1 >= 8 * d + L && c - 4 * d - s->slot_start[k] >= L;
         const int out = n - 1 >= 8 * d + L && rel >= n;
-        const int edges = kept && edge_dil(m, j, L, 0);
-        int32_t q, p;
-        if (edges) {
-            for (kk = 0, q = cstart, p = fstart; kk < 84; ++kk) {
-                cs[kk] = q;
-                fs[kk] = p;
-                q += m->ncpc[comb + kk];
-                p += nf;
-            }
-            /* c leaves the right edge: its edge bits out before its full ones come in */
-            edge_drop(s, m, k, j, c, fs);
-        }
         if (in) prep_stream(s, m, c, d, &tp);
         for (kk = 0; kk < 84; ++kk, ++comb) {
             const int32_t nc = m->ncpc[comb];
@@ -953,36 +941,103 @@ static void slot_push(sc_state *s, int32_t k)
             cstart += nc;
             fstart += nf;
         }
-        if (!edges) continue;
-        /* the frame that left the window (its row is the newest frame's: first out) */
-        edge_drop(s, m, k, j, T - n, fs);
-        for (q = 0; q < 4 * d; q += d) edge_set(s, m, k, j, T - q, s0, T, q != 0, cs, fs);
-        for (p = 0; p < 4 * d; ++p)
-            if (left_moves(p, d, jerk)) edge_set(s, m, k, j, s0 + p, s0, T, p != 4 * d - 1, cs, fs);
     }
 }
 
-/* Slot k starts over on model mi with the newest `frames` frames already pushed (the edges
- * are kept from the first query of a full window on). */
+/* The bits of slot k's cached positions of dilation j centred on stream frames c0 .. c1
+ * into their rows, and their sums: what slot_push's incoming positions give, from the
+ * stream's values and the same additions in the same order, but a kernel at a time over the
+ * run of positions (as block_counts). Every tap of these positions is a stream frame still
+ * in the ring. */
+static void block_fill(sc_state *s, const sc_rocket_model *m, int32_t k, int32_t j,
+                       int32_t c0, int32_t c1, const int32_t *cs, const int32_t *fs)
+{
+    const int32_t d = m->dil[j], nf = m->nfpd[j], n = m->window, fw = sc_slot_fw[k];
+    const int32_t np = c1 - c0 + 1, len = np + 8 * d, base = c0 - 4 * d;
+    const int32_t *ncpc = m->ncpc + j * 84;
+    uint32_t *bits = slot_bits(s, k);
+    uint16_t *cnt = slot_cnt(s, k);
+    float *out = s->u.mr.out;
+    int32_t ch, p, g, t, kk, f;
+    if (np <= 0) return;
+    for (ch = 0; ch < m->n_in; ++ch) {
+        const int32_t col = zr_col(m, ch);
+        float *x3 = s->u.mr.x3[ch], *al = s->u.mr.alpha[ch];
+        for (t = 0; t < len; ++t) out[t] = s->zr[(base + t) % SC_ACC_RING][col];
+        for (p = 0; p < np; ++p) {  /* alpha, as prep_stream */
+            const float *v = out + p + 4 * d;
+            float a = -v[0];
+            for (g = 4; g >= 1; --g) a = a + -v[-g * d];
+            for (g = 1; g <= 4; ++g) a = a + -v[g * d];
+            al[p] = a;
+        }
+        for (t = 0; t < len; ++t) x3[t] = 3.0f * out[t];
+    }
+    for (kk = 0; kk < 84; ++kk) {
+        const int32_t o0 = sc_kernel_idx[kk][0] * d, o1 = sc_kernel_idx[kk][1] * d;
+        const int32_t o2 = sc_kernel_idx[kk][2] * d;
+        const int32_t *chs = m->cidx + cs[kk];
+        for (ch = 0; ch < ncpc[kk]; ++ch) {
+            const float *al = s->u.mr.alpha[chs[ch]], *x3 = s->u.mr.x3[chs[ch]];
+            if (ch == 0)
+                for (p = 0; p < np; ++p) out[p] = ((al[p] + x3[p + o0]) + x3[p + o1]) + x3[p + o2];
+            else
+                for (p = 0; p < np; ++p)
+                    out[p] = out[p] + (((al[p] + x3[p + o0]) + x3[p + o1]) + x3[p + o2]);
+        }
+        for (f = fs[kk]; f < fs[kk] + nf; ++f) {
+            const float bias = m->bias[f];
+            const uint32_t w = (uint32_t)f >> 5, mask = 1u << (f & 31);
+            int32_t c = 0, r = c0 % n;
+            for (p = 0; p < np; ++p, r = r + 1 == n ? 0 : r + 1) {
+                uint32_t *row = bits + r * fw + w;
+                if (out[p] > bias) {
+                    *row |= mask;
+                    c += 1;
+                } else {
+                    *row &= ~mask;
+                }
+            }
+            cnt[f] = (uint16_t)(cnt[f] + c);
+        }
+    }
+}
+
+/* Slot k starts over on model mi with the newest `frames` frames already pushed: the cached
+ * positions that those frames' pushes would have brought in and left in the window. */
 static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
 {
-    const int32_t newest = s->n_acc;
+    const int32_t newest = s->n_acc, T = newest - 1;
+    const sc_rocket_model *m;
+    int32_t j, kk, n, L, first, comb = 0, cstart = 0, fstart = 0;
+    int32_t cs[84], fs[84];
     s->slot_model[k] = mi;
     s->slot_start[k] = newest - frames;
-    s->slot_edges[k] = 0;
     memset(slot_cnt(s, k), 0, k == 0 ? sizeof s->cnt0 : k == 1 ? sizeof s->cnt1
                                                                 : sizeof s->cnt2);
-    if (mi < 0) return;
-    for (s->n_acc = s->slot_start[k] + 1; s->n_acc <= newest; ++s->n_acc) slot_push(s, k);
-    s->n_acc = newest;
+    if (mi < 0 || frames <= 0) return;
+    m = &sc_rockets[mi];
+    n = m->window;
+    L = left_frames(m);
+    first = s->slot_start[k] > T - n + 1 ? s->slot_start[k] : T - n + 1;
+    for (j = 0; j < m->n_dil; ++j) {
+        const int32_t d = m->dil[j];
+        for (kk = 0; kk < 84; ++kk, ++comb) {
+            cs[kk] = cstart;
+            fs[kk] = fstart;
+            cstart += m->ncpc[comb];
+            fstart += m->nfpd[j];
+        }
+        if (n - 1 >= 8 * d + L) block_fill(s, m, k, j, first + 4 * d + L, T - 4 * d, cs, fs);
+    }
 }
 
 /* Features of slot k's newest window into s->fixed (F of F 2^-30) and `features`: the cached
- * sums, plus the positions the cache does not hold, computed from the window's own derived
- * channels; a cached position that sees a frame whose window value differs from the
- * stream's (a last-place difference of the moving std) is recounted. The first query of a
- * full window puts the edge positions of the edge dilations into the cache. Bit-identical
- * to rocket_features of the same window. */
+ * sums, plus the positions the cache does not hold (the padded kernels near both ends of the
+ * window, and the window-local frames), computed from the window's own derived channels; a
+ * cached position that sees a frame whose window value differs from the stream's (a
+ * last-place difference of the moving std) is recounted. Bit-identical to rocket_features
+ * of the same window. */
 static int slot_features(sc_state *s, int32_t k, float *features)
 {
     const int32_t mi = s->slot_model[k];
@@ -992,17 +1047,16 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     int32_t n, L, s0, j, kk, p, t, ch, comb = 0, cstart = 0, fstart = 0, any = 0,
             fw = sc_slot_fw[k];
     int32_t cs[84], fs[84], lo[84], hi[84];
-    int mstd;
     sc_taps tp;
     if (mi < 0) return SC_E_RANGE;
     m = &sc_rockets[mi];
     n = m->window;
     if (s->n_acc - s->slot_start[k] < n) return SC_E_NOT_READY;
     L = left_frames(m);
-    mstd = has_group(m, 1);
     s0 = s->n_acc - n;
     rocket_gather(s, m);
     derive(s, m, s->win, n);
+    block_prep(s, m, n);
     for (t = 0; t < n; ++t) {
         s->dirty[t] = 0;
         if (t < L) continue;
@@ -1010,36 +1064,15 @@ static int slot_features(sc_state *s, int32_t k, float *features)
             if (s->x[ch][t] != s->zr[(s0 + t) % SC_ACC_RING][zr_col(m, ch)]) s->dirty[t] = 1;
         any |= s->dirty[t];
     }
-    if (any && !mstd) {
-        /* never met (raw and jerk are the stream's values bit for bit); the kept edges
-         * assume it, so a window that broke it is counted whole */
+    if (any && !has_group(m, 1)) {
+        /* never met (raw and jerk are the stream's values bit for bit); were it, the
+         * window is counted whole */
         rocket_features(s, m, s->win, n, features);
         return SC_OK;
-    }
-    if (!s->slot_edges[k]) {
-        for (j = 0; j < m->n_dil; ++j) {
-            const int32_t d = m->dil[j];
-            for (kk = 0; kk < 84; ++kk, ++comb) {
-                cs[kk] = cstart;
-                fs[kk] = fstart;
-                cstart += m->ncpc[comb];
-                fstart += m->nfpd[j];
-            }
-            if (edge_dil(m, j, L, mstd))
-                for (p = 0; p < 4 * d; ++p) {
-                    edge_set(s, m, k, j, s0 + p, s0, s0 + n - 1, 0, cs, fs);
-                    edge_set(s, m, k, j, s0 + n - 1 - p, s0, s0 + n - 1, 0, cs, fs);
-                }
-        }
-        s->slot_edges[k] = 1;
-        comb = cstart = fstart = 0;
     }
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j], a0 = 4 * d + L, a1 = n - 4 * d;
         const int inter = n - 1 >= 8 * d + L;
-        /* kept edges: only the window-local frames' positions are left to compute */
-        const int edges = edge_dil(m, j, L, mstd);
-        const int32_t p_lo = edges ? 4 * d : 0, p_hi = edges ? a0 : n;
         for (kk = 0; kk < 84; ++kk, ++comb) {
             int32_t f, p1 = ((j % 2) + kk) % 2;
             cs[kk] = cstart;
@@ -1050,27 +1083,28 @@ static int slot_features(sc_state *s, int32_t k, float *features)
             cstart += m->ncpc[comb];
             fstart += nf;
         }
-        for (p = p_lo; p < p_hi; ++p) {
-            const int cached = inter && p >= a0 && p < a1;
+        if (!inter) {
+            block_counts(s, m, j, n, 0, n, cs, fs, lo, hi);
+            continue;
+        }
+        block_counts(s, m, j, n, 0, a0, cs, fs, lo, hi);
+        block_counts(s, m, j, n, a1, n, cs, fs, lo, hi);
+        if (!any) continue;
+        /* a cached position that sees a frame whose moving std the window computes
+         * differently: its bits again, less the kept ones */
+        for (p = a0; p < a1; ++p) {
             int seen_dirty = 0, g;
-            if (cached) {
-                if (!any) { p = a1 - 1; continue; }  /* the whole cached range */
-                for (g = -4; g <= 4; ++g) seen_dirty |= s->dirty[p + g * d];
-                if (!seen_dirty) continue;
-            }
+            for (g = -4; g <= 4; ++g) seen_dirty |= s->dirty[p + g * d];
+            if (!seen_dirty) continue;
             prep_window(s, m, p, d, n, &tp);
             for (kk = 0; kk < 84; ++kk) {
                 const int32_t cb = j * 84 + kk;
                 float cv;
                 int32_t f;
-                if (p < lo[kk] || p >= hi[kk]) continue;
                 cv = conv_of(&tp, m->cidx + cs[kk], m->ncpc[cb], kk);
-                for (f = fs[kk]; f < fs[kk] + nf; ++f) {
-                    int32_t bit = cv > m->bias[f];
-                    if (cached)
-                        bit -= (int32_t)((bits[((s0 + p) % n) * fw + (f >> 5)] >> (f & 31)) & 1u);
-                    s->fixed[f] += bit;
-                }
+                for (f = fs[kk]; f < fs[kk] + nf; ++f)
+                    s->fixed[f] += (int32_t)(cv > m->bias[f])
+                        - (int32_t)((bits[((s0 + p) % n) * fw + (f >> 5)] >> (f & 31)) & 1u);
             }
         }
     }
@@ -1310,23 +1344,26 @@ static float pow_f(double x, double e)
     return powf((float)x, (float)e);
 }
 
-/* The EMG sub-task model's scaled likelihood of the newest frames (1 where it has no class). */
+/* The EMG sub-task model's scaled likelihood of the newest frames (1 where it has no class).
+ * The discriminant in fixed point (see docs/device.md, Numeric formats): per channel the
+ * sum of the frames' trunc(log level 2^S), times the int32 weights (coefficient / frames),
+ * summed in int64 as rocket_scores; then the intercept and the softmax in double. */
 static void emg_likelihood(const sc_state *s, double *out)
 {
     const int32_t a = s->adl, nc = sc_e_ncls[a], k = SC_EMG_RING;
-    double f[SC_N_CH], z[SC_MAX_SUB];
-    int32_t c, ch, i;
-    /* double: the discriminant's terms cancel (float moves the confidences by ~3e-4) */
+    const float scale = (float)SC_EMG_SCALE;
+    double z[SC_MAX_SUB];
+    int32_t f[SC_N_CH], c, ch, i;
     for (ch = 0; ch < SC_N_CH; ++ch) {
-        double m = 0.0;
-        for (i = 0; i < k; ++i)  /* oldest first */
-            m += (double)s->newest[(s->n_pushed + i) % k][ch];
-        f[ch] = m / (double)k;
+        int32_t m = 0;
+        for (i = 0; i < k; ++i) m += (int32_t)(s->newest[i][ch] * scale);  /* exact: v 2^S */
+        f[ch] = m;
     }
     for (c = 0; c < nc; ++c) {
-        double v = 0.0;
-        for (ch = 0; ch < SC_N_CH; ++ch) v += f[ch] * sc_e_coef[a][c][ch];
-        z[c] = v + sc_e_icpt[a][c];
+        const int32_t *w = sc_e_weight[a][c];
+        int64_t acc = 0;
+        for (ch = 0; ch < SC_N_CH; ++ch) acc += ((int64_t)f[ch] * (int64_t)w[ch]) >> 16;
+        z[c] = (double)acc * sc_e_unit[a][c] + sc_e_icpt[a][c];
     }
     np_softmax(z, nc);
     for (i = 0; i < sc_n_subtasks[a]; ++i) out[i] = 1.0;

@@ -60,15 +60,23 @@ typedef struct {
     double cum[2][SC_ACC_RING + 1];
     uint32_t spatial[SC_SPATIAL_RING][SC_NW];      /* the newest spatial vectors, frame f in slot f % ring */
     uint32_t grams[SC_N_NGRAMS][SC_NW];            /* the n-grams of the ADL window (ring) */
-    uint32_t planes[SC_PLANES][SC_NW];
-    uint32_t buf[SC_PLANES][SC_NW];
+    union {  /* two scratches never in use at once */
+        struct {  /* the bit-sliced counters of a bundle */
+            uint32_t planes[SC_PLANES][SC_NW];
+            uint32_t buf[SC_PLANES][SC_NW];
+        } hv;
+        struct {  /* MiniRocket outputs of a run of positions (a query, a refill) */
+            float x3[SC_MAX_IN][SC_ACC_RING + 8 * SC_MAX_DIL];  /* 3 x of the taps, 0 beyond */
+            float alpha[SC_MAX_IN][SC_ACC_RING];
+            float out[SC_ACC_RING];
+        } mr;
+    } u;
     uint32_t tmp[2][SC_NW];
     float x[SC_MAX_IN][SC_ACC_RING];               /* a window's derived channels */
     float zr[SC_ACC_RING][9];                      /* the stream's: raw, moving std, jerk of each axis */
     int32_t fixed[SC_MAX_FEATURES];
     /* the three MiniRocket streams: sub-task, recent motion (the current ADL's), ADL */
     int32_t slot_model[3], slot_start[3];
-    int32_t slot_edges[3];  /* 1: the cache also holds the padded kernels' edge positions */
     uint32_t bits0[SC_S0_RING * SC_S0_FW];         /* per cached position: its comparison bits */
     uint32_t bits1[SC_S1_RING * SC_S1_FW];
     uint32_t bits2[SC_S2_RING * SC_S2_FW];
