@@ -150,8 +150,11 @@ def test_a_sustained_fault_is_flagged_within_one_second(tiny_controller, held_ou
         share = _share(late, reasons)
         assert share >= 0.95, (name, trial.adl, share)
         if reasons == {"dead_channel"}:
-            # degraded, not stopped: the warning rides on decisions that still act
+            # degraded, not stopped: the warning rides on decisions that still act, and the
+            # array checks read the live channels only (a dead one says nothing of placement)
             assert not all(d.safe for d in late), (name, trial.adl)
+            assert not any({"emg_placement", "emg_gain"} & set(d.reasons)
+                           for d in ds), (name, trial.adl)
         else:
             assert all(d.safe for d in late if reasons & set(d.reasons)), (name, trial.adl)
 

@@ -715,6 +715,7 @@ class _SensorRun:
         self._placement = np.zeros(PLACEMENT_FRAMES)
         self._n_placement = 0
         self._placement_bad = False
+        self._live_key: bytes | None = None
         # emg_gain: consecutive evaluated frames above the limit, and the verdict
         self._gain_above = 0
         self._gain_bad = False
@@ -784,7 +785,7 @@ class _SensorRun:
             if self._pattern_bad:
                 out.append("emg_pattern")
             if st.shapes is not None and mean.mean() >= self.activity_from:
-                self._observe_placement(level)
+                self._observe_placement(level, dead if n_dead else None)
         # a moved array stays moved through rests and other faults: flagged until the
         # evaluated windows say otherwise
         if self._placement_bad:
@@ -806,12 +807,31 @@ class _SensorRun:
         else:
             self._gain_bad = self._gain_above >= GAIN_PERSIST
 
-    def _observe_placement(self, level: np.ndarray) -> None:
-        """Add the window's shape distance over its limit; update ``emg_placement``."""
-        x = _shape(level)
-        d2 = float(x @ x) + self._shape_r2 - 2.0 * (self._shape_ref @ x.astype(np.float32))
+    def _observe_placement(self, level: np.ndarray, dead: np.ndarray | None = None) -> None:
+        """Add the window's shape distance over its limit; update ``emg_placement``.
+
+        With ``dead`` channels (dropped from the encoding), the shapes are compared over the
+        live channels only, each centred on them: a dead channel is no evidence of where the
+        array sits."""
+        if dead is None:
+            x = _shape(level)
+            d2 = float(x @ x) + self._shape_r2 - 2.0 * (self._shape_ref @ x.astype(np.float32))
+            scale = self._shape_scale
+        else:
+            live = ~dead
+            key = live.tobytes()
+            if self._live_key != key:  # the live references' norms, kept while dead stays
+                ref = self._shape_ref[:, live]
+                r64 = ref.astype(np.float64)
+                m = r64.mean(axis=1)
+                self._live_key = key
+                self._live_ref = ref
+                self._live_r2 = (r64 * r64).sum(axis=1) - live.sum() * m * m
+            x = level[live] - level[live].mean()
+            d2 = float(x @ x) + self._live_r2 - 2.0 * (self._live_ref @ x.astype(np.float32))
+            scale = 1.0 / (self.stats.shape_limit * math.sqrt(int(live.sum())))
         self._placement[self._n_placement % PLACEMENT_FRAMES] = (
-            math.sqrt(max(float(d2.min()), 0.0)) * self._shape_scale)
+            math.sqrt(max(float(d2.min()), 0.0)) * scale)
         self._n_placement += 1
         if self._n_placement < PLACEMENT_FRAMES:
             return
