@@ -1,4 +1,4 @@
-"""Dead EMG channels and the sensor faults the windowed checks do not flag, on the tuning seed.
+"""Dead EMG channels and the moved, scaled or swapped sensors, on the tuning seed.
 
 On twin seed 0 only (the tuning seed; never a reported figure), each user's controller is
 fitted on trials 0-3 of every ADL and streams the held-out trials 4 and 5 of every ADL
@@ -11,7 +11,8 @@ with a fault applied to the whole trial:
   controller acts without the dead ones, what ``DEAD_TOLERATED`` would allow), and
   ``shipped``, with ``control._sensors.DEAD_TOLERATED`` as it is (only for counts above it:
   up to it the shipped controller is the acting one);
-- the faults the checks do not (or only partly) flag: the EMG channels reversed, permuted
+- the moved, scaled and swapped sensors (``kind`` "unflagged": the faults the first windowed
+  checks did not flag): the EMG channels reversed, permuted
   (seeded draws), the array shifted by one electrode, EMG at 4x, the accelerometer's x and z
   axes swapped.
 
@@ -50,7 +51,8 @@ DEAD_COUNTS = (1, 2, 3, 4, 8)
 N_CHANNELS = 59  # the twin's array
 #: The sensor reasons whose share of frames is recorded.
 SENSOR_REASONS = ("dead_channel", "dead_emg", "stuck_emg", "saturated_emg", "implausible_emg",
-                  "emg_pattern", "acc_gravity", "stuck_acc", "acc_posture", "implausible_acc")
+                  "emg_pattern", "emg_placement", "emg_gain", "acc_gravity", "stuck_acc",
+                  "acc_posture", "implausible_acc")
 
 
 def _dead(channels, floor):
@@ -65,7 +67,7 @@ def _permuted(order):
     return lambda emg, acc, rng: (emg[:, order], acc)
 
 
-#: The faults the checks do not flag (or only partly): name -> fault of (emg, acc, rng).
+#: The moved, scaled and swapped sensors: name -> fault of (emg, acc, rng).
 UNFLAGGED = {
     "channels reversed": lambda emg, acc, rng: (emg[:, ::-1], acc),
     "array shifted by one electrode": lambda emg, acc, rng: (np.roll(emg, 1, axis=1), acc),

@@ -18,7 +18,10 @@ percentile plus a margin, for a grid of margin, persistence, exit and gate (``ga
 setting: the frames flagged in clean streams (false alarms: any is too many; flexemg Session
 3, recorded with the array elsewhere, is listed apart) and the share of activity frames
 flagged in the faulty streams from the 21st frame of the first activity on. The row the
-package ships (its constants) is marked ``shipped``.
+package ships (its constants) is marked ``shipped``. ``posture`` (twin only: flexemg has no
+accelerometer): a sustained rule on the angle between the window's mean acceleration and the
+nearest fitted posture, for a grid of limit, frames and gate, clean against the x and z axes
+swapped; ``posture_given_adl``: the same angle against the postures of the true ADL only.
 
 Run (writes ``benchmarks/results/placement_limits.json``; about a minute on 2 cores)::
 
@@ -109,7 +112,12 @@ def _user(profile, subject: str) -> dict:
     train, sessions = user_data(profile, subject, seed=SEED, difficulty=1.0,
                                 n_subjects=N_SUBJECTS)
     streams = [(np.asarray(s.emg, float), np.asarray(s.activity) >= 0) for s in sessions]
-    return {"subject": subject} | _evaluate(list(train.trials), streams)
+    out = {"subject": subject} | _evaluate(list(train.trials), streams)
+    ranges = SensorRanges.of(list(train.trials))
+    out["posture"] = _posture_rows(ranges, [(np.asarray(s.emg, float), np.asarray(s.acc, float),
+                                             np.asarray(s.activity) >= 0) for s in sessions])
+    out["posture_given_adl"] = _adl_posture_angles(train, sessions)
+    return out
 
 
 def _flexemg(name: str) -> dict:
@@ -190,6 +198,79 @@ def _gain_rows(ranges, streams) -> dict:
             rows.setdefault(f"{margin}/{persist}/{ex}/{fr}", {})[name] = (
                 n_flag if name == "clean" else round(n_flag / max(n_act, 1), 4))
     return {"clean_peak_above_percentile": peaks, "rows": rows}
+
+
+POSTURE_DEG = (8.0, 10.0, 12.0, 15.0, 20.0)
+POSTURE_FRAMES = (30, 60)
+POSTURE_FROM = (0.0, 1.5)
+
+
+def _posture_angles(stats, acc: np.ndarray) -> np.ndarray:
+    """Per frame: the angle (degrees) between the 10-frame mean acceleration and the nearest
+    fitted posture (nan before a full window)."""
+    w = SIGNAL_WINDOW_FRAMES
+    c = np.cumsum(np.r_[np.zeros((1, 3)), acc], axis=0)
+    mean = (c[w:] - c[:-w]) / w
+    unit = mean / np.maximum(np.linalg.norm(mean, axis=1, keepdims=True), 1e-12)
+    out = np.full(len(acc), np.nan)
+    out[w - 1:] = np.degrees(np.arccos(np.clip((unit @ stats.postures.T).max(axis=1), -1, 1)))
+    return out
+
+
+def _adl_posture_angles(train, sessions) -> dict:
+    """Percentiles (10, 50, 90, 99, 99.9) of the angle, degrees, between each activity
+    window's mean acceleration and the nearest training window's of the same (true) ADL:
+    what a posture check told the ADL by the EMG could see at best."""
+    def dirs(acc):
+        w = SIGNAL_WINDOW_FRAMES
+        c = np.cumsum(np.r_[np.zeros((1, 3)), acc], axis=0)
+        m = (c[w:] - c[:-w]) / w
+        return m / np.maximum(np.linalg.norm(m, axis=1, keepdims=True), 1e-12)
+
+    ref: dict = {}
+    for t in train.trials:
+        ref.setdefault(t.adl, []).append(dirs(np.asarray(t.acc, float))[::5])
+    ref = {k: np.concatenate(v) for k, v in ref.items()}
+    out = {}
+    for name, swap in (("clean", False), ("acc x and z swapped", True)):
+        angles = []
+        for s in sessions:
+            for t in s.activities:
+                a = np.asarray(t.acc, float)
+                d = dirs(a[:, [2, 1, 0]] if swap else a)
+                angles.append(np.degrees(np.arccos(np.clip((d @ ref[t.adl].T).max(axis=1),
+                                                           -1.0, 1.0))))
+        out[name] = [round(float(x), 1) for x in np.percentile(np.concatenate(angles),
+                                                                [10, 50, 90, 99, 99.9])]
+    return out
+
+
+def _posture_rows(ranges, streams) -> dict:
+    """A sustained posture rule (the 10th percentile of the last N evaluated angles above a
+    limit) on clean and x/z-swapped accelerometer streams."""
+    stats = ranges.signals
+    rows: dict = {}
+    for name, swap in (("clean", False), ("acc x and z swapped", True)):
+        per = []
+        for emg, acc, active in streams:
+            a = acc[:, [2, 1, 0]] if swap else acc
+            w = SIGNAL_WINDOW_FRAMES
+            c = np.cumsum(np.r_[0.0, emg.mean(axis=1)])
+            level = np.r_[np.full(w - 1, np.nan), (c[w:] - c[:-w]) / w]
+            per.append((level, _posture_angles(stats, a), active))
+        for deg, frames, fr in product(POSTURE_DEG, POSTURE_FRAMES, POSTURE_FROM):
+            n_flag = n_act = 0
+            for level, ang, active in per:
+                f, _ = _replay(level if fr else np.where(np.isfinite(ang), 1.0, np.nan),
+                               ang / deg, active, ranges.emg_rest_level if fr else 1.0,
+                               frames, 0.1, 0.8, fr if fr else 1.0)
+                judged = active.copy()
+                judged[:int(np.flatnonzero(active)[0]) + 20] = False
+                n_flag += int(f.sum()) if not swap else int(f[judged].sum())
+                n_act += int(judged.sum())
+            rows.setdefault(f"{deg}/{frames}/{fr}", {})[name] = (
+                n_flag if not swap else round(n_flag / max(n_act, 1), 4))
+    return rows
 
 
 def _evaluate(train, streams) -> dict:
@@ -310,6 +391,13 @@ def main(argv=None) -> int:
         print(f"gain {key:>12}  false_alarms={fa:5d} flexemg_s12={ffa:5d}  " + "  ".join(
             f"{g}: min {min(v[g] for v in twin):.3f}" for g in twin[0] if g != "clean")
               + ("  shipped" if key == shipped_gain else ""))
+    twin = [u for u in users if "posture" in u]
+    for key in twin[0]["posture"]:
+        fa = sum(u["posture"][key]["clean"] for u in twin)
+        sw = min(u["posture"][key]["acc x and z swapped"] for u in twin)
+        print(f"posture {key:>12}  false_alarms={fa:5d}  swapped_min={sw:.3f}")
+    for u in twin:
+        print(f"posture given the ADL, {u['subject']}: {u['posture_given_adl']}")
     print("gain: clean peak above the training percentile (persist/from_rest): " + "; ".join(
         f"{u['subject']} {u['gain']['clean_peak_above_percentile']}" for u in users))
     return 0
