@@ -3,7 +3,8 @@
 Plays the twin's trials 0-1 of every ADL (``generate(default_profile(), n_subjects=1,
 n_trials=2, seed=0)``) whole with ``OracleController`` (the profile's actuation of the true
 sub-task and the simulated force state) at placement seeds 0-2, and counts per ADL the strict
-successes, the lenient ones and which placement checks failed (``EpisodeResult.place_checks``).
+successes, the lenient ones, which placement checks failed (``EpisodeResult.place_checks``)
+and each episode's ``place_error_m`` (m; None where no placement distance applies).
 
 Run (writes ``benchmarks/results/oracle_strict.json``)::
 
@@ -37,7 +38,7 @@ def main() -> None:
     try:
         for t in generate(profile, n_subjects=1, n_trials=2, seed=0).trials:
             row = table.setdefault(t.adl, {"episodes": 0, "strict": 0, "lenient": 0,
-                                           "failed_checks": Counter()})
+                                           "failed_checks": Counter(), "place_error_m": []})
             for seed in (0, 1, 2):
                 r = run_episode(env, OracleController(profile, t), t, profile=profile,
                                 seed=seed)
@@ -46,6 +47,8 @@ def main() -> None:
                 row["lenient"] += bool(r.success)
                 row["failed_checks"].update(k for k, ok in (r.place_checks or {}).items()
                                             if not ok)
+                # Per episode (trial, seed), as run: how far the object ended from its spot.
+                row["place_error_m"].append(r.place_error_m)
     finally:
         env.close()
     print(f"{'ADL':16s} {'episodes':>8s} {'strict':>6s} {'lenient':>7s}  failed checks")

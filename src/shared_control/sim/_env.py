@@ -190,6 +190,16 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         self._is_hand_geom[scene.hand_geoms] = True
         self._base_friction = m.geom_friction.copy()
         self._base_contype = m.geom_contype.copy()
+        # The objects' table pairs with rolling friction (the brush): plain until the object is
+        # first lifted (rolling friction at the end of the standing brush's handle changed how
+        # the closing fingers tipped it into the grasp), then rolling, so that it lies still.
+        self._base_pair_dim = m.pair_dim.copy()
+        self._rolling_pairs = {
+            n: np.array([i for i in range(m.npair)
+                         if (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_PAIR, i) or ""
+                             ).startswith(f"{n}:table") and m.pair_dim[i] == 6], dtype=np.int64)
+            for n in scene.object_names}
+        self._rolling_on = False
         self._base_conaffinity = m.geom_conaffinity.copy()
         self._grasp_sites = {n: m.site(f"{n}:grasp").id for n in scene.object_names}
         self._grasp_site = self._grasp_sites["jar"]
@@ -425,6 +435,10 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
         # Parked objects neither collide nor fall (gravity-compensated, contacts off): the physics
         # then only pays for the object in use.
         m.geom_contype[:] = self._base_contype
+        m.pair_dim[:] = self._base_pair_dim
+        for rows in self._rolling_pairs.values():
+            m.pair_dim[rows] = 3
+        self._rolling_on = False
         m.geom_conaffinity[:] = self._base_conaffinity
         for name in self.scene.object_names:
             active = obj != "none" and name == self._object
@@ -696,6 +710,10 @@ class ShadowHandADLEnv(ContactSensing, gymnasium.Env):
             mujoco.mj_step(m, d)
         self._catch()
         self._observe_contacts()
+        if not self._rolling_on and self._lifted_since is not None:
+            rows = self._rolling_pairs[self._object]
+            m.pair_dim[rows] = self._base_pair_dim[rows]
+            self._rolling_on = True
         obs, info = self._obs(), self._info()
         height = info["object_height_m"]
         reward = 1.0 if (info["lifted"] and info["force_state"] == "gripping") else 0.0

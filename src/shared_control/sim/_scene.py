@@ -109,6 +109,12 @@ class ObjectSpec:
         Whether the user carries the object as the hand took it, their own arm turning
         against the prosthesis's forearm roll while the forearm should be thumb up (a mug,
         which holds a drink; see :class:`shared_control.sim.UserArm`).
+    table_rolling_m : tuple of float
+        Per geom, the rolling friction of its contacts with the table (m: the lever arm of
+        the normal force that resists rolling); a geom given 0 keeps the table's plain
+        contact, and an empty tuple leaves all of them so. For a part rounder than the object
+        it stands for (the toothbrush's capsule handle, where a real handle is flat), so that
+        the object does not roll away once laid down.
     """
 
     name: str
@@ -123,6 +129,7 @@ class ObjectSpec:
     unmodelled_parts: tuple[str, ...] = ()
     placed_upright: bool = False
     kept_level: bool = False
+    table_rolling_m: tuple[float, ...] = ()
 
 
 def _geom(kind: str, size, pos, mass: float, rgba) -> dict:
@@ -232,6 +239,10 @@ OBJECTS: dict[str, ObjectSpec] = {
             grasp_x_m=0.03,
             near_face_m=0.014,
             description="toothbrush stand-in (built-up handle, capsule r 14 mm, on a small foot)",
+            # A real handle is flat and lies still; the round capsule, laid down, rolled on
+            # the table for seconds (up to 40 cm, off the edge). The foot too: lying, the
+            # brush rests on its rim, which rolls like a wheel.
+            table_rolling_m=(0.005, 0.005),
         ),
     )
 }
@@ -470,10 +481,30 @@ def build_scene(objects: tuple[str, ...] | None = None) -> SceneModel:
                           priority=1)
         body.add_site(name=f"{name}:grasp", pos=[0, 0, o.grasp_height_m], size=[0.004, 0, 0],
                       group=3)
+        if any(o.table_rolling_m):
+            _add_table_pairs(spec, name, o.table_rolling_m)
     if "bulb" in names:
         _add_socket(spec)
     model = spec.compile()
     return _index(model, names, park)
+
+
+def _add_table_pairs(spec: mujoco.MjSpec, name: str, rolling_m: tuple[float, ...]) -> None:
+    """Object-table contacts with rolling friction: explicit pairs in place of the default ones.
+
+    The table's priority gives its contacts with the object the table's condim (3: no rolling
+    friction). Explicit pairs keep the table's sliding friction, add torsional (5 mm) and
+    rolling friction to the geoms given some (condim 6) and leave the object's contacts with
+    the hand as they are; a geom given 0 gets the table's plain contact (condim 3). The
+    object's contacts with the world body (table and floor) are excluded; one that falls off
+    the table ends the episode anyway (``terminated``).
+    """
+    spec.add_exclude(bodyname1="world", bodyname2=name)
+    for g, roll in enumerate(rolling_m):
+        pair = spec.add_pair(name=f"{name}:table{g}", geomname1="table",
+                             geomname2=f"{name}:g{g}")
+        pair.condim = 6 if roll > 0 else 3
+        pair.friction = [TABLE_FRICTION, TABLE_FRICTION, 0.005, roll or 0.0001, roll or 0.0001]
 
 
 #: Drawn size of the socket's fitting around the bulb's base (m): radius, half-height.
