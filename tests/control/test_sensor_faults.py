@@ -370,8 +370,9 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
     sessions 1 and 2 (measured 3 of 3,000, rest frames, ``implausible_emg``), and
     ``emg_placement`` or ``emg_gain`` on none of them (nor ``emg_gain`` on Session 3); on
     Session 3, recorded with the array elsewhere on the arm, ``emg_placement`` on most of the
-    active frames (measured 70%): rightly, the Session 1 model is right on only 32.4% of Session
-    3 (``s1_to_s3`` in benchmarks/results/flexemg.json; 97.8% on Session 2).
+    active frames (measured 900 of 1,220, each trial streamed from a fresh session): rightly,
+    the Session 1 model is right on only 32.4% of Session 3 (``s1_to_s3`` in
+    benchmarks/results/flexemg.json; 97.8% on Session 2).
     """
     from shared_control.data import load_flexemg
 
