@@ -215,6 +215,32 @@ def test_weighted_encoder_is_exact_at_the_extreme_levels(tiny_controller, host_l
     np.testing.assert_array_equal(got, want)
 
 
+def test_weighted_encoder_with_32_bit_sums_is_bit_exact(tiny_profile, tiny_twin, held_out,
+                                                       tmp_path, host_lib):
+    """1,024 levels: the levels can sum past 32,767, so the table holds 32-bit sums and the
+    bit is bit 31 of the biased sum (``host_lib`` only for its skip without a C compiler)."""
+    from shared_control.control import SharedController, fit_layers
+    from shared_control.device import HostLibrary, export_controller
+    from shared_control.recognition import ADLRecognizer
+
+    train = tiny_twin.select(trials=[0, 1])
+    ctl = SharedController(tiny_profile, dim=1024, n_kernels=84, random_state=1)
+    rec = ADLRecognizer(dim=1024, n_levels=1024, random_state=3).fit(train)
+    layers = fit_layers(tiny_profile, train, **ctl.layer_params(), adl_recognizer=rec)
+    ctl = SharedController.from_layers(tiny_profile, layers, dim=1024, n_kernels=84,
+                                       random_state=1)
+    export_controller(ctl, tmp_path / "c")
+    lib = HostLibrary(tmp_path / "c", tmp_path / "host")
+    assert lib.manifest["scalars"]["WB_WIDE"] == 1
+    _, clf, dim = _parts(ctl)
+    _, arr = clf.to_state()
+    low, high = arr["channel_low"], arr["channel_high"]
+    frames = np.vstack([np.maximum(high + 1.0, 1e-6), np.maximum(low, 1e-6),
+                        held_out[0].emg[:200]])
+    np.testing.assert_array_equal(np.stack([lib.encode_frame(f) for f in frames]),
+                                  words32(clf.encode_frames(frames), dim))
+
+
 @pytest.mark.parametrize("n_words", [1, 2, 3, 7, 8, 9, 15, 16, 17, 31, 32, 61, 256, 313])
 def test_hamming_counts_every_bit(host_lib, n_words):
     # the carry-save tree takes eight words at a time and the words after the last eight

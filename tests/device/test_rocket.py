@@ -94,6 +94,34 @@ def _stream_checks(lib, emg, acc, force):
     return n_cmp, n_dirty
 
 
+def test_classifications_take_the_left_ends_counted_ahead(host_lib, held_out):
+    """On the classification frames the sub-task stream's query takes its window's left
+    ends from the counts made two frames before (every dilation short enough), and its
+    features are still the whole-window ones; a frame without such counts (the first
+    query of a window) counts them itself."""
+    from shared_control.data import FORCE_STATES
+
+    trial = held_out[0]
+    force = [FORCE_STATES.index(s) for s in trial.force_state]
+    names = [r["name"] for r in host_lib.manifest["rockets"]]
+    adls = host_lib.manifest["adls"]
+    ahead = queried = 0
+    host_lib.reset()
+    for t in range(300):
+        _, d = host_lib.step(trial.emg[t], trial.acc[t], force[t])
+        if not d.work & 4:
+            continue
+        mi = names.index(f"subtask/{adls[d.adl]}")
+        info = host_lib.manifest["rockets"][mi]
+        got, _ = host_lib.stream_features(0, info["n_features"])
+        np.testing.assert_array_equal(got, host_lib.rocket(mi)[0], err_msg=f"frame {t}")
+        queried += 1
+        ahead += host_lib.stream_edges(0) != 0
+    assert queried > 50
+    assert ahead >= queried - 3  # all but the first query after a (re)start
+    assert host_lib.stream_edges(2) == 0
+
+
 def test_incremental_features_are_the_whole_window_ones(host_lib, held_out):
     from shared_control.data import FORCE_STATES
 

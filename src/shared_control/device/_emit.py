@@ -85,11 +85,12 @@ def state_bytes(s: dict) -> int:
                   + s["ACC_RING"])), 4),
         (4 * 2 * s["NW"], 4),
         (4 * s["MAX_IN"] * s["ACC_RING"], 4), (4 * 9 * s["ACC_RING"], 4),
-        (4 * s["MAX_FEATURES"], 4), (4 * 6, 4),  # the streams' model and start
+        (4 * s["MAX_FEATURES"], 4), (4 * 12, 4),  # the streams' model and start, the edges'
         (4 * s["S0_RING"] * s["S0_FW"], 4), (4 * s["S1_RING"] * s["S1_FW"], 4),
         (4 * s["S2_RING"] * s["S2_FW"], 4),
         (2 * s["S0_F"], 2), (2 * s["S1_F"], 2), (2 * s["S2_F"], 2),
-        (wsum * (s["WB_BLOCKS"] << s["WB_BITS"]), wsum),
+        (2 * s["S0_F"], 2), (2 * s["S1_F"], 2),  # the edges counted ahead
+        (wsum * s["WB_ENTRIES"], wsum),
         (count * s["DIM"], count), (s["PLANES"], 1), (s["MAX_SUB"], 1), (s["WINDOW"], 1),
         (s["ACC_RING"], 1)]
     off, align = 0, 1

@@ -100,7 +100,7 @@ class HostLibrary:
                "sc_indicator": [_P, _I32, _P, _P],
                "sc_rocket_window": [_P, _I32, _P, _I32, _P, _P, _P],
                "sc_rocket": [_P, _I32, _P, _P, _P], "sc_rocket_proba": [_P, _I32, _P],
-               "sc_stream_features": [_P, _I32, _P],
+               "sc_stream_features": [_P, _I32, _P], "sc_stream_edges": [_P, _I32],
                "sc_recall": [_I32, _I32, _I32, _P, _P], "sc_state_bytes": []}
         for name, args in sig.items():
             getattr(lib, name).argtypes = args
@@ -245,6 +245,12 @@ class HostLibrary:
         f = np.zeros(n_features, dtype=np.float32)
         r = int(self.lib.sc_stream_features(self._state, int(slot), _ptr(f)))
         return (f if r >= 0 else None), r
+
+    def stream_edges(self, slot: int) -> int:
+        """The dilations (bit ``j`` for dilation ``j``) whose left-end counts of stream
+        ``slot``'s newest window were counted ahead, on an earlier frame (0: none, or
+        ``slot`` 2, which is not counted ahead)."""
+        return int(self.lib.sc_stream_edges(self._state, int(slot)))
 
     def step(self, emg, acc, force_state: int) -> tuple[int, Decision]:
         """``sc_step``: its return code and the frame's :class:`Decision`.

@@ -294,28 +294,35 @@ def collect(controller) -> Tables:
     most = max(most, int(rec.indicator_frames), int(watch), 1)
     t.scalars["PLANES"] = most.bit_length() + 1  # one more: the carry-save top carry
     # the weighted spatial encoder sums the levels by table: per dimension, which inputs
-    # (channels, then the anchor) have the bit set, in blocks of WB_BITS inputs, each as
-    # its index into the frame's table of subset sums (block * 2^WB_BITS + the block's bits),
-    # two blocks' indices to a uint32 (low half first; index 0, the empty subset, pads): one
-    # load gives two indices
+    # (the channels, the anchor, then the spatial tie vector as an input of weight 1/2)
+    # have the bit set, in blocks of WB_BITS inputs (the last block takes up to one more),
+    # each as its index into the frame's table of subset sums (block * 2^WB_BITS + the
+    # block's bits), one uint16 per (dimension, block)
     weighted = clf.encoder == "weighted"
     wb = 10
-    n_in = int(clf.n_channels_) + 1
-    nb = -(-n_in // wb) if weighted else 1
+    n_in = int(clf.n_channels_) + 2
+    nb = -(-(n_in - 1) // wb) if weighted else 1
+    last = n_in - (nb - 1) * wb if weighted else 1
     wmax = int(clf.n_channels_) * (int(clf.n_levels_) - 1) + int(arr["anchor_weight"])
-    t.scalars.update({"WB_BITS": wb, "WB_BLOCKS": nb, "WB_WIDE": int(wmax > 65535)})
+    t.scalars.update({"WB_BITS": wb, "WB_BLOCKS": nb, "WB_LAST": last,
+                      "WB_ENTRIES": ((nb - 1) << wb) + (1 << last),
+                      "WB_WIDE": int(wmax > 32767)})
     if weighted:
+        if ((nb - 1) << wb) + (1 << last) > 65536:
+            raise ModelFormatError(f"{int(clf.n_channels_)} EMG channels: the spatial "
+                                   f"pattern's indices do not fit uint16")
         rows = np.concatenate([words32(arr["channel_vectors"], dim),
-                               words32(arr["anchor_vector"], dim)[None, :]])
+                               words32(arr["anchor_vector"], dim)[None, :],
+                               words32(arr["spatial_tie"], dim)[None, :]])
         bits = np.unpackbits(rows.view(np.uint8), axis=1, bitorder="little")  # (n_in, NW*32)
-        bits = np.concatenate([bits, np.zeros((nb * wb - n_in, bits.shape[1]), np.uint8)])
-        weights = (1 << np.arange(wb)).astype(np.int64)
-        idx = np.einsum("bki,k->ib", bits.reshape(nb, wb, -1).astype(np.int64), weights)
-        idx = idx + (np.arange(nb) << wb)  # (NW*32, nb)
-        idx = np.concatenate([idx, np.zeros((idx.shape[0], nb % 2), np.int64)], axis=1)
-        spatial_pattern = (idx[:, 0::2] | (idx[:, 1::2] << 16)).astype(np.uint32)
+        bits = bits.astype(np.int64)
+        idx = np.zeros((bits.shape[1], nb), dtype=np.int64)
+        for b in range(nb):
+            blk = bits[b * wb: b * wb + (wb if b < nb - 1 else last)]
+            idx[:, b] = (blk * (1 << np.arange(blk.shape[0]))[:, None]).sum(axis=0) + (b << wb)
+        spatial_pattern = idx.astype(np.uint16)
     else:
-        spatial_pattern = np.zeros((1, 1), dtype=np.uint32)
+        spatial_pattern = np.zeros((1, 1), dtype=np.uint16)
     rc = _recall(layers.recall_model, adls, subtasks, dim)
     rdim = rc.pop("r_dim")
     t.scalars.update({"R_DIM": rdim, "R_NW": (rdim + 31) // 32,

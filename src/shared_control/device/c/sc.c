@@ -79,15 +79,6 @@ static void rho(const uint32_t *src, uint32_t *dst, int32_t dim, int32_t nw)
     for (w = top + 1; w < nw; ++w) dst[w] = 0;
 }
 
-/* The level of value v: floor(clip((v - low) * inv_span, 0, 1) * top + 0.5), as Python. */
-static int32_t level_of(double v, double low, double inv_span, int32_t top)
-{
-    double f = (v - low) * inv_span;
-    if (f < 0.0) f = 0.0;
-    else if (f > 1.0) f = 1.0;
-    return (int32_t)floor(f * (double)top + 0.5);
-}
-
 /* Bit-sliced carry-save counters: level k holds an accumulator word per hypervector word
  * (acc, bit k of each bit position's count) and at most one buffered row (buf) of weight 2^k.
  * A row arriving at a level with a buffered one goes through a full adder whose carry moves
@@ -174,55 +165,100 @@ static void planes_threshold(sc_state *s, int32_t total, const uint32_t *tie, ui
     if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
 }
 
+/* The level of EMG value v: floor(clip((v - low) * inv_span, 0, 1) * top + 0.5), as Python,
+ * with the clip decided on the bits of f (for f >= 0 the order of doubles is that of their
+ * bits; f < 0, -0.0 included, gives level 0 as the clip does) and the floor as a truncation
+ * (f * top + 0.5 >= 0.5): two soft-double compares and floor fewer per channel on the
+ * Cortex-M4, the same level. */
+static int32_t level_fast(double v, double low, double inv_span, int32_t top)
+{
+    double f = (v - low) * inv_span;
+    uint64_t u;
+    memcpy(&u, &f, sizeof u);
+    if (u >> 63) return 0;
+    if (u >= UINT64_C(0x3FF0000000000000)) return top;  /* f >= 1.0 (f == 1.0: top too) */
+    return (int32_t)(f * (double)top + 0.5);
+}
+
 #if SC_ENCODER == 0
-#define SC_WB_PAIRS ((SC_WB_BLOCKS + 1) / 2)
-/* the sum of the two blocks' subset sums that pattern word b indexes (index 0 pads: 0) */
-#define SC_WB_AT(b) ((b) < SC_WB_PAIRS ? (int32_t)t[pat[(b) < SC_WB_PAIRS ? (b) : 0] & 0xFFFFu] \
-                                         + (int32_t)t[pat[(b) < SC_WB_PAIRS ? (b) : 0] >> 16] : 0)
+#if SC_WB_WIDE
+#define SC_WB_SIGN 31
+#else
+#define SC_WB_SIGN 15
+#endif
+/* One dimension's biased sum u = bias + 2 S + tie over its pattern row p (one index per
+ * block; the first six written out, the compiler keeps the ones that exist; a macro, so
+ * that the 32 dimensions of a word are one straight run of loads and adds). */
+#define SC_WB_T(p, k) (SC_WB_BLOCKS > (k) ? (uint32_t)t[(p)[SC_WB_BLOCKS > (k) ? (k) : 0]] : 0u)
+#define SC_WB_SUM(p) (SC_WB_T(p, 0) + SC_WB_T(p, 1) + SC_WB_T(p, 2) + SC_WB_T(p, 3)      \
+                      + SC_WB_T(p, 4) + SC_WB_T(p, 5) + wb_rest(t, p))
+
+/* The blocks beyond the sixth (more than 61 inputs; none for 59 channels). */
+static uint32_t wb_rest(const sc_wsum_t *t, const uint16_t *p)
+{
+    uint32_t u = 0u;
+    int32_t b;
+    for (b = 6; b < SC_WB_BLOCKS; ++b) u += t[p[b]];
+    return u;
+}
+
 /* The weighted spatial vector: per dimension the sum S of the levels of the channels whose
  * vector has the bit set (and the anchor's weight where its vector has), thresholded as
- * Python's bundle (2 S > total, the tie vector where 2 S == total). The sums are exact
- * integers, so any order gives them: per block of SC_WB_BITS inputs the frame's subset sums
- * (s->wsum), then per dimension one look-up per block (sc_spatial_pattern: the indices of
- * the dimension's bits of two blocks' inputs in s->wsum, one uint32 per pair). */
+ * Python's bundle (2 S > total, the tie vector where 2 S == total: u = 2 S + tie > total).
+ * The sums are exact integers, so any order gives them: per block of inputs (the channels,
+ * the anchor, the tie vector with weight 1 against the others' doubled levels) the frame's
+ * subset sums (s->wsum; block 0's carry the bias 2^SC_WB_SIGN - 1 - total), then per
+ * dimension one look-up per block (sc_spatial_pattern) and their sum, whose bit SC_WB_SIGN
+ * is the dimension's bit: no compare, and no tie word to shift. */
 void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
 {
-    int32_t j, b, k, w, i, total = 0;
+    int32_t j, b, k, w, total = 0;
     const int32_t top = SC_N_LEVELS - 1;
-    int32_t q[SC_WB_BLOCKS * SC_WB_BITS];
-    const uint32_t *pat = sc_spatial_pattern[0];
+    uint32_t q2[SC_WB_BLOCKS * SC_WB_BITS + 1];
+    const uint16_t *pat = sc_spatial_pattern[0];
     const sc_wsum_t *t = s->wsum;
-    for (j = 0; j < SC_WB_BLOCKS * SC_WB_BITS; ++j) q[j] = 0;
+    for (j = 0; j < SC_WB_BLOCKS * SC_WB_BITS + 1; ++j) q2[j] = 0u;
     for (j = 0; j < SC_N_CH; ++j) {
         double v = emg[j];
+        int32_t q;
         if (SC_USE_MISSING && v == SC_MISSING) continue;
-        q[j] = level_of(v, sc_channel_low[j], sc_inv_span[j], top);
-        total += q[j];
+        q = level_fast(v, sc_channel_low[j], sc_inv_span[j], top);
+        q2[j] = 2u * (uint32_t)q;
+        total += q;
     }
-    q[SC_N_CH] = SC_ANCHOR_Q;
+    q2[SC_N_CH] = 2u * (uint32_t)SC_ANCHOR_Q;
+    q2[SC_N_CH + 1] = 1u;
     total += SC_ANCHOR_Q;
     for (b = 0; b < SC_WB_BLOCKS; ++b) {
         sc_wsum_t *tb = s->wsum + (b << SC_WB_BITS);
-        tb[0] = 0;
-        for (k = 0; k < SC_WB_BITS; ++k) {
+        const uint32_t *qb = q2 + SC_WB_BITS * b;
+        const int32_t nbits = b == SC_WB_BLOCKS - 1 ? SC_WB_LAST : SC_WB_BITS;
+        tb[0] = (sc_wsum_t)(b == 0 ? (UINT32_C(1) << SC_WB_SIGN) - 1u - (uint32_t)total : 0u);
+        tb[1] = (sc_wsum_t)(tb[0] + qb[0]);
+        for (k = 1; k < nbits; ++k) {
             const int32_t h = 1 << k;
-            const sc_wsum_t v = (sc_wsum_t)q[SC_WB_BITS * b + k];
-            for (j = 0; j < h; ++j) tb[h + j] = (sc_wsum_t)(tb[j] + v);
+#if SC_WB_WIDE
+            for (j = 0; j < h; ++j) tb[h + j] = tb[j] + qb[k];
+#else
+            /* two entries per 32-bit add: no entry exceeds 65535, so no half carries */
+            const uint32_t v2 = qb[k] * 0x00010001u;
+            for (j = 0; j < h; j += 2) {
+                uint32_t x;
+                memcpy(&x, tb + j, 4);
+                x += v2;
+                memcpy(tb + h + j, &x, 4);
+            }
+#endif
         }
     }
-    for (w = 0; w < SC_NW; ++w) {
-        uint32_t gt = 0u, tie = sc_spatial_tie[w];
-        for (i = 0; i < 32; ++i, pat += SC_WB_PAIRS, tie >>= 1) {
-            /* the first four pairs written out (the compiler keeps the ones that exist) */
-            int32_t sum = SC_WB_AT(0) + SC_WB_AT(1) + SC_WB_AT(2) + SC_WB_AT(3), d;
-            for (b = 4; b < SC_WB_PAIRS; ++b)
-                sum += (int32_t)t[pat[b] & 0xFFFFu] + (int32_t)t[pat[b] >> 16];
-            /* the bit is set where 2 S > total, or 2 S == total and the tie bit is: where
-             * d = total - tie - 2 S < 0 (its sign bit, shifted in from the top so that
-             * dimension i ends in bit i) */
-            d = total - (int32_t)(tie & 1u) - 2 * sum;
-            gt = (gt >> 1) | ((uint32_t)d & 0x80000000u);
-        }
+    for (w = 0; w < SC_NW; ++w, pat += 32 * SC_WB_BLOCKS) {
+        uint32_t gt = 0u;
+#define SC_WB_DIM(i) gt |= (SC_WB_SUM(pat + (i) * SC_WB_BLOCKS) >> SC_WB_SIGN) << (i)
+#define SC_WB_DIM4(i) SC_WB_DIM(i); SC_WB_DIM(i + 1); SC_WB_DIM(i + 2); SC_WB_DIM(i + 3)
+        SC_WB_DIM4(0); SC_WB_DIM4(4); SC_WB_DIM4(8); SC_WB_DIM4(12);
+        SC_WB_DIM4(16); SC_WB_DIM4(20); SC_WB_DIM4(24); SC_WB_DIM4(28);
+#undef SC_WB_DIM4
+#undef SC_WB_DIM
         out[w] = gt;
     }
     if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
@@ -238,7 +274,7 @@ void sc_encode_frame(sc_state *s, const double *emg, uint32_t *out)
         double v = emg[j];
         int32_t q;
         if (SC_USE_MISSING && v == SC_MISSING) continue;
-        q = level_of(v, sc_channel_low[j], sc_inv_span[j], top);
+        q = level_fast(v, sc_channel_low[j], sc_inv_span[j], top);
         for (w = 0; w < SC_NW; ++w) s->tmp[1][w] = sc_channel_vectors[j][w] ^ sc_level_vectors[q][w];
         planes_add(s, s->tmp[1], 1u);
         total += 1;
@@ -321,6 +357,35 @@ int sc_adl_vector(const sc_state *s, uint32_t *out)
     int32_t m = s->n_emg - SC_NGRAM + 1, w, b;
     if (m < 1) return SC_E_NOT_READY;
     if (m > SC_N_NGRAMS) m = SC_N_NGRAMS;
+#if SC_N_NGRAMS <= 255
+    {
+        /* four byte counts at once: the bit is set where c + tie' >= m / 2 + 1 (tie' the
+         * tie bit where m is even: 2 c > m, or 2 c == m and the tie bit), i.e. where bit 7
+         * of c + tie' + 128 - (m / 2 + 1) is, which no byte carries out of (c <= m <= 255);
+         * the four bits 7 gathered by one multiply, which reads the bytes of a word in
+         * little-endian order (else the loop below) */
+        const uint32_t one = 1u, t1 = (uint32_t)(m / 2 + 1), bias = (128u - t1) * 0x01010101u;
+        const uint32_t even = (m & 1) ? 0u : 0xFFFFFFFFu;
+        uint8_t low;
+        memcpy(&low, &one, 1);
+        if (low) {
+            for (w = 0; w < SC_NW; ++w) {
+                const sc_count_t *c = s->counts + (w << 5);
+                uint32_t x = 0u, tie = sc_window_tie[w] & even;
+                for (b = 0; b < 32; b += 4, tie >>= 4) {
+                    uint32_t cw, tw;
+                    memcpy(&cw, c + b, 4);
+                    memcpy(&tw, sc_nibble_bytes[tie & 15u], 4);
+                    cw = ((cw + tw + bias) >> 7) & 0x01010101u;
+                    x |= ((cw * 0x10204080u) >> 28) << b;
+                }
+                out[w] = x;
+            }
+            if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
+            return SC_OK;
+        }
+    }
+#endif
     for (w = 0; w < SC_NW; ++w) {
         uint32_t x = 0;
         int32_t base = w << 5;
@@ -645,19 +710,34 @@ static void rocket_features(sc_state *s, const sc_rocket_model *m, const double 
 }
 
 /* The linear map (standardisation folded in) in fixed point: feature f = F 2^-30 exactly
- * (a float32 in [0, 1]), weight w = W 2^-t, accumulated in int64 units of 2^-(30+t-16). */
+ * (a float32 in [0, 1]), weight w = W 2^-t, accumulated in int64 units of 2^-(30+t-16).
+ * Integer sums, so any order gives them: SC_SCORE_G outputs at a time, their sums in
+ * registers down the feature-major weights, then the outputs left one at a time. */
+#define SC_SCORE_G 3
 static void rocket_scores(const sc_state *s, const sc_rocket_model *m, double *z)
 {
-    int32_t o, k;
-    int64_t acc[SC_MAX_OUTPUTS];
-    const int32_t *w = m->weight;
-    for (o = 0; o < m->n_out; ++o) acc[o] = m->offset[o];
-    /* feature by feature: the weights in their order in memory (integer sums: any order) */
-    for (k = 0; k < m->n_feat; ++k, w += m->n_out) {
-        const int64_t f = s->fixed[k];
-        for (o = 0; o < m->n_out; ++o) acc[o] += (f * (int64_t)w[o]) >> 16;
+    const int32_t no = m->n_out, nk = m->n_feat;
+    const int32_t *fx = s->fixed;
+    int32_t o = 0, k;
+    for (; o + SC_SCORE_G <= no; o += SC_SCORE_G) {
+        const int32_t *w = m->weight + o;
+        int64_t a0 = m->offset[o], a1 = m->offset[o + 1], a2 = m->offset[o + 2];
+        for (k = 0; k < nk; ++k, w += no) {
+            const int64_t f = fx[k];
+            a0 += (f * (int64_t)w[0]) >> 16;
+            a1 += (f * (int64_t)w[1]) >> 16;
+            a2 += (f * (int64_t)w[2]) >> 16;
+        }
+        z[o] = (double)a0 * m->unit;
+        z[o + 1] = (double)a1 * m->unit;
+        z[o + 2] = (double)a2 * m->unit;
     }
-    for (o = 0; o < m->n_out; ++o) z[o] = (double)acc[o] * m->unit;
+    for (; o < no; ++o) {
+        const int32_t *w = m->weight + o;
+        int64_t a0 = m->offset[o];
+        for (k = 0; k < nk; ++k, w += no) a0 += ((int64_t)fx[k] * (int64_t)w[0]) >> 16;
+        z[o] = (double)a0 * m->unit;
+    }
 }
 
 int sc_rocket_window(sc_state *s, int32_t model, const double *win, int32_t n,
@@ -812,7 +892,7 @@ static int32_t argmax_d(const double *p, int32_t n)
  * CompiledSubtask.predict_proba. */
 static void rocket_posterior(const sc_state *s, const sc_rocket_model *m, double *proba)
 {
-    double z[SC_MAX_OUTPUTS + 1];
+    double z[SC_MAX_OUTPUTS + 1], zmax, tot;
     int32_t o, nz;
     rocket_scores(s, m, z);
     if (m->n_out == 1) {
@@ -823,7 +903,14 @@ static void rocket_posterior(const sc_state *s, const sc_rocket_model *m, double
         nz = m->n_out;
     }
     for (o = 0; o < nz; ++o) z[o] = z[o] / m->temperature;
-    np_softmax(z, nz);
+    /* the softmax with expf (the FPU's; exp is software on the Cortex-M4, 2,100
+     * instructions a call against 120): the posteriors move by about 1e-7 relative, what
+     * the frame tracker's float belief rounds them by anyway */
+    zmax = z[0];
+    for (o = 1; o < nz; ++o) if (z[o] > zmax) zmax = z[o];
+    for (o = 0; o < nz; ++o) z[o] = (double)expf((float)(z[o] - zmax));
+    tot = np_sum(z, nz);
+    for (o = 0; o < nz; ++o) z[o] = z[o] / tot;
     for (o = 0; o < m->n_labels; ++o) proba[o] = 0.0;
     for (o = 0; o < nz; ++o) proba[m->cols[o]] = z[o];
 }
@@ -1032,6 +1119,57 @@ static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
     }
 }
 
+/* Ahead of a query of slot k (0 or 1) when `at` frames will have been pushed, on the window
+ * that starts at stream frame s0 = at - window, with frames s0 .. n_acc - 1 pushed: the counts of the positions near the window's left end
+ * (those the cache does not hold, below 4 d + L) of every dilation whose taps of these
+ * positions lie in those frames, into edge0/1, tagged with the model and s0. They are
+ * block_counts of the window's own derived channels, which for these frames are those of
+ * the pushed frames alone (raw, jerk and the moving std are causal from the window's
+ * start), so the query adds them for its own: the same integers. */
+static uint16_t *slot_edge(sc_state *s, int32_t k) { return k == 0 ? s->edge0 : s->edge1; }
+
+static void edge_ahead(sc_state *s, int32_t k, int32_t at)
+{
+    const int32_t mi = s->slot_model[k];
+    const sc_rocket_model *m;
+    uint16_t *e = slot_edge(s, k);
+    int32_t n, L, s0, have, j, kk, t, a, f, mask = 0, comb = 0, cstart = 0, fstart = 0;
+    int32_t cs[84], fs[84], lo[84], hi[84];
+    s->edge_mask[k] = 0;
+    if (mi < 0) return;
+    m = &sc_rockets[mi];
+    n = m->window;
+    L = left_frames(m);
+    s0 = at - n;
+    have = s->n_acc - s0;
+    if (s0 < 0 || have <= 0 || have > n || m->n_dil > 31) return;
+    for (a = 0; a < m->n_axes; ++a)
+        for (t = 0; t < have; ++t) s->win[a * have + t] = s->acc[(s0 + t) % SC_ACC_RING][a];
+    derive(s, m, s->win, have);
+    block_prep(s, m, have);
+    for (j = 0; j < m->n_dil; ++j) {
+        const int32_t d = m->dil[j], nf = m->nfpd[j], f0 = fstart;
+        for (kk = 0; kk < 84; ++kk, ++comb) {
+            const int32_t p1 = ((j % 2) + kk) % 2;
+            cs[kk] = cstart;
+            fs[kk] = fstart;
+            lo[kk] = p1 == 0 ? 0 : 4 * d;
+            hi[kk] = p1 == 0 ? n : n - 4 * d;
+            for (f = fstart; f < fstart + nf; ++f) s->fixed[f] = 0;
+            cstart += m->ncpc[comb];
+            fstart += nf;
+        }
+        /* a dilation the query counts whole, or whose left positions need later frames */
+        if (n - 1 < 8 * d + L || 8 * d + L > have) continue;
+        block_counts(s, m, j, n, 0, 4 * d + L, cs, fs, lo, hi);
+        for (f = f0; f < fstart; ++f) e[f] = (uint16_t)s->fixed[f];
+        mask |= 1 << j;
+    }
+    s->edge_model[k] = mi;
+    s->edge_s0[k] = s0;
+    s->edge_mask[k] = mask;
+}
+
 /* Features of slot k's newest window into s->fixed (F of F 2^-30) and `features`: the cached
  * sums, plus the positions the cache does not hold (the padded kernels near both ends of the
  * window, and the window-local frames), computed from the window's own derived channels; a
@@ -1044,9 +1182,9 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     const sc_rocket_model *m;
     const uint32_t *bits = slot_bits(s, k);
     const uint16_t *cnt = slot_cnt(s, k);
-    int32_t n, L, s0, j, kk, p, t, ch, comb = 0, cstart = 0, fstart = 0, any = 0,
+    int32_t n, L, s0, j, kk, p, t, ch, f, comb = 0, cstart = 0, fstart = 0, any = 0,
             fw = sc_slot_fw[k];
-    int32_t cs[84], fs[84], lo[84], hi[84];
+    int32_t cs[84], fs[84], lo[84], hi[84], edges = 0;
     sc_taps tp;
     if (mi < 0) return SC_E_RANGE;
     m = &sc_rockets[mi];
@@ -1054,6 +1192,8 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     if (s->n_acc - s->slot_start[k] < n) return SC_E_NOT_READY;
     L = left_frames(m);
     s0 = s->n_acc - n;
+    if (k < 2 && s->edge_mask[k] && s->edge_model[k] == mi && s->edge_s0[k] == s0)
+        edges = s->edge_mask[k];  /* the left ends of these dilations were counted ahead */
     rocket_gather(s, m);
     derive(s, m, s->win, n);
     block_prep(s, m, n);
@@ -1074,7 +1214,7 @@ static int slot_features(sc_state *s, int32_t k, float *features)
         const int32_t d = m->dil[j], nf = m->nfpd[j], a0 = 4 * d + L, a1 = n - 4 * d;
         const int inter = n - 1 >= 8 * d + L;
         for (kk = 0; kk < 84; ++kk, ++comb) {
-            int32_t f, p1 = ((j % 2) + kk) % 2;
+            const int32_t p1 = ((j % 2) + kk) % 2;
             cs[kk] = cstart;
             fs[kk] = fstart;
             lo[kk] = p1 == 0 ? 0 : 4 * d;
@@ -1087,7 +1227,12 @@ static int slot_features(sc_state *s, int32_t k, float *features)
             block_counts(s, m, j, n, 0, n, cs, fs, lo, hi);
             continue;
         }
-        block_counts(s, m, j, n, 0, a0, cs, fs, lo, hi);
+        if ((edges >> j) & 1) {
+            const uint16_t *e = slot_edge(s, k);
+            for (f = fs[0]; f < fs[0] + 84 * nf; ++f) s->fixed[f] += e[f];
+        } else {
+            block_counts(s, m, j, n, 0, a0, cs, fs, lo, hi);
+        }
         block_counts(s, m, j, n, a1, n, cs, fs, lo, hi);
         if (!any) continue;
         /* a cached position that sees a frame whose moving std the window computes
@@ -1132,6 +1277,18 @@ int sc_stream_features(sc_state *s, int32_t slot, float *features)
     if (r != SC_OK) return r;
     for (t = 0; t < sc_rockets[s->slot_model[slot]].window; ++t) n += s->dirty[t];
     return n;
+}
+
+/* For tests: the dilations of stream `slot`'s newest window whose left ends its query takes
+ * from the counts made ahead (edge_ahead), as bits. */
+int32_t sc_stream_edges(const sc_state *s, int32_t slot)
+{
+    int32_t mi;
+    if (slot < 0 || slot > 1) return 0;
+    mi = s->slot_model[slot];
+    if (mi < 0 || s->edge_model[slot] != mi
+        || s->edge_s0[slot] != s->n_acc - sc_rockets[mi].window) return 0;
+    return s->edge_mask[slot];
 }
 
 
@@ -1509,6 +1666,16 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     if (s->adl == adl) {
         slot_push(s, 0);
         slot_push(s, 1);
+    }
+    if (*work == 0 && s->run && !classifier_phase(n) && classifier_phase(n + 2)
+        && !adl_frame(n + 2)) {
+        /* a frame without heavy work two frames before a classification (with SC_EVERY 3,
+         * the one between a classification and the change watch): the next query's left
+         * window ends now, from the frames they already have (precomputed, not deferred:
+         * the query counts whatever this could not, and all of it if the ADL changes) */
+        edge_ahead(s, 0, s->n_acc + 2);
+        if (sc_recent_model[s->adl] >= 0 && sc_t_weights[s->adl][3] != 0.0)
+            edge_ahead(s, 1, s->n_acc + 2);
     }
     if (n < SC_WINDOW || !s->run) return;
     if (classifier_phase(n) && !adl_frame(n)) {

@@ -77,11 +77,13 @@ typedef struct {
     int32_t fixed[SC_MAX_FEATURES];
     /* the three MiniRocket streams: sub-task, recent motion (the current ADL's), ADL */
     int32_t slot_model[3], slot_start[3];
+    int32_t edge_model[2], edge_s0[2], edge_mask[2];  /* what edge0/1 hold: model, window start, dilations */
     uint32_t bits0[SC_S0_RING * SC_S0_FW];         /* per cached position: its comparison bits */
     uint32_t bits1[SC_S1_RING * SC_S1_FW];
     uint32_t bits2[SC_S2_RING * SC_S2_FW];
     uint16_t cnt0[SC_S0_F], cnt1[SC_S1_F], cnt2[SC_S2_F];   /* their sums over the window */
-    sc_wsum_t wsum[SC_WB_BLOCKS << SC_WB_BITS];    /* scratch: a frame's level sums of every block of inputs */
+    uint16_t edge0[SC_S0_F], edge1[SC_S1_F];       /* counted ahead: the next query's left-end positions */
+    sc_wsum_t wsum[SC_WB_ENTRIES];    /* scratch: a frame's level sums of every block of inputs */
     sc_count_t counts[SC_DIM];                     /* per bit: n-grams of the window with it set */
     uint8_t full[SC_PLANES];
     uint8_t armed[SC_MAX_SUB];                     /* let-go sub-tasks whose grip no longer counts */
@@ -147,6 +149,7 @@ int sc_rocket_window(sc_state *s, int32_t model, const double *window, int32_t n
 int sc_rocket(sc_state *s, int32_t model, float *features, float *scores, float *proba);
 int sc_rocket_proba(sc_state *s, int32_t model, double *proba);
 int sc_stream_features(sc_state *s, int32_t slot, float *features);
+int32_t sc_stream_edges(const sc_state *s, int32_t slot);
 int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, int32_t *d2);
 int32_t sc_hamming(const uint32_t *a, const uint32_t *b, int32_t n_words);
 int32_t sc_state_bytes(void);
