@@ -182,3 +182,40 @@ def test_incremental_features_with_a_jerk_channel(tiny_controller, tiny_twin, he
     force = [FORCE_STATES.index(s) for s in trial.force_state[:300]]
     n_cmp, _ = _stream_checks(lib, trial.emg[:300], trial.acc[:300], force)
     assert n_cmp > 300
+
+
+def test_a_new_adls_refill_is_counted_before_its_first_query(host_lib, held_out):
+    """A new ADL's two streams are refilled on the frames before their first query, not all
+    on the frame of the change: after a change whose first query is more than three frames
+    away work is left pending, it is done by that query, and every query of the stream
+    (the held-out trials back to back: a change mid-stream) gives the whole-window
+    features."""
+    from shared_control.data import FORCE_STATES
+
+    emg = np.concatenate([t.emg for t in held_out])
+    acc = np.concatenate([t.acc for t in held_out])
+    force = [FORCE_STATES.index(s) for t in held_out for s in t.force_state]
+    names = [r["name"] for r in host_lib.manifest["rockets"]]
+    adls = host_lib.manifest["adls"]
+    host_lib.reset()
+    prev, deferred, changes, queried = -1, 0, 0, 0
+    for t in range(emg.shape[0]):
+        _, d = host_lib.step(emg[t], acc[t], force[t])
+        pending = host_lib.stream_pending(0) + host_lib.stream_pending(1)
+        if d.adl >= 0 and d.adl != prev:
+            changes += 1
+            deferred += pending > 0
+        prev = d.adl
+        if not d.work & 4:
+            continue
+        assert pending == 0, f"frame {t}: the query left {pending} units of its refill"
+        for kind, slot in (("subtask", 0), ("recent", 1)):
+            name = f"{kind}/{adls[d.adl]}"
+            if name not in names:
+                continue
+            mi = names.index(name)
+            n_features = host_lib.manifest["rockets"][mi]["n_features"]
+            got, _ = host_lib.stream_features(slot, n_features)
+            np.testing.assert_array_equal(got, host_lib.rocket(mi)[0], err_msg=f"frame {t}")
+        queried += 1
+    assert changes >= 2 and deferred >= 1 and queried > 50

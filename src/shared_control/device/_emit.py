@@ -86,6 +86,7 @@ def state_bytes(s: dict) -> int:
         (4 * 2 * s["NW"], 4),
         (4 * s["MAX_IN"] * s["ACC_RING"], 4), (4 * 9 * s["ACC_RING"], 4),
         (4 * s["MAX_FEATURES"], 4), (4 * 12, 4),  # the streams' model and start, the edges'
+        (4 * 4 * s["MAX_DIL"], 4),  # the refill's positions still to count
         (4 * s["S0_RING"] * s["S0_FW"], 4), (4 * s["S1_RING"] * s["S1_FW"], 4),
         (4 * s["S2_RING"] * s["S2_FW"], 4),
         (2 * s["S0_F"], 2), (2 * s["S1_F"], 2), (2 * s["S2_F"], 2),

@@ -101,6 +101,7 @@ class HostLibrary:
                "sc_rocket_window": [_P, _I32, _P, _I32, _P, _P, _P],
                "sc_rocket": [_P, _I32, _P, _P, _P], "sc_rocket_proba": [_P, _I32, _P],
                "sc_stream_features": [_P, _I32, _P], "sc_stream_edges": [_P, _I32],
+               "sc_stream_pending": [_P, _I32],
                "sc_recall": [_I32, _I32, _I32, _P, _P], "sc_state_bytes": []}
         for name, args in sig.items():
             getattr(lib, name).argtypes = args
@@ -251,6 +252,12 @@ class HostLibrary:
         ``slot``'s newest window were counted ahead, on an earlier frame (0: none, or
         ``slot`` 2, which is not counted ahead)."""
         return int(self.lib.sc_stream_edges(self._state, int(slot)))
+
+    def stream_pending(self, slot: int) -> int:
+        """The work still to do of a new ADL's refill of stream ``slot`` (0 or 1; in the
+        units of ``fill_cost`` in ``sc.c``, positions times their kernels' terms): 0 once
+        every cached position of its window is counted."""
+        return int(self.lib.sc_stream_pending(self._state, int(slot)))
 
     def step(self, emg, acc, force_state: int) -> tuple[int, Decision]:
         """``sc_step``: its return code and the frame's :class:`Decision`.

@@ -1006,7 +1006,12 @@ static void slot_push(sc_state *s, int32_t k)
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j], c = T - 4 * d, c_old = T - n + 4 * d + L;
         const int in = n - 1 >= 8 * d + L && c - 4 * d - s->slot_start[k] >= L;
-        const int out = n - 1 >= 8 * d + L && rel >= n;
+        int out = n - 1 >= 8 * d + L && rel >= n;
+        if (out && k < 2 && c_old >= s->pend_lo[k][j] && c_old <= s->pend_hi[k][j]) {
+            /* a refilled position not counted yet leaves: it never will be */
+            s->pend_lo[k][j] = c_old + 1;
+            out = 0;
+        }
         if (in) prep_stream(s, m, c, d, &tp);
         for (kk = 0; kk < 84; ++kk, ++comb) {
             const int32_t nc = m->ncpc[comb];
@@ -1091,17 +1096,26 @@ static void block_fill(sc_state *s, const sc_rocket_model *m, int32_t k, int32_t
 }
 
 /* Slot k starts over on model mi with the newest `frames` frames already pushed: the cached
- * positions that those frames' pushes would have brought in and left in the window. */
+ * positions that those frames' pushes would have brought in and left in the window. Slot 2
+ * counts them at once; slots 0 and 1 (a new ADL's) note them as pending (pend_lo .. pend_hi
+ * per dilation), for fill_some to count on the frames before their first query and
+ * slot_features to finish: the same bits and sums, on an earlier frame or the query's. */
+static void fill_run(sc_state *s, int32_t k, int32_t j, int32_t c0, int32_t c1);
+
 static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
 {
     const int32_t newest = s->n_acc, T = newest - 1;
     const sc_rocket_model *m;
-    int32_t j, kk, n, L, first, comb = 0, cstart = 0, fstart = 0;
-    int32_t cs[84], fs[84];
+    int32_t j, n, L, first;
     s->slot_model[k] = mi;
     s->slot_start[k] = newest - frames;
     memset(slot_cnt(s, k), 0, k == 0 ? sizeof s->cnt0 : k == 1 ? sizeof s->cnt1
                                                                 : sizeof s->cnt2);
+    if (k < 2)
+        for (j = 0; j < SC_MAX_DIL; ++j) {
+            s->pend_lo[k][j] = 0;
+            s->pend_hi[k][j] = -1;
+        }
     if (mi < 0 || frames <= 0) return;
     m = &sc_rockets[mi];
     n = m->window;
@@ -1109,14 +1123,77 @@ static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames)
     first = s->slot_start[k] > T - n + 1 ? s->slot_start[k] : T - n + 1;
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j];
-        for (kk = 0; kk < 84; ++kk, ++comb) {
-            cs[kk] = cstart;
-            fs[kk] = fstart;
-            cstart += m->ncpc[comb];
-            fstart += m->nfpd[j];
+        if (n - 1 < 8 * d + L) continue;
+        if (k < 2) {
+            s->pend_lo[k][j] = first + 4 * d + L;
+            s->pend_hi[k][j] = T - 4 * d;
+        } else {
+            fill_run(s, k, j, first + 4 * d + L, T - 4 * d);
         }
-        if (n - 1 >= 8 * d + L) block_fill(s, m, k, j, first + 4 * d + L, T - 4 * d, cs, fs);
     }
+}
+
+/* block_fill of slot k's positions c0 .. c1 of dilation j. */
+static void fill_run(sc_state *s, int32_t k, int32_t j, int32_t c0, int32_t c1)
+{
+    const sc_rocket_model *m = &sc_rockets[s->slot_model[k]];
+    int32_t cs[84], fs[84], i, kk, cstart = 0, fstart = 0;
+    for (i = 0; i < j; ++i) {
+        for (kk = 0; kk < 84; ++kk) cstart += m->ncpc[i * 84 + kk];
+        fstart += 84 * m->nfpd[i];
+    }
+    for (kk = 0; kk < 84; ++kk) {
+        cs[kk] = cstart;
+        fs[kk] = fstart;
+        cstart += m->ncpc[j * 84 + kk];
+        fstart += m->nfpd[j];
+    }
+    block_fill(s, m, k, j, c0, c1, cs, fs);
+}
+
+/* Work units of one position of dilation j (its kernels' channel terms and comparisons:
+ * what block_fill's cost grows with). */
+static int32_t fill_cost(const sc_rocket_model *m, int32_t j)
+{
+    int32_t kk, u = 84 * m->nfpd[j];
+    for (kk = 0; kk < 84; ++kk) u += m->ncpc[j * 84 + kk];
+    return u;
+}
+
+/* The units of slot k's refill still pending. */
+static int32_t fill_left(const sc_state *s, int32_t k)
+{
+    const int32_t mi = s->slot_model[k];
+    int32_t j, u = 0;
+    if (mi < 0) return 0;
+    for (j = 0; j < sc_rockets[mi].n_dil; ++j)
+        if (s->pend_hi[k][j] >= s->pend_lo[k][j])
+            u += (s->pend_hi[k][j] - s->pend_lo[k][j] + 1) * fill_cost(&sc_rockets[mi], j);
+    return u;
+}
+
+/* Count about `budget` units of slot k's pending positions (at least SC_FILL_MIN positions
+ * a run, so that a run's set-up stays small beside it), newest first: the oldest pending
+ * position is the next to leave the window, and then needs no counting (slot_push). Returns
+ * the units left of the budget. */
+#define SC_FILL_MIN 8
+static int32_t fill_some(sc_state *s, int32_t k, int32_t budget)
+{
+    const int32_t mi = s->slot_model[k];
+    int32_t j;
+    if (mi < 0) return budget;
+    for (j = sc_rockets[mi].n_dil - 1; j >= 0 && budget > 0; --j) {
+        const int32_t lo = s->pend_lo[k][j], hi = s->pend_hi[k][j];
+        const int32_t u = fill_cost(&sc_rockets[mi], j);
+        int32_t np = budget / u;
+        if (lo > hi) continue;
+        if (np < SC_FILL_MIN) np = SC_FILL_MIN;
+        if (np > hi - lo + 1) np = hi - lo + 1;
+        fill_run(s, k, j, hi - np + 1, hi);
+        s->pend_hi[k][j] = hi - np;
+        budget -= np * u;
+    }
+    return budget;
 }
 
 /* Ahead of a query of slot k (0 or 1) when `at` frames will have been pushed, on the window
@@ -1190,6 +1267,7 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     m = &sc_rockets[mi];
     n = m->window;
     if (s->n_acc - s->slot_start[k] < n) return SC_E_NOT_READY;
+    if (k < 2) fill_some(s, k, 0x7FFFFFFF);  /* what the frames before left of a refill */
     L = left_frames(m);
     s0 = s->n_acc - n;
     if (k < 2 && s->edge_mask[k] && s->edge_model[k] == mi && s->edge_s0[k] == s0)
@@ -1279,6 +1357,12 @@ int sc_stream_features(sc_state *s, int32_t slot, float *features)
     return n;
 }
 
+/* For tests: the work units (fill_cost) of stream `slot`'s refill still to count. */
+int32_t sc_stream_pending(const sc_state *s, int32_t slot)
+{
+    return slot < 0 || slot > 1 ? 0 : fill_left(s, slot);
+}
+
 /* For tests: the dilations of stream `slot`'s newest window whose left ends its query takes
  * from the counts made ahead (edge_ahead), as bits. */
 int32_t sc_stream_edges(const sc_state *s, int32_t slot)
@@ -1297,6 +1381,9 @@ int32_t sc_stream_edges(const sc_state *s, int32_t slot)
 static void slot_push(sc_state *s, int32_t k);
 static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames);
 static int slot_proba(sc_state *s, int32_t k, double *proba);
+/* Units of a refill a frame without heavy work counts (fill_cost; about 16 instructions
+ * each on the Cortex-M4 at -O2). */
+#define SC_FILL_FREE 15000
 
 void sc_emg_reset(sc_state *s)
 {
@@ -1632,7 +1719,7 @@ static int classifier_phase(int32_t n)
 static void advance(sc_state *s, const double *emg, const double *acc, int substituted,
                     int32_t *work)
 {
-    int32_t n, m, p = s->n_pushed % SC_WINDOW, ch, on_period, adl = s->adl;
+    int32_t n, m, p = s->n_pushed % SC_WINDOW, ch, on_period, adl = s->adl, ahead = 0;
     sc_emg_push(s, emg);
     sc_acc_push(s, acc);
     /* the ADL stream now (the ADL recognition reads it); the current ADL's two after the
@@ -1676,6 +1763,23 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         edge_ahead(s, 0, s->n_acc + 2);
         if (sc_recent_model[s->adl] >= 0 && sc_t_weights[s->adl][3] != 0.0)
             edge_ahead(s, 1, s->n_acc + 2);
+        ahead = 1;
+    }
+    if (s->run) {
+        /* a new ADL's refill, counted on the frames before the first query of its streams:
+         * a frame without heavy work takes SC_FILL_FREE units; the frame of the change takes
+         * half when no such frame comes before that query (the query counts the rest) */
+        int32_t budget = 0, q;
+        if (*work == 0 && !ahead && !(n >= SC_WINDOW && classifier_phase(n))) {
+            budget = SC_FILL_FREE;
+        } else if (s->adl != adl) {
+            for (q = 1; q <= 3; ++q)
+                if (n + q >= SC_WINDOW && classifier_phase(n + q) && !adl_frame(n + q)) {
+                    budget = (fill_left(s, 0) + fill_left(s, 1)) / 2;
+                    break;
+                }
+        }
+        if (budget > 0 && (budget = fill_some(s, 0, budget)) > 0) fill_some(s, 1, budget);
     }
     if (n < SC_WINDOW || !s->run) return;
     if (classifier_phase(n) && !adl_frame(n)) {

@@ -78,6 +78,7 @@ typedef struct {
     /* the three MiniRocket streams: sub-task, recent motion (the current ADL's), ADL */
     int32_t slot_model[3], slot_start[3];
     int32_t edge_model[2], edge_s0[2], edge_mask[2];  /* what edge0/1 hold: model, window start, dilations */
+    int32_t pend_lo[2][SC_MAX_DIL], pend_hi[2][SC_MAX_DIL];  /* slots 0/1: a refill still to count */
     uint32_t bits0[SC_S0_RING * SC_S0_FW];         /* per cached position: its comparison bits */
     uint32_t bits1[SC_S1_RING * SC_S1_FW];
     uint32_t bits2[SC_S2_RING * SC_S2_FW];
@@ -150,6 +151,7 @@ int sc_rocket(sc_state *s, int32_t model, float *features, float *scores, float 
 int sc_rocket_proba(sc_state *s, int32_t model, double *proba);
 int sc_stream_features(sc_state *s, int32_t slot, float *features);
 int32_t sc_stream_edges(const sc_state *s, int32_t slot);
+int32_t sc_stream_pending(const sc_state *s, int32_t slot);
 int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, int32_t *d2);
 int32_t sc_hamming(const uint32_t *a, const uint32_t *b, int32_t n_words);
 int32_t sc_state_bytes(void);
