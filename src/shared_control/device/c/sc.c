@@ -869,17 +869,6 @@ static double np_pow(double x, double e)
     return pow(x, e);
 }
 
-/* z = softmax(z) in place: exp(z - max) / sum. */
-static void np_softmax(double *z, int32_t n)
-{
-    int32_t i;
-    double zmax = z[0], tot;
-    for (i = 1; i < n; ++i) if (z[i] > zmax) zmax = z[i];
-    for (i = 0; i < n; ++i) z[i] = exp(z[i] - zmax);
-    tot = np_sum(z, n);
-    for (i = 0; i < n; ++i) z[i] = z[i] / tot;
-}
-
 /* The first index of the largest value (numpy's argmax). */
 static int32_t argmax_d(const double *p, int32_t n)
 {
@@ -1401,7 +1390,7 @@ static void restart_windows(sc_state *s)
     s->adl = -1;
     s->adl_conf = 0.0;
     for (a = 0; a < SC_N_ADL; ++a) s->adl_belief[a] = 1.0 / (double)SC_N_ADL;
-    s->run = 0;
+    s->run = s->prior_ready = 0;
     s->current = s->last = -1;
     slot_fill(s, 0, -1, 0);
     slot_fill(s, 1, -1, 0);
@@ -1523,7 +1512,7 @@ static void start_adl(sc_state *s, int32_t adl)
 {
     s->adl = adl;
     s->run = 1;
-    s->started = s->has_joint = 0;
+    s->started = s->has_joint = s->prior_ready = 0;
     s->current = s->last = -1;
     s->sub_conf = s->int_conf = s->last_conf = 0.0;
     memset(s->armed, 0, sizeof s->armed);
@@ -1577,6 +1566,18 @@ static void run_prior(sc_state *s, int32_t n_pushed, double *prior)
     for (i = 0; i < n; ++i) prior[i] = (double)sum_f(j + i * nt, nt);
 }
 
+/* run_prior, or the predict a frame without heavy work made ahead (advance): the joint
+ * belief moved then, untouched since, so the same floats. */
+static void predict(sc_state *s, int32_t n_pushed, double *prior)
+{
+    if (s->prior_ready) {
+        memcpy(prior, s->prior_ahead, sizeof s->prior_ahead);
+        s->prior_ready = 0;
+        return;
+    }
+    run_prior(s, n_pushed, prior);
+}
+
 /* x ** e in single precision (numpy's exact special cases first). */
 static float pow_f(double x, double e)
 {
@@ -1591,25 +1592,25 @@ static float pow_f(double x, double e)
 /* The EMG sub-task model's scaled likelihood of the newest frames (1 where it has no class).
  * The discriminant in fixed point (see docs/device.md, Numeric formats): per channel the
  * sum of the frames' trunc(log level 2^S), times the int32 weights (coefficient / frames),
- * summed in int64 as rocket_scores; then the intercept and the softmax in double. */
+ * summed in int64 as rocket_scores; then the intercept in double and the softmax with expf. */
 static void emg_likelihood(const sc_state *s, double *out)
 {
-    const int32_t a = s->adl, nc = sc_e_ncls[a], k = SC_EMG_RING;
-    const float scale = (float)SC_EMG_SCALE;
-    double z[SC_MAX_SUB];
-    int32_t f[SC_N_CH], c, ch, i;
-    for (ch = 0; ch < SC_N_CH; ++ch) {
-        int32_t m = 0;
-        for (i = 0; i < k; ++i) m += (int32_t)(s->newest[i][ch] * scale);  /* exact: v 2^S */
-        f[ch] = m;
-    }
+    const int32_t a = s->adl, nc = sc_e_ncls[a];
+    const int32_t *f = s->emg_q;  /* the frames' sums, kept by advance (exact integers) */
+    double z[SC_MAX_SUB], zmax, tot;
+    int32_t c, ch, i;
     for (c = 0; c < nc; ++c) {
         const int32_t *w = sc_e_weight[a][c];
         int64_t acc = 0;
         for (ch = 0; ch < SC_N_CH; ++ch) acc += ((int64_t)f[ch] * (int64_t)w[ch]) >> 16;
         z[c] = (double)acc * sc_e_unit[a][c] + sc_e_icpt[a][c];
     }
-    np_softmax(z, nc);
+    /* the softmax with expf, as rocket_posterior's (exp is software on the Cortex-M4) */
+    zmax = z[0];
+    for (c = 1; c < nc; ++c) if (z[c] > zmax) zmax = z[c];
+    for (c = 0; c < nc; ++c) z[c] = (double)expf((float)(z[c] - zmax));
+    tot = np_sum(z, nc);
+    for (c = 0; c < nc; ++c) z[c] = z[c] / tot;
     for (i = 0; i < sc_n_subtasks[a]; ++i) out[i] = 1.0;
     for (c = 0; c < nc; ++c) out[sc_e_cols[a][c]] = z[c] / sc_e_prior[a][c];
 }
@@ -1625,7 +1626,7 @@ static void run_tick(sc_state *s, int32_t n_pushed, const double *post, const do
     double prior[SC_MAX_SUB], belief[SC_MAX_SUB];
     float lik[SC_MAX_SUB], rows[SC_MAX_SUB], top = 0.0f, tot = 0.0f;
     int32_t i, d, cur;
-    run_prior(s, n_pushed, prior);
+    predict(s, n_pushed, prior);
     for (i = 0; i < n; ++i) {
         float l = (float)((post[i] > SC_PROB_FLOOR ? post[i] : SC_PROB_FLOOR) / sc_t_cprior[a][i]);
         if (w[0] != 0.0 && s->force >= 0) {
@@ -1727,11 +1728,17 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     slot_push(s, 2);
     s->n_held += substituted - s->held_flags[p];
     s->held_flags[p] = (uint8_t)substituted;
-    if (SC_EMG_FRAMES > 0)
-        for (ch = 0; ch < SC_N_CH; ++ch)
-            /* logf: the FPU's single precision (a double log is software on the M4) */
-            s->newest[s->n_pushed % SC_EMG_RING][ch] = logf(
-                (float)(emg[ch] > SC_EMG_FLOOR ? emg[ch] : SC_EMG_FLOOR));
+    if (SC_EMG_FRAMES > 0) {
+        const float scale = (float)SC_EMG_SCALE;
+        float *v = s->newest[s->n_pushed % SC_EMG_RING];
+        for (ch = 0; ch < SC_N_CH; ++ch) {
+            /* logf: the FPU's single precision (a double log is software on the M4); the
+             * ring's sums of trunc(v 2^S) kept as the frame leaves and comes (exact) */
+            s->emg_q[ch] -= (int32_t)(v[ch] * scale);
+            v[ch] = logf((float)(emg[ch] > SC_EMG_FLOOR ? emg[ch] : SC_EMG_FLOOR));
+            s->emg_q[ch] += (int32_t)(v[ch] * scale);
+        }
+    }
     n = ++s->n_pushed;
     m = s->n_emg;
     if (n < SC_WARMUP || s->n_held > SC_MAX_HELD) {
@@ -1763,6 +1770,12 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         edge_ahead(s, 0, s->n_acc + 2);
         if (sc_recent_model[s->adl] >= 0 && sc_t_weights[s->adl][3] != 0.0)
             edge_ahead(s, 1, s->n_acc + 2);
+        if (s->has_joint && !s->prior_ready) {
+            /* the next tick's predict too: a function of the joint belief alone, which
+             * nothing changes before that tick but a new ADL (that drops it) */
+            run_prior(s, n + 2, s->prior_ahead);
+            s->prior_ready = 1;
+        }
         ahead = 1;
     }
     if (s->run) {
@@ -1787,7 +1800,7 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         *work |= 4;
     } else if (classifier_phase(n) && s->started) {
         double prior[SC_MAX_SUB];
-        run_prior(s, n, prior);  /* a skipped period: the clock of the durations keeps time */
+        predict(s, n, prior);  /* a skipped period: the clock of the durations keeps time */
     }
 }
 

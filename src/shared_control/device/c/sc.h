@@ -45,15 +45,18 @@ typedef struct {
     int32_t adl;            /* the tracked ADL (-1: none) */
     int32_t run;            /* a sub-task run exists (it starts with the ADL) */
     int32_t started, current, last, held, has_joint;   /* the run: FrameTracker's state */
+    int32_t prior_ready;    /* prior_ahead holds the next tick's predict (joint already moved) */
     int32_t rc_adl, rc_sub, rc_fs, rc_act, rc_d1, rc_d2; /* the last recall (a pure function) */
     double adl_conf, sub_conf, int_conf, last_conf;
     double adl_belief[SC_N_ADL];                   /* the ADL filter's belief */
+    double prior_ahead[SC_MAX_SUB];                /* the predict made ahead: P(sub-task) */
     float joint[SC_MAX_SUB * SC_N_TICKS];          /* P(sub-task, ticks spent in it), row-major */
     float row[SC_N_TICKS];                         /* scratch of the duration model */
     double good_emg[SC_N_CH], good_acc[3];         /* the last frame whose sensors were good */
     double prev_emg[SC_N_CH], prev_acc[3];         /* the sensor checks' references */
     double rest_levels[SC_REST_RING];              /* mean EMG levels of the newest frames */
     float newest[SC_EMG_RING][SC_N_CH];            /* log(max(emg, floor)) of the newest frames (logf) */
+    int32_t emg_q[SC_N_CH];                        /* per channel: sum of trunc(newest 2^S) over the ring */
     double acc[SC_ACC_RING][3];                    /* the newest accelerometer frames, frame f in slot f % ring */
     /* scratch (kept in the state so the library holds no static data) */
     double win[3 * SC_ACC_RING];
