@@ -81,6 +81,7 @@ def state_bytes(s: dict) -> int:
         (8 * 3 * s["ACC_RING"], 8), (8 * 3 * s["ACC_RING"], 8),
         (8 * 2 * (s["ACC_RING"] + 1), 8),
         (4 * s["SPATIAL_RING"] * s["NW"], 4), (4 * s["N_NGRAMS"] * s["NW"], 4),
+        (4 * s["WATCH_PLANES"] * s["NW"], 4),  # the change watch's running counts
         # the union of the bit-sliced counters and the MiniRocket block scratch
         (max(8 * s["PLANES"] * s["NW"],
              4 * (s["MAX_IN"] * (s["ACC_RING"] + 8 * s["MAX_DIL"] + s["ACC_RING"])

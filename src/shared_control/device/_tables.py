@@ -483,6 +483,10 @@ def _session(controller, t: Tables) -> None:
     pol = plan.policy
     watch = filt.watch
     opening = np.array([a in pol.opening for a in acts], np.uint8)
+    watch_grams = 0 if watch is None else int(watch[0]) - t.scalars["NGRAM"] + 1
+    if watch_grams > t.scalars["N_NGRAMS"]:
+        raise ModelFormatError(f"the change watch reads {int(watch[0])} frames, more than the "
+                               f"window of {window}")
     t.scalars.update({
         "N_TICKS": big_t, "FLOOR": float(runs[0].floor), "PROB_FLOOR": float(PROB_FLOOR),
         "PERIOD": int(plan.timing.period), "ADL_PERIOD": int(plan.timing.adl_period),
@@ -490,6 +494,8 @@ def _session(controller, t: Tables) -> None:
         "HOLD_RULE": int(filt.hold_rule), "ACC_WEIGHT": float(filt.acc_weight),
         "WATCH_FRAMES": 0 if watch is None else int(watch[0]),
         "WATCH_CONFIDENCE": 1.0 if watch is None else float(watch[1]),
+        # the change watch's running n-gram counts: bit planes for counts up to its n-grams
+        "WATCH_PLANES": max(watch_grams, 1).bit_length(),
         "EMG_FRAMES": emg_frames, "EMG_RING": max(emg_frames, 1),
         "EMG_FLOOR": emg_floor, "EMG_SCALE": float(2.0 ** emg_shift),
         "EMG_HI": float(sensors.emg_hi), "ACC_HI": float(sensors.acc_hi),

@@ -148,21 +148,28 @@ static void planes_finish(sc_state *s)
     }
 }
 
-/* out = bits whose count c has 2c > total, and the tie bits where 2c == total. */
-static void planes_threshold(sc_state *s, int32_t total, const uint32_t *tie, uint32_t *out)
+/* out = bits whose count c (binary, bit p in plane p of np) has 2c > total, and the tie
+ * bits where 2c == total (total < 2^(np + 1)). */
+static void count_threshold(const uint32_t (*pl)[SC_NW], int32_t np, int32_t total,
+                            const uint32_t *tie, uint32_t *out)
 {
     int32_t w, p, k = total >> 1, even = !(total & 1);
-    planes_finish(s);
     for (w = 0; w < SC_NW; ++w) {
         uint32_t gt = 0u, eq = 0xFFFFFFFFu;
-        for (p = SC_PLANES - 1; p >= 0; --p) {
-            uint32_t pw = s->u.hv.planes[p][w];
+        for (p = np - 1; p >= 0; --p) {
+            uint32_t pw = pl[p][w];
             if ((k >> p) & 1) eq &= pw;
             else { gt |= eq & pw; eq &= ~pw; }
         }
         out[w] = even ? (gt | (eq & tie[w])) : gt;
     }
     if (SC_DIM & 31) out[SC_NW - 1] &= (1u << (SC_DIM & 31)) - 1u;
+}
+
+static void planes_threshold(sc_state *s, int32_t total, const uint32_t *tie, uint32_t *out)
+{
+    planes_finish(s);
+    count_threshold((const uint32_t (*)[SC_NW])s->u.hv.planes, SC_PLANES, total, tie, out);
 }
 
 /* The level of EMG value v: floor(clip((v - low) * inv_span, 0, 1) * top + 0.5), as Python,
@@ -295,6 +302,23 @@ static void ngram_of(sc_state *s, int32_t f0, int32_t n, uint32_t *out)
     }
 }
 
+/* The n-gram of frames k .. k + n - 1 from the one of k - 1 .. k + n - 2 (prev): rho(prev)
+ * ^ rho^n(spatial of k - 1) ^ spatial of k + n - 1 (XOR, so the same words as ngram_of);
+ * for a dimension of whole words, where rotating by n bits is one shift pair a word. */
+static void ngram_next(sc_state *s, int32_t k, int32_t n, const uint32_t *prev, uint32_t *out)
+{
+    const uint32_t *old = s->spatial[(k - 1) % SC_SPATIAL_RING];
+    const uint32_t *nw = s->spatial[(k + n - 1) % SC_SPATIAL_RING];
+    uint32_t pc = prev[SC_NW - 1] >> 31, oc = old[SC_NW - 1] >> (32 - n);
+    int32_t w;
+    for (w = 0; w < SC_NW; ++w) {
+        const uint32_t p = prev[w], o = old[w];
+        out[w] = ((p << 1) | pc) ^ ((o << n) | oc) ^ nw[w];
+        pc = p >> 31;
+        oc = o >> (32 - n);
+    }
+}
+
 /* Whether every value is finite: the exponent bits of a double are not all ones (integer
  * work, no soft-float call on the Cortex-M4). */
 static int finite3(const double *x, int32_t n)
@@ -308,6 +332,27 @@ static int finite3(const double *x, int32_t n)
     return 1;
 }
 
+/* The change watch's counts (s->wplanes, bit-sliced) of its newest n-grams: the n-gram k
+ * (s->tmp[0]) comes in and the one that leaves its span goes out (still in the ring, whose
+ * slot k % SC_N_NGRAMS is overwritten after this): per bit a binary +1, -1 or 0. */
+#define SC_WATCH_GRAMS (SC_WATCH_FRAMES - SC_NGRAM + 1)
+static void watch_slide(sc_state *s, int32_t k)
+{
+    const uint32_t *in = s->tmp[0];
+    const uint32_t *out = k >= SC_WATCH_GRAMS ? s->grams[(k - SC_WATCH_GRAMS) % SC_N_NGRAMS] : 0;
+    int32_t w, p;
+    for (w = 0; w < SC_NW; ++w) {
+        const uint32_t o = out ? out[w] : 0u;
+        uint32_t up = in[w] & ~o, dn = o & ~in[w];
+        for (p = 0; p < SC_WATCH_PLANES && (up | dn); ++p) {
+            const uint32_t x = s->wplanes[p][w];
+            s->wplanes[p][w] = x ^ up ^ dn;  /* up and dn never share a bit */
+            up &= x;
+            dn &= ~x;
+        }
+    }
+}
+
 int sc_emg_push(sc_state *s, const double *emg)
 {
     int32_t f, k, g, w, b;
@@ -318,7 +363,11 @@ int sc_emg_push(sc_state *s, const double *emg)
     if (s->n_emg < SC_NGRAM) return SC_OK;
     k = s->n_emg - SC_NGRAM;               /* this n-gram's index since the reset */
     g = k % SC_N_NGRAMS;
-    ngram_of(s, k, SC_NGRAM, s->tmp[0]);
+    if (k >= 1 && (SC_DIM & 31) == 0 && SC_NGRAM >= 2 && SC_NGRAM < 32)
+        ngram_next(s, k, SC_NGRAM, s->grams[(k - 1) % SC_N_NGRAMS], s->tmp[0]);
+    else
+        ngram_of(s, k, SC_NGRAM, s->tmp[0]);
+    if (SC_WATCH_FRAMES > 0) watch_slide(s, k);
     for (w = 0; w < SC_NW; ++w) {
         uint32_t xn = s->tmp[0][w], old = k >= SC_N_NGRAMS ? s->grams[g][w] : 0u;
         uint32_t up = xn & ~old, dn = old & ~xn;  /* the counts that go up, and down, by one */
@@ -810,15 +859,15 @@ int sc_acc_push(sc_state *s, const double *acc)
 int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, int32_t *d2)
 {
     int32_t row, p, f, j, w, best = -1, b1 = 1 << 30, b2 = 1 << 30;
+    uint32_t q[SC_R_NW];  /* the query: program vector ^ key ^ force, once for every item */
     if (adl < 0 || adl >= SC_N_ADL || subtask < 0 || subtask >= sc_n_subtasks[adl]
         || force_state < 0 || force_state >= 4) return SC_E_RANGE;
     row = sc_r_row[adl][subtask];
     p = sc_r_route_pv[row][force_state];
     f = sc_r_route_f[row][force_state];
+    for (w = 0; w < SC_R_NW; ++w) q[w] = sc_r_pvs[p][w] ^ sc_r_keys[row][w] ^ sc_r_forces[f][w];
     for (j = 0; j < SC_N_ACT; ++j) {
-        int32_t d = 0;
-        for (w = 0; w < SC_R_NW; ++w)
-            d += popcount32(sc_r_pvs[p][w] ^ sc_r_keys[row][w] ^ sc_r_forces[f][w] ^ sc_r_act[j][w]);
+        const int32_t d = sc_hamming(q, sc_r_act[j], SC_R_NW);
         if (d < b1) { b2 = b1; b1 = d; best = j; }
         else if (d < b2) b2 = d;
     }
@@ -1378,6 +1427,7 @@ void sc_emg_reset(sc_state *s)
 {
     s->n_emg = 0;
     memset(s->counts, 0, sizeof s->counts);
+    memset(s->wplanes, 0, sizeof s->wplanes);
 }
 
 /* What ControllerSession._restart_windows forgets: the windows, the ADL and its run. */
@@ -1494,13 +1544,13 @@ static int32_t filter_update(sc_state *s, const double *proba, const double *acc
  * WATCH_CONFIDENCE (never while holding, under the hold rule). */
 static int change_seen(sc_state *s)
 {
-    int32_t m = SC_WATCH_FRAMES - SC_NGRAM + 1, newest = s->n_emg - SC_NGRAM, i, j;
+    int32_t m = SC_WATCH_GRAMS, j;
     int32_t d[SC_N_ADL];
     double p[SC_N_ADL];
     if (SC_WATCH_FRAMES <= 0 || (SC_HOLD_RULE && holding(s))) return 0;
-    planes_clear(s);
-    for (i = newest - m + 1; i <= newest; ++i) planes_add(s, s->grams[i % SC_N_NGRAMS], 1u);
-    planes_threshold(s, m, sc_window_tie, s->tmp[0]);
+    /* its m newest n-grams: counted as they came (watch_slide), here only compared */
+    count_threshold((const uint32_t (*)[SC_NW])s->wplanes, SC_WATCH_PLANES, m, sc_window_tie,
+                    s->tmp[0]);
     adl_of_vector(s->tmp[0], 0, d);
     adl_softmax(d, p);
     j = argmax_d(p, SC_N_ADL);

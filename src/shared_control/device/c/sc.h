@@ -63,6 +63,7 @@ typedef struct {
     double cum[2][SC_ACC_RING + 1];
     uint32_t spatial[SC_SPATIAL_RING][SC_NW];      /* the newest spatial vectors, frame f in slot f % ring */
     uint32_t grams[SC_N_NGRAMS][SC_NW];            /* the n-grams of the ADL window (ring) */
+    uint32_t wplanes[SC_WATCH_PLANES][SC_NW];      /* bit p of the change watch's n-gram counts */
     union {  /* two scratches never in use at once */
         struct {  /* the bit-sliced counters of a bundle */
             uint32_t planes[SC_PLANES][SC_NW];
