@@ -930,7 +930,7 @@ static int32_t argmax_d(const double *p, int32_t n)
  * CompiledSubtask.predict_proba. */
 static void rocket_posterior(const sc_state *s, const sc_rocket_model *m, double *proba)
 {
-    double z[SC_MAX_OUTPUTS + 1], zmax, tot;
+    double z[SC_MAX_OUTPUTS + 1], zmax, tot, inv;
     int32_t o, nz;
     rocket_scores(s, m, z);
     if (m->n_out == 1) {
@@ -940,15 +940,19 @@ static void rocket_posterior(const sc_state *s, const sc_rocket_model *m, double
     } else {
         nz = m->n_out;
     }
-    for (o = 0; o < nz; ++o) z[o] = z[o] / m->temperature;
     /* the softmax with expf (the FPU's; exp is software on the Cortex-M4, 2,100
-     * instructions a call against 120): the posteriors move by about 1e-7 relative, what
-     * the frame tracker's float belief rounds them by anyway */
+     * instructions a call against 120) and one software division each for the temperature
+     * and the sum (about 400 instructions each; the others are multiplies): the posteriors
+     * move by about 1e-7 relative, what the frame tracker's float belief rounds them by
+     * anyway */
+    inv = 1.0 / m->temperature;
+    for (o = 0; o < nz; ++o) z[o] = z[o] * inv;
     zmax = z[0];
     for (o = 1; o < nz; ++o) if (z[o] > zmax) zmax = z[o];
     for (o = 0; o < nz; ++o) z[o] = (double)expf((float)(z[o] - zmax));
     tot = np_sum(z, nz);
-    for (o = 0; o < nz; ++o) z[o] = z[o] / tot;
+    inv = 1.0 / tot;
+    for (o = 0; o < nz; ++o) z[o] = z[o] * inv;
     for (o = 0; o < m->n_labels; ++o) proba[o] = 0.0;
     for (o = 0; o < nz; ++o) proba[m->cols[o]] = z[o];
 }
@@ -1827,6 +1831,24 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
             s->prior_ready = 1;
         }
         ahead = 1;
+    } else if (*work == 0 && s->run && !classifier_phase(n) && classifier_phase(n + 2)
+               && s->has_joint && !s->prior_ready) {
+        /* two frames before an ADL recognition on a tick's frame, which skips the tick but
+         * predicts (the clock of the durations): that predict now */
+        run_prior(s, n + 2, s->prior_ahead);
+        s->prior_ready = 1;
+        ahead = 1;
+    } else if (!(*work & 1) && on_period && s->run && adl_frame(n - 1) && classifier_phase(n + 1)
+               && !adl_frame(n + 1)) {
+        /* the frame before a tick, when the free frame before it recognised the ADL: the
+         * light part of what that frame would have made ahead (the recent-motion stream's
+         * left window ends and the predict; the sub-task stream's the query counts) */
+        if (sc_recent_model[s->adl] >= 0 && sc_t_weights[s->adl][3] != 0.0)
+            edge_ahead(s, 1, s->n_acc + 1);
+        if (s->has_joint && !s->prior_ready) {
+            run_prior(s, n + 1, s->prior_ahead);
+            s->prior_ready = 1;
+        }
     }
     if (s->run) {
         /* a new ADL's refill, counted on the frames before the first query of its streams:
