@@ -234,7 +234,10 @@ def _line(row: dict, acc: dict, cpi: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", type=Path, help="write the JSON results here")
-    ap.add_argument("--frames", type=int, default=160, help="frames run on QEMU")
+    # 600 frames: the 100-frame window, then ADL recognitions (every 40 frames) on every
+    # phase of the 3-frame classifier period, twice over; the heaviest frame comes after an
+    # ADL recognition on the frame that would count a query's window ends ahead
+    ap.add_argument("--frames", type=int, default=600, help="frames run on QEMU")
     ap.add_argument("--cpi", type=float, default=1.3,
                     help="cycles per instruction assumed for the Cortex-M4 estimate")
     ap.add_argument("--qemu-timeout", type=float, default=900.0)
