@@ -66,7 +66,11 @@ def main(argv=None) -> float:
     ap.add_argument("--emg-lda", action="store_true",
                     help="EMGSubtaskClassifier(frames=--ngram) instead of the HDC classifier")
     ap.add_argument("--no-renormalize", action="store_true", help="keep the channel range")
+    ap.add_argument("--channel-step", type=int, default=1,
+                    help="read every K-th electrode from the first (a device reading fewer)")
     args = ap.parse_args(argv)
+    if args.channel_step < 1:
+        raise SystemExit(f"--channel-step must be >= 1, got {args.channel_step}")
     t0 = time.perf_counter()
     train = load_flexemg(args.train)
     norm = (train.channel_min, train.channel_max)
@@ -78,6 +82,9 @@ def main(argv=None) -> float:
     t_load = time.perf_counter() - t0
     Xtr, ytr = flexemg_windows(train, args.ngram)
     Xte, yte = flexemg_windows(test, args.ngram)
+    if args.channel_step > 1:  # windows are (n_cases, n_channels, n_timepoints)
+        Xtr = np.ascontiguousarray(Xtr[:, ::args.channel_step])
+        Xte = np.ascontiguousarray(Xte[:, ::args.channel_step])
     if args.emg_lda:
         lda = EMGSubtaskClassifier(frames=args.ngram).fit(Xtr, ytr)
         acc = float(np.mean(lda.predict(Xte) == yte))
@@ -97,6 +104,8 @@ def main(argv=None) -> float:
     if adapt is not None:
         before = float(np.mean(clf.predict(Xte) == yte))
         Xa, ya = flexemg_windows(adapt, args.ngram)
+        if args.channel_step > 1:
+            Xa = np.ascontiguousarray(Xa[:, ::args.channel_step])
         grid_file = Path(args.adapt).parent / "arraymap.mat"
         grid = None if args.no_shift or not grid_file.is_file() else load_flexemg_arraymap(
             grid_file)

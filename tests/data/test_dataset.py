@@ -214,6 +214,24 @@ def test_dataset_views(dataset, profile):
         dataset.select(adl="bake")
 
 
+def test_select_channels(dataset, profile):
+    sub = dataset.select_channels([4, 0, 2])
+    assert [t.id for t in sub] == [t.id for t in dataset]
+    assert sub.profile is profile and sub.meta == {"source": "test"}
+    for a, b in zip(dataset, sub, strict=True):
+        np.testing.assert_array_equal(b.emg, a.emg[:, [4, 0, 2]])
+        np.testing.assert_array_equal(b.acc, a.acc)
+        assert b.labels() == a.labels()
+    raw = Dataset([make_trial(profile, raw=True)]).select_channels(range(0, 6, 3))
+    assert raw[0].emg.shape[1] == 2 and raw[0].raw_emg.shape[1] == 2
+    with pytest.raises(ValueError, match="s2/comb_hair/0: has 6 EMG channels, channel 6"):
+        dataset.select_channels([0, 6])
+    for bad, message in (([], "at least one"), ([1, 1], "repeat"), ([0.5], "integers"),
+                         ([True], "integers"), ("01", "integers"), ([-1], "channel -1")):
+        with pytest.raises(ValueError, match=message):
+            dataset.select_channels(bad)
+
+
 def test_sequences_and_indicators(dataset, profile):
     seqs, inds = dataset.sequences(), dataset.indicators()
     assert len(seqs) == len(inds) == 12

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import operator
 import unicodedata
 import warnings
 from collections.abc import Callable, Iterable, Iterator, Mapping
@@ -573,6 +574,45 @@ class Dataset:
             For a subject not in the dataset or an ADL in neither the dataset nor its profile.
         """
         return self._filter(self._match(subject, adl, trials))
+
+    def select_channels(self, channels: Any) -> Dataset:
+        """The same trials with only the given EMG channels (a device that reads fewer
+        electrodes, e.g. ``range(0, 59, 3)``: the ``device`` preset's, docs/device.md).
+
+        Parameters
+        ----------
+        channels : sequence of int
+            Column indices into every trial's EMG (and raw EMG), in the order to keep them;
+            each once.
+
+        Raises
+        ------
+        ValueError
+            For no channels, a repeated one, a non-integer one, or one that a trial lacks
+            (naming the trial).
+        """
+        try:
+            if isinstance(channels, (str, bytes)) or any(isinstance(c, bool) for c in channels):
+                raise TypeError
+            idx = [operator.index(c) for c in channels]
+        except TypeError as exc:
+            raise ValueError(f"channels must be integers, got {channels!r}") from exc
+        if not idx:
+            raise ValueError("channels must name at least one EMG channel")
+        if len(set(idx)) != len(idx):
+            raise ValueError(f"channels must not repeat a channel, got {idx}")
+        out = []
+        for t in self.trials:
+            n = t.emg.shape[1]
+            bad = [c for c in idx if not 0 <= c < n]
+            if bad:
+                raise ValueError(f"{t.id}: has {n} EMG channels, channel {bad[0]} does not exist")
+            out.append(Trial(
+                t.subject, t.adl, t.trial, t.emg[:, idx], t.acc, t.subtask, t.segment,
+                t.force_state, t.last_rep, frame_rate_hz=t.frame_rate_hz,
+                raw_emg=None if t.raw_emg is None else t.raw_emg[:, idx], raw_acc=t.raw_acc,
+                raw_rate_hz=t.raw_rate_hz))
+        return Dataset(out, profile=self.profile, meta=self.meta)
 
     def exclude(self, subject: Any = None, adl: Any = None, trials: Any = None) -> Dataset:
         """The complement of :meth:`select` (e.g. training folds in leave-one-trial-out)."""

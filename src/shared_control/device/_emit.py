@@ -71,8 +71,7 @@ def state_bytes(s: dict) -> int:
     wsum = 4 if s["WB_WIDE"] else 2
     sub_ticks = s["MAX_SUB"] * s["N_TICKS"]
     fields = [  # (size, alignment), in the order of sc.h
-        (4 * 30, 4),  # the int32 counters and flags of the stream, the watches, the run
-        # and the last recall
+        (4 * 24, 4),  # the int32 counters and flags of the stream, the watches, the run
         (8 * 4, 8), (8 * s["N_ADL"], 8), (8 * s["MAX_SUB"], 8),  # the predict made ahead
         (4 * sub_ticks, 4), (4 * s["N_TICKS"], 4),
         (8 * s["N_CH"], 8), (8 * 3, 8), (8 * s["N_CH"], 8), (8 * 3, 8),
@@ -94,6 +93,7 @@ def state_bytes(s: dict) -> int:
         (4 * s["S2_RING"] * s["S2_FW"], 4),
         (2 * s["S0_F"], 2), (2 * s["S1_F"], 2), (2 * s["S2_F"], 2),
         (2 * s["S0_F"], 2), (2 * s["S1_F"], 2),  # the edges counted ahead
+        (2 * 3 * 4 * s["R_NSUB"], 2),  # every query's recall, made at reset
         (wsum * s["WB_ENTRIES"], wsum),
         (count * s["DIM"], count), (s["PLANES"], 1), (s["MAX_SUB"], 1), (s["WINDOW"], 1),
         (s["ACC_RING"], 1)]

@@ -474,7 +474,11 @@ static void adl_softmax(const int32_t *d, double *proba)
         proba[a] = (1.0 - (double)d[a] / (double)SC_DIM) / SC_ADL_TEMPERATURE;
         if (proba[a] > zmax) zmax = proba[a];
     }
-    for (a = 0; a < SC_N_ADL; ++a) { proba[a] = exp(proba[a] - zmax); tot += proba[a]; }
+    /* expf, as the MiniRocket posteriors' (exp is software on the Cortex-M4) */
+    for (a = 0; a < SC_N_ADL; ++a) {
+        proba[a] = (double)expf((float)(proba[a] - zmax));
+        tot += proba[a];
+    }
     for (a = 0; a < SC_N_ADL; ++a) proba[a] /= tot;
 }
 
@@ -856,13 +860,11 @@ int sc_acc_push(sc_state *s, const double *acc)
 
 /* ------------------------------------------------------------------ recall */
 
-int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, int32_t *d2)
+/* The recall of query row `row` (an (ADL, sub-task) key) in force state fs. */
+static int32_t recall_row(int32_t row, int32_t force_state, int32_t *d1, int32_t *d2)
 {
-    int32_t row, p, f, j, w, best = -1, b1 = 1 << 30, b2 = 1 << 30;
+    int32_t p, f, j, w, best = -1, b1 = 1 << 30, b2 = 1 << 30;
     uint32_t q[SC_R_NW];  /* the query: program vector ^ key ^ force, once for every item */
-    if (adl < 0 || adl >= SC_N_ADL || subtask < 0 || subtask >= sc_n_subtasks[adl]
-        || force_state < 0 || force_state >= 4) return SC_E_RANGE;
-    row = sc_r_row[adl][subtask];
     p = sc_r_route_pv[row][force_state];
     f = sc_r_route_f[row][force_state];
     for (w = 0; w < SC_R_NW; ++w) q[w] = sc_r_pvs[p][w] ^ sc_r_keys[row][w] ^ sc_r_forces[f][w];
@@ -874,6 +876,27 @@ int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, in
     if (d1) *d1 = b1;
     if (d2) *d2 = b2;
     return best;
+}
+
+int sc_recall(int32_t adl, int32_t subtask, int32_t force_state, int32_t *d1, int32_t *d2)
+{
+    if (adl < 0 || adl >= SC_N_ADL || subtask < 0 || subtask >= sc_n_subtasks[adl]
+        || force_state < 0 || force_state >= 4) return SC_E_RANGE;
+    return recall_row(sc_r_row[adl][subtask], force_state, d1, d2);
+}
+
+/* Every query's recall into s->recall: recall is a function of the (ADL, sub-task) row and
+ * the force state alone, so the session looks it up (sc_reset makes the table: 4 queries a
+ * row, each as long as one decision's recall). */
+static void recall_table(sc_state *s)
+{
+    int32_t row, fs, d1, d2;
+    for (row = 0; row < SC_R_NSUB; ++row)
+        for (fs = 0; fs < 4; ++fs) {
+            s->recall[row][fs][0] = (int16_t)recall_row(row, fs, &d1, &d2);
+            s->recall[row][fs][1] = (int16_t)d1;
+            s->recall[row][fs][2] = (int16_t)d2;
+        }
 }
 
 /* ------------------------------------------------------------------ numpy's arithmetic */
@@ -1247,20 +1270,25 @@ static int32_t fill_some(sc_state *s, int32_t k, int32_t budget)
  * start), so the query adds them for its own: the same integers. */
 static uint16_t *slot_edge(sc_state *s, int32_t k) { return k == 0 ? s->edge0 : s->edge1; }
 
-static void edge_ahead(sc_state *s, int32_t k, int32_t at)
+static void edge_ahead(sc_state *s, int32_t k, int32_t at, int32_t j0, int32_t j1)
 {
     const int32_t mi = s->slot_model[k];
     const sc_rocket_model *m;
     uint16_t *e = slot_edge(s, k);
-    int32_t n, L, s0, have, j, kk, t, a, f, mask = 0, comb = 0, cstart = 0, fstart = 0;
+    int32_t n, L, s0, have, j, kk, t, a, f, mask, comb = 0, cstart = 0, fstart = 0;
     int32_t cs[84], fs[84], lo[84], hi[84];
-    s->edge_mask[k] = 0;
-    if (mi < 0) return;
+    if (mi < 0) {
+        s->edge_mask[k] = 0;
+        return;
+    }
     m = &sc_rockets[mi];
     n = m->window;
     L = left_frames(m);
     s0 = at - n;
     have = s->n_acc - s0;
+    /* dilations from j0 on add to those an earlier frame counted for the same window */
+    mask = j0 > 0 && s->edge_model[k] == mi && s->edge_s0[k] == s0 ? s->edge_mask[k] : 0;
+    s->edge_mask[k] = 0;
     if (s0 < 0 || have <= 0 || have > n || m->n_dil > 31) return;
     for (a = 0; a < m->n_axes; ++a)
         for (t = 0; t < have; ++t) s->win[a * have + t] = s->acc[(s0 + t) % SC_ACC_RING][a];
@@ -1278,8 +1306,9 @@ static void edge_ahead(sc_state *s, int32_t k, int32_t at)
             cstart += m->ncpc[comb];
             fstart += nf;
         }
-        /* a dilation the query counts whole, or whose left positions need later frames */
-        if (n - 1 < 8 * d + L || 8 * d + L > have) continue;
+        /* another frame's dilation, one the query counts whole, or one whose left
+         * positions need later frames */
+        if (j < j0 || j >= j1 || n - 1 < 8 * d + L || 8 * d + L > have) continue;
         block_counts(s, m, j, n, 0, 4 * d + L, cs, fs, lo, hi);
         for (f = f0; f < fstart; ++f) e[f] = (uint16_t)s->fixed[f];
         mask |= 1 << j;
@@ -1454,7 +1483,8 @@ static void restart_windows(sc_state *s)
 void sc_reset(sc_state *s)
 {
     memset(s, 0, sizeof *s);
-    s->force = s->rc_adl = -1;
+    s->force = -1;
+    recall_table(s);
     restart_windows(s);
 }
 
@@ -1821,9 +1851,9 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
          * the one between a classification and the change watch): the next query's left
          * window ends now, from the frames they already have (precomputed, not deferred:
          * the query counts whatever this could not, and all of it if the ADL changes) */
-        edge_ahead(s, 0, s->n_acc + 2);
+        edge_ahead(s, 0, s->n_acc + 2, 0, SC_MAX_DIL);
         if (sc_recent_model[s->adl] >= 0 && sc_t_weights[s->adl][3] != 0.0)
-            edge_ahead(s, 1, s->n_acc + 2);
+            edge_ahead(s, 1, s->n_acc + 2, 0, SC_MAX_DIL);
         if (s->has_joint && !s->prior_ready) {
             /* the next tick's predict too: a function of the joint belief alone, which
              * nothing changes before that tick but a new ADL (that drops it) */
@@ -1838,13 +1868,22 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         run_prior(s, n + 2, s->prior_ahead);
         s->prior_ready = 1;
         ahead = 1;
+    } else if ((*work & 1) && s->run && !classifier_phase(n) && classifier_phase(n + 2)
+               && !adl_frame(n + 2)) {
+        /* an ADL recognition on the frame that counts ahead for the next tick: the predict
+         * and the sub-task stream's first dilation's left ends now, its others on the next
+         * frame (the change watch's) */
+        if (s->has_joint && !s->prior_ready) {
+            run_prior(s, n + 2, s->prior_ahead);
+            s->prior_ready = 1;
+        }
+        edge_ahead(s, 0, s->n_acc + 2, 0, 1);
     } else if (!(*work & 1) && on_period && s->run && adl_frame(n - 1) && classifier_phase(n + 1)
                && !adl_frame(n + 1)) {
-        /* the frame before a tick, when the free frame before it recognised the ADL: the
-         * light part of what that frame would have made ahead (the recent-motion stream's
-         * left window ends and the predict; the sub-task stream's the query counts) */
-        if (sc_recent_model[s->adl] >= 0 && sc_t_weights[s->adl][3] != 0.0)
-            edge_ahead(s, 1, s->n_acc + 1);
+        /* the frame before a tick, when the frame before it recognised the ADL: the rest of
+         * the sub-task stream's left ends (the recent-motion stream's the tick counts), and
+         * the predict if not made */
+        edge_ahead(s, 0, s->n_acc + 1, 1, SC_MAX_DIL);
         if (s->has_joint && !s->prior_ready) {
             run_prior(s, n + 1, s->prior_ahead);
             s->prior_ready = 1;
@@ -1891,16 +1930,10 @@ static void decide(sc_state *s, int32_t faults, int32_t fs, sc_decision *out)
     out->intent_confidence = cur >= 0 ? s->int_conf : 0.0;
     if (cur < 0 && !(faults & SC_R_WARMING_UP)) faults |= SC_R_NO_SUBTASK;
     if (cur >= 0 && fs >= 0) {
-        /* recall is a pure function of (ADL, sub-task, force state): the query of the frame
-         * before is not asked again */
-        if (adl != s->rc_adl || cur != s->rc_sub || fs != s->rc_fs) {
-            s->rc_act = sc_recall(adl, cur, fs, &s->rc_d1, &s->rc_d2);
-            s->rc_adl = adl;
-            s->rc_sub = cur;
-            s->rc_fs = fs;
-        }
-        recalled = s->rc_act;
-        rec_conf = (double)((s->rc_d2 < SC_R_DIM ? s->rc_d2 : SC_R_DIM) - s->rc_d1)
+        /* the recall of (ADL, sub-task, force state), made at reset */
+        const int16_t *r = s->recall[sc_r_row[adl][cur]][fs];
+        recalled = r[0];
+        rec_conf = (double)((r[2] < SC_R_DIM ? r[2] : SC_R_DIM) - r[1])
                    / (double)SC_R_DIM;
         if (!faults && (out->adl_confidence < SC_TH_ADL || out->subtask_confidence < SC_TH_SUB
                         || out->intent_confidence < SC_TH_INT || rec_conf < SC_TH_REC))

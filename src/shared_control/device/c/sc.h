@@ -46,7 +46,6 @@ typedef struct {
     int32_t run;            /* a sub-task run exists (it starts with the ADL) */
     int32_t started, current, last, held, has_joint;   /* the run: FrameTracker's state */
     int32_t prior_ready;    /* prior_ahead holds the next tick's predict (joint already moved) */
-    int32_t rc_adl, rc_sub, rc_fs, rc_act, rc_d1, rc_d2; /* the last recall (a pure function) */
     double adl_conf, sub_conf, int_conf, last_conf;
     double adl_belief[SC_N_ADL];                   /* the ADL filter's belief */
     double prior_ahead[SC_MAX_SUB];                /* the predict made ahead: P(sub-task) */
@@ -88,6 +87,7 @@ typedef struct {
     uint32_t bits2[SC_S2_RING * SC_S2_FW];
     uint16_t cnt0[SC_S0_F], cnt1[SC_S1_F], cnt2[SC_S2_F];   /* their sums over the window */
     uint16_t edge0[SC_S0_F], edge1[SC_S1_F];       /* counted ahead: the next query's left-end positions */
+    int16_t recall[SC_R_NSUB][4][3];               /* every query's recall (sc_reset): actuation, d1, d2 */
     sc_wsum_t wsum[SC_WB_ENTRIES];    /* scratch: a frame's level sums of every block of inputs */
     sc_count_t counts[SC_DIM];                     /* per bit: n-grams of the window with it set */
     uint8_t full[SC_PLANES];
