@@ -55,7 +55,8 @@ def test_adl_window_distances_and_argmax_are_exact(tiny_controller, host_lib, he
             np.testing.assert_array_equal(proto_d, hdc.hamming(v[None, :], protos))
             proba = rec.proba_encoded(v[None, :])[0]
             assert best == int(np.argmax(proba))
-            np.testing.assert_allclose(host_lib.adl_proba(), proba, rtol=1e-9, atol=1e-12)
+            # the softmax's exponentials are expf (single precision, as on the Cortex-M4)
+            np.testing.assert_allclose(host_lib.adl_proba(), proba, rtol=1e-6, atol=1e-9)
             n_checked += 1
     assert n_checked > 500
 
