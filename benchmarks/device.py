@@ -1,16 +1,20 @@
 """The exported C library against the Python controller: sizes, instructions, host speed.
 
-For the ``full`` model (D = 10,000, 10,000 MiniRocket kernels) and the ``device`` preset (the
-``dim`` / ``n_kernels`` that ``benchmarks/device_preset.py`` chose, read from
-``benchmarks/results/device_preset.json``): fits a controller on trials 0-3 of one synthetic
-twin subject, exports it (``shared-control export``), and measures
+For the ``full`` model (D = 10,000, 10,000 MiniRocket kernels, every electrode) and the
+``device`` preset (the ``dim``, ``n_kernels`` and ``channel_step`` that
+``benchmarks/device_preset.py`` chose, read from ``benchmarks/results/device_preset.json``):
+fits a controller on trials 0-3 of one synthetic twin subject (the preset's electrodes only:
+``Dataset.select_channels``), exports it (``shared-control export``), and measures
 
 - flash and RAM: ``arm-none-eabi-size`` of the library's objects built for the Cortex-M4
   (Thumb-2, hard float, ``-Os`` and ``-O2``; flash = code + tables), RAM = ``sizeof(sc_state)``;
-- instructions per decision: the harness runs the first ``--frames`` frames of a held-out
-  trial through ``sc_step`` on QEMU's ``mps2-an386`` with ``-icount shift=0`` and counts
-  each frame's instructions with SysTick; the figure is the heaviest frame (the frames of a
-  sub-task classification); ``est_ms_at_168mhz`` = instructions x CPI / 168 MHz with
+- instructions per decision: the harness runs the first ``--frames`` frames of every
+  held-out trial (one per ADL, back to back in one stream: every ADL's classifiers and the
+  changes between them) through ``sc_step`` on QEMU's ``mps2-an386`` with
+  ``-icount shift=0`` and counts each frame's instructions with SysTick; the figure is the
+  heaviest frame, also given per trial (``insns_by_trial``) and for the frames a trial's ADL
+  was tracked steadily (no new ADL within the 300 frames before); ``est_ms_at_168mhz`` =
+  instructions x CPI / 168 MHz with
   ``--cpi`` (default 1.3, stated in the output and in docs/device.md);
 - host speed, side by side in one run: ``sc_step`` (ctypes call included) and
   ``ControllerSession.step`` over the same held-out frames, alternating trial by trial, in
@@ -143,6 +147,10 @@ def tiny_score_errors(tmp: Path) -> dict:
 def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
     """Every figure of one preset."""
     profile = default_profile()
+    params = dict(params)
+    step = params.pop("channel_step", 1)
+    if step > 1:
+        data = data.select_channels(range(0, data.trials[0].emg.shape[1], step))
     t0 = time.perf_counter()
     ctl = SharedController(profile, random_state=0, **params)
     ctl.fit(data.select(trials=[0, 1, 2, 3]))
@@ -171,22 +179,26 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
                                    a.intent_confidence],
                                "c_confidences": [b.adl_confidence, b.subtask_confidence,
                                                  b.intent_confidence]})
-    row = {"preset": name, "params": params, "fit_s": fit_s, "table_bytes": report.table_bytes,
+    row = {"preset": name, "params": params | {"channel_step": step},
+           "n_channels": int(data.trials[0].emg.shape[1]), "fit_s": fit_s,
+           "table_bytes": report.table_bytes,
            "state_bytes": report.state_bytes, "n_features": report.n_features,
            "host_frames": n, "host_us_per_step_py": 1e6 * py_s / n,
            "host_us_per_step_c": 1e6 * c_s / n, "same_decision_as_session": same / n,
            "same_actuation_as_session": same_act / n, "differing_frames": differ[:50],
            "table_parts": report.parts, "score_errors": score_errors(ctl, lib, held),
            "cortex_m4": {}}
-    trial = held[0]
-    k = min(args.frames, trial.n_frames)
-    force = np.array([FORCE_STATES.index(f) for f in trial.force_state[:k]])
+    cut = [(t, min(args.frames, t.n_frames)) for t in held]
+    emg = np.concatenate([t.emg[:k] for t, k in cut])
+    acc = np.concatenate([t.acc[:k] for t, k in cut])
+    force = np.array([FORCE_STATES.index(f) for t, k in cut for f in t.force_state[:k]])
+    owner = np.concatenate([np.full(k, i) for i, (_, k) in enumerate(cut)])
     vec = tmp / name / "vectors.h"
-    cross.write_vectors(vec, trial.emg[:k], trial.acc[:k], force)
+    cross.write_vectors(vec, emg, acc, force)
     lib.reset()
     want = []
-    for t in range(k):
-        r, d = lib.step(trial.emg[t], trial.acc[t], int(force[t]))
+    for t in range(len(force)):
+        r, d = lib.step(emg[t], acc[t], int(force[t]))
         want.append([r, d.adl, d.subtask, d.last_subtask, d.actuation, d.safe, d.reasons,
                      d.resting, d.recalled, d.work])
     want = np.array(want)
@@ -201,7 +213,18 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
         else:
             insns = run.step_insns()
             work = run.decisions[:, 9]
+            adl = run.decisions[:, 1]
+            # frames whose tracked ADL has not changed for the 300 frames before (no refill
+            # or first query of a new ADL's classifiers in reach)
+            steady = np.array([t >= 300 and (adl[t - 300: t + 1] == adl[t]).all()
+                               and adl[t] >= 0 for t in range(len(adl))])
             entry.update({
+                "stream": {"frames": len(force), "trials": [t.id for t, _ in cut],
+                           "frames_per_trial": args.frames},
+                "insns_by_trial": {t.id: int(insns[owner == i].max())
+                                   for i, (t, _) in enumerate(cut)},
+                "insns_steady": int(insns[steady].max()) if steady.any() else None,
+                "steady_frames": int(steady.sum()),
                 "same_decisions_as_host": bool(np.array_equal(run.decisions[:, :10], want)),
                 "insns_per_decision": int(insns.max()),
                 "insns_emg_only_frame": int(np.median(insns[work == 0])) if (work == 0).any()
@@ -234,10 +257,10 @@ def _line(row: dict, acc: dict, cpi: float) -> str:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--results", type=Path, help="write the JSON results here")
-    # 600 frames: the 100-frame window, then ADL recognitions (every 40 frames) on every
-    # phase of the 3-frame classifier period, twice over; the heaviest frame comes after an
-    # ADL recognition on the frame that would count a query's window ends ahead
-    ap.add_argument("--frames", type=int, default=600, help="frames run on QEMU")
+    # 600 frames of each trial: the 100-frame window, then ADL recognitions (every 40
+    # frames) on every phase of the 3-frame classifier period, twice over
+    ap.add_argument("--frames", type=int, default=600,
+                    help="frames of each held-out trial run on QEMU")
     ap.add_argument("--cpi", type=float, default=1.3,
                     help="cycles per instruction assumed for the Cortex-M4 estimate")
     ap.add_argument("--qemu-timeout", type=float, default=900.0)
@@ -250,16 +273,18 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     chosen = json.loads(PRESET_RESULTS.read_text())
     preset = chosen["preset"]
-    rows_by = {(r["dim"], r["n_kernels"]): r for r in chosen["rows"]}
-    acc = {"full": rows_by[(10_000, 10_000)]["accuracy"],
-           "device": rows_by[(preset["dim"], preset["n_kernels"])]["accuracy"]}
+    rows_by = {(r["dim"], r["n_kernels"], r.get("channel_step", 1)): r for r in chosen["rows"]}
+    acc = {"full": rows_by[(10_000, 10_000, 1)]["accuracy"],
+           "device": rows_by[(preset["dim"], preset["n_kernels"],
+                              preset.get("channel_step", 1))]["accuracy"]}
     data = generate(default_profile(), n_subjects=1, n_trials=5, seed=0)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tiny = tiny_score_errors(Path(tmp))
         for name, params in (("full", {"dim": 10_000, "n_kernels": 10_000}),
                              ("device", {"dim": preset["dim"],
-                                         "n_kernels": preset["n_kernels"]})):
+                                         "n_kernels": preset["n_kernels"],
+                                         "channel_step": preset.get("channel_step", 1)})):
             if name in args.presets.split(","):
                 rows.append(measure(name, params, data, Path(tmp), args))
     result = {"script": "benchmarks/device.py", "argv": sys.argv[1:], "commit": commit(),

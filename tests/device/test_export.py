@@ -67,12 +67,14 @@ def test_cli_export(tiny_controller, tmp_path, capsys):
 def test_device_params_are_the_measured_preset():
     from pathlib import Path
 
-    from shared_control.device import DEVICE_BUDGET, DEVICE_PARAMS
+    from shared_control.device import DEVICE_BUDGET, DEVICE_CHANNEL_STEP, DEVICE_PARAMS
 
     results = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
     chosen = json.loads((results / "device_preset.json").read_text())
-    assert chosen["preset"] == DEVICE_PARAMS
+    assert chosen["preset"] == DEVICE_PARAMS | {"channel_step": DEVICE_CHANNEL_STEP}
     assert chosen["budget"] == DEVICE_BUDGET
-    row = next(r for r in chosen["rows"] if (r["dim"], r["n_kernels"]) ==
-               (DEVICE_PARAMS["dim"], DEVICE_PARAMS["n_kernels"]))
+    row = next(r for r in chosen["rows"] if (r["dim"], r["n_kernels"], r["channel_step"]) ==
+               (DEVICE_PARAMS["dim"], DEVICE_PARAMS["n_kernels"], DEVICE_CHANNEL_STEP))
     assert row["fits"]
+    full = next(r for r in chosen["rows"] if r["dim"] == 10_000)
+    assert row["accuracy"] >= full["accuracy"] - 0.02

@@ -20,6 +20,7 @@ from shared_control.device._cross import (
 )
 from shared_control.device._export import (
     DEVICE_BUDGET,
+    DEVICE_CHANNEL_STEP,
     DEVICE_PARAMS,
     PRESETS,
     ExportReport,
@@ -28,6 +29,6 @@ from shared_control.device._export import (
 from shared_control.device._host import HostLibrary, build_host
 from shared_control.device._tables import words32
 
-__all__ = ["DEVICE_BUDGET", "DEVICE_PARAMS", "PRESETS", "CrossBuild", "ExportReport",
-           "HostLibrary", "QemuRun", "build_host", "cross_build", "cross_tools",
+__all__ = ["DEVICE_BUDGET", "DEVICE_CHANNEL_STEP", "DEVICE_PARAMS", "PRESETS", "CrossBuild",
+           "ExportReport", "HostLibrary", "QemuRun", "build_host", "cross_build", "cross_tools",
            "export_controller", "parse_run", "run_qemu", "words32", "write_vectors"]

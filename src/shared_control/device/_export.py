@@ -14,8 +14,8 @@ from shared_control.device._emit import model_header, model_source, state_bytes
 from shared_control.device._tables import Tables, collect
 from shared_control.errors import OutputExistsError
 
-__all__ = ["DEVICE_BUDGET", "DEVICE_PARAMS", "PRESETS", "ExportReport", "export_controller",
-           "table_bytes", "table_parts"]
+__all__ = ["DEVICE_BUDGET", "DEVICE_CHANNEL_STEP", "DEVICE_PARAMS", "PRESETS", "ExportReport",
+           "export_controller",           "table_bytes", "table_parts"]
 
 #: The files every export holds besides its manifest.
 SOURCES = ("sc.h", "sc.c", "sc_model.h", "sc_model.c")
@@ -24,10 +24,15 @@ MANIFEST = "sc_export.json"
 #: An STM32F4-class part: 1 MB of flash for the tables, 192 KB of RAM for the state.
 DEVICE_BUDGET = {"flash_bytes": 1 << 20, "ram_bytes": 192 << 10}
 #: The fit of the ``device`` preset, chosen by ``benchmarks/device_preset.py``
-#: (``benchmarks/results/device_preset.json``): the fewest kernels within 2 points of the
-#: full model's twin accuracy that fit :data:`DEVICE_BUDGET`. ``SharedController(profile,
-#: **DEVICE_PARAMS)`` or ``shared-control fit --dim 8192 --n-kernels 420``.
+#: (``benchmarks/results/device_preset.json``): within 2 points of the full model on the twin
+#: and on flexemg and within :data:`DEVICE_BUDGET`, the least encoding work (electrodes x
+#: dimension), then the fewest kernels. ``SharedController(profile, **DEVICE_PARAMS)`` fitted
+#: on every :data:`DEVICE_CHANNEL_STEP`-th electrode.
 DEVICE_PARAMS = {"dim": 8192, "n_kernels": 420}
+#: The ``device`` preset reads every 4th electrode from the first:
+#: ``dataset.select_channels(range(0, n_channels, DEVICE_CHANNEL_STEP))`` for the fit, and the
+#: same electrodes in ``sc_step``'s frames (15 of the twin's 59).
+DEVICE_CHANNEL_STEP = 4
 #: The export presets: what each checks the model against (None: no limit).
 PRESETS = {"full": None, "device": DEVICE_BUDGET}
 
@@ -168,8 +173,9 @@ def export_controller(controller, out, *, preset: str = "full",
             f"preset {preset!r}: the model needs {report.table_bytes / 1024:.0f} KB of tables "
             f"and {report.state_bytes / 1024:.0f} KB of state, the budget is "
             f"{budget['flash_bytes'] >> 10} KB and {budget['ram_bytes'] >> 10} KB; fit it "
-            f"with --dim {DEVICE_PARAMS['dim']} --n-kernels {DEVICE_PARAMS['n_kernels']} "
-            "(shared_control.device.DEVICE_PARAMS, docs/device.md)")
+            f"with dim={DEVICE_PARAMS['dim']}, n_kernels={DEVICE_PARAMS['n_kernels']} on every "
+            f"{DEVICE_CHANNEL_STEP}th electrode (shared_control.device.DEVICE_PARAMS and "
+            "DEVICE_CHANNEL_STEP, docs/device.md)")
     if out.exists():
         shutil.rmtree(out)
     out.mkdir(parents=True)
