@@ -15,7 +15,7 @@ from shared_control.device._tables import Tables, collect
 from shared_control.errors import OutputExistsError
 
 __all__ = ["DEVICE_BUDGET", "DEVICE_CHANNEL_STEP", "DEVICE_PARAMS", "PRESETS", "ExportReport",
-           "export_controller",           "table_bytes", "table_parts"]
+           "export_controller", "table_bytes", "table_parts"]
 
 #: The files every export holds besides its manifest.
 SOURCES = ("sc.h", "sc.c", "sc_model.h", "sc_model.c")
