@@ -9,21 +9,29 @@ permuted: seeded draws) and at a gain of 3 and 4. The same for flexemg subject 0
 Session 1's gesture frames, its three test sessions streamed back to back).
 
 ``emg_placement``: for every window read (mean level at least a multiple of the fitted rest
-level: the gate), its distance to the nearest training shape over the fitted limit; the
+level: the gate), its distance to the nearest training shape over the clean distance (the
+99.9th percentile of the training windows' leave-one-trial-out nearest distances); the
 sustained rule of ``control._sensors`` (a low quantile of the last evaluated distances above
 the limit, held until it falls below an exit share of it) is replayed for a grid of frames,
-quantile, exit and gate (``table``, key ``frames/quantile/exit/from_rest``). ``emg_gain``:
+quantile, exit and gate at that limit (``table``, key ``frames/quantile/exit/from_rest``),
+and the shipped rule for a grid of the limit itself (``limit_table``): the package's
+geometric mean of the clean and the moved distance (the 1st percentile of the training
+windows shifted by one electrode), a share of the way from the one to the other, and fixed
+multiples of the clean distance; its moved rows add the smallest sustained quantile over the
+limit a moved stream reaches (``moved_trough_min``: how far above the limit it stays).
+Each user's ``clean_distance`` and ``moved_distance`` (log mV) are in ``users``. ``emg_gain``:
 the 40-frame median log level over the typical one against the training windows' 99.9th
 percentile plus a margin, for a grid of margin, persistence, exit and gate (``gain``). Per
 setting: the frames flagged in clean streams (false alarms: any is too many; flexemg Session
 3, recorded with the array elsewhere, is listed apart) and the share of activity frames
 flagged in the faulty streams from the 21st frame of the first activity on. The row the
-package ships (its constants) is marked ``shipped``. ``posture`` (twin only: flexemg has no
-accelerometer): a sustained rule on the angle between the window's mean acceleration and the
-nearest fitted posture, for a grid of limit, frames and gate, clean against the x and z axes
-swapped; ``posture_given_adl``: the same angle against the postures of the true ADL only.
+package ships (its constants and limit) is marked ``shipped``. ``posture`` (twin only:
+flexemg has no accelerometer): a sustained rule on the angle between the window's mean
+acceleration and the nearest fitted posture, for a grid of limit, frames and gate, clean
+against the x and z axes swapped; ``posture_given_adl``: the same angle against the
+postures of the true ADL only.
 
-Run (writes ``benchmarks/results/placement_limits.json``; about a minute on 2 cores)::
+Run (writes ``benchmarks/results/placement_limits.json``; about 4 minutes on 2 cores)::
 
     NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/placement_limits.py
 """
@@ -62,6 +70,12 @@ GRID_EXIT = (0.8,)
 #: Gates on the window's level (multiples of the fitted rest level) below which a window is
 #: not evaluated.
 GRID_FROM = (0.5, 1.0, 1.5, 2.0)
+#: The limit, on the shipped rule: ``geometric`` is the package's (``sensors._placement_limit``:
+#: the geometric mean of the clean and the moved distance); ``headroom h`` puts it h of the
+#: way from the clean distance up to the moved one (0 is the clean distance, the limit of the
+#: rows of ``table``); ``margin m`` at m x the clean distance, whatever the moved one.
+GRID_HEADROOM = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75)
+GRID_MARGIN = (1.1, 1.2, 1.3, 1.5)
 
 
 def _moves(rng, n_channels: int = N_CHANNELS) -> dict:
@@ -73,9 +87,10 @@ def _moves(rng, n_channels: int = N_CHANNELS) -> dict:
     return out
 
 
-def _distances(stats, emg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per frame: the window's mean level and its shape distance over the limit (nan for the
-    first frames, before a full window)."""
+def _distances(stats, emg: np.ndarray, limit: float | None = None
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """Per frame: the window's mean level and its shape distance over ``limit`` (the fitted
+    one by default; nan for the first frames, before a full window)."""
     w = SIGNAL_WINDOW_FRAMES
     c = np.cumsum(np.r_[np.zeros((1, emg.shape[1])), emg], axis=0)
     means = (c[w:] - c[:-w]) / w
@@ -84,16 +99,48 @@ def _distances(stats, emg: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     level[w - 1:] = means.mean(axis=1)
     logs = np.log(np.maximum(means, sensors._TINY_MV))
     dist[w - 1:] = sensors._nearest(sensors._shape(logs), stats.shapes.astype(np.float64)) / (
-        stats.shape_limit)
+        stats.shape_limit if limit is None else limit)
     return level, dist
 
 
+def _placement_fit(train) -> tuple[float, float]:
+    """The clean and moved distances (log mV) the package's limit is placed between, as
+    ``SensorRanges.of`` fits them on ``train``."""
+    w = SIGNAL_WINDOW_FRAMES
+    segs = [s for s in sensors._segments(train) if s.n_frames >= w]
+    _, logs, groups = sensors._training_logs(segs, w)
+    _, clean, moved = sensors._placement_fit(logs, groups)
+    return clean, moved
+
+
+def _tally(per, move, run):
+    """Flagged and judged frames, the peak and trough quantiles and the first flagged frame of
+    each stream of ``per`` under ``run(levels, distances, active) -> (flags, peak, trough)``:
+    a clean stream (``move`` None) counts every flagged frame, a moved one its active frames
+    from 20 after its first activity."""
+    n_flag = n_act = 0
+    firsts = []
+    peak, trough = 0.0, np.inf
+    for lv, d, a in per:
+        f, p, t = run(lv, d, a)
+        peak, trough = max(peak, p), min(trough, t)
+        start = int(np.flatnonzero(a)[0]) + 20
+        judged = a.copy()
+        judged[:start] = False
+        n_flag += int(f.sum()) if move is None else int(f[judged].sum())
+        n_act += int(judged.sum())
+        hit = np.flatnonzero(f)
+        firsts.append(int(hit[0]) - start + 20 if len(hit) else -1)
+    return n_flag, n_act, peak, trough, firsts
+
+
 def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest):
-    """Flags per frame of the sustained rule over the evaluated windows."""
+    """Flags per frame of the sustained rule over the evaluated windows, and the largest and
+    the smallest quantile it compared with the limit."""
     k = max(1, round(quantile * frames))
     ring: list[float] = []
     bad = False
-    peak = 0.0
+    peak, trough = 0.0, np.inf
     flags = np.zeros(len(level), bool)
     for i in range(len(level)):
         if np.isfinite(level[i]) and level[i] >= from_rest * rest:
@@ -103,9 +150,10 @@ def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest):
             if len(ring) == frames:
                 low = np.partition(np.asarray(ring), k - 1)[k - 1]
                 peak = max(peak, float(low))
+                trough = min(trough, float(low))
                 bad = low > (exit_share if bad else 1.0)
         flags[i] = bad
-    return flags, peak
+    return flags, peak, trough
 
 
 def _user(profile, subject: str) -> dict:
@@ -261,7 +309,7 @@ def _posture_rows(ranges, streams) -> dict:
         for deg, frames, fr in product(POSTURE_DEG, POSTURE_FRAMES, POSTURE_FROM):
             n_flag = n_act = 0
             for level, ang, active in per:
-                f, _ = _replay(level if fr else np.where(np.isfinite(ang), 1.0, np.nan),
+                f, _, _ = _replay(level if fr else np.where(np.isfinite(ang), 1.0, np.nan),
                                ang / deg, active, ranges.emg_rest_level if fr else 1.0,
                                frames, 0.1, 0.8, fr if fr else 1.0)
                 judged = active.copy()
@@ -273,19 +321,34 @@ def _posture_rows(ranges, streams) -> dict:
     return rows
 
 
+def _limits(clean: float, moved: float) -> dict:
+    """The limit grid: name -> limit over the clean distance."""
+    out = {"geometric": sensors._placement_limit(clean, moved) / clean}
+    out |= {f"headroom {h:g}": 1.0 + h * max(0.0, moved - clean) / clean for h in GRID_HEADROOM}
+    return out | {f"margin {m:g}": m for m in GRID_MARGIN}
+
+
+def _shipped_limit() -> str:
+    return "geometric"
+
+
 def _evaluate(train, streams) -> dict:
     ranges = SensorRanges.of(train)
     stats = ranges.signals
+    clean_d, moved_d = _placement_fit(train)
+    limits = _limits(clean_d, moved_d)
     rng = np.random.default_rng(SEED)
     moves = _moves(rng, stats.n_channels)
     rows: dict = {}
+    limit_rows: dict = {}
     percentiles: dict = {}
     for name, move in moves.items():
         per = []
         for emg, active in streams:
             if move is not None:
                 emg = move(emg)
-            level, dist = _distances(stats, emg)
+            # over the clean distance: the rows of the rule's grid keep their limit
+            level, dist = _distances(stats, emg, clean_d)
             per.append((level, dist, active))
         percentiles[name] = {}
         for fr in GRID_FROM:
@@ -296,26 +359,85 @@ def _evaluate(train, streams) -> dict:
                 "percentiles_1_25_50_75_99.9": [round(float(x), 3) for x in np.percentile(
                     ev, [1, 25, 50, 75, 99.9])] if len(ev) else []}
         for frames, q, ex, fr in product(GRID_FRAMES, GRID_QUANTILE, GRID_EXIT, GRID_FROM):
-            n_flag = n_act = 0
-            firsts = []
-            peak = 0.0
-            for lv, d, a in per:
-                f, p = _replay(lv, d, a, ranges.emg_rest_level, frames, q, ex, fr)
-                peak = max(peak, p)
-                start = int(np.flatnonzero(a)[0]) + 20
-                judged = a.copy()
-                judged[:start] = False
-                n_flag += int(f.sum()) if move is None else int(f[judged].sum())
-                n_act += int(judged.sum())
-                hit = np.flatnonzero(f)
-                firsts.append(int(hit[0]) - start + 20 if len(hit) else -1)
+            n_flag, n_act, peak, _, firsts = _tally(
+                per, move, lambda lv, d, a, args=(frames, q, ex, fr):
+                _replay(lv, d, a, ranges.emg_rest_level, *args))
             key = f"{frames}/{q}/{ex}/{fr}"
-            rows.setdefault(key, {})[name] = (
-                {"false_alarm_frames": n_flag, "peak": round(peak, 3)} if move is None else
-                {"flagged_share": round(n_flag / max(n_act, 1), 4),
-                 "first_flag_median": float(np.median(firsts))})
+            rows.setdefault(key, {})[name] = _row(move is None, n_flag, n_act, peak, firsts)
+        # the limit grid on the shipped rule
+        for lname, scale in limits.items():
+            n_flag, n_act, peak, trough, firsts = _tally(
+                per, move, lambda lv, d, a, scale=scale:
+                _replay(lv, d / scale, a, ranges.emg_rest_level, sensors.PLACEMENT_FRAMES,
+                        sensors.PLACEMENT_QUANTILE, sensors.PLACEMENT_EXIT,
+                        sensors.ACTIVITY_FROM_REST))
+            row = _row(move is None, n_flag, n_act, peak, firsts)
+            if move is not None:  # how far above the limit the moved stream always stays
+                row["trough"] = round(trough, 3)
+            limit_rows.setdefault(lname, {})[name] = row
     return {"rest_level": ranges.emg_rest_level, "shape_limit": stats.shape_limit,
-            "percentiles": percentiles, "rows": rows, "gain": _gain_rows(ranges, streams)}
+            "clean_distance": clean_d, "moved_distance": moved_d,
+            "limit_over_clean": {k: round(v, 4) for k, v in limits.items()},
+            "percentiles": percentiles, "rows": rows, "limit_rows": limit_rows,
+            "gain": _gain_rows(ranges, streams)}
+
+
+def _row(clean: bool, n_flag: int, n_act: int, peak: float, firsts: list) -> dict:
+    return ({"false_alarm_frames": n_flag, "peak": round(peak, 3)} if clean else
+            {"flagged_share": round(n_flag / max(n_act, 1), 4),
+             "first_flag_median": float(np.median(firsts))})
+
+
+def _table(users: list[dict], rows: str, shipped: str | None) -> dict:
+    """Per key of ``users[i][rows]``: the twin users' false alarms (summed), clean peak and
+    least flagged share per move; flexemg's per session (Session 3 apart)."""
+    table = {}
+    for key in users[0][rows]:
+        row: dict = {"false_alarm_frames": 0}
+        moved: dict = {}
+        troughs: dict = {}
+        for u in users:
+            got = u[rows][key]
+            if u["subject"].startswith("flexemg"):
+                v = got["clean"]["false_alarm_frames"]
+                row[u["subject"] + " clean flagged"] = v
+                row[u["subject"] + " clean peak"] = got["clean"]["peak"]
+                if not u["subject"].endswith("Session3Test"):
+                    row["flexemg_false_alarm_frames"] = row.get(
+                        "flexemg_false_alarm_frames", 0) + v
+                    for name, m in got.items():
+                        if name != "clean":
+                            fm = row.setdefault("flexemg_flagged_share_min", {})
+                            fm[name] = min(fm.get(name, 1.0), m["flagged_share"])
+                continue
+            for name, v in got.items():
+                if name == "clean":
+                    row["false_alarm_frames"] += v["false_alarm_frames"]
+                    row["clean_peak"] = max(row.get("clean_peak", 0.0), v["peak"])
+                else:
+                    moved.setdefault(name, []).append(v["flagged_share"])
+                    if "trough" in v:
+                        troughs.setdefault(name, []).append(v["trough"])
+        row["flagged_share_min"] = {n: min(v) for n, v in moved.items()}
+        if troughs:  # the smallest sustained quantile over the limit of a moved twin stream
+            row["moved_trough_min"] = {n: min(v) for n, v in troughs.items()}
+        row["shipped"] = key == shipped
+        table[key] = row
+    return table
+
+
+def _print_rows(table: dict, label: str = "") -> None:
+    for key, row in table.items():
+        worst = min(row["flagged_share_min"].values())
+        s3 = row.get("flexemg 001-Session3Test clean flagged", -1)
+        fpk = max(row.get(f"flexemg {n} clean peak", 0.0) for n in _FLEX_TEST[:2])
+        print(f"{label}{key:>18}  false_alarms={row['false_alarm_frames']:5d}  "
+              f"peak={row['clean_peak']:.2f} flexemg_peak={fpk:.2f}  "
+              f"flexemg_s12={row.get('flexemg_false_alarm_frames', -1):5d}  "
+              f"flexemg_s3={s3:5d}  "
+              f"moved_min={worst:.3f}  flexemg_moved_min="
+              f"{min(row.get('flexemg_flagged_share_min', {'-': -1}).values()):.3f}  "
+              f"{'shipped' if row['shipped'] else ''}")
 
 
 def main(argv=None) -> int:
@@ -334,53 +456,27 @@ def main(argv=None) -> int:
                f"{sensors.PLACEMENT_EXIT}/{sensors.ACTIVITY_FROM_REST}")
     shipped_gain = (f"{sensors.GAIN_MARGIN}/{sensors.GAIN_PERSIST}/{sensors.GAIN_EXIT}/"
                     f"{sensors.ACTIVITY_FROM_REST}")
-    table = {}
-    for key in users[0]["rows"]:
-        row: dict = {"false_alarm_frames": 0}
-        moved: dict = {}
-        for u in users:
-            if u["subject"].startswith("flexemg"):
-                v = u["rows"][key]["clean"]["false_alarm_frames"]
-                row[u["subject"] + " clean flagged"] = v
-                row[u["subject"] + " clean peak"] = u["rows"][key]["clean"]["peak"]
-                if not u["subject"].endswith("Session3Test"):
-                    row["flexemg_false_alarm_frames"] = row.get(
-                        "flexemg_false_alarm_frames", 0) + v
-                    for name, m in u["rows"][key].items():
-                        if name != "clean":
-                            fm = row.setdefault("flexemg_flagged_share_min", {})
-                            fm[name] = min(fm.get(name, 1.0), m["flagged_share"])
-                continue
-            for name, v in u["rows"][key].items():
-                if name == "clean":
-                    row["false_alarm_frames"] += v["false_alarm_frames"]
-                    row["clean_peak"] = max(row.get("clean_peak", 0.0), v["peak"])
-                else:
-                    moved.setdefault(name, []).append(v["flagged_share"])
-        row["flagged_share_min"] = {n: min(v) for n, v in moved.items()}
-        row["shipped"] = key == shipped
-        table[key] = row
+    # the rows of the rule's grid are at the clean distance (headroom 0), not the package's
+    table = _table(users, "rows", None)
+    limit_table = _table(users, "limit_rows", _shipped_limit())
     gain = {key: {u["subject"]: u["gain"]["rows"][key] for u in users}
             for key in users[0]["gain"]["rows"]}
     out = {"command": "python benchmarks/placement_limits.py " + " ".join(argv or sys.argv[1:]),
            "commit": commit(), "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
            "machine": machine(), "wall_s": round(time.perf_counter() - t0, 1), "seed": SEED,
            "grid_key": "frames/quantile/exit/from_rest", "table": table,
+           "limit_key": "the limit on the shipped rule (headroom h: h of the way from the "
+                        "clean distance to the moved one; margin m: m x the clean distance)",
+           "limit_table": limit_table,
            "gain_key": "margin/persist/exit/from_rest", "gain": gain,
-           "shipped": {"placement": shipped, "gain": shipped_gain}, "users": users}
+           "shipped": {"placement": shipped, "placement_limit": _shipped_limit(),
+                       "gain": shipped_gain}, "users": users}
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(out, indent=1) + "\n")
-    for key, row in table.items():
-        worst = min(row["flagged_share_min"].values())
-        s3 = row.get("flexemg 001-Session3Test clean flagged", -1)
-        fpk = max(row.get(f"flexemg {n} clean peak", 0.0) for n in _FLEX_TEST[:2])
-        print(f"{key:>18}  false_alarms={row['false_alarm_frames']:5d}  "
-              f"peak={row['clean_peak']:.2f} flexemg_peak={fpk:.2f}  "
-              f"flexemg_s12={row.get('flexemg_false_alarm_frames', -1):5d}  "
-              f"flexemg_s3={s3:5d}  "
-              f"moved_min={worst:.3f}  flexemg_moved_min="
-              f"{min(row.get('flexemg_flagged_share_min', {'-': -1}).values()):.3f}  "
-              f"{'shipped' if row['shipped'] else ''}")
+    _print_rows(table)
+    _print_rows(limit_table, f"limit ({shipped}) ")
+    print("moved / clean distance: " + "; ".join(
+        f"{u['subject']} {u['moved_distance'] / u['clean_distance']:.2f}" for u in users))
     for key, per in gain.items():
         twin = [v for k, v in per.items() if not k.startswith("flexemg")]
         fa = sum(v["clean"] for v in twin)

@@ -19,6 +19,7 @@ continuous sessions (``benchmarks/results/placement_limits.json``).
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from types import SimpleNamespace
 
@@ -31,7 +32,9 @@ from shared_control.control._sensors import (
     DEAD_TOLERATED,
     GAIN_FRAMES,
     GAIN_PERSIST,
+    PLACEMENT_EXIT,
     PLACEMENT_FRAMES,
+    PLACEMENT_QUANTILE,
     SensorCheck,
     SensorRanges,
     SignalStats,
@@ -331,6 +334,50 @@ def test_one_training_trial_still_gives_a_placement_limit(held_out):
     assert 0 < st.shape_limit < 1.0  # log mV: a distance, not the fallback of no limit
     level = np.log(np.maximum(np.asarray(t.emg[100:110], float).mean(axis=0), 1e-9))
     assert st.shape_distance(level) <= st.shape_limit < st.shape_distance(level[::-1])
+
+
+def test_the_placement_limit_lies_between_the_clean_and_the_moved_distance(tiny_twin):
+    """The fitted ``shape_limit`` is the geometric mean of the clean distance (held-out
+    training windows) and the moved one (the training windows shifted by one electrode),
+    never below the clean one."""
+    from shared_control.control import _sensors as sensors
+
+    assert sensors._placement_limit(0.2, 0.8) == pytest.approx(0.4)
+    assert sensors._placement_limit(0.2, 0.1) == pytest.approx(0.2)  # a shift no farther
+    trials = list(tiny_twin.select(trials=[0, 1]).trials)
+    st = SensorRanges.of(trials).signals
+    segs = [s for s in sensors._segments(trials) if s.n_frames >= sensors.SIGNAL_WINDOW_FRAMES]
+    _, logs, groups = sensors._training_logs(segs, sensors.SIGNAL_WINDOW_FRAMES)
+    ref, clean, moved = sensors._placement_fit(logs, groups)
+    assert np.array_equal(ref.astype(np.float32), st.shapes)
+    assert 0 < clean < moved  # a 59-electrode twin array: a shift is farther than a new trial
+    assert st.shape_limit == pytest.approx(math.sqrt(clean * moved))
+    assert clean < st.shape_limit < moved
+
+
+_LIMITS = (Path(__file__).resolve().parents[2] / "benchmarks" / "results"
+           / "placement_limits.json")
+
+
+def test_the_placement_limit_follows_its_measured_rule():
+    """On twin seed 0 and flexemg 001 (benchmarks/placement_limits.py), the shipped limit
+    flags no clean frame of the twin sessions or flexemg Sessions 1-2, at least 98% of a
+    moved twin array's activity frames, and flexemg Session 3 (the array elsewhere) as the
+    clean distance does; fixed margins on the clean distance lose the shifted array."""
+    res = json.loads(_LIMITS.read_text())
+    assert res["seed"] == 0
+    assert res["shipped"]["placement"] == (f"{PLACEMENT_FRAMES}/{PLACEMENT_QUANTILE}/"
+                                           f"{PLACEMENT_EXIT}/{ACTIVITY_FROM_REST}")
+    table = res["limit_table"]
+    shipped = [k for k, r in table.items() if r["shipped"]]
+    assert shipped == ["geometric"] == [res["shipped"]["placement_limit"]]
+    row = table["geometric"]
+    assert row["false_alarm_frames"] == 0 and row["flexemg_false_alarm_frames"] == 0
+    assert min(row["flagged_share_min"].values()) >= 0.98, row
+    s3 = "flexemg 001-Session3Test clean flagged"
+    assert row[s3] >= table["headroom 0"][s3] > 0
+    assert all(table[f"margin {m}"]["flagged_share_min"]["shifted"] < 0.98
+               for m in (1.1, 1.2, 1.3, 1.5))
 
 
 _RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "dead_channels.json"

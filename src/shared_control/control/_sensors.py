@@ -43,10 +43,13 @@ the ranges; a model saved without them runs the frame checks only):
 - ``emg_placement``: the array sits elsewhere on the arm (reversed, shifted, permuted, or
   put on another day in another place): the window's shape (log level minus its mean over
   the channels, blind to a common gain) is far from the nearest training window's (RMS
-  distance over the 99.9th percentile of the training windows' leave-one-trial-out nearest
-  distances), and stays far: flagged when the :data:`PLACEMENT_QUANTILE` (10th percentile)
-  of the last :data:`PLACEMENT_FRAMES` (30) evaluated windows' distances is above the
-  limit, until it falls below :data:`PLACEMENT_EXIT` (0.8) of it. Evaluated on windows of
+  distance over the limit: the geometric mean of the clean distance, the 99.9th percentile
+  of the training windows' leave-one-trial-out nearest distances, and the moved one, the 1st
+  percentile of the training windows' distances with the array shifted by one electrode;
+  the clean distance when a shift is no farther), and stays far: flagged when the
+  :data:`PLACEMENT_QUANTILE` (10th percentile) of the last :data:`PLACEMENT_FRAMES` (30)
+  evaluated windows' distances is above the limit, until it falls below
+  :data:`PLACEMENT_EXIT` (0.8) of it. Evaluated on windows of
   clear activity (mean level at least :data:`ACTIVITY_FROM_REST` x the fitted rest level)
   and kept through rests (the array does not move back by itself);
 - ``emg_gain``: every channel louder than in training for good (an amplifier gain set too
@@ -177,7 +180,7 @@ _PATTERN_EXIT = 0.6
 #: ``emg_placement``: flagged when the :data:`PLACEMENT_QUANTILE` quantile of their shape
 #: distances is above the limit (28 of 30 beyond it). Chosen on twin seed 0 (every user's
 #: five continuous sessions) and flexemg 001 (``benchmarks/placement_limits.py``): no clean
-#: frame of either is flagged (the largest quantile of a clean stream is 0.85 of the limit on
+#: frame of either is flagged (the largest quantile of a clean stream is 0.64 of the limit on
 #: the twin, 0.71 on flexemg Sessions 1-2), a moved twin array is flagged on at least 98.9%
 #: of its activity frames; 20 windows or a median false-alarmed on flexemg Session 2.
 PLACEMENT_FRAMES = 30
@@ -197,6 +200,10 @@ _PLACEMENT_K = max(0, round(PLACEMENT_QUANTILE * PLACEMENT_FRAMES) - 1)
 #: Training windows kept as the shape references (every k-th window up to this many): the
 #: nearest-neighbour search is this many x n_channels per evaluated frame.
 _MAX_SHAPES = 2000
+#: Percentile of the distances of the training windows shifted by one electrode that stands
+#: for a moved array's in the ``emg_placement`` limit (its low end: a moved array is flagged
+#: when 28 of 30 windows are beyond the limit).
+_MOVED_QUANTILE = 1.0
 #: Contiguous blocks one training trial is cut into when the model has only one trial, so
 #: that the limit is still taken against references of other stretches of the recording
 #: (not a window's overlapping neighbours).
@@ -300,24 +307,67 @@ def _nearest(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
     return np.sqrt(np.maximum(np.concatenate(out), 0.0) / x.shape[1])
 
 
-def _shape_references(logs: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, float] | None:
-    """The ``emg_placement`` references and limit from the training windows' log levels.
+def _training_logs(segs, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The window means (mV), their logs and each window's training trial, over the runs of
+    frames ``segs`` (each at least ``w`` frames; segments of one trial share its index,
+    without a trial index a segment is its own)."""
+    means = np.concatenate([_windows(s.emg, w) for s in segs])
+    groups = np.concatenate([np.full(s.n_frames - w + 1, getattr(s, "trial", i))
+                             for i, s in enumerate(segs)])
+    return means, np.log(np.maximum(means, _TINY_MV)), groups
+
+
+def _placement_fit(logs: np.ndarray,
+                   groups: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """The ``emg_placement`` references and the two distances its limit is placed between.
 
     ``groups`` is each window's training trial. The references are every k-th window's shape
-    (at most :data:`_MAX_SHAPES`); the limit is the 99.9th percentile of each reference's
+    (at most :data:`_MAX_SHAPES`). ``clean`` is the 99.9th percentile of each reference's
     distance to the nearest reference of the other trials (a held-out trial is as far from
-    the training ones as another day's, not as a window from its overlapping neighbours).
-    With one trial, its :data:`_SHAPE_BLOCKS` contiguous blocks stand in for trials.
+    the training ones as another day's, not as a window from its overlapping neighbours);
+    with one trial, its :data:`_SHAPE_BLOCKS` contiguous blocks stand in for trials.
+    ``moved`` is the :data:`_MOVED_QUANTILE` percentile of the references' distances to the
+    nearest reference with the array shifted by one electrode either way (the smallest move
+    the check is for). Both RMS over the channels, log mV; None when ``clean`` is not a
+    positive distance.
     """
     keep = np.arange(0, len(logs), max(1, -(-len(logs) // _MAX_SHAPES)))
     ref, grp = _shape(logs[keep]), groups[keep]
     if len(np.unique(grp)) < 2:
         grp = np.arange(len(ref)) * _SHAPE_BLOCKS // len(ref)
     loo = [_nearest(ref[grp == g], ref[grp != g]) for g in np.unique(grp)]
-    limit = float(np.percentile(np.concatenate(loo), 99.9))
-    if not (math.isfinite(limit) and limit > 0):
+    clean = float(np.percentile(np.concatenate(loo), 99.9))
+    if not (math.isfinite(clean) and clean > 0):
         return None
-    return ref, limit
+    moved = float(np.percentile(np.concatenate(
+        [_nearest(np.roll(ref, k, axis=1), ref) for k in (-1, 1)]), _MOVED_QUANTILE))
+    return ref, clean, moved
+
+
+def _placement_limit(clean: float, moved: float) -> float:
+    """The ``emg_placement`` limit: the geometric mean of the clean and the moved distance, so
+    that a clean window at the one and a moved window at the other are the same factor from
+    it; the clean distance when a move is no farther (the limit never falls below what the
+    user's own held-out trials reach).
+
+    The clean distance alone is too tight for a user whose shifted array is far: a new trial
+    whose co-contraction lies outside the few training trials of its activity stays beyond
+    it in the weak windows of that activity (docs/reliability.md). On twin seed 0 the limit
+    is 1.0 to 1.42 x the clean distance, and a moved array is flagged as often as at the
+    clean distance; a fixed 1.1 x loses the shifted array of users whose shift is near
+    (``benchmarks/placement_limits.py``, ``limit_table``)."""
+    return math.sqrt(clean * max(clean, moved))
+
+
+def _shape_references(logs: np.ndarray, groups: np.ndarray) -> tuple[np.ndarray, float] | None:
+    """The ``emg_placement`` references and limit (:func:`_placement_fit`,
+    :func:`_placement_limit`) from the training windows' log levels and trials."""
+    fit = _placement_fit(logs, groups)
+    if fit is None:
+        return None
+    ref, clean, moved = fit
+    limit = _placement_limit(clean, moved)
+    return (ref, limit) if math.isfinite(limit) and limit > 0 else None
 
 
 class SignalStats:
@@ -448,14 +498,9 @@ class SignalStats:
         segs = [s for s in segments if s.n_frames >= w]
         if sum(s.n_frames - w + 1 for s in segs) < _MIN_WINDOWS:
             return None
-        means = np.concatenate([_windows(s.emg, w) for s in segs])
+        means, logs, groups = _training_logs(segs, w)
         spread = np.concatenate([_window_std(np.log(np.maximum(s.emg, _TINY_MV)), w)
                                  for s in segs])
-        logs = np.log(np.maximum(means, _TINY_MV))
-        # each window's training trial (segments of one trial share it; without a trial
-        # index, a segment is its own)
-        groups = np.concatenate([np.full(s.n_frames - w + 1, getattr(s, "trial", i))
-                                 for i, s in enumerate(segs)])
         mu = logs.mean(axis=0)
         cov = np.atleast_2d(np.cov(logs.T))
         cov = (1.0 - _PATTERN_SHRINK) * cov + _PATTERN_SHRINK * np.diag(np.diag(cov))
