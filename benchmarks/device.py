@@ -12,8 +12,9 @@ fits a controller on trials 0-3 of one synthetic twin subject (the preset's elec
   held-out trial (one per ADL, back to back in one stream: every ADL's classifiers and the
   changes between them) through ``sc_step`` on QEMU's ``mps2-an386`` with
   ``-icount shift=0`` and counts each frame's instructions with SysTick; the figure is the
-  heaviest frame, also given per trial (``insns_by_trial``) and for the frames a trial's ADL
-  was tracked steadily (no new ADL within the 300 frames before); ``est_ms_at_168mhz`` =
+  heaviest frame, also given per trial (``insns_by_trial``), for the frames a trial's ADL
+  was tracked steadily (no new ADL within the 300 frames before), and for the sub-task
+  classification frames by the tracked ADL (median and heaviest); ``est_ms_at_168mhz`` =
   instructions x CPI / 168 MHz with
   ``--cpi`` (default 1.3, stated in the output and in docs/device.md);
 - host speed, side by side in one run: ``sc_step`` (ctypes call included) and
@@ -225,6 +226,13 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
                                    for i, (t, _) in enumerate(cut)},
                 "insns_steady": int(insns[steady].max()) if steady.any() else None,
                 "steady_frames": int(steady.sum()),
+                # the sub-task classification frames by the ADL the session tracked then
+                "classification_by_tracked_adl": {
+                    lib.manifest["adls"][a]: {
+                        "frames": int(((adl == a) & (work == 4)).sum()),
+                        "median": int(np.median(insns[(adl == a) & (work == 4)])),
+                        "max": int(insns[(adl == a) & (work == 4)].max())}
+                    for a in sorted(set(adl[work == 4].tolist())) if a >= 0},
                 "same_decisions_as_host": bool(np.array_equal(run.decisions[:, :10], want)),
                 "insns_per_decision": int(insns.max()),
                 "insns_emg_only_frame": int(np.median(insns[work == 0])) if (work == 0).any()
