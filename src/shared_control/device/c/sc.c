@@ -1261,6 +1261,25 @@ static int32_t fill_some(sc_state *s, int32_t k, int32_t budget)
     return budget;
 }
 
+/* Each kernel of dilation j: its first combination index and feature (cs, fs) and its range
+ * [lo, hi) of positions (aeon pads every other (dilation, kernel)), from the running offsets
+ * *cstart and *fstart of the dilations before, which it moves past dilation j. */
+static void kernel_ranges(const sc_rocket_model *m, int32_t j, int32_t n, int32_t *cstart,
+                          int32_t *fstart, int32_t *cs, int32_t *fs, int32_t *lo, int32_t *hi)
+{
+    const int32_t d = m->dil[j], nf = m->nfpd[j];
+    int32_t kk;
+    for (kk = 0; kk < 84; ++kk) {
+        const int32_t p1 = ((j % 2) + kk) % 2;
+        cs[kk] = *cstart;
+        fs[kk] = *fstart;
+        lo[kk] = p1 == 0 ? 0 : 4 * d;
+        hi[kk] = p1 == 0 ? n : n - 4 * d;
+        *cstart += m->ncpc[j * 84 + kk];
+        *fstart += nf;
+    }
+}
+
 /* Ahead of a query of slot k (0 or 1) when `at` frames will have been pushed, on the window
  * that starts at stream frame s0 = at - window, with frames s0 .. n_acc - 1 pushed: the counts of the positions near the window's left end
  * (those the cache does not hold, below 4 d + L) of every dilation whose taps of these
@@ -1275,7 +1294,7 @@ static void edge_ahead(sc_state *s, int32_t k, int32_t at, int32_t j0, int32_t j
     const int32_t mi = s->slot_model[k];
     const sc_rocket_model *m;
     uint16_t *e = slot_edge(s, k);
-    int32_t n, L, s0, have, j, kk, t, a, f, mask, comb = 0, cstart = 0, fstart = 0;
+    int32_t n, L, s0, have, j, t, a, f, mask, cstart = 0, fstart = 0;
     int32_t cs[84], fs[84], lo[84], hi[84];
     if (mi < 0) {
         s->edge_mask[k] = 0;
@@ -1295,17 +1314,9 @@ static void edge_ahead(sc_state *s, int32_t k, int32_t at, int32_t j0, int32_t j
     derive(s, m, s->win, have);
     block_prep(s, m, have);
     for (j = 0; j < m->n_dil; ++j) {
-        const int32_t d = m->dil[j], nf = m->nfpd[j], f0 = fstart;
-        for (kk = 0; kk < 84; ++kk, ++comb) {
-            const int32_t p1 = ((j % 2) + kk) % 2;
-            cs[kk] = cstart;
-            fs[kk] = fstart;
-            lo[kk] = p1 == 0 ? 0 : 4 * d;
-            hi[kk] = p1 == 0 ? n : n - 4 * d;
-            for (f = fstart; f < fstart + nf; ++f) s->fixed[f] = 0;
-            cstart += m->ncpc[comb];
-            fstart += nf;
-        }
+        const int32_t d = m->dil[j], f0 = fstart;
+        kernel_ranges(m, j, n, &cstart, &fstart, cs, fs, lo, hi);
+        for (f = f0; f < fstart; ++f) s->fixed[f] = 0;
         /* another frame's dilation, one the query counts whole, or one whose left
          * positions need later frames */
         if (j < j0 || j >= j1 || n - 1 < 8 * d + L || 8 * d + L > have) continue;
@@ -1330,7 +1341,7 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     const sc_rocket_model *m;
     const uint32_t *bits = slot_bits(s, k);
     const uint16_t *cnt = slot_cnt(s, k);
-    int32_t n, L, s0, j, kk, p, t, ch, f, comb = 0, cstart = 0, fstart = 0, any = 0,
+    int32_t n, L, s0, j, kk, p, t, ch, f, cstart = 0, fstart = 0, any = 0,
             fw = sc_slot_fw[k];
     int32_t cs[84], fs[84], lo[84], hi[84], edges = 0;
     sc_taps tp;
@@ -1361,17 +1372,9 @@ static int slot_features(sc_state *s, int32_t k, float *features)
     }
     for (j = 0; j < m->n_dil; ++j) {
         const int32_t d = m->dil[j], nf = m->nfpd[j], a0 = 4 * d + L, a1 = n - 4 * d;
-        const int inter = n - 1 >= 8 * d + L;
-        for (kk = 0; kk < 84; ++kk, ++comb) {
-            const int32_t p1 = ((j % 2) + kk) % 2;
-            cs[kk] = cstart;
-            fs[kk] = fstart;
-            lo[kk] = p1 == 0 ? 0 : 4 * d;
-            hi[kk] = p1 == 0 ? n : n - 4 * d;
-            for (f = fstart; f < fstart + nf; ++f) s->fixed[f] = inter ? cnt[f] : 0;
-            cstart += m->ncpc[comb];
-            fstart += nf;
-        }
+        const int inter = n - 1 >= 8 * d + L, f0 = fstart;
+        kernel_ranges(m, j, n, &cstart, &fstart, cs, fs, lo, hi);
+        for (f = f0; f < fstart; ++f) s->fixed[f] = inter ? cnt[f] : 0;
         if (!inter) {
             block_counts(s, m, j, n, 0, n, cs, fs, lo, hi);
             continue;
