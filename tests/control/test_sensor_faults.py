@@ -27,6 +27,7 @@ import numpy as np
 import pytest
 
 from shared_control.control import SharedController
+from shared_control.control import _sensors as sensors
 from shared_control.control._sensors import (
     ACTIVITY_FROM_REST,
     DEAD_TOLERATED,
@@ -340,8 +341,6 @@ def test_the_placement_limit_lies_between_the_clean_and_the_moved_distance(tiny_
     """The fitted ``shape_limit`` is the geometric mean of the clean distance (held-out
     training windows) and the moved one (the training windows shifted by one electrode),
     never below the clean one."""
-    from shared_control.control import _sensors as sensors
-
     assert sensors._placement_limit(0.2, 0.8) == pytest.approx(0.4)
     assert sensors._placement_limit(0.2, 0.1) == pytest.approx(0.2)  # a shift no farther
     trials = list(tiny_twin.select(trials=[0, 1]).trials)
