@@ -391,6 +391,11 @@ def test_invalid_parameters_raise():
             make(adl_tracker=ADLFilter(change_frames=bad))
     with pytest.raises(ValueError, match=r"change_frames \(101\) must not exceed"):
         make(adl_tracker=ADLFilter(change_frames=101))
+    for bad in ((), ("raw", "raw"), ("fft",), "mean", 3, [("raw",)]):
+        with pytest.raises(ValueError, match="acc_features"):
+            make(acc_features=bad)
+    for good, fit in (("auto", "auto"), ("raw", ("raw",)), (["raw", "jerk"], ("raw", "jerk"))):
+        assert make(acc_features=good).controller.layer_params()["acc_features"] == fit
 
 
 def test_tracker_parameters_are_nested_sklearn_parameters():

@@ -670,3 +670,21 @@ def test_implausible_training_frames_are_held_for_every_layer(profile, dataset):
             warnings.simplefilter("ignore", UserWarning)
             SharedController(profile, dim=DIM, n_kernels=N_KERNELS).fit(
                 Dataset(ts, profile=profile))
+
+
+def test_acc_features_fix_every_accelerometer_classifier_and_survive_a_save(tmp_path, profile,
+                                                                            dataset):
+    train = dataset.select(trials=[0, 1])
+    ctrl = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, acc_features=("jerk",),
+                            random_state=0).fit(train)
+    layers = ctrl.layers_
+    models = [m for a in ADLS for m in (layers.per_adl[a].subtask, layers.per_adl[a].recent)]
+    assert layers.acc_adl_model is not None
+    assert {m.features for m in [*models, layers.acc_adl_model]} == {("jerk",)}
+    ctrl.save(tmp_path / "m")
+    loaded = SharedController.load(tmp_path / "m")
+    assert loaded.acc_features == ["jerk"] or loaded.acc_features == ("jerk",)
+    assert loaded.layer_params()["acc_features"] == ("jerk",)
+    trial = dataset.select(trials=[2], adl="open_jar").trials[0]
+    assert [d.actuation for d in replay(loaded, trial)] == [d.actuation
+                                                             for d in replay(ctrl, trial)]

@@ -13,7 +13,7 @@ from shared_control.control._fit import (
     fit_layers,
     side_kernels,
 )
-from shared_control.control._params import DEFAULT_THRESHOLDS, check_scalars
+from shared_control.control._params import DEFAULT_THRESHOLDS, acc_features, check_scalars
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._rest import RestWatch
 from shared_control.control._sensors import SensorCheck
@@ -79,6 +79,13 @@ class SharedController(BaseEstimator):
         MiniRocket kernels of each sub-task classifier; the recent-motion and accelerometer
         ADL classifiers get a fifth of it (:data:`SIDE_KERNELS_SHARE`, at least 84), as they
         run beside it and must stay cheap.
+    acc_features : "auto" or tuple of {"raw", "mstd", "jerk"}
+        The accelerometer channel groups of every MiniRocket classifier (sub-task, recent
+        motion, accelerometer ADL; ``SubtaskClassifier(features=)``). ``"auto"`` lets each
+        classifier choose raw or raw + moving std + jerk on its training windows;
+        ``("raw",)`` keeps the three axes alone, which the ``device`` preset uses: the
+        derived channels quadruple the work of a classification
+        (``shared_control.device.DEVICE_PARAMS``, docs/device.md).
     random_state : None, int or Generator
         Seeds every layer.
 
@@ -95,7 +102,7 @@ class SharedController(BaseEstimator):
                  window_frames: int = 100, warmup_frames: int | None = 20,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, rest_watch=None, max_held_frames: int = 10,
-                 n_kernels: int = 10_000, random_state=None) -> None:
+                 n_kernels: int = 10_000, acc_features="auto", random_state=None) -> None:
         self.profile, self.dim = profile, dim
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -104,6 +111,7 @@ class SharedController(BaseEstimator):
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
         self.rest_watch = rest_watch
         self.max_held_frames, self.n_kernels = max_held_frames, n_kernels
+        self.acc_features = acc_features
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
@@ -144,6 +152,7 @@ class SharedController(BaseEstimator):
                 "emg_subtask_frames": EMG_SUBTASK_FRAMES if "emg" in terms else None,
                 "recent_window_frames": RECENT_WINDOW_FRAMES if "recent" in terms else None,
                 "recent_kernels": side, "subtask_cv": "trials",
+                "acc_features": acc_features(self.acc_features),
                 "random_state": self.random_state} | self.subtask_tracker_.training()
 
     def adapt(self, dataset, *, weight: float | None = 0.5) -> SharedController:

@@ -60,7 +60,7 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                subtask_cv: str = "trials", acc_adl_cv: str = "windows",
                emg_subtask_frames: int | None = EMG_SUBTASK_FRAMES,
                recent_window_frames: int | None = RECENT_WINDOW_FRAMES,
-               recent_kernels: int = 2_000,
+               recent_kernels: int = 2_000, acc_features="auto",
                subtask_onset_frames: int = 3, random_state=None, adl_recognizer=None,
                subtask_models: dict | None = None,
                recall_model=None, progress: Callable[[str, int, int], None] | None = None,
@@ -109,6 +109,9 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
         sees the newest movement undiluted by the long window's past. None: none.
     recent_kernels : int
         MiniRocket kernels of the recent-motion classifier.
+    acc_features : "auto" or tuple of str
+        ``SubtaskClassifier(features=)`` of the sub-task, recent-motion and accelerometer ADL
+        classifiers.
     subtask_onset_frames : int
         Onset windows of the sub-task classifier: its training set also holds the windows
         ending at each of the first this many frames of every sub-task
@@ -213,7 +216,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
             if len(set(y)) < 2:
                 raise DataFormatError(f"ADL {adl!r}: the training trials show fewer than two "
                                       "sub-tasks; the sub-task classifier needs two or more")
-            clf = SubtaskClassifier(n_kernels=int(n_kernels), random_state=seeds[1])
+            clf = SubtaskClassifier(n_kernels=int(n_kernels), features=acc_features,
+                                    random_state=seeds[1])
             g = np.array(groups) if subtask_cv == "trials" else None
             subtask[adl] = clf.fit(np.concatenate(acc), np.array(y), g).compile(labels)
         if rw is not None:
@@ -224,7 +228,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
                 ys += lab
                 gs += [i] * len(a)
             if len(set(ys)) >= 2:
-                clf = SubtaskClassifier(n_kernels=int(recent_kernels), random_state=seeds[1])
+                clf = SubtaskClassifier(n_kernels=int(recent_kernels),
+                                        features=acc_features, random_state=seeds[1])
                 g = np.array(gs) if subtask_cv == "trials" else None
                 recent[adl] = clf.fit(np.concatenate(xs), np.array(ys), g).compile(labels)
                 c = np.array([ys.count(s) for s in labels], dtype=np.float64)
@@ -258,7 +263,8 @@ def fit_layers(profile, dataset, *, dim: int = 10_000, window_frames: int = 100,
             ys += [t.adl] * len(a)
             # One trial holds one ADL: hold out the trial number across ADLs instead.
             gs += [t.trial] * len(a)
-        clf = SubtaskClassifier(n_kernels=int(acc_adl_kernels), random_state=seeds[1])
+        clf = SubtaskClassifier(n_kernels=int(acc_adl_kernels), features=acc_features,
+                                random_state=seeds[1])
         acc_adl = clf.fit(np.concatenate(xs), np.array(ys),
                           np.array(gs) if acc_adl_cv == "trials" else None).compile(adls)
     step("accelerometer ADL classifier")

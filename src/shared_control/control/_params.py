@@ -7,7 +7,7 @@ from numbers import Real
 from shared_control._numbers import check_number
 from shared_control.control._decision import LAYERS
 
-__all__ = ["DEFAULT_THRESHOLDS", "check_scalars", "positive_int", "thresholds"]
+__all__ = ["DEFAULT_THRESHOLDS", "acc_features", "check_scalars", "positive_int", "thresholds"]
 
 #: Default per-layer confidence thresholds (see docs/control.md for how they were chosen).
 DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.0, "recall": 0.0}
@@ -32,6 +32,23 @@ def thresholds(value) -> dict[str, float]:
     )
 
 
+def acc_features(value) -> str | tuple[str, ...]:
+    """``"auto"`` or the tuple of channel groups a ``SharedController.acc_features`` names
+    (a saved model holds the tuple as a list)."""
+    from shared_control.recognition import FEATURES
+
+    if isinstance(value, str) and value == "auto":
+        return "auto"
+    if isinstance(value, str) and value in FEATURES:
+        return (value,)
+    if isinstance(value, list | tuple) and value and all(
+            isinstance(f, str) and f in FEATURES for f in value):
+        if len(set(value)) == len(value):
+            return tuple(value)
+    raise ValueError(f"acc_features must be 'auto' or a tuple of distinct names from "
+                     f"{FEATURES}, got {value!r}")
+
+
 def positive_int(value, name: str, high: int | None = None) -> int:
     return check_number(value, name, low=1, high=high, integer=True)
 
@@ -44,6 +61,7 @@ def check_scalars(ctrl) -> dict[str, float]:
         positive_int(getattr(ctrl, name), name, high=100_000)
     positive_int(ctrl.dim, "dim", high=1 << 20)
     positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
+    acc_features(ctrl.acc_features)
     if ctrl.warmup_frames is not None:
         positive_int(ctrl.warmup_frames, "warmup_frames")
         if ctrl.warmup_frames > ctrl.window_frames:
