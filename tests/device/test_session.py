@@ -167,3 +167,43 @@ def test_step_refuses_a_frame_of_the_wrong_shape(host_lib, held_out):
     # a list and float32 values are frames too
     rc, d = host_lib.step(list(emg), acc.astype(np.float32), 0)
     assert rc == 0 and d.actuation >= 0
+
+
+def test_refill_frames_delay_a_new_adls_first_query_and_spread_its_refill(
+        tiny_controller, tiny_profile, held_out, tmp_path):
+    """With ``refill_frames``, the first query of a new ADL's classifier waits that many frames
+    in Python and in C alike, and the C library counts the refill on the light frames in
+    between: the query finds none of it left, and no frame counts all of it."""
+    from shared_control.control import SharedController
+    from shared_control.device import HostLibrary, export_controller
+
+    params = tiny_controller.get_params(deep=False)
+    params.pop("profile")
+    ctl = SharedController.from_layers(tiny_profile, tiny_controller.layers_,
+                                       **(params | {"refill_frames": 6}))
+    export_controller(ctl, tmp_path / "export")
+    lib = HostLibrary(tmp_path / "export", tmp_path / "build")
+    stream = SimpleNamespace(
+        id="held-out trials in one stream",
+        emg=np.concatenate([t.emg for t in held_out]),
+        acc=np.concatenate([t.acc for t in held_out]),
+        force_state=[fs for t in held_out for fs in t.force_state])
+    same, _, _ = _compare(ctl, lib, [stream])
+    assert same.mean() >= AGREEMENT, np.flatnonzero(~same)[:20]
+    lib.reset()
+    prev, change, spread = -1, None, 0
+    for t in range(stream.emg.shape[0]):
+        _, d = lib.step(stream.emg[t], stream.acc[t],
+                        FORCE_STATES.index(stream.force_state[t]))
+        pending = lib.stream_pending(0) + lib.stream_pending(1)
+        if d.adl >= 0 and d.adl != prev and pending > 0 and t > 100:
+            change, start, last = t, pending, pending
+        elif change is not None and not d.work & 4:
+            assert last - pending < start, t  # never the whole refill on one frame
+            last = pending
+        elif change is not None:
+            assert t - change >= 6, "the new ADL's classifier answered within its refill"
+            assert last == 0 and pending == 0, (t, last)
+            spread, change = spread + 1, None
+        prev = d.adl
+    assert spread >= 1

@@ -79,6 +79,11 @@ class SharedController(BaseEstimator):
         MiniRocket kernels of each sub-task classifier; the recent-motion and accelerometer
         ADL classifiers get a fifth of it (:data:`SIDE_KERNELS_SHARE`, at least 84), as they
         run beside it and must stay cheap.
+    refill_frames : int
+        Frames after a change of ADL before the new ADL's sub-task classifier first answers
+        (0: at the next classification; the tracker predicts in between). A device spends
+        them filling the new classifier's streams from the window, so that no frame pays for
+        a whole window at once (the ``device`` preset; docs/device.md).
     acc_features : "auto" or tuple of {"raw", "mstd", "jerk"}
         The accelerometer channel groups of every MiniRocket classifier (sub-task, recent
         motion, accelerometer ADL; ``SubtaskClassifier(features=)``). ``"auto"`` lets each
@@ -102,7 +107,8 @@ class SharedController(BaseEstimator):
                  window_frames: int = 100, warmup_frames: int | None = 20,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, rest_watch=None, max_held_frames: int = 10,
-                 n_kernels: int = 10_000, acc_features="auto", random_state=None) -> None:
+                 n_kernels: int = 10_000, refill_frames: int = 0, acc_features="auto",
+                 random_state=None) -> None:
         self.profile, self.dim = profile, dim
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -111,7 +117,7 @@ class SharedController(BaseEstimator):
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
         self.rest_watch = rest_watch
         self.max_held_frames, self.n_kernels = max_held_frames, n_kernels
-        self.acc_features = acc_features
+        self.refill_frames, self.acc_features = refill_frames, acc_features
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting

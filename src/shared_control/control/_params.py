@@ -62,6 +62,8 @@ def check_scalars(ctrl) -> dict[str, float]:
     positive_int(ctrl.dim, "dim", high=1 << 20)
     positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
     acc_features(ctrl.acc_features)
+    check_number(ctrl.refill_frames, "refill_frames", low=0, high=ctrl.window_frames,
+                 integer=True)
     if ctrl.warmup_frames is not None:
         positive_int(ctrl.warmup_frames, "warmup_frames")
         if ctrl.warmup_frames > ctrl.window_frames:

@@ -61,6 +61,7 @@ class StreamPlan:
         self.max_held_frames = int(c.max_held_frames)
         self.subtask_every = int(c.subtask_every_frames)
         self.adl_every = int(c.adl_every_frames)
+        self.refill_frames = int(c.refill_frames)
         self.period_s = 1.0 / float(layers.frame_rate_hz)
         w0 = self.window_frames if c.warmup_frames is None else int(c.warmup_frames)
         # The EMG encoder needs at least one n-gram before it can answer.
@@ -175,6 +176,7 @@ class ControllerSession:
         self._good_acc: np.ndarray | None = None
         self._adl: str | None = None
         self._adl_conf = 0.0
+        self._first_query = 0  # the frame count before which the ADL's classifier waits
         self._adl_run = self._plan.adl_tracker.start(len(self._plan.adls))
         self._run = None  # the sub-task tracker's state in the current ADL
         self._streams.clear()
@@ -368,7 +370,7 @@ class ControllerSession:
         if on_period and self._run.needs_indicator and m >= self._emg_min:
             self._run.observe_indicator(
                 n, self._emg.indicator_states(self._adl, c.subtasks[self._adl]))
-        if schedule.classifies(n):
+        if schedule.classifies(n) and n >= self._first_query:
             self._track_subtask(n)
         elif schedule.classifier_phase(n):
             self._run.skip(n)
@@ -394,6 +396,7 @@ class ControllerSession:
     def _start_adl(self, adl: str) -> None:
         c = self._plan
         self._adl = adl
+        self._first_query = self._n_pushed + c.refill_frames
         self._run = c.subtask_tracker.start(c.view(adl), c.timing)
         # Since this ADL began: no hold yet if the stream has seen none; unknown if a hold of
         # an earlier ADL (or of this one, recognised late) came before.

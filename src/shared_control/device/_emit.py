@@ -71,7 +71,7 @@ def state_bytes(s: dict) -> int:
     wsum = 4 if s["WB_WIDE"] else 2
     sub_ticks = s["MAX_SUB"] * s["N_TICKS"]
     fields = [  # (size, alignment), in the order of sc.h
-        (4 * 24, 4),  # the int32 counters and flags of the stream, the watches, the run
+        (4 * 25, 4),  # the int32 counters and flags of the stream, the watches, the run
         (8 * 4, 8), (8 * s["N_ADL"], 8), (8 * s["MAX_SUB"], 8),  # the predict made ahead
         (4 * sub_ticks, 4), (4 * s["N_TICKS"], 4),
         (8 * s["N_CH"], 8), (8 * 3, 8), (8 * s["N_CH"], 8), (8 * 3, 8),

@@ -264,6 +264,7 @@ def collect(controller) -> Tables:
         "SPATIAL_RING": max(ngram, int(rec.indicator_frames)),
         "EMG_MIN_FRAMES": min_frames, "WARMUP": max(w0, min_frames),
         "EVERY": int(controller.subtask_every_frames),
+        "REFILL": int(controller.refill_frames),
         "ADL_EVERY": int(controller.adl_every_frames), "N_PROTO": int(protos.shape[0]),
         "N_ADL": len(adls),
         "N_IND": len(ind_protos), "ADL_TEMPERATURE": float(rec.temperature),

@@ -1455,9 +1455,6 @@ int32_t sc_stream_edges(const sc_state *s, int32_t slot)
 static void slot_push(sc_state *s, int32_t k);
 static void slot_fill(sc_state *s, int32_t k, int32_t mi, int32_t frames);
 static int slot_proba(sc_state *s, int32_t k, double *proba);
-/* Units of a refill a frame without heavy work counts (fill_cost; about 16 instructions
- * each on the Cortex-M4 at -O2). */
-#define SC_FILL_FREE 15000
 
 void sc_emg_reset(sc_state *s)
 {
@@ -1476,7 +1473,7 @@ static void restart_windows(sc_state *s)
     s->adl = -1;
     s->adl_conf = 0.0;
     for (a = 0; a < SC_N_ADL; ++a) s->adl_belief[a] = 1.0 / (double)SC_N_ADL;
-    s->run = s->prior_ready = 0;
+    s->run = s->prior_ready = s->first_query = 0;
     s->current = s->last = -1;
     slot_fill(s, 0, -1, 0);
     slot_fill(s, 1, -1, 0);
@@ -1604,6 +1601,7 @@ static void start_adl(sc_state *s, int32_t adl)
     s->sub_conf = s->int_conf = s->last_conf = 0.0;
     memset(s->armed, 0, sizeof s->armed);
     s->held = holding(s) ? 1 : (s->held_ever ? -1 : 0);
+    s->first_query = s->n_pushed + SC_REFILL;
     /* the new ADL's streams, refilled with the newest frames since the windows started */
     slot_fill(s, 0, sc_subtask_model[adl], s->n_pushed < SC_S0_RING ? s->n_pushed : SC_S0_RING);
     slot_fill(s, 1, sc_recent_model[adl], s->n_pushed < SC_S1_RING ? s->n_pushed : SC_S1_RING);
@@ -1803,6 +1801,31 @@ static int classifier_phase(int32_t n)
     return n >= SC_WINDOW && (n - SC_WINDOW) % SC_EVERY == SC_EVERY / 2;
 }
 
+/* Whether frame n queries the current ADL's sub-task classifier (Schedule.classifies, and
+ * not before the ADL's refill frames have passed). */
+static int queries(const sc_state *s, int32_t n)
+{
+    return classifier_phase(n) && !adl_frame(n) && n >= s->first_query;
+}
+
+/* A new ADL's refill before the first query of its streams, frame n not being that query:
+ * the pending units spread evenly over n and the frames after it without other heavy work
+ * (neither an ADL recognition nor the change watch's period frame, nor the frame that counts
+ * the query's left ends ahead); the query counts whatever is left. Frame n itself is one of
+ * them when `light`; otherwise it takes half when none comes (the frame of the change). */
+static int32_t fill_budget(const sc_state *s, int32_t n, int light)
+{
+    const int32_t pending = fill_left(s, 0) + fill_left(s, 1);
+    int32_t f = n + 1, q, count = light ? 1 : 0;
+    if (pending <= 0) return 0;
+    while (!(f >= SC_WINDOW && queries(s, f))) ++f;
+    q = f;
+    for (f = n + 1; f < q - 2; ++f)
+        count += !adl_frame(f) && !(f >= SC_WINDOW && (f - SC_WINDOW) % SC_EVERY == 0);
+    if (count == 0) return q - n <= 3 ? pending / 2 : 0;
+    return light ? (pending + count - 1) / count : 0;
+}
+
 /* One pushed frame: the windows, then the heavy work the schedule gives it. */
 static void advance(sc_state *s, const double *emg, const double *acc, int substituted,
                     int32_t *work)
@@ -1848,8 +1871,7 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         slot_push(s, 0);
         slot_push(s, 1);
     }
-    if (*work == 0 && s->run && !classifier_phase(n) && classifier_phase(n + 2)
-        && !adl_frame(n + 2)) {
+    if (*work == 0 && s->run && !classifier_phase(n) && queries(s, n + 2)) {
         /* a frame without heavy work two frames before a classification (with SC_EVERY 3,
          * the one between a classification and the change watch): the next query's left
          * window ends now, from the frames they already have (precomputed, not deferred:
@@ -1871,8 +1893,7 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         run_prior(s, n + 2, s->prior_ahead);
         s->prior_ready = 1;
         ahead = 1;
-    } else if ((*work & 1) && s->run && !classifier_phase(n) && classifier_phase(n + 2)
-               && !adl_frame(n + 2)) {
+    } else if ((*work & 1) && s->run && !classifier_phase(n) && queries(s, n + 2)) {
         /* an ADL recognition on the frame that counts ahead for the next tick: the predict
          * and the sub-task stream's first dilation's left ends now, its others on the next
          * frame (the change watch's) */
@@ -1881,8 +1902,7 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
             s->prior_ready = 1;
         }
         edge_ahead(s, 0, s->n_acc + 2, 0, 1);
-    } else if (!(*work & 1) && on_period && s->run && adl_frame(n - 1) && classifier_phase(n + 1)
-               && !adl_frame(n + 1)) {
+    } else if (!(*work & 1) && on_period && s->run && adl_frame(n - 1) && queries(s, n + 1)) {
         /* the frame before a tick, when the frame before it recognised the ADL: the rest of
          * the sub-task stream's left ends (the recent-motion stream's the tick counts), and
          * the predict if not made */
@@ -1893,23 +1913,14 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
         }
     }
     if (s->run) {
-        /* a new ADL's refill, counted on the frames before the first query of its streams:
-         * a frame without heavy work takes SC_FILL_FREE units; the frame of the change takes
-         * half when no such frame comes before that query (the query counts the rest) */
-        int32_t budget = 0, q;
-        if (*work == 0 && !ahead && !(n >= SC_WINDOW && classifier_phase(n))) {
-            budget = SC_FILL_FREE;
-        } else if (s->adl != adl) {
-            for (q = 1; q <= 3; ++q)
-                if (n + q >= SC_WINDOW && classifier_phase(n + q) && !adl_frame(n + q)) {
-                    budget = (fill_left(s, 0) + fill_left(s, 1)) / 2;
-                    break;
-                }
-        }
+        /* a new ADL's refill, counted on the frames before the first query of its streams */
+        const int light = *work == 0 && !ahead && !(n >= SC_WINDOW && queries(s, n));
+        int32_t budget = n >= SC_WINDOW && queries(s, n) ? 0 : fill_budget(s, n, light);
+        if (!light && s->adl == adl) budget = 0;
         if (budget > 0 && (budget = fill_some(s, 0, budget)) > 0) fill_some(s, 1, budget);
     }
     if (n < SC_WINDOW || !s->run) return;
-    if (classifier_phase(n) && !adl_frame(n)) {
+    if (queries(s, n)) {
         track_subtask(s, n);
         *work |= 4;
     } else if (classifier_phase(n) && s->started) {

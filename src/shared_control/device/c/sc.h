@@ -46,6 +46,7 @@ typedef struct {
     int32_t run;            /* a sub-task run exists (it starts with the ADL) */
     int32_t started, current, last, held, has_joint;   /* the run: FrameTracker's state */
     int32_t prior_ready;    /* prior_ahead holds the next tick's predict (joint already moved) */
+    int32_t first_query;    /* n before which the ADL's sub-task classifier waits (its refill) */
     double adl_conf, sub_conf, int_conf, last_conf;
     double adl_belief[SC_N_ADL];                   /* the ADL filter's belief */
     double prior_ahead[SC_MAX_SUB];                /* the predict made ahead: P(sub-task) */
