@@ -396,6 +396,11 @@ def test_invalid_parameters_raise():
             make(acc_features=bad)
     for good, fit in (("auto", "auto"), ("raw", ("raw",)), (["raw", "jerk"], ("raw", "jerk"))):
         assert make(acc_features=good).controller.layer_params()["acc_features"] == fit
+    for bad in ((), (2, 1), (-1, 0), (0, 0), (0.0, 1), "01", (True, 2), 3):
+        with pytest.raises(ValueError, match="electrodes"):
+            make(electrodes=bad)
+    with pytest.raises(ValueError, match=f"names 1 EMG channels; the layers read {N_CH}"):
+        make(electrodes=[0])
 
 
 def test_tracker_parameters_are_nested_sklearn_parameters():

@@ -688,3 +688,21 @@ def test_acc_features_fix_every_accelerometer_classifier_and_survive_a_save(tmp_
     trial = dataset.select(trials=[2], adl="open_jar").trials[0]
     assert [d.actuation for d in replay(loaded, trial)] == [d.actuation
                                                              for d in replay(ctrl, trial)]
+
+
+def test_electrodes_select_the_channels_of_fit_adapt_and_replay(profile, dataset):
+    n = dataset.trials[0].emg.shape[1]
+    ctrl = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, electrodes=range(0, n, 5),
+                            random_state=0)
+    assert ctrl.select_electrodes(dataset).trials[0].emg.shape[1] == len(range(0, n, 5))
+    ctrl.fit(dataset.select(trials=[0, 1]))
+    assert ctrl.n_emg_channels_ == len(range(0, n, 5))
+    few = dataset.select_channels(range(0, n, 5))
+    assert ctrl.select_electrodes(few) is few  # a recording of those electrodes alone
+    trial = ctrl.select_electrodes(dataset.select(trials=[2], adl="open_jar")).trials[0]
+    np.testing.assert_array_equal(trial.emg,
+                                  few.select(trials=[2], adl="open_jar").trials[0].emg)
+    assert any(not d.safe for d in replay(ctrl, trial))
+    ctrl.adapt(dataset.select(trials=[2]))  # the full recording: its electrodes are kept
+    with pytest.raises(ValueError, match="has 30 EMG channels, channel 30 does not exist"):
+        ctrl.select_electrodes(dataset.select_channels(range(30)))

@@ -78,3 +78,41 @@ def test_device_params_are_the_measured_preset():
     assert row["fits"]
     full = next(r for r in chosen["rows"] if r["dim"] == 10_000)
     assert row["accuracy"] >= full["accuracy"] - 0.02
+
+
+def test_fit_device_reads_the_preset_electrodes_end_to_end(tiny_twin, tmp_path, capsys):
+    """``fit --device`` fits DEVICE_PARAMS on every DEVICE_CHANNEL_STEP-th electrode and
+    saves them; ``run`` and ``adapt`` then read those columns of a full recording, ``info``
+    names them, and the model exports under the device budget."""
+    from shared_control.control import SharedController
+    from shared_control.device import DEVICE_CHANNEL_STEP, DEVICE_PARAMS
+
+    data = tmp_path / "twin.h5"
+    tiny_twin.save(data)
+    model = tmp_path / "m"
+    assert main(["fit", "--data", str(data), "--trials", "0,1", "--device",
+                 "--out", str(model)]) == 0
+    n = tiny_twin.trials[0].emg.shape[1]
+    ctl = SharedController.load(model)
+    assert tuple(ctl.electrodes) == tuple(range(0, n, DEVICE_CHANNEL_STEP))
+    assert ctl.n_emg_channels_ == len(range(0, n, DEVICE_CHANNEL_STEP))
+    for k, v in DEVICE_PARAMS.items():
+        assert getattr(ctl, k) == v or list(getattr(ctl, k)) == list(v), k
+    capsys.readouterr()
+    assert main(["info", str(model)]) == 0
+    assert f"electrodes read: 0, {DEVICE_CHANNEL_STEP}," in capsys.readouterr().out
+    assert main(["run", "--model", str(model), "--replay", str(data), "--trial", "2"]) == 0
+    assert main(["adapt", "--model", str(model), "--data", str(data),
+                 "--out", str(tmp_path / "m2")]) == 0
+    assert main(["export", "--model", str(model), "--out", str(tmp_path / "c"),
+                 "--preset", "device"]) == 0
+    # a recording that lacks a preset electrode is refused, naming the file and the model
+    few = tmp_path / "few.h5"
+    tiny_twin.select_channels(range(5)).save(few)
+    capsys.readouterr()
+    assert main(["run", "--model", str(model), "--replay", str(few)]) == 2
+    err = capsys.readouterr().err
+    assert str(few) in err and str(model) in err and "does not exist" in err
+    assert main(["fit", "--data", str(data), "--device", "--dim", "2048",
+                 "--out", str(tmp_path / "m3")]) == 2
+    assert "--device" in capsys.readouterr().err

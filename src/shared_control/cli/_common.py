@@ -32,8 +32,8 @@ __all__ = ["EXIT_BAD_INPUT", "EXIT_INTERNAL", "EXIT_OK", "LIMITS", "Help", "Usag
            "check_adls", "check_against_model", "check_output_dir", "check_output_file",
            "command_parser", "data_warnings", "dataset_and_profile", "existing_dir",
            "existing_file", "existing_path", "int_in", "load_profile", "model_and_trial",
-           "parse_dims", "parse_n_jobs", "parse_names", "save_controller", "seen_in_training",
-           "sha256_of", "warn"]
+           "model_electrodes", "parse_dims", "parse_n_jobs", "parse_names", "save_controller",
+           "seen_in_training", "sha256_of", "warn"]
 
 EXIT_OK, EXIT_INTERNAL, EXIT_BAD_INPUT = 0, 1, 2
 
@@ -610,13 +610,24 @@ def model_and_trial(args: argparse.Namespace) -> tuple[SharedController, Trial]:
     from shared_control.data import Dataset
 
     ctl = SharedController.load(args.model)
-    dataset = Dataset.load(args.replay)
+    dataset = model_electrodes(ctl, Dataset.load(args.replay), args.replay, args.model)
     if not 0 <= args.trial < len(dataset):
         raise UsageError(f"--trial {args.trial} out of range: {args.replay} has "
                          f"{len(dataset)} trials (indices 0 to {len(dataset) - 1})")
     trial = dataset.trials[args.trial]
     check_against_model(ctl, trial, args.replay, args.model)
     return ctl, trial
+
+
+def model_electrodes(ctl: SharedController, dataset: Dataset, path: Path, model: Path) -> Dataset:
+    """``dataset`` with the EMG channels a model fitted on some electrodes reads
+    (``SharedController.select_electrodes``); a missing channel is a usage error naming the
+    file and the model."""
+    try:
+        return ctl.select_electrodes(dataset)
+    except ValueError as exc:
+        raise UsageError(f"{path}: {exc}; the model {model} reads the EMG channels "
+                         f"{list(ctl.electrodes)}") from None
 
 
 def check_against_model(ctl: SharedController, trial: Trial, replay: Path, model: Path) -> None:

@@ -15,6 +15,7 @@ from shared_control.cli._common import (
     data_warnings,
     existing_dir,
     existing_file,
+    model_electrodes,
     save_controller,
     sha256_of,
 )
@@ -53,7 +54,7 @@ def cmd_adapt(args: argparse.Namespace) -> int:
     from shared_control.data import Dataset
 
     ctl = SharedController.load(args.model)
-    dataset = Dataset.load(args.data)
+    dataset = model_electrodes(ctl, Dataset.load(args.data), args.data, args.model)
     pipeline.check_dataset(dataset, str(args.data))
     for t in dataset.trials:
         check_against_model(ctl, t, args.data, args.model)

@@ -53,12 +53,29 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser],
                    help="comma-separated trial numbers to fit on (default: all), so that "
                    "others stay unseen for run and sim")
     add_model_options(p)
+    p.add_argument("--device", action="store_true",
+                   help="fit the device preset (shared_control.device.DEVICE_PARAMS on every "
+                   "DEVICE_CHANNEL_STEP-th electrode, docs/device.md) for `export --preset "
+                   "device`; replaces --dim and --n-kernels")
     return p
 
 
 def _profile_sha256(profile: Profile) -> str:
     text = json.dumps(profile.to_dict(), sort_keys=True, separators=(",", ":"))
     return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def _device_params(args: argparse.Namespace, dataset: Dataset) -> dict[str, Any]:
+    """The controller parameters of ``fit --device`` for ``dataset``'s electrodes."""
+    from shared_control.device import DEVICE_CHANNEL_STEP, DEVICE_PARAMS
+
+    if args.dim != 10_000 or args.n_kernels != 10_000:
+        raise UsageError("--device sets the dimension and the kernels "
+                         f"(dim={DEVICE_PARAMS['dim']}, n_kernels={DEVICE_PARAMS['n_kernels']});"
+                         " drop --dim and --n-kernels")
+    n = int(dataset.trials[0].emg.shape[1])
+    electrodes = list(range(0, n, DEVICE_CHANNEL_STEP))
+    return dict(DEVICE_PARAMS) | {"electrodes": electrodes, "random_state": args.seed}
 
 
 def provenance_for(command: str, data: Path, dataset: Dataset, profile: Profile,
@@ -176,6 +193,8 @@ def cmd_fit(args: argparse.Namespace) -> int:
         pipeline.check_dataset(dataset, str(args.data))
         data_warnings(dataset, ("one_adl", "constant_acc", "constant_emg"))
         params = {"dim": args.dim, "n_kernels": args.n_kernels, "random_state": args.seed}
+        if args.device:
+            params = _device_params(args, dataset)
         prov = provenance_for("fit", args.data, dataset, profile,
                               params | {"subject": args.subject,
                                         "trials": None if args.trials is None

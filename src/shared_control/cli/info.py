@@ -58,6 +58,9 @@ def _info_model(path: Path) -> None:
 
         ctl = SharedController.load(path)
         print(f"profile: {ctl.profile.name!r}; ADLs: {', '.join(ctl.subtasks_)}")
+        if ctl.electrodes is not None:
+            print(f"electrodes read: {', '.join(map(str, ctl.electrodes))} (EMG columns of "
+                  "the recordings)")
         print(f"EMG channels: {ctl.n_emg_channels_}; frame rate: {ctl.frame_rate_hz_:g} Hz; "
               f"D = {ctl.dim}; ROCKET kernels: {ctl.n_kernels}; window: {ctl.window_frames} "
               "frames")

@@ -13,7 +13,12 @@ from shared_control.control._fit import (
     fit_layers,
     side_kernels,
 )
-from shared_control.control._params import DEFAULT_THRESHOLDS, acc_features, check_scalars
+from shared_control.control._params import (
+    DEFAULT_THRESHOLDS,
+    acc_features,
+    check_scalars,
+    electrodes,
+)
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._rest import RestWatch
 from shared_control.control._sensors import SensorCheck
@@ -84,6 +89,12 @@ class SharedController(BaseEstimator):
         (0: at the next classification; the tracker predicts in between). A device spends
         them filling the new classifier's streams from the window, so that no frame pays for
         a whole window at once (the ``device`` preset; docs/device.md).
+    electrodes : sequence of int or None
+        The EMG channels of the recordings that the controller reads, as column indices
+        (None: every channel). ``fit`` and ``adapt`` keep these columns of their datasets;
+        :meth:`select_electrodes` does the same for a recording to replay; ``step`` takes
+        frames of these channels alone (what a device wired to them reads). The ``device``
+        preset reads every ``shared_control.device.DEVICE_CHANNEL_STEP``-th electrode.
     acc_features : "auto" or tuple of {"raw", "mstd", "jerk"}
         The accelerometer channel groups of every MiniRocket classifier (sub-task, recent
         motion, accelerometer ADL; ``SubtaskClassifier(features=)``). ``"auto"`` lets each
@@ -107,8 +118,8 @@ class SharedController(BaseEstimator):
                  window_frames: int = 100, warmup_frames: int | None = 20,
                  adl_tracker=None, subtask_tracker=None, sensor_check=None,
                  actuation_policy=None, rest_watch=None, max_held_frames: int = 10,
-                 n_kernels: int = 10_000, refill_frames: int = 0, acc_features="auto",
-                 random_state=None) -> None:
+                 n_kernels: int = 10_000, refill_frames: int = 0, electrodes=None,
+                 acc_features="auto", random_state=None) -> None:
         self.profile, self.dim = profile, dim
         self.confidence_threshold = confidence_threshold
         self.subtask_every_frames, self.adl_every_frames = subtask_every_frames, adl_every_frames
@@ -117,7 +128,8 @@ class SharedController(BaseEstimator):
         self.sensor_check, self.actuation_policy = sensor_check, actuation_policy
         self.rest_watch = rest_watch
         self.max_held_frames, self.n_kernels = max_held_frames, n_kernels
-        self.refill_frames, self.acc_features = refill_frames, acc_features
+        self.refill_frames, self.electrodes = refill_frames, electrodes
+        self.acc_features = acc_features
         self.random_state = random_state
 
     # ------------------------------------------------------------------ fitting
@@ -132,8 +144,8 @@ class SharedController(BaseEstimator):
             Called as ``progress(stage: str, done: int, total: int)`` while fitting.
         """
         self._check_params()
-        self.layers_ = fit_layers(self.profile, dataset, **self.layer_params(),
-                                  progress=progress)
+        self.layers_ = fit_layers(self.profile, self.select_electrodes(dataset),
+                                  **self.layer_params(), progress=progress)
         self._setup()
         return self
 
@@ -161,6 +173,21 @@ class SharedController(BaseEstimator):
                 "acc_features": acc_features(self.acc_features),
                 "random_state": self.random_state} | self.subtask_tracker_.training()
 
+    def select_electrodes(self, dataset):
+        """``dataset`` with the EMG channels the controller reads (``electrodes``): itself
+        when ``electrodes`` is None, or when every trial has exactly that many channels
+        already (a recording of those electrodes alone).
+
+        Raises
+        ------
+        ValueError
+            Naming the parameter, or the trial that lacks one of the channels.
+        """
+        idx = electrodes(self.electrodes)
+        if idx is None or all(t.emg.shape[1] == len(idx) for t in dataset.trials):
+            return dataset
+        return dataset.select_channels(idx)
+
     def adapt(self, dataset, *, weight: float | None = 0.5) -> SharedController:
         """Recalibrate the EMG layer in place from a few trials of a new session (no old data).
 
@@ -178,7 +205,7 @@ class SharedController(BaseEstimator):
             For an empty dataset, too-short trials or another EMG channel count.
         """
         self._check_fitted()
-        self.layers_.adapt(dataset, weight=weight)
+        self.layers_.adapt(self.select_electrodes(dataset), weight=weight)
         self._setup()
         return self
 
@@ -225,6 +252,9 @@ class SharedController(BaseEstimator):
         """
         self = cls(profile, **params)
         self._check_params()
+        if self.electrodes is not None and len(self.electrodes) != int(layers.n_emg_channels):
+            raise ValueError(f"electrodes names {len(self.electrodes)} EMG channels; the "
+                             f"layers read {int(layers.n_emg_channels)}")
         self.layers_ = layers
         self._setup()
         return self

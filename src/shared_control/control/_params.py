@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import operator
+from itertools import pairwise
 from numbers import Real
 
 from shared_control._numbers import check_number
 from shared_control.control._decision import LAYERS
 
-__all__ = ["DEFAULT_THRESHOLDS", "acc_features", "check_scalars", "positive_int", "thresholds"]
+__all__ = ["DEFAULT_THRESHOLDS", "acc_features", "check_scalars", "electrodes", "positive_int",
+           "thresholds"]
 
 #: Default per-layer confidence thresholds (see docs/control.md for how they were chosen).
 DEFAULT_THRESHOLDS: dict[str, float] = {"adl": 0.7, "subtask": 0.0, "intent": 0.0, "recall": 0.0}
@@ -49,6 +52,23 @@ def acc_features(value) -> str | tuple[str, ...]:
                      f"{FEATURES}, got {value!r}")
 
 
+def electrodes(value) -> tuple[int, ...] | None:
+    """None or the increasing EMG column indices a ``SharedController.electrodes`` names (a
+    saved model holds them as a list)."""
+    if value is None:
+        return None
+    try:
+        if isinstance(value, str | bytes) or any(isinstance(c, bool) for c in value):
+            raise TypeError
+        idx = tuple(operator.index(c) for c in value)
+    except TypeError:
+        idx = ()
+    if idx and idx[0] >= 0 and all(a < b for a, b in pairwise(idx)):
+        return idx
+    raise ValueError(f"electrodes must be None or increasing EMG channel indices (>= 0), "
+                     f"got {value!r}")
+
+
 def positive_int(value, name: str, high: int | None = None) -> int:
     return check_number(value, name, low=1, high=high, integer=True)
 
@@ -62,6 +82,7 @@ def check_scalars(ctrl) -> dict[str, float]:
     positive_int(ctrl.dim, "dim", high=1 << 20)
     positive_int(ctrl.n_kernels, "n_kernels", high=100_000)
     acc_features(ctrl.acc_features)
+    electrodes(ctrl.electrodes)
     check_number(ctrl.refill_frames, "refill_frames", low=0, high=ctrl.window_frames,
                  integer=True)
     if ctrl.warmup_frames is not None:
