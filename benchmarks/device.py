@@ -1,8 +1,10 @@
 """The exported C library against the Python controller: sizes, instructions, host speed.
 
 For the ``full`` model (D = 10,000, 10,000 MiniRocket kernels, every electrode) and the
-``device`` preset (the ``dim``, ``n_kernels`` and ``channel_step`` that
-``benchmarks/device_preset.py`` chose, read from ``benchmarks/results/device_preset.json``):
+``device`` preset (the ``dim``, ``n_kernels``, ``channel_step`` and ``acc_features`` that
+``benchmarks/device_preset.py`` chose, read from ``benchmarks/results/device_preset.json``,
+and the ``refill_frames`` of ``benchmarks/device_refill.py``, from
+``benchmarks/results/device_refill.json``):
 fits a controller on trials 0-3 of one synthetic twin subject (the preset's electrodes only:
 ``Dataset.select_channels``), exports it (``shared-control export``), and measures
 
@@ -56,6 +58,7 @@ from shared_control.device import HostLibrary, export_controller
 from shared_control.device._host import reason_names
 
 PRESET_RESULTS = ROOT / "benchmarks" / "results" / "device_preset.json"
+REFILL_RESULTS = ROOT / "benchmarks" / "results" / "device_refill.json"
 MHZ = 168.0
 
 
@@ -281,10 +284,15 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     chosen = json.loads(PRESET_RESULTS.read_text())
     preset = chosen["preset"]
-    rows_by = {(r["dim"], r["n_kernels"], r.get("channel_step", 1)): r for r in chosen["rows"]}
-    acc = {"full": rows_by[(10_000, 10_000, 1)]["accuracy"],
-           "device": rows_by[(preset["dim"], preset["n_kernels"],
-                              preset.get("channel_step", 1))]["accuracy"]}
+
+    def key(r: dict) -> tuple:
+        return (r["dim"], r["n_kernels"], r.get("channel_step", 1), r.get("acc_features", "auto"))
+
+    rows_by = {key(r): r for r in chosen["rows"]}
+    acc = {"full": rows_by[(10_000, 10_000, 1, "auto")]["accuracy"],
+           "device": rows_by[key(preset)]["accuracy"]}
+    refill = json.loads(REFILL_RESULTS.read_text())["refill_frames"] \
+        if REFILL_RESULTS.is_file() else 0
     data = generate(default_profile(), n_subjects=1, n_trials=5, seed=0)
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -292,6 +300,8 @@ def main(argv: list[str] | None = None) -> int:
         for name, params in (("full", {"dim": 10_000, "n_kernels": 10_000}),
                              ("device", {"dim": preset["dim"],
                                          "n_kernels": preset["n_kernels"],
+                                         "acc_features": preset.get("acc_features", "auto"),
+                                         "refill_frames": refill,
                                          "channel_step": preset.get("channel_step", 1)})):
             if name in args.presets.split(","):
                 rows.append(measure(name, params, data, Path(tmp), args))

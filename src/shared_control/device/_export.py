@@ -25,14 +25,14 @@ MANIFEST = "sc_export.json"
 DEVICE_BUDGET = {"flash_bytes": 1 << 20, "ram_bytes": 192 << 10}
 #: The fit of the ``device`` preset, chosen by ``benchmarks/device_preset.py``
 #: (``benchmarks/results/device_preset.json``): within 2 points of the full model on the twin
-#: and on flexemg and within :data:`DEVICE_BUDGET`, the least encoding work (electrodes x
-#: dimension), then the fewest kernels. ``SharedController(profile, **DEVICE_PARAMS)`` fitted
-#: on every :data:`DEVICE_CHANNEL_STEP`-th electrode.
-DEVICE_PARAMS = {"dim": 8192, "n_kernels": 420}
-#: The ``device`` preset reads every 4th electrode from the first:
-#: ``dataset.select_channels(range(0, n_channels, DEVICE_CHANNEL_STEP))`` for the fit, and the
-#: same electrodes in ``sc_step``'s frames (15 of the twin's 59).
-DEVICE_CHANNEL_STEP = 4
+#: and on flexemg and within :data:`DEVICE_BUDGET`, the fewest accelerometer channels of its
+#: classifiers, the least encoding work (electrodes x dimension), then the fewest kernels;
+#: ``refill_frames`` by ``benchmarks/device_refill.py``. ``SharedController(profile,
+#: **DEVICE_PARAMS, electrodes=range(0, n_channels, DEVICE_CHANNEL_STEP))``, or
+#: ``shared-control fit --device``.
+DEVICE_PARAMS = {"dim": 8192, "n_kernels": 420, "acc_features": "raw", "refill_frames": 0}
+#: The ``device`` preset reads every 3rd electrode from the first (20 of the twin's 59).
+DEVICE_CHANNEL_STEP = 3
 #: The export presets: what each checks the model against (None: no limit).
 PRESETS = {"full": None, "device": DEVICE_BUDGET}
 
