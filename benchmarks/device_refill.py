@@ -12,19 +12,22 @@ features):
 
 - per-frame actuation accuracy of the held-out trial 4 of every ADL of each of the 4
   subjects, fitted on trials 0-3 (``experiments.metrics.stream_folds``, the preset's
-  protocol; R only changes the stream, so one fit per subject serves every R);
+  protocol; R only changes the stream, so one fit per subject serves every R), from a reset
+  before each trial, and with the same trials back to back in one session (where the ADL
+  changes mid-window, as it does when R matters);
 - the heaviest frame on the Cortex-M4 (QEMU ``mps2-an386``, ``-icount shift=0``, ``-O2``) of
   subject S1's controller over the first ``--frames`` frames of its held-out trials back to
   back (``benchmarks/device.py``'s stream), and its heaviest frame after a change of ADL.
 
 The rule: the smallest R whose heaviest frame is within 5 % of the least heaviest frame of
 the candidates (the refill no longer decides it), among those that cost at most
-``MAX_LOSS`` (0.5 points) of accuracy against R = 0. Run::
+``MAX_LOSS`` (0.5 points) of accuracy against R = 0, from resets and back to back. Run::
 
     NUMBA_CACHE_DIR=.numba-cache nice -n 10 .venv/bin/python benchmarks/device_refill.py \\
         --results benchmarks/results/device_refill.json
 
-The last line is ``refill_frames= acc_r0= acc= insns_r0= insns=``.
+The last line is ``refill_frames= acc_r0= acc= acc_back_to_back_r0= acc_back_to_back=
+insns_r0= insns=``.
 """
 
 from __future__ import annotations
@@ -67,12 +70,17 @@ def _with_refill(ctrl, r: int):
 
 
 def _replays(ctrl, test, subject) -> dict:
-    out = {}
+    out, joined = {}, {}
     for r in CANDIDATES:
         c = _with_refill(ctrl, r)
         out[r] = [evaluate(DecisionStream.from_decisions(replay(c, t)),
                            TrialTruth.from_trial(t), ctrl.profile) for t in test.trials]
-    return {"metrics": out, "controller": ctrl if subject == "S1" else None}
+        # the same trials back to back in one session, no reset: a change of ADL mid-window
+        session = c.session()
+        joined[r] = [evaluate(DecisionStream.from_decisions(replay(session, t, reset=False)),
+                              TrialTruth.from_trial(t), ctrl.profile) for t in test.trials]
+    return {"metrics": out, "back_to_back": joined,
+            "controller": ctrl if subject == "S1" else None}
 
 
 def _qemu(ctrl, test, frames: int, tmp: Path, timeout: float) -> dict:
@@ -125,15 +133,17 @@ def main(argv: list[str] | None = None) -> int:
                          controller_params=params)
     acc = {r: summarize([m for p in parts for m in p["extra"]["metrics"][r]])["accuracy"]
            for r in CANDIDATES}
+    joined = {r: summarize([m for p in parts for m in p["extra"]["back_to_back"][r]])[
+        "accuracy"] for r in CANDIDATES}
     s1 = next(p for p in parts if p["subject"] == "S1")
     with tempfile.TemporaryDirectory() as tmp:
         insns = _qemu(s1["extra"]["controller"], data.select(subject="S1", trials=[4]),
                       args.frames, Path(tmp), args.qemu_timeout)
     least = min(v["heaviest"] for v in insns.values())
     ok = [r for r in CANDIDATES if acc[r] >= acc[0] - MAX_LOSS
-          and insns[r]["heaviest"] <= (1 + NEAR) * least]
+          and joined[r] >= joined[0] - MAX_LOSS and insns[r]["heaviest"] <= (1 + NEAR) * least]
     best = min(ok) if ok else 0
-    rows = [{"refill_frames": r, "accuracy": acc[r],
+    rows = [{"refill_frames": r, "accuracy": acc[r], "accuracy_back_to_back": joined[r],
              "per_subject": {p["subject"]: summarize(p["extra"]["metrics"][r])["accuracy"]
                              for p in parts}, "cortex_m4_O2": insns[r]} for r in CANDIDATES]
     result = {"script": "benchmarks/device_refill.py", "argv": sys.argv[1:], "commit": commit(),
@@ -142,6 +152,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.results:
         args.results.write_text(json.dumps(result, indent=1) + "\n")
     print(f"refill_frames={best} acc_r0={acc[0]:.4f} acc={acc[best]:.4f} "
+          f"acc_back_to_back_r0={joined[0]:.4f} acc_back_to_back={joined[best]:.4f} "
           f"insns_r0={insns[0]['heaviest']} insns={insns[best]['heaviest']}")
     return 0
 
