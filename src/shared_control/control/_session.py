@@ -351,10 +351,13 @@ class ControllerSession:
         w, every = schedule.window, schedule.every
         on_period = (n - w) % every == 0
         # The ADL: recognised on its frames, and on the partial windows after the change
-        # watch restarted the EMG window (recognised as after a reset); between them the
-        # tracker watches the last frames for another ADL.
+        # watch restarted the EMG window (recognised as after a reset, but not on the frame
+        # after an ADL frame: one frame newer, it would say the same at the cost of the
+        # work made ahead for the next classification); between them the tracker watches
+        # the last frames for another ADL.
         if (schedule.adl_frame(n) and m >= self._emg_min) or (
-                w <= n and 2 * self._emg_min <= m < w and on_period):
+                w <= n and 2 * self._emg_min <= m < w and on_period
+                and not schedule.adl_frame(n - 1)):
             self._recognise_adl()
         elif w <= m and on_period and self._adl_run.change_seen(self._emg, self._holding):
             self._emg.reset()  # from here on only the frames of what may be a new ADL

@@ -1858,9 +1858,11 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     }
     on_period = (n - SC_WINDOW) % SC_EVERY == 0;
     /* the ADL on its frames and on the partial windows after the change watch restarted the
-     * EMG window; between them the watch looks at the newest frames for another ADL */
+     * EMG window (not on the frame after an ADL frame); between them the watch looks at the
+     * newest frames for another ADL */
     if ((adl_frame(n) && m >= SC_EMG_MIN_FRAMES)
-        || (SC_WINDOW <= n && 2 * SC_EMG_MIN_FRAMES <= m && m < SC_WINDOW && on_period)) {
+        || (SC_WINDOW <= n && 2 * SC_EMG_MIN_FRAMES <= m && m < SC_WINDOW && on_period
+            && !adl_frame(n - 1))) {
         recognise_adl(s);
         *work |= 1;
     } else if (SC_WATCH_FRAMES > 0 && SC_WINDOW <= m && on_period) {
@@ -1902,10 +1904,11 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
             s->prior_ready = 1;
         }
         edge_ahead(s, 0, s->n_acc + 2, 0, 1);
-    } else if (!(*work & 1) && on_period && s->run && adl_frame(n - 1) && queries(s, n + 1)) {
-        /* the frame before a tick, when the frame before it recognised the ADL: the rest of
-         * the sub-task stream's left ends (the recent-motion stream's the tick counts), and
-         * the predict if not made */
+    } else if (!(*work & 1) && s->run && adl_frame(n - 1) && queries(s, n + 1)) {
+        /* the frame before a tick, when the frame before it recognised the ADL (the change
+         * watch's frame, or the last frame before the first full window): the rest of the
+         * sub-task stream's left ends (the recent-motion stream's the tick counts), and the
+         * predict if not made */
         edge_ahead(s, 0, s->n_acc + 1, 1, SC_MAX_DIL);
         if (s->has_joint && !s->prior_ready) {
             run_prior(s, n + 1, s->prior_ahead);
