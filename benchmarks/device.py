@@ -16,9 +16,12 @@ fits a controller on trials 0-3 of one synthetic twin subject (the preset's elec
   ``-icount shift=0`` and counts each frame's instructions with SysTick; the figure is the
   heaviest frame, also given per trial (``insns_by_trial``), for the frames a trial's ADL
   was tracked steadily (no new ADL within the 300 frames before), and for the sub-task
-  classification frames by the tracked ADL (median and heaviest); ``est_ms_at_168mhz`` =
-  instructions x CPI / 168 MHz with
-  ``--cpi`` (default 1.3, stated in the output and in docs/device.md);
+  classification frames by the tracked ADL (median and heaviest); for the ``device`` preset
+  the same stream of each other subject's own fit and held-out trials also runs at ``-O2``
+  (``--subjects``, default 4: ``other_subjects_O2``), and the last line's
+  ``insns_per_decision`` is the heaviest frame over every subject; ``est_ms_at_168mhz`` =
+  instructions x CPI / 168 MHz with ``--cpi`` (default 1.3, stated in the output and in
+  docs/device.md);
 - host speed, side by side in one run: ``sc_step`` (ctypes call included) and
   ``ControllerSession.step`` over the same held-out frames, alternating trial by trial, in
   microseconds per frame (mean);
@@ -193,9 +196,7 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
            "table_parts": report.parts, "score_errors": score_errors(ctl, lib, held),
            "cortex_m4": {}}
     cut = [(t, min(args.frames, t.n_frames)) for t in held]
-    emg = np.concatenate([t.emg[:k] for t, k in cut])
-    acc = np.concatenate([t.acc[:k] for t, k in cut])
-    force = np.array([FORCE_STATES.index(f) for t, k in cut for f in t.force_state[:k]])
+    emg, acc, force = _stream(held, args.frames)
     owner = np.concatenate([np.full(k, i) for i, (_, k) in enumerate(cut)])
     vec = tmp / name / "vectors.h"
     cross.write_vectors(vec, emg, acc, force)
@@ -253,9 +254,50 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
     return row
 
 
+def _stream(held, frames: int):
+    """The first ``frames`` frames of each held-out trial, back to back."""
+    cut = [(t, min(frames, t.n_frames)) for t in held]
+    emg = np.concatenate([t.emg[:k] for t, k in cut])
+    acc = np.concatenate([t.acc[:k] for t, k in cut])
+    force = np.array([FORCE_STATES.index(f) for t, k in cut for f in t.force_state[:k]])
+    return emg, acc, force
+
+
+def other_subjects(params: dict, data, tmp: Path, args) -> dict:
+    """The heaviest frame (``-O2``) of every other twin subject's fit of the preset, on the
+    same stream of its own held-out trials: the figure of one fit is not the preset's."""
+    profile = default_profile()
+    params = dict(params)
+    step = params.pop("channel_step", 1)
+    if step > 1:
+        data = data.select_channels(range(0, data.trials[0].emg.shape[1], step))
+    out = {}
+    for subject in data.subjects[1:]:
+        sub = data.select(subject=subject)
+        ctl = SharedController(profile, random_state=0, **params)
+        ctl.fit(sub.select(trials=[0, 1, 2, 3]))
+        d = tmp / f"subject_{subject}"
+        export_controller(ctl, d / "c")
+        emg, acc, force = _stream(sub.select(trials=[4]).trials, args.frames)
+        cross.write_vectors(d / "vectors.h", emg, acc, force)
+        b = cross.cross_build(d / "c", d / "vectors.h", d / "arm", "-O2")
+        run = cross.parse_run(cross.run_qemu(b.elf, timeout_s=args.qemu_timeout))
+        insns, work = run.step_insns(), run.decisions[:, 9]
+        out[subject] = {"frames": len(force), "insns_per_decision": int(insns.max()),
+                        "insns_by_work": {str(int(w)): int(insns[work == w].max())
+                                          for w in sorted(set(work.tolist()))},
+                        "insns_median_by_work": {str(int(w)): int(np.median(insns[work == w]))
+                                                 for w in sorted(set(work.tolist()))}}
+        print(f"device, subject {subject}, -O2: {out[subject]}", flush=True)
+    return out
+
+
 def _line(row: dict, acc: dict, cpi: float) -> str:
     m4 = row["cortex_m4"]["-O2"]
     insns = m4.get("insns_per_decision")
+    others = [v["insns_per_decision"] for v in row.get("other_subjects_O2", {}).values()]
+    if insns is not None and others:
+        insns = max(insns, *others)  # the heaviest frame of every subject's fit
     est = "nan" if insns is None else f"{insns * cpi / (MHZ * 1e3):.2f}"
     return (f"flash_kb={m4['flash_bytes'] / 1024:.1f} ram_kb={row['state_bytes'] / 1024:.1f} "
             f"insns_per_decision={insns} est_ms_at_168mhz={est} "
@@ -277,6 +319,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--qemu-timeout", type=float, default=900.0)
     ap.add_argument("--presets", default="full,device",
                     help="comma-separated presets to measure (full, device)")
+    ap.add_argument("--subjects", type=int, default=4,
+                    help="twin subjects whose device fit runs on QEMU (-O2); the first gets "
+                    "every figure")
     args = ap.parse_args(argv)
     why = cross.cross_tools()
     if why is not None:
@@ -293,7 +338,8 @@ def main(argv: list[str] | None = None) -> int:
            "device": rows_by[key(preset)]["accuracy"]}
     refill = json.loads(REFILL_RESULTS.read_text())["refill_frames"] \
         if REFILL_RESULTS.is_file() else 0
-    data = generate(default_profile(), n_subjects=1, n_trials=5, seed=0)
+    everyone = generate(default_profile(), n_subjects=args.subjects, n_trials=5, seed=0)
+    data = everyone.select(subject=everyone.subjects[0])
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tiny = tiny_score_errors(Path(tmp))
@@ -305,6 +351,9 @@ def main(argv: list[str] | None = None) -> int:
                                          "channel_step": preset.get("channel_step", 1)})):
             if name in args.presets.split(","):
                 rows.append(measure(name, params, data, Path(tmp), args))
+                if name == "device" and args.subjects > 1:
+                    rows[-1]["other_subjects_O2"] = other_subjects(params, everyone,
+                                                                   Path(tmp), args)
     result = {"script": "benchmarks/device.py", "argv": sys.argv[1:], "commit": commit(),
               "machine": machine(), "cpi": args.cpi, "mhz": MHZ, "accuracy": acc,
               "accuracy_source": "benchmarks/results/device_preset.json", "rows": rows,

@@ -706,3 +706,15 @@ def test_electrodes_select_the_channels_of_fit_adapt_and_replay(profile, dataset
     ctrl.adapt(dataset.select(trials=[2]))  # the full recording: its electrodes are kept
     with pytest.raises(ValueError, match="has 30 EMG channels, channel 30 does not exist"):
         ctrl.select_electrodes(dataset.select_channels(range(30)))
+
+
+def test_replay_goes_on_after_the_sessions_last_timestamp(fitted, dataset):
+    a, b = dataset.select(trials=[2]).trials[:2]
+    session = fitted.session()
+    first = list(replay(session, a))
+    second = list(replay(session, b, reset=False))
+    assert second[0].timestamp_s == pytest.approx(first[-1].timestamp_s + 1 / a.frame_rate_hz)
+    assert not any("stale_frame" in d.reasons or "missing_frames" in d.reasons for d in second)
+    assert second[0].frame == first[-1].frame + 1  # the same stream, no restart
+    again = list(replay(session, b))  # reset: the clock starts over
+    assert again[0].timestamp_s == 0.0 and again[0].frame == 0

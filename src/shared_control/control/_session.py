@@ -148,6 +148,12 @@ class ControllerSession:
     def n_frames(self) -> int:
         return self._frame
 
+    @property
+    def last_timestamp_s(self) -> float | None:
+        """The newest timestamp the session accepted (None before any, and after
+        :meth:`reset`)."""
+        return self._last_ts
+
     # ------------------------------------------------------------------ stream state
     def reset(self) -> None:
         """Start a new stream: empty windows, no ADL, no sub-task, frame index 0."""
