@@ -71,10 +71,16 @@ def test_device_params_are_the_measured_preset():
 
     results = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
     chosen = json.loads((results / "device_preset.json").read_text())
-    assert chosen["preset"] == DEVICE_PARAMS | {"channel_step": DEVICE_CHANNEL_STEP}
+    fit = {k: DEVICE_PARAMS[k] for k in ("dim", "n_kernels", "acc_features")}
+    assert chosen["preset"] == fit | {"channel_step": DEVICE_CHANNEL_STEP}
     assert chosen["budget"] == DEVICE_BUDGET
-    row = next(r for r in chosen["rows"] if (r["dim"], r["n_kernels"], r["channel_step"]) ==
-               (DEVICE_PARAMS["dim"], DEVICE_PARAMS["n_kernels"], DEVICE_CHANNEL_STEP))
+    refill = json.loads((results / "device_refill.json").read_text())
+    assert refill["refill_frames"] == DEVICE_PARAMS["refill_frames"]
+    assert {k: refill["preset"][k] for k in chosen["preset"]} == chosen["preset"]
+    row = next(r for r in chosen["rows"] if (r["dim"], r["n_kernels"], r["channel_step"],
+                                             r["acc_features"]) ==
+               (*(fit[k] for k in ("dim", "n_kernels")), DEVICE_CHANNEL_STEP,
+                fit["acc_features"]))
     assert row["fits"]
     full = next(r for r in chosen["rows"] if r["dim"] == 10_000)
     assert row["accuracy"] >= full["accuracy"] - 0.02
