@@ -16,8 +16,9 @@ features):
   before each trial, and with the same trials back to back in one session (where the ADL
   changes mid-window, as it does when R matters);
 - the heaviest frame on the Cortex-M4 (QEMU ``mps2-an386``, ``-icount shift=0``, ``-O2``) of
-  subject S1's controller over the first ``--frames`` frames of its held-out trials back to
-  back (``benchmarks/device.py``'s stream), and its heaviest frame after a change of ADL.
+  each subject's controller over the first ``--frames`` frames of its own held-out trials
+  back to back (``benchmarks/device.py``'s stream), and the heaviest within 15 frames of a
+  change of ADL; the figure of R is the heaviest over the subjects.
 
 The rule: the smallest R whose heaviest frame is within 5 % of the least heaviest frame of
 the candidates (the refill no longer decides it), among those that cost at most
@@ -55,7 +56,7 @@ from shared_control.experiments.metrics import (
 )
 
 PRESET_RESULTS = ROOT / "benchmarks" / "results" / "device_preset.json"
-CANDIDATES = (0, 3, 6, 9)
+CANDIDATES = (0, 3, 6, 9, 12)
 #: Accuracy a refill delay may cost against none (per-frame, held-out twin trials).
 MAX_LOSS = 0.005
 #: A heaviest frame within this share of the least one is as good as the least.
@@ -79,8 +80,7 @@ def _replays(ctrl, test, subject) -> dict:
         session = c.session()
         joined[r] = [evaluate(DecisionStream.from_decisions(replay(session, t, reset=False)),
                               TrialTruth.from_trial(t), ctrl.profile) for t in test.trials]
-    return {"metrics": out, "back_to_back": joined,
-            "controller": ctrl if subject == "S1" else None}
+    return {"metrics": out, "back_to_back": joined, "controller": ctrl}
 
 
 def _qemu(ctrl, test, frames: int, tmp: Path, timeout: float) -> dict:
@@ -135,10 +135,18 @@ def main(argv: list[str] | None = None) -> int:
            for r in CANDIDATES}
     joined = {r: summarize([m for p in parts for m in p["extra"]["back_to_back"][r]])[
         "accuracy"] for r in CANDIDATES}
-    s1 = next(p for p in parts if p["subject"] == "S1")
+    by_subject = {}
     with tempfile.TemporaryDirectory() as tmp:
-        insns = _qemu(s1["extra"]["controller"], data.select(subject="S1", trials=[4]),
-                      args.frames, Path(tmp), args.qemu_timeout)
+        for p in parts:
+            s = p["subject"]
+            print(f"subject {s}:", flush=True)
+            by_subject[s] = _qemu(p["extra"]["controller"], data.select(subject=s, trials=[4]),
+                                  args.frames, Path(tmp) / s, args.qemu_timeout)
+    # the heaviest frame of every subject's fit
+    insns = {r: {"heaviest": max(v[r]["heaviest"] for v in by_subject.values()),
+                 "heaviest_near_a_change": max(v[r]["heaviest_near_a_change"] or 0
+                                               for v in by_subject.values()),
+                 "by_subject": {s: v[r] for s, v in by_subject.items()}} for r in CANDIDATES}
     least = min(v["heaviest"] for v in insns.values())
     ok = [r for r in CANDIDATES if acc[r] >= acc[0] - MAX_LOSS
           and joined[r] >= joined[0] - MAX_LOSS and insns[r]["heaviest"] <= (1 + NEAR) * least]

@@ -1809,21 +1809,28 @@ static int queries(const sc_state *s, int32_t n)
 }
 
 /* A new ADL's refill before the first query of its streams, frame n not being that query:
- * the pending units spread evenly over n and the frames after it without other heavy work
- * (neither an ADL recognition nor the change watch's period frame, nor the frame that counts
- * the query's left ends ahead); the query counts whatever is left. Frame n itself is one of
- * them when `light`; otherwise it takes half when none comes (the frame of the change). */
-static int32_t fill_budget(const sc_state *s, int32_t n, int light)
+ * the pending units spread over n and the frames after it without other heavy work than the
+ * change watch (neither an ADL recognition nor the counting ahead of the query's left ends),
+ * in shares of what they have to spare: two on a frame without heavy work (about 225,000
+ * instructions of its own), one on a change-watch frame (about 450,000); the query counts
+ * whatever is left. `mine` is frame n's share; a frame with none takes half when no frame
+ * with a share comes before the query (the frame of the change). */
+static int32_t fill_budget(const sc_state *s, int32_t n, int32_t mine)
 {
     const int32_t pending = fill_left(s, 0) + fill_left(s, 1);
-    int32_t f = n + 1, q, count = light ? 1 : 0;
+    int32_t f = n + 1, q, shares = mine;
     if (pending <= 0) return 0;
     while (!(f >= SC_WINDOW && queries(s, f))) ++f;
     q = f;
-    for (f = n + 1; f < q - 2; ++f)
-        count += !adl_frame(f) && !(f >= SC_WINDOW && (f - SC_WINDOW) % SC_EVERY == 0);
-    if (count == 0) return q - n <= 3 ? pending / 2 : 0;
-    return light ? (pending + count - 1) / count : 0;
+    for (f = n + 1; f < q - 2; ++f) {
+        if (adl_frame(f)) continue;
+        if (f >= SC_WINDOW && (f - SC_WINDOW) % SC_EVERY == 0)
+            shares += s->n_emg + (f - n) >= SC_WINDOW;  /* the watch (else it may recognise) */
+        else
+            shares += 2;
+    }
+    if (shares == 0) return q - n <= 3 ? pending / 2 : 0;
+    return (int32_t)(((int64_t)pending * mine + shares - 1) / shares);
 }
 
 /* One pushed frame: the windows, then the heavy work the schedule gives it. */
@@ -1914,12 +1921,14 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
             run_prior(s, n + 1, s->prior_ahead);
             s->prior_ready = 1;
         }
+        ahead = 1;
     }
     if (s->run) {
         /* a new ADL's refill, counted on the frames before the first query of its streams */
-        const int light = *work == 0 && !ahead && !(n >= SC_WINDOW && queries(s, n));
-        int32_t budget = n >= SC_WINDOW && queries(s, n) ? 0 : fill_budget(s, n, light);
-        if (!light && s->adl == adl) budget = 0;
+        const int free = !ahead && !(n >= SC_WINDOW && queries(s, n));
+        const int32_t mine = free && *work == 0 ? 2 : free && *work == 2 ? 1 : 0;
+        int32_t budget = n >= SC_WINDOW && queries(s, n) ? 0 : fill_budget(s, n, mine);
+        if (mine == 0 && s->adl == adl) budget = 0;
         if (budget > 0 && (budget = fill_some(s, 0, budget)) > 0) fill_some(s, 1, budget);
     }
     if (n < SC_WINDOW || !s->run) return;
