@@ -100,7 +100,7 @@ class SharedController(BaseEstimator):
         motion, accelerometer ADL; ``SubtaskClassifier(features=)``). ``"auto"`` lets each
         classifier choose raw or raw + moving std + jerk on its training windows;
         ``("raw",)`` keeps the three axes alone, which the ``device`` preset uses: the
-        derived channels quadruple the work of a classification
+        derived channels triple the channels of a classification
         (``shared_control.device.DEVICE_PARAMS``, docs/device.md).
     random_state : None, int or Generator
         Seeds every layer.

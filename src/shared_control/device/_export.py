@@ -30,7 +30,7 @@ DEVICE_BUDGET = {"flash_bytes": 1 << 20, "ram_bytes": 192 << 10}
 #: ``refill_frames`` by ``benchmarks/device_refill.py``. ``SharedController(profile,
 #: **DEVICE_PARAMS, electrodes=range(0, n_channels, DEVICE_CHANNEL_STEP))``, or
 #: ``shared-control fit --device``.
-DEVICE_PARAMS = {"dim": 8192, "n_kernels": 420, "acc_features": "raw", "refill_frames": 6}
+DEVICE_PARAMS = {"dim": 8192, "n_kernels": 420, "acc_features": "raw", "refill_frames": 9}
 #: The ``device`` preset reads every 3rd electrode from the first (20 of the twin's 59).
 DEVICE_CHANNEL_STEP = 3
 #: The export presets: what each checks the model against (None: no limit).
