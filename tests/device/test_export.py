@@ -112,6 +112,8 @@ def test_fit_device_reads_the_preset_electrodes_end_to_end(tiny_twin, tmp_path, 
                  "--out", str(tmp_path / "m2")]) == 0
     assert main(["export", "--model", str(model), "--out", str(tmp_path / "c"),
                  "--preset", "device"]) == 0
+    manifest = json.loads((tmp_path / "c" / "sc_export.json").read_text())
+    assert manifest["electrodes"] == list(range(0, n, DEVICE_CHANNEL_STEP))
     # a recording that lacks a preset electrode is refused, naming the file and the model
     few = tmp_path / "few.h5"
     tiny_twin.select_channels(range(5)).save(few)

@@ -184,7 +184,10 @@ def export_controller(controller, out, *, preset: str = "full",
         (out / name).write_text((src / name).read_text())
     (out / "sc_model.h").write_text(model_header(t))
     (out / "sc_model.c").write_text(model_source(t))
-    manifest = {"report": asdict(report), "scalars": t.scalars, "adls": t.adl_names,
+    idx = getattr(controller, "electrodes", None)
+    manifest = {"report": asdict(report), "scalars": t.scalars,
+                "electrodes": None if idx is None else [int(c) for c in idx],
+                "adls": t.adl_names,
                 "subtasks": t.subtask_names, "actuations": t.actuation_names,
                 "rockets": [{"name": r.name, "window": r.window, "n_features": r.n_features,
                              "n_labels": r.n_labels} for r in t.rockets],
