@@ -14,6 +14,7 @@ import pytest
 from control_fakes import WindowStream
 from model_edits import leaves as state_leaves
 
+from shared_control import state
 from shared_control.control import ADLFilter, FrameTracker, SegmentTracker, SharedController, replay
 from shared_control.control._windows import (
     HOLD_CONFIRM_FRAMES,
@@ -690,7 +691,7 @@ def test_acc_features_fix_every_accelerometer_classifier_and_survive_a_save(tmp_
                                                              for d in replay(ctrl, trial)]
 
 
-def test_electrodes_select_the_channels_of_fit_adapt_and_replay(profile, dataset):
+def test_electrodes_select_the_channels_of_fit_adapt_and_replay(profile, dataset, tmp_path):
     n = dataset.trials[0].emg.shape[1]
     ctrl = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, electrodes=range(0, n, 5),
                             random_state=0)
@@ -704,6 +705,13 @@ def test_electrodes_select_the_channels_of_fit_adapt_and_replay(profile, dataset
                                   few.select(trials=[2], adl="open_jar").trials[0].emg)
     assert any(not d.safe for d in replay(ctrl, trial))
     ctrl.adapt(dataset.select(trials=[2]))  # the full recording: its electrodes are kept
+    ctrl.save(tmp_path / "m")  # a range is saved as its list
+    assert SharedController.load(tmp_path / "m").electrodes == list(range(0, n, 5))
+    meta, arrays = state.load_state(tmp_path / "m", kind="SharedController")
+    meta["params"]["electrodes"] = [0, 1]  # fewer than the layers read
+    state.save_state(tmp_path / "bad", meta, arrays, kind="SharedController")
+    with pytest.raises(ModelFormatError, match="electrodes names 2 EMG channels"):
+        SharedController.load(tmp_path / "bad")
     with pytest.raises(ValueError, match="has 30 EMG channels, channel 30 does not exist"):
         ctrl.select_electrodes(dataset.select_channels(range(30)))
 

@@ -13,6 +13,7 @@ from shared_control import state
 from shared_control.control._adl_trackers import ADLFilter, ADLHysteresis
 from shared_control.control._consistency import check_controller
 from shared_control.control._layers import FittedLayers
+from shared_control.control._params import electrodes
 from shared_control.control._policy import ActuationPolicy
 from shared_control.control._rest import RestWatch
 from shared_control.control._segment_tracker import SegmentTracker
@@ -68,6 +69,8 @@ def save_controller(ctrl: Any, directory, *, force: bool = False,
     params.pop("profile")
     if not (params["random_state"] is None or isinstance(params["random_state"], int)):
         params["random_state"] = None  # a Generator cannot be stored; the fit is done
+    idx = electrodes(params["electrodes"])  # a range or an array, stored as a list
+    params["electrodes"] = None if idx is None else list(idx)
     for name in PARTS:
         part = getattr(ctrl, f"{name}_")
         params[name] = {"type": type(part).__name__, "params": part.get_params()}
