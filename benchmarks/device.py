@@ -241,12 +241,10 @@ def measure(name: str, params: dict, data, tmp: Path, args) -> dict:
                 "insns_per_decision": int(insns.max()),
                 "insns_emg_only_frame": int(np.median(insns[work == 0])) if (work == 0).any()
                 else None,
-                "insns_by_work": {str(int(w)): int(insns[work == w].max())
-                                  for w in sorted(set(work.tolist()))},
-                # the typical frame of each kind (the heaviest can be a one-off: a stream's
-                # first query of a full window computes its edges, later pushes keep them)
-                "insns_median_by_work": {str(int(w)): int(np.median(insns[work == w]))
-                                         for w in sorted(set(work.tolist()))},
+                # with the typical frame of each kind (the heaviest can be a one-off: a
+                # stream's first query of a full window computes its edges, later pushes keep
+                # them)
+                **by_work(insns, work),
                 "insns_every_kernel_once": run.full_decision_insns,
                 "state_bytes_on_device": run.state_bytes})
         row["cortex_m4"][opt] = entry
@@ -263,6 +261,23 @@ def _stream(held, frames: int):
     return emg, acc, force
 
 
+def by_work(insns: np.ndarray, work: np.ndarray) -> dict:
+    """Each kind of frame's heaviest and median instructions (by its ``work`` bits)."""
+    kinds = sorted(set(work.tolist()))
+    return {"insns_by_work": {str(int(w)): int(insns[work == w].max()) for w in kinds},
+            "insns_median_by_work": {str(int(w)): int(np.median(insns[work == w]))
+                                     for w in kinds}}
+
+
+def run_on_qemu(ctl, held, frames: int, build: Path, timeout_s: float):
+    """Export ``ctl``, build it at ``-O2`` with the stream of :func:`_stream` of the trials
+    ``held`` and run it on QEMU; returns the parsed run."""
+    export_controller(ctl, build / "c")
+    cross.write_vectors(build / "vectors.h", *_stream(held, frames))
+    b = cross.cross_build(build / "c", build / "vectors.h", build / "arm", "-O2")
+    return cross.parse_run(cross.run_qemu(b.elf, timeout_s=timeout_s))
+
+
 def other_subjects(params: dict, data, tmp: Path, args) -> dict:
     """The heaviest frame (``-O2``) of every other twin subject's fit of the preset, on the
     same stream of its own held-out trials: the figure of one fit is not the preset's."""
@@ -276,18 +291,11 @@ def other_subjects(params: dict, data, tmp: Path, args) -> dict:
         sub = data.select(subject=subject)
         ctl = SharedController(profile, random_state=0, **params)
         ctl.fit(sub.select(trials=[0, 1, 2, 3]))
-        d = tmp / f"subject_{subject}"
-        export_controller(ctl, d / "c")
-        emg, acc, force = _stream(sub.select(trials=[4]).trials, args.frames)
-        cross.write_vectors(d / "vectors.h", emg, acc, force)
-        b = cross.cross_build(d / "c", d / "vectors.h", d / "arm", "-O2")
-        run = cross.parse_run(cross.run_qemu(b.elf, timeout_s=args.qemu_timeout))
-        insns, work = run.step_insns(), run.decisions[:, 9]
-        out[subject] = {"frames": len(force), "insns_per_decision": int(insns.max()),
-                        "insns_by_work": {str(int(w)): int(insns[work == w].max())
-                                          for w in sorted(set(work.tolist()))},
-                        "insns_median_by_work": {str(int(w)): int(np.median(insns[work == w]))
-                                                 for w in sorted(set(work.tolist()))}}
+        run = run_on_qemu(ctl, sub.select(trials=[4]).trials, args.frames,
+                          tmp / f"subject_{subject}", args.qemu_timeout)
+        insns = run.step_insns()
+        out[subject] = {"frames": len(insns), "insns_per_decision": int(insns.max()),
+                        **by_work(insns, run.decisions[:, 9])}
         print(f"device, subject {subject}, -O2: {out[subject]}", flush=True)
     return out
 

@@ -42,11 +42,11 @@ from pathlib import Path
 import numpy as np
 
 from _provenance import ROOT, commit, machine
+from device import run_on_qemu
 from shared_control import device as cross
 from shared_control.control import SharedController, replay
-from shared_control.data import FORCE_STATES, default_profile
+from shared_control.data import default_profile
 from shared_control.data.synthetic import generate
-from shared_control.device import export_controller
 from shared_control.experiments.metrics import (
     DecisionStream,
     TrialTruth,
@@ -84,24 +84,16 @@ def _replays(ctrl, test, subject) -> dict:
 
 
 def _qemu(ctrl, test, frames: int, tmp: Path, timeout: float) -> dict:
-    cut = [(t, min(frames, t.n_frames)) for t in test.trials]
-    emg = np.concatenate([t.emg[:k] for t, k in cut])
-    acc = np.concatenate([t.acc[:k] for t, k in cut])
-    force = np.array([FORCE_STATES.index(f) for t, k in cut for f in t.force_state[:k]])
     out = {}
     for r in CANDIDATES:
-        d = tmp / f"r{r}"
-        export_controller(_with_refill(ctrl, r), d / "c")
-        cross.write_vectors(d / "vectors.h", emg, acc, force)
-        b = cross.cross_build(d / "c", d / "vectors.h", d / "arm", "-O2")
-        run = cross.parse_run(cross.run_qemu(b.elf, timeout_s=timeout))
+        run = run_on_qemu(_with_refill(ctrl, r), test.trials, frames, tmp / f"r{r}", timeout)
         insns = run.step_insns()
         adl = run.decisions[:, 1]
         change = np.flatnonzero((adl[1:] != adl[:-1]) & (adl[1:] >= 0)) + 1
         near = np.zeros(len(adl), dtype=bool)
         for t in change:
             near[t: t + 15] = True
-        out[r] = {"frames": len(force), "heaviest": int(insns.max()),
+        out[r] = {"frames": len(insns), "heaviest": int(insns.max()),
                   "heaviest_near_a_change": int(insns[near].max()) if near.any() else None,
                   "changes": len(change), "median": int(np.median(insns))}
         print(f"refill_frames={r}: {out[r]}", flush=True)

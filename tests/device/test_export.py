@@ -3,11 +3,19 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import pytest
 
 from shared_control.cli import main
-from shared_control.device import PRESETS, export_controller
+from shared_control.control import SharedController
+from shared_control.device import (
+    DEVICE_BUDGET,
+    DEVICE_CHANNEL_STEP,
+    DEVICE_PARAMS,
+    PRESETS,
+    export_controller,
+)
 from shared_control.errors import OutputExistsError
 
 
@@ -65,10 +73,6 @@ def test_cli_export(tiny_controller, tmp_path, capsys):
 
 
 def test_device_params_are_the_measured_preset():
-    from pathlib import Path
-
-    from shared_control.device import DEVICE_BUDGET, DEVICE_CHANNEL_STEP, DEVICE_PARAMS
-
     results = Path(__file__).resolve().parents[2] / "benchmarks" / "results"
     chosen = json.loads((results / "device_preset.json").read_text())
     fit = {k: DEVICE_PARAMS[k] for k in ("dim", "n_kernels", "acc_features")}
@@ -90,9 +94,6 @@ def test_fit_device_reads_the_preset_electrodes_end_to_end(tiny_twin, tmp_path, 
     """``fit --device`` fits DEVICE_PARAMS on every DEVICE_CHANNEL_STEP-th electrode and
     saves them; ``run`` and ``adapt`` then read those columns of a full recording, ``info``
     names them, and the model exports under the device budget."""
-    from shared_control.control import SharedController
-    from shared_control.device import DEVICE_CHANNEL_STEP, DEVICE_PARAMS
-
     data = tmp_path / "twin.h5"
     tiny_twin.save(data)
     model = tmp_path / "m"

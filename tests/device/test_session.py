@@ -7,7 +7,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from shared_control.control import SharedController
 from shared_control.data import FORCE_STATES
+from shared_control.device import HostLibrary, export_controller
 from shared_control.device._host import reason_names
 
 #: The share of frames on which the C decision must equal the Python one (issue 31).
@@ -29,6 +31,15 @@ def _names(lib, d):
 def _python(d):
     return (d.actuation, d.safe, d.adl, d.subtask, d.last_subtask, frozenset(d.reasons),
             d.resting)
+
+
+def _one_stream(trials):
+    """The trials back to back, as one stream without a reset."""
+    return SimpleNamespace(
+        id="held-out trials in one stream",
+        emg=np.concatenate([t.emg for t in trials]),
+        acc=np.concatenate([t.acc for t in trials]),
+        force_state=[fs for t in trials for fs in t.force_state])
 
 
 def _compare(ctl, lib, trials):
@@ -65,11 +76,7 @@ def test_step_decides_as_the_session_on_held_out_trials(tiny_controller, host_li
 def test_step_follows_adl_changes_without_a_reset(tiny_controller, host_lib, held_out):
     """The held-out trials back to back in one stream: the ADL filter, its change watch and
     the start of a new sub-task run mid-stream."""
-    stream = SimpleNamespace(
-        id="held-out trials in one stream",
-        emg=np.concatenate([t.emg for t in held_out]),
-        acc=np.concatenate([t.acc for t in held_out]),
-        force_state=[fs for t in held_out for fs in t.force_state])
+    stream = _one_stream(held_out)
     same, _, decisions = _compare(tiny_controller, host_lib, [stream])
     assert same.mean() >= AGREEMENT, np.flatnonzero(~same)[:20]
     adls = [d.adl for d in decisions if d.adl is not None]
@@ -174,20 +181,13 @@ def test_refill_frames_delay_a_new_adls_first_query_and_spread_its_refill(
     """With ``refill_frames``, the first query of a new ADL's classifier waits that many frames
     in Python and in C alike, and the C library counts the refill on the light frames in
     between: the query finds none of it left, and no frame counts all of it."""
-    from shared_control.control import SharedController
-    from shared_control.device import HostLibrary, export_controller
-
     params = tiny_controller.get_params(deep=False)
     params.pop("profile")
     ctl = SharedController.from_layers(tiny_profile, tiny_controller.layers_,
                                        **(params | {"refill_frames": 6}))
     export_controller(ctl, tmp_path / "export")
     lib = HostLibrary(tmp_path / "export", tmp_path / "build")
-    stream = SimpleNamespace(
-        id="held-out trials in one stream",
-        emg=np.concatenate([t.emg for t in held_out]),
-        acc=np.concatenate([t.acc for t in held_out]),
-        force_state=[fs for t in held_out for fs in t.force_state])
+    stream = _one_stream(held_out)
     same, _, _ = _compare(ctl, lib, [stream])
     assert same.mean() >= AGREEMENT, np.flatnonzero(~same)[:20]
     lib.reset()

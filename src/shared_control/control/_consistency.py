@@ -124,7 +124,3 @@ def check_controller(ctrl: Any, where: str) -> None:
             raise ModelFormatError(f"{where}: state field 'params/window_frames' is {w} frames, "
                                    f"shorter than '{name}' ({need}); the windows would never "
                                    "fill")
-    if ctrl.electrodes is not None and len(ctrl.electrodes) != int(layers.n_emg_channels):
-        raise ModelFormatError(f"{where}: state field 'params/electrodes' names "
-                               f"{len(ctrl.electrodes)} EMG channels; the layers read "
-                               f"{int(layers.n_emg_channels)}")

@@ -8,6 +8,7 @@ from numbers import Real
 
 from shared_control._numbers import check_number
 from shared_control.control._decision import LAYERS
+from shared_control.recognition import FEATURES
 
 __all__ = ["DEFAULT_THRESHOLDS", "acc_features", "check_scalars", "electrodes", "positive_int",
            "thresholds"]
@@ -38,8 +39,6 @@ def thresholds(value) -> dict[str, float]:
 def acc_features(value) -> str | tuple[str, ...]:
     """``"auto"`` or the tuple of channel groups a ``SharedController.acc_features`` names
     (a saved model holds the tuple as a list)."""
-    from shared_control.recognition import FEATURES
-
     if isinstance(value, str) and value == "auto":
         return "auto"
     if isinstance(value, str) and value in FEATURES:

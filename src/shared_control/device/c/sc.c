@@ -1820,7 +1820,7 @@ static int32_t fill_budget(const sc_state *s, int32_t n, int32_t mine)
     const int32_t pending = fill_left(s, 0) + fill_left(s, 1);
     int32_t f = n + 1, q, shares = mine;
     if (pending <= 0) return 0;
-    while (!(f >= SC_WINDOW && queries(s, f))) ++f;
+    while (!queries(s, f)) ++f;
     q = f;
     for (f = n + 1; f < q - 2; ++f) {
         if (adl_frame(f)) continue;
@@ -1925,9 +1925,9 @@ static void advance(sc_state *s, const double *emg, const double *acc, int subst
     }
     if (s->run) {
         /* a new ADL's refill, counted on the frames before the first query of its streams */
-        const int free = !ahead && !(n >= SC_WINDOW && queries(s, n));
+        const int query = queries(s, n), free = !ahead && !query;
         const int32_t mine = free && *work == 0 ? 2 : free && *work == 2 ? 1 : 0;
-        int32_t budget = n >= SC_WINDOW && queries(s, n) ? 0 : fill_budget(s, n, mine);
+        int32_t budget = query ? 0 : fill_budget(s, n, mine);
         if (mine == 0 && s->adl == adl) budget = 0;
         if (budget > 0 && (budget = fill_some(s, 0, budget)) > 0) fill_some(s, 1, budget);
     }
