@@ -10,10 +10,12 @@ and 10 frames above its limit. They are asserted from the frame by which the fau
 given them that much clear activity, plus the grace (``_ready``): a gentle stretch of an
 activity, too quiet to read, delays them (the held-out drink_from_cup trial by about 6 s).
 The faults the checks do not reliably tell from the user's own signals (the accelerometer's
-x and z axes swapped, EMG at 4x: ``emg_gain`` on part of its frames) only have to pass without
-an exception here; docs/reliability.md gives what they cost
-(``benchmarks/results/dead_channels.json``) and how often the activity checks flag them in
-continuous sessions (``benchmarks/results/placement_limits.json``).
+x and z axes swapped in the middle of a stream, with no start or rest to tell it from, EMG
+at 4x: ``emg_gain`` on part of its frames) only have to pass without an exception here (a
+swap from the stream's start, and one told at a rest: ``test_mounting.py``);
+docs/reliability.md gives what they cost (``benchmarks/results/dead_channels.json``) and how
+often the activity checks flag them in continuous sessions
+(``benchmarks/results/placement_limits.json``).
 """
 
 from __future__ import annotations
@@ -115,7 +117,7 @@ MEASURED = {
 
 #: The reasons of the windowed checks: none may fire on a clean stream.
 WINDOWED = {"dead_channel", "dead_emg", "saturated_emg", "emg_pattern", "emg_placement",
-            "emg_gain",
+            "emg_gain", "acc_mounting",
             "stuck_acc", "acc_gravity", "acc_posture", "stuck_emg", "implausible_emg",
             "implausible_acc"}
 
@@ -286,10 +288,11 @@ def test_the_gain_check_is_saved_kept_through_a_rest_and_cleared_by_reset(
     r = tiny_controller.layers_.sensor_ranges()
     assert r.signals.gain_limit is not None
     meta, arrays = r.signals.to_state()
-    assert meta["version"] == 3 and SignalStats.from_state(meta, arrays) == r.signals
+    assert meta["version"] == 4 and SignalStats.from_state(meta, arrays) == r.signals
     # statistics saved before the gain limit (version 2): emg_gain is off
     old = SignalStats.from_state({k: v for k, v in meta.items() if k != "gain_limit"}
-                                 | {"version": 2}, arrays)
+                                 | {"version": 2},
+                                 {k: v for k, v in arrays.items() if k != "start_posture"})
     assert old.gain_limit is None and old.shapes is not None
     trial = held_out[0]
     emg = 6.0 * np.asarray(trial.emg, float)

@@ -63,11 +63,22 @@ the ranges; a model saved without them runs the frame checks only):
 - ``stuck_acc``: an axis whose spread over the window is below :data:`STUCK_RATIO` x the
   smallest spread of that axis in training (frozen);
 - ``acc_posture``: the direction of the window's mean acceleration more than
-  :data:`POSTURE_LIMIT_DEG` from every training window's (a flipped axis).
+  :data:`POSTURE_LIMIT_DEG` from every training window's (a flipped axis);
+- ``acc_mounting``: the accelerometer mounted or wired with its axes swapped or turned (a
+  signed permutation of the axes), told where the arm's posture is known: at the start of a
+  stream (the mean direction of its first :data:`START_FRAMES` frames after a reset) and at
+  rest (the mean direction of the last :data:`MOUNT_REST_FRAMES` rest frames, kept across
+  rests). Such a direction more than :data:`MOUNT_LIMIT_DEG` from the training trials' start
+  posture and within :data:`MOUNT_IMAGE_DEG` of that posture seen through a swapped or turned
+  mounting sets the flag, one back within :data:`MOUNT_LIMIT_DEG` clears it, any other
+  direction (an unusual rest) leaves it as it was: during activity the swapped directions
+  lie among the training postures. Off when the training trials do not start in one
+  posture (within :data:`START_SPREAD_DEG`).
 """
 
 from __future__ import annotations
 
+import itertools
 import math
 import warnings
 from dataclasses import dataclass
@@ -96,6 +107,9 @@ __all__ = [
     "GRAVITY_MARGIN",
     "HIGH_RATIO",
     "HIGH_SHARE",
+    "MOUNT_IMAGE_DEG",
+    "MOUNT_LIMIT_DEG",
+    "MOUNT_REST_FRAMES",
     "NEAR_ZERO_RATIO",
     "PATTERN_MARGIN",
     "PLACEMENT_EXIT",
@@ -106,6 +120,8 @@ __all__ = [
     "RANGE_QUANTILE",
     "SATURATED_RATIO",
     "SIGNAL_WINDOW_FRAMES",
+    "START_FRAMES",
+    "START_SPREAD_DEG",
     "STUCK_RATIO",
     "SensorCheck",
     "SensorRanges",
@@ -216,6 +232,26 @@ GRAVITY_MARGIN = 1.3
 POSTURE_LIMIT_DEG = 30.0
 #: Training directions kept for the posture check (every k-th window up to this many).
 _MAX_POSTURES = 512
+#: Frames after a reset (and of each training trial's start) whose mean direction is the
+#: start posture: every training trial starts with the arm at rest before the first
+#: activity. The settings of ``acc_mounting`` were chosen by ``benchmarks/mounting_check.py``
+#: on twin seed 0 (no clean frame flagged, the most of an x/z swap's frames).
+START_FRAMES = 1
+#: The training trials' start postures must lie within this many degrees of their mean
+#: (the largest angle; twin seed 0: at most 9) for ``acc_mounting``; else it is off.
+START_SPREAD_DEG = 15.0
+#: Fewest training trials a start posture is fitted on.
+_MIN_STARTS = 3
+#: ``acc_mounting``: a start or rest direction beyond this many degrees from the start
+#: posture ...
+MOUNT_LIMIT_DEG = 40.0
+#: ... and within this many degrees of a swapped or turned mounting's image of it (15 took
+#: clean rests for a mounting: a user's idle posture shifts reach 30 degrees).
+MOUNT_IMAGE_DEG = 10.0
+#: Rest frames (2 s) whose mean direction is the rest posture (a rolling window of the
+#: frames the rest watch called rest, kept across rests: idle movements shift it for 1-3 s;
+#: 20 frames took clean rests for a mounting).
+MOUNT_REST_FRAMES = 40
 #: Frames (2 s) of the ``emg_gain`` statistic: the median over the channels of the log of
 #: each channel's mean over them minus its typical training log level. Longer than the 10
 #: frames of the other checks because a user's effort moves every channel together for a
@@ -270,7 +306,8 @@ def _segments(trials) -> list[SimpleNamespace]:
         edges = np.flatnonzero(np.diff(np.r_[0, ok.astype(np.int8), 0]))
         for start, stop in zip(edges[::2], edges[1::2], strict=True):
             out.append(SimpleNamespace(emg=emg[start:stop], acc=acc[start:stop],
-                                       n_frames=int(stop - start), trial=k))
+                                       n_frames=int(stop - start), trial=k,
+                                       start=int(start)))
     return out
 
 
@@ -305,6 +342,53 @@ def _nearest(x: np.ndarray, ref: np.ndarray) -> np.ndarray:
     out = [((x[i:i + 512] ** 2).sum(axis=1)[:, None] + r2 - 2.0 * x[i:i + 512] @ ref.T)
            .min(axis=1) for i in range(0, len(x), 512)]
     return np.sqrt(np.maximum(np.concatenate(out), 0.0) / x.shape[1])
+
+
+def _unit(v: np.ndarray) -> np.ndarray | None:
+    """``v`` over its norm; None when it is too short to have a direction (no gravity)."""
+    n = float(np.sqrt(v @ v))
+    return v / n if n > 0.1 else None
+
+
+def _start_posture(segs) -> np.ndarray | None:
+    """The mean direction of the training trials' first START_FRAMES frames; None with
+    fewer than _MIN_STARTS trials or when they spread beyond START_SPREAD_DEG."""
+    dirs = [u for s in segs if getattr(s, "start", None) == 0 and s.n_frames >= START_FRAMES
+            and (u := _unit(np.asarray(s.acc[:START_FRAMES], dtype=np.float64)
+                            .mean(axis=0))) is not None]
+    if len(dirs) < _MIN_STARTS:
+        return None
+    ref = _unit(np.mean(dirs, axis=0))
+    if ref is None or float(np.min(np.asarray(dirs) @ ref)) < math.cos(
+            math.radians(START_SPREAD_DEG)):
+        return None
+    return ref
+
+
+def mounting_images(ref: np.ndarray) -> np.ndarray:
+    """The start posture ``ref`` as read through every swapped or turned mounting (the 47
+    signed permutations of the axes other than the identity) that moves it more than
+    MOUNT_LIMIT_DEG, ``(k, 3)`` unit vectors."""
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            img = np.array([signs[i] * ref[perm[i]] for i in range(3)])
+            if float(img @ ref) < math.cos(math.radians(MOUNT_LIMIT_DEG)):
+                out.append(img)
+    return np.asarray(out).reshape(-1, 3)
+
+
+def mounting_verdict(direction: np.ndarray, ref: np.ndarray, images: np.ndarray,
+                     before: bool) -> bool:
+    """``acc_mounting`` after a start or rest posture ``direction`` (unit): True beyond
+    MOUNT_LIMIT_DEG of ``ref`` and within MOUNT_IMAGE_DEG of an image, False within
+    MOUNT_LIMIT_DEG of ``ref``, else ``before`` (a posture that says nothing either way)."""
+    if float(direction @ ref) >= math.cos(math.radians(MOUNT_LIMIT_DEG)):
+        return False
+    if len(images) and float((images @ direction).max()) >= math.cos(
+            math.radians(MOUNT_IMAGE_DEG)):
+        return True
+    return before
 
 
 def _training_logs(segs, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -405,6 +489,10 @@ class SignalStats:
         units: the training windows' 99.9th percentile plus :data:`GAIN_MARGIN`; None for a
         model saved before it, or trained on no run of :data:`GAIN_FRAMES` frames (the check
         is off).
+    start_posture : (3,) float or None
+        The ``acc_mounting`` reference: the unit mean direction of the training trials' first
+        :data:`START_FRAMES` frames; None for a model saved before it, or when the trials do
+        not start in one posture (the check is off).
     """
 
     _ARRAYS = ("emg_floor", "emg_top", "emg_spread", "emg_log_mean", "emg_precision",
@@ -412,7 +500,8 @@ class SignalStats:
 
     def __init__(self, emg_floor, emg_top, emg_spread, emg_log_mean, emg_precision,
                  pattern_limit: float, gravity, acc_spread, postures, shapes=None,
-                 shape_limit: float | None = None, gain_limit: float | None = None) -> None:
+                 shape_limit: float | None = None, gain_limit: float | None = None,
+                 start_posture=None) -> None:
         f = np.float64
         self.emg_floor = np.asarray(emg_floor, dtype=f)
         self.emg_top = np.asarray(emg_top, dtype=f)
@@ -453,6 +542,12 @@ class SignalStats:
         self.gain_limit = None if gain_limit is None else float(gain_limit)
         if self.gain_limit is not None and not math.isfinite(self.gain_limit):
             raise ValueError("signal statistics: non-finite gain limit")
+        self.start_posture = None if start_posture is None else np.asarray(start_posture,
+                                                                          dtype=f)
+        if self.start_posture is not None and not (
+                self.start_posture.shape == (3,) and np.isfinite(self.start_posture).all()
+                and abs(float(self.start_posture @ self.start_posture) - 1.0) < 1e-6):
+            raise ValueError("signal statistics: the start posture is not a unit 3-vector")
 
     @property
     def n_channels(self) -> int:
@@ -464,7 +559,10 @@ class SignalStats:
         same_shapes = (self.shape_limit == other.shape_limit and (
             self.shapes is None if other.shapes is None
             else self.shapes is not None and np.array_equal(self.shapes, other.shapes)))
-        return same_shapes and self.pattern_limit == other.pattern_limit and (
+        same_start = (self.start_posture is None if other.start_posture is None
+                      else self.start_posture is not None
+                      and np.array_equal(self.start_posture, other.start_posture))
+        return same_shapes and same_start and self.pattern_limit == other.pattern_limit and (
             self.gain_limit == other.gain_limit) and all(
             np.array_equal(getattr(self, k), getattr(other, k)) for k in self._ARRAYS)
 
@@ -532,7 +630,7 @@ class SignalStats:
                        np.median(spread, axis=0), mu, precision,
                        PATTERN_MARGIN * float(np.percentile(dist, 99.9)),
                        [lo / GRAVITY_MARGIN, hi * GRAVITY_MARGIN], acc_spread, dirs,
-                       shapes, shape_limit, gain_limit)
+                       shapes, shape_limit, gain_limit, _start_posture(segs))
         except ValueError:  # degenerate training data (e.g. a constant pattern): no checks
             return None
 
@@ -546,6 +644,9 @@ class SignalStats:
             arrays["shapes"] = self.shapes.astype(np.float32)
         if self.gain_limit is not None:  # version 3: with the emg_gain limit
             meta |= {"version": 3, "gain_limit": self.gain_limit}
+        if self.start_posture is not None:  # version 4: with the acc_mounting reference
+            meta["version"] = 4
+            arrays["start_posture"] = self.start_posture
         return meta, arrays
 
     @classmethod
@@ -554,8 +655,10 @@ class SignalStats:
 
         A version-1 state (saved before the ``emg_placement`` references) loads with that
         check off, a version-1 or 2 state (saved before the ``emg_gain`` limit) with
-        ``emg_gain`` off. From version 3, the references are there when ``shape_limit`` is."""
-        version = state.check_type(meta, "SignalStats", supported_versions=(1, 2, 3))
+        ``emg_gain`` off, a state before version 4 with ``acc_mounting`` off. From version 3,
+        the references are there when ``shape_limit`` is, the gain limit when
+        ``gain_limit`` is; from version 4 the start posture when ``start_posture`` is."""
+        version = state.check_type(meta, "SignalStats", supported_versions=(1, 2, 3, 4))
         state.check_field(meta, "window_frames", int, choices=[SIGNAL_WINDOW_FRAMES])
         limit = state.check_field(meta, "pattern_limit", float, low=1e-12, high=1e12)
         got = {k: state.check_array(arrays, k, dtype="f", finite=True, low=-1e12, high=1e12)
@@ -567,9 +670,13 @@ class SignalStats:
             got["shapes"] = state.check_array(arrays, "shapes", dtype=np.float32,
                                               shape=(None, n), finite=True, low=-1e6,
                                               high=1e6)
-        if version >= 3:
+        if version == 3 or (version >= 4 and "gain_limit" in meta):
             got["gain_limit"] = state.check_field(meta, "gain_limit", float, low=-1e3,
                                                   high=1e3)
+        if version >= 4:
+            got["start_posture"] = state.check_array(arrays, "start_posture", dtype="f",
+                                                     shape=(3,), finite=True, low=-1.0,
+                                                     high=1.0)
         try:
             return cls(pattern_limit=limit, **got)
         except ValueError as exc:
@@ -748,6 +855,10 @@ class _SensorRun:
                 self._shape_scale = 1.0 / (st.shape_limit * math.sqrt(st.n_channels))
             if st.gain_limit is not None:
                 self._gain_ring = np.zeros((GAIN_FRAMES, st.n_channels))
+            if st.start_posture is not None:
+                self._mount_ref = st.start_posture
+                self._mount_images = mounting_images(st.start_posture)
+                self._mount_ring = np.zeros((MOUNT_REST_FRAMES, 3))
         self.reset()
 
     def reset(self) -> None:
@@ -764,6 +875,10 @@ class _SensorRun:
         # emg_gain: consecutive evaluated frames above the limit, and the verdict
         self._gain_above = 0
         self._gain_bad = False
+        # acc_mounting: the start frames' direction sum, the rest frames seen, the verdict
+        self._start_sum = np.zeros(3)
+        self._n_rest_acc = 0
+        self._mount_bad = False
         #: The channels the windowed checks found dead at the last EMG frame (or None).
         self.dead: np.ndarray | None = None
 
@@ -903,12 +1018,42 @@ class _SensorRun:
         self.prev_acc = v
         return ""
 
+    def _mounted(self) -> bool:
+        return self.stats is not None and self.stats.start_posture is not None
+
+    def _judge_mounting(self, total: np.ndarray) -> None:
+        u = _unit(total)
+        if u is not None:
+            self._mount_bad = mounting_verdict(u, self._mount_ref, self._mount_images,
+                                               self._mount_bad)
+
+    def observe_rest(self, v: np.ndarray | None) -> None:
+        """The acceleration ``v`` (g; None: none read) of a frame the rest watch called rest:
+        the arm's rest posture, which ``acc_mounting`` compares with the start posture."""
+        if v is None or not self._mounted():
+            return
+        u = _unit(np.asarray(v, dtype=np.float64))
+        if u is None:
+            return
+        self._mount_ring[self._n_rest_acc % MOUNT_REST_FRAMES] = u
+        self._n_rest_acc += 1
+        if self._n_rest_acc >= MOUNT_REST_FRAMES:
+            self._judge_mounting(self._mount_ring.sum(axis=0))
+
     def _acc_window(self, v: np.ndarray) -> str:
         st, w = self.stats, SIGNAL_WINDOW_FRAMES
         self._acc_ring[self._n_acc % w] = v
         self._n_acc += 1
+        if self._n_acc <= START_FRAMES and st.start_posture is not None:
+            # the stream's start: the arm rests as every training trial begins
+            if (u := _unit(v)) is not None:
+                self._start_sum += u
+            if self._n_acc == START_FRAMES:
+                self._judge_mounting(self._start_sum)
+        # a wrong mounting stays wrong through activity: only a start or a rest tells it
+        mounting = ["acc_mounting"] if self._mount_bad else []
         if self._n_acc < w:
-            return ""
+            return "+".join(mounting)
         ring = self._acc_ring
         out = []
         g = float(np.sqrt((ring * ring).sum(axis=1)).mean())
@@ -922,4 +1067,4 @@ class _SensorRun:
         if not out and norm > 0.0 and float((st.postures @ mean).max()) < (
                 self._posture_cos * norm):
             out.append("acc_posture")
-        return "+".join(out)
+        return "+".join(out + mounting)

@@ -245,6 +245,7 @@ class ControllerSession:
                     self._restart_windows()
                     self._hold_frames, self._held_ever = 0, False
                 if self._rest.resting:  # nothing is pushed; a fault still gets the fail-safe
+                    self._sensors.observe_rest(self._read_acc)  # the arm's rest posture
                     return (self._decide(frame, faults, fs, ts) if faults
                             else self._warn(self._plan.policy.rest(frame, fs, ts)))
             # 2-4. push, schedule, recognise and track
@@ -313,6 +314,7 @@ class ControllerSession:
                 self._dead = self._sensors.dead
                 emg = np.where(self._dead, 0.0, emg)
         acc, problem = as_frame(acc_frame, _N_ACC)
+        self._read_acc = acc  # as read, before its checks (the rest posture reads it)
         if acc is None:
             faults.append(f"{problem}_acc")
         elif not stale and (why := self._sensors.acc(acc)):

@@ -1,0 +1,201 @@
+"""``acc_mounting``: an accelerometer mounted or wired with swapped or turned axes (issue 32).
+
+The check reads the arm's posture where it is known: the first frame after a reset (every
+training trial starts with the forearm at rest) and the last rest frames (the rest watch's).
+During activity a swapped accelerometer's directions lie among the training postures, so a
+swap that appears in the middle of an activity waits for the next rest.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+from shared_control.control import SharedController
+from shared_control.control import _sensors as sensors
+from shared_control.control._sensors import (
+    MOUNT_IMAGE_DEG,
+    MOUNT_LIMIT_DEG,
+    MOUNT_REST_FRAMES,
+    START_FRAMES,
+    SensorCheck,
+    SensorRanges,
+    SignalStats,
+)
+from shared_control.data.synthetic import generate_sessions
+from shared_control.errors import ModelFormatError
+
+GRACE = 20
+SWAP = [2, 1, 0]
+_RESULTS = (Path(__file__).resolve().parents[2] / "benchmarks" / "results"
+            / "mounting_check.json")
+
+
+def _steps(ctrl, emg, acc, force, rest=None, session=None):
+    s = session or ctrl.session()
+    out = []
+    for i in range(len(emg)):
+        fs = "no_contact" if rest is not None and rest[i] else str(force[i])
+        out.append(s.step(emg[i], acc[i], fs, timestamp_s=i * 0.05))
+    return out
+
+
+def _flagged(decisions):
+    return np.array(["acc_mounting" in d.reasons for d in decisions])
+
+
+@pytest.fixture(scope="module")
+def session(tiny_controller):
+    # the held-out activities (trial 2) with rests and idle movement between them
+    return generate_sessions(tiny_controller.profile, n_subjects=1, n_sessions=1, seed=0,
+                             first_trial=2, adls=["open_jar", "drink_from_cup"])[0]
+
+
+def test_the_start_posture_is_fitted_from_the_training_trials(tiny_controller, tiny_twin):
+    st = tiny_controller.layers_.sensor_ranges().signals
+    ref = st.start_posture
+    assert ref is not None and abs(float(ref @ ref) - 1.0) < 1e-9
+    starts = [np.asarray(t.acc[:START_FRAMES], float).mean(axis=0)
+              for t in tiny_twin.select(trials=[0, 1]).trials]
+    starts = [v / np.linalg.norm(v) for v in starts]
+    assert min(float(v @ ref) for v in starts) > np.cos(np.radians(sensors.START_SPREAD_DEG))
+    # the x/z swap of the twin's rest posture is one of the mountings the check knows
+    images = sensors.mounting_images(ref)
+    assert len(images) and float((images @ ref[SWAP]).max()) > 1 - 1e-9
+    assert (images @ ref < np.cos(np.radians(MOUNT_LIMIT_DEG))).all()
+
+
+def test_trials_that_start_in_different_postures_leave_the_check_off(tiny_twin):
+    segs = []
+    for k, t in enumerate(tiny_twin.select(trials=[0, 1]).trials):
+        acc = np.asarray(t.acc, float)
+        if k % 2:  # every other trial starts with the forearm turned a quarter
+            acc = np.c_[acc[:, 0], -acc[:, 2], acc[:, 1]]
+        segs.append(SimpleNamespace(emg=np.asarray(t.emg, float), acc=acc,
+                                    n_frames=t.n_frames, trial=k, start=0))
+    assert sensors._start_posture(segs) is None
+    assert sensors._start_posture(segs[::2]) is None  # too few trials (< 3) to fit on
+    assert sensors._start_posture([*segs[::2], *segs[::2]]) is not None
+    # a run of frames that does not begin its trial says nothing of the start
+    assert sensors._start_posture([SimpleNamespace(**{**vars(g), "start": 5})
+                                   for g in [*segs[::2], *segs[::2]]]) is None
+
+
+@pytest.mark.parametrize("mounting", ["x and z swapped", "turned about the forearm"])
+def test_a_swapped_accelerometer_from_the_start_is_flagged_within_one_second(
+        tiny_controller, tiny_twin, mounting):
+    for t in tiny_twin.select(trials=[2]).trials:
+        acc = np.asarray(t.acc, float)
+        acc = acc[:, SWAP] if mounting == "x and z swapped" else np.c_[
+            acc[:, 0], -acc[:, 2], acc[:, 1]]
+        ds = _steps(tiny_controller, t.emg, acc, t.force_state)
+        flagged = _flagged(ds)
+        assert flagged[GRACE:].mean() >= 0.95, (t.adl, flagged[GRACE:].mean())
+        assert all(d.safe for d, f in zip(ds, flagged, strict=True) if f)
+        clean = _flagged(_steps(tiny_controller, t.emg, np.asarray(t.acc, float),
+                                t.force_state))
+        assert not clean.any(), t.adl
+
+
+def test_a_swap_in_a_continuous_session_is_told_at_the_next_rest_and_kept(
+        tiny_controller, session):
+    rest = session.rest
+    acc = np.asarray(session.acc, float).copy()
+    first = int(np.flatnonzero(session.activity >= 0)[0])
+    k = first + 100  # the axes swapped in the middle of the first activity
+    acc[k:] = acc[k:, SWAP]
+    ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest)
+    flagged = _flagged(ds)
+    assert not flagged[:k].any()
+    on = int(np.flatnonzero(flagged)[0])
+    # told after MOUNT_REST_FRAMES rest frames of the swapped stream (the rest watch's)
+    rests_before = int(rest[k:on].sum())
+    assert MOUNT_REST_FRAMES <= rests_before <= MOUNT_REST_FRAMES + 40, rests_before
+    # and kept from then on, through the next activity
+    assert flagged[on:].all()
+    later = session.activity[on:] >= 0
+    assert later.any() and all(d.safe for d in np.asarray(ds, dtype=object)[on:][later])
+    # a reset forgets it: the next stream is judged from its own start
+    s = tiny_controller.session()
+    _steps(tiny_controller, session.emg[:on + 5], acc[:on + 5], session.force_state, rest,
+           session=s)
+    s.reset()
+    again = _steps(tiny_controller, session.emg[:200], np.asarray(session.acc, float)[:200],
+                   session.force_state, rest, session=s)
+    assert not _flagged(again).any()
+
+
+def test_a_rest_in_another_posture_is_no_mounting_fault(tiny_controller, session):
+    # the user rests standing, the arm hanging (gravity along -x): unlike the training
+    # trials' start, and unlike any swapped or turned mounting of it
+    rest = session.rest
+    acc = np.asarray(session.acc, float).copy()
+    rng = np.random.default_rng(0)
+    hang = np.array([-1.0, 0.0, 0.0]) + 0.02 * rng.standard_normal((int(rest.sum()), 3))
+    acc[rest] = hang
+    ref = tiny_controller.layers_.sensor_ranges().signals.start_posture
+    images = sensors.mounting_images(ref)
+    assert float((images @ [-1.0, 0.0, 0.0]).max()) < np.cos(np.radians(MOUNT_IMAGE_DEG))
+    ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest)
+    assert not _flagged(ds).any()
+
+
+def test_a_rest_back_at_the_start_posture_clears_the_flag(tiny_controller, session):
+    r = tiny_controller.layers_.sensor_ranges()
+    run = SensorCheck().start(r)
+    ref = r.signals.start_posture
+    assert "acc_mounting" in run.acc(ref[SWAP])  # the first frame after a reset
+    assert all("acc_mounting" in run.acc(ref[SWAP]) for _ in range(30))
+    for _ in range(MOUNT_REST_FRAMES - 1):
+        run.observe_rest(ref)  # a rest: the mean of the ring is still near the image
+    assert "acc_mounting" in run.acc(ref)
+    for _ in range(MOUNT_REST_FRAMES):
+        run.observe_rest(ref)
+    assert "acc_mounting" not in run.acc(ref)
+    run.observe_rest(None)  # a rest frame with no acceleration read: nothing changes
+    assert "acc_mounting" not in run.acc(ref)
+
+
+def test_the_start_posture_is_saved_and_an_older_model_runs_without_it(
+        tiny_controller, tmp_path):
+    r = tiny_controller.layers_.sensor_ranges()
+    tiny_controller.save(tmp_path / "m")
+    back = SharedController.load(tmp_path / "m").layers_.sensor_ranges().signals
+    assert np.array_equal(back.start_posture, r.signals.start_posture)
+    meta, arrays = r.signals.to_state()
+    assert meta["version"] == 4
+    v3 = SignalStats.from_state(meta | {"version": 3},
+                                {k: v for k, v in arrays.items() if k != "start_posture"})
+    assert v3.start_posture is None and v3.gain_limit == r.signals.gain_limit
+    run = SensorCheck().start(SensorRanges(r.emg_max, r.acc_abs_max, r.acc_step_max,
+                                           r.emg_rest_level, v3))
+    assert not any("acc_mounting" in run.acc(r.signals.start_posture[SWAP])
+                   for _ in range(50))
+    bad = {"not a unit vector": 2.0 * arrays["start_posture"],
+           "NaN": np.full(3, np.nan), "two axes": arrays["start_posture"][:2]}
+    for case, value in bad.items():
+        with pytest.raises(ModelFormatError, match="start"):
+            SignalStats.from_state(meta, {**arrays, "start_posture": value})
+        assert case
+
+
+def test_the_mounting_settings_follow_their_measured_rule():
+    """The shipped settings are the ones ``benchmarks/mounting_check.py`` chose on twin seed
+    0: no clean frame flagged, and the x/z swap flagged on at least 94% of every user's
+    continuous-session frames and 95% of the per-trial frames from the 21st on."""
+    res = json.loads(_RESULTS.read_text())
+    assert res["seed"] == 0 and res["tuning"]
+    key = f"{MOUNT_LIMIT_DEG:g}/{MOUNT_IMAGE_DEG:g}/{MOUNT_REST_FRAMES}/{START_FRAMES}"
+    assert res["chosen"] == res["shipped"] == key
+    row = res["table"][key]
+    assert row["clean_flagged"] == 0
+    assert row["trials_x_z_min"] >= 0.95 and row["sessions_x_z_min"] >= 0.94, row
+    # a smaller image limit or fewer rest frames took clean rests for a mounting
+    assert res["table"][f"{MOUNT_LIMIT_DEG:g}/15/{MOUNT_REST_FRAMES}/{START_FRAMES}"][
+        "clean_flagged"] > 0
+    assert res["table"][f"{MOUNT_LIMIT_DEG:g}/{MOUNT_IMAGE_DEG:g}/20/{START_FRAMES}"][
+        "clean_flagged"] > 0
