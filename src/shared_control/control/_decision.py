@@ -44,6 +44,11 @@ REASONS: dict[str, str] = {
     "stuck_acc": "an accelerometer axis frozen over 0.5 s",
     "acc_posture": "the 0.5 s mean acceleration points more than 30 degrees from every "
                    "training posture (a flipped axis)",
+    "acc_mounting": "the accelerometer's axes swapped or turned (mounted or wired wrongly): "
+                    "the posture at the stream's start or over the last 2 s of rest is more "
+                    "than 40 degrees from the training trials' start posture and within 10 "
+                    "degrees of it seen through such a mounting (until a rest back within 40 "
+                    "degrees, or reset); mount the sensor as in training or refit",
     "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
     "bad_timestamp": "timestamp is not a finite number (or beyond 1e12 s), or jumps forward by a "
                      "window or more without the next frame following it",
