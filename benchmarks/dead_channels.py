@@ -52,7 +52,7 @@ N_CHANNELS = 59  # the twin's array
 #: The sensor reasons whose share of frames is recorded.
 SENSOR_REASONS = ("dead_channel", "dead_emg", "stuck_emg", "saturated_emg", "implausible_emg",
                   "emg_pattern", "emg_placement", "emg_gain", "acc_gravity", "stuck_acc",
-                  "acc_posture", "implausible_acc")
+                  "acc_posture", "acc_mounting", "implausible_acc")
 
 
 def _dead(channels, floor):
