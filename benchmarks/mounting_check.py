@@ -77,18 +77,6 @@ def _units(a: np.ndarray) -> np.ndarray:
     return np.where(n > 0.1, a / np.where(n > 0.1, n, 1.0), 0.0)
 
 
-def _judge(dirs: np.ndarray, ref: np.ndarray, images: np.ndarray) -> np.ndarray:
-    """``mounting_verdict`` of many directions at once: 1 set, 0 clear, -1 keep (the
-    directions are sums of unit vectors; a near-zero one keeps)."""
-    n = np.linalg.norm(dirs, axis=1)
-    u = dirs / np.where(n > 0.1, n, 1.0)[:, None]
-    near = u @ ref >= math.cos(math.radians(sensors.MOUNT_LIMIT_DEG))
-    image = ((u @ images.T).max(axis=1) if len(images) else np.full(len(u), -1.0)) >= (
-        math.cos(math.radians(sensors.MOUNT_IMAGE_DEG)))
-    out = np.where(near, 0, np.where(image, 1, -1))
-    return np.where(n > 0.1, out, -1)
-
-
 def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.ndarray,
               n_rest: int, n_start: int) -> np.ndarray:
     """The flag per frame of one stream from a reset (the rule of ``_SensorRun``: the start
@@ -96,12 +84,13 @@ def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.n
     n = len(units)
     event = np.full(n + 1, -1)  # event[i]: the verdict that holds from frame i on
     if n >= n_start:
-        event[n_start - 1] = _judge(units[:n_start].sum(axis=0)[None], ref, images)[0]
+        event[n_start - 1] = sensors.mounting_judgements(units[:n_start].sum(axis=0), ref,
+                                                         images)[0]
     idx = np.flatnonzero(rest)
     if len(idx) >= n_rest:
         c = np.cumsum(np.r_[np.zeros((1, 3)), units[idx]], axis=0)
         sums = c[n_rest:] - c[:-n_rest]  # the ring after the rest frame idx[n_rest - 1 + k]
-        v = _judge(sums, ref, images)
+        v = sensors.mounting_judgements(sums, ref, images)
         at = idx[n_rest - 1:] + 1
         keep = v >= 0
         event[at[keep]] = v[keep]

@@ -238,19 +238,18 @@ _MAX_POSTURES = 512
 #: on twin seed 0 (no clean frame flagged, the most of an x/z swap's frames).
 START_FRAMES = 1
 #: The training trials' start postures must lie within this many degrees of their mean
-#: (the largest angle; twin seed 0: at most 9) for ``acc_mounting``; else it is off.
+#: (the largest angle) for ``acc_mounting``; else it is off.
 START_SPREAD_DEG = 15.0
 #: Fewest training trials a start posture is fitted on.
 _MIN_STARTS = 3
 #: ``acc_mounting``: a start or rest direction beyond this many degrees from the start
 #: posture ...
 MOUNT_LIMIT_DEG = 40.0
-#: ... and within this many degrees of a swapped or turned mounting's image of it (15 took
-#: clean rests for a mounting: a user's idle posture shifts reach 30 degrees).
+#: ... and within this many degrees of a swapped or turned mounting's image of it (narrow:
+#: a resting arm's idle posture shifts move it by up to 20 degrees).
 MOUNT_IMAGE_DEG = 10.0
 #: Rest frames (2 s) whose mean direction is the rest posture (a rolling window of the
-#: frames the rest watch called rest, kept across rests: idle movements shift it for 1-3 s;
-#: 20 frames took clean rests for a mounting).
+#: frames the rest watch called rest, kept across rests: an idle posture shift lasts 1-3 s).
 MOUNT_REST_FRAMES = 40
 #: Frames (2 s) of the ``emg_gain`` statistic: the median over the channels of the log of
 #: each channel's mean over them minus its typical training log level. Longer than the 10
@@ -378,17 +377,20 @@ def mounting_images(ref: np.ndarray) -> np.ndarray:
     return np.asarray(out).reshape(-1, 3)
 
 
-def mounting_verdict(direction: np.ndarray, ref: np.ndarray, images: np.ndarray,
-                     before: bool) -> bool:
-    """``acc_mounting`` after a start or rest posture ``direction`` (unit): True beyond
-    MOUNT_LIMIT_DEG of ``ref`` and within MOUNT_IMAGE_DEG of an image, False within
-    MOUNT_LIMIT_DEG of ``ref``, else ``before`` (a posture that says nothing either way)."""
-    if float(direction @ ref) >= math.cos(math.radians(MOUNT_LIMIT_DEG)):
-        return False
-    if len(images) and float((images @ direction).max()) >= math.cos(
-            math.radians(MOUNT_IMAGE_DEG)):
-        return True
-    return before
+def mounting_judgements(directions: np.ndarray, ref: np.ndarray,
+                        images: np.ndarray) -> np.ndarray:
+    """What start or rest postures say of ``acc_mounting``, for ``(m, 3)`` ``directions``
+    (any length; shorter than 0.1 has no direction): 0 within MOUNT_LIMIT_DEG of ``ref``
+    (mounted right), 1 beyond it and within MOUNT_IMAGE_DEG of an image (mounted wrongly),
+    -1 otherwise (a posture that says nothing either way)."""
+    d = np.atleast_2d(np.asarray(directions, dtype=np.float64))
+    norm = np.sqrt((d * d).sum(axis=1))
+    u = d / np.where(norm > 0.1, norm, 1.0)[:, None]
+    near = u @ ref >= math.cos(math.radians(MOUNT_LIMIT_DEG))
+    wrong = ((u @ images.T).max(axis=1) if len(images) else np.full(len(u), -1.0)) >= (
+        math.cos(math.radians(MOUNT_IMAGE_DEG)))
+    out = np.where(near, 0, np.where(wrong, 1, -1))
+    return np.where(norm > 0.1, out, -1)
 
 
 def _training_logs(segs, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -1018,19 +1020,15 @@ class _SensorRun:
         self.prev_acc = v
         return ""
 
-    def _mounted(self) -> bool:
-        return self.stats is not None and self.stats.start_posture is not None
-
     def _judge_mounting(self, total: np.ndarray) -> None:
-        u = _unit(total)
-        if u is not None:
-            self._mount_bad = mounting_verdict(u, self._mount_ref, self._mount_images,
-                                               self._mount_bad)
+        said = int(mounting_judgements(total, self._mount_ref, self._mount_images)[0])
+        if said >= 0:
+            self._mount_bad = bool(said)
 
     def observe_rest(self, v: np.ndarray | None) -> None:
         """The acceleration ``v`` (g; None: none read) of a frame the rest watch called rest:
         the arm's rest posture, which ``acc_mounting`` compares with the start posture."""
-        if v is None or not self._mounted():
+        if v is None or self.stats is None or self.stats.start_posture is None:
             return
         u = _unit(np.asarray(v, dtype=np.float64))
         if u is None:
