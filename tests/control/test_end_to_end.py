@@ -15,14 +15,28 @@ from control_fakes import WindowStream
 from model_edits import leaves as state_leaves
 
 from shared_control import state
-from shared_control.control import ADLFilter, FrameTracker, SegmentTracker, SharedController, replay
+from shared_control.control import (
+    ActuationPolicy,
+    ADLFilter,
+    ADLHysteresis,
+    FrameTracker,
+    SegmentTracker,
+    SharedController,
+    fit_layers,
+    replay,
+)
+from shared_control.control._policy import opening_actuations
+from shared_control.control._trackers import AdlView
 from shared_control.control._windows import (
     HOLD_CONFIRM_FRAMES,
     current_windows,
     held_so_far,
     segment_windows,
 )
+from shared_control.data import Dataset, Profile, Trial
 from shared_control.errors import DataFormatError, ModelFormatError, UnknownLabelError
+from shared_control.experiments import integration
+from shared_control.recognition import SubtaskClassifier
 
 ADLS = ["open_jar", "drink_from_cup"]
 DIM = 1024
@@ -129,10 +143,6 @@ def _set(meta, path, value):
 def test_whatever_loads_steps(tmp_path, fitted, decisions):
     # Consistent edits (the manifest rewritten by the state container itself): every loaded
     # parameter and array is validated, so a model that loads can always step.
-    import copy
-
-    from shared_control import state
-
     trial, _ = decisions
     d = _saved(tmp_path, fitted, "edit")
     meta, arrays = state.load_state(d, kind="SharedController")
@@ -179,8 +189,6 @@ def test_whatever_loads_steps(tmp_path, fitted, decisions):
 
 
 def test_fit_rejects_trials_outside_the_profile(profile, dataset):
-    from shared_control.data import Profile
-
     d = profile.to_dict()
     d["adl"] = [a for a in d["adl"] if a["name"] != "drink_from_cup"]
     small = Profile.from_dict(d)
@@ -196,8 +204,6 @@ def test_fit_rejects_trials_shorter_than_the_window(profile, dataset):
 
 
 def test_open_ended_loop_fits_and_streams(profile, dataset):
-    from shared_control.data import Profile
-
     d = profile.to_dict()
     for a in d["adl"]:
         for loop in a.get("loop", []):
@@ -212,8 +218,6 @@ def test_open_ended_loop_fits_and_streams(profile, dataset):
 
 
 def test_compiled_subtask_equals_subtask_classifier(profile, dataset):
-    from shared_control.recognition import SubtaskClassifier
-
     trials = dataset.select(adl="open_jar").trials
     X = np.concatenate([segment_windows(t)[0] for t in trials[:2]])
     y = np.concatenate([[s.label for s in t.segments()] for t in trials[:2]])
@@ -242,8 +246,6 @@ def test_stream_indicator_states_match_the_recognizer(fitted, dataset, profile):
 
 
 def test_integration_experiment_runs_and_plots(tmp_path, profile, dataset):
-    from shared_control.experiments import integration
-
     small = dataset.select(adl="open_jar", trials=[0, 1])
     res = integration.run(small, profile, dim=DIM, n_kernels=N_KERNELS, max_stream_trials=1)
     json.dumps(res)  # plain data
@@ -291,8 +293,6 @@ def test_current_windows_add_the_first_frames_of_every_later_subtask(dataset):
 
 
 def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dataset, fitted):
-    from shared_control.control import fit_layers
-
     train = dataset.select(trials=[0, 1])
     onset = fitted
     assert onset.subtask_tracker_.onset_frames == 3
@@ -317,8 +317,6 @@ def test_onset_windows_teach_the_subtask_classifier_the_new_subtask(profile, dat
 
 def test_the_onset_windows_of_an_earlier_file_go_to_its_frame_tracker(tmp_path, fitted):
     # Earlier versions kept them in the controller, and files before them had none.
-    from shared_control import state
-
     d = _saved(tmp_path, fitted, "onset")
     assert SharedController.load(d).subtask_tracker_.onset_frames == 3
     meta, arrays = state.load_state(d, kind="SharedController")
@@ -336,8 +334,6 @@ def test_removed_options_load_at_their_fixed_values_and_are_refused_otherwise(tm
                                                                                fitted):
     # A file of an earlier version carries options this one no longer has: at the value
     # they now always have the model loads and decides as saved; any other value is refused.
-    from shared_control import state
-
     d = _saved(tmp_path, fitted, "removed")
     meta, arrays = state.load_state(d, kind="SharedController")
     trial_free = copy.deepcopy(meta)
@@ -369,9 +365,6 @@ def test_removed_options_load_at_their_fixed_values_and_are_refused_otherwise(tm
 
 
 def test_the_cv_choice_reaches_each_classifier(profile, dataset, monkeypatch):
-    from shared_control.control import fit_layers
-    from shared_control.recognition import SubtaskClassifier
-
     seen = []
     fit = SubtaskClassifier.fit
 
@@ -406,8 +399,6 @@ def test_held_so_far_needs_a_confirmed_hold():
 
 
 def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fitted):
-    from shared_control import state
-
     layers = fitted.layers_
     # open_jar: the reach comes before any hold, the carrying steps after it
     lik = layers.held_likelihood("open_jar")
@@ -433,8 +424,6 @@ def test_hold_counts_are_fitted_saved_and_checked(tmp_path, profile, dataset, fi
 
 def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profile, fitted,
                                                                 dataset):
-    from shared_control import state
-
     layers = fitted.layers_
     assert layers.recent_window_frames == 30
     assert all(layers.per_adl[a].recent is not None for a in ADLS)
@@ -470,8 +459,6 @@ def test_recent_motion_classifiers_are_fitted_saved_and_checked(tmp_path, profil
 
 
 def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decisions):
-    from shared_control.control import ActuationPolicy, ADLFilter, FrameTracker
-
     trial, base = decisions
     layers = fitted.layers_
     assert layers.acc_adl_model is not None and layers.duration_std("open_jar") is not None
@@ -491,10 +478,6 @@ def test_levers_stream_valid_decisions_on_the_same_layers(profile, fitted, decis
 
 
 def test_adapt_recalibrates_in_place_and_refuses_bad_sessions(profile, dataset):
-    import copy
-
-    from shared_control.data import Dataset, Trial
-
     ctrl = SharedController(profile, dim=DIM, n_kernels=N_KERNELS, random_state=0).fit(
         dataset.select(trials=[0, 1]))
     new = dataset.select(trials=[2], adl="open_jar")
@@ -556,7 +539,6 @@ def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, data
                  for i in range(len(emg)))
         return [tuple(getattr(d, f) for f in fields) for d in steps]
 
-    from shared_control.control import ADLHysteresis
 
     # Every recognition may switch the ADL, so the second trial's ADL is taken up.
     kw = dict(dim=DIM, random_state=0, adl_tracker=ADLHysteresis(n=1))
@@ -568,9 +550,6 @@ def test_streams_decide_exactly_as_whole_window_transforms(profile, fitted, data
 
 
 def test_letgo_subtasks_of_the_fitted_layers_are_the_releases_of_a_held_object(profile, fitted):
-    from shared_control.control._policy import opening_actuations
-    from shared_control.control._trackers import AdlView
-
     opening = frozenset(opening_actuations(profile))
     got = {}
     for adl in ADLS:
@@ -645,7 +624,6 @@ def test_implausible_training_frames_are_held_for_every_layer(profile, dataset):
     # channel range stretched to 1e300. Now the frames are held, as a live session holds them.
     import warnings
 
-    from shared_control.data import Dataset, Trial
 
     ts = list(dataset.select(trials=[0]).trials)
     t = ts[0]

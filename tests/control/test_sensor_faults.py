@@ -42,6 +42,8 @@ from shared_control.control._sensors import (
     SensorRanges,
     SignalStats,
 )
+from shared_control.data import load_flexemg
+from shared_control.data.synthetic import generate_sessions
 from shared_control.errors import ModelFormatError
 
 N_CLEAN, N_FAULT, GRACE = 60, 400, 20
@@ -187,8 +189,6 @@ def test_a_resting_arm_between_activities_is_never_flagged(tiny_controller):
     # A continuous twin session: the held-out activities with rests and idle movements
     # between them, whose EMG falls far below anything of the training trials; the resting
     # arm must not read as dead, stuck or misplaced channels (it rests, docs/control.md).
-    from shared_control.data.synthetic import generate_sessions
-
     new = WINDOWED
     session = generate_sessions(tiny_controller.profile, n_subjects=1, n_sessions=1, seed=0,
                                 first_trial=2, adls=["open_jar", "drink_from_cup"])[0]
@@ -423,7 +423,6 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
     the Session 1 model is right on only 32.4% of Session 3 (``s1_to_s3`` in
     benchmarks/results/flexemg.json; 97.8% on Session 2).
     """
-    from shared_control.data import load_flexemg
 
     train = load_flexemg(_FLEX / "001-Session1Train", normalization="none")
     rng = np.random.default_rng(0)
