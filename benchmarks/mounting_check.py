@@ -20,6 +20,19 @@ about the forearm (a proper rotation: ``(x, -z, y)``). Per setting: the clean fr
 (false alarms: any is too many) and the share of a faulty stream's frames flagged from its
 21st frame on (1 s: the issue's target is 95%).
 
+The mounting steps (``step_table``: a swap that appears during an activity, told by the
+reading turning at once into an image of itself; ``control._sensors.mounting_steps``) are
+chosen after the start and rest settings, with those shipped, over a grid of their three
+limits: the whole rule (start, rest and steps) on the clean streams, on the faulty streams
+above, and on the streams with the fault from the middle of an activity (``mid-activity``:
+every held-out activity streamed from a reset with the fault from its frame 60, as the
+issue's streams are, and every session up to the start of the activity after each one with
+the fault from 60 frames into that activity), the share of the frames flagged from 20 frames
+after the onset, and the share of those streams told within 1 s. ``step_chosen``: among the
+step settings with no clean frame flagged, the highest share of the mid-activity x/z swap's
+frames for the user where it is lowest, then over all users; ties go to the largest jump,
+then the smallest match and smoothness limits (the fewest readings taken for a step).
+
 The choice (``chosen``), on twin seed 0 only (the tuning seed; 4 users, difficulty 1.0 and
 1.5, trials 0-3 of every ADL fitted, each user's five sessions of trials 4-8): among the
 settings with no clean frame flagged, the highest share of the x/z swap's frames on the
@@ -29,7 +42,7 @@ mounting), then the largest mounting limit (the farthest from clean), then the f
 frames and start frames (the soonest verdict). ``--seed S`` (S > 0) reports the shipped
 setting on a seed that chose nothing.
 
-Run (writes ``benchmarks/results/mounting_check.json``; about 3 minutes on 2 cores)::
+Run (writes ``benchmarks/results/mounting_check.json``; about 2 minutes on 2 cores)::
 
     NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/mounting_check.py
 """
@@ -59,11 +72,16 @@ TUNING_SEED = 0
 N_SUBJECTS = 4
 DIFFICULTIES = (1.0, 1.5)
 GRACE = 20  # frames (1 s) before a fault must be flagged
+ONSET = 60  # frame of an activity from which a mid-activity fault is applied (issue 32)
 #: The grid: mounting limit (degrees), image limit (degrees), rest frames, start frames.
 GRID_LIMIT = (20.0, 25.0, 30.0, 35.0, 40.0)
 GRID_IMAGE = (10.0, 15.0, 20.0, 25.0)
 GRID_REST = (10, 20, 40)
 GRID_START = (1, 3, 5)
+#: The mounting steps' grid: jump, smoothness and match limits (g).
+GRID_STEP_JUMP = (0.1, 0.15, 0.2, 0.3)
+GRID_STEP_SMOOTH = (0.05, 0.08, 0.1, 0.15)
+GRID_STEP_MATCH = (0.03, 0.05, 0.1)
 #: Mounting faults: name -> the reading of a sensor mounted so, from the true (n, 3) one.
 FAULTS = {
     "x and z swapped": lambda a: a[:, [2, 1, 0]],
@@ -78,9 +96,10 @@ def _units(a: np.ndarray) -> np.ndarray:
 
 
 def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.ndarray,
-              n_rest: int, n_start: int) -> np.ndarray:
+              n_rest: int, n_start: int, steps: np.ndarray | None = None) -> np.ndarray:
     """The flag per frame of one stream from a reset (the rule of ``_SensorRun``: the start
-    is judged within the check of frame ``n_start - 1``, a rest frame after its check)."""
+    is judged within the check of frame ``n_start - 1``, a rest frame after its check;
+    ``steps``: the stream's ``mounting_steps``, None to leave them out)."""
     n = len(units)
     event = np.full(n + 1, -1)  # event[i]: the verdict that holds from frame i on
     if n >= n_start:
@@ -97,8 +116,29 @@ def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.n
     # forward fill of the last verdict (none before the first: not flagged)
     pos = np.where(event >= 0, np.arange(n + 1), -1)
     last = np.maximum.accumulate(pos)
-    flag = np.where(last >= 0, event[np.maximum(last, 0)], 0)
-    return flag[:n].astype(bool)
+    flag = np.where(last >= 0, event[np.maximum(last, 0)], 0)[:n].astype(bool)
+    if steps is None or not (steps >= 0).any():
+        return flag
+    # The steps, in order: each sets the state from where a step is judged (after a start
+    # or rest verdict of the same frame) to the next verdict or step.
+    at_verdict = np.flatnonzero(event[:n] >= 0)
+    how, prev = -1, -1  # the mounting of the last step's state (-1: none), its frame
+    bad = False
+    for j in np.flatnonzero(steps >= 0):
+        k = int(steps[j])
+        if last[j] > prev or prev < 0:  # a verdict since the last step, or the first step
+            bad, how = bool(flag[j]), -1
+        if not bad:
+            bad, how = True, k
+        elif how >= 0:
+            how = int(sensors._MOUNT_AFTER[k, how])
+            bad = how >= 0
+        nxt = at_verdict[np.searchsorted(at_verdict, j, side="right"):]
+        later = np.flatnonzero(steps[j + 1:] >= 0)
+        end = min(nxt[0] if len(nxt) else n, j + 1 + later[0] if len(later) else n)
+        flag[j:end] = bad
+        prev = j
+    return flag
 
 
 def _rest_frames(emg: np.ndarray, force: np.ndarray, level: float) -> np.ndarray:
@@ -112,7 +152,7 @@ def _rest_frames(emg: np.ndarray, force: np.ndarray, level: float) -> np.ndarray
     return out
 
 
-def _user(profile, subject: str, seed: int, difficulty: float, grid) -> dict:
+def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid) -> dict:
     train, sessions = user_data(profile, subject, seed=seed, difficulty=difficulty,
                                 n_subjects=N_SUBJECTS)
     ranges = SensorRanges.of(train.trials)
@@ -157,7 +197,84 @@ def _user(profile, subject: str, seed: int, difficulty: float, grid) -> dict:
         rows[f"{limit:g}/{image:g}/{n_rest}/{n_start}"] = row
     return {"subject": subject, "difficulty": difficulty, "start_spread_deg": spread,
             "fitted_start_posture": None if stats is None or stats.start_posture is None
-            else [float(x) for x in stats.start_posture], "rows": rows}
+            else [float(x) for x in stats.start_posture], "rows": rows,
+            "steps": _step_rows(train, sessions, streams, step_grid)}
+
+
+def _mid_streams(sessions, streams) -> list[tuple[str, np.ndarray, np.ndarray, int]]:
+    """The streams with a fault from the middle of an activity: ``(kind, acc, rest, onset)``;
+    every held-out activity from a reset with the fault from its frame ONSET, and every
+    session up to the start of the activity after each one, with the fault from ONSET
+    frames into it (the stream ends where the next activity starts, after its rest)."""
+    out = [("trials", acc, rest, ONSET) for kind, acc, rest in streams
+           if kind == "trials" and len(acc) >= ONSET + GRACE + 1]
+    for s, (_, acc, rest) in zip(sessions, [x for x in streams if x[0] == "sessions"],
+                                 strict=True):
+        starts = [int(np.flatnonzero(s.activity == k)[0]) for k in range(len(s.activities))]
+        for k, first in enumerate(starts):
+            end = starts[k + 1] if k + 1 < len(starts) else len(acc)
+            if end - first >= ONSET + GRACE + 1:
+                out.append(("sessions", acc[:end], rest[:end], first + ONSET))
+    return out
+
+
+def _step_rows(train, sessions, streams, step_grid) -> dict:
+    """The whole rule (start, rest and steps, shipped start and rest settings) per step
+    setting: clean frames flagged, and the share of each fault's frames flagged from GRACE
+    frames after its onset, from the start and from the middle of an activity."""
+    ref = sensors._start_posture(sensors._segments(train.trials))
+    if ref is None:
+        return {}
+    images = sensors.mounting_images(ref)
+    n_rest, n_start = sensors.MOUNT_REST_FRAMES, sensors.START_FRAMES
+    mid = _mid_streams(sessions, streams)
+    rows = {}
+    for jump, smooth, match in step_grid:
+        old = (sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
+               sensors.MOUNT_STEP_MATCH_G)
+        (sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
+         sensors.MOUNT_STEP_MATCH_G) = jump, smooth, match
+        try:
+            row = {}
+            for kind in ("trials", "sessions"):
+                clean = total = 0
+                start = {f: [0, 0] for f in FAULTS}
+                middle = {f: [0, 0, 0, 0] for f in FAULTS}  # flagged, frames, told, streams
+                for k, acc, rest in streams:
+                    if k != kind:
+                        continue
+                    clean += int(_verdicts(_units(acc), rest, ref, images, n_rest, n_start,
+                                           sensors.mounting_steps(acc)).sum())
+                    total += len(acc)
+                    for f, fault in FAULTS.items():
+                        b = fault(acc)
+                        v = _verdicts(_units(b), rest, ref, images, n_rest, n_start,
+                                      sensors.mounting_steps(b))
+                        start[f][0] += int(v[GRACE:].sum())
+                        start[f][1] += max(0, len(v) - GRACE)
+                for k, acc, rest, onset in mid:
+                    if k != kind:
+                        continue
+                    for f, fault in FAULTS.items():
+                        b = acc.copy()
+                        b[onset:] = fault(acc[onset:])
+                        v = _verdicts(_units(b), rest, ref, images, n_rest, n_start,
+                                      sensors.mounting_steps(b))[onset + GRACE:]
+                        middle[f][0] += int(v.sum())
+                        middle[f][1] += len(v)
+                        middle[f][2] += int(v[0])
+                        middle[f][3] += 1
+                row[kind] = {"clean_flagged": clean, "clean_frames": total} | {
+                    f: (a / b if b else 0.0) for f, (a, b) in start.items()} | {
+                    f"{f} mid-activity": (a / b if b else 0.0)
+                    for f, (a, b, _, _) in middle.items()} | {
+                    f"{f} mid-activity told within 1 s": (c / d if d else 0.0)
+                    for f, (_, _, c, d) in middle.items()}
+        finally:
+            (sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
+             sensors.MOUNT_STEP_MATCH_G) = old
+        rows[f"{jump:g}/{smooth:g}/{match:g}"] = row
+    return rows
 
 
 def _combine(users: list[dict], key: str) -> dict:
@@ -178,6 +295,22 @@ def _combine(users: list[dict], key: str) -> dict:
     return out
 
 
+def _combine_steps(users: list[dict], key: str) -> dict:
+    out = {"clean_flagged": 0}
+    shares: dict[str, list[float]] = {}
+    for u in users:
+        r = u["steps"].get(key, {})
+        for kind, row in r.items():
+            out["clean_flagged"] += row["clean_flagged"]
+            for f, v in row.items():
+                if f not in ("clean_flagged", "clean_frames"):
+                    shares.setdefault(f, []).append(v)
+                    shares.setdefault(f"{kind} {f}", []).append(v)
+    out |= {f"{f}_mean": float(np.mean(v)) for f, v in shares.items()}
+    out |= {f"{f}_min": float(np.min(v)) for f, v in shares.items()}
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=TUNING_SEED)
@@ -191,15 +324,24 @@ def main() -> None:
                sensors.START_FRAMES)
     grid = (list(product(GRID_LIMIT, GRID_IMAGE, GRID_REST, GRID_START))
             if args.seed == TUNING_SEED else [shipped])
+    step_shipped = (sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
+                    sensors.MOUNT_STEP_MATCH_G)
+    step_grid = (list(product(GRID_STEP_JUMP, GRID_STEP_SMOOTH, GRID_STEP_MATCH))
+                 if args.seed == TUNING_SEED else [step_shipped])
     users = Parallel(n_jobs=args.n_jobs)(
-        delayed(_user)(profile, f"S{k + 1}", args.seed, d, grid)
+        delayed(_user)(profile, f"S{k + 1}", args.seed, d, grid, step_grid)
         for d in DIFFICULTIES for k in range(N_SUBJECTS))
     keys = list(users[0]["rows"])
     table = {k: _combine(users, k) for k in keys}
     ship_key = "{:g}/{:g}/{}/{}".format(*shipped)
+    step_keys = list(users[0]["steps"])
+    step_table = {k: _combine_steps(users, k) for k in step_keys}
+    step_key = "{:g}/{:g}/{:g}".format(*step_shipped)
     out = {"seed": args.seed, "tuning": args.seed == TUNING_SEED, "commit": commit(),
            "machine": machine(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
-           "grace_frames": GRACE, "shipped": ship_key, "table": table, "users": users}
+           "grace_frames": GRACE, "onset_frame": ONSET, "shipped": ship_key,
+           "table": table, "step_shipped": step_key, "step_table": step_table,
+           "users": users}
     if args.seed == TUNING_SEED:
         ok = [k for k in keys if table[k]["clean_flagged"] == 0]
 
@@ -210,6 +352,15 @@ def main() -> None:
                     -round(r["x and z swapped_mean"], 2), image, -limit, n_rest, n_start)
 
         out["chosen"] = min(ok, key=rank) if ok else None
+        ok = [k for k in step_keys if step_table[k]["clean_flagged"] == 0]
+
+        def step_rank(k):
+            jump, smooth, match = (float(x) for x in k.split("/"))
+            r = step_table[k]
+            return (-round(r["x and z swapped mid-activity_min"], 2),
+                    -round(r["x and z swapped mid-activity_mean"], 2), -jump, match, smooth)
+
+        out["step_chosen"] = min(ok, key=step_rank) if ok else None
     out["elapsed_s"] = time.perf_counter() - t0
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(out, indent=1) + "\n")
@@ -221,6 +372,12 @@ def main() -> None:
              f"x_z_sessions_min={r['sessions_x_z_min']:.3f} "
              f"y_z_mean={r['y and z swapped_mean']:.3f} "
              f"turned_mean={r['turned 90 degrees about the forearm_mean']:.3f}")
+          + ("" if step_key not in step_table else
+             f"step_shipped={step_key} step_chosen={out.get('step_chosen')} "
+             f"step_clean_flagged={step_table[step_key]['clean_flagged']} "
+             "x_z_mid_min={:.3f} x_z_mid_mean={:.3f} ".format(
+                 step_table[step_key]["x and z swapped mid-activity_min"],
+                 step_table[step_key]["x and z swapped mid-activity_mean"]))
           + f" elapsed_s={out['elapsed_s']:.0f}")
     assert math.isfinite(out["elapsed_s"])
 

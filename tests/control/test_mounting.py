@@ -2,8 +2,9 @@
 
 The check reads the arm's posture where it is known: the first frame after a reset (every
 training trial starts with the forearm at rest) and the last rest frames (the rest watch's).
-During activity a swapped accelerometer's directions lie among the training postures, so a
-swap that appears in the middle of an activity waits for the next rest.
+During activity a swapped accelerometer's directions lie among the training postures: a swap
+that appears in the middle of an activity is told at once only when the reading turns in one
+frame into its image (a mounting step), else at the next rest.
 """
 
 from __future__ import annotations
@@ -21,6 +22,9 @@ from shared_control.control._sensors import (
     MOUNT_IMAGE_DEG,
     MOUNT_LIMIT_DEG,
     MOUNT_REST_FRAMES,
+    MOUNT_STEP_JUMP_G,
+    MOUNT_STEP_MATCH_G,
+    MOUNT_STEP_SMOOTH_G,
     START_FRAMES,
     SensorCheck,
     SensorRanges,
@@ -101,12 +105,28 @@ def test_a_swapped_accelerometer_from_the_start_is_flagged_within_one_second(
         assert not clean.any(), t.adl
 
 
+def _swap_frames(session, stepped: bool) -> list[int]:
+    """Frames of the first activity, from its 60th on, where swapping x and z from there on
+    makes a mounting step (``stepped``), or turns the reading by too little for one."""
+    acc = np.asarray(session.acc, float)
+    act = np.flatnonzero(session.activity == 0)
+    out = []
+    for k in act[60:-30]:
+        b = acc.copy()
+        b[k:] = b[k:, SWAP]
+        hit = sensors.mounting_steps(b[k - 3:k + 2])[-1] >= 0
+        if hit == stepped and (stepped or np.linalg.norm(b[k] - acc[k]) < MOUNT_STEP_JUMP_G):
+            out.append(int(k))
+    return out
+
+
 def test_a_swap_in_a_continuous_session_is_told_at_the_next_rest_and_kept(
         tiny_controller, session):
     rest = session.rest
     acc = np.asarray(session.acc, float).copy()
-    first = int(np.flatnonzero(session.activity >= 0)[0])
-    k = first + 100  # the axes swapped in the middle of the first activity
+    # the axes swapped in the middle of the first activity, where x and z read nearly the
+    # same: the reading hardly turns, no step tells it
+    k = _swap_frames(session, stepped=False)[0]
     acc[k:] = acc[k:, SWAP]
     ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest)
     flagged = _flagged(ds)
@@ -127,6 +147,70 @@ def test_a_swap_in_a_continuous_session_is_told_at_the_next_rest_and_kept(
     again = _steps(tiny_controller, session.emg[:200], np.asarray(session.acc, float)[:200],
                    session.force_state, rest, session=s)
     assert not _flagged(again).any()
+
+
+def test_a_swap_during_an_activity_is_told_by_its_step_and_undone_by_the_step_back(
+        tiny_controller, session):
+    rest = session.rest
+    clean = np.asarray(session.acc, float)
+    ks = _swap_frames(session, stepped=True)
+    assert len(ks) >= 10  # most of an activity's frames make a step (x and z differ)
+    k = ks[0]
+    acc = clean.copy()
+    acc[k:] = acc[k:, SWAP]
+    ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest)
+    flagged = _flagged(ds)
+    # flagged from the frame after the step (1 frame, 50 ms) to the end of the activity (the
+    # rest after it is judged as any rest)
+    end = int(np.flatnonzero(session.activity == 0)[-1])
+    assert not flagged[:k + 1].any() and flagged[k + 1:end + 1].all()
+    assert all(d.safe for d in ds[k + 1:end + 1])
+    # swapped back later in the same activity, where that is a step too: cleared from the
+    # frame after it
+    back = next(j for j in ks if j > k + 5 and j in _back_steps(clean, k))
+    acc[back:] = clean[back:]
+    flagged = _flagged(_steps(tiny_controller, session.emg, acc, session.force_state, rest))
+    assert flagged[k + 1:back + 1].all() and not flagged[back + 1:].any()
+
+
+def _back_steps(clean: np.ndarray, k: int) -> set[int]:
+    """Frames j after k where swapping back (clean from j on, swapped from k) is a step."""
+    out = set()
+    for j in range(k + 4, min(len(clean) - 2, k + 200)):
+        b = clean[j - 3:j + 2].copy()
+        b[:3] = b[:3, SWAP]
+        if sensors.mounting_steps(b)[-1] >= 0:
+            out.add(j)
+    return out
+
+
+def test_a_mounting_step_needs_steady_accepted_frames(tiny_controller):
+    r = tiny_controller.layers_.sensor_ranges()
+    ref = r.signals.start_posture * 0.98
+    turned = ref[SWAP]
+    assert np.linalg.norm(turned - ref) > MOUNT_STEP_JUMP_G
+    run = SensorCheck().start(r)
+    run.acc(ref)  # the start: right
+    # a step with a rejected frame before it is no step (the run of frames breaks)
+    for v in [ref, ref, 99.0 * ref, turned, turned, turned]:
+        run.acc(v)
+    assert "acc_mounting" not in run.acc(turned)
+    run = SensorCheck().start(r)
+    # a reading that moves on either side of the jump is a movement, not a step
+    wobble = ref + np.array([MOUNT_STEP_SMOOTH_G, 0.0, 0.0])
+    for v in [ref, ref, wobble, turned, turned]:
+        run.acc(v)
+    assert "acc_mounting" not in run.acc(turned)
+    # nor is a jump to a reading no mounting makes of the frame before
+    run = SensorCheck().start(r)
+    for v in [ref, ref, ref, turned + 2 * MOUNT_STEP_MATCH_G, turned + 2 * MOUNT_STEP_MATCH_G]:
+        run.acc(v)
+    assert "acc_mounting" not in run.acc(turned + 2 * MOUNT_STEP_MATCH_G)
+    # the same step on steady frames is one
+    run = SensorCheck().start(r)
+    for v in [ref, ref, ref, turned]:
+        assert "acc_mounting" not in run.acc(v)
+    assert "acc_mounting" in run.acc(turned)
 
 
 def test_a_rest_in_another_posture_is_no_mounting_fault(tiny_controller, session):
@@ -151,10 +235,14 @@ def test_a_rest_back_at_the_start_posture_clears_the_flag(tiny_controller, sessi
     assert "acc_mounting" in run.acc(ref[SWAP])  # the first frame after a reset
     assert all("acc_mounting" in run.acc(ref[SWAP]) for _ in range(30))
     for _ in range(MOUNT_REST_FRAMES - 1):
-        run.observe_rest(ref)  # a rest: the mean of the ring is still near the image
+        # a rest: the mean of the ring is still near the image (the step back to the right
+        # reading does not clear a mounting the start told)
+        assert "acc_mounting" in run.acc(ref)
+        run.observe_rest(ref)
     assert "acc_mounting" in run.acc(ref)
     for _ in range(MOUNT_REST_FRAMES):
         run.observe_rest(ref)
+        run.acc(ref)
     assert "acc_mounting" not in run.acc(ref)
     run.observe_rest(None)  # a rest frame with no acceleration read: nothing changes
     assert "acc_mounting" not in run.acc(ref)
@@ -199,3 +287,15 @@ def test_the_mounting_settings_follow_their_measured_rule():
         "clean_flagged"] > 0
     assert res["table"][f"{MOUNT_LIMIT_DEG:g}/{MOUNT_IMAGE_DEG:g}/20/{START_FRAMES}"][
         "clean_flagged"] > 0
+    # the mounting steps: chosen with the start and rest settings shipped, no clean frame
+    # flagged by the whole rule, and looser limits that took clean movements for steps
+    step = f"{MOUNT_STEP_JUMP_G:g}/{MOUNT_STEP_SMOOTH_G:g}/{MOUNT_STEP_MATCH_G:g}"
+    assert res["step_chosen"] == res["step_shipped"] == step
+    rows = res["step_table"]
+    assert rows[step]["clean_flagged"] == 0
+    assert rows[step]["x and z swapped mid-activity_mean"] >= 0.5, rows[step]
+    assert rows[step]["x and z swapped_min"] >= row["sessions_x_z_min"]
+    loose = [f"{MOUNT_STEP_JUMP_G:g}/0.15/{MOUNT_STEP_MATCH_G:g}",
+             f"{MOUNT_STEP_JUMP_G:g}/{MOUNT_STEP_SMOOTH_G:g}/0.1"]
+    assert all(rows[k]["clean_flagged"] > 0 for k in loose), [rows[k] for k in loose]
+

@@ -72,8 +72,11 @@ the ranges; a model saved without them runs the frame checks only):
   posture and within :data:`MOUNT_IMAGE_DEG` of that posture seen through a swapped or turned
   mounting sets the flag, one back within :data:`MOUNT_LIMIT_DEG` clears it, any other
   direction (an unusual rest) leaves it as it was: during activity the swapped directions
-  lie among the training postures. Off when the training trials do not start in one
-  posture (within :data:`START_SPREAD_DEG`).
+  lie among the training postures. During activity only a *mounting step* tells it: the
+  reading turned in one frame into a swapped or turned image of the frame before, with
+  steady frames on either side (:func:`mounting_steps`), sets the flag; a second step that
+  undoes the first clears it. Off when the training trials do not start in one posture
+  (within :data:`START_SPREAD_DEG`).
 """
 
 from __future__ import annotations
@@ -110,6 +113,9 @@ __all__ = [
     "MOUNT_IMAGE_DEG",
     "MOUNT_LIMIT_DEG",
     "MOUNT_REST_FRAMES",
+    "MOUNT_STEP_JUMP_G",
+    "MOUNT_STEP_MATCH_G",
+    "MOUNT_STEP_SMOOTH_G",
     "NEAR_ZERO_RATIO",
     "PATTERN_MARGIN",
     "PLACEMENT_EXIT",
@@ -251,6 +257,17 @@ MOUNT_IMAGE_DEG = 10.0
 #: Rest frames (2 s) whose mean direction is the rest posture (a rolling window of the
 #: frames the rest watch called rest, kept across rests: an idle posture shift lasts 1-3 s).
 MOUNT_REST_FRAMES = 40
+#: ``acc_mounting`` during activity: a *mounting step*, the reading turned at once into a
+#: swapped or turned image of itself (a sensor rotated or re-wired in use). The step from
+#: frame t-1 to frame t is one when the reading jumps by more than this many g ...
+MOUNT_STEP_JUMP_G = 0.15
+#: ... while the frames on either side of it (t-2 to t-1 and t to t+1) move by less than this
+#: many g (a movement of the arm turns the reading over several frames, a step in one) ...
+MOUNT_STEP_SMOOTH_G = 0.05
+#: ... and frame t read back through one of the 47 mountings lies within this many g of
+#: frame t-1. Judged at frame t+1; the three settings were chosen by
+#: ``benchmarks/mounting_check.py`` on twin seed 0 (no clean frame flagged).
+MOUNT_STEP_MATCH_G = 0.05
 #: Frames (2 s) of the ``emg_gain`` statistic: the median over the channels of the log of
 #: each channel's mean over them minus its typical training log level. Longer than the 10
 #: frames of the other checks because a user's effort moves every channel together for a
@@ -364,17 +381,69 @@ def _start_posture(segs) -> np.ndarray | None:
     return ref
 
 
+def _signed_permutations() -> np.ndarray:
+    """The 47 swapped or turned mountings: every signed permutation matrix of the axes but
+    the identity, ``(47, 3, 3)``; the reading through mounting k is ``MOUNTINGS[k] @ a``."""
+    out = []
+    for perm in itertools.permutations(range(3)):
+        for signs in itertools.product((1.0, -1.0), repeat=3):
+            m = np.zeros((3, 3))
+            m[np.arange(3), perm] = signs
+            if not (m == np.eye(3)).all():
+                out.append(m)
+    return np.asarray(out)
+
+
+_MOUNTINGS = _signed_permutations()
+
+
+def _composition_table() -> np.ndarray:
+    """``[k, j]``: the mounting of mounting j followed by mounting k (-1: none, the two undo
+    each other)."""
+    flat = _MOUNTINGS.reshape(len(_MOUNTINGS), -1)
+    out = np.full((len(_MOUNTINGS), len(_MOUNTINGS)), -1)
+    for k, mk in enumerate(_MOUNTINGS):
+        for j, mj in enumerate(_MOUNTINGS):
+            hit = np.flatnonzero((flat == (mk @ mj).ravel()).all(axis=1))
+            out[k, j] = hit[0] if len(hit) else -1
+    return out
+
+
+_MOUNT_AFTER = _composition_table()
+
+
 def mounting_images(ref: np.ndarray) -> np.ndarray:
     """The start posture ``ref`` as read through every swapped or turned mounting (the 47
     signed permutations of the axes other than the identity) that moves it more than
     MOUNT_LIMIT_DEG, ``(k, 3)`` unit vectors."""
-    out = []
-    for perm in itertools.permutations(range(3)):
-        for signs in itertools.product((1.0, -1.0), repeat=3):
-            img = np.array([signs[i] * ref[perm[i]] for i in range(3)])
-            if float(img @ ref) < math.cos(math.radians(MOUNT_LIMIT_DEG)):
-                out.append(img)
-    return np.asarray(out).reshape(-1, 3)
+    img = _MOUNTINGS @ np.asarray(ref, dtype=np.float64)
+    return img[img @ ref < math.cos(math.radians(MOUNT_LIMIT_DEG))].reshape(-1, 3)
+
+
+def mounting_steps(acc: np.ndarray) -> np.ndarray:
+    """The mounting steps of a run of accepted accelerometer frames ``acc`` (``(n, 3)``, g):
+    ``[j]`` is the index of the mounting (into the 47 signed permutations) whose step ends at
+    frame ``j - 1``, judged at frame ``j`` (the frame after it), -1 for none. A step: the
+    reading jumps by more than MOUNT_STEP_JUMP_G between frames t-1 and t, moves by less than
+    MOUNT_STEP_SMOOTH_G on either side of that, and frame t read back through the mounting
+    lies within MOUNT_STEP_MATCH_G of frame t-1."""
+    a = np.asarray(acc, dtype=np.float64)
+    out = np.full(len(a), -1)
+    if len(a) < 4:
+        return out
+    t = np.arange(2, len(a) - 1)
+    jump = np.sqrt(((a[t] - a[t - 1]) ** 2).sum(axis=1))
+    before = np.sqrt(((a[t - 1] - a[t - 2]) ** 2).sum(axis=1))
+    after = np.sqrt(((a[t + 1] - a[t]) ** 2).sum(axis=1))
+    c = t[(jump > MOUNT_STEP_JUMP_G) & (before < MOUNT_STEP_SMOOTH_G)
+          & (after < MOUNT_STEP_SMOOTH_G)]
+    if len(c):
+        back = np.einsum("kji,tj->tki", _MOUNTINGS, a[c])  # each mounting's inverse: M.T
+        miss = np.sqrt(((back - a[c - 1][:, None, :]) ** 2).sum(axis=2))
+        k = miss.argmin(axis=1)
+        ok = miss[np.arange(len(c)), k] < MOUNT_STEP_MATCH_G
+        out[c[ok] + 1] = k[ok]
+    return out
 
 
 def mounting_judgements(directions: np.ndarray, ref: np.ndarray,
@@ -881,6 +950,11 @@ class _SensorRun:
         self._start_sum = np.zeros(3)
         self._n_rest_acc = 0
         self._mount_bad = False
+        # the mounting a step set the flag for (-1: a start or a rest set it, mounting unknown)
+        self._mount_how = -1
+        # the last accepted frames in a row, for the mounting steps (a rejected one breaks it)
+        self._step_hist = np.zeros((4, 3))
+        self._n_step = 0
         #: The channels the windowed checks found dead at the last EMG frame (or None).
         self.dead: np.ndarray | None = None
 
@@ -1007,6 +1081,8 @@ class _SensorRun:
         why = self._acc_frame(v)
         if self.stats is None:
             return why
+        if self.stats.start_posture is not None:
+            self._observe_step(None if why else v)
         win = self._acc_window(v)
         return "+".join(r for r in (why, win) if r)
 
@@ -1024,6 +1100,31 @@ class _SensorRun:
         said = int(mounting_judgements(total, self._mount_ref, self._mount_images)[0])
         if said >= 0:
             self._mount_bad = bool(said)
+            self._mount_how = -1
+
+    def _observe_step(self, v: np.ndarray | None) -> None:
+        """An accelerometer frame for the mounting steps (None: rejected, the run breaks)."""
+        if v is None:
+            self._n_step = 0
+            return
+        self._step_hist[:-1] = self._step_hist[1:]
+        self._step_hist[-1] = v
+        self._n_step += 1
+        if self._n_step < 4:
+            return
+        d = self._step_hist[2] - self._step_hist[1]
+        if float(d @ d) <= MOUNT_STEP_JUMP_G * MOUNT_STEP_JUMP_G:
+            return  # no jump (nearly every frame): the rule itself is not needed
+        k = int(mounting_steps(self._step_hist)[-1])
+        if k < 0:
+            return
+        if not self._mount_bad:
+            self._mount_bad, self._mount_how = True, k
+        elif self._mount_how >= 0:
+            # a second step: the two mountings together (none when it undoes the first)
+            self._mount_how = int(_MOUNT_AFTER[k, self._mount_how])
+            self._mount_bad = self._mount_how >= 0
+        # a step from a mounting a start or rest told stays unknown: the flag stands
 
     def observe_rest(self, v: np.ndarray | None) -> None:
         """The acceleration ``v`` (g; None: none read) of a frame the rest watch called rest:
@@ -1048,7 +1149,7 @@ class _SensorRun:
                 self._start_sum += u
             if self._n_acc == START_FRAMES:
                 self._judge_mounting(self._start_sum)
-        # a wrong mounting stays wrong through activity: only a start or a rest tells it
+        # a wrong mounting stays wrong through activity: a start, a rest or a step tells it
         mounting = ["acc_mounting"] if self._mount_bad else []
         if self._n_acc < w:
             return "+".join(mounting)
