@@ -373,9 +373,9 @@ def main() -> None:
              f"y_z_mean={r['y and z swapped_mean']:.3f} "
              f"turned_mean={r['turned 90 degrees about the forearm_mean']:.3f}")
           + ("" if step_key not in step_table else
-             f"step_shipped={step_key} step_chosen={out.get('step_chosen')} "
+             f" step_shipped={step_key} step_chosen={out.get('step_chosen')} "
              f"step_clean_flagged={step_table[step_key]['clean_flagged']} "
-             "x_z_mid_min={:.3f} x_z_mid_mean={:.3f} ".format(
+             "x_z_mid_min={:.3f} x_z_mid_mean={:.3f}".format(
                  step_table[step_key]["x and z swapped mid-activity_min"],
                  step_table[step_key]["x and z swapped mid-activity_mean"]))
           + f" elapsed_s={out['elapsed_s']:.0f}")
