@@ -2,8 +2,9 @@
 
 On twin seed 0 only (the tuning seed; never a reported figure). For each user, the sensor
 statistics are fitted as ``SharedController.fit`` fits them (``SensorRanges.of`` on trials
-0-3 of every ADL). The user's five continuous sessions (trials 4-8, rests and idle movement
-between the activities) are then read window by window as ``ControllerSession.step`` reads
+0-3 of every ADL), at difficulties 1.0 and 1.5 (a user at each is one of ``users``). The
+user's five continuous sessions (trials 4-8, rests and idle movement between the activities)
+are then read window by window as ``ControllerSession.step`` reads
 them, clean, with the array moved for the whole session (reversed, shifted by one electrode,
 permuted: seeded draws) and at a gain of 3 and 4. The same for flexemg subject 001 (fitted on
 Session 1's gesture frames, its three test sessions streamed back to back).
@@ -31,7 +32,7 @@ acceleration and the nearest fitted posture, for a grid of limit, frames and gat
 against the x and z axes swapped; ``posture_given_adl``: the same angle against the
 postures of the true ADL only.
 
-Run (writes ``benchmarks/results/placement_limits.json``; about 4 minutes on 2 cores)::
+Run (writes ``benchmarks/results/placement_limits.json``; about 9 minutes on 2 cores)::
 
     NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/placement_limits.py
 """
@@ -58,6 +59,7 @@ from shared_control.experiments.scoreboard import user_data
 
 _HERE = Path(__file__).resolve().parent
 SEED = 0  # the tuning seed: never a reported figure
+DIFFICULTIES = (1.0, 1.5)
 N_SUBJECTS = 4
 _FLEX = _HERE.parents[1] / "shared" / "data" / "flexemg"
 _FLEX_TEST = ("001-Session1Test", "001-Session2Test", "001-Session3Test")
@@ -156,11 +158,12 @@ def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest):
     return flags, peak, trough
 
 
-def _user(profile, subject: str) -> dict:
-    train, sessions = user_data(profile, subject, seed=SEED, difficulty=1.0,
+def _user(profile, subject: str, difficulty: float) -> dict:
+    train, sessions = user_data(profile, subject, seed=SEED, difficulty=difficulty,
                                 n_subjects=N_SUBJECTS)
     streams = [(np.asarray(s.emg, float), np.asarray(s.activity) >= 0) for s in sessions]
-    out = {"subject": subject} | _evaluate(list(train.trials), streams)
+    out = {"subject": f"{subject} at {difficulty:g}", "difficulty": difficulty} | _evaluate(
+        list(train.trials), streams)
     ranges = SensorRanges.of(list(train.trials))
     out["posture"] = _posture_rows(ranges, [(np.asarray(s.emg, float), np.asarray(s.acc, float),
                                              np.asarray(s.activity) >= 0) for s in sessions])
@@ -448,7 +451,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     profile = default_profile()
     subjects = [f"S{i + 1}" for i in range(N_SUBJECTS)]
-    jobs = [delayed(_user)(profile, s) for s in subjects]
+    jobs = [delayed(_user)(profile, s, d) for d in DIFFICULTIES for s in subjects]
     if _FLEX.is_dir():
         jobs += [delayed(_flexemg)(n) for n in _FLEX_TEST]
     users = Parallel(n_jobs=args.jobs)(jobs)

@@ -107,6 +107,9 @@ __all__ = [
     "GAIN_FRAMES",
     "GAIN_MARGIN",
     "GAIN_PERSIST",
+    "GAIN_STEP_LOG",
+    "GAIN_STEP_LOW",
+    "GAIN_STEP_SMOOTH",
     "GRAVITY_MARGIN",
     "HIGH_RATIO",
     "HIGH_SHARE",
@@ -292,6 +295,19 @@ _MIN_WINDOWS = 50
 #: Floor of a MAV before its logarithm, mV (a dead channel reads 0).
 _TINY_MV = 1e-9
 
+#: ``emg_gain`` at once: a *gain step*, every channel's level multiplied in one frame (an
+#: amplifier's gain switched in use). The step from frame t-1 to t is one when the median over
+#: the channels of the log ratio of the two frames is above this (log units: x3) ...
+GAIN_STEP_LOG = 1.1
+#: ... its 10th percentile above this (nearly every channel rose: a contraction raises the
+#: active ones) ...
+GAIN_STEP_LOW = 0.5
+#: ... and the median log ratio of the frames on either side (t-2 to t-1 and t to t+1) within
+#: this of 0 (steady: a contraction rises over several frames). Judged at frame t+1; a step
+#: down by the same rule clears a flag a step set. The three settings were chosen by
+#: ``benchmarks/gain_steps.py`` on twin seed 0 and the real flexemg recordings (no clean step).
+GAIN_STEP_SMOOTH = 0.4
+
 
 def _plausible_frames(emg: np.ndarray, acc: np.ndarray) -> np.ndarray:
     """Per frame: all values finite, EMG in [0, EMG_MAX_MV], every |acc| <= ACC_MAX_G."""
@@ -460,6 +476,43 @@ def mounting_judgements(directions: np.ndarray, ref: np.ndarray,
         math.cos(math.radians(MOUNT_IMAGE_DEG)))
     out = np.where(near, 0, np.where(wrong, 1, -1))
     return np.where(norm > 0.1, out, -1)
+
+
+def _ratio_stats(ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The median, 10th and 90th percentiles over the channels (nearest rank) of
+    ``(n, c)`` log ratios of consecutive frames."""
+    r = np.atleast_2d(ratios)
+    c = r.shape[1]
+    k = [(c - 1) // 10, (c - 1) // 2, c - 1 - (c - 1) // 10]
+    part = np.partition(r, k, axis=1)
+    return part[:, k[1]], part[:, k[0]], part[:, k[2]]
+
+
+def _gain_step_rule(med: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """The gain step of the middle of each 3 consecutive ratios' statistics: ``[j]`` for the
+    ratio ``j + 1``; +1 up, -1 down, 0 none."""
+    steady = np.maximum(np.abs(med[:-2]), np.abs(med[2:])) < GAIN_STEP_SMOOTH
+    m, lo, hi = med[1:-1], low[1:-1], high[1:-1]
+    up = steady & (m > GAIN_STEP_LOG) & (lo > GAIN_STEP_LOW)
+    down = steady & (m < -GAIN_STEP_LOG) & (hi < -GAIN_STEP_LOW)
+    return up.astype(int) - down.astype(int)
+
+
+def gain_steps(emg: np.ndarray) -> np.ndarray:
+    """The gain steps of a run of accepted EMG frames ``emg`` (``(n, c)``, mV): ``[j]`` is +1
+    (a step up) or -1 (down) for a step from frame ``j - 2`` to ``j - 1``, judged at frame
+    ``j`` (the frame after it), 0 for none. A step: the median over the channels of the log
+    ratio of the two frames beyond GAIN_STEP_LOG (up) or below its negative (down), nearly
+    every channel with it (the 10th percentile beyond GAIN_STEP_LOW, the 90th below its
+    negative), and the median log ratio of the frames on either side within
+    GAIN_STEP_SMOOTH of 0."""
+    x = np.log(np.maximum(np.asarray(emg, dtype=np.float64), _TINY_MV))
+    out = np.zeros(len(x), dtype=int)
+    if len(x) < 4:
+        return out
+    med, low, high = _ratio_stats(x[1:] - x[:-1])  # [k]: frame k + 1 against frame k
+    out[3:] = _gain_step_rule(med, low, high)
+    return out
 
 
 def _training_logs(segs, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -946,6 +999,11 @@ class _SensorRun:
         # emg_gain: consecutive evaluated frames above the limit, and the verdict
         self._gain_above = 0
         self._gain_bad = False
+        self._gain_by_step = False  # the flag was set by a gain step (a step down clears it)
+        # the last accepted frame's log level and the last 3 log ratios' statistics
+        self._gstep_log = None
+        self._gstep = np.zeros((3, 3))
+        self._n_gstep = 0
         # acc_mounting: the start frames' direction sum, the rest frames seen, the verdict
         self._start_sum = np.zeros(3)
         self._n_rest_acc = 0
@@ -963,6 +1021,8 @@ class _SensorRun:
         why = self._emg_frame(v)
         if self.stats is None:
             return why
+        if self.stats.gain_limit is not None:
+            self._observe_gain_step(None if why else v)
         win = self._emg_window(v)
         return "+".join(r for r in (why, win) if r)
 
@@ -1042,6 +1102,27 @@ class _SensorRun:
             self._gain_bad = level > limit - GAIN_EXIT
         else:
             self._gain_bad = self._gain_above >= GAIN_PERSIST
+            self._gain_by_step = False
+
+    def _observe_gain_step(self, v: np.ndarray | None) -> None:
+        """An EMG frame for the gain steps (None: rejected, the run breaks)."""
+        if v is None:
+            self._gstep_log, self._n_gstep = None, 0
+            return
+        x = np.log(np.maximum(v, _TINY_MV))
+        prev, self._gstep_log = self._gstep_log, x
+        if prev is None:
+            return
+        self._gstep[:-1] = self._gstep[1:]
+        self._gstep[-1] = [a[0] for a in _ratio_stats(x - prev)]
+        self._n_gstep += 1
+        if self._n_gstep < 3:
+            return
+        step = int(_gain_step_rule(*self._gstep.T)[0])
+        if step > 0 and not self._gain_bad:
+            self._gain_bad = self._gain_by_step = True
+        elif step < 0 and self._gain_by_step:
+            self._gain_bad = self._gain_by_step = False
 
     def _observe_placement(self, level: np.ndarray, dead: np.ndarray | None = None) -> None:
         """Add the window's shape distance over its limit; update ``emg_placement``.
