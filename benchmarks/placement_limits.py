@@ -464,6 +464,25 @@ def main(argv=None) -> int:
     limit_table = _table(users, "limit_rows", _shipped_limit())
     gain = {key: {u["subject"]: u["gain"]["rows"][key] for u in users}
             for key in users[0]["gain"]["rows"]}
+    # emg_gain's choice: among the settings at the shipped gate (shared with emg_placement)
+    # with no clean frame flagged on the twin or flexemg Sessions 1-2, the highest share of a
+    # gain of 4's frames for the user where it is lowest, then of a gain of 3's; ties go to
+    # the smallest margin, persistence and exit
+    def _gain_summary(per: dict) -> tuple[int, float, float]:
+        twin = [v for k, v in per.items() if not k.startswith("flexemg")]
+        fa = sum(v["clean"] for v in twin) + sum(
+            v["clean"] for k, v in per.items()
+            if k.startswith("flexemg") and not k.endswith("Session3Test"))
+        return fa, min(v["gain 4"] for v in twin), min(v["gain 3"] for v in twin)
+
+    ok = [k for k, per in gain.items() if k.endswith(f"/{sensors.ACTIVITY_FROM_REST}")
+          and _gain_summary(per)[0] == 0]
+
+    def _gain_rank(k: str):
+        margin, persist, ex, _ = (float(x) for x in k.split("/"))
+        _, g4, g3 = _gain_summary(gain[k])
+        return (-round(g4, 3), -round(g3, 3), margin, persist, ex)
+
     out = {"command": "python benchmarks/placement_limits.py " + " ".join(argv or sys.argv[1:]),
            "commit": commit(), "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
            "machine": machine(), "wall_s": round(time.perf_counter() - t0, 1), "seed": SEED,
@@ -472,6 +491,7 @@ def main(argv=None) -> int:
                         "clean distance to the moved one; margin m: m x the clean distance)",
            "limit_table": limit_table,
            "gain_key": "margin/persist/exit/from_rest", "gain": gain,
+           "gain_chosen": min(ok, key=_gain_rank) if ok else None,
            "shipped": {"placement": shipped, "placement_limit": _shipped_limit(),
                        "gain": shipped_gain}, "users": users}
     args.results.parent.mkdir(parents=True, exist_ok=True)

@@ -9,13 +9,14 @@ level), the first waits for ``PLACEMENT_FRAMES`` (30) of them, the second for a 
 and 10 frames above its limit. They are asserted from the frame by which the faulty stream has
 given them that much clear activity, plus the grace (``_ready``): a gentle stretch of an
 activity, too quiet to read, delays them (the held-out drink_from_cup trial by about 6 s).
-The faults the checks do not reliably tell from the user's own signals (the accelerometer's
-x and z axes swapped in the middle of a stream, with no start or rest to tell it from, EMG
-at 4x: ``emg_gain`` on part of its frames) only have to pass without an exception here (a
-swap from the stream's start, and one told at a rest: ``test_mounting.py``);
-docs/reliability.md gives what they cost (``benchmarks/results/dead_channels.json``) and how
-often the activity checks flag them in continuous sessions
-(``benchmarks/results/placement_limits.json``).
+EMG at 4x and the accelerometer's x and z axes swapped at frame 60 are told in the frame
+after it by their steps (``gain_steps``, ``mounting_steps``): these onsets make one. The same
+faults coming on over several frames (a gain rising over 2 s, a swap blended over 5 frames)
+make no step and only have to pass without an exception here (a swap from the stream's start,
+and one told at a rest: ``test_mounting.py``); docs/reliability.md gives how often the steps
+tell an onset (``benchmarks/results/gain_steps.json``, ``mounting_check.json``), what the
+faults cost (``dead_channels.json``) and how often the activity checks flag them in
+continuous sessions (``placement_limits.json``).
 """
 
 from __future__ import annotations
@@ -109,12 +110,24 @@ FAULTS = {
     "array shifted by one electrode": (lambda e, a, r, g: (np.roll(e, 1, axis=1), a),
                                        {"emg_placement"}),
     "EMG at 6x": (lambda e, a, r, g: (6.0 * e, a), {"emg_gain"}),
+    # told by their steps at this onset (frame 60 of the held-out trials)
+    "EMG at 4x": (lambda e, a, r, g: (4.0 * e, a), {"emg_gain"}),
+    "accelerometer x and z swapped": (lambda e, a, r, g: (e, a[:, [2, 1, 0]]),
+                                      {"acc_mounting"}),
 }
+
+
+def _ramp(n: int, frames: int) -> np.ndarray:
+    """0 .. 1 over ``frames`` frames, then 1, as a column for ``n`` frames."""
+    return np.minimum(np.arange(1, n + 1) / frames, 1.0)[:, None]
+
 
 # Measured, not asserted (see the module docstring and docs/reliability.md).
 MEASURED = {
-    "EMG at 4x": lambda e, a, r, g: (4.0 * e, a),
-    "accelerometer x and z swapped": lambda e, a, r, g: (e, a[:, [2, 1, 0]]),
+    "EMG gain rising to 4x over 2 s": lambda e, a, r, g: (e * (1.0 + 3.0 * _ramp(len(e), 40)),
+                                                          a),
+    "accelerometer x and z swapped over 5 frames": lambda e, a, r, g: (
+        e, a + _ramp(len(a), 5) * (a[:, [2, 1, 0]] - a)),
 }
 
 #: The reasons of the windowed checks: none may fire on a clean stream.

@@ -277,19 +277,18 @@ MOUNT_STEP_MATCH_G = 0.05
 #: moment; a gain fault moves them for good.
 GAIN_FRAMES = 40
 #: Margin, log units, on the training windows' 99.9th percentile of that statistic that is
-#: the ``emg_gain`` limit (x1.5 of the level). Chosen on twin seed 0 (every user's five
-#: continuous sessions) and flexemg 001 (``benchmarks/placement_limits.py``): a clean stream
-#: stays at most 0.27 above the percentile for 10 frames in a row (twin user S3), so 0.3
-#: leaves no room and 0.2 false-alarmed (732 frames); at 0.4 a gain of 4 is flagged on at
-#: least 92.6% of a twin session's activity frames, a gain of 3 on 77.0%.
-GAIN_MARGIN = 0.4
+#: the ``emg_gain`` limit (x1.65 of the level). Chosen with :data:`GAIN_PERSIST` and
+#: :data:`GAIN_EXIT` by ``benchmarks/placement_limits.py`` (``gain_chosen``) on twin seed 0
+#: (every user's five continuous sessions at difficulties 1.0 and 1.5) and flexemg 001: no
+#: clean frame flagged, then the most of a gain of 4's frames for the user with the fewest.
+GAIN_MARGIN = 0.5
 #: Consecutive evaluated frames above the limit before ``emg_gain``: a strong contraction of
 #: a real user can lift the statistic beyond it for a few frames (flexemg 001-Session1Test).
 GAIN_PERSIST = 10
 #: Once ``emg_gain``, the gain stays wrong until the statistic falls this far (log units)
-#: below the limit (a factor of 7.4): in a session at gain 4 the quiet stretches of activity
-#: fall 1.0 below it (flagged 83.3% of the activity frames with 1.0, 92.6% with 2.0).
-GAIN_EXIT = 2.0
+#: below the limit (a factor of 20): the quiet stretches of activity at a gain of 4 fall
+#: below it by less, so in practice only ``reset()`` or a gain step back clears it.
+GAIN_EXIT = 3.0
 #: Fewest training windows the windowed statistics are fitted on (else: none).
 _MIN_WINDOWS = 50
 #: Floor of a MAV before its logarithm, mV (a dead channel reads 0).
