@@ -32,7 +32,7 @@ acceleration and the nearest fitted posture, for a grid of limit, frames and gat
 against the x and z axes swapped; ``posture_given_adl``: the same angle against the
 postures of the true ADL only.
 
-Run (writes ``benchmarks/results/placement_limits.json``; about 9 minutes on 2 cores)::
+Run (writes ``benchmarks/results/placement_limits.json``; about 5 minutes on 2 cores)::
 
     NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/placement_limits.py
 """

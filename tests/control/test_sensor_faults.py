@@ -34,7 +34,9 @@ from shared_control.control import _sensors as sensors
 from shared_control.control._sensors import (
     ACTIVITY_FROM_REST,
     DEAD_TOLERATED,
+    GAIN_EXIT,
     GAIN_FRAMES,
+    GAIN_MARGIN,
     GAIN_PERSIST,
     PLACEMENT_EXIT,
     PLACEMENT_FRAMES,
@@ -376,9 +378,11 @@ _LIMITS = (Path(__file__).resolve().parents[2] / "benchmarks" / "results"
 
 def test_the_placement_limit_follows_its_measured_rule():
     """On twin seed 0 and flexemg 001 (benchmarks/placement_limits.py), the shipped limit
-    flags no clean frame of the twin sessions or flexemg Sessions 1-2, at least 98% of a
-    moved twin array's activity frames, and flexemg Session 3 (the array elsewhere) as the
-    clean distance does; fixed margins on the clean distance lose the shifted array."""
+    flags no clean frame of the twin sessions (difficulties 1.0 and 1.5) or flexemg Sessions
+    1-2, at least 98% of a moved twin array's activity frames at 1.0 (at 1.5 a shift by one
+    electrode of user S1 on only 68%: docs/reliability.md), and flexemg Session 3 (the array
+    elsewhere) as the clean distance does; fixed margins on the clean distance lose the
+    shifted array."""
     res = json.loads(_LIMITS.read_text())
     assert res["seed"] == 0
     assert res["shipped"]["placement"] == (f"{PLACEMENT_FRAMES}/{PLACEMENT_QUANTILE}/"
@@ -388,11 +392,32 @@ def test_the_placement_limit_follows_its_measured_rule():
     assert shipped == ["geometric"] == [res["shipped"]["placement_limit"]]
     row = table["geometric"]
     assert row["false_alarm_frames"] == 0 and row["flexemg_false_alarm_frames"] == 0
-    assert min(row["flagged_share_min"].values()) >= 0.98, row
+    twin = [u for u in res["users"] if not u["subject"].startswith("flexemg")]
+    assert {u["difficulty"] for u in twin} == {1.0, 1.5}
+    for u in twin:
+        shares = {k: v["flagged_share"] for k, v in u["limit_rows"]["geometric"].items()
+                  if k != "clean"}
+        low = 0.98 if u["difficulty"] == 1.0 or u["subject"] != "S1 at 1.5" else 0.65
+        assert min(shares.values()) >= low, (u["subject"], shares)
     s3 = "flexemg 001-Session3Test clean flagged"
     assert row[s3] >= table["headroom 0"][s3] > 0
     assert all(table[f"margin {m}"]["flagged_share_min"]["shifted"] < 0.98
                for m in (1.1, 1.2, 1.3, 1.5))
+
+
+def test_the_gain_settings_follow_their_measured_rule():
+    """``emg_gain``'s margin, persistence and exit are the ones benchmarks/placement_limits.py
+    chose on twin seed 0 at both difficulties and flexemg 001: no clean frame flagged; the
+    margin before (0.4, exit 2.0, chosen at difficulty 1.0 alone) flagged a clean session of
+    user S3 at 1.5."""
+    res = json.loads(_LIMITS.read_text())
+    key = f"{GAIN_MARGIN}/{GAIN_PERSIST}/{GAIN_EXIT}/{ACTIVITY_FROM_REST}"
+    assert res["gain_chosen"] == res["shipped"]["gain"] == key
+    per = res["gain"][key]
+    assert sum(v["clean"] for k, v in per.items() if not k.endswith("Session3Test")) == 0
+    before = res["gain"][f"0.4/{GAIN_PERSIST}/2.0/{ACTIVITY_FROM_REST}"]
+    assert before["S3 at 1.5"]["clean"] > 0
+    assert all(v["clean"] == 0 for k, v in before.items() if k.endswith(" at 1"))
 
 
 _RESULTS = Path(__file__).resolve().parents[2] / "benchmarks" / "results" / "dead_channels.json"
