@@ -33,8 +33,8 @@ REASONS: dict[str, str] = {
                      "back within 0.8 of the limit); refit on the new placement",
     "emg_gain": "every EMG channel louder than in training for good (an amplifier gain set "
                 "too high): the median over the channels of the 2 s level over the typical "
-                "one above its fitted limit for 10 frames of clear activity in a row; "
-                "calibrate the gain or refit",
+                "one above its fitted limit for 10 frames of clear activity in a row, or "
+                "every channel multiplied at once in one frame; calibrate the gain or refit",
     "bad_acc": "accelerometer frame is not a real 1-D array of 3 axes",
     "nan_acc": "accelerometer frame contains NaN or infinity",
     "implausible_acc": "accelerometer beyond max(8 g, 3x the training range) or a frame-to-frame "
@@ -47,8 +47,9 @@ REASONS: dict[str, str] = {
     "acc_mounting": "the accelerometer's axes swapped or turned (mounted or wired wrongly): "
                     "the posture at the stream's start or over the last 2 s of rest is more "
                     "than 40 degrees from the training trials' start posture and within 10 "
-                    "degrees of it seen through such a mounting (until a rest back within 40 "
-                    "degrees, or reset); mount the sensor as in training or refit",
+                    "degrees of it seen through such a mounting, or the reading turned in one "
+                    "frame into such an image of itself (until a rest back within 40 degrees, "
+                    "a step back, or reset); mount the sensor as in training or refit",
     "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
     "bad_timestamp": "timestamp is not a finite number (or beyond 1e12 s), or jumps forward by a "
                      "window or more without the next frame following it",
