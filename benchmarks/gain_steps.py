@@ -64,14 +64,16 @@ GAINS = (2.0, 3.0, 4.0)
 GRID_LOG = (0.9, 1.0, 1.1, 1.2)
 GRID_LOW = (0.5, 0.6, 0.7, 0.8)
 GRID_SMOOTH = (0.2, 0.3, 0.4, 0.5)
-_NAMES = ("GAIN_STEP_LOG", "GAIN_STEP_LOW", "GAIN_STEP_SMOOTH")
+GRID_FROM = (0.0, 1.0, 1.5)
+_NAMES = ("GAIN_STEP_LOG", "GAIN_STEP_LOW", "GAIN_STEP_SMOOTH", "GAIN_STEP_FROM_REST")
+DEEP_REST = 0.2  # the level of a deep rest before an activity, of the activity's first frame
 
 
 class _Setting:
     """The step limits set for the duration of a ``with`` (None: the steps off)."""
 
-    def __init__(self, values: tuple[float, float, float] | None) -> None:
-        self.values = (math.inf, math.inf, 0.0) if values is None else values
+    def __init__(self, values: tuple[float, float, float, float] | None) -> None:
+        self.values = (math.inf, math.inf, 0.0, 0.0) if values is None else values
 
     def __enter__(self) -> None:
         self.old = tuple(getattr(sensors, n) for n in _NAMES)
@@ -88,7 +90,18 @@ def _still(rng, n: int) -> np.ndarray:
     return np.c_[0.01 * rng.standard_normal((n, 2)), 1.0 + 0.01 * rng.standard_normal(n)]
 
 
+def _deep_rest(rng, emg: np.ndarray, acc: np.ndarray, n: int = 20):
+    """An activity after ``n`` frames of a deep rest: its first frame at DEEP_REST of its
+    level with a live sensor's frame-to-frame fluctuation, so that the activity starts with
+    every channel multiplied at once (the hardest clean case for the steps)."""
+    rest = np.tile(emg[:1] * DEEP_REST, (n, 1)) * np.exp(0.15 * rng.standard_normal(
+        (n, emg.shape[1])))
+    still = np.tile(acc[:1], (n, 1)) + 0.005 * rng.standard_normal((n, 3))
+    return np.r_[rest, emg], np.r_[still, acc]
+
+
 def _twin(profile, subject: str, seed: int, difficulty: float):
+    rng = np.random.default_rng(seed)
     train, sessions = user_data(profile, subject, seed=seed, difficulty=difficulty,
                                 n_subjects=N_SUBJECTS)
     clean = []  # (kind, emg, acc)
@@ -100,6 +113,7 @@ def _twin(profile, subject: str, seed: int, difficulty: float):
         for k, t in enumerate(s.activities):
             te, ta = np.asarray(t.emg, float), np.asarray(t.acc, float)
             clean.append(("trials", te, ta))
+            clean.append(("from a deep rest", *_deep_rest(rng, te, ta)))
             if len(te) >= ONSET + GRACE + 1:
                 mid.append(("trials", te, ta, ONSET))
             end = starts[k + 1] if k + 1 < len(starts) else len(emg)
@@ -121,26 +135,27 @@ def _flexemg():
     return SensorRanges.of(train), clean
 
 
-def _told(emg: np.ndarray, onset: int, gain: float) -> bool:
+def _told(emg: np.ndarray, onset: int, gain: float, active_from: float) -> bool:
     """Whether the gain step at ``onset`` is judged in the frame after it."""
     b = emg[onset - 3:onset + 2].copy()
     b[3:] *= gain
-    return int(sensors.gain_steps(b)[-1]) > 0
+    return int(sensors.gain_steps(b, active_from)[-1]) > 0
 
 
-def _grid_rows(clean, mid, grid) -> dict:
+def _grid_rows(ranges, clean, mid, grid) -> dict:
     rows = {}
     for setting in grid:
+        active_from = setting[3] * ranges.emg_rest_level
         with _Setting(setting):
             row: dict = {"clean_steps": {}}
             for kind, emg, _ in clean:
                 row["clean_steps"][kind] = row["clean_steps"].get(kind, 0) + int(
-                    (sensors.gain_steps(emg) > 0).sum())
+                    (sensors.gain_steps(emg, active_from) > 0).sum())
             for g in GAINS if mid else ():
                 for kind in ("trials", "sessions"):
-                    hits = [_told(e, on, g) for k, e, _, on in mid if k == kind]
+                    hits = [_told(e, on, g, active_from) for k, e, _, on in mid if k == kind]
                     row[f"gain {g:g} {kind} told"] = float(np.mean(hits)) if hits else 0.0
-        rows["{:g}/{:g}/{:g}".format(*setting)] = row
+        rows["{:g}/{:g}/{:g}/{:g}".format(*setting)] = row
     return rows
 
 
@@ -187,7 +202,7 @@ def _user(profile, subject: str | None, seed: int, difficulty: float | None, gri
     else:
         ranges, clean, mid = _twin(profile, subject, seed, difficulty)
         name = {"subject": subject, "difficulty": difficulty}
-    return name | {"grid": _grid_rows(clean, mid, grid),
+    return name | {"grid": _grid_rows(ranges, clean, mid, grid),
                    "shipped": _shipped_rows(ranges, clean, mid, shipped)}
 
 
@@ -203,7 +218,7 @@ def main() -> None:
     profile = default_profile()
     shipped = tuple(float(getattr(sensors, n)) for n in _NAMES)
     tuning = args.seed == TUNING_SEED
-    grid = list(product(GRID_LOG, GRID_LOW, GRID_SMOOTH)) if tuning else [shipped]
+    grid = list(product(GRID_LOG, GRID_LOW, GRID_SMOOTH, GRID_FROM)) if tuning else [shipped]
     jobs = [(f"S{k + 1}", d) for d in DIFFICULTIES for k in range(N_SUBJECTS)]
     if _FLEX.exists():
         jobs.append((None, None))
@@ -222,7 +237,7 @@ def main() -> None:
             r[f"gain {g:g} told_min"] = float(np.min(told))
             r[f"gain {g:g} told_mean"] = float(np.mean(told))
         table[k] = r
-    ship_key = "{:g}/{:g}/{:g}".format(*shipped)
+    ship_key = "{:g}/{:g}/{:g}/{:g}".format(*shipped)
     out = {"seed": args.seed, "tuning": tuning, "commit": commit(), "machine": machine(),
            "date": datetime.now(UTC).isoformat(timespec="seconds"), "grace_frames": GRACE,
            "onset_frame": ONSET, "flexemg": _FLEX.exists(), "shipped": ship_key,
@@ -231,10 +246,10 @@ def main() -> None:
         ok = [k for k in keys if table[k]["clean_steps"] == 0]
 
         def rank(k):
-            log, low, smooth = (float(x) for x in k.split("/"))
+            log, low, smooth, start = (float(x) for x in k.split("/"))
             r = table[k]
             return (-round(r["gain 4 told_min"], 2), -round(r["gain 4 told_mean"], 2),
-                    -log, -low, smooth)
+                    -log, -low, smooth, start)
 
         out["chosen"] = min(ok, key=rank) if ok else None
     out["elapsed_s"] = time.perf_counter() - t0

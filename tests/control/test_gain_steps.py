@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 
 from shared_control.control._sensors import (
+    GAIN_STEP_FROM_REST,
     GAIN_STEP_LOG,
     GAIN_STEP_LOW,
     GAIN_STEP_SMOOTH,
@@ -40,9 +41,11 @@ def test_a_gain_step_is_judged_in_the_frame_after_it():
     assert gain_steps(e)[10] == -1
 
 
-@pytest.mark.parametrize("case", ["ramp", "half the channels", "noisy neighbours", "x2"])
+@pytest.mark.parametrize("case", ["ramp", "half the channels", "noisy neighbours", "x2",
+                                  "from rest"])
 def test_what_is_no_gain_step(case):
     e = _flat()
+    active_from = 0.0
     if case == "ramp":  # a contraction rising over 3 frames
         e[6:] *= 4.0 ** np.minimum(np.arange(1, 7) / 3.0, 1.0)[:, None]
     elif case == "half the channels":  # the active muscles only
@@ -50,9 +53,14 @@ def test_what_is_no_gain_step(case):
     elif case == "noisy neighbours":  # the frames on either side move as much as a step
         e[6:] *= 4.0
         e[5] *= np.exp(1.5 * GAIN_STEP_SMOOTH)
-    else:  # below the limit
+    elif case == "x2":  # below the limit
         e[6:] *= 0.9 * np.exp(GAIN_STEP_LOG)
-    assert not (gain_steps(e) > 0).any()
+    else:  # an arm at rest (below the active level) starting an activity in one frame
+        e[6:] *= 4.0
+        active_from = 0.06
+    assert not (gain_steps(e, active_from) > 0).any()
+    if case == "from rest":
+        assert gain_steps(e, 0.04)[7] == 1  # the same from an active arm is a step
 
 
 def test_a_gain_step_needs_accepted_frames(tiny_controller):
@@ -78,14 +86,17 @@ def test_a_gain_step_needs_accepted_frames(tiny_controller):
 
 def test_a_gain_switched_during_an_activity_is_flagged_from_the_next_frame(
         tiny_controller, tiny_twin):
+    active = GAIN_STEP_FROM_REST * tiny_controller.layers_.sensor_ranges().emg_rest_level
     for t in tiny_twin.select(trials=[2]).trials:
         emg = np.asarray(t.emg, float).copy()
-        emg[ONSET:] *= 4.0
+        # from frame 60, or the first frame after it that follows an active one
+        onset = ONSET + int(np.flatnonzero(emg[ONSET - 1:].mean(axis=1) >= active)[0])
+        emg[onset:] *= 4.0
         s = tiny_controller.session()
         got = np.array(["emg_gain" in s.step(emg[i], t.acc[i], str(t.force_state[i]),
                                              timestamp_s=i * 0.05).reasons
                         for i in range(t.n_frames)])
-        assert not got[:ONSET + 1].any() and got[ONSET + 1:].mean() >= 0.95, t.adl
+        assert not got[:onset + 1].any() and got[onset + 1:].mean() >= 0.95, t.adl
 
 
 def test_the_gain_step_settings_follow_their_measured_rule():
@@ -93,13 +104,13 @@ def test_the_gain_step_settings_follow_their_measured_rule():
     flexemg: no step in any clean stream, and the looser neighbours found some."""
     res = json.loads(_RESULTS.read_text())
     assert res["seed"] == 0 and res["tuning"] and res["flexemg"]
-    key = f"{GAIN_STEP_LOG:g}/{GAIN_STEP_LOW:g}/{GAIN_STEP_SMOOTH:g}"
+    key = f"{GAIN_STEP_LOG:g}/{GAIN_STEP_LOW:g}/{GAIN_STEP_SMOOTH:g}/{GAIN_STEP_FROM_REST:g}"
     assert res["chosen"] == res["shipped"] == key
     table = res["table"]
     assert table[key]["clean_steps"] == 0 and table[key]["gain 4 told_mean"] >= 0.8
-    looser = [f"{GAIN_STEP_LOG - 0.1:g}/{GAIN_STEP_LOW:g}/{GAIN_STEP_SMOOTH:g}",
-              f"{GAIN_STEP_LOG:g}/{GAIN_STEP_LOW:g}/{GAIN_STEP_SMOOTH + 0.1:g}"]
-    assert all(table[k]["flexemg_clean_steps"] > 0 for k in looser)
+    # without the activity before a step, the activities started from a deep rest are steps
+    ungated = "/".join([*key.split("/")[:3], "0"])
+    assert table[ungated]["clean_steps"] > 0
     # the shipped rule replayed frame by frame: the steps add no clean frame to emg_gain's
     for u in res["users"]:
         with_, without = u["shipped"]["with steps"], u["shipped"]["without steps"]

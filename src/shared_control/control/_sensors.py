@@ -109,6 +109,7 @@ __all__ = [
     "GAIN_FRAMES",
     "GAIN_MARGIN",
     "GAIN_PERSIST",
+    "GAIN_STEP_FROM_REST",
     "GAIN_STEP_LOG",
     "GAIN_STEP_LOW",
     "GAIN_STEP_SMOOTH",
@@ -308,6 +309,10 @@ GAIN_STEP_LOW = 0.5
 #: down by the same rule clears a flag a step set. The three settings were chosen by
 #: ``benchmarks/gain_steps.py`` on twin seed 0 and the real flexemg recordings (no clean step).
 GAIN_STEP_SMOOTH = 0.4
+#: ... and a step up the frame before it at least this many times the fitted rest level
+#: (mean over the channels): an arm at rest may start an activity in one frame, an active
+#: arm does not multiply every channel at once. Chosen with the three above.
+GAIN_STEP_FROM_REST = 1.0
 
 
 def _plausible_frames(emg: np.ndarray, acc: np.ndarray) -> np.ndarray:
@@ -489,30 +494,35 @@ def _ratio_stats(ratios: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray
     return part[:, k[1]], part[:, k[0]], part[:, k[2]]
 
 
-def _gain_step_rule(med: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+def _gain_step_rule(med: np.ndarray, low: np.ndarray, high: np.ndarray,
+                    active: np.ndarray) -> np.ndarray:
     """The gain step of the middle of each 3 consecutive ratios' statistics: ``[j]`` for the
-    ratio ``j + 1``; +1 up, -1 down, 0 none."""
+    ratio ``j + 1``; +1 up, -1 down, 0 none. ``active``: whether the frame before each ratio
+    was active (a step up needs it: GAIN_STEP_FROM_REST)."""
     steady = np.maximum(np.abs(med[:-2]), np.abs(med[2:])) < GAIN_STEP_SMOOTH
     m, lo, hi = med[1:-1], low[1:-1], high[1:-1]
-    up = steady & (m > GAIN_STEP_LOG) & (lo > GAIN_STEP_LOW)
+    up = steady & (m > GAIN_STEP_LOG) & (lo > GAIN_STEP_LOW) & active[1:-1]
     down = steady & (m < -GAIN_STEP_LOG) & (hi < -GAIN_STEP_LOW)
     return up.astype(int) - down.astype(int)
 
 
-def gain_steps(emg: np.ndarray) -> np.ndarray:
+def gain_steps(emg: np.ndarray, active_from: float = 0.0) -> np.ndarray:
     """The gain steps of a run of accepted EMG frames ``emg`` (``(n, c)``, mV): ``[j]`` is +1
     (a step up) or -1 (down) for a step from frame ``j - 2`` to ``j - 1``, judged at frame
     ``j`` (the frame after it), 0 for none. A step: the median over the channels of the log
     ratio of the two frames beyond GAIN_STEP_LOG (up) or below its negative (down), nearly
     every channel with it (the 10th percentile beyond GAIN_STEP_LOW, the 90th below its
     negative), and the median log ratio of the frames on either side within
-    GAIN_STEP_SMOOTH of 0."""
-    x = np.log(np.maximum(np.asarray(emg, dtype=np.float64), _TINY_MV))
+    GAIN_STEP_SMOOTH of 0; a step up also needs the frame before it active (its mean over
+    the channels at least ``active_from``, mV: GAIN_STEP_FROM_REST x the fitted rest
+    level)."""
+    e = np.asarray(emg, dtype=np.float64)
+    x = np.log(np.maximum(e, _TINY_MV))
     out = np.zeros(len(x), dtype=int)
     if len(x) < 4:
         return out
     med, low, high = _ratio_stats(x[1:] - x[:-1])  # [k]: frame k + 1 against frame k
-    out[3:] = _gain_step_rule(med, low, high)
+    out[3:] = _gain_step_rule(med, low, high, e[:-1].mean(axis=1) >= active_from)
     return out
 
 
@@ -955,6 +965,8 @@ class _SensorRun:
                              and math.isfinite(rest) else 0.0)
         self.activity_from = (ACTIVITY_FROM_REST * rest if rest is not None
                               and math.isfinite(rest) else 0.0)
+        self.step_from = (GAIN_STEP_FROM_REST * rest if rest is not None
+                          and math.isfinite(rest) else 0.0)
         w = SIGNAL_WINDOW_FRAMES
         if self.stats is not None:
             st = self.stats
@@ -1003,7 +1015,8 @@ class _SensorRun:
         self._gain_by_step = False  # the flag was set by a gain step (a step down clears it)
         # the last accepted frame's log level and the last 3 log ratios' statistics
         self._gstep_log = None
-        self._gstep = np.zeros((3, 3))
+        self._gstep = np.zeros((3, 4))  # median, 10th, 90th percentile, frame before active
+        self._gstep_active = False
         self._n_gstep = 0
         # acc_mounting: the start frames' direction sum, the rest frames seen, the verdict
         self._start_sum = np.zeros(3)
@@ -1112,14 +1125,17 @@ class _SensorRun:
             return
         x = np.log(np.maximum(v, _TINY_MV))
         prev, self._gstep_log = self._gstep_log, x
+        was_active, self._gstep_active = self._gstep_active, float(v.mean()) >= (
+            self.step_from)
         if prev is None:
             return
         self._gstep[:-1] = self._gstep[1:]
-        self._gstep[-1] = [a[0] for a in _ratio_stats(x - prev)]
+        self._gstep[-1] = [*(a[0] for a in _ratio_stats(x - prev)), was_active]
         self._n_gstep += 1
         if self._n_gstep < 3:
             return
-        step = int(_gain_step_rule(*self._gstep.T)[0])
+        m, lo, hi, act = self._gstep.T
+        step = int(_gain_step_rule(m, lo, hi, act > 0.5)[0])
         if step > 0 and not self._gain_bad:
             self._gain_bad = self._gain_by_step = True
         elif step < 0 and self._gain_by_step:
