@@ -58,8 +58,8 @@ the ranges; a model saved without them runs the frame checks only):
   windows' 99.9th percentile plus :data:`GAIN_MARGIN`, for :data:`GAIN_PERSIST` (10)
   evaluated frames in a row, until it falls :data:`GAIN_EXIT` below the limit; evaluated on
   the same windows of clear activity and kept through rests. A *gain step* sets it at once:
-  every channel multiplied in one frame between steady frames (:func:`gain_steps`); a step
-  down by the same rule clears a flag a step set;
+  every channel multiplied in one frame between steady frames, from an active frame
+  (:func:`gain_steps`); a step down by the same rule clears a flag a step set;
 - ``acc_gravity``: the window's mean acceleration magnitude outside the training windows'
   span widened by :data:`GRAVITY_MARGIN` (no gravity: a dead sensor; twice it: a gain fault);
 - ``stuck_acc``: an axis whose spread over the window is below :data:`STUCK_RATIO` x the
