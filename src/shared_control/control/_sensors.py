@@ -1132,8 +1132,8 @@ class _SensorRun:
         self._gstep[:-1] = self._gstep[1:]
         self._gstep[-1] = [*(a[0] for a in _ratio_stats(x - prev)), was_active]
         self._n_gstep += 1
-        if self._n_gstep < 3:
-            return
+        if self._n_gstep < 3 or abs(self._gstep[1, 0]) <= GAIN_STEP_LOG:
+            return  # no jump in the middle ratio (nearly every frame): no step either way
         m, lo, hi, act = self._gstep.T
         step = int(_gain_step_rule(m, lo, hi, act > 0.5)[0])
         if step > 0 and not self._gain_bad:
