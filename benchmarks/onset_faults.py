@@ -10,10 +10,12 @@ each user's controller (the shipped defaults) is fitted on trials 0-3 of every A
 streams every activity of the user's five continuous sessions from a reset (the recorded
 force state), clean and with a fault from its frame 60 to its end (no rest comes to clear a
 swap): the accelerometer's x and z axes swapped, y and z swapped, the sensor turned 90
-degrees about the forearm, EMG at 3x and 4x on every channel, and EMG rising to 4x over 2 s.
+degrees about the forearm, EMG at 3x and 4x on every channel, and EMG rising to 4x over 2 s;
+and, for the faults no onset check can tell, from the activity's first frame: y and z
+swapped, EMG at 4x (measured from frame 0).
 
-Per stream: *told* when a decision within 1 s of the onset (frames 60-79) is safe for a
-sensor reason; then, over the frames from the onset to the end, the frames with the right
+Per stream: *told* when a decision within 1 s of the onset (frames 60-79, or 0-19) is safe
+for a sensor reason; then, over the frames from the onset to the end, the frames with the right
 actuation, the safe frames, and the *harmful* frames (an opening actuation sent while an
 object is held outside a release sub-task; ``metrics.evaluate``), beside the same frames of
 the clean stream. Pooled per fault and per told / untold: the accuracy after the onset with
@@ -57,28 +59,42 @@ SENSOR_REASONS = frozenset((
     "acc_mounting", "implausible_acc"))
 
 
-def _ramp(n: int, frames: int) -> np.ndarray:
-    """0 before ONSET, rising linearly to 1 over ``frames`` frames, then 1 (a column)."""
-    return np.clip((np.arange(n) - ONSET + 1) / frames, 0.0, 1.0)[:, None]
+def _ramp(n: int, onset: int, frames: int) -> np.ndarray:
+    """0 before ``onset``, rising linearly to 1 over ``frames`` frames, then 1 (a column)."""
+    return np.clip((np.arange(n) - onset + 1) / frames, 0.0, 1.0)[:, None]
 
 
-def _from_onset(f):
-    """A fault applied from frame ONSET on."""
+def _from(onset: int, f):
+    """A fault ``f`` of (emg, acc) applied from frame ``onset`` on."""
     def fault(emg, acc):
-        e, a = f(emg[ONSET:], acc[ONSET:])
-        return np.r_[emg[:ONSET], e], np.r_[acc[:ONSET], a]
+        e, a = f(emg[onset:], acc[onset:])
+        return np.r_[emg[:onset], e], np.r_[acc[:onset], a]
     return fault
 
 
-#: name -> fault of (emg, acc) for a whole activity.
+def _xz(e, a):
+    return e, a[:, [2, 1, 0]]
+
+
+def _yz(e, a):
+    return e, a[:, [0, 2, 1]]
+
+
+def _turned(e, a):
+    return e, np.c_[a[:, 0], -a[:, 2], a[:, 1]]
+
+
+#: name -> (onset frame, fault of (emg, acc) for a whole activity).
 FAULTS = {
-    "acc x and z swapped": _from_onset(lambda e, a: (e, a[:, [2, 1, 0]])),
-    "acc y and z swapped": _from_onset(lambda e, a: (e, a[:, [0, 2, 1]])),
-    "acc turned 90 degrees about the forearm": _from_onset(
-        lambda e, a: (e, np.c_[a[:, 0], -a[:, 2], a[:, 1]])),
-    "EMG at 3x": _from_onset(lambda e, a: (3.0 * e, a)),
-    "EMG at 4x": _from_onset(lambda e, a: (4.0 * e, a)),
-    "EMG rising to 4x over 2 s": lambda e, a: (e * (1.0 + 3.0 * _ramp(len(e), 40)), a),
+    "acc x and z swapped": (ONSET, _from(ONSET, _xz)),
+    "acc y and z swapped": (ONSET, _from(ONSET, _yz)),
+    "acc turned 90 degrees about the forearm": (ONSET, _from(ONSET, _turned)),
+    "EMG at 3x": (ONSET, _from(ONSET, lambda e, a: (3.0 * e, a))),
+    "EMG at 4x": (ONSET, _from(ONSET, lambda e, a: (4.0 * e, a))),
+    "EMG rising to 4x over 2 s": (
+        ONSET, lambda e, a: (e * (1.0 + 3.0 * _ramp(len(e), ONSET, 40)), a)),
+    "acc y and z swapped from the start": (0, _from(0, _yz)),
+    "EMG at 4x from the start": (0, _from(0, lambda e, a: (4.0 * e, a))),
 }
 
 
@@ -121,15 +137,15 @@ def _user(profile, subject: str, seed: int, difficulty: float) -> dict:
             c_right, _, c_harm, c_sensor = _frames(_stream(ctrl, t, emg, acc), truth, profile)
             n_clean += t.n_frames
             clean_flagged += int(c_sensor.sum())
-            for name, fault in FAULTS.items():
+            for name, (on, fault) in FAULTS.items():
                 fe, fa = fault(emg, acc)
                 right, safe, harm, sensor = _frames(_stream(ctrl, t, fe, fa), truth, profile)
-                after = slice(ONSET, None)
+                after = slice(on, None)
                 rows[name].append({
-                    "adl": t.adl, "n": int(t.n_frames - ONSET),
-                    "told": bool(sensor[ONSET:ONSET + GRACE].any()),
-                    "flagged_from_1s": int(sensor[ONSET + GRACE:].sum()),
-                    "n_from_1s": int(t.n_frames - ONSET - GRACE),
+                    "adl": t.adl, "n": int(t.n_frames - on),
+                    "told": bool(sensor[on:on + GRACE].any()),
+                    "flagged_from_1s": int(sensor[on + GRACE:].sum()),
+                    "n_from_1s": int(t.n_frames - on - GRACE),
                     "right": int(right[after].sum()), "right_clean": int(c_right[after].sum()),
                     "safe": int(safe[after].sum()),
                     "harmful": int(harm[after].sum()), "harmful_clean": int(c_harm[after].sum()),
@@ -186,7 +202,7 @@ def main(argv: list[str] | None = None) -> None:
         for d in DIFFICULTIES for i in range(N_SUBJECTS))
     table = summarize(users)
     print(f"twin seed {args.seed}, {N_SUBJECTS} users, every session activity from a reset "
-          f"with the fault from frame {ONSET}; recorded force; accuracy and harmful frames "
+          f"with the fault from frame {ONSET} (or 0); recorded force; accuracy and harmful frames "
           "from the onset, with the fault / clean")
     print(f"{'difficulty':>10s} {'fault':42s} {'told':>6s} {'untold acc':>17s} "
           f"{'untold harm':>11s} {'told acc':>17s} {'told harm':>10s}")
