@@ -10,7 +10,9 @@ each user's controller (the shipped defaults) is fitted on trials 0-3 of every A
 streams every activity of the user's five continuous sessions from a reset (the recorded
 force state), clean and with a fault from its frame 60 to its end (no rest comes to clear a
 swap): the accelerometer's x and z axes swapped, y and z swapped, the sensor turned 90
-degrees about the forearm, EMG at 3x and 4x on every channel, and EMG rising to 4x over 2 s;
+degrees about the forearm, EMG at 3x and 4x on every channel, EMG rising to 4x over 2 s, and
+the EMG array moved (channels reversed, shifted by one electrode: ``emg_placement`` waits
+1.5 s of clear activity);
 and, for the faults no onset check can tell, from the activity's first frame: y and z
 swapped, EMG at 4x (measured from frame 0).
 
@@ -93,6 +95,9 @@ FAULTS = {
     "EMG at 4x": (ONSET, _from(ONSET, lambda e, a: (4.0 * e, a))),
     "EMG rising to 4x over 2 s": (
         ONSET, lambda e, a: (e * (1.0 + 3.0 * _ramp(len(e), ONSET, 40)), a)),
+    "EMG channels reversed": (ONSET, _from(ONSET, lambda e, a: (e[:, ::-1], a))),
+    "EMG array shifted by one electrode": (ONSET, _from(ONSET, lambda e, a: (
+        np.roll(e, 1, axis=1), a))),
     "acc y and z swapped from the start": (0, _from(0, _yz)),
     "EMG at 4x from the start": (0, _from(0, lambda e, a: (4.0 * e, a))),
 }
