@@ -26,7 +26,7 @@ the fault and clean, and the harmful frames with the fault and clean.
 It chooses nothing: ``--seed 0`` is the tuning seed, ``--seed 1`` and ``--seed 2`` report.
 
 Run (writes ``benchmarks/results/onset_faults.json``, or ``onset_faults_seed<S>.json``;
-about 10 minutes on 2 cores)::
+6,331 s with ``--n-jobs 1`` beside other runs on 2 cores)::
 
     NUMBA_CACHE_DIR=.numba-cache .venv/bin/python benchmarks/onset_faults.py [--seed S]
 """

@@ -499,3 +499,33 @@ def test_no_false_alarm_on_the_real_flexemg_recordings():
     _, _, _, active, active_placed, _ = got["001-Session3Test"]
     assert active > 500
     assert active_placed > 0.5 * active, got  # a true detection: 32.4% right (see above)
+
+
+_ONSETS = _RESULTS.parent / "onset_faults.json"
+#: The onsets docs/reliability.md says the controller tolerates when no check tells them
+#: within 1 s: on the untold streams of twin seed 0 (``benchmarks/onset_faults.py``), at both
+#: difficulties, the per-frame accuracy from the onset is within 1 point of the same frames
+#: clean and the harmful frames are at most twice the clean stream's (the dead-channel rule).
+#: None is: every untold onset costs the user (docs/reliability.md, "What an untold onset
+#: costs").
+TOLERATED_UNTOLD: tuple[str, ...] = ()
+
+
+def _tolerated(pool) -> bool:
+    return (not pool["streams"] or (pool["accuracy"] >= pool["accuracy_clean"] - 0.01
+                                    and pool["harmful"] <= 2 * pool["harmful_clean"]))
+
+
+def test_the_untold_onsets_the_docs_tolerate_follow_their_measured_rule():
+    """The faults docs/reliability.md calls tolerated when untold are exactly those whose
+    untold streams keep the accuracy and the harm of the clean stream on seed 0; every other
+    fault costs the user when it is not told."""
+    res = json.loads(_ONSETS.read_text())
+    assert res["seed"] == 0
+    tables = res["table"].values()
+    names = [k for k, v in next(iter(tables)).items() if isinstance(v, dict)]
+    measured = tuple(n for n in names if any(t[n]["untold"]["streams"] for t in tables)
+                     and all(_tolerated(t[n]["untold"]) for t in tables))
+    assert measured == TOLERATED_UNTOLD, measured
+    # the clean streams the faults are measured against are never flagged
+    assert all(t["clean_sensor_flagged"] == 0 for t in tables)
