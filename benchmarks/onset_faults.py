@@ -173,11 +173,11 @@ def _pool(rows: list[dict]) -> dict:
             / max(1, sum(r["n_from_1s"] for r in rows))}
 
 
-def summarize(users: list[dict]) -> dict:
+def summarize(users: list[dict], difficulties=DIFFICULTIES) -> dict:
     """Per difficulty and fault: the share of streams told, and the pools of all, told and
     untold streams (accuracy after the onset with the fault and clean, harmful frames)."""
     out = {}
-    for d in DIFFICULTIES:
+    for d in difficulties:
         us = [u for u in users if u["difficulty"] == d]
         out[str(d)] = {"clean_sensor_flagged": sum(u["clean_sensor_flagged"] for u in us),
                        "clean_frames": sum(u["n_clean_frames"] for u in us)}
@@ -195,17 +195,20 @@ def summarize(users: list[dict]) -> dict:
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--difficulties", default="1.0,1.5",
+                    help="comma-separated twin difficulties (default both)")
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--results", type=Path, default=None)
     args = ap.parse_args(argv)
     results = args.results or _HERE / "results" / (
         "onset_faults.json" if args.seed == 0 else f"onset_faults_seed{args.seed}.json")
+    difficulties = tuple(float(d) for d in args.difficulties.split(","))
     profile = default_profile()
     t0 = time.perf_counter()
     users = Parallel(n_jobs=args.n_jobs)(
         delayed(_user)(profile, f"S{i + 1}", args.seed, d)
-        for d in DIFFICULTIES for i in range(N_SUBJECTS))
-    table = summarize(users)
+        for d in difficulties for i in range(N_SUBJECTS))
+    table = summarize(users, difficulties)
     print(f"twin seed {args.seed}, {N_SUBJECTS} users, every session activity from a reset "
           f"with the fault from frame {ONSET} (or 0); recorded force; accuracy and harmful frames "
           "from the onset, with the fault / clean")
