@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 from joblib import Parallel, delayed
 
+import dead_channels  # this directory
 from _provenance import commit, machine  # this directory
 from shared_control.control import SharedController
 from shared_control.data import default_profile
@@ -55,10 +56,7 @@ DIFFICULTIES = (1.0, 1.5)
 ONSET = 60  # frame of an activity from which the fault is applied (issue 32)
 GRACE = 20  # frames (1 s) within which a fault must be told
 #: The reasons of the sensor checks: a safe decision for one of them is a told fault.
-SENSOR_REASONS = frozenset((
-    "dead_channel", "dead_emg", "stuck_emg", "saturated_emg", "implausible_emg",
-    "emg_pattern", "emg_placement", "emg_gain", "acc_gravity", "stuck_acc", "acc_posture",
-    "acc_mounting", "implausible_acc"))
+SENSOR_REASONS = frozenset(dead_channels.SENSOR_REASONS)
 
 
 def _ramp(n: int, onset: int, frames: int) -> np.ndarray:
@@ -192,6 +190,15 @@ def summarize(users: list[dict], difficulties=DIFFICULTIES) -> dict:
     return out
 
 
+def _acc(pool: dict) -> str:
+    return (f"{pool['accuracy']:7.2%}/{pool['accuracy_clean']:7.2%}" if pool["streams"]
+            else "-")
+
+
+def _harm(pool: dict) -> str:
+    return f"{pool['harmful']}/{pool['harmful_clean']}" if pool["streams"] else "-"
+
+
 def main(argv: list[str] | None = None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seed", type=int, default=0)
@@ -220,15 +227,8 @@ def main(argv: list[str] | None = None) -> None:
         for name in FAULTS:
             r = t[name]
             u, k = r["untold"], r["told"]
-
-            def acc(p):
-                return (f"{p['accuracy']:7.2%}/{p['accuracy_clean']:7.2%}"
-                        if p["streams"] else f"{'-':>15s}")
-
-            def harm(p):
-                return f"{p['harmful']}/{p['harmful_clean']}" if p["streams"] else "-"
-            print(f"{d:>10s} {name:42s} {r['told_share']:6.1%} {acc(u):>17s} "
-                  f"{harm(u):>11s} {acc(k):>17s} {harm(k):>10s}")
+            print(f"{d:>10s} {name:42s} {r['told_share']:6.1%} {_acc(u):>17s} "
+                  f"{_harm(u):>11s} {_acc(k):>17s} {_harm(k):>10s}")
     out = {"command": "python benchmarks/onset_faults.py " + " ".join(sys.argv[1:]),
            "commit": commit(), "date": datetime.now(UTC).strftime("%Y-%m-%d %H:%M UTC"),
            "machine": machine(), "wall_s": round(time.perf_counter() - t0, 1),
