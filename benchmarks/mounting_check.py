@@ -33,6 +33,17 @@ step settings with no clean frame flagged, the highest share of the mid-activity
 frames for the user where it is lowest, then over all users; ties go to the largest jump,
 then the smallest match and smoothness limits (the fewest readings taken for a step).
 
+The near images (``near_table``: a mounting whose image of the start posture lies within
+the mounting limit of it, as a y/z swap's does on the twin, about 21 degrees) are chosen
+last, with everything else shipped, over a grid of the margin by which a start (or rest)
+must be nearer the near image than the start posture, and of what a rest says of them
+(``flag``: a rest sets and clears the flag as a start does; ``clear``: a rest only clears
+it; ``keep``: a flag a start set by a near image stands until a reset). ``near_chosen``:
+among the settings with no clean frame flagged by the whole rule, the highest share of the
+frames of a y/z swap from the start (from the 21st) for the user and kind of stream where
+it is lowest, then over all of them; ties go to the largest margin, then to the rest that
+reads the most (``flag``, ``clear``, ``keep``).
+
 The choice (``chosen``), on twin seed 0 only (the tuning seed; 4 users, difficulty 1.0 and
 1.5, trials 0-3 of every ADL fitted, each user's five sessions of trials 4-8): among the
 settings with no clean frame flagged, the highest share of the x/z swap's frames on the
@@ -82,6 +93,9 @@ GRID_START = (1, 3, 5)
 GRID_STEP_JUMP = (0.1, 0.15, 0.2, 0.3)
 GRID_STEP_SMOOTH = (0.05, 0.08, 0.1, 0.15)
 GRID_STEP_MATCH = (0.03, 0.05, 0.1)
+#: The near images' margin (degrees; None: not judged), with the other settings shipped.
+GRID_NEAR = tuple([(None, "keep")] + [(m, rest) for rest in ("keep", "clear", "flag")
+                                       for m in (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)])
 #: Mounting faults: name -> the reading of a sensor mounted so, from the true (n, 3) one.
 FAULTS = {
     "x and z swapped": lambda a: a[:, [2, 1, 0]],
@@ -96,7 +110,8 @@ def _units(a: np.ndarray) -> np.ndarray:
 
 
 def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.ndarray,
-              n_rest: int, n_start: int, steps: np.ndarray | None = None) -> np.ndarray:
+              n_rest: int, n_start: int, steps: np.ndarray | None = None,
+              near: np.ndarray | None = None) -> np.ndarray:
     """The flag per frame of one stream from a reset (the rule of ``_SensorRun``: the start
     is judged within the check of frame ``n_start - 1``, a rest frame after its check;
     ``steps``: the stream's ``mounting_steps``, None to leave them out)."""
@@ -104,15 +119,18 @@ def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.n
     event = np.full(n + 1, -1)  # event[i]: the verdict that holds from frame i on
     if n >= n_start:
         event[n_start - 1] = sensors.mounting_judgements(units[:n_start].sum(axis=0), ref,
-                                                         images)[0]
+                                                         images, near)[0]
     idx = np.flatnonzero(rest)
-    if len(idx) >= n_rest:
+    kept = n >= n_start and event[n_start - 1] == 2 and sensors.MOUNT_NEAR_REST == "keep"
+    if len(idx) >= n_rest and not kept:
         c = np.cumsum(np.r_[np.zeros((1, 3)), units[idx]], axis=0)
         sums = c[n_rest:] - c[:-n_rest]  # the ring after the rest frame idx[n_rest - 1 + k]
-        v = sensors.mounting_judgements(sums, ref, images)
+        v = sensors.mounting_judgements(sums, ref, images, near,
+                                        near_flags=sensors.MOUNT_NEAR_REST == "flag")
         at = idx[n_rest - 1:] + 1
         keep = v >= 0
         event[at[keep]] = v[keep]
+    event = np.where(event == 2, 1, event)
     # forward fill of the last verdict (none before the first: not flagged)
     pos = np.where(event >= 0, np.arange(n + 1), -1)
     last = np.maximum.accumulate(pos)
@@ -152,7 +170,13 @@ def _rest_frames(emg: np.ndarray, force: np.ndarray, level: float) -> np.ndarray
     return out
 
 
-def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid) -> dict:
+def _near_key(margin: float | None, rest: str) -> str:
+    """``off``, or the margin and what a rest says of the near images."""
+    return "off" if margin is None else f"{margin:g}/{rest}"
+
+
+def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid,
+          near_grid) -> dict:
     train, sessions = user_data(profile, subject, seed=seed, difficulty=difficulty,
                                 n_subjects=N_SUBJECTS)
     ranges = SensorRanges.of(train.trials)
@@ -176,6 +200,7 @@ def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid) 
         try:
             ref = sensors._start_posture(sensors._segments(train.trials))
             images = None if ref is None else sensors.mounting_images(ref)
+            near = None if ref is None else sensors.mounting_near_images(ref)
             row = {"fitted": ref is not None}
             for kind in ("trials", "sessions"):
                 clean = total = 0
@@ -184,10 +209,11 @@ def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid) 
                     if k != kind or ref is None:
                         continue
                     clean += int(_verdicts(_units(acc), rest, ref, images, n_rest,
-                                           n_start).sum())
+                                           n_start, near=near).sum())
                     total += len(acc)
                     for f, fault in FAULTS.items():
-                        v = _verdicts(_units(fault(acc)), rest, ref, images, n_rest, n_start)
+                        v = _verdicts(_units(fault(acc)), rest, ref, images, n_rest, n_start,
+                                      near=near)
                         per_fault[f][0] += int(v[GRACE:].sum())
                         per_fault[f][1] += max(0, len(v) - GRACE)
                 row[kind] = {"clean_flagged": clean, "clean_frames": total} | {
@@ -198,7 +224,25 @@ def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid) 
     return {"subject": subject, "difficulty": difficulty, "start_spread_deg": spread,
             "fitted_start_posture": None if stats is None or stats.start_posture is None
             else [float(x) for x in stats.start_posture], "rows": rows,
-            "steps": _step_rows(train, sessions, streams, step_grid)}
+            "steps": _step_rows(train, sessions, streams, step_grid),
+            "near": _near_rows(train, sessions, streams, near_grid)}
+
+
+def _near_rows(train, sessions, streams, near_grid) -> dict:
+    """The whole rule as shipped (start, rest and steps) per near-image margin."""
+    shipped = [(sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
+                sensors.MOUNT_STEP_MATCH_G)]
+    old = sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST
+    rows = {}
+    try:
+        for margin, rest in near_grid:
+            sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST = margin, rest
+            got = _step_rows(train, sessions, streams, shipped)
+            if got:
+                rows[_near_key(margin, rest)] = next(iter(got.values()))
+    finally:
+        sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST = old
+    return rows
 
 
 def _mid_streams(sessions, streams) -> list[tuple[str, np.ndarray, np.ndarray, int]]:
@@ -225,7 +269,7 @@ def _step_rows(train, sessions, streams, step_grid) -> dict:
     ref = sensors._start_posture(sensors._segments(train.trials))
     if ref is None:
         return {}
-    images = sensors.mounting_images(ref)
+    images, near = sensors.mounting_images(ref), sensors.mounting_near_images(ref)
     n_rest, n_start = sensors.MOUNT_REST_FRAMES, sensors.START_FRAMES
     mid = _mid_streams(sessions, streams)
     rows = {}
@@ -244,12 +288,12 @@ def _step_rows(train, sessions, streams, step_grid) -> dict:
                     if k != kind:
                         continue
                     clean += int(_verdicts(_units(acc), rest, ref, images, n_rest, n_start,
-                                           sensors.mounting_steps(acc)).sum())
+                                           sensors.mounting_steps(acc), near).sum())
                     total += len(acc)
                     for f, fault in FAULTS.items():
                         b = fault(acc)
                         v = _verdicts(_units(b), rest, ref, images, n_rest, n_start,
-                                      sensors.mounting_steps(b))
+                                      sensors.mounting_steps(b), near)
                         start[f][0] += int(v[GRACE:].sum())
                         start[f][1] += max(0, len(v) - GRACE)
                 for k, acc, rest, onset in mid:
@@ -259,7 +303,7 @@ def _step_rows(train, sessions, streams, step_grid) -> dict:
                         b = acc.copy()
                         b[onset:] = fault(acc[onset:])
                         v = _verdicts(_units(b), rest, ref, images, n_rest, n_start,
-                                      sensors.mounting_steps(b))[onset + GRACE:]
+                                      sensors.mounting_steps(b), near)[onset + GRACE:]
                         middle[f][0] += int(v.sum())
                         middle[f][1] += len(v)
                         middle[f][2] += int(v[0])
@@ -295,11 +339,11 @@ def _combine(users: list[dict], key: str) -> dict:
     return out
 
 
-def _combine_steps(users: list[dict], key: str) -> dict:
+def _combine_steps(users: list[dict], key: str, field: str = "steps") -> dict:
     out = {"clean_flagged": 0}
     shares: dict[str, list[float]] = {}
     for u in users:
-        r = u["steps"].get(key, {})
+        r = u[field].get(key, {})
         for kind, row in r.items():
             out["clean_flagged"] += row["clean_flagged"]
             for f, v in row.items():
@@ -328,8 +372,10 @@ def main() -> None:
                     sensors.MOUNT_STEP_MATCH_G)
     step_grid = (list(product(GRID_STEP_JUMP, GRID_STEP_SMOOTH, GRID_STEP_MATCH))
                  if args.seed == TUNING_SEED else [step_shipped])
+    near_shipped = sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST
+    near_grid = GRID_NEAR if args.seed == TUNING_SEED else (near_shipped,)
     users = Parallel(n_jobs=args.n_jobs)(
-        delayed(_user)(profile, f"S{k + 1}", args.seed, d, grid, step_grid)
+        delayed(_user)(profile, f"S{k + 1}", args.seed, d, grid, step_grid, near_grid)
         for d in DIFFICULTIES for k in range(N_SUBJECTS))
     keys = list(users[0]["rows"])
     table = {k: _combine(users, k) for k in keys}
@@ -337,11 +383,14 @@ def main() -> None:
     step_keys = list(users[0]["steps"])
     step_table = {k: _combine_steps(users, k) for k in step_keys}
     step_key = "{:g}/{:g}/{:g}".format(*step_shipped)
+    near_keys = list(users[0]["near"])
+    near_table = {k: _combine_steps(users, k, "near") for k in near_keys}
+    near_key = _near_key(*near_shipped)
     out = {"seed": args.seed, "tuning": args.seed == TUNING_SEED, "commit": commit(),
            "machine": machine(), "date": datetime.now(UTC).isoformat(timespec="seconds"),
            "grace_frames": GRACE, "onset_frame": ONSET, "shipped": ship_key,
            "table": table, "step_shipped": step_key, "step_table": step_table,
-           "users": users}
+           "near_shipped": near_key, "near_table": near_table, "users": users}
     if args.seed == TUNING_SEED:
         ok = [k for k in keys if table[k]["clean_flagged"] == 0]
 
@@ -361,6 +410,17 @@ def main() -> None:
                     -round(r["x and z swapped mid-activity_mean"], 2), -jump, match, smooth)
 
         out["step_chosen"] = min(ok, key=step_rank) if ok else None
+        ok = [k for k in near_keys if near_table[k]["clean_flagged"] == 0]
+
+        def near_rank(k):
+            r = near_table[k]
+            margin = float("inf") if k == "off" else float(k.split("/")[0])
+            # ties: the largest margin, then the rest that reads the most
+            order = ("flag", "clear", "keep")
+            return (-round(r["y and z swapped_min"], 2), -round(r["y and z swapped_mean"], 2),
+                    -margin, order.index(k.split("/")[-1]) if k != "off" else 3)
+
+        out["near_chosen"] = min(ok, key=near_rank) if ok else None
     out["elapsed_s"] = time.perf_counter() - t0
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(out, indent=1) + "\n")
@@ -378,6 +438,12 @@ def main() -> None:
              "x_z_mid_min={:.3f} x_z_mid_mean={:.3f}".format(
                  step_table[step_key]["x and z swapped mid-activity_min"],
                  step_table[step_key]["x and z swapped mid-activity_mean"]))
+          + ("" if near_key not in near_table else
+             f" near_shipped={near_key} near_chosen={out.get('near_chosen')} "
+             f"near_clean_flagged={near_table[near_key]['clean_flagged']} "
+             "y_z_start_min={:.3f} y_z_start_mean={:.3f}".format(
+                 near_table[near_key]["y and z swapped_min"],
+                 near_table[near_key]["y and z swapped_mean"]))
           + f" elapsed_s={out['elapsed_s']:.0f}")
     assert math.isfinite(out["elapsed_s"])
 

@@ -21,6 +21,8 @@ from shared_control.control import _sensors as sensors
 from shared_control.control._sensors import (
     MOUNT_IMAGE_DEG,
     MOUNT_LIMIT_DEG,
+    MOUNT_NEAR_MARGIN_DEG,
+    MOUNT_NEAR_REST,
     MOUNT_REST_FRAMES,
     MOUNT_STEP_JUMP_G,
     MOUNT_STEP_MATCH_G,
@@ -298,4 +300,65 @@ def test_the_mounting_settings_follow_their_measured_rule():
     loose = [f"{MOUNT_STEP_JUMP_G:g}/0.15/{MOUNT_STEP_MATCH_G:g}",
              f"{MOUNT_STEP_JUMP_G:g}/{MOUNT_STEP_SMOOTH_G:g}/0.1"]
     assert all(rows[k]["clean_flagged"] > 0 for k in loose), [rows[k] for k in loose]
+    # the near images (a y/z swap from the start): chosen last, with everything else shipped
+    near = f"{MOUNT_NEAR_MARGIN_DEG:g}/{MOUNT_NEAR_REST}"
+    assert res["near_chosen"] == res["near_shipped"] == near
+    rows = res["near_table"]
+    assert rows[near]["clean_flagged"] == 0
+    assert rows[near]["trials y and z swapped_min"] >= 0.95, rows[near]
+    assert rows[near]["y and z swapped_mean"] > rows["off"]["y and z swapped_mean"] + 0.5
+    # a smaller margin took clean starts for a y/z swap, and rests that set the flag too
+    # took clean rests for one
+    assert rows[f"3/{MOUNT_NEAR_REST}"]["clean_flagged"] > 0
+    assert rows[f"{MOUNT_NEAR_MARGIN_DEG:g}/flag"]["clean_flagged"] > 0
+    # keeping a start's flag through rests tells more than letting a rest clear it
+    assert (rows[near]["sessions y and z swapped_mean"]
+            > rows[f"{MOUNT_NEAR_MARGIN_DEG:g}/clear"]["sessions y and z swapped_mean"])
 
+
+
+def test_a_near_image_is_judged_against_the_start_posture_by_its_margin():
+    ref = np.array([0.03, 0.566, 0.824])
+    ref /= np.linalg.norm(ref)
+    yz = ref[[0, 2, 1]]  # about 21 degrees from ref: within MOUNT_LIMIT_DEG, a near image
+    near = sensors.mounting_near_images(ref)
+    assert float((near @ yz).max()) > 1 - 1e-9
+    # a near image closer than twice the margin cannot be told and is left out (x flipped)
+    assert float((near @ (ref * [-1.0, 1.0, 1.0])).max()) < 1 - 1e-6
+    images = sensors.mounting_images(ref)
+
+    def judge(u, **kw):
+        return int(sensors.mounting_judgements(u, ref, images, near, **kw)[0])
+
+    def toward(a, b, share):  # the direction a share of the way from a to b
+        v = (1 - share) * a + share * b
+        return v / np.linalg.norm(v)
+
+    assert judge(ref) == 0 and judge(yz) == 2
+    assert judge(toward(ref, yz, 0.5)) == -1  # halfway: says nothing either way
+    assert judge(toward(ref, yz, 0.3)) == 0 and judge(toward(ref, yz, 0.7)) == 2
+    assert judge(yz, near_flags=False) == -1  # a rest never sets it by a near image
+    assert judge(np.array([-1.0, 0.0, 0.0])) == -1  # far from both: an unusual posture
+    # without the near images the y/z image is within MOUNT_LIMIT_DEG: "mounted right"
+    assert int(sensors.mounting_judgements(yz, ref, images)[0]) == 0
+
+
+def test_a_y_z_swap_from_the_start_is_flagged_and_kept_through_rests(tiny_controller,
+                                                                     session):
+    ref = tiny_controller.layers_.sensor_ranges().signals.start_posture
+    near = sensors.mounting_near_images(ref)
+    yz = [0, 2, 1]
+    assert len(near) and float((near @ ref[yz]).max()) > 1 - 1e-9
+    acc = np.asarray(session.acc, float)[:, yz]
+    rest = session.rest
+    s = tiny_controller.session()
+    ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest, session=s)
+    flagged = _flagged(ds)
+    assert flagged[GRACE:].all(), np.flatnonzero(~flagged[GRACE:])[:5]
+    assert rest[GRACE:].any()  # the flag stood through the session's rests
+    assert all(d.safe for d in ds[GRACE:])
+    # a reset and a clean stream: the verdict is the new start's
+    s.reset()
+    clean = _steps(tiny_controller, session.emg, np.asarray(session.acc, float),
+                   session.force_state, rest, session=s)
+    assert not _flagged(clean).any()

@@ -74,7 +74,11 @@ the ranges; a model saved without them runs the frame checks only):
   posture and within :data:`MOUNT_IMAGE_DEG` of that posture seen through a swapped or turned
   mounting sets the flag, one back within :data:`MOUNT_LIMIT_DEG` clears it, any other
   direction (an unusual rest) leaves it as it was: during activity the swapped directions
-  lie among the training postures. During activity only a *mounting step* tells it: the
+  lie among the training postures. A mounting whose image lies within
+  :data:`MOUNT_LIMIT_DEG` of the start posture (a y/z swap of the twin's) is told by the
+  start alone: a first frame nearer that image than the start posture by more than
+  :data:`MOUNT_NEAR_MARGIN_DEG` sets the flag, and rests do not clear it
+  (:data:`MOUNT_NEAR_REST`: a resting arm's idle posture leans either way by as much). During activity only a *mounting step* tells it: the
   reading turned in one frame into a swapped or turned image of the frame before, with
   steady frames on either side (:func:`mounting_steps`), sets the flag; a second step that
   undoes the first clears it. Off when the training trials do not start in one posture
@@ -118,6 +122,8 @@ __all__ = [
     "HIGH_SHARE",
     "MOUNT_IMAGE_DEG",
     "MOUNT_LIMIT_DEG",
+    "MOUNT_NEAR_MARGIN_DEG",
+    "MOUNT_NEAR_REST",
     "MOUNT_REST_FRAMES",
     "MOUNT_STEP_JUMP_G",
     "MOUNT_STEP_MATCH_G",
@@ -260,6 +266,17 @@ MOUNT_LIMIT_DEG = 40.0
 #: ... and within this many degrees of a swapped or turned mounting's image of it (narrow:
 #: a resting arm's idle posture shifts move it by up to 20 degrees).
 MOUNT_IMAGE_DEG = 10.0
+#: ``acc_mounting`` for a mounting whose image of the start posture lies within
+#: MOUNT_LIMIT_DEG of it (a y/z swap moves the twin's start posture by about 21 degrees): a
+#: direction nearer that *near image* than the start posture by more than this many
+#: degrees sets the flag, and one back in the start posture must be nearer it than every
+#: near image by as much to clear it. Near images closer to the start posture than twice
+#: this are left out (no direction can tell them). None: near images are not judged.
+MOUNT_NEAR_MARGIN_DEG: float | None = 4.0
+#: What a rest posture says of the near images: ``"flag"``, as a start does (nearer a near
+#: image sets the flag, nearer the start posture clears it); ``"clear"``, only the clearance;
+#: ``"keep"``, nothing of a flag a start's near image set (only ``reset()`` clears it).
+MOUNT_NEAR_REST = "keep"
 #: Rest frames (2 s) whose mean direction is the rest posture (a rolling window of the
 #: frames the rest watch called rest, kept across rests: an idle posture shift lasts 1-3 s).
 MOUNT_REST_FRAMES = 40
@@ -468,19 +485,43 @@ def mounting_steps(acc: np.ndarray) -> np.ndarray:
     return out
 
 
-def mounting_judgements(directions: np.ndarray, ref: np.ndarray,
-                        images: np.ndarray) -> np.ndarray:
+def mounting_near_images(ref: np.ndarray) -> np.ndarray:
+    """The start posture ``ref`` as read through the mountings that move it by at least
+    twice MOUNT_NEAR_MARGIN_DEG but no more than MOUNT_LIMIT_DEG (``(k, 3)`` unit vectors;
+    none when MOUNT_NEAR_MARGIN_DEG is None)."""
+    if MOUNT_NEAR_MARGIN_DEG is None:
+        return np.zeros((0, 3))
+    img = _MOUNTINGS @ np.asarray(ref, dtype=np.float64)
+    cos = img @ ref
+    keep = (cos >= math.cos(math.radians(MOUNT_LIMIT_DEG))) & (
+        cos <= math.cos(math.radians(2.0 * MOUNT_NEAR_MARGIN_DEG)))
+    return img[keep].reshape(-1, 3)
+
+
+def mounting_judgements(directions: np.ndarray, ref: np.ndarray, images: np.ndarray,
+                        near: np.ndarray | None = None, near_flags: bool = True) -> np.ndarray:
     """What start or rest postures say of ``acc_mounting``, for ``(m, 3)`` ``directions``
     (any length; shorter than 0.1 has no direction): 0 within MOUNT_LIMIT_DEG of ``ref``
     (mounted right), 1 beyond it and within MOUNT_IMAGE_DEG of an image (mounted wrongly),
-    -1 otherwise (a posture that says nothing either way)."""
+    -1 otherwise (a posture that says nothing either way). With ``near`` images
+    (:func:`mounting_near_images`), a direction within MOUNT_LIMIT_DEG of one of them and
+    nearer it than ``ref`` by more than MOUNT_NEAR_MARGIN_DEG is 2 (unless ``near_flags``
+    is False: a rest, whose idle posture may lean that way), and a 0 needs ``ref`` nearer
+    than every one of them by as much (-1 between the two)."""
     d = np.atleast_2d(np.asarray(directions, dtype=np.float64))
     norm = np.sqrt((d * d).sum(axis=1))
     u = d / np.where(norm > 0.1, norm, 1.0)[:, None]
-    near = u @ ref >= math.cos(math.radians(MOUNT_LIMIT_DEG))
+    near_ref = u @ ref >= math.cos(math.radians(MOUNT_LIMIT_DEG))
     wrong = ((u @ images.T).max(axis=1) if len(images) else np.full(len(u), -1.0)) >= (
         math.cos(math.radians(MOUNT_IMAGE_DEG)))
-    out = np.where(near, 0, np.where(wrong, 1, -1))
+    right, by_near = near_ref, np.zeros(len(u), dtype=bool)
+    if near is not None and len(near) and MOUNT_NEAR_MARGIN_DEG is not None:
+        to_ref = np.degrees(np.arccos(np.clip(u @ ref, -1.0, 1.0)))
+        to_near = np.degrees(np.arccos(np.clip(u @ near.T, -1.0, 1.0))).min(axis=1)
+        if near_flags:
+            by_near = (to_near + MOUNT_NEAR_MARGIN_DEG < to_ref) & (to_near <= MOUNT_LIMIT_DEG)
+        right = near_ref & (to_ref + MOUNT_NEAR_MARGIN_DEG < to_near)
+    out = np.where(right, 0, np.where(by_near, 2, np.where(wrong, 1, -1)))
     return np.where(norm > 0.1, out, -1)
 
 
@@ -995,6 +1036,7 @@ class _SensorRun:
             if st.start_posture is not None:
                 self._mount_ref = st.start_posture
                 self._mount_images = mounting_images(st.start_posture)
+                self._mount_near = mounting_near_images(st.start_posture)
                 self._mount_ring = np.zeros((MOUNT_REST_FRAMES, 3))
         self.reset()
 
@@ -1024,6 +1066,8 @@ class _SensorRun:
         self._mount_bad = False
         # the mounting a step set the flag for (-1: a start or a rest set it, mounting unknown)
         self._mount_how = -1
+        # a start's near image set the flag and MOUNT_NEAR_REST keeps it through rests
+        self._mount_kept = False
         # the last accepted frames in a row, for the mounting steps (a rejected one breaks it)
         self._step_hist = np.zeros((4, 3))
         self._n_step = 0
@@ -1194,11 +1238,14 @@ class _SensorRun:
         self.prev_acc = v
         return ""
 
-    def _judge_mounting(self, total: np.ndarray) -> None:
-        said = int(mounting_judgements(total, self._mount_ref, self._mount_images)[0])
-        if said >= 0:
-            self._mount_bad = bool(said)
-            self._mount_how = -1
+    def _judge_mounting(self, total: np.ndarray, at_rest: bool) -> None:
+        said = int(mounting_judgements(total, self._mount_ref, self._mount_images,
+                                       self._mount_near,
+                                       near_flags=MOUNT_NEAR_REST == "flag" or not at_rest)[0])
+        if said < 0 or (at_rest and self._mount_kept):
+            return
+        self._mount_bad, self._mount_how = said > 0, -1
+        self._mount_kept = said == 2 and MOUNT_NEAR_REST == "keep"
 
     def _observe_step(self, v: np.ndarray | None) -> None:
         """An accelerometer frame for the mounting steps (None: rejected, the run breaks)."""
@@ -1235,7 +1282,7 @@ class _SensorRun:
         self._mount_ring[self._n_rest_acc % MOUNT_REST_FRAMES] = u
         self._n_rest_acc += 1
         if self._n_rest_acc >= MOUNT_REST_FRAMES:
-            self._judge_mounting(self._mount_ring.sum(axis=0))
+            self._judge_mounting(self._mount_ring.sum(axis=0), at_rest=True)
 
     def _acc_window(self, v: np.ndarray) -> str:
         st, w = self.stats, SIGNAL_WINDOW_FRAMES
@@ -1246,7 +1293,7 @@ class _SensorRun:
             if (u := _unit(v)) is not None:
                 self._start_sum += u
             if self._n_acc == START_FRAMES:
-                self._judge_mounting(self._start_sum)
+                self._judge_mounting(self._start_sum, at_rest=False)
         # a wrong mounting stays wrong through activity: a start, a rest or a step tells it
         mounting = ["acc_mounting"] if self._mount_bad else []
         if self._n_acc < w:
