@@ -35,14 +35,18 @@ then the smallest match and smoothness limits (the fewest readings taken for a s
 
 The near images (``near_table``: a mounting whose image of the start posture lies within
 the mounting limit of it, as a y/z swap's does on the twin, about 21 degrees) are chosen
-last, with everything else shipped, over a grid of the margin by which a start (or rest)
-must be nearer the near image than the start posture, and of what a rest says of them
-(``flag``: a rest sets and clears the flag as a start does; ``clear``: a rest only clears
-it; ``keep``: a flag a start set by a near image stands until a reset). ``near_chosen``:
-among the settings with no clean frame flagged by the whole rule, the highest share of the
-frames of a y/z swap from the start (from the 21st) for the user and kind of stream where
-it is lowest, then over all of them; ties go to the largest margin, then to the rest that
-reads the most (``flag``, ``clear``, ``keep``).
+last, with everything else shipped. A stream's start is judged against them once its
+first second held no rest frame (``control._sensors.NEAR_START_FRAMES``: a continuous
+session begins at rest, in an idle posture). The grid: the margin by which a posture must
+be nearer the near image than the start posture; what a rest says of them (``clear``: a
+rest only clears the flag; ``flag``: it sets and clears it as a start does; ``keep``: a flag
+a near image set stands until a reset); and whether the last rest frame before an
+activity is judged as a start is (``onsets``, else ``starts``). ``near_chosen``: among the
+settings with no clean frame flagged by the whole rule, the highest share of the frames of
+a y/z swap from the start (from the 21st) for the user and kind of stream where it is
+lowest, then over all of them; ties go to the largest margin, then to the rest that reads
+the most (``flag``, ``clear``, ``keep``), then to no onsets. The streams from a reset carry
+the rest frames the rest watch finds in them, as the sessions do.
 
 The choice (``chosen``), on twin seed 0 only (the tuning seed; 4 users, difficulty 1.0 and
 1.5, trials 0-3 of every ADL fitted, each user's five sessions of trials 4-8): among the
@@ -93,9 +97,11 @@ GRID_START = (1, 3, 5)
 GRID_STEP_JUMP = (0.1, 0.15, 0.2, 0.3)
 GRID_STEP_SMOOTH = (0.05, 0.08, 0.1, 0.15)
 GRID_STEP_MATCH = (0.03, 0.05, 0.1)
-#: The near images' margin (degrees; None: not judged), with the other settings shipped.
-GRID_NEAR = tuple([(None, "keep")] + [(m, rest) for rest in ("keep", "clear", "flag")
-                                       for m in (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)])
+#: The near images' grid, with the other settings shipped: the margin (degrees; None: not
+#: judged), what a rest says of them, and whether the onsets after rests are judged.
+GRID_NEAR = tuple([(None, "keep", False)] + [
+    (m, rest, onsets) for onsets in (True, False) for rest in ("keep", "clear", "flag")
+    for m in (2.0, 3.0, 4.0, 5.0, 6.0, 8.0, 10.0)])
 #: Mounting faults: name -> the reading of a sensor mounted so, from the true (n, 3) one.
 FAULTS = {
     "x and z swapped": lambda a: a[:, [2, 1, 0]],
@@ -116,21 +122,41 @@ def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.n
     is judged within the check of frame ``n_start - 1``, a rest frame after its check;
     ``steps``: the stream's ``mounting_steps``, None to leave them out)."""
     n = len(units)
-    event = np.full(n + 1, -1)  # event[i]: the verdict that holds from frame i on
+    none = np.zeros((0, 3))
+    flags_at_rest = _NEAR["rest"] == "flag"
+    # the postures judged, in the order the check reads them: (frame, order, kind, verdict)
+    # (a rest frame's verdict holds from the frame after it; the others from their own)
+    seen = []
     if n >= n_start:
-        event[n_start - 1] = sensors.mounting_judgements(units[:n_start].sum(axis=0), ref,
-                                                         images, near)[0]
+        start = units[:n_start].sum(axis=0)
+        seen.append((n_start - 1, 0, 0, int(sensors.mounting_judgements(
+            start, ref, images)[0])))
     idx = np.flatnonzero(rest)
-    kept = n >= n_start and event[n_start - 1] == 2 and sensors.MOUNT_NEAR_REST == "keep"
-    if len(idx) >= n_rest and not kept:
+    if len(idx) >= n_rest:
         c = np.cumsum(np.r_[np.zeros((1, 3)), units[idx]], axis=0)
         sums = c[n_rest:] - c[:-n_rest]  # the ring after the rest frame idx[n_rest - 1 + k]
-        v = sensors.mounting_judgements(sums, ref, images, near,
-                                        near_flags=sensors.MOUNT_NEAR_REST == "flag")
-        at = idx[n_rest - 1:] + 1
-        keep = v >= 0
-        event[at[keep]] = v[keep]
-    event = np.where(event == 2, 1, event)
+        v = sensors.mounting_judgements(sums, ref, images, near, near_flags=flags_at_rest)
+        seen += [(int(j) + 1, 1, 1, int(x)) for j, x in zip(idx[n_rest - 1:], v, strict=True)
+                 if x >= 0]
+    if near is not None and len(near):
+        k = sensors.NEAR_START_FRAMES
+        if n >= k and not rest[:k - 1].any():
+            seen.append((k - 1, 2, 0, int(sensors.mounting_judgements(
+                units[:n_start].sum(axis=0), ref, images, near)[0])))
+        if _NEAR["onsets"]:
+            j = np.flatnonzero(rest[:-1] & ~rest[1:])  # j: the last rest frame
+            j = j[j + 2 < n]
+            if len(j):
+                v = sensors.mounting_judgements(units[j], ref, none, near)
+                seen += [(int(i) + 2, 2, 0, int(x)) for i, x in zip(j, v, strict=True)]
+    seen.sort(key=lambda x: (x[0], x[1]))
+    event = np.full(n + 1, -1)  # event[i]: the verdict that holds from frame i on
+    kept = False
+    for at, _, is_rest, v in seen:
+        if v < 0 or (is_rest and kept):
+            continue
+        kept = v == 2 and _NEAR["rest"] == "keep"
+        event[at] = min(v, 1)
     # forward fill of the last verdict (none before the first: not flagged)
     pos = np.where(event >= 0, np.arange(n + 1), -1)
     last = np.maximum.accumulate(pos)
@@ -170,9 +196,18 @@ def _rest_frames(emg: np.ndarray, force: np.ndarray, level: float) -> np.ndarray
     return out
 
 
-def _near_key(margin: float | None, rest: str) -> str:
-    """``off``, or the margin and what a rest says of the near images."""
-    return "off" if margin is None else f"{margin:g}/{rest}"
+#: The near images' rule replayed here beside the margin of ``control._sensors``: what a rest
+#: says (``clear``, shipped: a rest only clears the flag; ``flag``: it sets it too; ``keep``:
+#: a flag a near image set stands through rests) and whether the last rest frame before an
+#: activity is judged as a start is (``onsets``; not shipped).
+_NEAR = {"rest": "clear", "onsets": False}
+SHIPPED_NEAR_RULE = ("clear", False)
+
+
+def _near_key(margin: float | None, rest: str, onsets: bool) -> str:
+    """``off``, or the margin, what a rest says of the near images and whether the onsets
+    after rests are judged (``onsets`` or ``starts``)."""
+    return "off" if margin is None else f"{margin:g}/{rest}/{'onsets' if onsets else 'starts'}"
 
 
 def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid,
@@ -190,8 +225,10 @@ def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid,
                         _rest_frames(np.asarray(s.emg, float), s.force_state,
                                      ranges.emg_rest_level)))
         for t in s.activities:
+            # from a reset, as ``ControllerSession`` streams them: the rest watch runs too
             streams.append(("trials", np.asarray(t.acc, float),
-                            np.zeros(t.n_frames, dtype=bool)))
+                            _rest_frames(np.asarray(t.emg, float), t.force_state,
+                                         ranges.emg_rest_level)))
     rows = {}
     for limit, image, n_rest, n_start in grid:
         old = sensors.MOUNT_LIMIT_DEG, sensors.MOUNT_IMAGE_DEG, sensors.START_FRAMES
@@ -232,16 +269,18 @@ def _near_rows(train, sessions, streams, near_grid) -> dict:
     """The whole rule as shipped (start, rest and steps) per near-image margin."""
     shipped = [(sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
                 sensors.MOUNT_STEP_MATCH_G)]
-    old = sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST
+    old = sensors.MOUNT_NEAR_MARGIN_DEG, dict(_NEAR)
     rows = {}
     try:
-        for margin, rest in near_grid:
-            sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST = margin, rest
+        for margin, rest, onsets in near_grid:
+            sensors.MOUNT_NEAR_MARGIN_DEG = margin
+            _NEAR.update(rest=rest, onsets=onsets)
             got = _step_rows(train, sessions, streams, shipped)
             if got:
-                rows[_near_key(margin, rest)] = next(iter(got.values()))
+                rows[_near_key(margin, rest, onsets)] = next(iter(got.values()))
     finally:
-        sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST = old
+        sensors.MOUNT_NEAR_MARGIN_DEG = old[0]
+        _NEAR.update(old[1])
     return rows
 
 
@@ -372,7 +411,7 @@ def main() -> None:
                     sensors.MOUNT_STEP_MATCH_G)
     step_grid = (list(product(GRID_STEP_JUMP, GRID_STEP_SMOOTH, GRID_STEP_MATCH))
                  if args.seed == TUNING_SEED else [step_shipped])
-    near_shipped = sensors.MOUNT_NEAR_MARGIN_DEG, sensors.MOUNT_NEAR_REST
+    near_shipped = (sensors.MOUNT_NEAR_MARGIN_DEG, *SHIPPED_NEAR_RULE)
     near_grid = GRID_NEAR if args.seed == TUNING_SEED else (near_shipped,)
     users = Parallel(n_jobs=args.n_jobs)(
         delayed(_user)(profile, f"S{k + 1}", args.seed, d, grid, step_grid, near_grid)
@@ -415,10 +454,12 @@ def main() -> None:
         def near_rank(k):
             r = near_table[k]
             margin = float("inf") if k == "off" else float(k.split("/")[0])
-            # ties: the largest margin, then the rest that reads the most
+            # ties: the largest margin, then the rest that reads the most, then the fewest
+            # postures judged (no onsets)
             order = ("flag", "clear", "keep")
+            rest = k.split("/")[1] if k != "off" else None
             return (-round(r["y and z swapped_min"], 2), -round(r["y and z swapped_mean"], 2),
-                    -margin, order.index(k.split("/")[-1]) if k != "off" else 3)
+                    -margin, order.index(rest) if rest else 3, k.endswith("/onsets"))
 
         out["near_chosen"] = min(ok, key=near_rank) if ok else None
     out["elapsed_s"] = time.perf_counter() - t0

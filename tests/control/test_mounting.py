@@ -22,11 +22,11 @@ from shared_control.control._sensors import (
     MOUNT_IMAGE_DEG,
     MOUNT_LIMIT_DEG,
     MOUNT_NEAR_MARGIN_DEG,
-    MOUNT_NEAR_REST,
     MOUNT_REST_FRAMES,
     MOUNT_STEP_JUMP_G,
     MOUNT_STEP_MATCH_G,
     MOUNT_STEP_SMOOTH_G,
+    NEAR_START_FRAMES,
     START_FRAMES,
     SensorCheck,
     SensorRanges,
@@ -301,20 +301,16 @@ def test_the_mounting_settings_follow_their_measured_rule():
              f"{MOUNT_STEP_JUMP_G:g}/{MOUNT_STEP_SMOOTH_G:g}/0.1"]
     assert all(rows[k]["clean_flagged"] > 0 for k in loose), [rows[k] for k in loose]
     # the near images (a y/z swap from the start): chosen last, with everything else shipped
-    near = f"{MOUNT_NEAR_MARGIN_DEG:g}/{MOUNT_NEAR_REST}"
+    near = f"{MOUNT_NEAR_MARGIN_DEG:g}/clear/starts"
     assert res["near_chosen"] == res["near_shipped"] == near
     rows = res["near_table"]
     assert rows[near]["clean_flagged"] == 0
     assert rows[near]["trials y and z swapped_min"] >= 0.95, rows[near]
-    assert rows[near]["y and z swapped_mean"] > rows["off"]["y and z swapped_mean"] + 0.5
-    # a smaller margin took clean starts for a y/z swap, and rests that set the flag too
-    # took clean rests for one
-    assert rows[f"3/{MOUNT_NEAR_REST}"]["clean_flagged"] > 0
-    assert rows[f"{MOUNT_NEAR_MARGIN_DEG:g}/flag"]["clean_flagged"] > 0
-    # keeping a start's flag through rests tells more than letting a rest clear it
-    assert (rows[near]["sessions y and z swapped_mean"]
-            > rows[f"{MOUNT_NEAR_MARGIN_DEG:g}/clear"]["sessions y and z swapped_mean"])
-
+    assert rows["off"]["trials y and z swapped_mean"] == 0.0
+    # rests that set the flag by a near image took clean rests for one, and so did the last
+    # rest frames before the activities
+    assert rows[f"{MOUNT_NEAR_MARGIN_DEG:g}/flag/starts"]["clean_flagged"] > 0
+    assert rows[f"{MOUNT_NEAR_MARGIN_DEG:g}/clear/onsets"]["clean_flagged"] > 0
 
 
 def test_a_near_image_is_judged_against_the_start_posture_by_its_margin():
@@ -343,22 +339,30 @@ def test_a_near_image_is_judged_against_the_start_posture_by_its_margin():
     assert int(sensors.mounting_judgements(yz, ref, images)[0]) == 0
 
 
-def test_a_y_z_swap_from_the_start_is_flagged_and_kept_through_rests(tiny_controller,
-                                                                     session):
+def test_a_y_z_swap_from_the_start_of_an_activity_is_flagged_within_one_second(
+        tiny_controller, session):
     ref = tiny_controller.layers_.sensor_ranges().signals.start_posture
     near = sensors.mounting_near_images(ref)
     yz = [0, 2, 1]
     assert len(near) and float((near @ ref[yz]).max()) > 1 - 1e-9
-    acc = np.asarray(session.acc, float)[:, yz]
+    for trial in session.activities:  # held-out activities, each from a reset
+        acc = np.asarray(trial.acc, float)
+        ds = _steps(tiny_controller, trial.emg, acc[:, yz], trial.force_state)
+        flagged = _flagged(ds)
+        # judged once the first second held no rest: from its 20th frame
+        assert not flagged[:NEAR_START_FRAMES - 1].any()
+        assert flagged[NEAR_START_FRAMES - 1:].all(), trial.adl
+        assert all(d.safe for d in ds[NEAR_START_FRAMES - 1:])
+        clean = _steps(tiny_controller, trial.emg, acc, trial.force_state)
+        assert not _flagged(clean).any()
+
+
+def test_a_stream_that_begins_at_rest_is_not_judged_by_a_near_image(tiny_controller,
+                                                                    session):
+    # a continuous session begins at rest, in an idle posture: its start says nothing of a
+    # near image (the docs' limit), and a rest never sets the flag by one
     rest = session.rest
-    s = tiny_controller.session()
-    ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest, session=s)
-    flagged = _flagged(ds)
-    assert flagged[GRACE:].all(), np.flatnonzero(~flagged[GRACE:])[:5]
-    assert rest[GRACE:].any()  # the flag stood through the session's rests
-    assert all(d.safe for d in ds[GRACE:])
-    # a reset and a clean stream: the verdict is the new start's
-    s.reset()
-    clean = _steps(tiny_controller, session.emg, np.asarray(session.acc, float),
-                   session.force_state, rest, session=s)
-    assert not _flagged(clean).any()
+    assert rest[:NEAR_START_FRAMES - 1].any()
+    acc = np.asarray(session.acc, float)[:, [0, 2, 1]]
+    ds = _steps(tiny_controller, session.emg, acc, session.force_state, rest)
+    assert not _flagged(ds).any()

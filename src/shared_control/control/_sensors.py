@@ -75,10 +75,12 @@ the ranges; a model saved without them runs the frame checks only):
   mounting sets the flag, one back within :data:`MOUNT_LIMIT_DEG` clears it, any other
   direction (an unusual rest) leaves it as it was: during activity the swapped directions
   lie among the training postures. A mounting whose image lies within
-  :data:`MOUNT_LIMIT_DEG` of the start posture (a y/z swap of the twin's) is told by the
-  start alone: a first frame nearer that image than the start posture by more than
-  :data:`MOUNT_NEAR_MARGIN_DEG` sets the flag, and rests do not clear it
-  (:data:`MOUNT_NEAR_REST`: a resting arm's idle posture leans either way by as much). During activity only a *mounting step* tells it: the
+  :data:`MOUNT_LIMIT_DEG` of the start posture (a *near image*: a y/z swap of the twin's)
+  is told only where the posture is the start posture itself: the first frame of a stream
+  that begins with an activity (no rest in its first :data:`NEAR_START_FRAMES` frames);
+  nearer the image than the start posture by more than :data:`MOUNT_NEAR_MARGIN_DEG` sets
+  the flag. A rest never sets it so (an idle posture leans either way by as much).
+  During activity only a *mounting step* tells it: the
   reading turned in one frame into a swapped or turned image of the frame before, with
   steady frames on either side (:func:`mounting_steps`), sets the flag; a second step that
   undoes the first clears it. Off when the training trials do not start in one posture
@@ -123,11 +125,11 @@ __all__ = [
     "MOUNT_IMAGE_DEG",
     "MOUNT_LIMIT_DEG",
     "MOUNT_NEAR_MARGIN_DEG",
-    "MOUNT_NEAR_REST",
     "MOUNT_REST_FRAMES",
     "MOUNT_STEP_JUMP_G",
     "MOUNT_STEP_MATCH_G",
     "MOUNT_STEP_SMOOTH_G",
+    "NEAR_START_FRAMES",
     "NEAR_ZERO_RATIO",
     "PATTERN_MARGIN",
     "PLACEMENT_EXIT",
@@ -272,11 +274,13 @@ MOUNT_IMAGE_DEG = 10.0
 #: degrees sets the flag, and one back in the start posture must be nearer it than every
 #: near image by as much to clear it. Near images closer to the start posture than twice
 #: this are left out (no direction can tell them). None: near images are not judged.
-MOUNT_NEAR_MARGIN_DEG: float | None = 4.0
-#: What a rest posture says of the near images: ``"flag"``, as a start does (nearer a near
-#: image sets the flag, nearer the start posture clears it); ``"clear"``, only the clearance;
-#: ``"keep"``, nothing of a flag a start's near image set (only ``reset()`` clears it).
-MOUNT_NEAR_REST = "keep"
+MOUNT_NEAR_MARGIN_DEG: float | None = 3.0
+#: A stream's start is judged against the near images only once its first this many frames
+#: (1 s) held no rest frame: a stream that begins with an activity starts in the start
+#: posture, as every training trial does; one that begins at rest, in an idle posture that
+#: leans either way by as much as a near image lies. A rest never sets the flag by a near
+#: image; one nearer the start posture than every near image by the margin clears it.
+NEAR_START_FRAMES = 20
 #: Rest frames (2 s) whose mean direction is the rest posture (a rolling window of the
 #: frames the rest watch called rest, kept across rests: an idle posture shift lasts 1-3 s).
 MOUNT_REST_FRAMES = 40
@@ -1066,8 +1070,6 @@ class _SensorRun:
         self._mount_bad = False
         # the mounting a step set the flag for (-1: a start or a rest set it, mounting unknown)
         self._mount_how = -1
-        # a start's near image set the flag and MOUNT_NEAR_REST keeps it through rests
-        self._mount_kept = False
         # the last accepted frames in a row, for the mounting steps (a rejected one breaks it)
         self._step_hist = np.zeros((4, 3))
         self._n_step = 0
@@ -1238,14 +1240,15 @@ class _SensorRun:
         self.prev_acc = v
         return ""
 
-    def _judge_mounting(self, total: np.ndarray, at_rest: bool) -> None:
-        said = int(mounting_judgements(total, self._mount_ref, self._mount_images,
-                                       self._mount_near,
-                                       near_flags=MOUNT_NEAR_REST == "flag" or not at_rest)[0])
-        if said < 0 or (at_rest and self._mount_kept):
-            return
-        self._mount_bad, self._mount_how = said > 0, -1
-        self._mount_kept = said == 2 and MOUNT_NEAR_REST == "keep"
+    def _judge_mounting(self, total: np.ndarray, kind: str) -> None:
+        """A posture's verdict: ``kind`` ``"start"`` (the stream's first frames, far images
+        only), ``"near start"`` (the same with the near images, once the stream's first
+        second held no rest) or ``"rest"`` (a near image only withholds the clearance)."""
+        near = None if kind == "start" else self._mount_near
+        said = int(mounting_judgements(total, self._mount_ref, self._mount_images, near,
+                                       near_flags=kind != "rest")[0])
+        if said >= 0:
+            self._mount_bad, self._mount_how = said > 0, -1
 
     def _observe_step(self, v: np.ndarray | None) -> None:
         """An accelerometer frame for the mounting steps (None: rejected, the run breaks)."""
@@ -1282,7 +1285,7 @@ class _SensorRun:
         self._mount_ring[self._n_rest_acc % MOUNT_REST_FRAMES] = u
         self._n_rest_acc += 1
         if self._n_rest_acc >= MOUNT_REST_FRAMES:
-            self._judge_mounting(self._mount_ring.sum(axis=0), at_rest=True)
+            self._judge_mounting(self._mount_ring.sum(axis=0), "rest")
 
     def _acc_window(self, v: np.ndarray) -> str:
         st, w = self.stats, SIGNAL_WINDOW_FRAMES
@@ -1293,7 +1296,11 @@ class _SensorRun:
             if (u := _unit(v)) is not None:
                 self._start_sum += u
             if self._n_acc == START_FRAMES:
-                self._judge_mounting(self._start_sum, at_rest=False)
+                self._judge_mounting(self._start_sum, "start")
+        if (self._n_acc == NEAR_START_FRAMES and self._n_rest_acc == 0
+                and st.start_posture is not None and len(self._mount_near)):
+            # the stream began with an activity: its first frame was the start posture
+            self._judge_mounting(self._start_sum, "near start")
         # a wrong mounting stays wrong through activity: a start, a rest or a step tells it
         mounting = ["acc_mounting"] if self._mount_bad else []
         if self._n_acc < w:
