@@ -47,7 +47,9 @@ REASONS: dict[str, str] = {
     "acc_mounting": "the accelerometer's axes swapped or turned (mounted or wired wrongly): "
                     "the posture at the stream's start or over the last 2 s of rest is more "
                     "than 40 degrees from the training trials' start posture and within 10 "
-                    "degrees of it seen through such a mounting, or the reading turned in one "
+                    "degrees of it seen through such a mounting, or a stream that begins with "
+                    "an activity starts nearer such an image within 40 degrees (a y/z swap) "
+                    "than the start posture by 3 degrees, or the reading turned in one "
                     "frame into such an image of itself (until a rest back within 40 degrees, "
                     "a step back, or reset); mount the sensor as in training or refit",
     "unknown_force_state": "force state is not one of the profile's FORCE_STATES",
