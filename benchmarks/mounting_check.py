@@ -124,11 +124,11 @@ def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.n
     n = len(units)
     none = np.zeros((0, 3))
     flags_at_rest = _NEAR["rest"] == "flag"
-    # the postures judged, in the order the check reads them: (frame, order, kind, verdict)
-    # (a rest frame's verdict holds from the frame after it; the others from their own)
+    # the postures judged, in the order the check reads them: (frame, order within the
+    # frame, from a rest, verdict); a rest frame's verdict holds from the frame after it
     seen = []
+    start = units[:n_start].sum(axis=0)
     if n >= n_start:
-        start = units[:n_start].sum(axis=0)
         seen.append((n_start - 1, 0, 0, int(sensors.mounting_judgements(
             start, ref, images)[0])))
     idx = np.flatnonzero(rest)
@@ -142,7 +142,7 @@ def _verdicts(units: np.ndarray, rest: np.ndarray, ref: np.ndarray, images: np.n
         k = sensors.NEAR_START_FRAMES
         if n >= k and not rest[:k - 1].any():
             seen.append((k - 1, 2, 0, int(sensors.mounting_judgements(
-                units[:n_start].sum(axis=0), ref, images, near)[0])))
+                start, ref, images, near)[0])))
         if _NEAR["onsets"]:
             j = np.flatnonzero(rest[:-1] & ~rest[1:])  # j: the last rest frame
             j = j[j + 2 < n]
@@ -200,8 +200,8 @@ def _rest_frames(emg: np.ndarray, force: np.ndarray, level: float) -> np.ndarray
 #: says (``clear``, shipped: a rest only clears the flag; ``flag``: it sets it too; ``keep``:
 #: a flag a near image set stands through rests) and whether the last rest frame before an
 #: activity is judged as a start is (``onsets``; not shipped).
-_NEAR = {"rest": "clear", "onsets": False}
 SHIPPED_NEAR_RULE = ("clear", False)
+_NEAR = dict(zip(("rest", "onsets"), SHIPPED_NEAR_RULE, strict=True))
 
 
 def _near_key(margin: float | None, rest: str, onsets: bool) -> str:
@@ -266,7 +266,7 @@ def _user(profile, subject: str, seed: int, difficulty: float, grid, step_grid,
 
 
 def _near_rows(train, sessions, streams, near_grid) -> dict:
-    """The whole rule as shipped (start, rest and steps) per near-image margin."""
+    """The whole rule as shipped (start, rest and steps) per near-image setting."""
     shipped = [(sensors.MOUNT_STEP_JUMP_G, sensors.MOUNT_STEP_SMOOTH_G,
                 sensors.MOUNT_STEP_MATCH_G)]
     old = sensors.MOUNT_NEAR_MARGIN_DEG, dict(_NEAR)
@@ -394,6 +394,17 @@ def _combine_steps(users: list[dict], key: str, field: str = "steps") -> dict:
     return out
 
 
+def _summary(name: str, key: str, table: dict, out: dict, label: str, fault: str) -> str:
+    """The last line's part for one table: its shipped and chosen keys, clean frames flagged
+    and one fault's lowest and mean share."""
+    if key not in table:
+        return ""
+    r = table[key]
+    return (f" {name}_shipped={key} {name}_chosen={out.get(f'{name}_chosen')} "
+            f"{name}_clean_flagged={r['clean_flagged']} "
+            f"{label}_min={r[fault + '_min']:.3f} {label}_mean={r[fault + '_mean']:.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--seed", type=int, default=TUNING_SEED)
@@ -473,18 +484,9 @@ def main() -> None:
              f"x_z_sessions_min={r['sessions_x_z_min']:.3f} "
              f"y_z_mean={r['y and z swapped_mean']:.3f} "
              f"turned_mean={r['turned 90 degrees about the forearm_mean']:.3f}")
-          + ("" if step_key not in step_table else
-             f" step_shipped={step_key} step_chosen={out.get('step_chosen')} "
-             f"step_clean_flagged={step_table[step_key]['clean_flagged']} "
-             "x_z_mid_min={:.3f} x_z_mid_mean={:.3f}".format(
-                 step_table[step_key]["x and z swapped mid-activity_min"],
-                 step_table[step_key]["x and z swapped mid-activity_mean"]))
-          + ("" if near_key not in near_table else
-             f" near_shipped={near_key} near_chosen={out.get('near_chosen')} "
-             f"near_clean_flagged={near_table[near_key]['clean_flagged']} "
-             "y_z_start_min={:.3f} y_z_start_mean={:.3f}".format(
-                 near_table[near_key]["y and z swapped_min"],
-                 near_table[near_key]["y and z swapped_mean"]))
+          + _summary("step", step_key, step_table, out, "x_z_mid",
+                     "x and z swapped mid-activity")
+          + _summary("near", near_key, near_table, out, "y_z_start", "y and z swapped")
           + f" elapsed_s={out['elapsed_s']:.0f}")
     assert math.isfinite(out["elapsed_s"])
 
