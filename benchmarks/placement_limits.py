@@ -78,6 +78,10 @@ GRID_FROM = (0.5, 1.0, 1.5, 2.0)
 #: rows of ``table``); ``margin m`` at m x the clean distance, whatever the moved one.
 GRID_HEADROOM = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5, 0.75)
 GRID_MARGIN = (1.1, 1.2, 1.3, 1.5)
+#: The fast tier of ``emg_placement`` (on the shipped rule and limit): the last n evaluated
+#: windows and the factor over the limit their low quantile must pass (``fast_table``).
+GRID_FAST_FRAMES = (5, 10, 15, 20)
+GRID_FAST_FACTOR = (1.1, 1.25, 1.5, 2.0, 3.0)
 
 
 def _moves(rng, n_channels: int = N_CHANNELS) -> dict:
@@ -136,10 +140,14 @@ def _tally(per, move, run):
     return n_flag, n_act, peak, trough, firsts
 
 
-def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest):
+def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest,
+            fast: tuple[int, float] | None = None):
     """Flags per frame of the sustained rule over the evaluated windows, and the largest and
-    the smallest quantile it compared with the limit."""
+    the smallest quantile it compared with the limit. ``fast`` ``(n, factor)`` adds the fast
+    tier: flagged at once when the same quantile of the last n evaluated windows is above
+    ``factor`` x the limit (``None``: the sustained rule alone)."""
     k = max(1, round(quantile * frames))
+    fk = max(1, round(quantile * fast[0])) if fast else 0
     ring: list[float] = []
     bad = False
     peak, trough = 0.0, np.inf
@@ -154,8 +162,16 @@ def _replay(level, dist, active, rest, frames, quantile, exit_share, from_rest):
                 peak = max(peak, float(low))
                 trough = min(trough, float(low))
                 bad = low > (exit_share if bad else 1.0)
+            if fast and not bad and len(ring) >= fast[0]:
+                bad = np.partition(np.asarray(ring[-fast[0]:]), fk - 1)[fk - 1] > fast[1]
         flags[i] = bad
     return flags, peak, trough
+
+
+def _shipped_fast() -> tuple[int, float] | None:
+    """The package's fast tier, ``(windows, factor)``, or ``None`` without one."""
+    n = getattr(sensors, "PLACEMENT_FAST_FRAMES", 0)
+    return (n, sensors.PLACEMENT_FAST_FACTOR) if n else None
 
 
 def _user(profile, subject: str, difficulty: float) -> dict:
@@ -335,6 +351,10 @@ def _shipped_limit() -> str:
     return "geometric"
 
 
+def _fast_key(fast: tuple[int, float] | None) -> str:
+    return "none" if fast is None else f"{fast[0]}/{fast[1]:g}"
+
+
 def _evaluate(train, streams) -> dict:
     ranges = SensorRanges.of(train)
     stats = ranges.signals
@@ -342,8 +362,10 @@ def _evaluate(train, streams) -> dict:
     limits = _limits(clean_d, moved_d)
     rng = np.random.default_rng(SEED)
     moves = _moves(rng, stats.n_channels)
+    at_limit = limits[_shipped_limit()]
     rows: dict = {}
     limit_rows: dict = {}
+    fast_rows: dict = {}
     percentiles: dict = {}
     for name, move in moves.items():
         per = []
@@ -367,21 +389,31 @@ def _evaluate(train, streams) -> dict:
                 _replay(lv, d, a, ranges.emg_rest_level, *args))
             key = f"{frames}/{q}/{ex}/{fr}"
             rows.setdefault(key, {})[name] = _row(move is None, n_flag, n_act, peak, firsts)
-        # the limit grid on the shipped rule
+        # the limit grid on the shipped rule (with its fast tier)
         for lname, scale in limits.items():
             n_flag, n_act, peak, trough, firsts = _tally(
                 per, move, lambda lv, d, a, scale=scale:
                 _replay(lv, d / scale, a, ranges.emg_rest_level, sensors.PLACEMENT_FRAMES,
                         sensors.PLACEMENT_QUANTILE, sensors.PLACEMENT_EXIT,
-                        sensors.ACTIVITY_FROM_REST))
+                        sensors.ACTIVITY_FROM_REST, _shipped_fast()))
             row = _row(move is None, n_flag, n_act, peak, firsts)
             if move is not None:  # how far above the limit the moved stream always stays
                 row["trough"] = round(trough, 3)
             limit_rows.setdefault(lname, {})[name] = row
+        # the fast tier's grid on the shipped sustained rule and limit ("none": without it)
+        for fast in [None, *product(GRID_FAST_FRAMES, GRID_FAST_FACTOR)]:
+            n_flag, n_act, peak, _, firsts = _tally(
+                per, move, lambda lv, d, a, fast=fast:
+                _replay(lv, d / at_limit, a, ranges.emg_rest_level, sensors.PLACEMENT_FRAMES,
+                        sensors.PLACEMENT_QUANTILE, sensors.PLACEMENT_EXIT,
+                        sensors.ACTIVITY_FROM_REST, fast))
+            fast_rows.setdefault(_fast_key(fast), {})[name] = _row(
+                move is None, n_flag, n_act, peak, firsts)
     return {"rest_level": ranges.emg_rest_level, "shape_limit": stats.shape_limit,
             "clean_distance": clean_d, "moved_distance": moved_d,
             "limit_over_clean": {k: round(v, 4) for k, v in limits.items()},
             "percentiles": percentiles, "rows": rows, "limit_rows": limit_rows,
+            "fast_rows": fast_rows,
             "gain": _gain_rows(ranges, streams)}
 
 
@@ -398,6 +430,7 @@ def _table(users: list[dict], rows: str, shipped: str | None) -> dict:
     for key in users[0][rows]:
         row: dict = {"false_alarm_frames": 0}
         moved: dict = {}
+        firsts: dict = {}
         troughs: dict = {}
         for u in users:
             got = u[rows][key]
@@ -419,14 +452,49 @@ def _table(users: list[dict], rows: str, shipped: str | None) -> dict:
                     row["clean_peak"] = max(row.get("clean_peak", 0.0), v["peak"])
                 else:
                     moved.setdefault(name, []).append(v["flagged_share"])
+                    firsts.setdefault(name, []).append(v["first_flag_median"])
                     if "trough" in v:
                         troughs.setdefault(name, []).append(v["trough"])
         row["flagged_share_min"] = {n: min(v) for n, v in moved.items()}
+        # frames from the first activity to the first flag (median over a user's streams),
+        # over the twin users: the mean and the slowest user's
+        row["first_flag_median_mean"] = {n: round(float(np.mean(v)), 1)
+                                         for n, v in firsts.items()}
+        row["first_flag_median_max"] = {n: max(v) for n, v in firsts.items()}
         if troughs:  # the smallest sustained quantile over the limit of a moved twin stream
             row["moved_trough_min"] = {n: min(v) for n, v in troughs.items()}
         row["shipped"] = key == shipped
         table[key] = row
     return table
+
+
+def _fast_chosen(table: dict) -> str:
+    """The fast tier's choice: among the settings that flag no clean frame on the twin or on
+    flexemg Sessions 1-2, flag no smaller share of any moved stream than the sustained rule
+    alone, and keep one step of margin (the next smaller factor of the grid with as many
+    windows flags no clean frame either: a setting next to a false alarm on the tuning seed
+    is not chosen), the earliest first flag (mean over the moves of the mean over the users);
+    ties go to the larger factor, then the more windows. ``none`` when no setting
+    qualifies."""
+    base = table["none"]["flagged_share_min"]
+
+    def clean(key: str) -> bool:
+        row = table[key]
+        return row["false_alarm_frames"] == 0 and row.get("flexemg_false_alarm_frames", 0) == 0
+
+    def ok(key: str) -> bool:
+        n, f = key.split("/")
+        lower = [x for x in GRID_FAST_FACTOR if x < float(f)]
+        return (bool(lower) and clean(key) and clean(f"{n}/{max(lower):g}")
+                and all(table[key]["flagged_share_min"][m] >= v for m, v in base.items()))
+
+    def rank(key: str):
+        n, f = key.split("/")
+        return (round(float(np.mean(list(table[key]["first_flag_median_mean"].values()))), 1),
+                -float(f), -int(n))
+
+    good = [k for k in table if k != "none" and ok(k)]
+    return min(good, key=rank) if good else "none"
 
 
 def _print_rows(table: dict, label: str = "") -> None:
@@ -462,6 +530,7 @@ def main(argv=None) -> int:
     # the rows of the rule's grid are at the clean distance (headroom 0), not the package's
     table = _table(users, "rows", None)
     limit_table = _table(users, "limit_rows", _shipped_limit())
+    fast_table = _table(users, "fast_rows", _fast_key(_shipped_fast()))
     gain = {key: {u["subject"]: u["gain"]["rows"][key] for u in users}
             for key in users[0]["gain"]["rows"]}
     # emg_gain's choice: among the settings at the shipped gate (shared with emg_placement)
@@ -492,12 +561,22 @@ def main(argv=None) -> int:
            "limit_table": limit_table,
            "gain_key": "margin/persist/exit/from_rest", "gain": gain,
            "gain_chosen": min(ok, key=_gain_rank) if ok else None,
+           "fast_key": "windows/factor of the fast tier on the shipped rule and limit "
+                       "(none: the sustained rule alone); first_flag_median_mean: frames "
+                       "from the first activity to the first flag, mean over the twin users",
+           "fast_table": fast_table, "fast_chosen": _fast_chosen(fast_table),
            "shipped": {"placement": shipped, "placement_limit": _shipped_limit(),
-                       "gain": shipped_gain}, "users": users}
+                       "placement_fast": _fast_key(_shipped_fast()), "gain": shipped_gain},
+           "users": users}
     args.results.parent.mkdir(parents=True, exist_ok=True)
     args.results.write_text(json.dumps(out, indent=1) + "\n")
     _print_rows(table)
     _print_rows(limit_table, f"limit ({shipped}) ")
+    _print_rows(fast_table, "fast ")
+    for key, row in fast_table.items():
+        print(f"fast {key:>8}  first flag, mean over users: {row['first_flag_median_mean']}  "
+              f"slowest user: {row['first_flag_median_max']}")
+    print(f"fast tier chosen: {out['fast_chosen']}")
     print("moved / clean distance: " + "; ".join(
         f"{u['subject']} {u['moved_distance'] / u['clean_distance']:.2f}" for u in users))
     for key, per in gain.items():

@@ -39,6 +39,8 @@ from shared_control.control._sensors import (
     GAIN_MARGIN,
     GAIN_PERSIST,
     PLACEMENT_EXIT,
+    PLACEMENT_FAST_FACTOR,
+    PLACEMENT_FAST_FRAMES,
     PLACEMENT_FRAMES,
     PLACEMENT_QUANTILE,
     SensorCheck,
@@ -258,6 +260,30 @@ def test_a_moved_array_stays_flagged_through_a_rest_and_reset_clears_it(
     after = [s.step(emg[i], acc[i], "no_contact", timestamp_s=i * 0.05)
              for i in range(3 * PLACEMENT_FRAMES)]
     assert not any("emg_placement" in d.reasons for d in after)
+
+
+def _clear_windows(ctrl, emg):
+    """Per frame: how many 10-frame windows of clear activity the stream has given so far."""
+    c = np.cumsum(np.r_[0.0, np.asarray(emg, float).mean(axis=1)])
+    level = np.r_[np.zeros(9), (c[10:] - c[:-10]) / 10]
+    return np.cumsum(level >= ACTIVITY_FROM_REST * ctrl.layers_.sensor_ranges().emg_rest_level)
+
+
+def test_a_reversed_array_is_told_by_the_fast_tier(tiny_controller, held_out):
+    """A reversed array, far beyond the limit from its first windows, is flagged once
+    PLACEMENT_FAST_FRAMES windows of clear activity are read, before the sustained rule
+    has its PLACEMENT_FRAMES; never before."""
+    assert PLACEMENT_FAST_FRAMES < PLACEMENT_FRAMES and PLACEMENT_FAST_FACTOR > 1.0
+    trial = held_out[0]
+    emg, acc = np.asarray(trial.emg, float), np.asarray(trial.acc, float)
+    s = tiny_controller.session()
+    flags = [bool("emg_placement" in s.step(emg[i, ::-1], acc[i], "no_contact",
+                                            timestamp_s=i * 0.05).reasons)
+             for i in range(200)]
+    first = flags.index(True)
+    read = _clear_windows(tiny_controller, emg)
+    assert PLACEMENT_FAST_FRAMES <= read[first] < PLACEMENT_FRAMES, (first, read[first])
+    assert all(flags[first:])
 
 
 def test_the_placement_check_recovers_once_the_array_is_back(tiny_controller, held_out):

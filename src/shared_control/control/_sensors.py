@@ -49,7 +49,8 @@ the ranges; a model saved without them runs the frame checks only):
   the clean distance when a shift is no farther), and stays far: flagged when the
   :data:`PLACEMENT_QUANTILE` (10th percentile) of the last :data:`PLACEMENT_FRAMES` (30)
   evaluated windows' distances is above the limit, until it falls below
-  :data:`PLACEMENT_EXIT` (0.8) of it. Evaluated on windows of
+  :data:`PLACEMENT_EXIT` (0.8) of it; sooner when the last :data:`PLACEMENT_FAST_FRAMES`
+  (10) are all beyond :data:`PLACEMENT_FAST_FACTOR` (1.5) x the limit. Evaluated on windows of
   clear activity (mean level at least :data:`ACTIVITY_FROM_REST` x the fitted rest level)
   and kept through rests (the array does not move back by itself);
 - ``emg_gain``: every channel louder than in training for good (an amplifier gain set too
@@ -133,6 +134,8 @@ __all__ = [
     "NEAR_ZERO_RATIO",
     "PATTERN_MARGIN",
     "PLACEMENT_EXIT",
+    "PLACEMENT_FAST_FACTOR",
+    "PLACEMENT_FAST_FRAMES",
     "PLACEMENT_FRAMES",
     "PLACEMENT_QUANTILE",
     "POSTURE_LIMIT_DEG",
@@ -222,6 +225,15 @@ _PATTERN_EXIT = 0.6
 PLACEMENT_FRAMES = 30
 #: See :data:`PLACEMENT_FRAMES`.
 PLACEMENT_QUANTILE = 0.1
+#: The fast tier of ``emg_placement``: flagged at once, before the sustained rule has its
+#: :data:`PLACEMENT_FRAMES` windows, when the :data:`PLACEMENT_QUANTILE` quantile of the last
+#: this many evaluated windows is beyond :data:`PLACEMENT_FAST_FACTOR` x the limit (a moved
+#: array is far beyond it from its first windows, a clean stream's short runs of far windows
+#: are not). Chosen by ``benchmarks/placement_limits.py`` (``fast_chosen``) on twin seed 0 and
+#: flexemg 001: no clean frame flagged, the earliest first flag of a moved array.
+PLACEMENT_FAST_FRAMES = 10
+#: See :data:`PLACEMENT_FAST_FRAMES`.
+PLACEMENT_FAST_FACTOR = 1.5
 #: Once ``emg_placement``, the array stays moved until that quantile falls below this share
 #: of the limit.
 PLACEMENT_EXIT = 0.8
@@ -233,6 +245,8 @@ PLACEMENT_EXIT = 0.8
 ACTIVITY_FROM_REST = 1.5
 # the quantile's index among the PLACEMENT_FRAMES distances (the 3rd smallest)
 _PLACEMENT_K = max(0, round(PLACEMENT_QUANTILE * PLACEMENT_FRAMES) - 1)
+# the same quantile's index among the PLACEMENT_FAST_FRAMES latest ones (the smallest)
+_PLACEMENT_FAST_K = max(0, round(PLACEMENT_QUANTILE * PLACEMENT_FAST_FRAMES) - 1)
 #: Training windows kept as the shape references (every k-th window up to this many): the
 #: nearest-neighbour search is this many x n_channels per evaluated frame.
 _MAX_SHAPES = 2000
@@ -1213,12 +1227,17 @@ class _SensorRun:
         self._placement[self._n_placement % PLACEMENT_FRAMES] = (
             math.sqrt(max(float(d2.min()), 0.0)) * scale)
         self._n_placement += 1
-        if self._n_placement < PLACEMENT_FRAMES:
-            return
-        # a low quantile: the runs of far windows of a clean session of another day never
-        # fill three quarters of 2 s, a moved array's do
-        low = float(np.partition(self._placement, _PLACEMENT_K)[_PLACEMENT_K])
-        self._placement_bad = low > (PLACEMENT_EXIT if self._placement_bad else 1.0)
+        if self._n_placement >= PLACEMENT_FRAMES:
+            # a low quantile: the runs of far windows of a clean session of another day never
+            # fill three quarters of 2 s, a moved array's do
+            low = float(np.partition(self._placement, _PLACEMENT_K)[_PLACEMENT_K])
+            self._placement_bad = low > (PLACEMENT_EXIT if self._placement_bad else 1.0)
+        if not self._placement_bad and self._n_placement >= PLACEMENT_FAST_FRAMES:
+            # the fast tier: the latest windows all far beyond the limit
+            last = self._placement[(self._n_placement - 1 - np.arange(PLACEMENT_FAST_FRAMES))
+                                   % PLACEMENT_FRAMES]
+            self._placement_bad = float(np.partition(last, _PLACEMENT_FAST_K)[
+                _PLACEMENT_FAST_K]) > PLACEMENT_FAST_FACTOR
 
     def acc(self, v: np.ndarray) -> str:
         """'' when plausible, else the reasons (a rejected frame is not the next reference)."""
