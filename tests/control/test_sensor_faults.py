@@ -431,6 +431,26 @@ def test_the_placement_limit_follows_its_measured_rule():
                for m in (1.1, 1.2, 1.3, 1.5))
 
 
+def test_the_placement_fast_tier_follows_its_measured_rule():
+    """The fast tier is the setting benchmarks/placement_limits.py chose on twin seed 0 and
+    flexemg 001 (``fast_chosen``): no clean frame flagged on either, as the next smaller factor
+    with as many windows, no moved share lost, and a reversed array flagged sooner than by the
+    sustained rule alone; the smallest factors of the grid false-alarm."""
+    res = json.loads(_LIMITS.read_text())
+    key = f"{PLACEMENT_FAST_FRAMES}/{PLACEMENT_FAST_FACTOR:g}"
+    assert res["fast_chosen"] == res["shipped"]["placement_fast"] == key
+    table = res["fast_table"]
+    row, none = table[key], table["none"]
+    assert row["shipped"] and row["false_alarm_frames"] == 0
+    assert row["flexemg_false_alarm_frames"] == 0
+    assert all(row["flagged_share_min"][m] >= v for m, v in none["flagged_share_min"].items())
+    assert (row["first_flag_median_mean"]["reversed"]
+            < 0.75 * none["first_flag_median_mean"]["reversed"])
+    assert table["5/1.1"]["false_alarm_frames"] > 0
+    # the shipped limit's rows are measured with the fast tier
+    assert res["limit_table"]["geometric"]["false_alarm_frames"] == 0
+
+
 def test_the_gain_settings_follow_their_measured_rule():
     """``emg_gain``'s margin, persistence and exit are the ones benchmarks/placement_limits.py
     chose on twin seed 0 at both difficulties and flexemg 001: no clean frame flagged; the
