@@ -4,7 +4,8 @@
 (and only them: no grid, nothing to choose from) on another seed, by default seed 1, at
 difficulty 1.0 and 1.5: for every user, the frames each rule flags in the user's five clean
 continuous sessions, the largest sustained placement quantile over its limit (1.0 flags), and
-the share of activity frames flagged with the array reversed, shifted by one electrode and
+the share of activity frames flagged with the array reversed, shifted by one electrode (and the
+frames from the first activity to the first flag) and
 at a gain of 4; for comparison, the same placement rule with its limit at the clean distance
 (``placement_at_clean_distance``: without the moved distance of the shipped limit).
 
@@ -43,6 +44,7 @@ from placement_limits import (  # this directory
     _evaluate,
     _placement_fit,
     _replay,
+    _shipped_fast,
     _shipped_limit,
 )
 from shared_control.control._sensors import SIGNAL_WINDOW_FRAMES, SensorRanges
@@ -60,11 +62,11 @@ def _shipped() -> tuple[str, str]:
 
 
 def _peak(level, dist, rest) -> tuple[np.ndarray, float]:
-    """The shipped sustained rule's flags and largest quantile over ``dist`` (over the
-    limit)."""
+    """The shipped rule's flags (with its fast tier) and largest sustained quantile over
+    ``dist`` (over the limit)."""
     s = sensors
     flags, peak, _ = _replay(level, dist, None, rest, s.PLACEMENT_FRAMES, s.PLACEMENT_QUANTILE,
-                             s.PLACEMENT_EXIT, s.ACTIVITY_FROM_REST)
+                             s.PLACEMENT_EXIT, s.ACTIVITY_FROM_REST, _shipped_fast())
     return flags, peak
 
 
@@ -140,6 +142,9 @@ def _user(seed: int, difficulty: float, subject: str) -> dict:
             "placement_clean_peak": p["clean"]["peak"],
             "placement_reversed_flagged_share": p["reversed"]["flagged_share"],
             "placement_shifted_flagged_share": p["shifted"]["flagged_share"],
+            # frames from the first activity to the first flag, median over the sessions
+            "placement_reversed_first_flag": p["reversed"]["first_flag_median"],
+            "placement_shifted_first_flag": p["shifted"]["first_flag_median"],
             "placement_limit_over_clean_distance": got["limit_over_clean"][_shipped_limit()],
             "moved_over_clean_distance": round(got["moved_distance"] / got["clean_distance"],
                                                3),
@@ -187,7 +192,9 @@ def main(argv=None) -> int:
               f"{wh['training_trials_loo_peak']}), gain false alarms "
               f"{r['gain_false_alarm_frames']}; reversed flagged "
               f"{r['placement_reversed_flagged_share']:.3f}, shifted "
-              f"{r['placement_shifted_flagged_share']:.3f}, gain 4 flagged "
+              f"{r['placement_shifted_flagged_share']:.3f} (first flags "
+              f"{r['placement_reversed_first_flag']:g} / {r['placement_shifted_first_flag']:g}"
+              f" frames), gain 4 flagged "
               f"{r['gain_4_flagged_share']:.3f}; limit {r['placement_limit_over_clean_distance']}"
               f" x clean, moved {r['moved_over_clean_distance']} x clean; at the clean "
               f"distance: {r['placement_at_clean_distance']}")
