@@ -50,22 +50,15 @@ class ADLFilter(BaseEstimator):
         wrong than the user has moved on. While holding, the change watch does not restart
         the window either. None: ``switch_prob`` always. 1e-5 was chosen on the tuning
         subjects of the twin (docs/tuning-log.md).
-    nested_partial : bool
-        The partial windows after a restart of the EMG window (a reset, a rest, the change
-        watch) each hold every frame of the one before: True folds in only the newest of
-        them (the belief is the one before the first of them times the newest window's
-        posterior), so the same first frames are not counted again at every recognition;
-        False folds in each as new evidence.
     """
 
     def __init__(self, switch_prob: float = 0.02,
                  acc_weight: float = 1.0, change_frames: int | None = 30,
-                 held_switch_prob: float | None = 1e-5, nested_partial: bool = False) -> None:
+                 held_switch_prob: float | None = 1e-5) -> None:
         self.switch_prob = switch_prob
         self.acc_weight = acc_weight
         self.change_frames = change_frames
         self.held_switch_prob = held_switch_prob
-        self.nested_partial = nested_partial
 
     def check(self, window_frames: int | None = None) -> None:
         """Validate the parameters (ValueError naming the bad one); the change watch must fit
@@ -80,8 +73,6 @@ class ADLFilter(BaseEstimator):
         if self.held_switch_prob is not None:
             check_number(self.held_switch_prob, "held_switch_prob", low=0.0, high=1.0,
                          high_open=True)
-        if not isinstance(self.nested_partial, (bool, np.bool_)):
-            raise ValueError(f"nested_partial must be True or False, got {self.nested_partial!r}")
 
     def terms(self) -> frozenset[str]:
         """The evidence sources this tracker weighs: ``"acc"`` (the accelerometer ADL
@@ -94,20 +85,18 @@ class ADLFilter(BaseEstimator):
         watch = None if self.change_frames is None else (int(self.change_frames),
                                                          CHANGE_CONFIDENCE)
         return _ADLFilterRun(float(self.switch_prob), float(self.acc_weight), n_adls, held,
-                             watch, bool(self.nested_partial))
+                             watch)
 
 
 class _ADLFilterRun:
     def __init__(self, switch: float, acc_weight: float, n: int,
                  held_switch: float | None = None,
-                 watch: tuple[int, float] | None = None, nested: bool = False) -> None:
+                 watch: tuple[int, float] | None = None) -> None:
         self.switch, self.acc_weight = switch, acc_weight
         self.hold_rule = held_switch is not None
         self.held_switch = switch if held_switch is None else held_switch
         self.watch = watch
-        self.nested = nested
         self.belief = np.full(n, 1.0 / n)
-        self._prior = self.belief  # the predicted belief of the last recognition
         self.adl: int | None = None
 
     def change_seen(self, emg_stream, holding: bool) -> bool:
@@ -122,22 +111,16 @@ class _ADLFilterRun:
         return j != self.adl and p[j] >= confidence
 
     def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None,
-               holding: bool = False, nested: bool = False) -> tuple[int, float]:
+               holding: bool = False) -> tuple[int, float]:
         """Fold in one recognition (and the accelerometer's ADL posterior, when weighted);
-        ``holding``: the hand holds an object now; ``nested``: this window holds every frame
-        of the last recognition's (a growing partial window). Return the tracked ADL index
-        and its probability."""
+        ``holding``: the hand holds an object now. Return the tracked ADL index and its
+        probability."""
         n = proba.size
         lik = np.clip(proba, 1e-6, None)
         if self.acc_weight and acc_proba is not None:
             lik = lik * np.clip(acc_proba, 1e-6, None) ** self.acc_weight
-        if nested and self.nested:
-            # the last window's evidence is inside this one: replace it, do not add to it
-            b = self._prior * lik
-        else:
-            switch = self.held_switch if holding and self.adl is not None else self.switch
-            self._prior = (1.0 - switch) * self.belief + switch / n
-            b = self._prior * lik
+        switch = self.held_switch if holding and self.adl is not None else self.switch
+        b = ((1.0 - switch) * self.belief + switch / n) * lik
         self.belief = b = b / b.sum()
         self.adl = int(np.argmax(b))
         return self.adl, float(b[self.adl])
@@ -180,9 +163,9 @@ class _ADLHysteresisRun:
         return False
 
     def update(self, proba: np.ndarray, acc_proba: np.ndarray | None = None,
-               holding: bool = False, nested: bool = False) -> tuple[int, float]:
-        """Fold in one recognition (``acc_proba``, ``holding`` and ``nested`` are not used);
-        return the tracked ADL index and its probability."""
+               holding: bool = False) -> tuple[int, float]:
+        """Fold in one recognition (``acc_proba`` and ``holding`` are not used); return the
+        tracked ADL index and its probability."""
         i = int(np.argmax(proba))
         if self.adl is None or i == self.adl:
             self.adl, self.cand, self.count = i, None, 0

@@ -175,7 +175,6 @@ class ControllerSession:
     def _restart_windows(self) -> None:
         self._n_pushed = self._emg_n = 0
         self._emg.reset()
-        self._recognised = False  # an ADL recognition since the EMG window restarted
         self._acc.clear()
         if self._newest is not None:
             self._newest.clear()
@@ -371,7 +370,6 @@ class ControllerSession:
         elif w <= m and on_period and self._adl_run.change_seen(self._emg, self._holding):
             self._emg.reset()  # from here on only the frames of what may be a new ADL
             self._emg_n = 0
-            self._recognised = False
         if n < w or self._run is None:
             # A partial window (after the warm-up) gives only the ADL, more often than later,
             # so the ADL tracker has settled when the full window arrives. The sub-task
@@ -396,10 +394,7 @@ class ControllerSession:
             # The accelerometer ADL classifier was trained on full windows (and after the
             # change watch restarted the EMG window, the accelerometer's still holds the past).
             acc = self._acc_adl_stream.predict_proba()
-        # a partial window after another recognition since the restart holds all its frames
-        nested = self._recognised and self._emg_n < c.window_frames
-        self._recognised = True
-        i, conf = self._adl_run.update(proba, acc, self._holding, nested)
+        i, conf = self._adl_run.update(proba, acc, self._holding)
         label = c.adls[i]
         if label != self._adl:
             self._start_adl(label)
